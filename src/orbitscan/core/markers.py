@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from orbitscan.core import _marker_kernels as _kernels
 from orbitscan.core.camera import CameraIntrinsics
 
 __all__ = [
@@ -357,67 +358,6 @@ class CircleFit:
         )
 
 
-def _solve3(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Batched 3x3 solves a x = b, a (n, 3, 3), b (n, 3), by Cramer's rule (no LAPACK overhead)."""
-    a00, a01, a02 = a[:, 0, 0], a[:, 0, 1], a[:, 0, 2]
-    a10, a11, a12 = a[:, 1, 0], a[:, 1, 1], a[:, 1, 2]
-    a20, a21, a22 = a[:, 2, 0], a[:, 2, 1], a[:, 2, 2]
-    c00 = a11 * a22 - a12 * a21
-    c01 = a02 * a21 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    c10 = a12 * a20 - a10 * a22
-    c11 = a00 * a22 - a02 * a20
-    c12 = a02 * a10 - a00 * a12
-    c20 = a10 * a21 - a11 * a20
-    c21 = a01 * a20 - a00 * a21
-    c22 = a00 * a11 - a01 * a10
-    det = a00 * c00 + a01 * c10 + a02 * c20
-    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return (
-        np.stack(
-            [
-                c00 * b0 + c01 * b1 + c02 * b2,
-                c10 * b0 + c11 * b1 + c12 * b2,
-                c20 * b0 + c21 * b1 + c22 * b2,
-            ],
-            axis=1,
-        )
-        / det[:, None]
-    )
-
-
-def _kasa_batch(
-    x: NDArray[np.float64], y: NDArray[np.float64], w: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Weighted algebraic circle fits of many point sets at once: x, y, w of shape (n, m).
-
-    Coordinates should be centred near the circle centre for conditioning.
-    """
-    z = x * x + y * y
-    sw = w.sum(axis=1)
-    sx = (w * x).sum(axis=1)
-    sy = (w * y).sum(axis=1)
-    sxx = (w * x * x).sum(axis=1)
-    syy = (w * y * y).sum(axis=1)
-    sxy = (w * x * y).sum(axis=1)
-    sxz = (w * x * z).sum(axis=1)
-    syz = (w * y * z).sum(axis=1)
-    sz = (w * z).sum(axis=1)
-    a = np.empty((x.shape[0], 3, 3))
-    a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = sxx, sxy, sx
-    a[:, 1, 0], a[:, 1, 1], a[:, 1, 2] = sxy, syy, sy
-    a[:, 2, 0], a[:, 2, 1], a[:, 2, 2] = sx, sy, sw
-    b = np.stack([sxz, syz, sz], axis=1)
-    # Regularise degenerate systems slightly; failures then show up as bad residuals.
-    a += np.eye(3)[None] * 1e-9 * (1.0 + np.abs(a).max(axis=(1, 2)))[:, None, None]
-    p = _solve3(a, b)
-    cx = p[:, 0] / 2.0
-    cy = p[:, 1] / 2.0
-    r = np.sqrt(np.maximum(p[:, 2] + cx * cx + cy * cy, 0.0))
-    return cx, cy, r
-
-
 def _masked_median(a: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.float64]:
     """Row-wise median of the masked entries of a (n, m) array (0 for empty rows)."""
     srt = np.sort(np.where(mask, a, np.inf), axis=1)
@@ -445,54 +385,18 @@ def _robust_fit_batch(
 ]:
     """Kasa fits with residual-based outlier rejection, then Gauss-Newton geometric refinement.
 
-    Returns centre x, y, radius, inlier mask (n, m) and rms geometric residual of the inliers.
+    One fit per row of the (n, m) point sets (compiled loop). The first Kasa fit keeps its best
+    75 % of the points, later ones a 3-MAD band; Gauss-Newton on the geometric distance removes
+    the algebraic fit's bias on arcs. Returns centre x, y, radius, inlier mask (n, m) and rms
+    geometric residual of the inliers.
     """
-    inl = valid.copy()
-    ox = np.where(valid, x, 0.0).sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
-    oy = np.where(valid, y, 0.0).sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
-    xs = np.where(valid, x - ox[:, None], 0.0)
-    ys = np.where(valid, y - oy[:, None], 0.0)
-    cx = np.zeros(x.shape[0])
-    cy = np.zeros(x.shape[0])
-    r = np.zeros(x.shape[0])
-    for it in range(iterations):
-        cx, cy, r = _kasa_batch(xs, ys, inl.astype(float))
-        d = np.hypot(xs - cx[:, None], ys - cy[:, None])
-        res = np.abs(d - r[:, None])
-        if it == 0:
-            # The first fit is pulled by outliers: keep its best 75 % before the MAD rule.
-            srt = np.sort(np.where(valid, res, np.inf), axis=1)
-            k = np.clip((0.75 * valid.sum(axis=1)).astype(int) - 1, 0, res.shape[1] - 1)
-            thresh = srt[np.arange(res.shape[0]), k]
-        else:
-            mad = _masked_median(res, inl)
-            thresh = np.maximum(0.5, 3.0 * 1.4826 * mad)
-        inl = valid & (res <= thresh[:, None])
-    # Gauss-Newton on the geometric distance (the algebraic fit is slightly biased on arcs).
-    for _ in range(gn_steps):
-        dx = xs - cx[:, None]
-        dy = ys - cy[:, None]
-        d = np.maximum(np.hypot(dx, dy), 1e-9)
-        res = d - r[:, None]
-        jx, jy = -dx / d, -dy / d
-        w = inl.astype(float)
-        jtj = np.empty((x.shape[0], 3, 3))
-        jtj[:, 0, 0] = (w * jx * jx).sum(1)
-        jtj[:, 0, 1] = jtj[:, 1, 0] = (w * jx * jy).sum(1)
-        jtj[:, 0, 2] = jtj[:, 2, 0] = -(w * jx).sum(1)
-        jtj[:, 1, 1] = (w * jy * jy).sum(1)
-        jtj[:, 1, 2] = jtj[:, 2, 1] = -(w * jy).sum(1)
-        jtj[:, 2, 2] = w.sum(1)
-        jtr = np.stack([(w * jx * res).sum(1), (w * jy * res).sum(1), -(w * res).sum(1)], axis=1)
-        jtj += np.eye(3)[None] * 1e-9
-        ok = inl.sum(axis=1) >= 3
-        step = np.where(ok[:, None], _solve3(jtj, -jtr), 0.0)
-        cx, cy, r = cx + step[:, 0], cy + step[:, 1], r + step[:, 2]
-    d = np.hypot(xs - cx[:, None], ys - cy[:, None])
-    res = d - r[:, None]
-    n_in = np.maximum(inl.sum(axis=1), 1)
-    rms = np.sqrt(np.where(inl, res * res, 0.0).sum(axis=1) / n_in)
-    return cx + ox, cy + oy, r, inl, rms
+    return _kernels.robust_fit(  # type: ignore[no-any-return]
+        np.ascontiguousarray(x, dtype=np.float64),
+        np.ascontiguousarray(y, dtype=np.float64),
+        np.ascontiguousarray(valid, dtype=np.bool_),
+        int(iterations),
+        int(gn_steps),
+    )
 
 
 def fit_circle(points: ArrayLike, *, iterations: int = 6) -> CircleFit:
@@ -1121,42 +1025,6 @@ def _fill_holes(mask: NDArray[Any]) -> NDArray[Any]:
     return out
 
 
-def _sample_rgb(
-    view: _View, x: NDArray[np.float64], y: NDArray[np.float64]
-) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
-    """Bilinear RGB samples (N, 3), 8-bit scale, at (x, y); and whether each is inside."""
-    h_img, w_img = view.height, view.width
-    inside = (x >= 0) & (x <= w_img - 1) & (y >= 0) & (y <= h_img - 1)
-    xc = np.clip(x, 0, w_img - 1.001)
-    yc = np.clip(y, 0, h_img - 1.001)
-    x0 = xc.astype(np.intp)
-    y0 = yc.astype(np.intp)
-    fx = (xc - x0).astype(np.float32)[:, None]
-    fy = (yc - y0).astype(np.float32)[:, None]
-    arr = view.array
-    flat = arr.reshape(-1, arr.shape[2]) if arr.flags.c_contiguous else None
-    if flat is not None:
-        # np.take on a flat view is several times faster than 2-D fancy indexing.
-        i00 = y0 * w_img + x0
-        quad = np.take(flat, np.concatenate([i00, i00 + 1, i00 + w_img, i00 + w_img + 1]), axis=0)
-        if arr.shape[2] != 3 or view.rgb_index != (0, 1, 2):
-            quad = quad[:, list(view.rgb_index)]
-        quad = quad.astype(np.float32).reshape(4, -1, 3)
-        f00, f01, f10, f11 = quad[0], quad[1], quad[2], quad[3]
-    else:
-        ch = list(view.rgb_index)
-        f00 = arr[y0, x0][:, ch].astype(np.float32)
-        f01 = arr[y0, x0 + 1][:, ch].astype(np.float32)
-        f10 = arr[y0 + 1, x0][:, ch].astype(np.float32)
-        f11 = arr[y0 + 1, x0 + 1][:, ch].astype(np.float32)
-    top = f00 + (f01 - f00) * fx
-    bot = f10 + (f11 - f10) * fx
-    out = top + (bot - top) * fy
-    if view.scale != 1.0:
-        out *= view.scale
-    return out, inside
-
-
 def _edge_points(
     view: _View,
     cal: MarkerCalibration,
@@ -1182,89 +1050,26 @@ def _edge_points(
     per-ray projection that favours luma. The position is the centroid of the falling gradient
     around the step. Returns edge x, y (n, R), valid (n, R), in-image (n, R), contrast (n, R).
     """
-    n = cu.size
     n_rays = p.n_rays if n_rays is None else n_rays
-    m = n * n_rays
-    k_n = n_samples
     theta = np.arange(n_rays) * (2.0 * math.pi / n_rays)
-    ct, st = np.cos(theta), np.sin(theta)
-    frac = np.linspace(0.0, 1.0, k_n)
-    rad = s_lo[:, None] + (s_hi - s_lo)[:, None] * frac[None, :]  # (n, K)
-    ds = (s_hi - s_lo) / (k_n - 1)  # (n,)
-    rad32 = rad.astype(np.float32)
-    xs = (
-        cu.astype(np.float32)[:, None, None]
-        + rad32[:, None, :] * ct.astype(np.float32)[None, :, None]
-    ).reshape(m, k_n)
-    ys = (
-        cv.astype(np.float32)[:, None, None]
-        + rad32[:, None, :] * st.astype(np.float32)[None, :, None]
-    ).reshape(m, k_n)
-    rgb, inside = _sample_rgb(view, xs.ravel(), ys.ravel())
-    r_, g_, b_ = rgb[:, 0].reshape(m, k_n), rgb[:, 1].reshape(m, k_n), rgb[:, 2].reshape(m, k_n)
-    w = cal.chroma_direction
-    f = r_ * np.float32(w[0]) + g_ * np.float32(w[1]) + b_ * np.float32(w[2])
-    inside_ray = inside.reshape(m, k_n).all(axis=1)
-    d = np.zeros_like(f)
-    d[:, 1:-1] = f[:, 2:] - f[:, :-2]
-    dmin = d.min(axis=1, keepdims=True)
-    kk = np.arange(k_n)
-    k_last = np.where(d <= 0.5 * dmin, kk, -1).max(axis=1)  # outermost strong falling sample
-    rows = np.arange(m)
-    # Steepest sample among the few just inside k_last.
-    kw = np.clip(k_last[:, None] + np.arange(-3, 1)[None, :], 1, k_n - 2)
-    k_star = kw[rows, np.argmin(d[rows[:, None], kw], axis=1)]
-    ds_ray = np.repeat(ds, n_rays)
-    a = np.maximum(1, np.ceil(2.5 / np.maximum(ds_ray, 1e-6)).astype(int))  # ~2.5 px in samples
-    k_in = np.clip(k_star - a, 0, k_n - 1)
-    k_out = np.clip(k_star + a, 0, k_n - 1)
-    f_in = 0.5 * (f[rows, k_in] + f[rows, np.maximum(k_in - 1, 0)])
-    f_out = 0.5 * (f[rows, k_out] + f[rows, np.minimum(k_out + 1, k_n - 1)])
-    contrast = (f_in - f_out).astype(float)
-    if adaptive:
-        y_ = 0.299 * r_ + 0.587 * g_ + 0.114 * b_
-        cb = b_ - y_
-        cr = r_ - y_
-        # In - out step of each ray (ends of the band) in (Y, Cb, Cr); weights favour luma.
-        dy = y_[:, :3].mean(axis=1) - y_[:, -3:].mean(axis=1)
-        dcb = cb[:, :3].mean(axis=1) - cb[:, -3:].mean(axis=1)
-        dcr = cr[:, :3].mean(axis=1) - cr[:, -3:].mean(axis=1)
-        wc = np.float32(_CHROMA_WEIGHT**2)
-        norm = np.sqrt(dy * dy + wc * (dcb * dcb + dcr * dcr)) + np.float32(1e-6)
-        f_loc = (y_ * dy[:, None] + wc * (cb * dcb[:, None] + cr * dcr[:, None])) / norm[:, None]
-        d_loc = np.zeros_like(f_loc)
-        d_loc[:, 1:-1] = f_loc[:, 2:] - f_loc[:, :-2]
-    else:
-        d_loc = d
-    # Gradient centroid over +-g samples (~_CENTROID_HALF_PX) around the step.
-    g = np.maximum(2, np.ceil(_CENTROID_HALF_PX / np.maximum(ds_ray, 1e-6)).astype(int))
-    gmax = int(g.max())
-    gw = np.arange(-gmax, gmax + 1)
-    kg = np.clip(k_star[:, None] + gw[None, :], 0, k_n - 1)
-    wg = np.maximum(-d_loc[rows[:, None], kg], 0.0)
-    wg = np.where(np.abs(gw)[None, :] <= g[:, None], wg, 0.0)
-    wg = np.maximum(wg - _CENTROID_FLOOR * wg.max(axis=1, keepdims=True), 0.0)
-    wsum = wg.sum(axis=1)
-    r_idx = (wg * kg).sum(axis=1) / np.maximum(wsum, 1e-9)
-    r_edge = (np.repeat(s_lo, n_rays) + r_idx * ds_ray).reshape(n, n_rays)
-    ex = cu[:, None] + r_edge * ct[None, :]
-    ey = cv[:, None] + r_edge * st[None, :]
-    if adaptive:
-        # Marker colour rising again at the outer end of the band: a touching neighbour; the step
-        # found there is the narrow gap between the two balls, not this ball's edge.
-        f_end = f[:, -3:].mean(axis=1)
-        contrast = np.where(f_end > f_out + 0.5 * (f_in - f_out), 0.0, contrast)
-    contrast = contrast.reshape(n, n_rays)
-    inside_r = inside_ray.reshape(n, n_rays)
-    med_contrast = _masked_median(contrast, inside_r)
-    valid = (
-        (wsum > 0).reshape(n, n_rays)
-        & inside_r
-        & (k_last >= 1).reshape(n, n_rays)
-        & (contrast >= np.maximum(p.min_edge_contrast, 0.4 * med_contrast[:, None]))
-        & ((k_star > 0) & (k_star < k_n - 1)).reshape(n, n_rays)
+    return _kernels.edge_points(  # type: ignore[no-any-return]
+        view.array,
+        np.asarray(view.rgb_index, np.intp),
+        float(view.scale),
+        np.ascontiguousarray(cu, dtype=np.float64),
+        np.ascontiguousarray(cv, dtype=np.float64),
+        np.ascontiguousarray(s_lo, dtype=np.float64),
+        np.ascontiguousarray(s_hi, dtype=np.float64),
+        np.linspace(0.0, 1.0, n_samples),
+        np.cos(theta),
+        np.sin(theta),
+        cal.chroma_direction.astype(np.float32),
+        bool(adaptive),
+        float(p.min_edge_contrast),
+        float(_CHROMA_WEIGHT**2),
+        float(_CENTROID_HALF_PX),
+        float(_CENTROID_FLOOR),
     )
-    return ex, ey, valid, inside_r, contrast
 
 
 _FIT2_ITER = 2  # trimmed start + one MAD pass; more changed nothing on the benchmark
@@ -1289,7 +1094,7 @@ def _moment_refine(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Centre and radius from the first moment of the ball's coverage, all balls at once.
 
-    In each of 16 sectors around the ball the local ground colour G (just outside the edge) and
+    In each of 8 sectors around the ball the local ground colour G (just outside the edge) and
     the local ball colour direction B (just inside) are measured; a pixel of the edge ring is
     unmixed linearly as ``p = alpha * s * B + (1 - alpha) * G`` (``s`` the unknown shading), so
     alpha does not depend on the ball's shading. Pixels well inside count 1. Coverage mass
@@ -1297,88 +1102,20 @@ def _moment_refine(
     moment is a better centre than an edge fit. Balls with a marker-coloured neighbour in the
     ground ring (touching balls) are left to the edge fit (``ok`` False).
     """
-    n = cu.size
-    inner, outer = 2.0, 2.5
-    big = math.ceil(float(r.max()) + outer + _G_BAND + 1.0)
-    off = np.arange(-big, big + 1, dtype=np.float64)
-    bx = np.rint(cu)
-    by = np.rint(cv)
-    # Separable geometry on the (n, side, side) grid; colours only for the annulus pixels.
-    ddx = (bx - cu)[:, None] + off[None, :]  # (n, S)
-    ddy = (by - cv)[:, None] + off[None, :]
-    rho2 = ddy[:, :, None] ** 2 + ddx[:, None, :] ** 2  # (n, S, S)
-    rr = r[:, None, None]
-    core = rho2 <= (rr - inner) ** 2
-    ring_sel = (rho2 > (rr - inner - _B_BAND) ** 2) & (rho2 <= (rr + outer + _G_BAND) ** 2)
-    # Inner disc: weight 1, moments from the grid directly.
-    side = off.size
-    c0 = core.sum(axis=(1, 2)).astype(float)
-    cx = (core.sum(axis=1) * off[None, :]).sum(axis=1) + c0 * bx
-    cy = (core.sum(axis=2) * off[None, :]).sum(axis=1) + c0 * by
-    bi, iy, ix = np.nonzero(ring_sel)
-    px = bx[bi] + off[ix]
-    py = by[bi] + off[iy]
-    ok = np.ones(n, bool)
-    outside = (px < 0) | (px > view.width - 1) | (py < 0) | (py > view.height - 1)
-    if outside.any():
-        ok[np.unique(bi[outside])] = False
-    pxi = np.clip(px, 0, view.width - 1).astype(np.intp)
-    pyi = np.clip(py, 0, view.height - 1).astype(np.intp)
-    arr = view.array
-    flat = arr.reshape(-1, arr.shape[2])
-    rgb_u8 = np.take(flat, pyi * view.width + pxi, axis=0)
-    if arr.shape[2] != 3 or view.rgb_index != (0, 1, 2):
-        rgb_u8 = rgb_u8[:, list(view.rgb_index)]
-    rgb = rgb_u8.astype(np.float32)
-    if view.scale != 1.0:
-        rgb *= view.scale
-    dxp = px - cu[bi]
-    dyp = py - cv[bi]
-    rho = np.sqrt(rho2[bi, iy, ix])
-    rb = r[bi]
-    sector = ((np.arctan2(dyp, dxp) + math.pi) * (_N_SECTORS / (2 * math.pi))).astype(np.intp)
-    bins = bi * _N_SECTORS + np.clip(sector, 0, _N_SECTORS - 1)
-    in_b = rho < rb - inner
-    in_g = rho > rb + outer
-    nb = n * _N_SECTORS
-
-    def sector_mean(sel: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        idx = bins[sel]
-        cnt = np.bincount(idx, minlength=nb).astype(float)
-        idx3 = (idx[:, None] * 3 + np.arange(3)[None, :]).ravel()
-        sums = np.bincount(idx3, weights=rgb[sel].ravel(), minlength=3 * nb).reshape(nb, 3)
-        return sums / np.maximum(cnt, 1.0)[:, None], cnt
-
-    b_mean, b_cnt = sector_mean(in_b)
-    g_mean, g_cnt = sector_mean(in_g)
-    ok &= (b_cnt.reshape(n, -1) > 0).all(axis=1) & (g_cnt.reshape(n, -1) > 0).all(axis=1)
-    # A marker-coloured ground sector (a touching ball) would add its mass: leave those.
-    bn = b_mean / np.maximum(np.linalg.norm(b_mean, axis=1, keepdims=True), 1e-6)
-    gn = g_mean / np.maximum(np.linalg.norm(g_mean, axis=1, keepdims=True), 1e-6)
-    ok &= ((bn * gn).sum(axis=1).reshape(n, -1) < 0.97).all(axis=1)
-    # Edge ring: p = alpha * B + (1 - alpha) * G with the sector's B and G (least squares).
-    # Brightness texture of the ground is nearly orthogonal to B - G, so it barely leaks in.
-    ring = ~in_b & ~in_g
-    bins_r = bins[ring]
-    diff = b_mean[bins_r] - g_mean[bins_r]
-    alpha = ((rgb[ring] - g_mean[bins_r]) * diff).sum(axis=1) / np.maximum(
-        (diff * diff).sum(axis=1), 1e-6
+    return _kernels.moment_refine(  # type: ignore[no-any-return]
+        view.array,
+        np.asarray(view.rgb_index, np.intp),
+        float(view.scale),
+        np.ascontiguousarray(cu, dtype=np.float64),
+        np.ascontiguousarray(cv, dtype=np.float64),
+        np.ascontiguousarray(r, dtype=np.float64),
+        2.0,  # inner: pixels farther inside than r - 2 count 1
+        2.5,  # outer: pixels farther out than r + 2.5 count 0
+        _B_BAND,
+        _G_BAND,
+        _N_SECTORS,
+        _MOMENT_MAX_SHIFT,
     )
-    alpha = np.clip(alpha, -0.5, 1.5)
-    bring = bi[ring]
-    m0 = c0 + np.bincount(bring, weights=alpha, minlength=n)
-    mx = cx + np.bincount(bring, weights=alpha * px[ring], minlength=n)
-    my = cy + np.bincount(bring, weights=alpha * py[ring], minlength=n)
-    mu = mx / np.maximum(m0, 1e-9)
-    mv = my / np.maximum(m0, 1e-9)
-    mr = np.sqrt(np.maximum(m0, 0.0) / math.pi)
-    ok &= (
-        (m0 > 0)
-        & (np.hypot(mu - cu, mv - cv) < _MOMENT_MAX_SHIFT)
-        & (np.abs(mr - r) < _MOMENT_MAX_SHIFT + 0.2)
-    )
-    _ = side
-    return mu, mv, mr, ok
 
 
 def _edge_circularity(

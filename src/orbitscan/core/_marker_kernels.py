@@ -1,0 +1,550 @@
+"""Compiled (numba) loops of the default marker detector: ray edges and robust circle fits.
+
+The per-candidate work of :mod:`orbitscan.core.markers` is small (tens of candidates, a few
+thousand samples each), so as numpy code it was mostly per-call overhead. These kernels do the
+same arithmetic in one pass per candidate; they mirror the former numpy expressions operation by
+operation (float32 where those were float32), so results agree with them to rounding. Compiled
+once per machine and cached (``cache=True``); the first call in a fresh environment pays a few
+seconds of compilation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit  # type: ignore[import-untyped]
+
+_F32 = np.float32
+
+
+@njit(cache=True, nogil=True)
+def _masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float:
+    """Median of the masked entries of a 1-D array (0 when none), as _masked_median does."""
+    m = a.shape[0]
+    cnt = 0
+    for j in range(m):
+        if mask[j]:
+            buf[cnt] = a[j]
+            cnt += 1
+    if cnt == 0:
+        return 0.0
+    srt = np.sort(buf[:cnt])
+    lo = (cnt - 1) // 2
+    hi = min(cnt // 2, m - 1)
+    return 0.5 * (srt[lo] + srt[hi])
+
+
+@njit(cache=True, nogil=True)
+def edge_points(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    scale: float,
+    cu: np.ndarray,
+    cv: np.ndarray,
+    s_lo: np.ndarray,
+    s_hi: np.ndarray,
+    frac: np.ndarray,
+    ct: np.ndarray,
+    st: np.ndarray,
+    wdir: np.ndarray,
+    adaptive: bool,
+    min_edge_contrast: float,
+    chroma_weight_sq: float,
+    centroid_half_px: float,
+    centroid_floor: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sub-pixel edge points along rays of every candidate; see markers._edge_points.
+
+    arr (H, W, C) uint8/uint16 image, ch the R, G, B channel indices, scale to 8 bit; cu, cv,
+    s_lo, s_hi (n,) float64; frac (K,) sample fractions of the band; ct, st (R,) ray directions;
+    wdir (3,) float32 marker chroma direction. Returns ex, ey (n, R) float64, valid, inside
+    (n, R) bool and contrast (n, R) float64.
+    """
+    h_img, w_img = arr.shape[0], arr.shape[1]
+    n = cu.shape[0]
+    n_rays = ct.shape[0]
+    k_n = frac.shape[0]
+    c0, c1, c2 = ch[0], ch[1], ch[2]
+    sc = _F32(scale)
+    do_scale = scale != 1.0
+    xmax = _F32(w_img - 1.001)
+    ymax = _F32(h_img - 1.001)
+    w0, w1, w2 = wdir[0], wdir[1], wdir[2]
+    wc = _F32(chroma_weight_sq)
+    ct32 = ct.astype(np.float32)
+    st32 = st.astype(np.float32)
+    ex = np.empty((n, n_rays))
+    ey = np.empty((n, n_rays))
+    valid = np.zeros((n, n_rays), np.bool_)
+    inside = np.zeros((n, n_rays), np.bool_)
+    contrast = np.empty((n, n_rays))
+    ok_ray = np.zeros((n, n_rays), np.bool_)
+    # Gradient-centroid half width in samples; the window is as wide as the widest candidate's.
+    ds = np.empty(n)
+    gmax = 2
+    for i in range(n):
+        ds[i] = (s_hi[i] - s_lo[i]) / (k_n - 1)
+        g = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
+        gmax = max(gmax, g)
+    f = np.empty(k_n, np.float32)
+    d = np.zeros(k_n, np.float32)
+    yl = np.empty(k_n, np.float32)
+    cb = np.empty(k_n, np.float32)
+    cr = np.empty(k_n, np.float32)
+    d_loc = np.zeros(k_n, np.float32)
+    wg = np.empty(2 * gmax + 1, np.float32)
+    rad32 = np.empty(k_n, np.float32)
+    buf = np.empty(n_rays)
+    for i in range(n):
+        for k in range(k_n):
+            rad32[k] = _F32(s_lo[i] + (s_hi[i] - s_lo[i]) * frac[k])
+        cu32 = _F32(cu[i])
+        cv32 = _F32(cv[i])
+        a = max(1, math.ceil(2.5 / max(ds[i], 1e-6)))
+        g = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
+        for j in range(n_rays):
+            all_in = True
+            for k in range(k_n):
+                x = cu32 + rad32[k] * ct32[j]
+                y = cv32 + rad32[k] * st32[j]
+                if not (x >= 0 and x <= w_img - 1 and y >= 0 and y <= h_img - 1):
+                    all_in = False
+                xc = min(max(x, _F32(0.0)), xmax)
+                yc = min(max(y, _F32(0.0)), ymax)
+                x0 = int(xc)
+                y0 = int(yc)
+                fx = _F32(xc - x0)
+                fy = _F32(yc - y0)
+                r00 = _F32(arr[y0, x0, c0])
+                r01 = _F32(arr[y0, x0 + 1, c0])
+                r10 = _F32(arr[y0 + 1, x0, c0])
+                r11 = _F32(arr[y0 + 1, x0 + 1, c0])
+                g00 = _F32(arr[y0, x0, c1])
+                g01 = _F32(arr[y0, x0 + 1, c1])
+                g10 = _F32(arr[y0 + 1, x0, c1])
+                g11 = _F32(arr[y0 + 1, x0 + 1, c1])
+                b00 = _F32(arr[y0, x0, c2])
+                b01 = _F32(arr[y0, x0 + 1, c2])
+                b10 = _F32(arr[y0 + 1, x0, c2])
+                b11 = _F32(arr[y0 + 1, x0 + 1, c2])
+                rt = r00 + (r01 - r00) * fx
+                rb = r10 + (r11 - r10) * fx
+                rv = rt + (rb - rt) * fy
+                gt = g00 + (g01 - g00) * fx
+                gb = g10 + (g11 - g10) * fx
+                gv = gt + (gb - gt) * fy
+                bt = b00 + (b01 - b00) * fx
+                bb = b10 + (b11 - b10) * fx
+                bv = bt + (bb - bt) * fy
+                if do_scale:
+                    rv *= sc
+                    gv *= sc
+                    bv *= sc
+                f[k] = rv * w0 + gv * w1 + bv * w2
+                if adaptive:
+                    yy = _F32(0.299) * rv + _F32(0.587) * gv + _F32(0.114) * bv
+                    yl[k] = yy
+                    cb[k] = bv - yy
+                    cr[k] = rv - yy
+            inside[i, j] = all_in
+            dmin = _F32(0.0)
+            for k in range(1, k_n - 1):
+                d[k] = f[k + 1] - f[k - 1]
+                dmin = min(dmin, d[k])
+            k_last = -1
+            thr = _F32(0.5) * dmin
+            for k in range(k_n):
+                if d[k] <= thr:
+                    k_last = k
+            # Steepest sample among the few just inside k_last.
+            k_star = -1
+            best = _F32(np.inf)
+            for t in range(-3, 1):
+                kk = min(max(k_last + t, 1), k_n - 2)
+                if d[kk] < best or k_star < 0:
+                    best = d[kk]
+                    k_star = kk
+            k_in = min(max(k_star - a, 0), k_n - 1)
+            k_out = min(max(k_star + a, 0), k_n - 1)
+            f_in = _F32(0.5) * (f[k_in] + f[max(k_in - 1, 0)])
+            f_out = _F32(0.5) * (f[k_out] + f[min(k_out + 1, k_n - 1)])
+            con = f_in - f_out
+            if adaptive:
+                three = _F32(3.0)
+                dy = (yl[0] + yl[1] + yl[2]) / three - (
+                    yl[k_n - 3] + yl[k_n - 2] + yl[k_n - 1]
+                ) / three
+                dcb = (cb[0] + cb[1] + cb[2]) / three - (
+                    cb[k_n - 3] + cb[k_n - 2] + cb[k_n - 1]
+                ) / three
+                dcr = (cr[0] + cr[1] + cr[2]) / three - (
+                    cr[k_n - 3] + cr[k_n - 2] + cr[k_n - 1]
+                ) / three
+                norm = _F32(np.sqrt(dy * dy + wc * (dcb * dcb + dcr * dcr))) + _F32(1e-6)
+                for k in range(k_n):
+                    yl[k] = (yl[k] * dy + wc * (cb[k] * dcb + cr[k] * dcr)) / norm
+                for k in range(1, k_n - 1):
+                    d_loc[k] = yl[k + 1] - yl[k - 1]
+                dl = d_loc
+            else:
+                dl = d
+            # Gradient centroid over +-g samples around the step, above a floor.
+            wmax = _F32(0.0)
+            for t in range(-gmax, gmax + 1):
+                kg = min(max(k_star + t, 0), k_n - 1)
+                v = max(-dl[kg], _F32(0.0)) if abs(t) <= g else _F32(0.0)
+                wg[t + gmax] = v
+                wmax = max(wmax, v)
+            floor = _F32(centroid_floor) * wmax
+            wsum = _F32(0.0)
+            wk = 0.0
+            for t in range(-gmax, gmax + 1):
+                kg = min(max(k_star + t, 0), k_n - 1)
+                v = max(wg[t + gmax] - floor, _F32(0.0))
+                wsum += v
+                wk += float(v) * kg
+            r_idx = wk / max(wsum, _F32(1e-9))
+            r_edge = s_lo[i] + r_idx * ds[i]
+            ex[i, j] = cu[i] + r_edge * ct[j]
+            ey[i, j] = cv[i] + r_edge * st[j]
+            if adaptive:
+                three = _F32(3.0)
+                f_end = (f[k_n - 3] + f[k_n - 2] + f[k_n - 1]) / three
+                # Marker colour rising again at the outer end: a touching neighbour's gap.
+                if f_end > f_out + _F32(0.5) * (f_in - f_out):
+                    con = _F32(0.0)
+            contrast[i, j] = float(con)
+            ok_ray[i, j] = wsum > 0 and k_last >= 1 and k_star > 0 and k_star < k_n - 1
+        med = _masked_median_row(contrast[i], inside[i], buf)
+        thr_c = max(min_edge_contrast, 0.4 * med)
+        for j in range(n_rays):
+            valid[i, j] = ok_ray[i, j] and inside[i, j] and contrast[i, j] >= thr_c
+    return ex, ey, valid, inside, contrast
+
+
+@njit(cache=True, nogil=True)
+def _solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """3x3 solve by Cramer's rule, the same expressions as markers._solve3."""
+    a00, a01, a02 = a[0, 0], a[0, 1], a[0, 2]
+    a10, a11, a12 = a[1, 0], a[1, 1], a[1, 2]
+    a20, a21, a22 = a[2, 0], a[2, 1], a[2, 2]
+    c00 = a11 * a22 - a12 * a21
+    c01 = a02 * a21 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c10 = a12 * a20 - a10 * a22
+    c11 = a00 * a22 - a02 * a20
+    c12 = a02 * a10 - a00 * a12
+    c20 = a10 * a21 - a11 * a20
+    c21 = a01 * a20 - a00 * a21
+    c22 = a00 * a11 - a01 * a10
+    det = a00 * c00 + a01 * c10 + a02 * c20
+    if not abs(det) > 1e-300:
+        det = 1e-300
+    b0, b1, b2 = b[0], b[1], b[2]
+    return (
+        (c00 * b0 + c01 * b1 + c02 * b2) / det,
+        (c10 * b0 + c11 * b1 + c12 * b2) / det,
+        (c20 * b0 + c21 * b1 + c22 * b2) / det,
+    )
+
+
+@njit(cache=True, nogil=True)
+def robust_fit(
+    x: np.ndarray, y: np.ndarray, valid: np.ndarray, iterations: int, gn_steps: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Kasa fits with outlier rejection then Gauss-Newton, per row; see markers._robust_fit_batch."""
+    n, m = x.shape
+    out_x = np.empty(n)
+    out_y = np.empty(n)
+    out_r = np.empty(n)
+    out_rms = np.empty(n)
+    inl_all = np.zeros((n, m), np.bool_)
+    xs = np.empty(m)
+    ys = np.empty(m)
+    res = np.empty(m)
+    buf = np.empty(m)
+    a = np.empty((3, 3))
+    b = np.empty(3)
+    for i in range(n):
+        cnt = 0
+        sx0 = 0.0
+        sy0 = 0.0
+        for j in range(m):
+            if valid[i, j]:
+                sx0 += x[i, j]
+                sy0 += y[i, j]
+                cnt += 1
+        ox = sx0 / max(cnt, 1)
+        oy = sy0 / max(cnt, 1)
+        inl = inl_all[i]
+        for j in range(m):
+            inl[j] = valid[i, j]
+            xs[j] = x[i, j] - ox if valid[i, j] else 0.0
+            ys[j] = y[i, j] - oy if valid[i, j] else 0.0
+        cx = 0.0
+        cy = 0.0
+        r = 0.0
+        for it in range(iterations):
+            sw = sx = sy = sxx = syy = sxy = sxz = syz = sz = 0.0
+            for j in range(m):
+                if inl[j]:
+                    xj, yj = xs[j], ys[j]
+                    z = xj * xj + yj * yj
+                    sw += 1.0
+                    sx += xj
+                    sy += yj
+                    sxx += xj * xj
+                    syy += yj * yj
+                    sxy += xj * yj
+                    sxz += xj * z
+                    syz += yj * z
+                    sz += z
+            a[0, 0], a[0, 1], a[0, 2] = sxx, sxy, sx
+            a[1, 0], a[1, 1], a[1, 2] = sxy, syy, sy
+            a[2, 0], a[2, 1], a[2, 2] = sx, sy, sw
+            b[0], b[1], b[2] = sxz, syz, sz
+            amax = 0.0
+            for p in range(3):
+                for q in range(3):
+                    amax = max(amax, abs(a[p, q]))
+            reg = 1e-9 * (1.0 + amax)
+            for p in range(3):
+                a[p, p] += reg
+            p0, p1, p2 = _solve3(a, b)
+            cx = p0 / 2.0
+            cy = p1 / 2.0
+            r = math.sqrt(max(p2 + cx * cx + cy * cy, 0.0))
+            for j in range(m):
+                res[j] = abs(math.hypot(xs[j] - cx, ys[j] - cy) - r)
+            if it == 0:
+                # The first fit is pulled by outliers: keep its best 75 % before the MAD rule.
+                nv = 0
+                for j in range(m):
+                    if valid[i, j]:
+                        buf[nv] = res[j]
+                        nv += 1
+                k = min(max(int(0.75 * cnt) - 1, 0), m - 1)
+                if k < nv:
+                    thresh = np.sort(buf[:nv])[k]
+                else:
+                    thresh = np.inf
+            else:
+                mad = _masked_median_row(res, inl, buf)
+                thresh = max(0.5, 3.0 * 1.4826 * mad)
+            for j in range(m):
+                inl[j] = valid[i, j] and res[j] <= thresh
+        # Gauss-Newton on the geometric distance (the algebraic fit is slightly biased on arcs).
+        for _ in range(gn_steps):
+            s00 = s01 = s02 = s11 = s12 = s22 = 0.0
+            r0 = r1 = r2 = 0.0
+            n_in = 0
+            for j in range(m):
+                if inl[j]:
+                    dx = xs[j] - cx
+                    dy = ys[j] - cy
+                    dd = max(math.hypot(dx, dy), 1e-9)
+                    rj = dd - r
+                    jx = -dx / dd
+                    jy = -dy / dd
+                    s00 += jx * jx
+                    s01 += jx * jy
+                    s02 += jx
+                    s11 += jy * jy
+                    s12 += jy
+                    s22 += 1.0
+                    r0 += jx * rj
+                    r1 += jy * rj
+                    r2 += rj
+                    n_in += 1
+            if n_in >= 3:
+                a[0, 0], a[0, 1], a[0, 2] = s00 + 1e-9, s01, -s02
+                a[1, 0], a[1, 1], a[1, 2] = s01, s11 + 1e-9, -s12
+                a[2, 0], a[2, 1], a[2, 2] = -s02, -s12, s22 + 1e-9
+                b[0], b[1], b[2] = -r0, -r1, r2
+                d0, d1, d2 = _solve3(a, b)
+                cx += d0
+                cy += d1
+                r += d2
+        ss = 0.0
+        n_in = 0
+        for j in range(m):
+            if inl[j]:
+                rj = math.hypot(xs[j] - cx, ys[j] - cy) - r
+                ss += rj * rj
+                n_in += 1
+        out_rms[i] = math.sqrt(ss / max(n_in, 1))
+        out_x[i] = cx + ox
+        out_y[i] = cy + oy
+        out_r[i] = r
+    return out_x, out_y, out_r, inl_all, out_rms
+
+
+@njit(cache=True, nogil=True)
+def moment_refine(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    scale: float,
+    cu: np.ndarray,
+    cv: np.ndarray,
+    r: np.ndarray,
+    inner: float,
+    outer: float,
+    b_band: float,
+    g_band: float,
+    n_sectors: int,
+    max_shift: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """First moment of each ball's unmixed coverage; see markers._moment_refine.
+
+    Returns centre u, v, radius (n,) and ok (n,) (False: left to the edge fit).
+    """
+    h_img, w_img = arr.shape[0], arr.shape[1]
+    n = cu.shape[0]
+    c0_, c1_, c2_ = ch[0], ch[1], ch[2]
+    sc = _F32(scale)
+    do_scale = scale != 1.0
+    rmax = 0.0
+    for i in range(n):
+        rmax = max(rmax, r[i])
+    big = math.ceil(rmax + outer + g_band + 1.0)
+    side = 2 * big + 1
+    mu = np.full(n, np.nan)
+    mv = np.full(n, np.nan)
+    mr = np.full(n, np.nan)
+    ok = np.zeros(n, np.bool_)
+    cnt_b = np.empty(n_sectors)
+    cnt_g = np.empty(n_sectors)
+    sum_b = np.empty((n_sectors, 3))
+    sum_g = np.empty((n_sectors, 3))
+    # Ring pixels of one ball: position, sector, class (0 ball side, 1 edge ring, 2 ground), rgb.
+    cap = side * side
+    rpx = np.empty(cap)
+    rpy = np.empty(cap)
+    rsec = np.empty(cap, np.intp)
+    rcls = np.empty(cap, np.intp)
+    rrgb = np.empty((cap, 3), np.float32)
+    two_pi = 2.0 * math.pi
+    for i in range(n):
+        bx = np.rint(cu[i])
+        by = np.rint(cv[i])
+        ri = r[i]
+        core_r2 = (ri - inner) ** 2
+        ring_lo2 = (ri - inner - b_band) ** 2
+        ring_hi2 = (ri + outer + g_band) ** 2
+        c0 = 0.0
+        cxs = 0.0
+        cys = 0.0
+        n_ring = 0
+        inside_img = True
+        for iy in range(side):
+            offy = float(iy - big)
+            ddy = (by - cv[i]) + offy
+            for ix in range(side):
+                offx = float(ix - big)
+                ddx = (bx - cu[i]) + offx
+                rho2 = ddy * ddy + ddx * ddx
+                if rho2 <= core_r2:
+                    c0 += 1.0
+                    cxs += offx
+                    cys += offy
+                if rho2 > ring_lo2 and rho2 <= ring_hi2:
+                    px = bx + offx
+                    py = by + offy
+                    if px < 0 or px > w_img - 1 or py < 0 or py > h_img - 1:
+                        inside_img = False
+                        continue
+                    rho = math.sqrt(rho2)
+                    sec = int((math.atan2(py - cv[i], px - cu[i]) + math.pi) * (n_sectors / two_pi))
+                    rsec[n_ring] = min(max(sec, 0), n_sectors - 1)
+                    if rho < ri - inner:
+                        rcls[n_ring] = 0
+                    elif rho > ri + outer:
+                        rcls[n_ring] = 2
+                    else:
+                        rcls[n_ring] = 1
+                    rpx[n_ring] = px
+                    rpy[n_ring] = py
+                    yi = int(py)
+                    xi = int(px)
+                    rv = _F32(arr[yi, xi, c0_])
+                    gv = _F32(arr[yi, xi, c1_])
+                    bv = _F32(arr[yi, xi, c2_])
+                    if do_scale:
+                        rv *= sc
+                        gv *= sc
+                        bv *= sc
+                    rrgb[n_ring, 0] = rv
+                    rrgb[n_ring, 1] = gv
+                    rrgb[n_ring, 2] = bv
+                    n_ring += 1
+        if not inside_img:
+            continue
+        cx = cxs + c0 * bx
+        cy = cys + c0 * by
+        cnt_b[:] = 0.0
+        cnt_g[:] = 0.0
+        sum_b[:] = 0.0
+        sum_g[:] = 0.0
+        for q in range(n_ring):
+            sct = rsec[q]
+            if rcls[q] == 0:
+                cnt_b[sct] += 1.0
+                for c in range(3):
+                    sum_b[sct, c] += float(rrgb[q, c])
+            elif rcls[q] == 2:
+                cnt_g[sct] += 1.0
+                for c in range(3):
+                    sum_g[sct, c] += float(rrgb[q, c])
+        good = True
+        for sct in range(n_sectors):
+            if cnt_b[sct] <= 0 or cnt_g[sct] <= 0:
+                good = False
+            nb2 = 0.0
+            ng2 = 0.0
+            for c in range(3):
+                sum_b[sct, c] /= max(cnt_b[sct], 1.0)
+                sum_g[sct, c] /= max(cnt_g[sct], 1.0)
+                nb2 += sum_b[sct, c] ** 2
+                ng2 += sum_g[sct, c] ** 2
+            # A marker-coloured ground sector (a touching ball) would add its mass: leave those.
+            nb = max(math.sqrt(nb2), 1e-6)
+            ng = max(math.sqrt(ng2), 1e-6)
+            cos_bg = 0.0
+            for c in range(3):
+                cos_bg += (sum_b[sct, c] / nb) * (sum_g[sct, c] / ng)
+            if not cos_bg < 0.97:
+                good = False
+        if not good:
+            continue
+        # Edge ring: p = alpha * B + (1 - alpha) * G with the sector's B and G (least squares).
+        a0 = 0.0
+        ax = 0.0
+        ay = 0.0
+        for q in range(n_ring):
+            if rcls[q] != 1:
+                continue
+            sct = rsec[q]
+            num = 0.0
+            den = 0.0
+            for c in range(3):
+                dc = sum_b[sct, c] - sum_g[sct, c]
+                num += (float(rrgb[q, c]) - sum_g[sct, c]) * dc
+                den += dc * dc
+            alpha = min(max(num / max(den, 1e-6), -0.5), 1.5)
+            a0 += alpha
+            ax += alpha * rpx[q]
+            ay += alpha * rpy[q]
+        m0 = c0 + a0
+        u = (cx + ax) / max(m0, 1e-9)
+        v = (cy + ay) / max(m0, 1e-9)
+        rad = math.sqrt(max(m0, 0.0) / math.pi)
+        mu[i] = u
+        mv[i] = v
+        mr[i] = rad
+        ok[i] = (
+            m0 > 0
+            and math.hypot(u - cu[i], v - cv[i]) < max_shift
+            and abs(rad - ri) < max_shift + 0.2
+        )
+    return mu, mv, mr, ok
