@@ -548,3 +548,59 @@ def moment_refine(
             and abs(rad - ri) < max_shift + 0.2
         )
     return mu, mv, mr, ok
+
+
+@njit(cache=True, nogil=True)
+def marker_mask(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    y0: int,
+    y1: int,
+    x0: int,
+    x1: int,
+    step: int,
+    swap: bool,
+    sdiv: np.ndarray,
+    hdiv: np.ndarray,
+    hue_ok: np.ndarray,
+    sat_ok: np.ndarray,
+    val_ok: np.ndarray,
+) -> np.ndarray:
+    """255 where 8-bit pixel (y0 + i * step, x0 + j * step) passes the marker's HSV test, else 0.
+
+    The HSV values are OpenCV's ``COLOR_RGB2HSV_FULL`` for 8-bit input (the same integer
+    arithmetic and tables; R and B swapped with ``swap``, i.e. ``COLOR_BGR2HSV_FULL``), so the
+    mask equals ``cv2.inRange`` on ``cv2.cvtColor`` of the subsampled crop; hue_ok, sat_ok,
+    val_ok (256,) are the per-channel acceptance tables. The frame is read in place: only the
+    sampled pixels are touched.
+    """
+    rows = (y1 - y0 + step - 1) // step
+    cols = (x1 - x0 + step - 1) // step
+    out = np.zeros((rows, cols), np.uint8)
+    c0, c1, c2 = ch[0], ch[1], ch[2]
+    if swap:
+        c0, c2 = c2, c0
+    for i in range(rows):
+        row = arr[y0 + i * step]
+        o = out[i]
+        for j in range(cols):
+            x = x0 + j * step
+            r = np.int64(row[x, c0])
+            g = np.int64(row[x, c1])
+            b = np.int64(row[x, c2])
+            v = max(b, g, r)
+            diff = v - min(b, g, r)
+            s = (diff * sdiv[v] + 2048) >> 12
+            if val_ok[v] and sat_ok[s]:
+                if v == r:
+                    h = g - b
+                elif v == g:
+                    h = b - r + 2 * diff
+                else:
+                    h = r - g + 4 * diff
+                h = (h * hdiv[diff] + 2048) >> 12
+                if h < 0:
+                    h += 256
+                if hue_ok[min(h, 255)]:
+                    o[j] = 255
+    return out

@@ -24,6 +24,7 @@ u right, v down). RGBA, 16-bit and ``channel_order="bgr"`` are accepted as well.
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -310,13 +311,53 @@ def _hue_swap(calibration: MarkerCalibration) -> bool:
 
 def _marker_mask(rgb8: NDArray[Any], calibration: MarkerCalibration) -> NDArray[Any]:
     """255 where the hue and saturation match the marker (brightness-free, so shadows pass)."""
-    swap = _hue_swap(calibration)
-    hsv = _hsv_full(rgb8, swap)
+    return _marker_mask_hsv(_hsv_full(rgb8, _hue_swap(calibration)), calibration)
+
+
+def _hsv_tables() -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """OpenCV's 8-bit HSV_FULL division tables (saturation 255/v, hue 256/(6 diff), 12-bit)."""
+    i = np.arange(1, 256, dtype=np.float64)
+    sdiv = np.zeros(256, np.int64)
+    hdiv = np.zeros(256, np.int64)
+    sdiv[1:] = np.rint((255 << 12) / i)
+    hdiv[1:] = np.rint((256 << 12) / (6.0 * i))
+    return sdiv, hdiv
+
+
+_SDIV, _HDIV = _hsv_tables()
+
+
+@functools.lru_cache(maxsize=16)
+def _mask_tables(
+    calibration: MarkerCalibration,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Per-channel acceptance tables (256,) of _marker_mask's cv2.inRange test, from inRange.
+
+    Cached per calibration (read-only arrays): building them costs more than a small mask.
+    """
+    ramp = np.repeat(np.arange(256, dtype=np.uint8)[:, None, None], 3, axis=2)
+    full = np.zeros((256, 1, 3), np.uint8)
+    full[:] = 255
+    hue = _marker_mask_hsv(np.where(np.arange(3) == 0, ramp, full), calibration)
+    sat = _marker_mask_hsv(np.where(np.arange(3) == 1, ramp, full), calibration, any_hue=True)
+    val = _marker_mask_hsv(np.where(np.arange(3) == 2, ramp, full), calibration, any_hue=True)
+    tables = (hue.ravel() > 0, sat.ravel() > 0, val.ravel() > 0)
+    for t in tables:
+        t.flags.writeable = False
+    return tables
+
+
+def _marker_mask_hsv(
+    hsv: NDArray[Any], calibration: MarkerCalibration, *, any_hue: bool = False
+) -> NDArray[Any]:
+    """_marker_mask's inRange test on an HSV_FULL (swapped for reds) image."""
     h = calibration.hue_full
-    if swap:
+    if _hue_swap(calibration):
         h = (256.0 * 240.0 / 360.0 - h) % 256.0
     lo = h - calibration.hue_tol
     hi = h + calibration.hue_tol
+    if any_hue:
+        lo, hi = 0.0, 255.0
     s_min = calibration.saturation_min
     v_min = calibration.value_min
     if lo < 0 or hi > 255:  # only for hues near 64 deg * k; split the range
@@ -325,6 +366,38 @@ def _marker_mask(rgb8: NDArray[Any], calibration: MarkerCalibration) -> NDArray[
         m2 = cv2.inRange(hsv, (lo2, s_min, v_min), (hi2, 255, 255))
         return cv2.bitwise_or(m1, m2)
     return cv2.inRange(hsv, (lo, s_min, v_min), (hi, 255, 255))
+
+
+def _view_mask(
+    view: _View,
+    calibration: MarkerCalibration,
+    box: tuple[int, int, int, int] | None = None,
+    step: int = 1,
+) -> NDArray[np.uint8]:
+    """_marker_mask of every step-th pixel of the view inside box (x0, y0, x1, y1), in place."""
+    x0, y0, x1, y1 = box if box is not None else (0, 0, view.width, view.height)
+    hue_ok, sat_ok, val_ok = _mask_tables(calibration)
+    arr = view.array
+    ch = np.asarray(view.rgb_index, np.intp)
+    if arr.dtype != np.uint8:  # the kernel reads 8-bit pixels: convert just the samples
+        arr = view.rgb8(arr[y0:y1:step, x0:x1:step])
+        ch = np.arange(3, dtype=np.intp)
+        x0, y0, x1, y1, step = 0, 0, arr.shape[1], arr.shape[0], 1
+    return _kernels.marker_mask(  # type: ignore[no-any-return]
+        arr,
+        ch,
+        int(y0),
+        int(y1),
+        int(x0),
+        int(x1),
+        int(step),
+        _hue_swap(calibration),
+        _SDIV,
+        _HDIV,
+        hue_ok,
+        sat_ok,
+        val_ok,
+    )
 
 
 def _hsv_of_rgb(rgb: ArrayLike) -> tuple[float, float, float]:
@@ -858,8 +931,7 @@ class _Candidates:
 
 def _detect_default(view: _View, cal: MarkerCalibration, p: DetectionParams) -> list[Marker]:
     s = p.coarse_stride()
-    sub = _subsample(view, s)
-    mask = _marker_mask(sub, cal)
+    mask = _view_mask(view, cal, step=s)
     st, ce = _region_stats(mask, 0.25 * math.pi * (p.min_radius_px / s) ** 2 - 1.0)
     if st.shape[0] == 0:
         return []
@@ -943,26 +1015,6 @@ def _region_stats(
     return np.array([r[2] for r in rows], float), np.array([r[3] for r in rows], float)
 
 
-def _subsample(view: _View, s: int) -> NDArray[Any]:
-    """RGB uint8 image of every s-th pixel in both directions (pixel (i, j) <- (i*s, j*s))."""
-    arr = view.array
-    plain = arr.dtype == np.uint8 and arr.shape[2] == 3 and view.rgb_index == (0, 1, 2)
-    if s == 1:
-        return np.ascontiguousarray(arr) if plain else view.rgb8(arr)
-    if (
-        arr.dtype == np.uint8
-        and arr.shape[2] == 3
-        and arr.flags.c_contiguous
-        and view.height % s == 0
-        and view.width % s == 0
-    ):
-        # Nearest-neighbour resize by an exact integer factor picks source pixel i*s and reads
-        # only every s-th row: the cheapest strided subsample.
-        sub = cv2.resize(arr, (view.width // s, view.height // s), interpolation=cv2.INTER_NEAREST)
-        return sub if plain else np.ascontiguousarray(sub[..., ::-1])
-    return view.rgb8(arr[::s, ::s])
-
-
 def _dedupe(markers: list[Marker]) -> list[Marker]:
     markers = sorted(markers, key=lambda m: -m.score)
     out: list[Marker] = []
@@ -989,8 +1041,7 @@ def _split_regions(
         y0 = max(0, int(y * s) - pad)
         x1 = min(view.width, int((x + w) * s) + pad)
         y1 = min(view.height, int((y + h) * s) + pad)
-        crop = view.rgb8(view.array[y0:y1, x0:x1])
-        m = _marker_mask(crop, cal)
+        m: NDArray[Any] = _view_mask(view, cal, (x0, y0, x1, y1))
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
         m = _fill_holes(m)
         dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
