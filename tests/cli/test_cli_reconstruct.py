@@ -85,6 +85,9 @@ def test_json_report_on_small_orbit(small_run: Path, capsys: pytest.CaptureFixtu
 
 
 def test_summary_text(small_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The flight wrote report.html; the reconstruction adds its section and keeps the rest.
+    flight_page = "<!doctype html><html><body><h1>Flight report: run</h1><p>flown</p>"
+    (small_run / "report.html").write_text(flight_page + "</body></html>", encoding="utf-8")
     code = main(
         ["reconstruct", str(small_run), "--matcher", "exhaustive", "--max-features", "1200"]
     )
@@ -93,3 +96,8 @@ def test_summary_text(small_run: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "Reconstruction complete: 16/16 images registered, 1 model(s)" in out
     assert "camera centres: RMSE" in out
     assert "colmap/cloud.ply" in out
+    page = (small_run / "report.html").read_text(encoding="utf-8")
+    assert page.startswith(flight_page) and page.endswith("</body></html>")
+    assert page.count("<!-- orbitscan:reconstruction -->") == 1
+    assert "Reconstruction (COLMAP): complete" in page
+    assert "<td>16 / 16</td>" in page

@@ -19,9 +19,11 @@ from orbitscan.core.frames import world_from_camera
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.io.dataset import DatasetWriter
 from orbitscan.io.reconstruct import (
+    ReconstructionReport,
     ReconstructParams,
     align_similarity,
     find_images,
+    name_ranges,
     orbit_pairs,
     read_focal_prior,
     reconstruct_run,
@@ -61,10 +63,16 @@ def _noise_texture(size: int, seed: int) -> np.ndarray:
 
 
 def make_orbit_run(
-    run_dir: Path, *, n_images: int = 16, radius_m: float = 3.0, height_m: float = 2.0
+    run_dir: Path,
+    *,
+    n_images: int = 16,
+    radius_m: float = 3.0,
+    height_m: float = 2.0,
+    plain_ground: bool = False,
 ) -> Path:
-    """Render an orbit around a textured box on textured ground and write it as a dataset with
-    ground truth (poses.csv truth columns, truth/object.ply)."""
+    """Render an orbit around a textured box on textured ground (``plain_ground``: one flat
+    grey, nothing to match on it) and write it as a dataset with ground truth (poses.csv truth
+    columns, truth/object.ply)."""
     import mujoco
     import trimesh
     from PIL import Image
@@ -83,12 +91,17 @@ def make_orbit_run(
     Image.fromarray(faces).save(assets / "obj.png")
     Image.fromarray(_noise_texture(1024, 2)).save(assets / "gnd.png")
     bx, by, bz = BOX_HALF
+    gnd_material = (
+        '<material name="m_gnd" rgba="0.5 0.5 0.5 1" specular="0"/>'
+        if plain_ground
+        else '<material name="m_gnd" texture="t_gnd" texrepeat="1 1" specular="0"/>'
+    )
     xml = f"""<mujoco><asset>
 <texture name="t_obj" type="cube" file="{assets / "obj.png"}" gridsize="3 4"
  gridlayout=".U..LFRB.D.."/>
 <texture name="t_gnd" type="2d" file="{assets / "gnd.png"}"/>
 <material name="m_obj" texture="t_obj" specular="0" shininess="0"/>
-<material name="m_gnd" texture="t_gnd" texrepeat="1 1" specular="0"/>
+{gnd_material}
 </asset>
 <visual><global offwidth="{w}" offheight="{h}"/>
 <headlight ambient="0.6 0.6 0.6" diffuse="0 0 0" specular="0 0 0"/></visual>
@@ -199,6 +212,19 @@ def test_small_orbit_registers_and_aligns(orbit_run: Path) -> None:
     rec = pycolmap.Reconstruction()
     rec.read_binary(str(orbit_run / report.outputs["model"]))
     assert rec.num_reg_images() == 16
+    # The saved model holds exactly the points the report counts, and each obeys the rule.
+    assert report.points == rec.num_points3D() < report.points_mapped
+    centres = {i: np.asarray(rec.image(i).projection_center()) for i in rec.reg_image_ids()}
+    for p in rec.points3D.values():
+        assert p.track.length() >= report.min_track_length == 3
+        assert p.error <= report.max_point_error_px == 1.0
+        rays = np.array([centres[e.image_id] - p.xyz for e in p.track.elements])
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        widest = math.degrees(math.acos(float(np.clip((rays @ rays.T).min(), -1.0, 1.0))))
+        assert widest >= report.min_tri_angle_deg - 1e-6
+    assert report.accuracy_frac_within_1cm_mapped is not None
+    assert report.object_points_mapped is not None
+    assert report.object_points_mapped >= report.object_points
     ply = (colmap / "cloud.ply").read_bytes()
     assert ply.startswith(b"ply\n") and f"element vertex {report.points}".encode() in ply
     assert (colmap / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -225,6 +251,59 @@ def test_dropped_images_are_named(orbit_run: Path, tmp_path: Path) -> None:
     assert any("IMG_0017.jpg" in p for p in report.problems)
     assert report.suggestions
     assert report.camera_rmse_m is None  # no poses.csv copied: no truth
+
+
+@pytest.fixture(scope="module")
+def plain_orbit_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_orbit_run(tmp_path_factory.mktemp("plain"), n_images=32, plain_ground=True)
+
+
+def test_orbit_with_gaps_splits_and_says_so(plain_orbit_run: Path, tmp_path: Path) -> None:
+    """Only the box can be matched (the ground is plain: the textured ground of ``orbit_run``
+    links even opposite views). The whole 32-image orbit makes one model; two arcs of 7 images
+    on opposite corners of the box (the rest of the orbit missing) see different faces, so
+    COLMAP makes two models, and the report names both groups and what to do."""
+    import shutil
+
+    params = ReconstructParams(max_num_features=1500, overlap=3)
+    whole = reconstruct_run(plain_orbit_run, params)
+    assert whole and whole.model_sizes == [32], whole.problems
+    run = tmp_path / "gappy"
+    (run / "images").mkdir(parents=True)
+    kept = [f"IMG_{i:04d}.jpg" for i in (*range(2, 9), *range(18, 25))]
+    for name in kept:
+        shutil.copy(plain_orbit_run / "images" / name, run / "images" / name)
+    shutil.copy(plain_orbit_run / "poses.csv", run / "poses.csv")
+    shutil.copytree(plain_orbit_run / "truth", run / "truth")
+    (run / "report.html").write_text("<html><body><h1>flight</h1></body></html>")
+    report = reconstruct_run(run, params)
+    assert not report
+    assert report.models == 2, report.problems
+    arcs = [set(kept[:7]), set(kept[7:])]
+    main_first = report.model_images[0][0].split("-")[0]
+    main_arc = next(arc for arc in arcs if main_first in arc)
+    assert all(size >= 3 for size in report.model_sizes)
+    # Each model lies within one arc, and the main one is what counts as registered.
+    for ranges, size in zip(report.model_images, report.model_sizes, strict=True):
+        first, last = ranges[0].split("-")[0], ranges[-1].split("-")[-1]
+        assert any({first, last} <= arc for arc in arcs), ranges
+        ends = [(r.split("-")[0], r.split("-")[-1]) for r in ranges]
+        assert sum(int(b[4:8]) - int(a[4:8]) + 1 for a, b in ends) == size
+    assert report.images_registered == report.model_sizes[0]
+    assert set(report.unregistered) >= (arcs[0] | arcs[1]) - main_arc
+    split = next(p for p in report.problems if "split into 2 separate models" in p)
+    for ranges in report.model_images:
+        assert all(r in split for r in ranges)
+    missing = next(p for p in report.problems if "not in the main model" in p)
+    assert name_ranges(report.unregistered) == missing.split(": ", 1)[1].split(" (")[0].split(", ")
+    assert any("more photos per round" in s and "slower" in s for s in report.suggestions)
+    # The main model is still measured against the truth, and the run's page says what failed.
+    assert report.camera_rmse_m is not None
+    page = (run / "report.html").read_text()
+    assert "Reconstruction (COLMAP): incomplete" in page
+    assert "split into 2 separate models" in page
+    saved = json.loads((run / "colmap" / "report.json").read_text())
+    assert saved["models"] == 2 and saved["unregistered"] == report.unregistered
 
 
 def test_no_images(tmp_path: Path) -> None:
@@ -383,3 +462,61 @@ def test_sim_sculpture_orbit(tmp_path: Path) -> None:
     assert report.object_points is not None and report.object_points > 50
     assert report.median_point_error_m is not None and report.median_point_error_m < 0.01
     assert report.accuracy_frac_within_1cm is not None and report.accuracy_frac_within_1cm > 0.5
+
+
+def _fake_report(registered: int = 12, **kw: object) -> ReconstructionReport:
+    fields: dict[str, object] = dict(
+        images_total=12,
+        images_registered=registered,
+        models=1,
+        model_sizes=[registered],
+        unregistered=[],
+        reprojection_error_px=0.5,
+        points=1000,
+        mean_track_length=4.0,
+        wall_s=10.0,
+        stage_wall_s={"features": 1.0},
+        matcher="sequential",
+        pairs=48,
+        focal_prior_px=900.0,
+        focal_px=900.0,
+        problems=[],
+        suggestions=[],
+    )
+    fields.update(kw)
+    return ReconstructionReport(**fields)  # type: ignore[arg-type]
+
+
+def test_section_embedded_in_run_report(tmp_path: Path) -> None:
+    from orbitscan.io.recon_report import SECTION_BEGIN, SECTION_END, embed_in_run_report
+
+    page = tmp_path / "report.html"
+    head = "<!doctype html><html><body><h1>Flight report</h1><table><tr><td>x</td></tr></table>"
+    page.write_text(head + "</body></html>", encoding="utf-8")
+    assert embed_in_run_report(page, _fake_report(points=1234))
+    text = page.read_text(encoding="utf-8")
+    assert text.startswith(head)  # the flight report is kept as written
+    assert text.endswith("</body></html>")
+    assert text.count(SECTION_BEGIN) == 1 and text.count(SECTION_END) == 1
+    assert text.index(SECTION_BEGIN) < text.index('id="reconstruction"') < text.index(SECTION_END)
+    assert "<td>1234</td>" in text
+    # A second reconstruction replaces the section instead of adding one.
+    assert embed_in_run_report(page, _fake_report(points=777, registered=9))
+    again = page.read_text(encoding="utf-8")
+    assert again.startswith(head) and again.endswith("</body></html>")
+    assert again.count(SECTION_BEGIN) == 1 and again.count('id="reconstruction"') == 1
+    assert "<td>777</td>" in again and "<td>1234</td>" not in again
+    assert "incomplete" in again  # 9 of 12 registered
+
+
+def test_section_without_body_tag_or_page(tmp_path: Path) -> None:
+    from orbitscan.io.recon_report import SECTION_BEGIN, embed_in_run_report
+
+    page = tmp_path / "report.html"
+    page.write_text("<h1>partial page</h1>", encoding="utf-8")
+    assert embed_in_run_report(page, _fake_report())
+    text = page.read_text(encoding="utf-8")
+    assert text.startswith("<h1>partial page</h1>\n" + SECTION_BEGIN)
+    missing = tmp_path / "none" / "report.html"
+    assert not embed_in_run_report(missing, _fake_report())
+    assert not missing.exists()

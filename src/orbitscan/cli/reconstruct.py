@@ -23,6 +23,7 @@ _STAGES = {
     "features": "SIFT features",
     "matching": "matching pairs",
     "mapping": "mapping (images tried)",
+    "refinement": "point filter + final BA",
     "evaluation": "comparing with truth",
 }
 
@@ -49,11 +50,28 @@ def reconstruct(
         "--refine-focal/--fixed-focal",
         help="Let bundle adjustment change the EXIF focal (unreliable on a single-height orbit).",
     ),
+    max_point_error: float = typer.Option(
+        _DEFAULTS.max_point_error_px,
+        "--max-point-error",
+        help="Keep points whose mean reprojection error is at most this (px).",
+    ),
+    min_tri_angle: float = typer.Option(
+        _DEFAULTS.min_tri_angle_deg,
+        "--min-tri-angle",
+        help="Keep points whose rays meet at this angle or more (deg) for some image pair.",
+    ),
+    min_track_length: int = typer.Option(
+        _DEFAULTS.min_track_length,
+        "--min-track-length",
+        help="Keep points seen in at least this many images.",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the report as one JSON object."),
 ) -> None:
     """Reconstruct RUN with COLMAP (CPU) and write RUN/colmap/: binary model, cloud.ply,
-    preview.png, report.json, report.html. Exit code 1 when not every image registered in one
-    model."""
+    preview.png, report.json, report.html; the reconstruction section also goes into
+    RUN/report.html when the flight wrote one. Every figure counts the points the filter keeps
+    (--max-point-error, --min-tri-angle, --min-track-length). Exit code 1 when not every image
+    registered in one model."""
     from orbitscan.io.reconstruct import ReconstructParams, reconstruct_run
 
     params = ReconstructParams(
@@ -62,6 +80,9 @@ def reconstruct(
         max_num_features=max_features,
         overlap=overlap,
         refine_focal=refine_focal,
+        max_point_error_px=max_point_error,
+        min_tri_angle_deg=min_tri_angle,
+        min_track_length=min_track_length,
     )
     tasks: dict[str, TaskID] = {}
     with Progress(
@@ -97,7 +118,9 @@ def _print_summary(r: object) -> None:
         f"Reconstruction {ok}: {r.images_registered}/{r.images_total} images registered, {r.models} model(s)"
     )
     console.print(
-        f"  reprojection {r.reprojection_error_px:.3f} px, {r.points} points, "
+        f"  reprojection {r.reprojection_error_px:.3f} px, {r.points} points "
+        f"(of {r.points_mapped} mapped; kept: >= {r.min_track_length} images, "
+        f"<= {r.max_point_error_px:g} px, rays >= {r.min_tri_angle_deg:g} deg), "
         f"track length {r.mean_track_length:.2f}, {r.camera_model} camera, {r.wall_s:.1f} s "
         f"({', '.join(f'{k} {v:.1f} s' for k, v in r.stage_wall_s.items())})"
     )
@@ -109,7 +132,14 @@ def _print_summary(r: object) -> None:
     if r.accuracy_frac_within_1cm is not None:
         console.print(
             f"  object points within {100 * r.tolerance_m:g} cm of the true surface: "
-            f"{100 * r.accuracy_frac_within_1cm:.1f} % of {r.object_points}; "
+            f"{100 * r.accuracy_frac_within_1cm:.1f} % of {r.object_points}"
+            + (
+                f" (all mapped: {100 * r.accuracy_frac_within_1cm_mapped:.1f} % of "
+                f"{r.object_points_mapped})"
+                if r.accuracy_frac_within_1cm_mapped is not None
+                else ""
+            )
+            + "; "
             f"surface covered: {100 * (r.completeness_frac or 0):.1f} %"
         )
     for p in r.problems:

@@ -16,7 +16,19 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from orbitscan.io.reconstruct import ReconstructionReport
 
-__all__ = ["write_html_fragment", "write_preview_png"]
+__all__ = [
+    "SECTION_BEGIN",
+    "SECTION_END",
+    "embed_in_run_report",
+    "section_html",
+    "write_html_fragment",
+    "write_preview_png",
+]
+
+# The run's report.html carries the reconstruction between these two comments; a later
+# reconstruction replaces what is between them and leaves the rest of the page alone.
+SECTION_BEGIN = "<!-- orbitscan:reconstruction -->"
+SECTION_END = "<!-- /orbitscan:reconstruction -->"
 
 _MAX_PLOTTED_POINTS = 30_000
 
@@ -99,17 +111,66 @@ def _fmt(v: float | int | None, spec: str, unit: str = "") -> str:
     return f"{v:{spec}}{unit}"
 
 
+def _points_text(r: ReconstructionReport) -> str:
+    """How many points, and which ones every figure counts."""
+    if not r.points_mapped:
+        return str(r.points)
+    rule = f"seen in >= {r.min_track_length} images"
+    if math.isfinite(r.max_point_error_px):
+        rule += f", mean reprojection error <= {r.max_point_error_px:g} px"
+    if r.min_tri_angle_deg > 0:
+        rule += f", rays meeting at >= {r.min_tri_angle_deg:g}°"
+    return f"{r.points} of {r.points_mapped} mapped (kept: {rule}; all figures count these)"
+
+
 def write_html_fragment(path: Path, report: ReconstructionReport) -> None:
+    """Write :func:`section_html` to ``path`` atomically."""
+    _atomic_write(path, section_html(report))
+
+
+def embed_in_run_report(path: Path, report: ReconstructionReport) -> bool:
+    """Put the reconstruction section into the run's ``report.html`` at ``path``: replace what is
+    between :data:`SECTION_BEGIN` and :data:`SECTION_END` when both are there, else insert the
+    delimited section before the last ``</body>`` (or at the end of a page without one).
+    Everything else in the page is kept byte for byte. Returns False (and writes nothing) when
+    ``path`` does not exist: a run without a flight report gets only ``colmap/report.html``."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    page = path.read_text(encoding="utf-8")
+    block = f"{SECTION_BEGIN}\n{section_html(report)}{SECTION_END}"
+    begin = page.find(SECTION_BEGIN)
+    end = page.find(SECTION_END, begin + len(SECTION_BEGIN)) if begin >= 0 else -1
+    if begin >= 0 and end >= 0:
+        page = page[:begin] + block + page[end + len(SECTION_END) :]
+    else:
+        body = page.lower().rfind("</body>")
+        if body >= 0:
+            page = page[:body] + block + "\n" + page[body:]
+        else:
+            page = page + ("" if page.endswith("\n") or not page else "\n") + block + "\n"
+    _atomic_write(path, page)
+    return True
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def section_html(report: ReconstructionReport) -> str:
     """A self-contained ``<section id="reconstruction">``; image links are relative to the run
-    folder (``colmap/preview.png``) so it can be pasted into ``run_dir/report.html``."""
+    folder (``colmap/preview.png``) so that it reads the same inside ``run_dir/report.html``."""
     r = report
     rows = [
         ("Images registered", f"{r.images_registered} / {r.images_total}"),
         ("Models", f"{r.models} {r.model_sizes}" if r.models > 1 else str(r.models)),
         ("Mean reprojection error", _fmt(r.reprojection_error_px, ".3f", " px")),
-        ("3D points", str(r.points)),
+        ("3D points", _points_text(r)),
         ("Mean track length", _fmt(r.mean_track_length, ".2f")),
         ("Camera model", r.camera_model or "—"),
+        ("SIFT", "upright (level gimbal)" if r.sift_upright else "rotation invariant"),
         ("Focal (EXIF prior → final)", f"{r.focal_prior_px:.1f} → {_fmt(r.focal_px, '.1f')} px"),
         ("Matcher / pairs", f"{r.matcher} / {r.pairs}"),
         (
@@ -132,7 +193,14 @@ def write_html_fragment(path: Path, report: ReconstructionReport) -> None:
         rows += [
             (
                 f"Object points within {tol} of the true surface",
-                f"{_fmt(100 * r.accuracy_frac_within_1cm, '.1f', ' %')} of {r.object_points}",
+                f"{_fmt(100 * r.accuracy_frac_within_1cm, '.1f', ' %')} of {r.object_points}"
+                + (
+                    f" (before the point filter: "
+                    f"{_fmt(100 * r.accuracy_frac_within_1cm_mapped, '.1f', ' %')} of "
+                    f"{r.object_points_mapped})"
+                    if r.accuracy_frac_within_1cm_mapped is not None
+                    else ""
+                ),
             ),
             (
                 f"True surface within {tol} of a point",
@@ -171,6 +239,4 @@ def write_html_fragment(path: Path, report: ReconstructionReport) -> None:
         + "</p>"
     )
     parts.append("</section>\n")
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("\n".join(parts), encoding="utf-8")
-    os.replace(tmp, path)
+    return "\n".join(parts)

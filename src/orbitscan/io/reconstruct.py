@@ -32,7 +32,9 @@ __all__ = [
     "Similarity",
     "SurfaceScore",
     "align_similarity",
+    "filter_points",
     "find_images",
+    "name_ranges",
     "read_focal_prior",
     "reconstruct_run",
     "score_against_mesh",
@@ -45,7 +47,8 @@ CAMERA_MODELS = ("auto", "SIMPLE_RADIAL", "RADIAL", "PINHOLE", "OPENCV")
 _SQUARE_PIXEL_TOL = 1e-3  # |fy/fx - 1| below this: one focal length
 IMAGE_SUFFIXES = (".jpg", ".jpeg")
 
-# progress(stage, done, total): stage is "features", "matching", "mapping", "evaluation".
+# progress(stage, done, total): stage is "features", "matching", "mapping", "refinement",
+# "evaluation".
 ProgressFn = Callable[[str, int, int], None]
 
 
@@ -91,6 +94,22 @@ class ReconstructParams:
     # has several heights or pitches.
     refine_focal: bool = False
     camera_model: str = "auto"  # auto: SIMPLE_RADIAL, or OPENCV when EXIF says pixels not square
+    # Upright SIFT (no orientation per keypoint; a stabilised gimbal keeps the horizon level)
+    # saves the second descriptor COLMAP gives ~60 % of the keypoints: on the hard 49-image
+    # sculpture orbit matching took 54 s instead of 91 s, but with 21 % fewer object points
+    # (93.7 % vs 94.2 % within 1 cm after the point filter), and the 16-image 320x240 box orbit
+    # of the tests split into 4 models. Off unless asked for.
+    sift_upright: bool = False
+    # Points kept in the final model (and counted everywhere in the report): seen in at least
+    # ``min_track_length`` images with a mean reprojection error of at most
+    # ``max_point_error_px``; a global bundle adjustment follows the filtering. COLMAP's mapper
+    # itself keeps points up to 4 px and two-view tracks. 0 / inf: keep what the mapper kept.
+    max_point_error_px: float = 1.0
+    min_track_length: int = 3
+    # Rays meeting at a small angle fix a point badly along them: at the ~5 mm per pixel of a
+    # 1600x1200 orbit at 4.5 m, a 0.5 px error becomes ~1 cm in depth below ~15 degrees (three
+    # images 7.5 degrees apart). COLMAP's mapper keeps points down to 1.5 degrees.
+    min_tri_angle_deg: float = 15.0
 
     def __post_init__(self) -> None:
         if self.matcher not in MATCHERS:
@@ -115,6 +134,12 @@ class ReconstructParams:
             raise ValueError(
                 f"camera_model must be one of {', '.join(CAMERA_MODELS)}, got {self.camera_model!r}"
             )
+        if not self.max_point_error_px > 0:
+            raise ValueError(f"max_point_error_px must be > 0, got {self.max_point_error_px}")
+        if not 0.0 <= self.min_tri_angle_deg < 90.0:
+            raise ValueError(f"min_tri_angle_deg must be in [0, 90), got {self.min_tri_angle_deg}")
+        if self.min_track_length < 2:
+            raise ValueError(f"min_track_length must be >= 2 images, got {self.min_track_length}")
         if not self.tolerance_m > 0:
             raise ValueError(f"tolerance_m must be > 0, got {self.tolerance_m}")
 
@@ -264,6 +289,14 @@ class ReconstructionReport:
     suggestions: list[str]
     cloud_frame: str = "colmap"
     camera_model: str = ""
+    sift_upright: bool = False
+    # Points: what the final model keeps (see ReconstructParams.max_point_error_px); every
+    # figure (points, track length, reprojection, accuracy, completeness, cloud.ply) counts these.
+    points_mapped: int = 0  # points the incremental mapper left in the model, before filtering
+    model_images: list[list[str]] = field(default_factory=list)  # per model, ranges of names
+    max_point_error_px: float = float("inf")
+    min_track_length: int = 2
+    min_tri_angle_deg: float = 0.0
     cpu_s: float = 0.0  # process CPU time, all threads: comparable on a shared machine
     camera_rmse_m: float | None = None
     camera_rmse_pct_radius: float | None = None
@@ -273,6 +306,9 @@ class ReconstructionReport:
     completeness_frac: float | None = None
     object_points: int | None = None
     median_point_error_m: float | None = None
+    # The accuracy measure on all points the mapper made (before the point filter), for scale.
+    accuracy_frac_within_1cm_mapped: float | None = None
+    object_points_mapped: int | None = None
     tolerance_m: float = 0.01
     outputs: dict[str, str] = field(default_factory=dict)
 
@@ -485,6 +521,7 @@ def reconstruct_run(
     if first_octave is None:
         first_octave = 0 if seen_px >= 1000 else -1
     extraction.sift.first_octave = first_octave
+    extraction.sift.upright = params.sift_upright
     if params.max_image_size:
         extraction.max_image_size = params.max_image_size
     cx, cy = width / 2.0, height / 2.0  # COLMAP: pixel centres at +0.5
@@ -566,9 +603,29 @@ def reconstruct_run(
     prog("mapping", len(names), len(names))
     stage_s["mapping"] = time.perf_counter() - t0
 
+    # Keep the points that several images agree on, then one more global bundle adjustment.
     t0 = time.perf_counter()
-    report = _evaluate(run_dir, names, models, params, focal, len(pairs), stage_s, prog)
-    report = replace(report, camera_model=model_name)
+    mapped = {k: int(m.num_points3D()) for k, m in models.items()}
+    prog("refinement", 0, len(models))
+    unfiltered = {k: (_centres(m), _points_xyz(m)) for k, m in models.items()}
+    for done, (k, rec) in enumerate(sorted(models.items()), start=1):
+        rule = (params.max_point_error_px, params.min_track_length, params.min_tri_angle_deg)
+        filter_points(rec, *rule)
+        _final_bundle_adjustment(rec, params)
+        filter_points(rec, *rule)  # the adjustment moved points: the rule holds for the output
+        rec.write_binary(str(sparse / str(k)))
+        prog("refinement", done, len(models))
+    stage_s["refinement"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    report = _evaluate(run_dir, names, models, params, focal, len(pairs), stage_s, prog, unfiltered)
+    best = report.outputs.get("model", "")
+    report = replace(
+        report,
+        camera_model=model_name,
+        sift_upright=params.sift_upright,
+        points_mapped=mapped.get(int(best.rsplit("/", 1)[-1]), 0) if best else 0,
+    )
     stage_s["evaluation"] = time.perf_counter() - t0
     wall = time.perf_counter() - t_all
     final = _with_times(report, stage_s, wall, time.process_time() - cpu_all)
@@ -576,9 +633,79 @@ def reconstruct_run(
 
     final.outputs["report_json"] = "colmap/report.json"
     final.outputs["html"] = "colmap/report.html"
+    if (run_dir / "report.html").is_file():
+        final.outputs["run_report"] = "report.html"
     recon_report.write_html_fragment(out / "report.html", final)
+    recon_report.embed_in_run_report(run_dir / "report.html", final)
     (out / "report.json").write_text(json.dumps(_jsonable(final.to_dict()), indent=2) + "\n")
     return final
+
+
+def name_ranges(subset: list[str]) -> list[str]:
+    """Consecutive image names (by their number) joined as ranges, in capture order.
+
+    >>> name_ranges(["IMG_0001.jpg", "IMG_0002.jpg", "IMG_0003.jpg", "IMG_0007.jpg"])
+    ['IMG_0001.jpg-IMG_0003.jpg', 'IMG_0007.jpg']
+    """
+    import re
+
+    def number(name: str) -> int | None:
+        m = re.search(r"(\d+)\D*$", name)
+        return int(m.group(1)) if m else None
+
+    out: list[str] = []
+    run: list[str] = []
+    for name in subset:
+        prev = number(run[-1]) if run else None
+        here = number(name)
+        if run and (prev is None or here is None or here != prev + 1):
+            out.append(run[0] if len(run) == 1 else f"{run[0]}-{run[-1]}")
+            run = []
+        run.append(name)
+    if run:
+        out.append(run[0] if len(run) == 1 else f"{run[0]}-{run[-1]}")
+    return out
+
+
+def filter_points(
+    rec: Any, max_error_px: float, min_track_length: int, min_tri_angle_deg: float = 0.0
+) -> int:
+    """Delete the 3D points of ``rec`` (a ``pycolmap.Reconstruction``) with a mean reprojection
+    error above ``max_error_px``, then (COLMAP's own filters) those whose rays meet at less than
+    ``min_tri_angle_deg`` for every pair of their images, and those seen in fewer than
+    ``min_track_length`` images. Returns how many points were deleted."""
+    import pycolmap
+
+    before = int(rec.num_points3D())
+    for pid in [pid for pid, p in rec.points3D.items() if not p.error <= max_error_px]:
+        rec.delete_point3D(pid)
+    obs = pycolmap.ObservationManager(rec)
+    if min_tri_angle_deg > 0:
+        obs.filter_points3D_with_small_triangulation_angle(
+            min_tri_angle_deg, set(rec.point3D_ids())
+        )
+    obs.filter_points3D_with_short_tracks(min_track_length)
+    return before - int(rec.num_points3D())
+
+
+def _final_bundle_adjustment(rec: Any, params: ReconstructParams) -> None:
+    import pycolmap
+
+    if rec.num_reg_images() < 2 or rec.num_points3D() == 0:
+        return
+    ba = pycolmap.BundleAdjustmentOptions()
+    ba.refine_focal_length = params.refine_focal
+    ba.refine_principal_point = False
+    ba.refine_extra_params = True  # as the mapper's global adjustments
+    ba.print_summary = False
+    ba.ceres.solver_options.num_threads = params.num_threads
+    config = pycolmap.BundleAdjustmentConfig()
+    for image_id in rec.reg_image_ids():
+        config.add_image(image_id)
+    config.fix_gauge(pycolmap.BundleAdjustmentGauge.TWO_CAMS_FROM_WORLD)
+    # The adjuster itself, not pycolmap.bundle_adjustment(), which logs a heading at INFO level.
+    pycolmap.create_default_bundle_adjuster(ba, config, rec).solve()
+    rec.update_point_3d_errors()
 
 
 def _with_times(
@@ -610,6 +737,7 @@ def _evaluate(
     n_pairs: int,
     stage_s: dict[str, float],
     prog: ProgressFn,
+    unfiltered: dict[int, tuple[dict[str, NDArray[np.float64]], NDArray[np.float64]]] | None = None,
 ) -> ReconstructionReport:
     from orbitscan.io import recon_report
 
@@ -650,19 +778,30 @@ def _evaluate(
     best_idx, rec = ordered[0]
     reg_names = {rec.image(i).name for i in rec.reg_image_ids()}
     unregistered = [n for n in names if n not in reg_names]
+    in_model = {k: {rec_k.image(i).name for i in rec_k.reg_image_ids()} for k, rec_k in ordered}
+    model_images = [name_ranges([n for n in names if n in in_model[k]]) for k, _ in ordered]
     if len(ordered) > 1:
+        groups = "; ".join(
+            f"sparse/{k}{' (main)' if k == best_idx else ''}: {', '.join(r)} "
+            f"({len(in_model[k])} images)"
+            for (k, _), r in zip(ordered, model_images, strict=True)
+        )
         problems.append(
-            f"the images split into {len(ordered)} models of sizes {model_sizes}; "
-            f"figures below are for the largest (sparse/{best_idx})"
+            f"the orbit split into {len(ordered)} separate models ({groups}); the models do "
+            f"not share a frame, so the figures below are for the largest, sparse/{best_idx}"
         )
         suggestions.append(
-            "add overlap between the groups (more photos per orbit, or a slower orbit) "
-            "or rerun with --matcher exhaustive"
+            "the gaps between those groups had too little overlap or too many blurred images: "
+            "fly that part again with more photos per round (smaller step), slower, or with a "
+            "shorter exposure; or rerun with --matcher exhaustive to look for links between the "
+            "groups"
         )
     if unregistered:
-        shown = ", ".join(unregistered[:12]) + (" ..." if len(unregistered) > 12 else "")
+        nowhere = [n for n in unregistered if not any(n in v for v in in_model.values())]
         problems.append(
-            f"{len(unregistered)} of {len(names)} images not in the main model: {shown}"
+            f"{len(unregistered)} of {len(names)} images not in the main model: "
+            + ", ".join(name_ranges(unregistered))
+            + (f" ({len(nowhere)} of them in no model at all)" if nowhere else "")
         )
         suggestions.append(
             "look at those images for blur, over/under exposure or too little overlap with their "
@@ -676,9 +815,7 @@ def _evaluate(
     truth = _read_truth(run_dir)
     estimates = _read_estimates(run_dir)
     target = truth or estimates
-    centres = {
-        rec.image(i).name: np.asarray(rec.image(i).projection_center()) for i in rec.reg_image_ids()
-    }
+    centres = _centres(rec)
     common = [n for n in names if n in centres and n in target]
     sim = (
         align_similarity(
@@ -742,6 +879,27 @@ def _evaluate(
                 object_points=score.object_points,
                 median_point_error_m=score.median_error_m,
             )
+            if unfiltered and best_idx in unfiltered:
+                # The same measure on every point the mapper made, aligned on its own cameras,
+                # so that the filter's effect is visible.
+                c_u, xyz_u = unfiltered[best_idx]
+                both = [n for n in common if n in c_u]
+                sim_u = align_similarity(
+                    np.array([c_u[n] for n in both]), np.array([truth[n] for n in both])
+                )
+                if sim_u:
+                    raw = score_against_mesh(
+                        sim_u.apply(xyz_u),
+                        mesh,
+                        tolerance_m=params.tolerance_m,
+                        object_margin_m=params.object_margin_m,
+                        ground_clearance_m=params.ground_clearance_m,
+                        seed=params.seed,
+                    )
+                    kw.update(
+                        accuracy_frac_within_1cm_mapped=raw.accuracy_frac,
+                        object_points_mapped=raw.object_points,
+                    )
             if score.object_points == 0:
                 problems.append("no reconstructed point lies on the object")
         else:
@@ -764,6 +922,10 @@ def _evaluate(
         problems=problems,
         suggestions=suggestions,
         cloud_frame=cloud_frame,
+        max_point_error_px=params.max_point_error_px,
+        min_track_length=params.min_track_length,
+        min_tri_angle_deg=params.min_tri_angle_deg,
+        model_images=model_images,
         tolerance_m=params.tolerance_m,
         outputs=outputs,
         **kw,
@@ -771,6 +933,17 @@ def _evaluate(
     recon_report.write_preview_png(out / "preview.png", xyz_world, rgb, cams_world)
     outputs["preview"] = "colmap/preview.png"
     return report
+
+
+def _centres(rec: Any) -> dict[str, NDArray[np.float64]]:
+    """Camera centres of a ``pycolmap.Reconstruction`` by image name (model frame)."""
+    return {
+        rec.image(i).name: np.asarray(rec.image(i).projection_center()) for i in rec.reg_image_ids()
+    }
+
+
+def _points_xyz(rec: Any) -> NDArray[np.float64]:
+    return np.array([p.xyz for p in rec.points3D.values()], dtype=float).reshape(-1, 3)
 
 
 def _load_mesh(run_dir: Path) -> Any:
