@@ -8,8 +8,10 @@ Prints ``name: value unit`` lines per run and a floor check at the end:
   <= 3 % of the standoff, heading error RMS <= 2 deg (gusty scenes included).
 
 The full table (``--full``) is circle/ellipse rings x 8/12 markers x red/orange x wind 0/3/6 m/s
-x sun high/low/backlit; the default is a representative subset that fits a loaded 2-core
-machine. Usage: ``python benchmarks/mission.py [--full] [--only NAME ...] [--keep DIR]``.
+x sun high/low/backlit; ``--cover`` is a covering table in which every level of every factor
+appears and both controllers fly the same scenes; the default is a representative subset that
+fits a loaded 2-core machine.
+Usage: ``python benchmarks/mission.py [--full | --cover] [--only NAME ...] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -58,6 +60,28 @@ def scene_variant(
     return parse_scene(tomli_w.dumps(doc), source=name)
 
 
+# A covering table: every level of every factor (layout, markers, colour, wind, sun) appears in
+# at least one scene, and both controllers fly every scene with the same seed. The paper loop
+# flies the paper's spacing (200 shots, ~14 cm on the 4.5 m orbit); without analysis latency so
+# that the table runs in reasonable time (the 6 s loop floor is the latency-3 line below).
+COVER_SCENES = [
+    # (layout, markers, colour, wind, sun)
+    ("circle", 8, RED, 0.0, "high"),
+    ("ellipse", 12, ORANGE, 3.0, "low"),
+    ("circle", 12, ORANGE, 6.0, "backlit"),
+]
+
+
+def cover_table() -> list[tuple[Any, ...]]:
+    rows = []
+    for layout, count, rgb, wind, sun in COVER_SCENES:
+        rows.append((layout, count, rgb, wind, sun, "servo", 48, 0.0))
+        rows.append((layout, count, rgb, wind, sun, "paper", 200, 0.0))
+    # the paper-scale run with the tablet's analysis time: ~200 images, ~6 s per loop
+    rows.append(("circle", 8, RED, 1.0, "high", "paper", 200, 3.0))
+    return rows
+
+
 SUBSET = [
     # (layout, markers, colour, wind, sun, controller, shots, latency)
     ("circle", 8, RED, 1.0, "high", "servo", 48, 0.0),
@@ -101,11 +125,14 @@ def check(s: dict[str, Any], controller: str, latency: float) -> list[str]:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--full", action="store_true", help="the whole scene table (hours)")
+    ap.add_argument(
+        "--cover", action="store_true", help="every factor level once, both controllers"
+    )
     ap.add_argument("--only", nargs="*", default=None, help="run names to keep (substring)")
     ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
     ap.add_argument("--still", default="800x600", help="still size for the runs")
     args = ap.parse_args()
-    rows = full_table() if args.full else SUBSET
+    rows = full_table() if args.full else cover_table() if args.cover else SUBSET
     still = tuple(int(x) for x in args.still.split("x"))
     out_root = args.keep or Path(tempfile.mkdtemp(prefix="orbitscan-bench-"))
     results = []

@@ -21,6 +21,7 @@ from orbitscan.core.mission import (
     Velocity,
     Warn,
     initial_state,
+    paper_target_alpha,
     servo_speed_m_s,
     step,
 )
@@ -126,9 +127,14 @@ def test_paper_stop_and_go():
     (stick,) = cmds2
     assert stick.yaw < 0 and stick.pitch == stick.roll == 0
     turned = abs(stick.yaw) * stick.duration_s
-    # psi = k_P * (alpha - lead) / gain, the lead aiming half a shift's alpha rise past zero
-    lead = max(-p.alpha_min, min(p.alpha_min, -0.5 * s2.shift_alpha / 0.8))
-    assert turned == pytest.approx(0.8 * abs(s2.alpha - lead) / s2.alpha_gain, rel=1e-6)
+    # psi = k_P * (alpha - target) / gain, the target half a shift's alpha rise below zero,
+    # at most 3/4 of alpha_min; before a measured rise it is the geometry's (gain x L / R)
+    prior = s.alpha_gain * p.step_angle
+    rise = s2.alpha - s.alpha_at_shot
+    assert s2.shift_alpha == pytest.approx(0.7 * prior + 0.3 * rise, rel=1e-6)
+    target = paper_target_alpha(p, s2.shift_alpha)
+    assert target == pytest.approx(-min(0.5 * s2.shift_alpha, 0.75 * p.alpha_min))
+    assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.alpha_gain, rel=1e-6)
     plain = params(controller="paper", shots_per_round=200, paper_lead=False)
     s_plain, _ = step(initial_state(), obs_at(-math.pi / 2), plain)
     _, (stick_plain,) = step(s_plain, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), plain)
@@ -138,6 +144,20 @@ def test_paper_stop_and_go():
     # within 2 deg: no yaw; too near by 0.3 m: move back (pitch < 0)
     s3, cmds3 = step(s, obs_at(-math.pi / 2, radius=4.2, t=10.0), p)
     assert s3.phase == "distance" and cmds3[0].pitch < 0
+
+
+def test_paper_target_alpha_inside_the_band():
+    p = params(controller="paper")
+    amin = p.alpha_min
+    # small rise: half of it below zero, so the next shift lands at +rise/2
+    assert paper_target_alpha(p, 0.5 * amin) == pytest.approx(-0.25 * amin)
+    # a rise wider than the band: capped inside it, so noise does not cross -alpha_min
+    assert paper_target_alpha(p, 3.0 * amin) == pytest.approx(-0.75 * amin)
+    assert paper_target_alpha(p, -1.0) == 0.0  # a falling alpha (odd): aim at zero
+    assert paper_target_alpha(p, float("nan")) == 0.0
+    assert paper_target_alpha(params(controller="paper", paper_lead=False), amin) == 0.0
+    with pytest.raises(ValueError, match="paper_lead_cap"):
+        params(paper_lead_cap=1.5)
 
 
 def test_paper_shift_held_longer_by_the_measured_lag():

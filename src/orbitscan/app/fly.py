@@ -290,21 +290,65 @@ async def _go_to(
 
 
 async def _measure_shift_lag(
-    veh: Vehicle, speed_m_s: float, duration_s: float, *, pairs: int = 3
+    veh: Vehicle,
+    speed_m_s: float,
+    duration_s: float,
+    *,
+    yaw_step: float = 0.0,
+    yaw_rate: float = math.radians(20.0),
+    shifts: int = 2,
+    settle_s: float = 2.0,
 ) -> float:
     """Seconds by which a lateral stick of ``speed_m_s`` for ``duration_s`` falls short.
 
-    ``pairs`` shifts right then left (back to where it started); the lag is ``duration_s`` minus
-    the mean executed displacement over the speed, from the vehicle's own position telemetry
-    (a few pairs: every stick draws its own gain error, and the telemetry has noise).
+    The probe flies the loop's own cycle ``shifts`` times to the right: the shift, ``settle_s``
+    of hover (the analysis), a yaw of ``yaw_step`` counter-clockwise (the heading the orbit
+    turns per shot), hover again; then the mirrored cycle as often to the left (turn back
+    first, then shift), which retraces the way out to the start pose. The lag is ``duration_s`` minus the mean displacement per cycle along the
+    stick's axis over the speed, from the vehicle's own position telemetry after the hover.
+    The first cycle of each direction is not counted (it starts from rest).
+
+    Measured in the simulator (0.14 m shifts at 0.3 m/s, wind 1 m/s): 0.143 m per cycle
+    without the yaw, 0.125 m with it, and 0.142 m for alternating right/left shifts, which is
+    why the probe repeats the loop's cycle instead of alternating single shifts.
     """
+
+    async def position() -> NDArray[np.float64]:
+        # telemetry positions carry a few centimetres of white noise: average half a second
+        samples = []
+        for _ in range(10):
+            samples.append(np.asarray((await veh.telemetry()).position_in_world, float)[:2])
+            await veh.sleep(0.05)
+        return np.mean(samples, axis=0)
+
     moved = []
-    for sign in (1.0, -1.0) * pairs:
-        p0 = np.asarray((await veh.telemetry()).position_in_world, float)[:2]
-        await veh.send_stick(0.0, sign * speed_m_s, 0.0, 0.0, duration_s)
-        p1 = np.asarray((await veh.telemetry()).position_in_world, float)[:2]
-        moved.append(float(np.linalg.norm(p1 - p0)))
+    yaw0 = (await veh.telemetry()).yaw
+
+    async def turn(sign: float) -> None:
+        if yaw_step > 0:  # DJI yaw > 0 is clockwise: a right shift turns counter-clockwise
+            await veh.send_stick(0.0, 0.0, -sign * yaw_rate, 0.0, yaw_step / yaw_rate)
+            await veh.sleep(settle_s)
+
+    for sign in (1.0, -1.0):
+        for k in range(shifts):
+            p0 = await position()
+            if sign < 0:  # the way back turns first, so that it retraces the way out
+                await turn(sign)
+            yaw = (await veh.telemetry()).yaw
+            right = np.array([math.sin(yaw), -math.cos(yaw)])
+            await veh.send_stick(0.0, sign * speed_m_s, 0.0, 0.0, duration_s)
+            await veh.sleep(settle_s)
+            if sign > 0:
+                await turn(sign)
+            p1 = await position()
+            if k > 0:
+                moved.append(float(sign * (p1 - p0) @ right))
+    # back to the start heading (the yaw steps cancel up to their execution errors)
+    dyaw = (yaw0 - (await veh.telemetry()).yaw + math.pi) % (2 * math.pi) - math.pi
+    if abs(dyaw) > math.radians(0.2):
+        await veh.send_stick(0.0, 0.0, -math.copysign(yaw_rate, dyaw), 0.0, abs(dyaw) / yaw_rate)
     lag = duration_s - float(np.mean(moved)) / speed_m_s
+    log.info("shift probe: moved %s m per cycle, lag %.3f s", np.round(moved, 3), lag)
     return min(max(lag, 0.0), duration_s)
 
 
@@ -461,7 +505,14 @@ async def run_flight(
                 cfg.shots_per_round, 1
             )
             roll_opt = float(cfg.mission.get("roll_opt", MissionParams().roll_opt))
-            shift_lag_s = await _measure_shift_lag(veh, roll_opt, spacing / roll_opt)
+            yaw_opt = float(cfg.mission.get("yaw_opt", MissionParams().yaw_opt))
+            shift_lag_s = await _measure_shift_lag(
+                veh,
+                roll_opt,
+                spacing / roll_opt,
+                yaw_step=spacing / standoff,
+                yaw_rate=yaw_opt,
+            )
             flog.write("event", (await veh.telemetry()).t_s, message="shift lag", lag_s=shift_lag_s)
         period = 1.0 / cfg.video_rate_hz
         first = await veh.frame()

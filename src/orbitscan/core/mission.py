@@ -11,6 +11,30 @@ correction psi = k_P * alpha while |alpha| > alpha_min; distance analysis (y_T -
 forward/backward move k_S * dy_T while |dy_T| > 5 % of the image height; capture; lateral shift L.
 All motion through the virtual-stick primitives of Table 1.
 
+Choices in the paper loop (each measured in the simulator, default scene, 200 shots):
+
+- alpha is the image slope of the tangent to the imaged trajectory at the mid-line (§3.3), and
+  the 2 deg threshold is on that slope. The slope responds to a yaw by ``alpha_gain`` =
+  d(alpha)/d(psi) of the view times (1 + D * kappa): yawing also slides the crossing point C
+  along the curved ring. In the default scene (ring 2.5 m, camera 2 m outside it, 34 deg
+  pitch) that is ~1.84, so k_P acts on ``alpha / alpha_gain`` (the yaw error alpha implies),
+  as k_S is scaled by the geometry.
+- A lateral shift has no yaw (Table 1), so every shot needs a yaw of L / R (1.8 deg for 200
+  shots), which alpha shows as a rise of ``alpha_gain * L / R`` (~3.3 deg, measured 3.0-3.4):
+  more than alpha_min. With the threshold on alpha a correction can turn the drone by at most
+  (alpha_min + rise + lead) / alpha_gain, so at this geometry at least ~0.65 corrections per shot
+  are needed even without noise (a Monte Carlo of the loop with the measured noise, ~0.7 deg
+  per frame on alpha, gives ~0.8); "corrections seldom needed" as in the paper is out of reach
+  here, because the ring is small relative to the standoff. The loop therefore aims each
+  correction past zero (``paper_lead``): at ``-rise / 2`` (the centre of the window from which
+  the next shift stays inside the band), capped at ``paper_lead_cap`` x alpha_min so noise does
+  not push it out on the negative side. The rise starts from the geometric prior and is then
+  learnt from the frames before and after each shift (exponential mean).
+- k_P = 0.8 is kept: in a Monte Carlo of the loop with the measured noise it needed the same or
+  fewer corrections than k_P = 1 with the lead (the 20 % short aim absorbs noise).
+- The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
+  the vehicle before the loop (app/fly.py ``_measure_shift_lag``).
+
 ``"servo"``: continuous closed loop at the video frame rate on the metric estimate of
 :func:`orbitscan.core.guidance.estimate_trajectory`: lateral speed for the shot spacing at the
 camera's photo interval (bounded by motion blur), feed-forward yaw rate from the estimated orbit
@@ -63,6 +87,7 @@ __all__ = [
     "Velocity",
     "Warn",
     "initial_state",
+    "paper_target_alpha",
     "servo_speed_m_s",
     "step",
 ]
@@ -142,6 +167,7 @@ class MissionParams:
     k_p: float = 0.8  # paper §3.3
     alpha_model: Literal["tangent", "segment"] = "tangent"  # see guidance.tangent_alpha
     paper_lead: bool = True  # aim corrections past zero by half a shift's alpha rise
+    paper_lead_cap: float = 0.75  # ... but at most this fraction of alpha_min
     scale_k_p: bool = True  # divide k_P by the view's alpha gain, as k_S is scaled (see step)
     dy_min_frac: float = 0.05  # paper §3.4: 5 % of the image height
     k_s_m_per_px: float | None = None  # paper ~0.02 at its geometry; None = from the geometry
@@ -239,6 +265,8 @@ class MissionParams:
             raise ValueError(f"loop_gain must be in (0, 1], got {self.loop_gain}")
         if not 0 <= self.battery_reserve < 1:
             raise ValueError(f"battery_reserve must be in [0, 1), got {self.battery_reserve}")
+        if not 0 <= self.paper_lead_cap <= 1:
+            raise ValueError(f"paper_lead_cap must be in [0, 1], got {self.paper_lead_cap}")
         if not self.shift_learn_shots >= 1 or not self.max_shift_scale >= 1:
             raise ValueError("shift_learn_shots must be >= 1 and max_shift_scale >= 1")
         if not 0 <= self.shift_lag_s < 30:
@@ -620,29 +648,46 @@ def _servo(
     return replace(s, decision=decision), cmds
 
 
+def _spacing(params: MissionParams, s: MissionState) -> float:
+    """The lateral shift L (m): given, or one angular step on the estimated orbit radius."""
+    return params.lateral_step_m or params.step_angle * s.orbit_radius_m
+
+
+def paper_target_alpha(params: MissionParams, shift_alpha: float) -> float:
+    """Where a paper attitude correction aims alpha (rad): ``-min(rise / 2, cap)`` with lead.
+
+    A lateral shift has no yaw (Table 1), so alpha rises by ``shift_alpha`` per shot. Aiming the
+    correction at minus half that rise puts the next shot's alpha as far inside
+    +-alpha_min as the band allows, so the following shift needs no correction either when the
+    rise is below the band width; the cap keeps the aim point inside the band by a margin, so
+    that noise does not push it out (another correction) on the negative side.
+    """
+    if not params.paper_lead or not math.isfinite(shift_alpha):
+        return 0.0
+    return -min(max(0.5 * shift_alpha, 0.0), params.paper_lead_cap * params.alpha_min)
+
+
 def _paper(
     s: MissionState, obs: Observation, params: MissionParams, geom: ViewGeometry
 ) -> tuple[MissionState, list[Command]]:
     alpha = s.alpha
     if s.after_shift and math.isfinite(s.alpha_at_shot) and math.isfinite(alpha):
-        # how much one lateral shift turns alpha (the shift has no yaw, Table 1)
+        # how much one lateral shift turns alpha (the shift has no yaw, Table 1); the prior is
+        # the geometry's: a shift L needs a yaw of L / R, which alpha shows alpha_gain times
         rise = alpha - s.alpha_at_shot
-        mean = rise if not math.isfinite(s.shift_alpha) else 0.7 * s.shift_alpha + 0.3 * rise
-        s = replace(s, shift_alpha=mean)
+        prior = s.alpha_gain * _spacing(params, s) / s.orbit_radius_m
+        mean = prior if not math.isfinite(s.shift_alpha) else s.shift_alpha
+        s = replace(s, shift_alpha=0.7 * mean + 0.3 * rise)
     s = replace(s, after_shift=False)
     if s.phase == "attitude":
-        # k_P acts on the yaw error that alpha implies in this view (alpha / d alpha/d psi);
-        # with lead, a correction aims half a shift's rise past zero, so that the next shift
-        # lands inside +-alpha_min and corrections are needed every other shot, not every one
-        lead = (
-            -0.5 * s.shift_alpha / params.k_p
-            if params.paper_lead and math.isfinite(s.shift_alpha)
-            else 0.0
-        )
-        lead = _clip(lead, params.alpha_min)
+        # the paper's law psi = k_P * alpha (§3.3, eq. 2), triggered by |alpha| > alpha_min on
+        # the image slope; k_P acts on the yaw error alpha implies in this view (alpha divided
+        # by d alpha / d psi, as k_S is scaled by the geometry), and with lead the correction
+        # aims at paper_target_alpha instead of zero
+        target = paper_target_alpha(params, s.shift_alpha)
         psi = 0.0
         if abs(alpha) > params.alpha_min:
-            psi = params.k_p / s.alpha_gain * (alpha - lead)
+            psi = params.k_p / s.alpha_gain * (alpha - target)
         if psi != 0.0 and s.phase_corrections < params.max_corrections:
             stick = Stick(
                 yaw=-math.copysign(params.yaw_opt, psi), duration_s=abs(psi) / params.yaw_opt
@@ -654,7 +699,7 @@ def _paper(
                 decision=f"attitude: alpha {math.degrees(alpha):+.1f} deg -> yaw {math.degrees(psi):+.1f} deg",
             )
             return s, [stick]
-        s = replace(s, phase="distance", phase_corrections=0)
+    s = replace(s, phase="distance", phase_corrections=0)
     # distance analysis on the same frame (paper §3.1.2)
     dy = s.y_t - s.y_t0
     limit = params.dy_min_frac * obs.intrinsics.height_px
@@ -671,7 +716,7 @@ def _paper(
         )
         return s, [stick]
     s = _take_photo(replace(s, phase="attitude", after_shift=True, alpha_at_shot=alpha))
-    spacing = params.lateral_step_m or params.step_angle * s.orbit_radius_m
+    spacing = _spacing(params, s)
     # Table 1's shift is roll_OPT for L / roll_OPT s; when the vehicle executes less than
     # that (lag, brake, wander of its position hold), the round takes more shots than planned.
     # The compass says how far the shots so far went per commanded shift: scale the duration
