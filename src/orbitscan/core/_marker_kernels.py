@@ -393,11 +393,12 @@ def moment_refine(
     b_band: float,
     g_band: float,
     n_sectors: int,
-    max_shift: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """First moment of each ball's unmixed coverage; see markers._moment_refine.
 
-    Returns centre u, v, radius (n,) and ok (n,) (False: left to the edge fit).
+    Returns centre u, v, radius (n,) and ok (n,): False when the window leaves the image, a
+    sector lacks ball or ground pixels or has marker-coloured ground, or the mass is not
+    positive.
     """
     h_img, w_img = arr.shape[0], arr.shape[1]
     n = cu.shape[0]
@@ -517,7 +518,8 @@ def moment_refine(
                 good = False
         if not good:
             continue
-        # Edge ring: p = alpha * B + (1 - alpha) * G with the sector's B and G (least squares).
+        # Edge ring: p = a * B + c * G (least squares in RGB) and alpha = a / (a + c): a pixel
+        # dimmed as a whole (penumbra, shaded ground) keeps its alpha.
         a0 = 0.0
         ax = 0.0
         ay = 0.0
@@ -525,28 +527,34 @@ def moment_refine(
             if rcls[q] != 1:
                 continue
             sct = rsec[q]
-            num = 0.0
-            den = 0.0
+            bb = 0.0
+            gg = 0.0
+            bg = 0.0
+            pb = 0.0
+            pg = 0.0
             for c in range(3):
-                dc = sum_b[sct, c] - sum_g[sct, c]
-                num += (float(rrgb[q, c]) - sum_g[sct, c]) * dc
-                den += dc * dc
-            alpha = min(max(num / max(den, 1e-6), -0.5), 1.5)
+                bc = sum_b[sct, c]
+                gc = sum_g[sct, c]
+                pc = float(rrgb[q, c])
+                bb += bc * bc
+                gg += gc * gc
+                bg += bc * gc
+                pb += pc * bc
+                pg += pc * gc
+            det = max(bb * gg - bg * bg, 1e-6)
+            ca = (gg * pb - bg * pg) / det
+            cg = (bb * pg - bg * pb) / det
+            alpha = min(max(ca / max(ca + cg, 1e-6), -0.5), 1.5)
             a0 += alpha
             ax += alpha * rpx[q]
             ay += alpha * rpy[q]
         m0 = c0 + a0
         u = (cx + ax) / max(m0, 1e-9)
         v = (cy + ay) / max(m0, 1e-9)
-        rad = math.sqrt(max(m0, 0.0) / math.pi)
         mu[i] = u
         mv[i] = v
-        mr[i] = rad
-        ok[i] = (
-            m0 > 0
-            and math.hypot(u - cu[i], v - cv[i]) < max_shift
-            and abs(rad - ri) < max_shift + 0.2
-        )
+        mr[i] = math.sqrt(max(m0, 0.0) / math.pi)
+        ok[i] = m0 > 0
     return mu, mv, mr, ok
 
 

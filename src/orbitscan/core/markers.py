@@ -14,9 +14,11 @@ Two detectors share one calibration (seed paper, Mentasti & Pedersini 2019, sect
   stretch perspective gives a sphere's image (an ellipse elongated away from the image centre,
   bounded for lenses up to ~96 deg diagonal), with a noise allowance for balls under ~6 px; the
   centre is moved from the ellipse centre to the projected ball centre by the same model. The
-  final centre averages that edge fit with the first moment of the ball's coverage, unmixed
-  per sector between the local ball and ground colours (edges suffer from JPEG chroma blocks, the moment from ground texture; the errors are
-  largely independent).
+  final centre of a whole ball is the first moment of its coverage, each edge pixel unmixed
+  between the local ball and ground colours of its sector (edge fits are biased towards the
+  lit side by shading and the ball's cast shadow; the moment is not); the edge fit remains for
+  touching and border-cut balls. The per-candidate loops are compiled with numba
+  (orbitscan.core._marker_kernels).
 
 Images are RGB ``uint8`` arrays of shape (H, W, 3), pixel centres at integer coordinates (OpenCV:
 u right, v down). RGBA, 16-bit and ``channel_order="bgr"`` are accepted as well.
@@ -1130,8 +1132,11 @@ _SPLIT_FILL = 0.68
 _PASS1_RAYS = 32  # coarse edge search; fewer rays place the fine band worse (measured)
 _PASS1_SAMPLES = 28
 _PASS2_SAMPLES = 32  # fine band of +-max(2.5 px, r/4)
-_MOMENT_BLEND = 0.5
-_MOMENT_MAX_SHIFT = 0.8
+_MOMENT_MAX_SHIFT = 0.8  # px from the edge fit: farther moments need a confirming second pass
+_MOMENT_FAR = 1.5  # times max(1 px, r / 10): farther still is not this ball's moment
+_MOMENT_AGREE = 0.3  # px between the two passes
+_CORE_IN = 2.0  # pixels farther inside than r - 2 count 1
+_RING_OUT = 3.5  # pixels farther out than r + 3.5 count 0 (chroma blur + JPEG spread)
 _B_BAND = 2.0
 _G_BAND = 2.5
 _N_SECTORS = 8
@@ -1146,13 +1151,38 @@ def _moment_refine(
     """Centre and radius from the first moment of the ball's coverage, all balls at once.
 
     In each of 8 sectors around the ball the local ground colour G (just outside the edge) and
-    the local ball colour direction B (just inside) are measured; a pixel of the edge ring is
-    unmixed linearly as ``p = alpha * s * B + (1 - alpha) * G`` (``s`` the unknown shading), so
-    alpha does not depend on the ball's shading. Pixels well inside count 1. Coverage mass
-    survives blur and JPEG chroma subsampling, which move edges but conserve mass, so the first
-    moment is a better centre than an edge fit. Balls with a marker-coloured neighbour in the
-    ground ring (touching balls) are left to the edge fit (``ok`` False).
+    ball colour B (just inside) are measured; a pixel p of the edge ring is written as
+    ``a * B + c * G`` and counts ``alpha = a / (a + c)``, which a shadow or penumbra dimming the
+    pixel as a whole leaves unchanged. Pixels well inside count 1. Coverage mass survives blur
+    and JPEG chroma subsampling, which move edges but conserve mass, so the first moment is a
+    better centre than an edge fit (which shading and the ball's own cast shadow bias towards
+    the lit side). A moment far from the edge fit (a biased edge) is taken only when a second
+    moment, in the window it places, confirms it. Balls with a marker-coloured neighbour in the
+    ground ring (touching balls) or cut by the border are left to the edge fit (``ok`` False).
     """
+    mu, mv, mr, ok = _moment_once(view, cu, cv, r)
+    tol = np.maximum(1.0, 0.1 * r)
+    shift = np.hypot(mu - cu, mv - cv)
+    near = ok & (shift < _MOMENT_MAX_SHIFT) & (np.abs(mr - r) < _MOMENT_MAX_SHIFT + 0.2)
+    far = np.nonzero(
+        ok & ~near & (shift < _MOMENT_FAR * tol) & (np.abs(mr - r) < _MOMENT_FAR * tol)
+    )[0]
+    if far.size:
+        u2, v2, r2, ok2 = _moment_once(view, mu[far], mv[far], mr[far])
+        ok2 &= (np.hypot(u2 - mu[far], v2 - mv[far]) < _MOMENT_AGREE) & (
+            np.abs(r2 - mr[far]) < _MOMENT_AGREE
+        )
+        mu[far], mv[far], mr[far] = u2, v2, r2
+        near[far] = ok2
+    return mu, mv, mr, near
+
+
+def _moment_once(
+    view: _View,
+    cu: NDArray[np.float64],
+    cv: NDArray[np.float64],
+    r: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     return _kernels.moment_refine(  # type: ignore[no-any-return]
         view.array,
         np.asarray(view.rgb_index, np.intp),
@@ -1160,12 +1190,11 @@ def _moment_refine(
         np.ascontiguousarray(cu, dtype=np.float64),
         np.ascontiguousarray(cv, dtype=np.float64),
         np.ascontiguousarray(r, dtype=np.float64),
-        2.0,  # inner: pixels farther inside than r - 2 count 1
-        2.5,  # outer: pixels farther out than r + 2.5 count 0
+        _CORE_IN,
+        _RING_OUT,
         _B_BAND,
         _G_BAND,
         _N_SECTORS,
-        _MOMENT_MAX_SHIFT,
     )
 
 
@@ -1352,12 +1381,9 @@ def _refine(
     todo = np.nonzero(accept & ~partial)[0]
     if todo.size:
         mu, mv, mr, ok = _moment_refine(view, fu[todo], fv[todo], fr[todo])
-        # The edge fit and the coverage moment err independently (edges: JPEG chroma blocks;
-        # moment: ground texture); their mean is better than either.
-        wm = _MOMENT_BLEND
-        fu[todo] = np.where(ok, wm * mu + (1 - wm) * fu[todo], fu[todo])
-        fv[todo] = np.where(ok, wm * mv + (1 - wm) * fv[todo], fv[todo])
-        fr[todo] = np.where(ok, wm * mr + (1 - wm) * fr[todo], fr[todo])
+        fu[todo] = np.where(ok, mu, fu[todo])
+        fv[todo] = np.where(ok, mv, fv[todo])
+        fr[todo] = np.where(ok, mr, fr[todo])
     # The image of a sphere is an ellipse whose centre lies farther from the principal point
     # (taken as the image centre) than the projected ball centre, by ~(a^2 - b^2) / rho for
     # semi-axes a, b at distance rho: 4 r a2 / rho with the radial 2nd harmonic a2 = elong * r.
