@@ -129,7 +129,16 @@ def write_report(
     fig.tight_layout()
     fig.savefig(plots / "errors.png", dpi=110)
     plt.close(fig)
-    written.append(("errors.png", "Distance and heading error over time"))
+    written.append(
+        (
+            "errors.png",
+            "Distance and heading error over time. The estimate is the distance to the local "
+            "circle through the nearest balls, the truth the distance to the spline through all "
+            "of them: between two balls (about 2 m apart on the default ring) the two curves "
+            "differ by a few centimetres, and the telemetry height's bias (a few centimetres, "
+            "wandering) scales every ground distance by bias / height",
+        )
+    )
 
     # corrections per shot and time per loop
     photo_t = np.array([r["t_s"] for r in photos], float)
