@@ -568,19 +568,18 @@ def marker_mask(
     x1: int,
     step: int,
     swap: bool,
-    sdiv: np.ndarray,
+    min_diff: np.ndarray,
     hdiv: np.ndarray,
     hue_ok: np.ndarray,
-    sat_ok: np.ndarray,
-    val_ok: np.ndarray,
 ) -> np.ndarray:
     """255 where 8-bit pixel (y0 + i * step, x0 + j * step) passes the marker's HSV test, else 0.
 
-    The HSV values are OpenCV's ``COLOR_RGB2HSV_FULL`` for 8-bit input (the same integer
-    arithmetic and tables; R and B swapped with ``swap``, i.e. ``COLOR_BGR2HSV_FULL``), so the
-    mask equals ``cv2.inRange`` on ``cv2.cvtColor`` of the subsampled crop; hue_ok, sat_ok,
-    val_ok (256,) are the per-channel acceptance tables. The frame is read in place: only the
-    sampled pixels are touched.
+    The test is OpenCV's ``COLOR_RGB2HSV_FULL`` for 8-bit input (the same integer arithmetic
+    and tables; R and B swapped with ``swap``, i.e. ``COLOR_BGR2HSV_FULL``) followed by
+    ``cv2.inRange``, so the mask equals that of the subsampled crop: ``min_diff[v]`` (256,) is
+    the smallest max - min channel difference whose saturation passes at value v (256: v
+    fails), ``hue_ok`` (256,) the accepted hues. The frame is read in place: only the sampled
+    pixels are touched.
     """
     rows = (y1 - y0 + step - 1) // step
     cols = (x1 - x0 + step - 1) // step
@@ -593,19 +592,21 @@ def marker_mask(
         o = out[i]
         for j in range(cols):
             x = x0 + j * step
-            r = np.int64(row[x, c0])
-            g = np.int64(row[x, c1])
-            b = np.int64(row[x, c2])
+            r = row[x, c0]
+            g = row[x, c1]
+            b = row[x, c2]
             v = max(b, g, r)
-            diff = v - min(b, g, r)
-            s = (diff * sdiv[v] + 2048) >> 12
-            if val_ok[v] and sat_ok[s]:
+            diff = np.int64(v - min(b, g, r))
+            if diff >= min_diff[v]:  # value and saturation pass: the hue decides
+                ri = np.int64(r)
+                gi = np.int64(g)
+                bi = np.int64(b)
                 if v == r:
-                    h = g - b
+                    h = gi - bi
                 elif v == g:
-                    h = b - r + 2 * diff
+                    h = bi - ri + 2 * diff
                 else:
-                    h = r - g + 4 * diff
+                    h = ri - gi + 4 * diff
                 h = (h * hdiv[diff] + 2048) >> 12
                 if h < 0:
                     h += 256

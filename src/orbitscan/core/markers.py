@@ -330,23 +330,28 @@ _SDIV, _HDIV = _hsv_tables()
 
 
 @functools.lru_cache(maxsize=16)
-def _mask_tables(
-    calibration: MarkerCalibration,
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
-    """Per-channel acceptance tables (256,) of _marker_mask's cv2.inRange test, from inRange.
+def _mask_tables(calibration: MarkerCalibration) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Tables of _marker_mask's cv2.inRange test for the compiled mask, from inRange itself.
 
-    Cached per calibration (read-only arrays): building them costs more than a small mask.
+    ``min_diff[v]`` (256,): smallest max - min channel difference whose HSV_FULL saturation
+    passes at value v (256 where v fails); ``hue_ok`` (256,): accepted hues. Cached per
+    calibration (read-only arrays): building them costs more than a small mask.
     """
     ramp = np.repeat(np.arange(256, dtype=np.uint8)[:, None, None], 3, axis=2)
     full = np.zeros((256, 1, 3), np.uint8)
     full[:] = 255
-    hue = _marker_mask_hsv(np.where(np.arange(3) == 0, ramp, full), calibration)
+    hue_ok = _marker_mask_hsv(np.where(np.arange(3) == 0, ramp, full), calibration).ravel() > 0
     sat = _marker_mask_hsv(np.where(np.arange(3) == 1, ramp, full), calibration, any_hue=True)
     val = _marker_mask_hsv(np.where(np.arange(3) == 2, ramp, full), calibration, any_hue=True)
-    tables = (hue.ravel() > 0, sat.ravel() > 0, val.ravel() > 0)
-    for t in tables:
+    sat_ok, val_ok = sat.ravel() > 0, val.ravel() > 0
+    # Saturation (diff * sdiv[v] + 2^11) >> 12 grows with diff and passes from a floor on.
+    diff = np.arange(256)
+    s = (diff[None, :] * _SDIV[:, None] + 2048) >> 12  # (v, diff)
+    ok = sat_ok[np.minimum(s, 255)] & (diff[None, :] <= np.arange(256)[:, None])
+    min_diff = np.where(ok.any(axis=1) & val_ok, np.argmax(ok, axis=1), 256).astype(np.int64)
+    for t in (min_diff, hue_ok):
         t.flags.writeable = False
-    return tables
+    return min_diff, hue_ok
 
 
 def _marker_mask_hsv(
@@ -378,7 +383,7 @@ def _view_mask(
 ) -> NDArray[np.uint8]:
     """_marker_mask of every step-th pixel of the view inside box (x0, y0, x1, y1), in place."""
     x0, y0, x1, y1 = box if box is not None else (0, 0, view.width, view.height)
-    hue_ok, sat_ok, val_ok = _mask_tables(calibration)
+    min_diff, hue_ok = _mask_tables(calibration)
     arr = view.array
     ch = np.asarray(view.rgb_index, np.intp)
     if arr.dtype != np.uint8:  # the kernel reads 8-bit pixels: convert just the samples
@@ -394,11 +399,9 @@ def _view_mask(
         int(x1),
         int(step),
         _hue_swap(calibration),
-        _SDIV,
+        min_diff,
         _HDIV,
         hue_ok,
-        sat_ok,
-        val_ok,
     )
 
 
