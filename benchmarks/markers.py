@@ -3,7 +3,9 @@
 Synthetic frames (orbitscan.sim.synthetic) at 4000x3000 and 1920x1080 with known ball centres:
 textured ground, 8 shaded balls (3 inside a sun shadow), same-coloured elongated/square/irregular
 distractors, specks below the size limit, blur, noise and JPEG. One OpenCV thread. Prints
-``name: value unit`` lines; timings are medians (the CPU is shared).
+``name: value unit`` lines; timings are medians (the CPU is shared). The default detector's
+compiled (numba) kernels are loaded or compiled once before any timing (``jit_warmup_s``), so
+no frame time includes compilation.
 
 Then (``sim_`` lines) real simulator frames of the shipped scenes (default, backlit,
 distractors) at 640x480 and 1600x1200 from 8 bearings around the start orbit, calibrated from the
@@ -150,10 +152,24 @@ def main() -> None:
     ap.add_argument("--sim-only", action="store_true", help="only the simulator section")
     args = ap.parse_args()
     cv2.setNumThreads(1)
+    _warm_up()
     if not args.sim_only:
         _synthetic(args.frames)
     if not args.no_sim:
         _sim()
+
+
+def _warm_up() -> None:
+    """Run the default detector once on a small frame: numba compiles (or loads its on-disk
+    cache of) the kernels on first use, which must not count as frame time."""
+    t0 = time.perf_counter()
+    f = make_synthetic_frame(
+        SyntheticParams(width_px=320, height_px=240, n_balls=3, radius_px=(8.0, 12.0)), seed=0
+    )
+    cal = calibrate_markers(f.image, point=(f.balls[0].u, f.balls[0].v))
+    detect_markers(f.image, cal)
+    detect_markers(f.image.astype(np.uint16) * 257, cal)
+    print(f"jit_warmup_s: {time.perf_counter() - t0:.2f} s")
 
 
 def _sim() -> None:

@@ -74,7 +74,7 @@ def _match(
             (640, 480),
             (9.0, 14.0),
             marks=pytest.mark.xfail(
-                reason="known: 0.68 px on a shadowed ball beside a sun-shadow edge, where JPEG "
+                reason="known: 0.7 px on a shadowed ball beside a sun-shadow edge, where JPEG "
                 "4:2:0 quantisation moves the ball's chroma mass (0.1 px without JPEG)",
                 strict=False,
             ),

@@ -393,6 +393,8 @@ def moment_refine(
     b_band: float,
     g_band: float,
     n_sectors: int,
+    rim_extrapolation: float,
+    rim_shade_min: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """First moment of each ball's unmixed coverage; see markers._moment_refine.
 
@@ -416,6 +418,9 @@ def moment_refine(
     ok = np.zeros(n, np.bool_)
     cnt_b = np.empty(n_sectors)
     cnt_g = np.empty(n_sectors)
+    lum_in = np.empty((n_sectors, 2))  # brightness sums of the inner / outer half of the B band
+    cnt_in = np.empty((n_sectors, 2))
+    shade = np.empty(n_sectors)
     sum_b = np.empty((n_sectors, 3))
     sum_g = np.empty((n_sectors, 3))
     # Ring pixels of one ball: position, sector, class (0 ball side, 1 edge ring, 2 ground), rgb.
@@ -458,7 +463,9 @@ def moment_refine(
                     rho = math.sqrt(rho2)
                     sec = int((math.atan2(py - cv[i], px - cu[i]) + math.pi) * (n_sectors / two_pi))
                     rsec[n_ring] = min(max(sec, 0), n_sectors - 1)
-                    if rho < ri - inner:
+                    if rho < ri - inner - 1.0:
+                        rcls[n_ring] = 3  # ball side, inner half
+                    elif rho < ri - inner:
                         rcls[n_ring] = 0
                     elif rho > ri + outer:
                         rcls[n_ring] = 2
@@ -487,12 +494,17 @@ def moment_refine(
         cnt_g[:] = 0.0
         sum_b[:] = 0.0
         sum_g[:] = 0.0
+        lum_in[:] = 0.0
+        cnt_in[:] = 0.0
         for q in range(n_ring):
             sct = rsec[q]
-            if rcls[q] == 0:
+            if rcls[q] == 0 or rcls[q] == 3:
                 cnt_b[sct] += 1.0
+                half = 0 if rcls[q] == 3 else 1
+                cnt_in[sct, half] += 1.0
                 for c in range(3):
                     sum_b[sct, c] += float(rrgb[q, c])
+                    lum_in[sct, half] += float(rrgb[q, c])
             elif rcls[q] == 2:
                 cnt_g[sct] += 1.0
                 for c in range(3):
@@ -516,10 +528,21 @@ def moment_refine(
                 cos_bg += (sum_b[sct, c] / nb) * (sum_g[sct, c] / ng)
             if not cos_bg < 0.97:
                 good = False
+            # Shading of the ball's rim relative to the B band: its radial brightness trend
+            # carried on towards the edge (a sphere darkens towards its rim, most on the side
+            # away from the light), never brighter than the band.
+            shade[sct] = 1.0
+            if cnt_in[sct, 0] > 0 and cnt_in[sct, 1] > 0:
+                l_in = lum_in[sct, 0] / cnt_in[sct, 0]
+                l_out = lum_in[sct, 1] / cnt_in[sct, 1]
+                l_all = (lum_in[sct, 0] + lum_in[sct, 1]) / cnt_b[sct]
+                if l_in > 0 and l_out > 0:
+                    ext = l_out + rim_extrapolation * (l_out - l_in)
+                    shade[sct] = min(max(ext / max(l_all, 1e-6), rim_shade_min), 1.0)
         if not good:
             continue
-        # Edge ring: p = a * B + c * G (least squares in RGB) and alpha = a / (a + c): a pixel
-        # dimmed as a whole (penumbra, shaded ground) keeps its alpha.
+        # Edge ring: p = a * s * B + c * G (least squares in RGB, s the rim shade) and
+        # alpha = a / (a + c): a pixel dimmed as a whole (penumbra, shaded ground) keeps it.
         a0 = 0.0
         ax = 0.0
         ay = 0.0
@@ -542,7 +565,7 @@ def moment_refine(
                 pb += pc * bc
                 pg += pc * gc
             det = max(bb * gg - bg * bg, 1e-6)
-            ca = (gg * pb - bg * pg) / det
+            ca = (gg * pb - bg * pg) / det / shade[sct]
             cg = (bb * pg - bg * pb) / det
             alpha = min(max(ca / max(ca + cg, 1e-6), -0.5), 1.5)
             a0 += alpha

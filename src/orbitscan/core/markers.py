@@ -1138,6 +1138,8 @@ _PASS2_SAMPLES = 32  # fine band of +-max(2.5 px, r/4)
 _MOMENT_MAX_SHIFT = 0.8  # px from the edge fit: farther moments need a confirming second pass
 _MOMENT_FAR = 1.5  # times max(1 px, r / 10): farther still is not this ball's moment
 _MOMENT_AGREE = 0.3  # px between the two passes
+_RIM_EXTRAPOLATION = 0.75  # B-band brightness step (inner to outer half) carried to the rim
+_RIM_SHADE_MIN = 0.7
 _CORE_IN = 2.0  # pixels farther inside than r - 2 count 1
 _RING_OUT = 3.5  # pixels farther out than r + 3.5 count 0 (chroma blur + JPEG spread)
 _B_BAND = 2.0
@@ -1155,29 +1157,34 @@ def _moment_refine(
 
     In each of 8 sectors around the ball the local ground colour G (just outside the edge) and
     ball colour B (just inside) are measured; a pixel p of the edge ring is written as
-    ``a * B + c * G`` and counts ``alpha = a / (a + c)``, which a shadow or penumbra dimming the
+    ``a * s * B + c * G`` and counts ``alpha = a / (a + c)``, which a shadow or penumbra dimming the
     pixel as a whole leaves unchanged. Pixels well inside count 1. Coverage mass survives blur
     and JPEG chroma subsampling, which move edges but conserve mass, so the first moment is a
     better centre than an edge fit (which shading and the ball's own cast shadow bias towards
-    the lit side). A moment far from the edge fit (a biased edge) is taken only when a second
-    moment, in the window it places, confirms it. Balls with a marker-coloured neighbour in the
+    the lit side). A sphere darkens towards its rim, most on the side away from the light, so B
+    is dimmed for the edge pixels by the band's own radial brightness trend carried on (at most
+    to 70 %). A moment far from the edge fit (a biased edge) is recomputed in the window it
+    places and the second one taken when both agree. Balls with a marker-coloured neighbour in the
     ground ring (touching balls) or cut by the border are left to the edge fit (``ok`` False).
     """
     mu, mv, mr, ok = _moment_once(view, cu, cv, r)
-    tol = np.maximum(1.0, 0.1 * r)
+    tol = _MOMENT_FAR * np.maximum(1.0, 0.1 * r)
     shift = np.hypot(mu - cu, mv - cv)
     near = ok & (shift < _MOMENT_MAX_SHIFT) & (np.abs(mr - r) < _MOMENT_MAX_SHIFT + 0.2)
-    far = np.nonzero(
-        ok & ~near & (shift < _MOMENT_FAR * tol) & (np.abs(mr - r) < _MOMENT_FAR * tol)
-    )[0]
+    usable = ok & (shift < tol) & (np.abs(mr - r) < tol)
+    far = np.nonzero(usable & ~near)[0]
     if far.size:
+        # Recentred on the first moment; where both agree the second (better-placed) one.
         u2, v2, r2, ok2 = _moment_once(view, mu[far], mv[far], mr[far])
-        ok2 &= (np.hypot(u2 - mu[far], v2 - mv[far]) < _MOMENT_AGREE) & (
-            np.abs(r2 - mr[far]) < _MOMENT_AGREE
+        agree = (
+            ok2
+            & (np.hypot(u2 - mu[far], v2 - mv[far]) < _MOMENT_AGREE)
+            & (np.abs(r2 - mr[far]) < _MOMENT_AGREE)
         )
-        mu[far], mv[far], mr[far] = u2, v2, r2
-        near[far] = ok2
-    return mu, mv, mr, near
+        mu[far] = np.where(agree, u2, mu[far])
+        mv[far] = np.where(agree, v2, mv[far])
+        mr[far] = np.where(agree, r2, mr[far])
+    return mu, mv, mr, usable
 
 
 def _moment_once(
@@ -1198,6 +1205,8 @@ def _moment_once(
         _B_BAND,
         _G_BAND,
         _N_SECTORS,
+        _RIM_EXTRAPOLATION,
+        _RIM_SHADE_MIN,
     )
 
 
