@@ -20,7 +20,7 @@ _F32 = np.float32
 
 @njit(cache=True, nogil=True)
 def _masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float:
-    """Median of the masked entries of a 1-D array (0 when none), as _masked_median does."""
+    """Median of the masked entries of a 1-D array (0 when none): mean of the two middle ones."""
     m = a.shape[0]
     cnt = 0
     for j in range(m):
@@ -636,3 +636,128 @@ def marker_mask(
                 if hue_ok[min(h, 255)]:
                     o[j] = 255
     return out
+
+
+@njit(cache=True, nogil=True)
+def _p10_p90_ratio(d: np.ndarray, valid: np.ndarray, buf: np.ndarray) -> float:
+    """10th / 90th percentile of the valid entries of d (0 for fewer than 3 or a zero p90)."""
+    m = d.shape[0]
+    cnt = 0
+    for j in range(m):
+        if valid[j]:
+            buf[cnt] = d[j]
+            cnt += 1
+    if cnt < 3:
+        return 0.0
+    srt = np.sort(buf[:cnt])
+    q10 = srt[min(max(int(0.1 * (cnt - 1)), 0), m - 1)]
+    q90 = srt[min(max(int(0.9 * (cnt - 1)), 0), m - 1)]
+    if not (np.isfinite(q90) and q90 > 0):
+        return 0.0
+    return q10 / q90
+
+
+@njit(cache=True, nogil=True)
+def edge_circularity(
+    ex: np.ndarray, ey: np.ndarray, valid: np.ndarray, fu: np.ndarray, fv: np.ndarray
+) -> np.ndarray:
+    """Per row, p10 / p90 of the valid edge radii about (fu, fv); see markers._edge_circularity."""
+    n, m = ex.shape
+    out = np.empty(n)
+    d = np.empty(m)
+    buf = np.empty(m)
+    for i in range(n):
+        for j in range(m):
+            d[j] = math.hypot(ex[i, j] - fu[i], ey[i, j] - fv[i])
+        out[i] = _p10_p90_ratio(d, valid[i], buf)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def roundness(
+    ex: np.ndarray,
+    ey: np.ndarray,
+    valid: np.ndarray,
+    fu: np.ndarray,
+    fv: np.ndarray,
+    fr: np.ndarray,
+    width: int,
+    height: int,
+    f_min_diag: float,
+    elong_slack: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Edge roundness after removing perspective's second harmonic; see markers._roundness.
+
+    Per row: the edge radius about (fu, fv) is fitted robustly by ``r0 + a cos 2(t - psi)``
+    (``psi`` the direction from the image centre, ``0 <= a <= r0 * e_max``). Returns the rms of
+    the inlier residuals, the inlier count, max(p10/p90 of the raw radii, p10/p90 of
+    ``fr + residual``) and the fitted ``a / r0``.
+    """
+    n, m = ex.shape
+    rms = np.empty(n)
+    n_inl = np.zeros(n, np.int64)
+    circ = np.empty(n)
+    elong = np.empty(n)
+    rad = np.empty(m)
+    c2 = np.empty(m)
+    res = np.empty(m)
+    ares = np.empty(m)
+    w = np.empty(m)
+    buf = np.empty(m)
+    xy = np.empty(m)
+    cx0 = 0.5 * (width - 1)
+    cy0 = 0.5 * (height - 1)
+    f_min = f_min_diag * math.hypot(width, height)
+    two_pi = 2.0 * math.pi
+    for i in range(n):
+        psi = math.atan2(fv[i] - cy0, fu[i] - cx0)
+        theta = math.atan(math.hypot(fu[i] - cx0, fv[i] - cy0) / f_min)
+        e_max = (1.0 - math.cos(theta)) / (1.0 + math.cos(theta)) + elong_slack
+        for j in range(m):
+            dx = ex[i, j] - fu[i]
+            dy = ey[i, j] - fv[i]
+            rad[j] = math.hypot(dx, dy)
+            c2[j] = math.cos(2.0 * (math.atan2(dy, dx) - psi))
+            w[j] = 1.0 if valid[i, j] else 0.0
+            res[j] = rad[j] - fr[i]
+        r0 = fr[i]
+        a = 0.0
+        for _ in range(2):
+            s0 = s1 = s2 = b0 = b1 = 0.0
+            for j in range(m):
+                s0 += w[j]
+                s1 += w[j] * c2[j]
+                s2 += w[j] * c2[j] * c2[j]
+                b0 += w[j] * rad[j]
+                b1 += w[j] * rad[j] * c2[j]
+            det = s0 * s2 - s1 * s1
+            ok = s0 >= 6 and det > 1e-9
+            if not ok:
+                det = 1.0
+            r0 = (s2 * b0 - s1 * b1) / det if ok else fr[i]
+            a = (s0 * b1 - s1 * b0) / det if ok else 0.0
+            a = min(max(a, 0.0), e_max * max(r0, 0.0))
+            r0 = (b0 - a * s1) / max(s0, 1.0) if ok else fr[i]
+            for j in range(m):
+                res[j] = rad[j] - r0 - a * c2[j]
+                ares[j] = abs(res[j])
+            mad = _masked_median_row(ares, valid[i], buf)
+            thr = max(0.5, 3.0 * 1.4826 * mad)
+            for j in range(m):
+                w[j] = 1.0 if (valid[i, j] and ares[j] <= thr) else 0.0
+        ss = 0.0
+        k = 0
+        for j in range(m):
+            if w[j] > 0:
+                ss += res[j] * res[j]
+                k += 1
+        rms[i] = math.sqrt(ss / max(k, 1))
+        n_inl[i] = k
+        elong[i] = a / max(r0, 1e-9)
+        circ_raw = _p10_p90_ratio(rad, valid[i], buf)
+        for j in range(m):
+            ang = j * (two_pi / m)
+            rr = fr[i] + res[j]
+            xy[j] = math.hypot(rr * math.cos(ang), rr * math.sin(ang))
+        circ[i] = max(circ_raw, _p10_p90_ratio(xy, valid[i], buf))
+    return rms, n_inl, circ, elong

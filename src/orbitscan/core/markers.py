@@ -436,18 +436,6 @@ class CircleFit:
         )
 
 
-def _masked_median(a: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.float64]:
-    """Row-wise median of the masked entries of a (n, m) array (0 for empty rows)."""
-    srt = np.sort(np.where(mask, a, np.inf), axis=1)
-    cnt = mask.sum(axis=1)
-    mid = np.clip((cnt - 1) // 2, 0, a.shape[1] - 1)
-    out = 0.5 * (
-        srt[np.arange(a.shape[0]), mid]
-        + srt[np.arange(a.shape[0]), np.clip(cnt // 2, 0, a.shape[1] - 1)]
-    )
-    return np.where(cnt > 0, out, 0.0)
-
-
 def _robust_fit_batch(
     x: NDArray[np.float64],
     y: NDArray[np.float64],
@@ -1218,14 +1206,13 @@ def _edge_circularity(
     fv: NDArray[np.float64],
 ) -> NDArray[np.float64]:
     """10th / 90th percentile of the valid edge radii about (fu, fv): 1 circle, 0.71 square."""
-    d = np.hypot(ex - fu[:, None], ey - fv[:, None])
-    srt = np.sort(np.where(valid, d, np.inf), axis=1)
-    cnt = valid.sum(axis=1)
-    rows = np.arange(d.shape[0])
-    q10 = srt[rows, np.clip((0.1 * (cnt - 1)).astype(int), 0, d.shape[1] - 1)]
-    q90 = srt[rows, np.clip((0.9 * (cnt - 1)).astype(int), 0, d.shape[1] - 1)]
-    good = (cnt >= 3) & np.isfinite(q90) & (q90 > 0)
-    return np.where(good, q10 / np.where(good, q90, 1.0), 0.0)
+    return _kernels.edge_circularity(  # type: ignore[no-any-return]
+        np.ascontiguousarray(ex, dtype=np.float64),
+        np.ascontiguousarray(ey, dtype=np.float64),
+        np.ascontiguousarray(valid, dtype=np.bool_),
+        np.ascontiguousarray(fu, dtype=np.float64),
+        np.ascontiguousarray(fv, dtype=np.float64),
+    )
 
 
 # Edge noise of small balls (JPEG 4:2:0 chroma, ground texture: ~0.4 px rms at r = 5 in the
@@ -1239,7 +1226,7 @@ _F_MIN_DIAG = 0.45  # shortest focal length / image diagonal considered (~96 deg
 _ELONG_SLACK = 0.01
 
 
-def _harmonic_residuals(
+def _roundness(
     ex: NDArray[np.float64],
     ey: NDArray[np.float64],
     valid: NDArray[np.bool_],
@@ -1248,58 +1235,28 @@ def _harmonic_residuals(
     fr: NDArray[np.float64],
     width: int,
     height: int,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """Edge radius about (fu, fv) minus its best ``r0 + a cos 2(t - psi)`` (robust, batched).
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Roundness of each edge with the stretch perspective gives a sphere's image removed.
 
-    ``psi`` is the direction from the image centre (perspective stretches a sphere's image
-    along it) and ``0 <= a <= r0 * e_max`` with ``e_max`` the stretch a lens of up to ~100 deg
-    diagonal field of view gives there. Returns the residuals (n, R), the fitted ``a / r0``
-    (n,) and the inlier mask (n, R).
+    The edge radius about (fu, fv) is fitted robustly (two 3-MAD passes) by
+    ``r0 + a cos 2(t - psi)``: ``psi`` is the direction from the image centre (perspective
+    stretches a sphere's image along it) and ``0 <= a <= r0 * e_max`` with ``e_max`` the stretch
+    a lens of up to ~96 deg diagonal field of view gives there. Returns per candidate the rms
+    of the inlier residuals, the inlier count, the circularity (max of the p10/p90 radius ratio
+    of the raw edge and of ``fr + residual``) and the fitted ``a / r0``.
     """
-    dx = ex - fu[:, None]
-    dy = ey - fv[:, None]
-    rad = np.hypot(dx, dy)
-    t = np.arctan2(dy, dx)
-    cx0, cy0 = 0.5 * (width - 1), 0.5 * (height - 1)
-    psi = np.arctan2(fv - cy0, fu - cx0)
-    f_min = _F_MIN_DIAG * math.hypot(width, height)
-    theta = np.arctan(np.hypot(fu - cx0, fv - cy0) / f_min)
-    e_max = (1.0 - np.cos(theta)) / (1.0 + np.cos(theta)) + _ELONG_SLACK
-    c2 = np.cos(2.0 * (t - psi[:, None]))
-    w = valid.astype(float)
-    inl = valid.copy()
-    r0 = fr.copy()
-    a = np.zeros_like(fr)
-    res = rad - r0[:, None]
-    for _ in range(2):
-        s0 = w.sum(axis=1)
-        s1 = (w * c2).sum(axis=1)
-        s2 = (w * c2 * c2).sum(axis=1)
-        b0 = (w * rad).sum(axis=1)
-        b1 = (w * rad * c2).sum(axis=1)
-        det = s0 * s2 - s1 * s1
-        ok = (s0 >= 6) & (det > 1e-9)
-        det = np.where(ok, det, 1.0)
-        r0 = np.where(ok, (s2 * b0 - s1 * b1) / det, fr)
-        a = np.where(ok, (s0 * b1 - s1 * b0) / det, 0.0)
-        a = np.clip(a, 0.0, e_max * np.maximum(r0, 0.0))
-        r0 = np.where(ok, (b0 - a * s1) / np.maximum(s0, 1.0), fr)
-        res = rad - r0[:, None] - a[:, None] * c2
-        mad = _masked_median(np.abs(res), valid)
-        inl = valid & (np.abs(res) <= np.maximum(0.5, 3.0 * 1.4826 * mad)[:, None])
-        w = inl.astype(float)
-    return res, a / np.maximum(r0, 1e-9), inl
-
-
-def _residual_circularity(
-    res: NDArray[np.float64], valid: NDArray[np.bool_], fr: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """_edge_circularity of the radii ``fr + res`` (the edge with its ellipticity removed)."""
-    n = res.shape[0]
-    zero = np.zeros(n)
-    ang = np.linspace(0, 2 * math.pi, res.shape[1], endpoint=False)
-    rr = fr[:, None] + res
-    return _edge_circularity(rr * np.cos(ang), rr * np.sin(ang), valid, zero, zero)
+    return _kernels.roundness(  # type: ignore[no-any-return]
+        np.ascontiguousarray(ex, dtype=np.float64),
+        np.ascontiguousarray(ey, dtype=np.float64),
+        np.ascontiguousarray(valid, dtype=np.bool_),
+        np.ascontiguousarray(fu, dtype=np.float64),
+        np.ascontiguousarray(fv, dtype=np.float64),
+        np.ascontiguousarray(fr, dtype=np.float64),
+        int(width),
+        int(height),
+        _F_MIN_DIAG,
+        _ELONG_SLACK,
+    )
 
 
 def _refine(
@@ -1361,15 +1318,9 @@ def _refine(
     # (axis ratio 1/cos of the off-axis angle: ~1.1 at the edge of a 640x480 Phantom 4 frame,
     # ~1.25 in its corners). Judge roundness and fit quality after removing that second harmonic
     # of the edge radius; squares (4th harmonic) and elongated blobs (large 2nd) still fail.
-    res_h, elong, inl_h = _harmonic_residuals(ex, ey, valid, fu, fv, fr, w_img, h_img)
-    rms = np.minimum(
-        rms,
-        np.sqrt(np.where(inl_h, res_h * res_h, 0.0).sum(axis=1) / np.maximum(inl_h.sum(axis=1), 1)),
-    )
-    n_inl = np.maximum(n_inl, inl_h.sum(axis=1))
-    circ = np.maximum(
-        _edge_circularity(ex, ey, valid, fu, fv), _residual_circularity(res_h, valid, fr)
-    )
+    rms_h, n_inl_h, circ, elong = _roundness(ex, ey, valid, fu, fv, fr, w_img, h_img)
+    rms = np.minimum(rms, rms_h)
+    n_inl = np.maximum(n_inl, n_inl_h)
     small = np.minimum(1.0, (_CIRC_SLACK_R / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px, then r^-6
     visible = n_inside / n_rays
     inlier_frac = n_inl / np.maximum(n_valid, 1)
