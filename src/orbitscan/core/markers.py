@@ -132,12 +132,13 @@ class MarkerCalibration:
     @property
     def chroma_direction(self) -> NDArray[np.float64]:
         """Unit RGB vector along the marker's chroma (its colour minus its grey part)."""
-        m = np.asarray(self.mean_rgb, dtype=float)
-        c = m - m.mean()
-        n = float(np.linalg.norm(c))
+        r, g, b = self.mean_rgb
+        grey = (r + g + b) / 3.0
+        c = (r - grey, g - grey, b - grey)
+        n = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
         if n < 1e-9:
             raise ValueError("mean_rgb is grey; a marker colour needs chroma")
-        return c / n
+        return np.array([c[0] / n, c[1] / n, c[2] / n])
 
 
 def _check_range(name: str, value: Any, lo: float, hi: float) -> None:
