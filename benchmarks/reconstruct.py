@@ -2,19 +2,26 @@
 
 Usage::
 
-    python benchmarks/reconstruct.py [RUN_DIR ...] [--render-to DIR] [--images 48] [--size 1600x1200]
-        [--matcher sequential|exhaustive] [--max-features 4096]
+    python benchmarks/reconstruct.py [RUN_DIR ...] [--fly default] [--fly hard] [--fly-to DIR]
+        [--render-to DIR] [--images 48] [--size 1600x1200]
+        [--matcher sequential|exhaustive] [--max-features N]
 
-With RUN_DIRs (e.g. written by ``orbitscan fly``) each is reconstructed. Without, an orbit of
-the default sculpture scene is rendered through ``SimWorld`` at exact poses (the camera centre
-on the scene's orbit radius and start height, looking at the object) into ``--render-to`` (a
-temporary folder by default) and reconstructed. Prints ``name: value unit`` lines and the
-floors of issue 6 as PASS/FAIL.
+Issue 6 figures: ``--fly default --fly hard`` flies the marker-guided mission (the real
+``orbitscan.app.fly.run_flight`` on the simulator, 48 shots of 1600x1200, seed 0) on the shipped
+default scene and on ``benchmarks/scenes/hard.toml`` (5 m/s gusty wind, low sun) into
+``--fly-to`` (a temporary folder by default), then reconstructs each run. ``--fly`` also takes a
+scene TOML path. RUN_DIRs (e.g. written by ``orbitscan fly``) are reconstructed as they are.
+With neither, an orbit of the default scene is rendered through ``SimWorld`` at exact poses (no
+flight) into ``--render-to`` and reconstructed. Prints ``name: value unit`` lines and the floors
+of issue 6 as PASS/FAIL. Points: every figure counts the points of the final model, i.e. those
+seen in >= ``min_track_length`` images with a mean reprojection error <= ``max_point_error_px``
+(``reconstruct.<run>.points_mapped`` is what the mapper made before that filter).
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import math
 import os
 import sys
@@ -95,6 +102,41 @@ def render_orbit_run(
     return run_dir
 
 
+SCENES = Path(__file__).resolve().parent / "scenes"
+
+
+def scene_for(name: str) -> str | None:
+    """``default`` -> None (the shipped default scene), a name of ``benchmarks/scenes/*.toml``
+    -> that file, else the argument as a scene path."""
+    if name == "default":
+        return None
+    shipped = SCENES / f"{name}.toml"
+    return str(shipped) if shipped.is_file() else name
+
+
+def fly_run(
+    name: str, out: Path, *, shots: int = 48, still: tuple[int, int] = (1600, 1200)
+) -> Path:
+    """Fly the mission on scene ``name`` (see :func:`scene_for`) into ``out``; prints the flight's
+    own figures."""
+    from orbitscan.app.config import load_fly_config
+    from orbitscan.app.fly import run_flight
+
+    cfg = load_fly_config(
+        scene=scene_for(name), out=str(out), shots=shots, still_size=still, seed=0
+    )
+    t0 = time.perf_counter()
+    result = asyncio.run(run_flight(cfg))
+    s = result.summary
+    p = f"reconstruct.{Path(name).stem}.fly"
+    _line(f"{p}.wall", time.perf_counter() - t0, "s")
+    _line(f"{p}.images", int(s["images"]))
+    _line(f"{p}.landed", int(bool(s["landed"])))
+    _line(f"{p}.radial_error_rms_pct", s.get("radial_error_rms_pct"), "%")
+    _line(f"{p}.heading_error_rms_deg", s.get("heading_error_rms_deg"), "deg")
+    return result.run_dir
+
+
 def _line(name: str, value: float | int | None, unit: str = "") -> None:
     if value is None:
         print(f"{name}: n/a")
@@ -116,7 +158,12 @@ def bench_run(run: Path, label: str, matcher: str, max_features: int) -> bool:
     _line(f"{p}.registered_frac", r.images_registered / max(1, r.images_total))
     _line(f"{p}.models", r.models)
     _line(f"{p}.reprojection_error", r.reprojection_error_px, "px")
+    _line(f"{p}.points_mapped", r.points_mapped)
     _line(f"{p}.points", r.points)
+    _line(f"{p}.points_rule_min_track_length", r.min_track_length, "images")
+    _line(f"{p}.points_rule_max_error", r.max_point_error_px, "px")
+    _line(f"{p}.points_rule_min_tri_angle", r.min_tri_angle_deg, "deg")
+    _line(f"{p}.sift_upright", int(r.sift_upright))
     _line(f"{p}.mean_track_length", r.mean_track_length)
     for stage, s in r.stage_wall_s.items():
         _line(f"{p}.wall.{stage}", s, "s")
@@ -126,6 +173,8 @@ def bench_run(run: Path, label: str, matcher: str, max_features: int) -> bool:
     _line(f"{p}.camera_rmse_pct_radius", r.camera_rmse_pct_radius, "%")
     _line(f"{p}.object_points", r.object_points)
     _line(f"{p}.accuracy_frac_within_1cm", r.accuracy_frac_within_1cm)
+    _line(f"{p}.object_points_mapped", r.object_points_mapped)
+    _line(f"{p}.accuracy_frac_within_1cm_mapped", r.accuracy_frac_within_1cm_mapped)
     _line(f"{p}.completeness_frac", r.completeness_frac)
     _line(f"{p}.median_point_error", r.median_point_error_m, "m")
     floors = [
@@ -153,18 +202,31 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="*", type=Path)
+    ap.add_argument(
+        "--fly",
+        action="append",
+        default=[],
+        metavar="SCENE",
+        help="fly the mission on this scene first: default, hard, or a scene TOML (repeatable)",
+    )
+    ap.add_argument("--fly-to", type=Path, default=None, help="folder for the flown runs")
     ap.add_argument("--render-to", type=Path, default=None)
     ap.add_argument("--images", type=int, default=48)
     ap.add_argument("--size", default="1600x1200")
     ap.add_argument("--matcher", default="sequential")
     ap.add_argument("--max-features", type=int, default=ReconstructParams().max_num_features)
     args = ap.parse_args(argv)
-    ok = True
-    if args.runs:
-        for run in args.runs:
-            ok &= bench_run(run, run.name, args.matcher, args.max_features)
-        return 0 if ok else 1
     w, h = (int(v) for v in args.size.lower().split("x"))
+    ok = True
+    if args.runs or args.fly:
+        with tempfile.TemporaryDirectory() as tmp:
+            root = args.fly_to or Path(tmp)
+            for name in args.fly:
+                run = fly_run(name, root / Path(name).stem, shots=args.images, still=(w, h))
+                ok &= bench_run(run, Path(name).stem, args.matcher, args.max_features)
+            for run in args.runs:
+                ok &= bench_run(run, run.name, args.matcher, args.max_features)
+        return 0 if ok else 1
     with tempfile.TemporaryDirectory() as tmp:
         run = args.render_to or Path(tmp) / "rendered"
         t0 = time.perf_counter()
