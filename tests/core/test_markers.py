@@ -435,3 +435,25 @@ def test_centre_unbiased_by_a_shadow_edge_across_the_ball(cu: float, cv: float, 
         )
         assert len(found) == 1
         assert math.hypot(found[0].u - cu, found[0].v - cv) < 0.1, f"shadow edge at {dx:+.1f}"
+
+
+@pytest.mark.parametrize("seed", [4, 12, 15])
+def test_small_squares_rejected(seed: int) -> None:
+    # Frames where squares of r ~ 8 px passed the p10/p90 roundness test (blur rounds their
+    # corners); their 4th radius harmonic (~0.09 r) rejects them.
+    cal = calibrate_markers(_reference(MARKER_COLOURS["red"]))
+    frame = make_synthetic_frame(
+        SyntheticParams(
+            width_px=1920, height_px=1080, radius_px=(7.0, 15.0), speck_radius_px=(0.8, 2.0)
+        ),
+        seed=seed,
+    )
+    found = detect_markers(
+        frame.image, cal, params=DetectionParams(min_radius_px=4.5, max_radius_px=30.0)
+    )
+    squares = [(u, v) for u, v, kind in frame.distractors if kind == "square"]
+    assert squares
+    for m in found:
+        assert all(math.hypot(m.u - u, m.v - v) > 3.0 for u, v in squares), (m.u, m.v)
+    errors, _ = _match(frame, found)
+    assert len(errors) == len(frame.balls)

@@ -674,6 +674,36 @@ def edge_circularity(
 
 
 @njit(cache=True, nogil=True)
+def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a x = b (k x k, k small) by Gaussian elimination with partial pivoting."""
+    k = b.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for c in range(k):
+        p = c
+        for q in range(c + 1, k):
+            if abs(m[q, c]) > abs(m[p, c]):
+                p = q
+        if abs(m[p, c]) < 1e-12:
+            return np.zeros(k)
+        if p != c:
+            for t in range(k):
+                m[c, t], m[p, t] = m[p, t], m[c, t]
+            x[c], x[p] = x[p], x[c]
+        for q in range(c + 1, k):
+            f = m[q, c] / m[c, c]
+            for t in range(c, k):
+                m[q, t] -= f * m[c, t]
+            x[q] -= f * x[c]
+    for c in range(k - 1, -1, -1):
+        acc = x[c]
+        for t in range(c + 1, k):
+            acc -= m[c, t] * x[t]
+        x[c] = acc / m[c, c]
+    return x
+
+
+@njit(cache=True, nogil=True)
 def roundness(
     ex: np.ndarray,
     ey: np.ndarray,
@@ -685,15 +715,21 @@ def roundness(
     height: int,
     f_min_diag: float,
     elong_slack: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Edge roundness after removing perspective's second harmonic; see markers._roundness.
 
     Per row: the edge radius about (fu, fv) is fitted robustly by ``r0 + a cos 2(t - psi)``
     (``psi`` the direction from the image centre, ``0 <= a <= r0 * e_max``). Returns the rms of
     the inlier residuals, the inlier count, max(p10/p90 of the raw radii, p10/p90 of
-    ``fr + residual``) and the fitted ``a / r0``.
+    ``fr + residual``), the fitted ``a / r0`` and the amplitude (px) of the 4th harmonic of the
+    radius in a least-squares fit of harmonics 0, 2, 3, 4 to the valid rays (0 with < 10).
     """
     n, m = ex.shape
+    a4 = np.zeros(n)
+    tt = np.empty(m)
+    nrm = np.empty((7, 7))
+    rhs = np.empty(7)
+    basis = np.empty(7)
     rms = np.empty(n)
     n_inl = np.zeros(n, np.int64)
     circ = np.empty(n)
@@ -717,7 +753,8 @@ def roundness(
             dx = ex[i, j] - fu[i]
             dy = ey[i, j] - fv[i]
             rad[j] = math.hypot(dx, dy)
-            c2[j] = math.cos(2.0 * (math.atan2(dy, dx) - psi))
+            tt[j] = math.atan2(dy, dx)
+            c2[j] = math.cos(2.0 * (tt[j] - psi))
             w[j] = 1.0 if valid[i, j] else 0.0
             res[j] = rad[j] - fr[i]
         r0 = fr[i]
@@ -760,4 +797,28 @@ def roundness(
             rr = fr[i] + res[j]
             xy[j] = math.hypot(rr * math.cos(ang), rr * math.sin(ang))
         circ[i] = max(circ_raw, _p10_p90_ratio(xy, valid[i], buf))
-    return rms, n_inl, circ, elong
+        # Square-ness: the 4th harmonic of the radius (a square's corners), with the 2nd and
+        # 3rd (perspective stretch, a shifted centre) fitted alongside.
+        nrm[:] = 0.0
+        rhs[:] = 0.0
+        nv = 0
+        for j in range(m):
+            if not valid[i, j]:
+                continue
+            nv += 1
+            t = tt[j]
+            basis[0] = 1.0
+            basis[1] = math.cos(2.0 * t)
+            basis[2] = math.sin(2.0 * t)
+            basis[3] = math.cos(3.0 * t)
+            basis[4] = math.sin(3.0 * t)
+            basis[5] = math.cos(4.0 * t)
+            basis[6] = math.sin(4.0 * t)
+            for p in range(7):
+                rhs[p] += basis[p] * rad[j]
+                for q in range(7):
+                    nrm[p, q] += basis[p] * basis[q]
+        if nv >= 10:
+            coef = _solve_small(nrm, rhs)
+            a4[i] = math.hypot(coef[5], coef[6])
+    return rms, n_inl, circ, elong, a4

@@ -1223,6 +1223,12 @@ def _edge_circularity(
 _CIRC_SLACK = 0.22
 _RMS_SLACK_PX = 0.3
 _CIRC_SLACK_R = 6.0
+# Small squares (r ~ 8 px) pass the p10/p90 test once blur rounds their corners, but keep a
+# 4th radius harmonic of ~0.09 r (0.72-0.76 px); balls on the benchmark frames reach 0.06 r
+# (0.49 px at r = 8) from JPEG and texture, and balls of r < 6 in simulator frames more: the
+# ceiling is 0.07 r plus up to _SQUARE_A4_PX with the same small-ball fade as the slacks below.
+_SQUARE_A4_PX = 0.6
+_SQUARE_A4_REL = 0.07
 _F_MIN_DIAG = 0.45  # shortest focal length / image diagonal considered (~96 deg diagonal FOV)
 _ELONG_SLACK = 0.01
 
@@ -1236,7 +1242,13 @@ def _roundness(
     fr: NDArray[np.float64],
     width: int,
     height: int,
-) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.int64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+]:
     """Roundness of each edge with the stretch perspective gives a sphere's image removed.
 
     The edge radius about (fu, fv) is fitted robustly (two 3-MAD passes) by
@@ -1244,7 +1256,8 @@ def _roundness(
     stretches a sphere's image along it) and ``0 <= a <= r0 * e_max`` with ``e_max`` the stretch
     a lens of up to ~96 deg diagonal field of view gives there. Returns per candidate the rms
     of the inlier residuals, the inlier count, the circularity (max of the p10/p90 radius ratio
-    of the raw edge and of ``fr + residual``) and the fitted ``a / r0``.
+    of the raw edge and of ``fr + residual``), the fitted ``a / r0`` and the amplitude (px) of
+    the edge radius' 4th harmonic (a square's corners; fitted with the 2nd and 3rd).
     """
     return _kernels.roundness(  # type: ignore[no-any-return]
         np.ascontiguousarray(ex, dtype=np.float64),
@@ -1319,7 +1332,7 @@ def _refine(
     # (axis ratio 1/cos of the off-axis angle: ~1.1 at the edge of a 640x480 Phantom 4 frame,
     # ~1.25 in its corners). Judge roundness and fit quality after removing that second harmonic
     # of the edge radius; squares (4th harmonic) and elongated blobs (large 2nd) still fail.
-    rms_h, n_inl_h, circ, elong = _roundness(ex, ey, valid, fu, fv, fr, w_img, h_img)
+    rms_h, n_inl_h, circ, elong, a4 = _roundness(ex, ey, valid, fu, fv, fr, w_img, h_img)
     rms = np.minimum(rms, rms_h)
     n_inl = np.maximum(n_inl, n_inl_h)
     small = np.minimum(1.0, (_CIRC_SLACK_R / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px, then r^-6
@@ -1335,6 +1348,7 @@ def _refine(
         & (inlier_frac >= p.min_inlier_fraction)
         & (rms <= p.max_fit_rms_px + 0.02 * fr + _RMS_SLACK_PX * small)
         & (circ >= p.min_circularity - _CIRC_SLACK * small)
+        & (a4 <= _SQUARE_A4_REL * fr + _SQUARE_A4_PX * small)
         & _radius_ok(p, fv, fr)
         & (np.hypot(fu - cu, fv - cv) <= 0.5 * rr + 1.0)
     )
