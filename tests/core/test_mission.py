@@ -22,6 +22,7 @@ from orbitscan.core.mission import (
     Warn,
     initial_state,
     paper_target_alpha,
+    paper_yaw_response,
     servo_speed_m_s,
     step,
 )
@@ -144,6 +145,27 @@ def test_paper_stop_and_go():
     # within 2 deg: no yaw; too near by 0.3 m: move back (pitch < 0)
     s3, cmds3 = step(s, obs_at(-math.pi / 2, radius=4.2, t=10.0), p)
     assert s3.phase == "distance" and cmds3[0].pitch < 0
+
+
+def test_paper_learns_the_yaw_response_from_its_corrections():
+    p = params(controller="paper", shots_per_round=200)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    g = s.alpha_gain
+    assert paper_yaw_response(s) == pytest.approx(g)
+    s1, (stick,) = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
+    psi = -stick.yaw * stick.duration_s  # commanded, counter-clockwise > 0
+    # the vehicle turns twice what it was told: alpha moves about twice as far as predicted
+    s2, _ = step(s1, obs_at(-math.pi / 2, dyaw=-math.radians(6) + 2 * psi, t=10.0), p)
+    d_alpha = s1.alpha - s2.alpha
+    w0 = p.yaw_prior_weight
+    want = (w0 * g + psi * d_alpha) / (w0 + psi**2)
+    assert paper_yaw_response(s2) == pytest.approx(want, rel=1e-9)
+    assert paper_yaw_response(s2) > 1.2 * g
+    off = params(controller="paper", shots_per_round=200, learn_yaw_response=False)
+    t, _ = step(initial_state(), obs_at(-math.pi / 2), off)
+    t1, _ = step(t, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), off)
+    t2, _ = step(t1, obs_at(-math.pi / 2, dyaw=-math.radians(6) + 2 * psi, t=10.0), off)
+    assert paper_yaw_response(t2) == pytest.approx(t2.alpha_gain)
 
 
 def test_paper_target_alpha_inside_the_band():

@@ -44,7 +44,7 @@ class MissionModel(_Model):
     k_p: float = Field(0.8, gt=0, le=2)
     dy_min_frac: float = Field(0.05, ge=0, le=0.5)
     k_s_m_per_px: float | None = Field(None, gt=0)
-    yaw_opt_deg_s: float = Field(20.0, gt=0, le=180)
+    yaw_opt_deg_s: float = Field(10.0, gt=0, le=180)  # tuned for the simulated drone (mission)
     pitch_opt_m_s: float = Field(0.3, gt=0, le=5)
     roll_opt_m_s: float = Field(0.3, gt=0, le=5)
     learn_shift: bool = False  # paper: scale the shift duration by the heading each achieved

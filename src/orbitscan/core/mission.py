@@ -20,20 +20,41 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   pitch) that is ~1.84, so k_P acts on ``alpha / alpha_gain`` (the yaw error alpha implies),
   as k_S is scaled by the geometry.
 - A lateral shift has no yaw (Table 1), so every shot needs a yaw of L / R (1.8 deg for 200
-  shots), which alpha shows as a rise of ``alpha_gain * L / R`` (~3.3 deg, measured 3.0-3.4):
+  shots), which alpha shows as a rise of ``alpha_gain * L / R`` (~3.3 deg, measured 3.0-3.5):
   more than alpha_min. With the threshold on alpha a correction can turn the drone by at most
   (alpha_min + rise + lead) / alpha_gain, so at this geometry at least ~0.65 corrections per shot
-  are needed even without noise (a Monte Carlo of the loop with the measured noise, ~0.7 deg
-  per frame on alpha, gives ~0.8); "corrections seldom needed" as in the paper is out of reach
-  here, because the ring is small relative to the standoff. The loop therefore aims each
+  are needed even without noise (a Monte Carlo of the loop with the measured noise gives
+  0.8-0.9, the simulator ~1.0-1.15); "corrections seldom needed" as in the paper is out of reach
+  here, because the ring is small relative to the standoff (D kappa = 0.8). The loop aims each
   correction past zero (``paper_lead``): at ``-rise / 2`` (the centre of the window from which
   the next shift stays inside the band), capped at ``paper_lead_cap`` x alpha_min so noise does
   not push it out on the negative side. The rise starts from the geometric prior and is then
   learnt from the frames before and after each shift (exponential mean).
-- k_P = 0.8 is kept: in a Monte Carlo of the loop with the measured noise it needed the same or
-  fewer corrections than k_P = 1 with the lead (the 20 % short aim absorbs noise).
+- k_P = 0.8 is kept: in a Monte Carlo of the loop with the measured noise (alpha after a
+  correction scatters by ~1 deg: the estimate through jittered balls, the position hold's
+  wander during the 3 s analysis) it needed the same or fewer corrections than k_P = 1.
+- The yaw the attitude primitive turns alpha by is measured, not assumed
+  (``learn_yaw_response``): after each correction the next frame gives d(alpha) for the
+  commanded psi, and the loop divides by sum(psi * d alpha) / sum(psi^2), with the geometric
+  ``alpha_gain`` as a prior worth three 2 deg corrections. In the simulator alpha moved
+  2.4-2.8 deg per commanded degree, not the geometric 1.84: the vehicle reports a yaw settled
+  when its rate first crosses zero, at the peak of the attitude loop's ~0.5 deg overshoot,
+  which is where the next frame is taken (waiting 0.3 s for it to pass made the loop slower,
+  7.1 -> 8.0 s, so the loop learns the response as the frames see it instead).
+- yaw_OPT = 10 deg/s, not 20 (Table 1's values are tuned per drone): the simulated autopilot
+  ramps the yaw-rate setpoint at 500 deg/s^2, so a stick shorter than yaw_OPT / 500 s turns
+  less than A (a 0.4 deg correction at 20 deg/s turned 0.2 deg and had to be repeated); at
+  10 deg/s every correction above 0.2 deg is executed whole. Measured on 56 shots: alpha after
+  a correction sd 1.39 -> 1.00 deg, repeat corrections 15 -> 6, 7.4 -> 7.1 s per loop.
+- Result (latency 3 s, 200-shot spacing, a quarter round): 7.1 and 7.5 s per loop on seeds 0
+  and 1, ~1.1 corrections per shot. Each loop is 3.8 s (analysis + shift) plus 3.3 s per
+  correction (analysis + yaw), so the paper's 6 s needs <= 0.7 corrections per shot.
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
-  the vehicle before the loop (app/fly.py ``_measure_shift_lag``).
+  the vehicle before the loop (app/fly.py ``_measure_shift_lag``). On its own telemetry the
+  simulated drone executes the shift whole (lag ~0.01 s); the shots still advance only
+  ~82-89 % of the planned angle (photo positions), the loss falling in the intervals with a
+  yaw correction, so a 200-shot round takes ~225-245 shots (``learn_shift`` lengthens the
+  shift from the compass, but at one correction per shot it lengthens the loop as well).
 
 ``"servo"``: continuous closed loop at the video frame rate on the metric estimate of
 :func:`orbitscan.core.guidance.estimate_trajectory`: lateral speed for the shot spacing at the
@@ -88,6 +109,7 @@ __all__ = [
     "Warn",
     "initial_state",
     "paper_target_alpha",
+    "paper_yaw_response",
     "servo_speed_m_s",
     "step",
 ]
@@ -168,10 +190,14 @@ class MissionParams:
     alpha_model: Literal["tangent", "segment"] = "tangent"  # see guidance.tangent_alpha
     paper_lead: bool = True  # aim corrections past zero by half a shift's alpha rise
     paper_lead_cap: float = 0.75  # ... but at most this fraction of alpha_min
+    # learn d(alpha)/d(commanded yaw) from the corrections (least squares through the origin,
+    # the geometric alpha_gain as prior worth this many rad^2 of commanded yaw)
+    learn_yaw_response: bool = True
+    yaw_prior_weight: float = 3.0 * math.radians(2.0) ** 2
     scale_k_p: bool = True  # divide k_P by the view's alpha gain, as k_S is scaled (see step)
     dy_min_frac: float = 0.05  # paper §3.4: 5 % of the image height
     k_s_m_per_px: float | None = None  # paper ~0.02 at its geometry; None = from the geometry
-    yaw_opt: float = math.radians(20.0)  # Table 1 yaw_OPT (rad/s)
+    yaw_opt: float = math.radians(10.0)  # Table 1 yaw_OPT (rad/s), tuned: see the module doc
     pitch_opt: float = 0.3  # Table 1 pitch_OPT (m/s)
     roll_opt: float = 0.3  # Table 1 roll_OPT (m/s)
     # the vehicle's response: a stick of roll_opt for T seconds moves it roll_opt * (T - lag);
@@ -265,6 +291,8 @@ class MissionParams:
             raise ValueError(f"loop_gain must be in (0, 1], got {self.loop_gain}")
         if not 0 <= self.battery_reserve < 1:
             raise ValueError(f"battery_reserve must be in [0, 1), got {self.battery_reserve}")
+        if not self.yaw_prior_weight > 0:
+            raise ValueError(f"yaw_prior_weight must be > 0 rad^2, got {self.yaw_prior_weight}")
         if not 0 <= self.paper_lead_cap <= 1:
             raise ValueError(f"paper_lead_cap must be in [0, 1], got {self.paper_lead_cap}")
         if not self.shift_learn_shots >= 1 or not self.max_shift_scale >= 1:
@@ -324,6 +352,13 @@ class MissionState:
     y_t0: float = float("nan")
     k_s_m_per_px: float = float("nan")
     alpha_gain: float = 1.0  # image slope per radian of yaw error at the start geometry
+    # the attitude primitive's measured response: sum(psi * d alpha) / sum(psi^2) with a prior
+    yaw_fit_num: float = float("nan")
+    yaw_fit_den: float = float("nan")
+    psi_pending: float = float("nan")  # yaw commanded at this step (rad), alpha before it
+    alpha_pending: float = float("nan")
+    psi_prev: float = float("nan")  # ... at the previous step
+    alpha_prev: float = float("nan")
     after_shift: bool = False
     alpha_at_shot: float = float("nan")
     shift_alpha: float = float("nan")  # mean rise of alpha over one lateral shift
@@ -407,7 +442,17 @@ def step(
     heading_total = state.heading_total
     if state.yaw_prev is not None:
         heading_total += _wrap(obs.yaw - state.yaw_prev)
-    s = replace(state, t_s=obs.t_s, yaw_prev=obs.yaw, heading_total=heading_total, estimate=None)
+    s = replace(
+        state,
+        t_s=obs.t_s,
+        yaw_prev=obs.yaw,
+        heading_total=heading_total,
+        estimate=None,
+        psi_prev=state.psi_pending,
+        alpha_prev=state.alpha_pending,
+        psi_pending=float("nan"),
+        alpha_pending=float("nan"),
+    )
 
     if obs.abort:
         return _land(s, "operator abort")
@@ -553,9 +598,12 @@ def _baseline(
         if params.scale_k_p
         else 1.0
     )
+    gain = gain if math.isfinite(gain) and gain > 0.2 else 1.0
     s = replace(
         s,
-        alpha_gain=gain if math.isfinite(gain) and gain > 0.2 else 1.0,
+        alpha_gain=gain,
+        yaw_fit_num=params.yaw_prior_weight * gain,
+        yaw_fit_den=params.yaw_prior_weight,
         target_distance_m=est.distance_m
         if not math.isfinite(s.target_distance_m)
         else s.target_distance_m,
@@ -667,6 +715,14 @@ def paper_target_alpha(params: MissionParams, shift_alpha: float) -> float:
     return -min(max(0.5 * shift_alpha, 0.0), params.paper_lead_cap * params.alpha_min)
 
 
+def paper_yaw_response(s: MissionState) -> float:
+    """d(alpha)/d(commanded yaw) the paper loop uses: measured, within 0.5-2.5 x the geometry's."""
+    g = s.alpha_gain
+    if not (math.isfinite(s.yaw_fit_num) and s.yaw_fit_den > 0):
+        return g
+    return min(max(s.yaw_fit_num / s.yaw_fit_den, 0.5 * g), 2.5 * g)
+
+
 def _paper(
     s: MissionState, obs: Observation, params: MissionParams, geom: ViewGeometry
 ) -> tuple[MissionState, list[Command]]:
@@ -679,6 +735,14 @@ def _paper(
         mean = prior if not math.isfinite(s.shift_alpha) else s.shift_alpha
         s = replace(s, shift_alpha=0.7 * mean + 0.3 * rise)
     s = replace(s, after_shift=False)
+    if params.learn_yaw_response and math.isfinite(s.psi_prev) and math.isfinite(alpha):
+        # the frame after a correction: how much alpha the commanded yaw turned
+        d_alpha = s.alpha_prev - alpha
+        s = replace(
+            s,
+            yaw_fit_num=s.yaw_fit_num + s.psi_prev * d_alpha,
+            yaw_fit_den=s.yaw_fit_den + s.psi_prev**2,
+        )
     if s.phase == "attitude":
         # the paper's law psi = k_P * alpha (§3.3, eq. 2), triggered by |alpha| > alpha_min on
         # the image slope; k_P acts on the yaw error alpha implies in this view (alpha divided
@@ -687,7 +751,7 @@ def _paper(
         target = paper_target_alpha(params, s.shift_alpha)
         psi = 0.0
         if abs(alpha) > params.alpha_min:
-            psi = params.k_p / s.alpha_gain * (alpha - target)
+            psi = params.k_p / paper_yaw_response(s) * (alpha - target)
         if psi != 0.0 and s.phase_corrections < params.max_corrections:
             stick = Stick(
                 yaw=-math.copysign(params.yaw_opt, psi), duration_s=abs(psi) / params.yaw_opt
@@ -696,6 +760,8 @@ def _paper(
                 s,
                 corrections=s.corrections + 1,
                 phase_corrections=s.phase_corrections + 1,
+                psi_pending=psi,
+                alpha_pending=alpha,
                 decision=f"attitude: alpha {math.degrees(alpha):+.1f} deg -> yaw {math.degrees(psi):+.1f} deg",
             )
             return s, [stick]
