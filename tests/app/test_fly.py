@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -174,6 +175,34 @@ def test_short_simulated_mission(tmp_path, capsys):
     assert 12 <= s["images"] <= 14
     assert s["radial_error_rms_pct"] < 3.0 and s["heading_error_rms_deg"] < 3.0
     assert (out / "flight.jsonl").is_file() and (out / "truth" / "object.ply").is_file()
+
+
+@pytest.mark.slow
+def test_two_level_simulated_mission(tmp_path):
+    """Two short levels in the simulator: climb, gimbal for the new band, re-baseline, land."""
+    scene = load_scene()
+    cfg = load_fly_config(
+        levels=2,
+        shots=48,
+        detector="truth",  # vision at this resolution is covered by the test above
+        video_size=(320, 240),
+        still_size=(160, 120),
+        out=str(tmp_path / "run"),
+    )
+    cfg = dataclasses.replace(cfg, mission={**cfg.mission, "round_fraction": 0.1, "overlap": 0.0})
+    result = asyncio.run(run_flight(cfg, scene=scene))
+    s = result.summary
+    assert s["landed"] and s["land_reason"] == "round complete"
+    assert s["rounds"] == 2 and s["levels"] == 2 and s["images"] >= 8
+    records = read_flight_log(result.run_dir / "flight.jsonl")
+    photos = [r for r in records if r["kind"] == "photo"]
+    frames = [r for r in records if r["kind"] == "frame"]
+    z = np.array([p["position_in_world"][2] for p in photos])
+    levels = np.array([f["level"] for f in frames])
+    assert set(levels.tolist()) == {1, 2}
+    # the second level flies one layer step higher: at least a metre above the first
+    assert z.max() - z.min() > 1.0
+    assert s["radial_error_rms_pct"] < 3.0
 
 
 def test_missing_calibration_file_fails_before_take_off(tmp_path):
