@@ -168,6 +168,8 @@ def bench_run(run: Path, label: str, matcher: str, max_features: int) -> bool:
     for stage, s in r.stage_wall_s.items():
         _line(f"{p}.wall.{stage}", s, "s")
     _line(f"{p}.wall.total", wall, "s")
+    for stage, s in r.stage_cpu_s.items():
+        _line(f"{p}.cpu.{stage}", s, "s")
     _line(f"{p}.cpu.total", r.cpu_s, "s")
     _line(f"{p}.camera_rmse", r.camera_rmse_m, "m")
     _line(f"{p}.camera_rmse_pct_radius", r.camera_rmse_pct_radius, "%")

@@ -59,6 +59,11 @@ def test_bad_matcher(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     _one_line_error(capsys, "matcher must be one of sequential, exhaustive")
 
 
+def test_bad_point_filter(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reconstruct", str(tmp_path), "--min-tri-angle", "95"]) == 2
+    _one_line_error(capsys, "min_tri_angle_deg must be in [0, 90), got 95.0")
+
+
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _make_orbit_run()(tmp_path_factory.mktemp("cli") / "run", n_images=16)
@@ -76,6 +81,10 @@ def test_json_report_on_small_orbit(small_run: Path, capsys: pytest.CaptureFixtu
     assert report["pairs"] == 16 * 4  # cyclic neighbours; the spatial ones coincide
     assert 0 < report["reprojection_error_px"] < 1.0
     assert report["points"] > 100
+    assert report["points"] < report["points_mapped"]  # the point filter dropped some
+    assert report["min_track_length"] == 3 and report["max_point_error_px"] == 1.0
+    assert 0 < report["accuracy_frac_within_1cm_mapped"] <= 1
+    assert set(report["stage_cpu_s"]) == set(report["stage_wall_s"])
     assert report["mean_track_length"] > 2
     assert report["wall_s"] > 0
     assert report["camera_rmse_pct_radius"] < 1.0

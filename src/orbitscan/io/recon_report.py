@@ -179,6 +179,12 @@ def section_html(report: ReconstructionReport) -> str:
             + ", ".join(f"{k} {v:.1f} s" for k, v in r.stage_wall_s.items())
             + ")",
         ),
+        (
+            "CPU time (all threads)",
+            f"{r.cpu_s:.1f} s ("
+            + ", ".join(f"{k} {v:.1f} s" for k, v in r.stage_cpu_s.items())
+            + ")",
+        ),
     ]
     if r.camera_rmse_m is not None:
         rows += [

@@ -81,6 +81,10 @@ class ReconstructParams:
     # None (auto): 0 when the longest side SIFT sees is >= 1000 px, else -1 (small images need
     # the doubled octave to find enough features).
     sift_first_octave: int | None = None
+    # Smallest ray angle at which the mapper creates and keeps a point (COLMAP default 1.5).
+    # 5 on the hard 49-image orbit: mapping CPU 97 -> 89 s, the same final points (the 15
+    # degree filter below removes those points anyway); left at COLMAP's value.
+    mapper_min_tri_angle_deg: float = 1.5
     # Global bundle adjustment runs after the model grew by this factor (COLMAP default 1.1).
     ba_global_growth: float = 1.1
     tolerance_m: float = 0.01  # issue 6: 1 cm
@@ -298,6 +302,7 @@ class ReconstructionReport:
     min_track_length: int = 2
     min_tri_angle_deg: float = 0.0
     cpu_s: float = 0.0  # process CPU time, all threads: comparable on a shared machine
+    stage_cpu_s: dict[str, float] = field(default_factory=dict)
     camera_rmse_m: float | None = None
     camera_rmse_pct_radius: float | None = None
     orbit_radius_m: float | None = None
@@ -508,9 +513,10 @@ def reconstruct_run(
     stage_s: dict[str, float] = {}
     t_all = time.perf_counter()
     cpu_all = time.process_time()
+    stage_cpu: dict[str, float] = {}
 
     # Features: in chunks so the caller sees progress; later chunks reuse camera 1.
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.num_threads = params.num_threads
     extraction.sift.max_num_features = params.max_num_features
@@ -548,9 +554,10 @@ def reconstruct_run(
         )
         prog("features", min(start + chunk, len(names)), len(names))
     stage_s["features"] = time.perf_counter() - t0
+    stage_cpu["features"] = time.process_time() - c0
 
     # Matching through an explicit pair list (sequential-cyclic + spatial, or all pairs).
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if params.matcher == "exhaustive":
         pairs = exhaustive_pairs(names)
     else:
@@ -577,9 +584,10 @@ def reconstruct_run(
         prog("matching", min(start + pchunk, len(pairs)), len(pairs))
     pair_file.write_text("".join(f"{a} {b}\n" for a, b in pairs), encoding="utf-8")
     stage_s["matching"] = time.perf_counter() - t0
+    stage_cpu["matching"] = time.process_time() - c0
 
     # Incremental mapping.
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mapping = pycolmap.IncrementalPipelineOptions()
     mapping.num_threads = params.num_threads
     mapping.random_seed = params.seed
@@ -588,6 +596,8 @@ def reconstruct_run(
     mapping.min_model_size = max(3, min(10, len(names) // 3))
     mapping.ba_global_frames_ratio = params.ba_global_growth
     mapping.ba_global_points_ratio = params.ba_global_growth
+    mapping.triangulation.min_angle = params.mapper_min_tri_angle_deg
+    mapping.mapper.filter_min_tri_angle = params.mapper_min_tri_angle_deg
     registered = [0]
     prog("mapping", 0, len(names))
 
@@ -602,9 +612,10 @@ def reconstruct_run(
     )
     prog("mapping", len(names), len(names))
     stage_s["mapping"] = time.perf_counter() - t0
+    stage_cpu["mapping"] = time.process_time() - c0
 
     # Keep the points that several images agree on, then one more global bundle adjustment.
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mapped = {k: int(m.num_points3D()) for k, m in models.items()}
     prog("refinement", 0, len(models))
     unfiltered = {k: (_centres(m), _points_xyz(m)) for k, m in models.items()}
@@ -616,8 +627,9 @@ def reconstruct_run(
         rec.write_binary(str(sparse / str(k)))
         prog("refinement", done, len(models))
     stage_s["refinement"] = time.perf_counter() - t0
+    stage_cpu["refinement"] = time.process_time() - c0
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     report = _evaluate(run_dir, names, models, params, focal, len(pairs), stage_s, prog, unfiltered)
     best = report.outputs.get("model", "")
     report = replace(
@@ -627,8 +639,10 @@ def reconstruct_run(
         points_mapped=mapped.get(int(best.rsplit("/", 1)[-1]), 0) if best else 0,
     )
     stage_s["evaluation"] = time.perf_counter() - t0
+    stage_cpu["evaluation"] = time.process_time() - c0
     wall = time.perf_counter() - t_all
     final = _with_times(report, stage_s, wall, time.process_time() - cpu_all)
+    final = replace(final, stage_cpu_s={k: round(v, 3) for k, v in stage_cpu.items()})
     from orbitscan.io import recon_report
 
     final.outputs["report_json"] = "colmap/report.json"
