@@ -51,7 +51,9 @@ def test_default_scene_640_finds_every_ball_without_false_positives(default_640)
 
 
 @pytest.mark.xfail(
-    reason="known: up to ~1.3 px centre error on r ~ 5 px balls (shading, JPEG)", strict=False
+    reason="known: up to ~1.2 px centre error (0.35 px mean) on r ~ 5-7 px balls whose dark side "
+    "merges with their cast shadow (video JPEG)",
+    strict=False,
 )
 def test_default_scene_640_every_ball_within_half_pixel(default_640) -> None:  # type: ignore[no-untyped-def]
     ref, frames = default_640
