@@ -240,7 +240,9 @@ def section_html(report: ReconstructionReport) -> str:
     parts.append(
         "  <p>Files: "
         + ", ".join(
-            f'<a href="{html.escape(v)}">{html.escape(k)}</a>' for k, v in r.outputs.items()
+            f'<a href="{html.escape(v)}">{html.escape(k)}</a>'
+            for k, v in r.outputs.items()
+            if k != "run_report"  # the page this section is in
         )
         + "</p>"
     )

@@ -71,8 +71,10 @@ class ReconstructParams:
     # costs ~features^2 per pair. On the 48 x 1600x1200 sculpture orbit, 6000 features, first
     # octave 0 and 4 neighbours each side (+ 3 spatial, which coincide on one ring): 192 pairs,
     # 194 s wall / 303 s CPU (was 8192 / -1 / 8 / 6: 384 pairs, 674 s / 624 s), 91 % of object
-    # points within 1 cm. 4096 features fell to 88.9 %, below the 90 % floor.
-    overlap: int = 4
+    # points within 1 cm. 4096 features fell to 88.9 %, below the 90 % floor. With the point
+    # filter below, 3 neighbours each side on the hard 49-image orbit: matching CPU 105 -> 79 s,
+    # total CPU 273 -> 244 s, 94.9 -> 94.5 % within 1 cm, all 49 registered.
+    overlap: int = 3
     spatial_neighbours: int = 3
     max_image_size: int = 0
     max_num_features: int = 6000  # COLMAP default 8192; x ~1.6 keypoints (2 orientations)
