@@ -62,8 +62,11 @@ def scene_variant(
 
 # A covering table: every level of every factor (layout, markers, colour, wind, sun) appears in
 # at least one scene, and both controllers fly every scene with the same seed. The paper loop
-# flies the paper's spacing (200 shots, ~14 cm on the 4.5 m orbit); without analysis latency so
-# that the table runs in reasonable time (the 6 s loop floor is the latency-3 line below).
+# flies 96 shots per round there (29 cm on the 4.5 m orbit), without analysis latency, so that
+# the table runs in reasonable time and every run fits one battery: at the paper's 200-shot
+# spacing the stop-and-go loop in 6 m/s gusts needed 217 shots and the whole battery (each stick
+# waits for the drone to settle, ~1.5 s longer in gusts). The paper-scale runs (200 shots, with
+# and without the tablet's 3 s analysis time) are the last two lines.
 COVER_SCENES = [
     # (layout, markers, colour, wind, sun)
     ("circle", 8, RED, 0.0, "high"),
@@ -76,7 +79,8 @@ def cover_table() -> list[tuple[Any, ...]]:
     rows = []
     for layout, count, rgb, wind, sun in COVER_SCENES:
         rows.append((layout, count, rgb, wind, sun, "servo", 48, 0.0))
-        rows.append((layout, count, rgb, wind, sun, "paper", 200, 0.0))
+        rows.append((layout, count, rgb, wind, sun, "paper", 96, 0.0))
+    rows.append(("circle", 8, RED, 0.0, "high", "paper", 200, 0.0))
     # the paper-scale run with the tablet's analysis time: ~200 images, ~6 s per loop
     rows.append(("circle", 8, RED, 1.0, "high", "paper", 200, 3.0))
     return rows
