@@ -82,9 +82,20 @@ def edge_points(
     ok_ray = np.zeros((n, n_rays), np.bool_)
     # Gradient-centroid half width in samples; the window is as wide as the widest candidate's.
     ds = np.empty(n)
+    # A candidate whose centre or band is not finite (e.g. a radius from a distance transform
+    # with no background pixel) has no edge: its rays stay invalid and outside.
+    usable = np.zeros(n, np.bool_)
     gmax = 2
     for i in range(n):
         ds[i] = (s_hi[i] - s_lo[i]) / (k_n - 1)
+        usable[i] = (
+            math.isfinite(cu[i])
+            and math.isfinite(cv[i])
+            and math.isfinite(s_lo[i])
+            and math.isfinite(ds[i])
+        )
+        if not usable[i]:
+            continue
         g = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
         gmax = max(gmax, g)
     f = np.empty(k_n, np.float32)
@@ -97,6 +108,12 @@ def edge_points(
     rad32 = np.empty(k_n, np.float32)
     buf = np.empty(n_rays)
     for i in range(n):
+        if not usable[i]:
+            for j in range(n_rays):
+                ex[i, j] = np.nan
+                ey[i, j] = np.nan
+                contrast[i, j] = 0.0
+            continue
         for k in range(k_n):
             rad32[k] = _F32(s_lo[i] + (s_hi[i] - s_lo[i]) * frac[k])
         cu32 = _F32(cu[i])
@@ -110,10 +127,14 @@ def edge_points(
                 y = cv32 + rad32[k] * st32[j]
                 if not (x >= 0 and x <= w_img - 1 and y >= 0 and y <= h_img - 1):
                     all_in = False
+                    if not (math.isfinite(x) and math.isfinite(y)):  # overflowed in float32
+                        x = _F32(0.0)
+                        y = _F32(0.0)
                 xc = min(max(x, _F32(0.0)), xmax)
                 yc = min(max(y, _F32(0.0)), ymax)
-                x0 = int(xc)
-                y0 = int(yc)
+                # Clamped as integers too: float32(w - 1.001) rounds to w - 1 from w = 32769.
+                x0 = min(max(int(xc), 0), w_img - 2)
+                y0 = min(max(int(yc), 0), h_img - 2)
                 fx = _F32(xc - x0)
                 fy = _F32(yc - y0)
                 r00 = _F32(arr[y0, x0, c0])
@@ -409,7 +430,8 @@ def moment_refine(
     do_scale = scale != 1.0
     rmax = 0.0
     for i in range(n):
-        rmax = max(rmax, r[i])
+        if math.isfinite(r[i]):
+            rmax = max(rmax, r[i])
     big = math.ceil(rmax + outer + g_band + 1.0)
     side = 2 * big + 1
     mu = np.full(n, np.nan)
@@ -432,6 +454,8 @@ def moment_refine(
     rrgb = np.empty((cap, 3), np.float32)
     two_pi = 2.0 * math.pi
     for i in range(n):
+        if not (math.isfinite(cu[i]) and math.isfinite(cv[i]) and math.isfinite(r[i])):
+            continue  # ok stays False
         bx = np.rint(cu[i])
         by = np.rint(cv[i])
         ri = r[i]

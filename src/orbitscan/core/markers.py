@@ -1041,21 +1041,22 @@ def _split_regions(
         m = _fill_holes(m)
         dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
         k = max(3, round(0.8 * r_lo) * 2 + 1)
-        peaks = (dt >= dt.max() * 0.0 + max(1.5, 0.6 * r_lo)) & (
+        peaks = (dt >= max(1.5, 0.6 * r_lo)) & (
             dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3
         )
-        n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
+        _n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
         found: list[tuple[float, float, float]] = []
         for j in np.argsort([-dt[round(c[1]), round(c[0])] for c in pc[1:]]):
             cx, cy = pc[1 + j]
-            rr = float(dt[round(cy), round(cx)])
+            # A window without a background pixel (a frame-filling patch of marker colour) has
+            # a distance transform of ~1e38 everywhere; no marker is larger than the largest.
+            rr = min(float(dt[round(cy), round(cx)]), p.max_radius_px)
             if all(math.hypot(cx - fx, cy - fy) > 0.8 * max(rr, fr) for fx, fy, fr in found):
                 found.append((float(cx), float(cy), rr))
         for cx, cy, rr in found:
             us.append(cx + x0)
             vs.append(cy + y0)
             rs.append(rr)
-        _ = n
     return _Candidates(u=np.asarray(us, float), v=np.asarray(vs, float), r=np.asarray(rs, float))
 
 

@@ -1,0 +1,130 @@
+"""The compiled marker kernels on degenerate input: no crash, no out-of-bounds read, no result.
+
+Compiled code indexes without bounds checks, so a bad index is a segfault (or a silent wrong
+read), not an exception. The end-to-end cases run in a subprocess, so that a crash fails the
+test instead of the test session; the index arithmetic is also checked on the kernels' plain
+Python versions (``py_func``), where numpy raises on an out-of-bounds index.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from orbitscan.core import _marker_kernels as kernels
+
+_DEGENERATE_FRAMES = textwrap.dedent(
+    """
+    import numpy as np
+    from orbitscan.core.markers import calibrate_markers, detect_markers
+    from orbitscan.sim.synthetic import MARKER_COLOURS, SyntheticParams, make_synthetic_frame
+
+    ref = make_synthetic_frame(
+        SyntheticParams(
+            width_px=400, height_px=300, colour_rgb=MARKER_COLOURS["red"], n_balls=1,
+            n_shadowed=0, radius_px=(40.0, 40.0), n_distractors=0, n_specks=0,
+        ),
+        seed=99,
+    )
+    cal = calibrate_markers(ref.image)
+    # A tiny frame of marker colour: its one split window has no background pixel.
+    print(detect_markers(np.full((3, 41, 3), (210, 30, 25), np.uint8), cal), flush=True)
+    # A full frame of shaded marker colour (brightness ramp, as a ball filling the view).
+    h, w = 1081, 1921
+    shade = np.linspace(0.55, 1.0, w)[None, :, None] * np.linspace(0.8, 1.0, h)[:, None, None]
+    frame = np.clip(np.rint(shade * np.array([210, 30, 25])), 0, 255).astype(np.uint8)
+    print(detect_markers(frame, cal), flush=True)
+    print(detect_markers(frame[:, :, ::-1].copy(), cal, channel_order="bgr"), flush=True)
+    """
+)
+
+
+def test_marker_coloured_frames_return_nothing_without_crashing() -> None:
+    run = subprocess.run(
+        [sys.executable, "-c", _DEGENERATE_FRAMES], capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, f"exit {run.returncode}: {run.stderr[-2000:]}"
+    assert run.stdout.split() == ["()", "()", "()"], run.stdout
+
+
+def _edge_points(
+    arr: np.ndarray,
+    cu: float,
+    cv: float,
+    s_lo: float,
+    s_hi: float,
+    *,
+    compiled: bool,
+) -> tuple[np.ndarray, ...]:
+    fn = kernels.edge_points if compiled else kernels.edge_points.py_func
+    theta = np.arange(16) * (2.0 * math.pi / 16)
+    return tuple(
+        fn(
+            arr,
+            np.arange(3, dtype=np.intp),
+            1.0,
+            np.array([cu]),
+            np.array([cv]),
+            np.array([s_lo]),
+            np.array([s_hi]),
+            np.linspace(0.0, 1.0, 12),
+            np.cos(theta),
+            np.sin(theta),
+            np.array([0.8, -0.4, -0.4], np.float32),
+            True,
+            4.0,
+            0.25,
+            1.5,
+            0.2,
+        )
+    )
+
+
+def test_edge_points_stays_inside_wide_images() -> None:
+    # float32(w - 1.001) rounds to w - 1 from w = 32769 on: the bilinear read at x0 + 1 then
+    # left the row. Plain Python raises IndexError for that read.
+    w = 40000
+    arr = np.zeros((5, w, 3), np.uint8)
+    arr[:, -8:] = (210, 30, 25)
+    ex, _ey, _valid, inside, _con = _edge_points(arr, w - 2.0, 2.0, 0.5, 6.0, compiled=False)
+    assert not inside.all()  # rays towards the border leave the image
+    assert np.isfinite(ex).all()
+
+
+def test_edge_points_skips_candidates_with_non_finite_band() -> None:
+    arr = np.zeros((40, 60, 3), np.uint8)
+    arr[10:30, 20:40] = (210, 30, 25)
+    for compiled in (False, True):
+        # Not finite, or finite in float64 but beyond float32 (the samples' precision).
+        for cu, s_hi in ((30.0, math.inf), (math.nan, 12.0), (30.0, 1e39)):
+            with np.errstate(over="ignore", invalid="ignore"):  # py_func's float32 overflow
+                _ex, _ey, valid, inside, _con = _edge_points(
+                    arr, cu, 20.0, 0.5, s_hi, compiled=compiled
+                )
+            assert not valid.any()
+            assert not inside.any()
+
+
+def test_moment_refine_skips_non_finite_candidates() -> None:
+    arr = np.zeros((40, 60, 3), np.uint8)
+    for cu, r in ((math.nan, 5.0), (30.0, math.nan), (30.0, math.inf)):
+        _mu, _mv, _mr, ok = kernels.moment_refine.py_func(
+            arr,
+            np.arange(3, dtype=np.intp),
+            1.0,
+            np.array([cu]),
+            np.array([20.0]),
+            np.array([r]),
+            2.0,
+            3.5,
+            2.0,
+            2.5,
+            8,
+            0.75,
+            0.7,
+        )
+        assert not ok.any()
