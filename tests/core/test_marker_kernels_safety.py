@@ -8,12 +8,15 @@ Python versions (``py_func``), where numpy raises on an out-of-bounds index.
 
 from __future__ import annotations
 
+import logging
 import math
 import subprocess
 import sys
 import textwrap
 
 import numpy as np
+import pytest
+from numba.core import caching  # type: ignore[import-untyped]
 
 from orbitscan.core import _marker_kernels as kernels
 
@@ -128,3 +131,56 @@ def test_moment_refine_skips_non_finite_candidates() -> None:
             0.7,
         )
         assert not ok.any()
+
+
+_NO_CACHE_LOCATOR = textwrap.dedent(
+    """
+    import logging
+    import numpy as np
+    from numba.core import caching
+
+    # As with a read-only install and no writable home: no cache directory is writable.
+    def not_writable(self):
+        raise PermissionError("read-only")
+
+    caching._CacheLocator.ensure_cache_path = not_writable
+    logging.basicConfig(level=logging.WARNING, format="%(name)s %(message)s")
+    import orbitscan.core.markers  # noqa: F401  (every CLI verb imports it)
+    from orbitscan.core import _marker_kernels as k
+
+    assert type(k.edge_points._cache).__name__ == "NullCache"
+    ex = np.array([[3.0, 0.0, -3.0, 0.0]])
+    ey = np.array([[0.0, 3.0, 0.0, -3.0]])
+    print(k.edge_circularity(ex, ey, np.ones((1, 4), np.bool_), np.zeros(1), np.zeros(1)))
+    """
+)
+
+
+def test_kernels_import_and_run_when_numba_cannot_cache() -> None:
+    run = subprocess.run(
+        [sys.executable, "-c", _NO_CACHE_LOCATOR], capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.split() == ["[1.]"]
+    warnings = [ln for ln in run.stderr.splitlines() if "cannot cache" in ln]
+    assert len(warnings) == 1, run.stderr  # once, not once per kernel
+    assert warnings[0].startswith("orbitscan.core._marker_kernels")
+
+
+@kernels._jit
+def _twice(x: float) -> float:
+    return 2.0 * x
+
+
+def test_kernel_cache_write_failure_is_a_warning(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    # The cache directory was writable at import but is not at the first call's save.
+    def fail(self: object) -> None:
+        raise PermissionError("read-only cache directory")
+
+    monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path", fail)
+    monkeypatch.setattr(kernels, "_cache_warned", False)
+    with caplog.at_level(logging.WARNING, logger=kernels.__name__):
+        assert _twice(1.5) == 3.0
+    assert any("cannot cache" in r.getMessage() for r in caplog.records)

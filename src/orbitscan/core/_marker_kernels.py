@@ -10,15 +10,68 @@ seconds of compilation.
 
 from __future__ import annotations
 
+import logging
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numba import njit  # type: ignore[import-untyped]
+from numba.core.caching import FunctionCache  # type: ignore[import-untyped]
+
+log = logging.getLogger(__name__)
 
 _F32 = np.float32
+_cache_warned = False
 
 
-@njit(cache=True, nogil=True)
+def _warn_no_cache(reason: object) -> None:
+    global _cache_warned
+    if not _cache_warned:
+        _cache_warned = True
+        log.warning(
+            "numba cannot cache the marker kernels (%s): they are compiled in this process "
+            "on first use (tens of seconds); set NUMBA_CACHE_DIR to a writable directory",
+            reason,
+        )
+
+
+class _TolerantCache(FunctionCache):  # type: ignore[misc]
+    """numba's on-disk cache, with a failed read or write a warning instead of an error."""
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        try:
+            return super().load_overload(sig, target_context)
+        except OSError as e:
+            _warn_no_cache(e)
+            return None
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        try:
+            super().save_overload(sig, data)
+        except OSError as e:
+            _warn_no_cache(e)
+
+
+def _jit(fn: Callable[..., Any]) -> Any:
+    """``njit(cache=True, nogil=True)``, without the cache where numba cannot keep one.
+
+    numba raises at decoration when no cache directory is writable (a read-only install and
+    no writable home: RuntimeError "no locator available"), and a cache directory that fails
+    later raises OSError at the first call's save; both fall back to compiling in-process,
+    with one logged warning.
+    """
+    try:
+        disp: Any = njit(cache=True, nogil=True)(fn)
+    except RuntimeError as e:
+        _warn_no_cache(e)
+        return njit(nogil=True)(fn)
+    if isinstance(getattr(disp, "_cache", None), FunctionCache):
+        disp._cache = _TolerantCache(fn)  # what Dispatcher.enable_caching does, tolerant
+    return disp
+
+
+@_jit
 def _masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float:
     """Median of the masked entries of a 1-D array (0 when none): mean of the two middle ones."""
     m = a.shape[0]
@@ -35,7 +88,7 @@ def _masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> floa
     return 0.5 * (srt[lo] + srt[hi])
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def edge_points(
     arr: np.ndarray,
     ch: np.ndarray,
@@ -244,7 +297,7 @@ def edge_points(
     return ex, ey, valid, inside, contrast
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def _solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     """3x3 solve by Cramer's rule, the same expressions as markers._solve3."""
     a00, a01, a02 = a[0, 0], a[0, 1], a[0, 2]
@@ -270,7 +323,7 @@ def _solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     )
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def robust_fit(
     x: np.ndarray, y: np.ndarray, valid: np.ndarray, iterations: int, gn_steps: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -401,7 +454,7 @@ def robust_fit(
     return out_x, out_y, out_r, inl_all, out_rms
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def moment_refine(
     arr: np.ndarray,
     ch: np.ndarray,
@@ -605,7 +658,7 @@ def moment_refine(
     return mu, mv, mr, ok
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def marker_mask(
     arr: np.ndarray,
     ch: np.ndarray,
@@ -662,7 +715,7 @@ def marker_mask(
     return out
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def _p10_p90_ratio(d: np.ndarray, valid: np.ndarray, buf: np.ndarray) -> float:
     """10th / 90th percentile of the valid entries of d (0 for fewer than 3 or a zero p90)."""
     m = d.shape[0]
@@ -681,7 +734,7 @@ def _p10_p90_ratio(d: np.ndarray, valid: np.ndarray, buf: np.ndarray) -> float:
     return q10 / q90
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def edge_circularity(
     ex: np.ndarray, ey: np.ndarray, valid: np.ndarray, fu: np.ndarray, fv: np.ndarray
 ) -> np.ndarray:
@@ -697,7 +750,7 @@ def edge_circularity(
     return out
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve a x = b (k x k, k small) by Gaussian elimination with partial pivoting."""
     k = b.shape[0]
@@ -727,7 +780,7 @@ def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def roundness(
     ex: np.ndarray,
     ey: np.ndarray,
