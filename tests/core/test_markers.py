@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from orbitscan.core import _marker_kernels as _kernels
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.markers import (
     DetectionParams,
@@ -254,6 +255,31 @@ def test_empty_field_and_input_layouts() -> None:
         detect_markers(frame.image[..., 0], cal)
     with pytest.raises(ValueError, match="method"):
         detect_markers(frame.image, cal, method="hough")  # type: ignore[arg-type]
+
+
+def test_read_only_and_strided_frames_match_and_reuse_the_compiled_kernels() -> None:
+    # np.asarray(PIL.Image) is read-only, a crop or channel view is strided: numba would type
+    # each as a new array kind and compile every kernel again (~10 s each time).
+    cal = calibrate_markers(_reference(MARKER_COLOURS["red"]))
+    frame = make_synthetic_frame(
+        SyntheticParams(width_px=640, height_px=480, n_balls=4, radius_px=(10.0, 14.0)), seed=5
+    )
+    params = DetectionParams(min_radius_px=6.0)
+    base = detect_markers(frame.image, cal, params=params)
+    assert len(base) >= len(frame.balls)
+    ro = frame.image.copy()
+    ro.flags.writeable = False
+    wide = np.zeros((480, 660, 3), np.uint8)
+    wide[:, 10:-10] = frame.image
+    strided = wide[:, 10:-10]
+    bgr_view = frame.image[..., ::-1]
+    assert not strided.flags.c_contiguous and not bgr_view.flags.c_contiguous
+    assert detect_markers(ro, cal, params=params) == base
+    assert detect_markers(strided, cal, params=params) == base
+    assert detect_markers(bgr_view, cal, params=params, channel_order="bgr") == base
+    for kernel in (_kernels.marker_mask, _kernels.edge_points, _kernels.moment_refine):
+        frames = [sig[0] for sig in kernel.signatures]
+        assert frames and all(t.layout == "C" and t.mutable for t in frames), frames
 
 
 def test_calibration_point_box_auto_and_round_trip(tmp_path: Path) -> None:

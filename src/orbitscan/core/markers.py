@@ -299,6 +299,10 @@ def _as_view(image: ArrayLike, channel_order: ChannelOrder) -> _View:
         idx = (2, 1, 0)
     else:
         raise ValueError(f"channel_order must be 'rgb' or 'bgr', got {channel_order!r}")
+    # The compiled kernels take one array type per dtype: C-contiguous, aligned and writeable
+    # (numba types a read-only or strided array differently and would compile it anew, ~10 s).
+    # Such frames (np.asarray of a PIL image, a crop, a channel-reversed view) are copied.
+    arr = np.require(arr, requirements=("C", "A", "W"))
     return _View(arr, idx, scale)
 
 
