@@ -48,7 +48,9 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   a correction sd 1.39 -> 1.00 deg, repeat corrections 15 -> 6, 7.4 -> 7.1 s per loop.
 - Result (latency 3 s, 200-shot spacing, a quarter round): 7.1 and 7.5 s per loop on seeds 0
   and 1, ~1.1 corrections per shot. Each loop is 3.8 s (analysis + shift) plus 3.3 s per
-  correction (analysis + yaw), so the paper's 6 s needs <= 0.7 corrections per shot.
+  correction (analysis + yaw), so the paper's 6 s needs <= 0.7 corrections per shot. A whole
+  200-shot round (wind 1 m/s) ran 7.36 s per loop and reached the 20 % battery reserve at 177
+  images, 290 of the 370 deg: a round does not fit one battery with 3 s analyses here.
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
   the vehicle before the loop (app/fly.py ``_measure_shift_lag``). On its own telemetry the
   simulated drone executes the shift whole (lag ~0.01 s); the shots still advance only
