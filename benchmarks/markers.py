@@ -4,21 +4,28 @@ Synthetic frames (orbitscan.sim.synthetic) at 4000x3000 and 1920x1080 with known
 textured ground, 8 shaded balls (3 inside a sun shadow), same-coloured elongated/square/irregular
 distractors, specks below the size limit, blur, noise and JPEG. One OpenCV thread. Prints
 ``name: value unit`` lines; timings are medians (the CPU is shared). The default detector's
-compiled (numba) kernels are loaded or compiled once before any timing (``jit_warmup_s``), so
-no frame time includes compilation.
+compiled (numba) kernels are made ready once before any timing, so no frame time includes
+compilation: ``jit_cache_load_s`` is that warm-up in this process (a load of numba's on-disk
+cache; ``jit_cache_misses`` counts the kernels it had to compile instead), ``jit_compile_s``
+the same warm-up in a subprocess with an empty temporary cache, i.e. a first run's compilation.
 
 Then (``sim_`` lines) real simulator frames of the shipped scenes (default, backlit,
 distractors) at 640x480 and 1600x1200 from 8 bearings around the start orbit, calibrated from the
 simulated reference photo as the mission does; required balls are those of radius >= 3 px with
 >= 90 % of their disc showing.
 
-Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]``
+Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
+[--no-compile]``
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -150,26 +157,72 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=4, help="frames per resolution")
     ap.add_argument("--no-sim", action="store_true", help="skip the simulator section")
     ap.add_argument("--sim-only", action="store_true", help="only the simulator section")
+    ap.add_argument(
+        "--no-compile", action="store_true", help="skip jit_compile_s (a fresh compile, ~30 s)"
+    )
+    ap.add_argument("--warm-up-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     cv2.setNumThreads(1)
-    _warm_up()
+    seconds, misses = _warm_up()
+    if args.warm_up_only:  # the jit_compile_s subprocess
+        print(f"warm_up_s: {seconds:.3f} s {misses}")
+        return
+    print(f"jit_cache_load_s: {seconds:.2f} s")
+    print(f"jit_cache_misses: {misses}")
+    if not args.no_compile:
+        print(f"jit_compile_s: {_compile_seconds():.2f} s")
     if not args.sim_only:
         _synthetic(args.frames)
     if not args.no_sim:
         _sim()
 
 
-def _warm_up() -> None:
-    """Run the default detector once on a small frame: numba compiles (or loads its on-disk
-    cache of) the kernels on first use, which must not count as frame time."""
+def _warm_up() -> tuple[float, int]:
+    """Run the default detector on a small frame, 8- and 16-bit: numba compiles (or loads its
+    on-disk cache of) the kernels on first use, which must not count as frame time.
+
+    Returns the seconds taken and the number of kernel signatures compiled rather than loaded.
+    Exits when a ball is missed: then not every kernel ran (the moment kernel only runs for
+    accepted balls) and frame times could include compilation.
+    """
+    from orbitscan.core import _marker_kernels
+
     t0 = time.perf_counter()
     f = make_synthetic_frame(
         SyntheticParams(width_px=320, height_px=240, n_balls=3, radius_px=(8.0, 12.0)), seed=0
     )
     cal = calibrate_markers(f.image, point=(f.balls[0].u, f.balls[0].v))
-    detect_markers(f.image, cal)
-    detect_markers(f.image.astype(np.uint16) * 257, cal)
-    print(f"jit_warmup_s: {time.perf_counter() - t0:.2f} s")
+    for image in (f.image, f.image.astype(np.uint16) * 257):
+        found = detect_markers(image, cal)
+        k, _n, _errs = _score(f, [(m.u, m.v) for m in found])
+        if k != len(f.balls):
+            sys.exit(f"warm-up frame ({image.dtype}): {k} of {len(f.balls)} balls found")
+    seconds = time.perf_counter() - t0
+    misses = sum(
+        sum(obj.stats.cache_misses.values())
+        for obj in vars(_marker_kernels).values()
+        if hasattr(obj, "stats") and hasattr(obj, "py_func")
+    )
+    return seconds, misses
+
+
+def _compile_seconds() -> float:
+    """The warm-up in a fresh process with an empty numba cache directory (a real compile)."""
+    with tempfile.TemporaryDirectory(prefix="orbitscan-numba-") as cache:
+        run = subprocess.run(
+            [sys.executable, __file__, "--warm-up-only"],
+            env={**os.environ, "NUMBA_CACHE_DIR": cache},
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    for line in run.stdout.splitlines():
+        if line.startswith("warm_up_s:"):
+            _key, seconds, _unit, misses = line.split()
+            if int(misses) == 0:
+                raise RuntimeError("the compile subprocess loaded cached kernels: no compile time")
+            return float(seconds)
+    raise RuntimeError(f"no warm-up time from the compile subprocess: {run.stdout!r}")
 
 
 def _sim() -> None:
