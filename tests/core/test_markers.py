@@ -488,3 +488,53 @@ def test_small_squares_rejected(seed: int) -> None:
         assert all(math.hypot(m.u - u, m.v - v) > 3.0 for u, v in squares), (m.u, m.v)
     errors, _ = _match(frame, found)
     assert len(errors) == len(frame.balls)
+
+
+def test_square_test_undetermined_edge_is_nan_so_rejected() -> None:
+    # Edge points on only 3 directions do not determine the radius harmonics: the solver used
+    # to return zeros there, i.e. a 4th harmonic of 0 that passes the square test.
+    assert np.isnan(_kernels._solve_small(np.zeros((3, 3)), np.ones(3))).all()
+    n = 24
+    t = np.repeat([0.2, 2.1, 4.0], n // 3)
+    ex = (50.0 + 10.0 * np.cos(t))[None, :]
+    ey = (40.0 + 10.0 * np.sin(t))[None, :]
+    one = np.ones(1)
+    *_, a4 = _kernels.roundness(
+        ex, ey, np.ones((1, n), np.bool_), 50.0 * one, 40.0 * one, 10.0 * one, 100, 80, 0.45, 0.01
+    )
+    assert np.isnan(a4[0])
+
+
+def test_moment_ignores_black_edge_pixels() -> None:
+    # A black, speckled arc on the ball's edge (dirt, a deep shadow line) has no ball/ground
+    # ratio to unmix: it must not move the coverage moment (it moved it 0.06 px).
+    cu, cv, r = 40.3, 39.6, 12.0
+    yy, xx = np.mgrid[0:80, 0:80].astype(float)
+    sub = (np.arange(8) + 0.5) / 8 - 0.5
+    cover = np.mean(
+        [(xx + dx - cu) ** 2 + (yy + dy - cv) ** 2 <= r * r for dy in sub for dx in sub], axis=0
+    )
+    ball, ground = np.array([200.0, 30.0, 30.0]), np.array([70.0, 120.0, 60.0])
+    img = cover[..., None] * ball + (1.0 - cover[..., None]) * ground
+    rho, ang = np.hypot(xx - cu, yy - cv), np.arctan2(yy - cv, xx - cu)
+    dark = (rho > r - 0.8) & (rho < r + 1.5) & (np.abs(ang - 0.3) < 0.35)
+    img[dark] = np.random.default_rng(0).integers(0, 4, size=(int(dark.sum()), 3))
+    img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    mu, mv, mr, ok = _kernels.moment_refine(
+        img,
+        np.arange(3, dtype=np.intp),
+        1.0,
+        np.array([cu]),
+        np.array([cv]),
+        np.array([r]),
+        2.0,
+        3.5,
+        2.0,
+        2.5,
+        8,
+        0.75,
+        0.7,
+    )
+    assert ok[0]
+    assert math.hypot(mu[0] - cu, mv[0] - cv) < 0.02
+    assert abs(mr[0] - r) < 0.02

@@ -1,11 +1,20 @@
-"""Compiled (numba) loops of the default marker detector: ray edges and robust circle fits.
+"""Compiled (numba) loops of the default marker detector (:mod:`orbitscan.core.markers`).
 
-The per-candidate work of :mod:`orbitscan.core.markers` is small (tens of candidates, a few
-thousand samples each), so as numpy code it was mostly per-call overhead. These kernels do the
-same arithmetic in one pass per candidate; they mirror the former numpy expressions operation by
-operation (float32 where those were float32), so results agree with them to rounding. Compiled
-once per machine and cached (``cache=True``); the first call in a fresh environment pays a few
-seconds of compilation.
+- ``marker_mask``: the colour mask of every step-th pixel of a box, read in place (OpenCV's
+  8-bit ``COLOR_RGB2HSV_FULL`` + ``cv2.inRange``, equal to them on every colour).
+- ``edge_points``: sub-pixel edge points along rays from each candidate centre.
+- ``robust_fit``: Kasa circle fits with outlier rejection, then Gauss-Newton, per candidate.
+- ``edge_circularity`` and ``roundness``: p10/p90 radius ratios, the perspective-stretch fit
+  and the 4th radius harmonic (the square test).
+- ``moment_refine``: the centre from the first moment of the shading-unmixed ball coverage.
+
+The per-candidate work is small (tens of candidates, a few thousand samples each), so as numpy
+code it was mostly per-call overhead; each kernel does it in one pass per candidate, in float32
+where the samples are. The kernels index without bounds checks: their callers pass
+C-contiguous, writeable arrays (one compiled signature per dtype) and the kernels check or clamp
+every computed index and skip candidates whose centre or radius is not finite. Compiled once per
+machine and kept in numba's on-disk cache (``_jit``: without a writable cache directory they
+are compiled in each process, with one logged warning); a first run compiles for ~20-30 s.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ from numba.core.caching import FunctionCache  # type: ignore[import-untyped]
 log = logging.getLogger(__name__)
 
 _F32 = np.float32
+_MIN_MIX = 0.05  # moment_refine: ring pixels below 5 % of their B/G mix are not unmixed
 _cache_warned = False
 
 
@@ -644,7 +654,13 @@ def moment_refine(
             det = max(bb * gg - bg * bg, 1e-6)
             ca = (gg * pb - bg * pg) / det / shade[sct]
             cg = (bb * pg - bg * pb) / det
-            alpha = min(max(ca / max(ca + cg, 1e-6), -0.5), 1.5)
+            if ca + cg >= _MIN_MIX:
+                alpha = min(max(ca / (ca + cg), -0.5), 1.5)
+            else:
+                # (Nearly) black: no ball/ground ratio to read; the edge fit's own coverage of
+                # the pixel, so that it moves the moment neither way.
+                rho_q = math.hypot(rpx[q] - cu[i], rpy[q] - cv[i])
+                alpha = min(max(ri - rho_q + 0.5, 0.0), 1.0)
             a0 += alpha
             ax += alpha * rpx[q]
             ay += alpha * rpy[q]
@@ -752,7 +768,10 @@ def edge_circularity(
 
 @_jit
 def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve a x = b (k x k, k small) by Gaussian elimination with partial pivoting."""
+    """Solve a x = b (k x k, k small) by Gaussian elimination with partial pivoting.
+
+    NaN everywhere for a singular (or non-finite) system, so no test on the result can pass.
+    """
     k = b.shape[0]
     m = a.copy()
     x = b.copy()
@@ -761,8 +780,8 @@ def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         for q in range(c + 1, k):
             if abs(m[q, c]) > abs(m[p, c]):
                 p = q
-        if abs(m[p, c]) < 1e-12:
-            return np.zeros(k)
+        if not abs(m[p, c]) >= 1e-12:
+            return np.full(k, np.nan)
         if p != c:
             for t in range(k):
                 m[c, t], m[p, t] = m[p, t], m[c, t]
@@ -799,7 +818,8 @@ def roundness(
     (``psi`` the direction from the image centre, ``0 <= a <= r0 * e_max``). Returns the rms of
     the inlier residuals, the inlier count, max(p10/p90 of the raw radii, p10/p90 of
     ``fr + residual``), the fitted ``a / r0`` and the amplitude (px) of the 4th harmonic of the
-    radius in a least-squares fit of harmonics 0, 2, 3, 4 to the valid rays (0 with < 10).
+    radius in a least-squares fit of harmonics 0, 2, 3, 4 to the valid rays (0 with < 10; NaN,
+    which fails the square test, when their directions do not determine it).
     """
     n, m = ex.shape
     a4 = np.zeros(n)

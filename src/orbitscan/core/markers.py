@@ -1322,7 +1322,7 @@ def _refine(
     band = np.maximum(2.5, 0.25 * rr)
     s_lo = np.maximum(rr - band, 0.3 * rr)
     s_hi = rr + band
-    ex, ey, valid, inside, contrast = _edge_points(
+    ex, ey, valid, inside, _contrast = _edge_points(
         view, cal, p, cu, cv, s_lo, s_hi, _PASS2_SAMPLES, adaptive=True
     )
     fu, fv, fr, inl, rms = _robust_fit_batch(
@@ -1395,5 +1395,4 @@ def _refine(
         )
         for i in np.nonzero(accept)[0]
     ]
-    _ = contrast
     return _dedupe(markers), [int(i) for i in np.nonzero(~accept)[0]]
