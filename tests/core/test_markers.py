@@ -538,3 +538,30 @@ def test_moment_ignores_black_edge_pixels() -> None:
     assert ok[0]
     assert math.hypot(mu[0] - cu, mv[0] - cv) < 0.02
     assert abs(mr[0] - r) < 0.02
+
+
+def test_moment_of_a_large_ball() -> None:
+    # The ring buffers hold the widest ring's pixels (not the whole window, O(r^2) memory):
+    # a large ball still fits them and its moment is exact.
+    cu, cv, r = 400.4, 380.7, 300.0
+    yy, xx = np.mgrid[0:800, 0:800].astype(float)
+    cover = np.clip(r - np.hypot(xx - cu, yy - cv) + 0.5, 0.0, 1.0)
+    img = cover[..., None] * np.array([200.0, 30.0, 30.0]) + (1.0 - cover[..., None]) * 90.0
+    mu, mv, mr, ok = _kernels.moment_refine(
+        np.rint(img).astype(np.uint8),
+        np.arange(3, dtype=np.intp),
+        1.0,
+        np.array([cu + 0.3]),
+        np.array([cv]),
+        np.array([r]),
+        2.0,
+        3.5,
+        2.0,
+        2.5,
+        8,
+        0.75,
+        0.7,
+    )
+    assert ok[0]
+    assert math.hypot(mu[0] - cu, mv[0] - cv) < 0.05
+    assert abs(mr[0] - r) < 0.2

@@ -509,7 +509,11 @@ def moment_refine(
     sum_b = np.empty((n_sectors, 3))
     sum_g = np.empty((n_sectors, 3))
     # Ring pixels of one ball: position, sector, class (0 ball side, 1 edge ring, 2 ground), rgb.
-    cap = side * side
+    # At most the pixels of the widest ring (lattice points of an annulus lie within its area
+    # grown by half a pixel diagonal), not the whole window: that is O(r^2) memory.
+    ring_hi = rmax + outer + g_band + 1.0
+    ring_lo = max(rmax - inner - b_band - 1.0, 0.0)
+    cap = min(side * side, math.ceil(math.pi * (ring_hi * ring_hi - ring_lo * ring_lo)) + 1)
     rpx = np.empty(cap)
     rpy = np.empty(cap)
     rsec = np.empty(cap, np.intp)
@@ -544,7 +548,7 @@ def moment_refine(
                 if rho2 > ring_lo2 and rho2 <= ring_hi2:
                     px = bx + offx
                     py = by + offy
-                    if px < 0 or px > w_img - 1 or py < 0 or py > h_img - 1:
+                    if px < 0 or px > w_img - 1 or py < 0 or py > h_img - 1 or n_ring >= cap:
                         inside_img = False
                         continue
                     rho = math.sqrt(rho2)
