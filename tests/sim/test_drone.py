@@ -1,4 +1,5 @@
-"""Quadrotor model: mixer, hover, execution error vs intensity, gusts, parameter checks."""
+"""Quadrotor model: mixer, hover, brake/hold, yaw steps, execution error vs intensity, gusts,
+parameter checks."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 
 from orbitscan.sim.drone import (
     ControllerParams,
+    EstimatorParams,
     ExecutionErrorParams,
     G,
     Gusts,
@@ -52,6 +54,73 @@ def test_hover_holds_altitude_with_weight_supported() -> None:
     assert abs(q.yaw - 0.3) < math.radians(3)  # compass bias ~0.5 deg
     pitch, roll = q.pitch_roll()
     assert abs(pitch) < 0.01 and abs(roll) < 0.01
+
+
+_EXACT = ExecutionErrorParams(
+    gain_base=0, gain_per_m_s=0, dir_base=0, dir_per_m_s=0, yaw_gain_base=0, yaw_gain_per_rad_s=0
+)
+# no estimator bias wander: what is left is the autopilot's own response
+_NO_BIAS = EstimatorParams(pos_bias_std_m=0.0, alt_bias_std_m=0.0, yaw_bias_std=0.0)
+
+
+def _hovering(seed: int = 5) -> Quadrotor:
+    m, d = _model()
+    q = Quadrotor(m, d, rng=np.random.default_rng(seed), errors=_EXACT, estimator=_NO_BIAS)
+    q.place(np.zeros(3), 0.0)
+    q.command_takeoff(3.0)
+    _fly(q, 6.0)
+    q.set_setpoint(0.0, 0.0, 0.0, 0.0)
+    _fly(q, 2.0)
+    return q
+
+
+def _fly(q: Quadrotor, seconds: float) -> None:
+    for _ in range(round(seconds / q.dt)):
+        q.step()
+
+
+def _until_stopped(q: Quadrotor, timeout_s: float = 3.0) -> None:
+    """Step until the horizontal speed first falls under 1 cm/s."""
+    t = 0.0
+    while t < timeout_s and float(np.linalg.norm(q.velocity[:2])) >= 0.01:
+        q.step()
+        t += q.dt
+    assert t < timeout_s
+
+
+def test_brake_holds_where_the_drone_stops() -> None:
+    """A 12.5 cm sideways stick (0.3 m/s): the hold point is where the brake stopped it, not a
+    point it passed while still moving (which pulled it back 1-2 cm over seconds)."""
+    q = _hovering()
+    p0 = q.position.copy()
+    q.set_setpoint(0.0, 0.3, 0.0, 0.0)
+    _fly(q, 0.125 / 0.3)
+    q.set_setpoint(0.0, 0.0, 0.0, 0.0)
+    _until_stopped(q)
+    assert q.s.hold_xy is not None
+    stopped = q.position.copy()
+    _fly(q, 3.0)
+    moved = float(np.linalg.norm((stopped - p0)[:2]))
+    assert 0.11 < moved < 0.17  # the stick's 12.5 cm plus the velocity loop's lag/overshoot
+    assert float(np.linalg.norm((q.position - stopped)[:2])) < 0.005
+
+
+@pytest.mark.parametrize(("deg", "deg_s"), [(2.0, 10.0), (0.4, 20.0), (-3.0, 10.0)])
+def test_yaw_stick_turns_by_rate_times_duration(deg: float, deg_s: float) -> None:
+    """Also a stick shorter than rate / yaw_accel; and no overshoot past where it stops."""
+    q = _hovering()
+    y0 = q.yaw
+    rate = math.copysign(math.radians(deg_s), deg)
+    q.set_setpoint(0.0, 0.0, 0.0, rate)
+    _fly(q, abs(deg) / deg_s)
+    q.set_setpoint(0.0, 0.0, 0.0, 0.0)
+    peak = 0.0
+    for _ in range(round(1.5 / q.dt)):
+        q.step()
+        peak = max(peak, abs(math.degrees(q.yaw - y0)))
+    turned = math.degrees(q.yaw - y0)
+    assert turned == pytest.approx(deg, abs=0.2 * max(1.0, abs(deg) / 2))
+    assert peak < abs(deg) + 0.15
 
 
 def test_execution_error_grows_with_intensity() -> None:
@@ -118,3 +187,5 @@ def test_params_validate() -> None:
         ControllerParams(max_tilt=2.0)
     with pytest.raises(ValueError, match="gain_base"):
         ExecutionErrorParams(gain_base=-1.0)
+    with pytest.raises(ValueError, match="yaw_rate_tau_s"):
+        ControllerParams(yaw_rate_tau_s=0.0)

@@ -101,6 +101,68 @@ def test_yaw_steps_clockwise_positive(deg_s: float) -> None:
     run(go())
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_small_yaw_stick_is_settled_where_it_stops(seed: int) -> None:
+    """A 2 deg correction (10 deg/s for 0.2 s): turned 2 +- 0.2 deg when send_stick returns,
+    and it returns at rest, not at the peak of an overshoot (the next frame is analysed there).
+    Angles of the drone's own heading estimate (the compass bias wanders on its own)."""
+
+    async def go():
+        v = _vehicle(CALM, seed=seed)
+        await v.takeoff(3.0)
+        await v.sleep(1.0)
+        q = v.quad
+        for sign in (1.0, -1.0):
+            y0 = q.yaw_estimate
+            await v.send_stick(0.0, 0.0, sign * math.radians(10.0), 0.0, 0.2)
+            y1 = q.yaw_estimate
+            assert math.degrees(y0 - y1) == pytest.approx(sign * 2.0, abs=0.2)
+            await v.sleep(2.0)
+            assert abs(math.degrees(q.yaw_estimate - y1)) < 0.1
+        await v.close()
+
+    run(go())
+
+
+def test_shift_stick_returns_stopped() -> None:
+    """A 12.5 cm sideways stick (0.3 m/s) returns with the drone stopped and holding, about
+    that far off (that it holds where it stopped: tests/sim/test_drone.py, without the
+    estimator's ~1-2 cm wander over seconds)."""
+
+    async def go():
+        v = _vehicle(CALM, seed=2)
+        await v.takeoff(3.0)
+        await v.sleep(1.0)
+        q = v.quad
+        p0 = q.position_estimate
+        await v.send_stick(0.0, 0.3, 0.0, 0.0, 0.125 / 0.3)
+        p1 = q.position_estimate
+        assert float(np.linalg.norm(q.velocity)) < 0.05
+        assert q.holding
+        assert float(np.linalg.norm((p1 - p0)[:2])) == pytest.approx(0.135, abs=0.03)
+        await v.close()
+
+    run(go())
+
+
+def test_stick_settles_in_gusts() -> None:
+    """In 6 m/s wind with gusts the drone is never 5 cm/s slow for long: send_stick returns
+    once the autopilot holds its point, not after seconds of waiting."""
+
+    async def go():
+        v = _vehicle("[wind]\nspeed_m_s = 6.0\ngust_std_m_s = 1.5\n", seed=4)
+        await v.takeoff(3.0)
+        await v.sleep(1.0)
+        for _ in range(3):
+            t0 = v.t_s
+            await v.send_stick(0.0, 0.3, 0.0, 0.0, 0.4)
+            assert v.t_s - t0 < 0.4 + 1.6  # was ~2.3 s waiting for 5 cm/s
+            assert v.quad.holding
+        await v.close()
+
+    run(go())
+
+
 def test_set_velocity_holds_until_next_call() -> None:
     async def go():
         v = _vehicle(CALM)

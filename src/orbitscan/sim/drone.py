@@ -5,7 +5,10 @@ aerodynamic drag against the air (mean wind + Gauss-Markov gusts), and a cascade
 stick setpoints (velocity and yaw rate) are rate-limited like a DJI "P-mode" autopilot, tracked by
 a PI velocity loop on the drone's own (biased) state estimate, turned into a thrust vector and an
 attitude, and the attitude is tracked by a geometric PD law whose torques are mixed to the rotors.
-Sticks centred means brake, then hold position and altitude.
+The yaw-rate reference is a first-order lag of the stick (a short stick turns by its whole angle),
+fed forward as acceleration, and the attitude loop tracks it as the lagging rotors can deliver it
+(no overshoot past the stop). Sticks centred means brake, then hold position (at the point where
+the drone stopped, not one it passed while braking) and altitude.
 
 Execution error grows with command intensity (the seed paper tuned its stick values because
 "more intense actions lead to bigger uncertainties"): every new setpoint draws a gain error and a
@@ -71,20 +74,44 @@ class ControllerParams:
     max_yaw_rate: float = math.radians(250.0)  # issue: up to 250 deg/s
     accel_xy_m_s2: float = 4.0  # setpoint ramp: smooth starts and stops
     accel_z_m_s2: float = 3.0
-    yaw_accel: float = math.radians(500.0)
+    # Yaw-rate reference: a first-order lag of the stick (yaw_rate_tau_s), its acceleration
+    # bounded by yaw_accel. A linear lag turns a short stick by its whole angle (rate x time),
+    # as a ramp does not; 250 deg/s^2 leaves half of the airframe's rotor-drag yaw authority
+    # (~480 deg/s^2 at hover) to the attitude loop.
+    yaw_accel: float = math.radians(250.0)
+    yaw_rate_tau_s: float = 0.05
     kp_vel: float = 2.2  # 1/s: velocity loop
     ki_vel: float = 0.8  # 1/s^2
     kp_pos: float = 1.0  # 1/s: position hold when the sticks are centred
+    # The brake holds where the drone stops: the hold point is taken when the braking drone's
+    # speed falls under hold_capture_m_s (at its predicted stopping point), or after
+    # hold_capture_s of braking if gusts keep it from ever being that slow.
+    hold_capture_m_s: float = 0.05
+    hold_capture_s: float = 0.5
     kp_alt: float = 1.5
     max_hold_speed_m_s: float = 2.0
     max_tilt: float = math.radians(35.0)
     att_omega: float = 14.0  # rad/s natural frequency of the attitude loop
     att_zeta: float = 0.75
+    # Yaw is the slow axis of a quadrotor (rotor drag torque only): a lower bandwidth, well
+    # damped, so the rotor lag (motor_tau_s) does not turn a yaw-rate step into an overshoot.
+    yaw_omega: float = 7.0
+    yaw_zeta: float = 1.0
     takeoff_speed_m_s: float = 2.0
     land_speed_m_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("max_speed_xy_m_s", "max_yaw_rate", "accel_xy_m_s2", "kp_vel", "att_omega"):
+        for name in (
+            "max_speed_xy_m_s",
+            "max_yaw_rate",
+            "accel_xy_m_s2",
+            "yaw_accel",
+            "yaw_rate_tau_s",
+            "kp_vel",
+            "att_omega",
+            "yaw_omega",
+            "hold_capture_m_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
         if not 0 < self.max_tilt < math.radians(70):
@@ -269,7 +296,12 @@ class _State:
     ref_vz: float = 0.0
     ref_r: float = 0.0
     yaw_ref: float = 0.0  # in the estimate's frame
+    # the reference as the airframe can follow it: rdot through the rotor lag (motor_tau_s)
+    yaw_acc_m: float = 0.0
+    yaw_rate_m: float = 0.0
+    yaw_m: float = 0.0
     hold_xy: tuple[float, float] | None = None
+    brake_s: float = 0.0  # time braking with the sticks centred, before the hold point
     hold_z: float | None = None
     integ: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     battery_frac: float = 1.0
@@ -359,6 +391,10 @@ class Quadrotor:
         self._tan_tilt = math.tan(self.c.max_tilt)
         self._kr = self.c.att_omega**2
         self._kw = 2.0 * self.c.att_zeta * self.c.att_omega
+        self._kr_yaw = self.c.yaw_omega**2
+        self._yaw_lp = 1.0 - math.exp(-self.dt_control / self.c.yaw_rate_tau_s)
+        self._motor_lp = 1.0 - math.exp(-self.dt_control / self.p.motor_tau_s)
+        self._kw_yaw = 2.0 * self.c.yaw_zeta * self.c.yaw_omega
 
     # --- setup -----------------------------------------------------------------------------
     def _build_mixer(self) -> None:
@@ -383,6 +419,7 @@ class Quadrotor:
         self.data.qpos[q + 3 : q + 7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         self.data.qvel[self.qvel_adr : self.qvel_adr + 6] = 0.0
         self.s.yaw_ref = yaw + self.s.yaw_bias
+        self._reset_yaw_model()
         mujoco.mj_forward(self.model, self.data)
 
     @property
@@ -451,8 +488,15 @@ class Quadrotor:
         self.s.landing = False
         self.s.integ = [0.0, 0.0, 0.0]
         self.s.yaw_ref = self.yaw_estimate
+        self._reset_yaw_model()
         self.s.hold_xy = None
+        self.s.brake_s = 0.0
         self.s.hold_z = None
+
+    def _reset_yaw_model(self) -> None:
+        s = self.s
+        s.ref_r = s.yaw_acc_m = s.yaw_rate_m = 0.0
+        s.yaw_m = s.yaw_ref
 
     def command_takeoff(self, height_m: float) -> None:
         self.arm()
@@ -497,6 +541,12 @@ class Quadrotor:
     def set_gimbal(self, pitch: float, yaw: float = 0.0) -> None:
         self.s.gimbal_pitch_target = min(max(pitch, self.g.min_pitch), self.g.max_pitch)
         self.s.gimbal_yaw = yaw
+
+    @property
+    def holding(self) -> bool:
+        """The autopilot's hover state: braked to its hold point, yaw reference at rest."""
+        s = self.s
+        return s.hold_xy is not None and abs(s.ref_r) < 1e-3 and abs(s.yaw_rate_m) < 1e-3
 
     @property
     def gimbal_settled(self) -> bool:
@@ -635,14 +685,27 @@ class Quadrotor:
         s.ref_vx = _ramp(s.ref_vx, tgt_vx, step_xy)
         s.ref_vy = _ramp(s.ref_vy, tgt_vy, step_xy)
         s.ref_vz = _ramp(s.ref_vz, tgt_vz, c.accel_z_m_s2 * dt)
-        s.ref_r = _ramp(s.ref_r, yaw_rate_cmd, c.yaw_accel * dt)
+        dr = min(max(self._yaw_lp * (yaw_rate_cmd - s.ref_r), -c.yaw_accel * dt), c.yaw_accel * dt)
+        s.ref_r += dr
         s.yaw_ref += s.ref_r * dt
+        # Feed-forward yaw acceleration; the feedback tracks the reference as the rotors, lagging
+        # by motor_tau_s, can deliver it (else every yaw stick overshot its stop by ~0.4 deg).
+        rdot = dr / dt
+        s.yaw_acc_m += self._motor_lp * (rdot - s.yaw_acc_m)
+        s.yaw_rate_m += s.yaw_acc_m * dt
+        s.yaw_m += s.yaw_rate_m * dt
         ax_ff, ay_ff, az_ff = (s.ref_vx - p0x) / dt, (s.ref_vy - p0y) / dt, (s.ref_vz - p0z) / dt
         rvx, rvy, rvz = s.ref_vx, s.ref_vy, s.ref_vz
         # Position hold once the horizontal setpoint has ramped to zero and the drone is slow.
         if tgt_vx == 0.0 and tgt_vy == 0.0 and s.ref_vx == 0.0 and s.ref_vy == 0.0:
-            if s.hold_xy is None and math.hypot(vx, vy) < 0.3:
-                s.hold_xy = (px, py)
+            if s.hold_xy is None:
+                # Until then the velocity loop brakes (reference 0). Hold where it stops: a
+                # hold point taken while it still moves pulls it back over seconds.
+                s.brake_s += dt
+                speed = math.hypot(vx, vy)
+                if speed < c.hold_capture_m_s or s.brake_s >= c.hold_capture_s:
+                    k = 0.5 * speed / c.accel_xy_m_s2  # stopping distance v |v| / (2 a)
+                    s.hold_xy = (px + k * vx, py + k * vy)
             if s.hold_xy is not None:
                 hx = c.kp_pos * (s.hold_xy[0] - px)
                 hy = c.kp_pos * (s.hold_xy[1] - py)
@@ -652,6 +715,7 @@ class Quadrotor:
                 rvx, rvy = hx, hy
         else:
             s.hold_xy = None
+            s.brake_s = 0.0
         if s.takeoff_alt is not None and not s.landing:
             rvz = min(
                 max(c.kp_alt * (s.takeoff_alt - pz), -c.takeoff_speed_m_s), c.takeoff_speed_m_s
@@ -682,7 +746,7 @@ class Quadrotor:
         if fxy > lim:
             fx, fy = fx * lim / fxy, fy * lim / fxy
         # --- attitude: geometric PD on SO(3) (the drone steers its estimated heading) ---
-        yaw_cmd = s.yaw_ref - s.yaw_bias
+        yaw_cmd = s.yaw_m - s.yaw_bias
         fn = math.sqrt(fx * fx + fy * fy + fz * fz)
         z0, z1, z2 = fx / fn, fy / fn, fz / fn
         c0, c1 = math.cos(yaw_cmd), math.sin(yaw_cmd)
@@ -705,14 +769,17 @@ class Quadrotor:
         er1 = 0.5 * (a02 - a20)
         er2 = 0.5 * (a10 - a01)
         # desired body rate: R^T R_d (0, 0, r_ref) = A^T (0, 0, r_ref)
-        wr = s.ref_r
-        wd0, wd1, wd2 = a20 * wr, a21 * wr, a_(2, 2) * wr
+        wr = s.yaw_rate_m
+        a22 = a_(2, 2)
+        wd0, wd1, wd2 = a20 * wr, a21 * wr, a22 * wr
         w0, w1, w2 = qvel[3], qvel[4], qvel[5]
         kr, kw = self._kr, self._kw
         ix, iy, iz = p.inertia_kg_m2
-        t0 = ix * (-kr * er0 - kw * (w0 - wd0))
-        t1 = iy * (-kr * er1 - kw * (w1 - wd1))
-        t2 = iz * (-kr * er2 - kw * (w2 - wd2))
+        # Without the acceleration feed-forward a yaw-rate step leaves the PD loop behind the
+        # reference and it overshoots the stop by ~0.5 deg (a 2 deg stick peaked at 2.5 deg).
+        t0 = ix * (-kr * er0 - kw * (w0 - wd0) + a20 * rdot)
+        t1 = iy * (-kr * er1 - kw * (w1 - wd1) + a21 * rdot)
+        t2 = iz * (-self._kr_yaw * er2 - self._kw_yaw * (w2 - wd2) + a22 * rdot)
         thrust = fx * r[0][2] + fy * r[1][2] + fz * r[2][2]
         if not in_air and s.landing:
             thrust = min(thrust, 0.5 * m * G)

@@ -41,6 +41,10 @@ __all__ = ["SimVehicle"]
 
 log = logging.getLogger(__name__)
 
+# send_stick returns once speed < 5 cm/s and yaw rate < 0.02 rad/s have held this long
+SETTLE_DWELL_S = 0.1
+GUST_HOLD_S = 0.3
+
 
 class SimVehicle:
     """A simulated Phantom-class drone flying in ``scene`` (implements ``Vehicle``).
@@ -235,11 +239,23 @@ class SimVehicle:
         await self._advance(duration_s)
         self.quad.set_setpoint(0.0, 0.0, 0.0, 0.0)
         q = self.quad
+        # Settled: slow in speed and yaw rate for a dwell, not at the first instant (a yaw
+        # rate crossing zero at the peak of an overshoot, a speed dipping under the bound).
+        # In gusts the drone is never that slow for long: then settled once the autopilot has
+        # held its point for GUST_HOLD_S at under 10 cm/s.
+        step_s = 0.02
+        need = round(SETTLE_DWELL_S / step_s)
+        need_hold = round(GUST_HOLD_S / step_s)
+        calm = held = 0
 
         def settled() -> bool:
-            return bool(np.linalg.norm(q.velocity) < 0.05 and abs(q.omega_body[2]) < 0.02)
+            nonlocal calm, held
+            slow = np.linalg.norm(q.velocity) < 0.05 and abs(q.omega_body[2]) < 0.02
+            calm = calm + 1 if slow else 0
+            held = held + 1 if q.holding and np.linalg.norm(q.velocity) < 0.1 else 0
+            return calm > need or held > need_hold
 
-        await self._advance_until(settled, timeout_s=8.0, step_s=0.02)
+        await self._advance_until(settled, timeout_s=8.0, step_s=step_s)
 
     async def set_velocity(
         self, forward_m_s: float, left_m_s: float, up_m_s: float, yaw_rate_rad_s: float
