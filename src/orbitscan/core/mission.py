@@ -36,27 +36,26 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
 - The yaw the attitude primitive turns alpha by is measured, not assumed
   (``learn_yaw_response``): after each correction the next frame gives d(alpha) for the
   commanded psi, and the loop divides by sum(psi * d alpha) / sum(psi^2), with the geometric
-  ``alpha_gain`` as a prior worth three 2 deg corrections. In the simulator alpha moved
-  2.4-2.8 deg per commanded degree, not the geometric 1.84: the vehicle reports a yaw settled
-  when its rate first crosses zero, at the peak of the attitude loop's ~0.5 deg overshoot,
-  which is where the next frame is taken (waiting 0.3 s for it to pass made the loop slower,
-  7.1 -> 8.0 s, so the loop learns the response as the frames see it instead).
-- yaw_OPT = 10 deg/s, not 20 (Table 1's values are tuned per drone): the simulated autopilot
-  ramps the yaw-rate setpoint at 500 deg/s^2, so a stick shorter than yaw_OPT / 500 s turns
-  less than A (a 0.4 deg correction at 20 deg/s turned 0.2 deg and had to be repeated); at
-  10 deg/s every correction above 0.2 deg is executed whole. Measured on 56 shots: alpha after
-  a correction sd 1.39 -> 1.00 deg, repeat corrections 15 -> 6, 7.4 -> 7.1 s per loop.
-- Result (latency 3 s, 200-shot spacing, a quarter round): 7.1 and 7.5 s per loop on seeds 0
-  and 1, ~1.1 corrections per shot. Each loop is 3.8 s (analysis + shift) plus 3.3 s per
-  correction (analysis + yaw), so the paper's 6 s needs <= 0.7 corrections per shot. A whole
-  200-shot round (wind 1 m/s) ran 7.36 s per loop and reached the 20 % battery reserve at 177
-  images, 290 of the 370 deg: a round does not fit one battery with 3 s analyses here.
+  ``alpha_gain`` as a prior worth three 2 deg corrections. In the simulator alpha moves 1.82
+  deg per commanded degree (least squares over 175 corrections), the geometric 1.84. (Before
+  the simulated autopilot tracked its yaw reference through the rotor lag it overshot each
+  stop by ~0.5 deg and reported settled at that peak, and alpha moved 2.4-2.8 deg per degree.)
+- yaw_OPT = 10 deg/s, not 20 (Table 1's values are tuned per drone): chosen when the simulated
+  autopilot ramped its yaw-rate setpoint at 500 deg/s^2 and under-executed sticks shorter than
+  yaw_OPT / 500 s. Its yaw-rate reference is now a first-order lag of the stick, which turns a
+  short stick by its whole angle; 10 deg/s is kept (not re-measured).
+- Result (latency 3 s, 200-shot spacing, the whole round, wind 1 m/s, seed 0): 7.43 s per
+  loop, 1.04 corrections per shot (183 for 176 images); the battery reaches the 20 % reserve
+  at 176 images, 339 of the 370 deg. Each loop is 3 s of analysis and the shift (~1 s with
+  settling) plus ~3.3 s per correction, so the paper's 6 s (and a round in one battery) needs
+  fewer than one correction per shot.
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
-  the vehicle before the loop (app/fly.py ``_measure_shift_lag``). On its own telemetry the
-  simulated drone executes the shift whole (lag ~0.01 s); the shots still advance only
-  ~82-89 % of the planned angle (photo positions), the loss falling in the intervals with a
-  yaw correction, so a 200-shot round takes ~225-245 shots (``learn_shift`` lengthens the
-  shift from the compass, but at one correction per shot it lengthens the loop as well).
+  the vehicle before the loop (app/fly.py ``_measure_shift_lag``, clamped at >= 0). Since the
+  simulated brake holds where the drone stops (it used to hold a point it passed while braking
+  and pull back 1-2 cm, and shots advanced only 82-91 % of the plan) a 0.3 m/s shift goes a
+  little further than L (the velocity loop's overshoot): the probe measures a lag <= 0, and the
+  shots advance 1.94 deg for the planned 1.8 (108 %). ``learn_shift`` lengthens the shift from
+  the compass, but at one correction per shot it lengthens the loop as well.
 
 ``"servo"``: continuous closed loop at the video frame rate on the metric estimate of
 :func:`orbitscan.core.guidance.estimate_trajectory`: lateral speed for the shot spacing at the
