@@ -29,6 +29,7 @@ import tempfile
 import time
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -146,11 +147,39 @@ def _line(name: str, value: float | int | None, unit: str = "") -> None:
         print(f"{name}: {value:.4g} {unit}".rstrip())
 
 
-def bench_run(run: Path, label: str, matcher: str, max_features: int) -> bool:
+def _overrides(items: list[str]) -> dict[str, Any]:
+    """``--set FIELD=VALUE`` pairs as ReconstructParams keywords, typed like the defaults."""
+    from dataclasses import fields
+
+    from orbitscan.io.reconstruct import ReconstructParams
+
+    known = {f.name: f for f in fields(ReconstructParams)}
+    defaults = ReconstructParams()
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in known:
+            raise SystemExit(f"--set wants FIELD=VALUE with FIELD one of {', '.join(known)}")
+        old = getattr(defaults, key)
+        if isinstance(old, bool):
+            out[key] = raw.lower() in ("1", "true", "yes", "on")
+        elif isinstance(old, (int, float)):
+            out[key] = type(old)(raw)
+        else:
+            out[key] = None if raw == "none" else raw
+    return out
+
+
+def bench_run(
+    run: Path, label: str, matcher: str, max_features: int, extra: dict[str, Any] | None = None
+) -> bool:
     from orbitscan.io.reconstruct import ReconstructParams, reconstruct_run
 
+    params = ReconstructParams(matcher=matcher, max_num_features=max_features, **(extra or {}))
+    for key, value in (extra or {}).items():
+        print(f"reconstruct.{label}.set.{key}: {value}")
     t0 = time.perf_counter()
-    r = reconstruct_run(run, ReconstructParams(matcher=matcher, max_num_features=max_features))
+    r = reconstruct_run(run, params)
     wall = time.perf_counter() - t0
     p = f"reconstruct.{label}"
     _line(f"{p}.images_total", r.images_total)
@@ -217,7 +246,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", default="1600x1200")
     ap.add_argument("--matcher", default="sequential")
     ap.add_argument("--max-features", type=int, default=ReconstructParams().max_num_features)
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a ReconstructParams field (repeatable), e.g. --set overlap=2",
+    )
     args = ap.parse_args(argv)
+    extra = _overrides(args.set)
     w, h = (int(v) for v in args.size.lower().split("x"))
     ok = True
     if args.runs or args.fly:
@@ -225,16 +262,16 @@ def main(argv: list[str] | None = None) -> int:
             root = args.fly_to or Path(tmp)
             for name in args.fly:
                 run = fly_run(name, root / Path(name).stem, shots=args.images, still=(w, h))
-                ok &= bench_run(run, Path(name).stem, args.matcher, args.max_features)
+                ok &= bench_run(run, Path(name).stem, args.matcher, args.max_features, extra)
             for run in args.runs:
-                ok &= bench_run(run, run.name, args.matcher, args.max_features)
+                ok &= bench_run(run, run.name, args.matcher, args.max_features, extra)
         return 0 if ok else 1
     with tempfile.TemporaryDirectory() as tmp:
         run = args.render_to or Path(tmp) / "rendered"
         t0 = time.perf_counter()
         render_orbit_run(run, n_images=args.images, size=(w, h))
         _line("reconstruct.rendered.render_wall", time.perf_counter() - t0, "s")
-        ok = bench_run(run, "rendered", args.matcher, args.max_features)
+        ok = bench_run(run, "rendered", args.matcher, args.max_features, extra)
     return 0 if ok else 1
 
 

@@ -372,6 +372,8 @@ def test_params_validated() -> None:
         ReconstructParams(sift_first_octave=-2)
     with pytest.raises(ValueError, match="ba_global_growth"):
         ReconstructParams(ba_global_growth=1.0)
+    with pytest.raises(ValueError, match="ba_global_max_refinements"):
+        ReconstructParams(ba_global_max_refinements=0)
 
 
 def test_orbit_pairs_close_the_loop() -> None:

@@ -77,7 +77,12 @@ class ReconstructParams:
     overlap: int = 3
     spatial_neighbours: int = 3
     max_image_size: int = 0
-    max_num_features: int = 6000  # COLMAP default 8192; x ~1.6 keypoints (2 orientations)
+    # COLMAP default 8192; x ~1.6 keypoints (2 orientations). 4500 with the mapper settings
+    # below (issue 6 runs, loaded machine, CPU s): default 50 images 324 -> 209 total (matching
+    # 94 -> 62, mapping 150 -> 72), 94.7 -> 92.3 % within 1 cm, 4267 -> 2445 object points;
+    # hard 49 images 278 -> 200 (matching 90 -> 57, mapping 108 -> 64), 94.6 -> 92.4 %,
+    # 4661 -> 2659 object points. 6000 (--max-features 6000) keeps more of the surface.
+    max_num_features: int = 4500
     # SIFT's first octave: COLMAP's default -1 doubles the image before the pyramid (4x the
     # pixels of the first octave); 0 starts at full resolution, which 1600x1200 stills afford.
     # None (auto): 0 when the longest side SIFT sees is >= 1000 px, else -1 (small images need
@@ -85,10 +90,14 @@ class ReconstructParams:
     sift_first_octave: int | None = None
     # Smallest ray angle at which the mapper creates and keeps a point (COLMAP default 1.5).
     # 5 on the hard 49-image orbit: mapping CPU 97 -> 89 s, the same final points (the 15
-    # degree filter below removes those points anyway); left at COLMAP's value.
-    mapper_min_tri_angle_deg: float = 1.5
-    # Global bundle adjustment runs after the model grew by this factor (COLMAP default 1.1).
-    ba_global_growth: float = 1.1
+    # degree filter below removes those points anyway).
+    mapper_min_tri_angle_deg: float = 5.0
+    # Global bundle adjustment runs after the model grew by this factor (COLMAP default 1.1),
+    # with this many passes each (adjust, re-triangulate, filter; COLMAP default 5). Fewer and
+    # shorter global adjustments while the model grows: the final adjustment after the point
+    # filter polishes the result (measured together with the features above).
+    ba_global_growth: float = 1.2
+    ba_global_max_refinements: int = 2
     tolerance_m: float = 0.01  # issue 6: 1 cm
     object_margin_m: float = 0.05
     ground_clearance_m: float = 0.02
@@ -133,6 +142,10 @@ class ReconstructParams:
         if self.sift_first_octave not in (None, -1, 0, 1):
             raise ValueError(
                 f"sift_first_octave must be None (auto), -1, 0 or 1, got {self.sift_first_octave}"
+            )
+        if self.ba_global_max_refinements < 1:
+            raise ValueError(
+                f"ba_global_max_refinements must be >= 1, got {self.ba_global_max_refinements}"
             )
         if not self.ba_global_growth > 1.0:
             raise ValueError(f"ba_global_growth must be > 1, got {self.ba_global_growth}")
@@ -598,6 +611,7 @@ def reconstruct_run(
     mapping.min_model_size = max(3, min(10, len(names) // 3))
     mapping.ba_global_frames_ratio = params.ba_global_growth
     mapping.ba_global_points_ratio = params.ba_global_growth
+    mapping.ba_global_max_refinements = params.ba_global_max_refinements
     mapping.triangulation.min_angle = params.mapper_min_tri_angle_deg
     mapping.mapper.filter_min_tri_angle = params.mapper_min_tri_angle_deg
     registered = [0]
