@@ -93,9 +93,11 @@ class ReconstructParams:
     # degree filter below removes those points anyway).
     mapper_min_tri_angle_deg: float = 5.0
     # Global bundle adjustment runs after the model grew by this factor (COLMAP default 1.1),
-    # with this many passes each (adjust, re-triangulate, filter; COLMAP default 5). Fewer and
-    # shorter global adjustments while the model grows: the final adjustment after the point
-    # filter polishes the result (measured together with the features above).
+    # with at most this many passes each (adjust, re-triangulate, filter; COLMAP default 5).
+    # Fewer global adjustments while the model grows; the final adjustment after the point
+    # filter polishes the result (measured together with the features above). 5 passes instead
+    # of 2 on the hard orbit gave the same model and CPU (200.9 vs 200.5 s): the passes stop
+    # converged before 2 here, so that setting only bounds larger runs.
     ba_global_growth: float = 1.2
     ba_global_max_refinements: int = 2
     tolerance_m: float = 0.01  # issue 6: 1 cm
