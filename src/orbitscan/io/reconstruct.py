@@ -97,7 +97,10 @@ class ReconstructParams:
     # Fewer global adjustments while the model grows; the final adjustment after the point
     # filter polishes the result (measured together with the features above). 5 passes instead
     # of 2 on the hard orbit gave the same model and CPU (200.9 vs 200.5 s): the passes stop
-    # converged before 2 here, so that setting only bounds larger runs.
+    # once converged, before 2 here, so that setting only bounds larger runs. On the default
+    # orbit at 4500 features, growth 1.1 gave the same points and accuracy with mapping CPU
+    # 99 s instead of 73 s, and a mapper angle of 1.5 deg the same final points (17524 vs 17509,
+    # 92.5 vs 92.3 %) with mapping 78 s: the lost object points come from the feature count.
     ba_global_growth: float = 1.2
     ba_global_max_refinements: int = 2
     tolerance_m: float = 0.01  # issue 6: 1 cm
