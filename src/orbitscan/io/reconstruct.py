@@ -77,12 +77,12 @@ class ReconstructParams:
     overlap: int = 3
     spatial_neighbours: int = 3
     max_image_size: int = 0
-    # COLMAP default 8192; x ~1.6 keypoints (2 orientations). 4500 with the mapper settings
-    # below (issue 6 runs, loaded machine, CPU s): default 50 images 324 -> 209 total (matching
-    # 94 -> 62, mapping 150 -> 72), 94.7 -> 92.3 % within 1 cm, 4267 -> 2445 object points;
-    # hard 49 images 278 -> 200 (matching 90 -> 57, mapping 108 -> 64), 94.6 -> 92.4 %,
-    # 4661 -> 2659 object points. 6000 (--max-features 6000) keeps more of the surface.
-    max_num_features: int = 4500
+    # COLMAP default 8192; x ~1.6 keypoints (2 orientations). 6000 with the mapper settings
+    # below, quiet machine (issue 6 runs): default 50 images 189 s wall / 299 s CPU, 94.6 %
+    # within 1 cm, 4269 object points; hard 49 images 160 s / 248 s, 94.6 %, 4662 object
+    # points. 4500 cut CPU to 209 / 200 s (loaded) but kept ~43 % fewer object points
+    # (92.3 / 92.4 %, completeness 0.068 -> 0.038): the surface is worth the minute.
+    max_num_features: int = 6000
     # SIFT's first octave: COLMAP's default -1 doubles the image before the pyramid (4x the
     # pixels of the first octave); 0 starts at full resolution, which 1600x1200 stills afford.
     # None (auto): 0 when the longest side SIFT sees is >= 1000 px, else -1 (small images need
@@ -98,7 +98,7 @@ class ReconstructParams:
     # filter polishes the result (measured together with the features above). 5 passes instead
     # of 2 on the hard orbit gave the same model and CPU (200.9 vs 200.5 s): the passes stop
     # once converged, before 2 here, so that setting only bounds larger runs. On the default
-    # orbit at 4500 features, growth 1.1 gave the same points and accuracy with mapping CPU
+    # orbit at 4500 features (loaded), growth 1.1 gave the same points and accuracy with mapping CPU
     # 99 s instead of 73 s, and a mapper angle of 1.5 deg the same final points (17524 vs 17509,
     # 92.5 vs 92.3 %) with mapping 78 s: the lost object points come from the feature count.
     ba_global_growth: float = 1.2
