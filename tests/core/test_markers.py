@@ -505,6 +505,27 @@ def test_square_test_undetermined_edge_is_nan_so_rejected() -> None:
     assert np.isnan(a4[0])
 
 
+def _moment_of_one(
+    img: np.ndarray, cu: float, cv: float, r: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The coverage-moment kernel on one RGB ball guess with the detector's ring settings."""
+    return _kernels.moment_refine(  # type: ignore[no-any-return]
+        img,
+        np.arange(3, dtype=np.intp),
+        1.0,
+        np.array([cu]),
+        np.array([cv]),
+        np.array([r]),
+        2.0,
+        3.5,
+        2.0,
+        2.5,
+        8,
+        0.75,
+        0.7,
+    )
+
+
 def test_moment_ignores_black_edge_pixels() -> None:
     # A black, speckled arc on the ball's edge (dirt, a deep shadow line) has no ball/ground
     # ratio to unmix: it must not move the coverage moment (it moved it 0.06 px).
@@ -520,21 +541,7 @@ def test_moment_ignores_black_edge_pixels() -> None:
     dark = (rho > r - 0.8) & (rho < r + 1.5) & (np.abs(ang - 0.3) < 0.35)
     img[dark] = np.random.default_rng(0).integers(0, 4, size=(int(dark.sum()), 3))
     img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    mu, mv, mr, ok = _kernels.moment_refine(
-        img,
-        np.arange(3, dtype=np.intp),
-        1.0,
-        np.array([cu]),
-        np.array([cv]),
-        np.array([r]),
-        2.0,
-        3.5,
-        2.0,
-        2.5,
-        8,
-        0.75,
-        0.7,
-    )
+    mu, mv, mr, ok = _moment_of_one(img, cu, cv, r)
     assert ok[0]
     assert math.hypot(mu[0] - cu, mv[0] - cv) < 0.02
     assert abs(mr[0] - r) < 0.02
@@ -547,21 +554,7 @@ def test_moment_of_a_large_ball() -> None:
     yy, xx = np.mgrid[0:800, 0:800].astype(float)
     cover = np.clip(r - np.hypot(xx - cu, yy - cv) + 0.5, 0.0, 1.0)
     img = cover[..., None] * np.array([200.0, 30.0, 30.0]) + (1.0 - cover[..., None]) * 90.0
-    mu, mv, mr, ok = _kernels.moment_refine(
-        np.rint(img).astype(np.uint8),
-        np.arange(3, dtype=np.intp),
-        1.0,
-        np.array([cu + 0.3]),
-        np.array([cv]),
-        np.array([r]),
-        2.0,
-        3.5,
-        2.0,
-        2.5,
-        8,
-        0.75,
-        0.7,
-    )
+    mu, mv, mr, ok = _moment_of_one(np.rint(img).astype(np.uint8), cu + 0.3, cv, r)
     assert ok[0]
     assert math.hypot(mu[0] - cu, mv[0] - cv) < 0.05
     assert abs(mr[0] - r) < 0.2

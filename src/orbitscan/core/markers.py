@@ -142,6 +142,11 @@ class MarkerCalibration:
         return np.array([c[0] / n, c[1] / n, c[2] / n])
 
 
+def _f64(a: ArrayLike) -> NDArray[np.float64]:
+    """``a`` as the C-contiguous float64 array the compiled kernels take."""
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
 def _check_range(name: str, value: Any, lo: float, hi: float) -> None:
     if (
         isinstance(value, bool)
@@ -463,8 +468,8 @@ def _robust_fit_batch(
     geometric residual of the inliers.
     """
     return _kernels.robust_fit(  # type: ignore[no-any-return]
-        np.ascontiguousarray(x, dtype=np.float64),
-        np.ascontiguousarray(y, dtype=np.float64),
+        _f64(x),
+        _f64(y),
         np.ascontiguousarray(valid, dtype=np.bool_),
         int(iterations),
         int(gn_steps),
@@ -1107,10 +1112,10 @@ def _edge_points(
         view.array,
         np.asarray(view.rgb_index, np.intp),
         float(view.scale),
-        np.ascontiguousarray(cu, dtype=np.float64),
-        np.ascontiguousarray(cv, dtype=np.float64),
-        np.ascontiguousarray(s_lo, dtype=np.float64),
-        np.ascontiguousarray(s_hi, dtype=np.float64),
+        _f64(cu),
+        _f64(cv),
+        _f64(s_lo),
+        _f64(s_hi),
         np.linspace(0.0, 1.0, n_samples),
         np.cos(theta),
         np.sin(theta),
@@ -1192,9 +1197,9 @@ def _moment_once(
         view.array,
         np.asarray(view.rgb_index, np.intp),
         float(view.scale),
-        np.ascontiguousarray(cu, dtype=np.float64),
-        np.ascontiguousarray(cv, dtype=np.float64),
-        np.ascontiguousarray(r, dtype=np.float64),
+        _f64(cu),
+        _f64(cv),
+        _f64(r),
         _CORE_IN,
         _RING_OUT,
         _B_BAND,
@@ -1214,11 +1219,11 @@ def _edge_circularity(
 ) -> NDArray[np.float64]:
     """10th / 90th percentile of the valid edge radii about (fu, fv): 1 circle, 0.71 square."""
     return _kernels.edge_circularity(  # type: ignore[no-any-return]
-        np.ascontiguousarray(ex, dtype=np.float64),
-        np.ascontiguousarray(ey, dtype=np.float64),
+        _f64(ex),
+        _f64(ey),
         np.ascontiguousarray(valid, dtype=np.bool_),
-        np.ascontiguousarray(fu, dtype=np.float64),
-        np.ascontiguousarray(fv, dtype=np.float64),
+        _f64(fu),
+        _f64(fv),
     )
 
 
@@ -1266,12 +1271,12 @@ def _roundness(
     the edge radius' 4th harmonic (a square's corners; fitted with the 2nd and 3rd).
     """
     return _kernels.roundness(  # type: ignore[no-any-return]
-        np.ascontiguousarray(ex, dtype=np.float64),
-        np.ascontiguousarray(ey, dtype=np.float64),
+        _f64(ex),
+        _f64(ey),
         np.ascontiguousarray(valid, dtype=np.bool_),
-        np.ascontiguousarray(fu, dtype=np.float64),
-        np.ascontiguousarray(fv, dtype=np.float64),
-        np.ascontiguousarray(fr, dtype=np.float64),
+        _f64(fu),
+        _f64(fv),
+        _f64(fr),
         int(width),
         int(height),
         _F_MIN_DIAG,
