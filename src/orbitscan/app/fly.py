@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from orbitscan.app.config import FlyConfig, mission_params, write_config
 from orbitscan.core.camera import CameraSpec, find_camera
+from orbitscan.core.frames import wrap_angle
 from orbitscan.core.mission import (
     Capture,
     Command,
@@ -272,7 +273,7 @@ async def _go_to(
     while True:
         tel = await veh.telemetry()
         d = np.asarray(xy, float) - np.asarray(tel.position_in_world, float)[:2]
-        dyaw = (yaw - tel.yaw + math.pi) % (2 * math.pi) - math.pi
+        dyaw = wrap_angle(yaw - tel.yaw)
         err_m = float(np.linalg.norm(d))
         if not math.isfinite(first):
             first = err_m
@@ -344,7 +345,7 @@ async def _measure_shift_lag(
             if k > 0:
                 moved.append(float(sign * (p1 - p0) @ right))
     # back to the start heading (the yaw steps cancel up to their execution errors)
-    dyaw = (yaw0 - (await veh.telemetry()).yaw + math.pi) % (2 * math.pi) - math.pi
+    dyaw = wrap_angle(yaw0 - (await veh.telemetry()).yaw)
     if abs(dyaw) > math.radians(0.2):
         await veh.send_stick(0.0, 0.0, -math.copysign(yaw_rate, dyaw), 0.0, abs(dyaw) / yaw_rate)
     lag = duration_s - float(np.mean(moved)) / speed_m_s
