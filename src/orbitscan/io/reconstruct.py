@@ -637,11 +637,10 @@ def reconstruct_run(
 
     # Keep the points that several images agree on, then one more global bundle adjustment.
     t0, c0 = time.perf_counter(), time.process_time()
-    mapped = {k: int(m.num_points3D()) for k, m in models.items()}
     prog("refinement", 0, len(models))
     unfiltered = {k: (_centres(m), _points_xyz(m)) for k, m in models.items()}
+    rule = (params.max_point_error_px, params.min_track_length, params.min_tri_angle_deg)
     for done, (k, rec) in enumerate(sorted(models.items()), start=1):
-        rule = (params.max_point_error_px, params.min_track_length, params.min_tri_angle_deg)
         filter_points(rec, *rule)
         _final_bundle_adjustment(rec, params)
         filter_points(rec, *rule)  # the adjustment moved points: the rule holds for the output
@@ -652,13 +651,7 @@ def reconstruct_run(
 
     t0, c0 = time.perf_counter(), time.process_time()
     report = _evaluate(run_dir, names, models, params, focal, len(pairs), stage_s, prog, unfiltered)
-    best = report.outputs.get("model", "")
-    report = replace(
-        report,
-        camera_model=model_name,
-        sift_upright=params.sift_upright,
-        points_mapped=mapped.get(int(best.rsplit("/", 1)[-1]), 0) if best else 0,
-    )
+    report = replace(report, camera_model=model_name, sift_upright=params.sift_upright)
     stage_s["evaluation"] = time.perf_counter() - t0
     stage_cpu["evaluation"] = time.process_time() - c0
     wall = time.perf_counter() - t_all
@@ -859,7 +852,7 @@ def _evaluate(
         if common
         else Similarity(reason="no recorded positions in poses.csv")
     )
-    xyz = np.array([p.xyz for p in rec.points3D.values()]).reshape(-1, 3)
+    xyz = _points_xyz(rec)
     rgb = np.array([p.color for p in rec.points3D.values()], dtype=np.uint8).reshape(-1, 3)
     cloud_frame = "colmap"
     if sim:
@@ -898,15 +891,19 @@ def _evaluate(
             alignment_scale=sim.scale,
         )
         if mesh is not None:
+
+            def score_points(points: NDArray[np.float64]) -> SurfaceScore:
+                return score_against_mesh(
+                    points,
+                    mesh,
+                    tolerance_m=params.tolerance_m,
+                    object_margin_m=params.object_margin_m,
+                    ground_clearance_m=params.ground_clearance_m,
+                    seed=params.seed,
+                )
+
             prog("evaluation", 0, 1)
-            score = score_against_mesh(
-                xyz_world,
-                mesh,
-                tolerance_m=params.tolerance_m,
-                object_margin_m=params.object_margin_m,
-                ground_clearance_m=params.ground_clearance_m,
-                seed=params.seed,
-            )
+            score = score_points(xyz_world)
             prog("evaluation", 1, 1)
             kw.update(
                 accuracy_frac_within_1cm=score.accuracy_frac,
@@ -923,14 +920,7 @@ def _evaluate(
                     np.array([c_u[n] for n in both]), np.array([truth[n] for n in both])
                 )
                 if sim_u:
-                    raw = score_against_mesh(
-                        sim_u.apply(xyz_u),
-                        mesh,
-                        tolerance_m=params.tolerance_m,
-                        object_margin_m=params.object_margin_m,
-                        ground_clearance_m=params.ground_clearance_m,
-                        seed=params.seed,
-                    )
+                    raw = score_points(sim_u.apply(xyz_u))
                     kw.update(
                         accuracy_frac_within_1cm_mapped=raw.accuracy_frac,
                         object_points_mapped=raw.object_points,
@@ -957,6 +947,8 @@ def _evaluate(
         problems=problems,
         suggestions=suggestions,
         cloud_frame=cloud_frame,
+        # what the mapper made of the main model before the point filter
+        points_mapped=len(unfiltered[best_idx][1]) if unfiltered and best_idx in unfiltered else 0,
         max_point_error_px=params.max_point_error_px,
         min_track_length=params.min_track_length,
         min_tri_angle_deg=params.min_tri_angle_deg,
