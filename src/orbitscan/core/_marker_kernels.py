@@ -82,19 +82,25 @@ def _jit(fn: Callable[..., Any]) -> Any:
 
 
 @_jit
-def _masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float:
-    """Median of the masked entries of a 1-D array (0 when none): mean of the two middle ones."""
-    m = a.shape[0]
+def _masked_sorted(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> np.ndarray:
+    """The masked entries of a 1-D array, sorted (gathered through ``buf``, as long as ``a``)."""
     cnt = 0
-    for j in range(m):
+    for j in range(a.shape[0]):
         if mask[j]:
             buf[cnt] = a[j]
             cnt += 1
+    return np.sort(buf[:cnt])
+
+
+@_jit
+def _masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float:
+    """Median of the masked entries of a 1-D array (0 when none): mean of the two middle ones."""
+    srt = _masked_sorted(a, mask, buf)
+    cnt = srt.shape[0]
     if cnt == 0:
         return 0.0
-    srt = np.sort(buf[:cnt])
     lo = (cnt - 1) // 2
-    hi = min(cnt // 2, m - 1)
+    hi = min(cnt // 2, a.shape[0] - 1)
     return 0.5 * (srt[lo] + srt[hi])
 
 
@@ -145,6 +151,7 @@ def edge_points(
     ok_ray = np.zeros((n, n_rays), np.bool_)
     # Gradient-centroid half width in samples; the window is as wide as the widest candidate's.
     ds = np.empty(n)
+    gs = np.empty(n, np.int64)
     # A candidate whose centre or band is not finite (e.g. a radius from a distance transform
     # with no background pixel) has no edge: its rays stay invalid and outside.
     usable = np.zeros(n, np.bool_)
@@ -159,8 +166,8 @@ def edge_points(
         )
         if not usable[i]:
             continue
-        g = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
-        gmax = max(gmax, g)
+        gs[i] = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
+        gmax = max(gmax, gs[i])
     f = np.empty(k_n, np.float32)
     d = np.zeros(k_n, np.float32)
     yl = np.empty(k_n, np.float32)
@@ -182,7 +189,7 @@ def edge_points(
         cu32 = _F32(cu[i])
         cv32 = _F32(cv[i])
         a = max(1, math.ceil(2.5 / max(ds[i], 1e-6)))
-        g = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
+        g = gs[i]
         for j in range(n_rays):
             all_in = True
             for k in range(k_n):
@@ -488,7 +495,7 @@ def moment_refine(
     """
     h_img, w_img = arr.shape[0], arr.shape[1]
     n = cu.shape[0]
-    c0_, c1_, c2_ = ch[0], ch[1], ch[2]
+    ch_r, ch_g, ch_b = ch[0], ch[1], ch[2]
     sc = _F32(scale)
     do_scale = scale != 1.0
     rmax = 0.0
@@ -566,9 +573,9 @@ def moment_refine(
                     rpy[n_ring] = py
                     yi = int(py)
                     xi = int(px)
-                    rv = _F32(arr[yi, xi, c0_])
-                    gv = _F32(arr[yi, xi, c1_])
-                    bv = _F32(arr[yi, xi, c2_])
+                    rv = _F32(arr[yi, xi, ch_r])
+                    gv = _F32(arr[yi, xi, ch_g])
+                    bv = _F32(arr[yi, xi, ch_b])
                     if do_scale:
                         rv *= sc
                         gv *= sc
@@ -739,14 +746,10 @@ def marker_mask(
 def _p10_p90_ratio(d: np.ndarray, valid: np.ndarray, buf: np.ndarray) -> float:
     """10th / 90th percentile of the valid entries of d (0 for fewer than 3 or a zero p90)."""
     m = d.shape[0]
-    cnt = 0
-    for j in range(m):
-        if valid[j]:
-            buf[cnt] = d[j]
-            cnt += 1
+    srt = _masked_sorted(d, valid, buf)
+    cnt = srt.shape[0]
     if cnt < 3:
         return 0.0
-    srt = np.sort(buf[:cnt])
     q10 = srt[min(max(int(0.1 * (cnt - 1)), 0), m - 1)]
     q90 = srt[min(max(int(0.9 * (cnt - 1)), 0), m - 1)]
     if not (np.isfinite(q90) and q90 > 0):
@@ -845,7 +848,6 @@ def roundness(
     cx0 = 0.5 * (width - 1)
     cy0 = 0.5 * (height - 1)
     f_min = f_min_diag * math.hypot(width, height)
-    two_pi = 2.0 * math.pi
     for i in range(n):
         psi = math.atan2(fv[i] - cy0, fu[i] - cx0)
         theta = math.atan(math.hypot(fu[i] - cx0, fv[i] - cy0) / f_min)
@@ -894,9 +896,7 @@ def roundness(
         elong[i] = a / max(r0, 1e-9)
         circ_raw = _p10_p90_ratio(rad, valid[i], buf)
         for j in range(m):
-            ang = j * (two_pi / m)
-            rr = fr[i] + res[j]
-            xy[j] = math.hypot(rr * math.cos(ang), rr * math.sin(ang))
+            xy[j] = abs(fr[i] + res[j])  # the edge radius about the fit with the stretch removed
         circ[i] = max(circ_raw, _p10_p90_ratio(xy, valid[i], buf))
         # Square-ness: the 4th harmonic of the radius (a square's corners), with the 2nd and
         # 3rd (perspective stretch, a shifted centre) fitted alongside.
