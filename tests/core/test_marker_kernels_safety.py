@@ -19,6 +19,7 @@ import pytest
 from numba.core import caching  # type: ignore[import-untyped]
 
 from orbitscan.core import _marker_kernels as kernels
+from orbitscan.core.markers import _MOMENT_RING
 
 _DEGENERATE_FRAMES = textwrap.dedent(
     """
@@ -122,13 +123,7 @@ def test_moment_refine_skips_non_finite_candidates() -> None:
             np.array([cu]),
             np.array([20.0]),
             np.array([r]),
-            2.0,
-            3.5,
-            2.0,
-            2.5,
-            8,
-            0.75,
-            0.7,
+            *_MOMENT_RING,
         )
         assert not ok.any()
 

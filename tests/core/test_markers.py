@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from orbitscan.core import _marker_kernels as _kernels
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.markers import (
+    _MOMENT_RING,
     DetectionParams,
     Marker,
     MarkerCalibration,
@@ -29,6 +30,7 @@ from orbitscan.sim.synthetic import (
     MARKER_COLOURS,
     SyntheticFrame,
     SyntheticParams,
+    _coverage_disc,
     make_synthetic_frame,
 )
 
@@ -439,13 +441,8 @@ def _disc_on_ground(
 ) -> np.ndarray:
     """A flat red disc (exact pixel coverage) on flat ground, everything right of the line
     x = cu + shadow_dx dimmed to 40 % (a hard sun-shadow edge through the ball)."""
-    off = (np.arange(8) + 0.5) / 8 - 0.5
     ys, xs = np.mgrid[0:h, 0:w].astype(float)
-    cov = np.zeros((h, w))
-    for oy in off:
-        for ox in off:
-            cov += ((xs + ox - cu) ** 2 + (ys + oy - cv) ** 2) <= r * r
-    cov /= 64.0
+    cov = _coverage_disc(xs, ys, cu, cv, r, ss=8)
     ball = np.array(MARKER_COLOURS["red"], float)
     ground = np.array([100.0, 115.0, 60.0])
     img = cov[..., None] * ball + (1 - cov[..., None]) * ground
@@ -516,13 +513,7 @@ def _moment_of_one(
         np.array([cu]),
         np.array([cv]),
         np.array([r]),
-        2.0,
-        3.5,
-        2.0,
-        2.5,
-        8,
-        0.75,
-        0.7,
+        *_MOMENT_RING,
     )
 
 
@@ -531,10 +522,7 @@ def test_moment_ignores_black_edge_pixels() -> None:
     # ratio to unmix: it must not move the coverage moment (it moved it 0.06 px).
     cu, cv, r = 40.3, 39.6, 12.0
     yy, xx = np.mgrid[0:80, 0:80].astype(float)
-    sub = (np.arange(8) + 0.5) / 8 - 0.5
-    cover = np.mean(
-        [(xx + dx - cu) ** 2 + (yy + dy - cv) ** 2 <= r * r for dy in sub for dx in sub], axis=0
-    )
+    cover = _coverage_disc(xx, yy, cu, cv, r, ss=8)
     ball, ground = np.array([200.0, 30.0, 30.0]), np.array([70.0, 120.0, 60.0])
     img = cover[..., None] * ball + (1.0 - cover[..., None]) * ground
     rho, ang = np.hypot(xx - cu, yy - cv), np.arctan2(yy - cv, xx - cu)

@@ -1145,6 +1145,16 @@ _RING_OUT = 3.5  # pixels farther out than r + 3.5 count 0 (chroma blur + JPEG s
 _B_BAND = 2.0
 _G_BAND = 2.5
 _N_SECTORS = 8
+# the coverage-moment kernel's ring settings, in its argument order
+_MOMENT_RING = (
+    _CORE_IN,
+    _RING_OUT,
+    _B_BAND,
+    _G_BAND,
+    _N_SECTORS,
+    _RIM_EXTRAPOLATION,
+    _RIM_SHADE_MIN,
+)
 
 
 def _moment_refine(
@@ -1200,13 +1210,7 @@ def _moment_once(
         _f64(cu),
         _f64(cv),
         _f64(r),
-        _CORE_IN,
-        _RING_OUT,
-        _B_BAND,
-        _G_BAND,
-        _N_SECTORS,
-        _RIM_EXTRAPOLATION,
-        _RIM_SHADE_MIN,
+        *_MOMENT_RING,
     )
 
 
