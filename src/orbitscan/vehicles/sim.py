@@ -250,9 +250,9 @@ class SimVehicle:
 
         def settled() -> bool:
             nonlocal calm, held
-            slow = np.linalg.norm(q.velocity) < 0.05 and abs(q.omega_body[2]) < 0.02
-            calm = calm + 1 if slow else 0
-            held = held + 1 if q.holding and np.linalg.norm(q.velocity) < 0.1 else 0
+            speed = float(np.linalg.norm(q.velocity))
+            calm = calm + 1 if speed < 0.05 and abs(q.omega_body[2]) < 0.02 else 0
+            held = held + 1 if q.holding and speed < 0.1 else 0
             return calm > need or held > need_hold
 
         await self._advance_until(settled, timeout_s=8.0, step_s=step_s)
