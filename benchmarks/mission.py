@@ -11,7 +11,11 @@ The full table (``--full``) is circle/ellipse rings x 8/12 markers x red/orange 
 x sun high/low/backlit; ``--cover`` is a covering table in which every level of every factor
 appears and both controllers fly the same scenes; the default is a representative subset that
 fits a loaded 2-core machine.
-Usage: ``python benchmarks/mission.py [--full | --cover] [--only NAME ...] [--keep DIR]``.
+``--l9`` is an orthogonal array of nine scenes (every wind x sun pair once), both controllers,
+the paper loop with the 3 s analysis.
+Usage: ``python benchmarks/mission.py [--full | --cover | --l9] [--only NAME ...] [--keep DIR]
+[--set KEY=VALUE ...]``; ``--set`` overrides a ``[mission]`` key of the fly config (as written
+in a config file, e.g. ``--set shift_yaw=none``), values parsed as TOML.
 """
 
 from __future__ import annotations
@@ -86,6 +90,36 @@ def cover_table() -> list[tuple[Any, ...]]:
     return rows
 
 
+# An L9 orthogonal array over wind x sun (every pair of their levels once), with the layout
+# and marker count on the array's other two columns (three levels folded onto two) and the
+# colour alternating: nine scenes, both controllers, the paper loop with the tablet's 3 s
+# analysis at 96 shots so that its loop-time floor applies to every row.
+L9 = [
+    (0, 0, 0, 0),
+    (0, 1, 1, 1),
+    (0, 2, 2, 2),
+    (1, 0, 1, 2),
+    (1, 1, 2, 0),
+    (1, 2, 0, 1),
+    (2, 0, 2, 1),
+    (2, 1, 0, 2),
+    (2, 2, 1, 0),
+]
+
+
+def l9_table() -> list[tuple[Any, ...]]:
+    rows = []
+    for k, (w, sun, lay, cnt) in enumerate(L9):
+        layout = ("circle", "ellipse", "circle")[lay]
+        count = (8, 12, 8)[cnt]
+        rgb = RED if k % 2 == 0 else ORANGE
+        wind = (0.0, 3.0, 6.0)[w]
+        sun_name = ("high", "low", "backlit")[sun]
+        rows.append((layout, count, rgb, wind, sun_name, "servo", 48, 0.0))
+        rows.append((layout, count, rgb, wind, sun_name, "paper", 96, 3.0))
+    return rows
+
+
 SUBSET = [
     # (layout, markers, colour, wind, sun, controller, shots, latency)
     ("circle", 8, RED, 1.0, "high", "servo", 48, 0.0),
@@ -132,11 +166,38 @@ def main() -> int:
     ap.add_argument(
         "--cover", action="store_true", help="every factor level once, both controllers"
     )
+    ap.add_argument(
+        "--l9", action="store_true", help="nine scenes, an orthogonal array, both controllers"
+    )
     ap.add_argument("--only", nargs="*", default=None, help="run names to keep (substring)")
     ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
     ap.add_argument("--still", default="800x600", help="still size for the runs")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a [mission] key of the fly config (TOML value)",
+    )
     args = ap.parse_args()
-    rows = full_table() if args.full else cover_table() if args.cover else SUBSET
+    mission: dict[str, Any] = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set wants KEY=VALUE, got {item!r}")
+        try:
+            mission[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            mission[key.strip()] = value  # a bare word: a string
+    rows = (
+        full_table()
+        if args.full
+        else cover_table()
+        if args.cover
+        else l9_table()
+        if args.l9
+        else SUBSET
+    )
     still = tuple(int(x) for x in args.still.split("x"))
     out_root = args.keep or Path(tempfile.mkdtemp(prefix="orbitscan-bench-"))
     results = []
@@ -152,6 +213,7 @@ def main() -> int:
             out=str(out_root / name),
             still_size=still,
             seed=0,
+            mission=mission or None,
         )
         wall = time.monotonic()
         result = asyncio.run(run_flight(cfg, scene=scene))
