@@ -68,6 +68,30 @@ def test_paper_controller_on_the_fake_vehicle(tmp_path):
     assert s["radial_error_rms_pct"] < 10.0
 
 
+def test_servo_with_analysis_latency_keeps_its_frame_rate(tmp_path):
+    # timed shots wait only within the video period: the analysed frames stay one video period
+    # plus the latency apart, whatever the shots do
+    result, _ = fly_fake(tmp_path, controller="servo", shots=24, analysis_latency_s=1.0)
+    assert result.summary["landed"] and result.summary["rounds"] == 1
+    records = read_flight_log(result.run_dir / "flight.jsonl")
+    t = np.array([r["t_s"] for r in records if r["kind"] == "frame" and r["phase"] == "orbit"])
+    gaps = np.diff(t)
+    assert np.median(gaps) == pytest.approx(1.25, abs=0.01)
+    assert gaps.max() < 1.25 + 0.3  # never a shot's whole delay on top
+    delays = [r["delay_s"] for r in records if r.get("command") == "Capture"]
+    assert max(delays) < 0.25
+
+
+@pytest.mark.parametrize("mode", ["arc", "none"])
+def test_paper_shift_modes_on_the_fake_vehicle(tmp_path, mode):
+    result, veh = fly_fake(tmp_path, controller="paper", shots=24, mission={"shift_yaw": mode})
+    s = result.summary
+    assert s["landed"] and s["rounds"] == 1 and s["images"] >= 20
+    sticks = [c for c in veh.commands if c[1] == "send_stick"]
+    turning_shifts = [c for c in sticks if c[2][1] != 0 and c[2][2] != 0]  # roll and yaw
+    assert (len(turning_shifts) > 0) == (mode == "arc")
+
+
 def test_marker_loss_lands_after_the_timeout(tmp_path):
     script = FakeScript(markers_hidden=lambda t: t > 15.0)
     result, veh = fly_fake(tmp_path, script=script, controller="servo", shots=24)
@@ -119,6 +143,41 @@ def test_exception_holds_lands_and_keeps_the_log(tmp_path):
     assert len(list((tmp_path / "run" / "images").glob("*.jpg"))) == 2
 
 
+def test_side_overlap_sets_the_shots_from_the_start_view(tmp_path):
+    import tomllib
+
+    from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
+
+    result, _ = fly_fake(tmp_path, controller="servo", side_overlap=0.8)
+    s = result.summary
+    # the start pose is 2 m outside a 2.5 m ring: the overlap is taken where the optical axis
+    # would meet a surface at the ring, 2 m / cos(pitch) deep, on the stills
+    scene = load_scene()
+    still = find_camera(scene.camera).intrinsics.scaled(64, 48)
+    depth = 2.0 / math.cos(scene.start.gimbal_pitch)
+    nominal = orbit_shots_for_side_overlap(still, depth, 4.5, 0.8)
+    assert abs(s["shots_per_round"] - nominal) <= 2
+    assert s["landed"] and s["rounds"] == 1 and s["images"] >= s["shots_per_round"]
+    doc = tomllib.loads((result.run_dir / "config.toml").read_text())
+    assert doc["shots"] == s["shots_per_round"] and "side_overlap" not in doc
+    assert doc["resolved"]["side_overlap"] == 0.8
+    # the run's config flies again as it was resolved
+    again = load_fly_config(result.run_dir / "config.toml")
+    assert again.shots_per_round == s["shots_per_round"] and again.side_overlap is None
+    events = [r for r in read_flight_log(result.run_dir / "flight.jsonl") if r["kind"] == "event"]
+    assert any(e["message"] == "shots from side overlap" for e in events)
+
+
+def test_side_overlap_without_markers_at_the_start_lands(tmp_path):
+    scene = load_scene()
+    veh = fake_for(scene, FakeScript(markers_hidden=lambda t: True))
+    cfg = load_fly_config(detector="truth", out=str(tmp_path / "run"), side_overlap=0.8)
+    with pytest.raises(ValueError, match="side overlap 0.8: no trajectory estimate"):
+        asyncio.run(run_flight(cfg, vehicle=veh, scene=scene))
+    assert veh.landed_once and not veh.in_air  # held, then landed
+    assert [c[1] for c in veh.commands][-2:] == ["hold", "land"]
+
+
 def test_metrics_of_a_perfect_orbit():
     scene = load_scene()
     m = scene.markers_in_world()
@@ -137,8 +196,16 @@ def test_metrics_of_a_perfect_orbit():
 
 
 def test_config_errors_are_one_line(tmp_path):
-    with pytest.raises(ValueError, match="shots or step_deg"):
+    with pytest.raises(ValueError, match="give one of shots, step_deg and side_overlap"):
         load_fly_config(shots=10, step_deg=3.0)
+    with pytest.raises(ValueError, match="give one of shots, step_deg and side_overlap"):
+        load_fly_config(shots=10, side_overlap=0.8)
+    with pytest.raises(ValueError, match="side_overlap"):
+        load_fly_config(side_overlap=1.0)
+    # a spacing flag replaces the file's spacing
+    spaced = tmp_path / "spaced.toml"
+    spaced.write_text("shots = 30\n")
+    assert load_fly_config(spaced, side_overlap=0.7).side_overlap == 0.7
     bad = tmp_path / "bad.toml"
     bad.write_text("controller = 'pid'\n")
     with pytest.raises(ValueError, match="controller"):

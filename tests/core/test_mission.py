@@ -88,6 +88,31 @@ def test_servo_captures_on_heading_steps_and_photo_interval():
     assert shots == pytest.approx(1 + 30 / 2.4, abs=1)
 
 
+def test_servo_times_a_shot_due_between_frames():
+    # frames every 0.25 s; the heading reaches the next shot 0.1 s after a frame: the capture
+    # is commanded at that frame with a 0.1 s delay instead of waiting for the next frame
+    p = params(controller="servo", shots_per_round=24, control_period_s=0.25)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    v = servo_speed_m_s(p, s.orbit_radius_m, 4.0, 2.0)
+    rate = v / s.orbit_radius_m  # the feed-forward yaw rate the prediction uses
+    t = 2.3  # past the photo interval; the heading is 0.1 s of yaw rate short of the step
+    s1 = replace(s, heading_total=p.step_angle - 0.1 * rate, yaw_prev=None)
+    s1, cmds = step(s1, obs_at(-math.pi / 2, t=t), p)
+    (cap,) = [c for c in cmds if isinstance(c, Capture)]
+    assert cap.delay_s == pytest.approx(0.1, abs=0.01)
+    assert s1.t_last_photo_s == pytest.approx(t + cap.delay_s)
+    assert s1.heading_at_shot == pytest.approx(p.step_angle)  # on schedule, not where it fired
+    # due later than the next frame: no capture yet
+    s2 = replace(s, heading_total=p.step_angle - 0.4 * rate, yaw_prev=None)
+    _, cmds2 = step(s2, obs_at(-math.pi / 2, t=t), p)
+    assert not any(isinstance(c, Capture) for c in cmds2)
+    # the heading is there but the camera is not ready for 0.15 s: timed to the camera
+    s3 = replace(s, heading_total=p.step_angle + 0.01, yaw_prev=None)
+    _, cmds3 = step(s3, obs_at(-math.pi / 2, t=s.t_last_photo_s + 1.85), p)
+    (cap3,) = [c for c in cmds3 if isinstance(c, Capture)]
+    assert cap3.delay_s == pytest.approx(0.15, abs=1e-6)
+
+
 def test_termination_after_one_round_and_overlap():
     p = params(controller="servo", overlap=math.radians(10))
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
@@ -116,14 +141,15 @@ def test_multi_level_climbs_and_rebaselines():
 
 
 def test_paper_stop_and_go():
-    p = params(controller="paper", shots_per_round=200)
+    # Table 1's bare lateral shift (no yaw): alpha rises each shot and the correction leads it
+    p = params(controller="paper", shots_per_round=200, shift_yaw="none")
     s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
     # at the start pose: capture, then the lateral shift L = step x orbit radius (Table 1 roll)
-    assert isinstance(cmds[0], Capture) and isinstance(cmds[1], Stick)
-    assert cmds[1].roll == p.roll_opt
+    assert len(cmds) == 2 and isinstance(cmds[0], Capture) and isinstance(cmds[1], Stick)
+    assert cmds[1].roll == p.roll_opt and cmds[1].yaw == 0
     assert cmds[1].roll * cmds[1].duration_s == pytest.approx(p.step_angle * 4.5, rel=0.03)
-    # yawed 6 deg clockwise: an attitude correction, counter-clockwise (DJI yaw < 0)
-    s2, cmds2 = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
+    # yawed 2.5 deg clockwise: an attitude correction, counter-clockwise (DJI yaw < 0)
+    s2, cmds2 = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), p)
     assert s2.phase == "attitude" and s2.corrections == 1
     (stick,) = cmds2
     assert stick.yaw < 0 and stick.pitch == stick.roll == 0
@@ -136,15 +162,65 @@ def test_paper_stop_and_go():
     target = paper_target_alpha(p, s2.shift_alpha)
     assert target == pytest.approx(-min(0.5 * s2.shift_alpha, 0.75 * p.alpha_min))
     assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.alpha_gain, rel=1e-6)
-    plain = params(controller="paper", shots_per_round=200, paper_lead=False)
+    plain = params(controller="paper", shots_per_round=200, paper_lead=False, shift_yaw="none")
     s_plain, _ = step(initial_state(), obs_at(-math.pi / 2), plain)
-    _, (stick_plain,) = step(s_plain, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), plain)
+    _, (stick_plain,) = step(s_plain, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), plain)
     turned_plain = abs(stick_plain.yaw) * stick_plain.duration_s
     assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.alpha_gain, rel=1e-6)
     assert 1.2 < s2.alpha_gain < 3.0  # the view exaggerates yaw errors (curved ring)
+    # a rise far beyond any shift's (6 deg off: ~11 deg of alpha) is not learnt from
+    s4, _ = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
+    assert s4.corrections == 1 and math.isnan(s4.shift_alpha)
     # within 2 deg: no yaw; too near by 0.3 m: move back (pitch < 0)
     s3, cmds3 = step(s, obs_at(-math.pi / 2, radius=4.2, t=10.0), p)
     assert s3.phase == "distance" and cmds3[0].pitch < 0
+
+
+@pytest.mark.parametrize("mode", ["after", "arc"])
+def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
+    p = params(controller="paper", shots_per_round=200, shift_yaw=mode)
+    s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
+    assert isinstance(cmds[0], Capture)
+    sticks = [c for c in cmds if isinstance(c, Stick)]
+    moved = sum(c.roll * c.duration_s for c in sticks)
+    turned = sum(-c.yaw * c.duration_s for c in sticks)  # counter-clockwise > 0
+    assert moved == pytest.approx(p.step_angle * 4.5, rel=0.03)  # L = step x orbit radius
+    assert turned == pytest.approx(p.step_angle, rel=0.03)  # L / R: facing the centre again
+    if mode == "arc":
+        assert len(sticks) == 1 and sticks[0].roll > 0 > sticks[0].yaw
+    else:  # Table 1 primitives: the shift, then an attitude primitive at yaw_OPT
+        assert [c.roll > 0 for c in sticks] == [True, False]
+        assert sticks[1].yaw == -p.yaw_opt and sticks[1].pitch == 0
+        # along the chord to the next orbit point: half the turn inside the tangent
+        assert sticks[0].pitch / sticks[0].roll == pytest.approx(math.tan(0.5 * turned))
+    assert s.shift_yaw_used == pytest.approx(turned, rel=1e-9)
+    # the vehicle turned only half of it: alpha rises, and the next shift turns more
+    nxt = obs_at(-math.pi / 2 + p.step_angle, dyaw=-0.5 * p.step_angle, t=5.0)
+    s2, cmds2 = step(s, nxt, p)
+    rise = s2.alpha - s.alpha_at_shot
+    assert rise > 0
+    w = p.shift_yaw_rate
+    want = (1 - w) * s.shift_yaw + w * (s.shift_yaw_used + rise / paper_yaw_response(s))
+    assert s2.shift_yaw == pytest.approx(want, rel=1e-9)
+    assert s2.shift_yaw > s.shift_yaw
+    # alpha inside the band: no correction, no lead (the shift leaves no rise to lead)
+    assert isinstance(cmds2[0], Capture) and s2.corrections == 0
+    turned2 = sum(-c.yaw * c.duration_s for c in cmds2 if isinstance(c, Stick))
+    assert turned2 == pytest.approx(s2.shift_yaw, rel=1e-9)
+    with pytest.raises(ValueError, match="shift_yaw"):
+        params(shift_yaw="sideways")
+
+
+def test_paper_does_not_learn_the_shift_yaw_across_a_search():
+    p = params(controller="paper", shots_per_round=200)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    learnt = s.shift_yaw
+    blind = replace(obs_at(-math.pi / 2, t=5.0), markers_uv=np.empty((0, 2)))
+    s, _ = step(s, blind, p)
+    assert s.phase == "lost" and not s.after_shift
+    # found again 12 deg off after the sweep: a correction, not a shift's rise
+    s, cmds = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(12), t=9.0), p)
+    assert s.shift_yaw == learnt and isinstance(cmds[0], Stick) and s.corrections == 1
 
 
 def test_paper_learns_the_yaw_response_from_its_corrections():

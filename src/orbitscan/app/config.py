@@ -47,10 +47,13 @@ class MissionModel(_Model):
     yaw_opt_deg_s: float = Field(10.0, gt=0, le=180)  # tuned for the simulated drone (mission)
     pitch_opt_m_s: float = Field(0.3, gt=0, le=5)
     roll_opt_m_s: float = Field(0.3, gt=0, le=5)
+    # paper: the yaw the orbit needs per shot, after the lateral shift, in it, or none (Table 1)
+    shift_yaw: Literal["none", "after", "arc"] = "after"
+    shift_yaw_rate: float = Field(0.2, gt=0, le=1)  # weight of one shift in the learnt yaw
     learn_shift: bool = False  # paper: scale the shift duration by the heading each achieved
     max_corrections: int = Field(6, ge=0, le=50)
     blur_max_px: float = Field(0.5, gt=0, le=10)
-    interval_margin: float = Field(0.06, ge=0, le=2)
+    interval_margin: float = Field(0.03, ge=0, le=2)
     loop_gain: float = Field(0.25, gt=0, le=1)
     min_time_constant_s: float = Field(0.8, gt=0, le=30)
     max_speed_m_s: float = Field(2.0, gt=0, le=20)
@@ -73,6 +76,7 @@ class FlyModel(_Model):
     levels: int = Field(1, ge=1, le=10)
     shots: int | None = Field(None, ge=4, le=2000)
     step_deg: float | None = Field(None, gt=0, le=90)
+    side_overlap: float | None = Field(None, ge=0, lt=1)
     out: str = "runs/fly"
     realtime: bool = False
     analysis_latency_s: float = Field(0.0, ge=0, le=30)
@@ -86,8 +90,11 @@ class FlyModel(_Model):
 
     @model_validator(mode="after")
     def _one_spacing(self) -> FlyModel:
-        if self.shots is not None and self.step_deg is not None:
-            raise ValueError("give either shots or step_deg, not both")
+        given = [k for k in ("shots", "step_deg", "side_overlap") if getattr(self, k) is not None]
+        if len(given) > 1:
+            raise ValueError(f"give one of shots, step_deg and side_overlap, not {given}")
+        if self.side_overlap is not None and self.mission.lateral_step_m is not None:
+            raise ValueError("give side_overlap or mission.lateral_step_m, not both")
         for name in ("video_size", "still_size"):
             w, h = getattr(self, name)
             if not (16 <= w <= 8000 and 16 <= h <= 6000):
@@ -103,6 +110,8 @@ class FlyConfig:
     controller: Literal["paper", "servo"] = "servo"
     levels: int = 1
     shots_per_round: int = 48  # demo default; --step-deg D gives round(360 / D)
+    # photos per round from this side overlap at the start pose instead (app/fly.py)
+    side_overlap: float | None = None
     out: Path = Path("runs/fly")
     realtime: bool = False
     analysis_latency_s: float = 0.0
@@ -131,6 +140,8 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "yaw_opt": rad(m.yaw_opt_deg_s),
         "pitch_opt": m.pitch_opt_m_s,
         "roll_opt": m.roll_opt_m_s,
+        "shift_yaw": m.shift_yaw,
+        "shift_yaw_rate": m.shift_yaw_rate,
         "learn_shift": m.learn_shift,
         "max_corrections": m.max_corrections,
         "blur_max_px": m.blur_max_px,
@@ -175,11 +186,15 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"config file {p}: not valid TOML ({exc})") from exc
         source = str(p)
+        # a run's config.toml carries what the runner resolved, for the record: not an input
+        data.pop("resolved", None)
     given = {k: v for k, v in flags.items() if v is not None}
-    if "shots" in given and "step_deg" in data:
-        data.pop("step_deg")
-    if "step_deg" in given and "shots" in data:
-        data.pop("shots")
+    spacing_keys = ("shots", "step_deg", "side_overlap")
+    if any(k in given for k in spacing_keys):
+        # a spacing flag replaces the file's spacing, whichever of the three it gave
+        for k in spacing_keys:
+            if k not in given:
+                data.pop(k, None)
     merged = {**data, **given}
     try:
         model = FlyModel.model_validate(merged)
@@ -198,6 +213,7 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         controller=model.controller,
         levels=model.levels,
         shots_per_round=shots,
+        side_overlap=model.side_overlap,
         out=Path(model.out),
         realtime=model.realtime,
         analysis_latency_s=model.analysis_latency_s,
@@ -228,6 +244,7 @@ def write_config(cfg: FlyConfig, path: Path, **resolved: Any) -> None:
     doc: dict[str, Any] = dict(cfg.source)
     doc["shots"] = cfg.shots_per_round
     doc.pop("step_deg", None)
+    doc.pop("side_overlap", None)  # resolved into shots (the runner records it under resolved)
     extra = {k: v for k, v in resolved.items() if v is not None}
     if extra:
         doc["resolved"] = extra

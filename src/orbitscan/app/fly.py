@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from orbitscan.app.config import FlyConfig, mission_params, write_config
 from orbitscan.core.camera import CameraSpec, find_camera
 from orbitscan.core.frames import wrap_angle
+from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
 from orbitscan.core.mission import (
     Capture,
     Command,
@@ -54,6 +55,7 @@ from orbitscan.core.mission import (
     initial_state,
     step,
 )
+from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
 from orbitscan.io.flightlog import FlightLog
 from orbitscan.vehicles.base import Frame, Photo, Vehicle
 
@@ -248,6 +250,8 @@ async def _execute(veh: Vehicle, cmd: Command, on_photo: Callable[[Photo], None]
     elif isinstance(cmd, Hover):
         await veh.set_velocity(0.0, 0.0, 0.0, 0.0)
     elif isinstance(cmd, Capture):
+        if cmd.delay_s > 0:
+            await veh.sleep(cmd.delay_s)
         on_photo(await veh.capture_photo())
     elif isinstance(cmd, SetGimbal):
         await veh.set_gimbal(cmd.pitch)
@@ -297,6 +301,7 @@ async def _measure_shift_lag(
     *,
     yaw_step: float = 0.0,
     yaw_rate: float = math.radians(20.0),
+    arc: bool = False,
     shifts: int = 2,
     settle_s: float = 2.0,
 ) -> float:
@@ -307,7 +312,8 @@ async def _measure_shift_lag(
     turns per shot), hover again; then the mirrored cycle as often to the left (turn back
     first, then shift), which retraces the way out to the start pose. The lag is ``duration_s`` minus the mean displacement per cycle along the
     stick's axis over the speed, from the vehicle's own position telemetry after the hover.
-    The first cycle of each direction is not counted (it starts from rest).
+    The first cycle of each direction is not counted (it starts from rest). With ``arc`` the
+    yaw is turned during the shift, in the same stick, as the loop's ``shift_yaw = "arc"`` does.
 
     Measured in the simulator (0.14 m shifts at 0.3 m/s, wind 1 m/s): 0.143 m per cycle
     without the yaw, 0.125 m with it, and 0.142 m for alternating right/left shifts, which is
@@ -326,7 +332,9 @@ async def _measure_shift_lag(
     yaw0 = (await veh.telemetry()).yaw
 
     async def turn(sign: float) -> None:
-        if yaw_step > 0:  # DJI yaw > 0 is clockwise: a right shift turns counter-clockwise
+        if (
+            yaw_step > 0 and not arc
+        ):  # DJI yaw > 0 is clockwise: a right shift turns counter-clockwise
             await veh.send_stick(0.0, 0.0, -sign * yaw_rate, 0.0, yaw_step / yaw_rate)
             await veh.sleep(settle_s)
 
@@ -337,7 +345,8 @@ async def _measure_shift_lag(
                 await turn(sign)
             yaw = (await veh.telemetry()).yaw
             right = np.array([math.sin(yaw), -math.cos(yaw)])
-            await veh.send_stick(0.0, sign * speed_m_s, 0.0, 0.0, duration_s)
+            arc_rate = -sign * yaw_step / duration_s if arc and duration_s > 0 else 0.0
+            await veh.send_stick(0.0, sign * speed_m_s, arc_rate, 0.0, duration_s)
             await veh.sleep(settle_s)
             if sign > 0:
                 await turn(sign)
@@ -351,6 +360,60 @@ async def _measure_shift_lag(
     lag = duration_s - float(np.mean(moved)) / speed_m_s
     log.info("shift probe: moved %s m per cycle, lag %.3f s", np.round(moved, 3), lag)
     return min(max(lag, 0.0), duration_s)
+
+
+async def _shots_for_side_overlap(
+    veh: Vehicle,
+    detector: Callable[[Frame], NDArray[np.float64]],
+    cfg: FlyConfig,
+    camera: CameraSpec,
+    scene: Any,
+) -> int:
+    """Photos per round for ``cfg.side_overlap``, from one frame at the start pose.
+
+    The distance to the marker trajectory and its curvature come from the geometric estimate
+    of that frame (no map, no truth); the overlap is taken at that distance on the stills
+    (:func:`orbitscan.core.photogrammetry.orbit_shots_for_side_overlap`).
+    """
+    assert cfg.side_overlap is not None
+    frame = await veh.frame()
+    tel = frame.telemetry
+    est = estimate_trajectory(
+        detector(frame),
+        ViewGeometry(
+            intrinsics=frame.intrinsics,
+            height_m=float(tel.height_agl_m),
+            gimbal_pitch=float(tel.gimbal_pitch),
+            marker_radius_m=float(scene.marker_radius_m),
+        ),
+    )
+    if isinstance(est, EstimationFailure):
+        raise ValueError(
+            f"side overlap {cfg.side_overlap:g}: no trajectory estimate at the start pose "
+            f"({est.reason}); give --shots or --step-deg instead"
+        )
+    if not est.curvature_per_m > 0:
+        raise ValueError(
+            f"side overlap {cfg.side_overlap:g}: the markers at the start pose do not curve "
+            "(no orbit radius); give --shots or --step-deg instead"
+        )
+    radius = 1.0 / est.curvature_per_m + est.distance_m
+    still = camera.intrinsics.scaled(*cfg.still_size)
+    # the nearest the object can be is the marker trajectory, D away horizontally: where the
+    # optical axis meets a surface there it is D / cos(pitch) deep, the width the overlap is on
+    depth = est.distance_m / max(math.cos(float(tel.gimbal_pitch)), 0.2)
+    wanted = orbit_shots_for_side_overlap(still, depth, radius, cfg.side_overlap)
+    shots = min(max(wanted, 4), 2000)
+    log.info(
+        "side overlap %.2f at %.2f m deep on a %.2f m orbit: %d shots per round",
+        cfg.side_overlap,
+        depth,
+        radius,
+        shots,
+    )
+    if shots != wanted:
+        log.warning("side overlap wants %d shots per round; flying %d (4..2000)", wanted, shots)
+    return shots
 
 
 def open_sim_vehicle(cfg: FlyConfig, scene: Any) -> Vehicle:
@@ -491,6 +554,18 @@ async def run_flight(
         # drone, measured on its own position estimate (relative: its absolute bias cancels)
         moved = await _go_to(veh, np.asarray(tel.position_in_world, float)[:2], start.yaw)
         flog.write("event", (await veh.telemetry()).t_s, message="at start", **moved)
+        if cfg.side_overlap is not None:
+            cfg = replace(
+                cfg,
+                shots_per_round=await _shots_for_side_overlap(veh, detector, cfg, camera, scene),
+            )
+            flog.write(
+                "event",
+                (await veh.telemetry()).t_s,
+                message="shots from side overlap",
+                side_overlap=cfg.side_overlap,
+                shots_per_round=cfg.shots_per_round,
+            )
         shift_lag_s = 0.0
         if cfg.controller == "paper":
             # Table 1's lateral shift is roll_OPT for L / roll_OPT seconds; the vehicle's
@@ -513,6 +588,7 @@ async def run_flight(
                 spacing / roll_opt,
                 yaw_step=spacing / standoff,
                 yaw_rate=yaw_opt,
+                arc=cfg.mission.get("shift_yaw", MissionParams().shift_yaw) == "arc",
             )
             flog.write("event", (await veh.telemetry()).t_s, message="shift lag", lag_s=shift_lag_s)
         period = 1.0 / cfg.video_rate_hz
@@ -525,6 +601,7 @@ async def run_flight(
             exposure_s=camera.shutter_s,
             still_fx_px=still.fx,
             control_period_s=period + cfg.analysis_latency_s,
+            video_period_s=period,
             shift_lag_s=shift_lag_s,
         )
         write_config(
@@ -536,6 +613,7 @@ async def run_flight(
             still_fx_px=still.fx,
             control_period_s=params.control_period_s,
             min_photo_interval_s=params.min_photo_interval_s,
+            side_overlap=cfg.side_overlap,
             mission={
                 f.name: getattr(params, f.name)
                 for f in dataclasses.fields(params)
@@ -621,7 +699,9 @@ async def run_flight(
                 not any(isinstance(c, Stick | Capture) for c in cmds)
                 or params.controller == "servo"
             ):
-                await veh.sleep(period)
+                # a timed photo already spent part of the frame period
+                waited = sum(c.delay_s for c in cmds if isinstance(c, Capture))
+                await veh.sleep(max(period - waited, 0.0))
             frame = await veh.frame()
         t_end = (await veh.telemetry()).t_s
     except BaseException as exc:

@@ -25,6 +25,11 @@ def fly(
     step_deg: float | None = typer.Option(
         None, "--step-deg", help="Heading step between photos (deg)."
     ),
+    side_overlap: float | None = typer.Option(
+        None,
+        "--side-overlap",
+        help="Photos per round for this side overlap (0-1) at the start distance to the markers.",
+    ),
     out: str | None = typer.Option(None, "--out", help="Run folder (default runs/fly)."),
     realtime: bool = typer.Option(False, "--realtime", help="Run the simulator in real time."),
     analysis_latency: float | None = typer.Option(
@@ -55,8 +60,15 @@ def fly(
     from orbitscan.app.config import load_fly_config
     from orbitscan.app.fly import fly as run
 
-    if shots is not None and step_deg is not None:
-        raise ValueError("give either --shots or --step-deg, not both")
+    spacing = [
+        n
+        for n, v in (("--shots", shots), ("--step-deg", step_deg), ("--side-overlap", side_overlap))
+        if v is not None
+    ]
+    if len(spacing) > 1:
+        raise ValueError(
+            f"give one of --shots, --step-deg and --side-overlap, not {' and '.join(spacing)}"
+        )
     if connect is None and (video is not None or stills_from_video):
         raise ValueError("--video and --stills-from-video need --connect URL")
     if calibration is not None and not calibration.is_file():
@@ -68,6 +80,7 @@ def fly(
         levels=levels,
         shots=shots,
         step_deg=step_deg,
+        side_overlap=side_overlap,
         out=out,
         realtime=realtime or None,
         analysis_latency_s=analysis_latency,

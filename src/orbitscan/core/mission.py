@@ -19,17 +19,22 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   along the curved ring. In the default scene (ring 2.5 m, camera 2 m outside it, 34 deg
   pitch) that is ~1.84, so k_P acts on ``alpha / alpha_gain`` (the yaw error alpha implies),
   as k_S is scaled by the geometry.
-- A lateral shift has no yaw (Table 1), so every shot needs a yaw of L / R (1.8 deg for 200
-  shots), which alpha shows as a rise of ``alpha_gain * L / R`` (~3.3 deg, measured 3.0-3.5):
-  more than alpha_min. With the threshold on alpha a correction can turn the drone by at most
-  (alpha_min + rise + lead) / alpha_gain, so at this geometry at least ~0.65 corrections per shot
-  are needed even without noise (a Monte Carlo of the loop with the measured noise gives
-  0.8-0.9, the simulator ~1.0-1.15); "corrections seldom needed" as in the paper is out of reach
-  here, because the ring is small relative to the standoff (D kappa = 0.8). The loop aims each
-  correction past zero (``paper_lead``): at ``-rise / 2`` (the centre of the window from which
-  the next shift stays inside the band), capped at ``paper_lead_cap`` x alpha_min so noise does
-  not push it out on the negative side. The rise starts from the geometric prior and is then
-  learnt from the frames before and after each shift (exponential mean).
+- The move to the next viewpoint (``shift_yaw``). Table 1's lateral shift has no yaw, so every
+  shot would need a yaw of L / R (1.8 deg for 200 shots), which alpha shows as a rise of
+  ``alpha_gain * L / R`` (~3.3 deg, measured 3.0-3.5): more than alpha_min, so with the bare
+  shift (``"none"``) at least ~0.65 corrections per shot are needed even without noise, and
+  each costs another analysis (measured 1.04 per shot, 7.43 s per loop). The paper's "move to
+  the next viewpoint" is read here as a move to the next point of the orbit, facing the centre:
+  the lateral shift along the chord to it (half the turn inside the tangent, so the drone does
+  not drift out by L^2 / 2R per shot) and then an attitude primitive of Table 1 turning the yaw
+  the orbit needs (``"after"``, the default), or both in one stick, an arc (``"arc"``). That yaw
+  starts at L / R on the orbit radius estimated at the start and is learnt from the alpha each
+  shift leaves (the rise over the shift divided by the yaw response, an exponential mean with
+  weight ``shift_yaw_rate``), so a shift that under- or over-turns is corrected from the next
+  shot on; no correction then needs to lead a rise. For the bare shift the loop aims each
+  correction past zero instead (``paper_lead``): at ``-rise / 2`` (the centre of the window
+  from which the next shift stays inside the band), capped at ``paper_lead_cap`` x alpha_min,
+  the rise learnt from the frames before and after each shift.
 - k_P = 0.8 is kept: in a Monte Carlo of the loop with the measured noise (alpha after a
   correction scatters by ~1 deg: the estimate through jittered balls, the position hold's
   wander during the 3 s analysis) it needed the same or fewer corrections than k_P = 1.
@@ -150,7 +155,9 @@ class Hover:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Capture:
-    """Take a full-resolution still now."""
+    """Take a full-resolution still ``delay_s`` from now (the vehicle flies on meanwhile)."""
+
+    delay_s: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -189,6 +196,11 @@ class MissionParams:
     alpha_min: float = math.radians(2.0)  # paper §3.3
     k_p: float = 0.8  # paper §3.3
     alpha_model: Literal["tangent", "segment"] = "tangent"  # see guidance.tangent_alpha
+    # the move to the next viewpoint turns by the yaw the orbit needs per shot (L / R, then
+    # learnt from the alpha rise each shift leaves): "after" a Table 1 attitude primitive
+    # after the lateral shift, "arc" both in one stick, "none" Table 1's bare lateral shift
+    shift_yaw: Literal["none", "after", "arc"] = "after"
+    shift_yaw_rate: float = 0.2  # weight of one shift's measurement in the learnt yaw
     paper_lead: bool = True  # aim corrections past zero by half a shift's alpha rise
     paper_lead_cap: float = 0.75  # ... but at most this fraction of alpha_min
     # learn d(alpha)/d(commanded yaw) from the corrections (least squares through the origin,
@@ -217,7 +229,10 @@ class MissionParams:
     blur_max_px: float = 0.5
     # servo loop
     control_period_s: float = 0.2  # time between analysed frames (video period + latency)
-    interval_margin: float = 0.06  # plan shots this much slower than the camera's floor
+    # the part of it the runner waits before the next frame is taken; a servo shot due within
+    # it is timed (Capture.delay_s); None = all of control_period_s (no analysis latency)
+    video_period_s: float | None = None
+    interval_margin: float = 0.03  # plan shots this much slower than the camera's floor
     loop_gain: float = 0.25  # fraction of an error removed per control period
     min_time_constant_s: float = 0.8  # no loop faster than the vehicle's velocity response
     max_speed_m_s: float = 2.0
@@ -284,6 +299,10 @@ class MissionParams:
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.shift_yaw not in ("none", "after", "arc"):
+            raise ValueError(f"shift_yaw must be 'none', 'after' or 'arc', got {self.shift_yaw!r}")
+        if not 0 < self.shift_yaw_rate <= 1:
+            raise ValueError(f"shift_yaw_rate must be in (0, 1], got {self.shift_yaw_rate}")
         if self.alpha_model not in ("tangent", "segment"):
             raise ValueError(
                 f"alpha_model must be 'tangent' or 'segment', got {self.alpha_model!r}"
@@ -363,6 +382,8 @@ class MissionState:
     after_shift: bool = False
     alpha_at_shot: float = float("nan")
     shift_alpha: float = float("nan")  # mean rise of alpha over one lateral shift
+    shift_yaw: float = float("nan")  # yaw (rad, CCW) the move to the next viewpoint turns
+    shift_yaw_used: float = 0.0  # ... on the last shift
     baseline_depression: float = float("nan")  # angle below horizontal of the ray to P_T
     baseline_phi: float = float("nan")  # that ray below the optical axis
     climb_target_m: float = float("nan")
@@ -626,25 +647,33 @@ def _baseline(
     return _paper(s, obs, params, geom)
 
 
-def _take_photo(s: MissionState, scheduled: float | None = None) -> MissionState:
-    """Count a photo; ``scheduled`` is the heading it was planned at (keeps spacing even)."""
+def _take_photo(
+    s: MissionState, scheduled: float | None = None, delay_s: float = 0.0
+) -> MissionState:
+    """Count a photo taken ``delay_s`` from now; ``scheduled`` is the heading it was planned at
+    (keeps the spacing even)."""
     return replace(
         s,
         images=s.images + 1,
-        t_last_photo_s=s.t_s,
+        t_last_photo_s=s.t_s + delay_s,
         heading_at_shot=s.heading_total if scheduled is None else scheduled,
         phase_corrections=0,
     )
 
 
 def servo_speed_m_s(
-    params: MissionParams, orbit_radius_m: float, height_m: float, distance_m: float
+    params: MissionParams,
+    orbit_radius_m: float,
+    height_m: float,
+    distance_m: float,
+    step_angle: float | None = None,
 ) -> float:
-    """Lateral speed: one shot spacing per photo interval (plus margin), within the blur bound."""
-    spacing = params.lateral_step_m or params.step_angle * orbit_radius_m
-    # a shot fires on the first analysed frame after it is due: half a period late on average
+    """Lateral speed: one heading step (``step_angle``, default the params') on a path of
+    radius ``orbit_radius_m`` per photo interval (plus margin), within the blur bound."""
+    spacing = (params.step_angle if step_angle is None else step_angle) * orbit_radius_m
+    # shots are timed between frames (see _servo), so a step takes one photo interval plus margin
     shot_period = params.min_photo_interval_s * (1.0 + params.interval_margin)
-    v = spacing / (shot_period + 0.5 * params.control_period_s + 1e-9)
+    v = spacing / (shot_period + 1e-9)
     # blur_px = v * t_exp / GSD, GSD at the nearest viewed point (the trajectory)
     gsd = math.hypot(height_m, distance_m) / params.still_fx_px
     v_blur = max_speed_for_blur(gsd, params.exposure_s, params.blur_max_px)
@@ -652,7 +681,9 @@ def servo_speed_m_s(
 
 
 def _feedforward(s: MissionState, obs: Observation, params: MissionParams) -> Velocity:
-    v_t = servo_speed_m_s(params, s.orbit_radius_m, obs.height_m, s.target_distance_m)
+    v_t = servo_speed_m_s(
+        params, s.orbit_radius_m, obs.height_m, s.target_distance_m, _servo_step(params, s)
+    )
     radius = s.orbit_radius_m
     yaw_rate = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
     up = 0.0
@@ -671,7 +702,10 @@ def _servo(
         # local radius of the camera path: trajectory radius plus the held distance
         local = 1.0 / est.curvature_per_m + s.target_distance_m
         radius = local if local < 4.0 * s.orbit_radius_m else s.orbit_radius_m
-    v_t = servo_speed_m_s(params, s.orbit_radius_m, obs.height_m, s.target_distance_m)
+    # shots are due by heading: plan the speed on the local radius, so that the feed-forward
+    # yaw rate turns one step per shot period wherever the curvature differs from the start's
+    # (on the start radius an 8-ball circle ran 6 % slow, an ellipse's tight ends fast)
+    v_t = servo_speed_m_s(params, radius, obs.height_m, s.target_distance_m, _servo_step(params, s))
     feedforward = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
     correction = _clip(k * est.heading_error, params.max_correction_rate)
     yaw_rate = _clip(feedforward + correction, params.max_yaw_rate)
@@ -684,17 +718,33 @@ def _servo(
         Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)
     ]
     decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
-    due_heading = s.images == 0 or s.heading_total - s.heading_at_shot >= params.step_angle
-    due_time = obs.t_s - s.t_last_photo_s >= params.min_photo_interval_s
-    if due_heading and due_time:
-        # the next shot is planned one step after this one's schedule, not after where it fired,
-        # so waiting for a frame does not stretch the spacing round after round
-        late = s.heading_total - (s.heading_at_shot + params.step_angle)
-        scheduled = None if s.images == 0 or late > params.step_angle else s.heading_total - late
-        s = _take_photo(s, scheduled)
-        cmds.append(Capture())
-        decision += f"; capture #{s.images}"
+    # The next shot is due one step after this one's schedule (not after where it fired, so a
+    # late shot does not stretch the spacing round after round) and one photo interval after
+    # the last photo. Waiting for the first frame after that made every shot up to a period
+    # late (2.25 s for a 2 s camera at 4 Hz): a shot due before the next frame is timed, from
+    # the yaw rate just commanded, to the moment it is due.
+    step_angle = _servo_step(params, s)
+    if s.images == 0:
+        wait = 0.0
+    else:
+        to_go = s.heading_at_shot + step_angle - s.heading_total
+        wait_heading = 0.0 if to_go <= 0 else (to_go / yaw_rate if yaw_rate > 1e-6 else math.inf)
+        wait = max(wait_heading, s.t_last_photo_s + params.min_photo_interval_s - obs.t_s, 0.0)
+    timed = params.video_period_s if params.video_period_s is not None else period
+    if wait < min(timed, period):
+        late = s.heading_total - (s.heading_at_shot + step_angle)
+        scheduled = None if s.images == 0 or late > step_angle else s.heading_at_shot + step_angle
+        s = _take_photo(s, scheduled, delay_s=wait)
+        cmds.append(Capture(delay_s=wait))
+        decision += f"; capture #{s.images}" + (f" in {wait:.2f} s" if wait > 0 else "")
     return replace(s, decision=decision), cmds
+
+
+def _servo_step(params: MissionParams, s: MissionState) -> float:
+    """Heading between servo shots (rad): the angular step, or a given L on the orbit radius."""
+    if params.lateral_step_m is not None and math.isfinite(s.orbit_radius_m):
+        return params.lateral_step_m / s.orbit_radius_m
+    return params.step_angle
 
 
 def _spacing(params: MissionParams, s: MissionState) -> float:
@@ -729,12 +779,20 @@ def _paper(
 ) -> tuple[MissionState, list[Command]]:
     alpha = s.alpha
     if s.after_shift and math.isfinite(s.alpha_at_shot) and math.isfinite(alpha):
-        # how much one lateral shift turns alpha (the shift has no yaw, Table 1); the prior is
-        # the geometry's: a shift L needs a yaw of L / R, which alpha shows alpha_gain times
+        # how much one move to the next viewpoint turns alpha; without its yaw (Table 1) the
+        # prior is the geometry's: a shift L needs a yaw of L / R, which alpha shows
+        # alpha_gain times. With the yaw the rise left over says how much more it needs
         rise = alpha - s.alpha_at_shot
         prior = s.alpha_gain * _spacing(params, s) / s.orbit_radius_m
-        mean = prior if not math.isfinite(s.shift_alpha) else s.shift_alpha
-        s = replace(s, shift_alpha=0.7 * mean + 0.3 * rise)
+        if not abs(rise) <= 2.0 * prior:
+            pass  # far more than any shift turns (a gust, a glitch): not learnt from
+        elif params.shift_yaw == "none":
+            mean = prior if not math.isfinite(s.shift_alpha) else s.shift_alpha
+            s = replace(s, shift_alpha=0.7 * mean + 0.3 * rise)
+        else:
+            need = s.shift_yaw_used + rise / paper_yaw_response(s)
+            w = params.shift_yaw_rate
+            s = replace(s, shift_yaw=(1.0 - w) * s.shift_yaw + w * need)
     s = replace(s, after_shift=False)
     if params.learn_yaw_response and math.isfinite(s.psi_prev) and math.isfinite(alpha):
         # the frame after a correction: how much alpha the commanded yaw turned
@@ -749,7 +807,9 @@ def _paper(
         # the image slope; k_P acts on the yaw error alpha implies in this view (alpha divided
         # by d alpha / d psi, as k_S is scaled by the geometry), and with lead the correction
         # aims at paper_target_alpha instead of zero
-        target = paper_target_alpha(params, s.shift_alpha)
+        # a shift that turns by the orbit's yaw leaves no rise to lead (its mean is learnt)
+        rise = s.shift_alpha if params.shift_yaw == "none" else 0.0
+        target = paper_target_alpha(params, rise)
         psi = 0.0
         if abs(alpha) > params.alpha_min:
             psi = params.k_p / paper_yaw_response(s) * (alpha - target)
@@ -795,12 +855,32 @@ def _paper(
             s = replace(s, shift_scale=min(max(1.0 / done, 0.5), params.max_shift_scale))
     scale = s.shift_scale
     s = replace(s, level_first_heading=first, level_shift_sum=s.level_shift_sum + scale)
-    shift = Stick(
-        roll=params.roll_opt,
-        duration_s=scale * spacing / params.roll_opt + params.shift_lag_s,
-    )
+    duration = scale * spacing / params.roll_opt + params.shift_lag_s
     decision = f"capture #{s.images} (alpha {math.degrees(alpha):+.1f} deg, dy_T {dy:+.1f} px); shift {spacing:.2f} m"
-    return replace(s, decision=decision), [Capture(), shift]
+    if params.shift_yaw == "none":
+        return replace(s, decision=decision), [
+            Capture(),
+            Stick(roll=params.roll_opt, duration_s=duration),
+        ]
+    # the viewpoint after a shift L on the orbit faces the centre again after a yaw of L / R
+    # (counter-clockwise for a shift to the right); the rise it leaves corrects that (above)
+    if not math.isfinite(s.shift_yaw):
+        s = replace(s, shift_yaw=spacing / s.orbit_radius_m)
+    yaw = min(max(s.shift_yaw, 0.0), 3.0 * spacing / s.orbit_radius_m)
+    s = replace(s, shift_yaw_used=yaw)
+    decision += f", yaw {math.degrees(yaw):+.2f} deg"
+    if params.shift_yaw == "arc":
+        arc = Stick(roll=params.roll_opt, yaw=-yaw / duration, duration_s=duration)
+        return replace(s, decision=decision), [Capture(), arc]
+    # the next viewpoint is on the orbit: along the chord to it, half the turn inside the
+    # tangent (Table 1's pure tangent shift moves out by L^2 / 2R per shot, ~0.4 m a round)
+    shift = Stick(
+        pitch=params.roll_opt * math.tan(0.5 * yaw), roll=params.roll_opt, duration_s=duration
+    )
+    if yaw <= 0.0:
+        return replace(s, decision=decision), [Capture(), shift]
+    turn = Stick(yaw=-params.yaw_opt, duration_s=yaw / params.yaw_opt)
+    return replace(s, decision=decision), [Capture(), shift, turn]
 
 
 def _lost(
@@ -820,6 +900,7 @@ def _lost(
             search_dir=1.0,
             search_steps=0,
             lost_counted=False,
+            after_shift=False,  # the search turns the drone: the next alpha is no shift's rise
         )
     since = s.lost_since_s if s.lost_since_s is not None else obs.t_s
     elapsed = obs.t_s - since
@@ -865,7 +946,9 @@ def _start_climb(
     s: MissionState, obs: Observation, params: MissionParams
 ) -> tuple[MissionState, list[Command]]:
     dz = _layer_step(s, obs, params)
-    s = replace(s, phase="climb", level=s.level + 1, climb_target_m=obs.height_m + dz)
+    s = replace(
+        s, phase="climb", level=s.level + 1, climb_target_m=obs.height_m + dz, after_shift=False
+    )
     return _climb(s, obs, params)
 
 

@@ -32,6 +32,7 @@ __all__ = [
     "line_spacing_m",
     "max_speed_for_blur",
     "max_speed_for_interval",
+    "orbit_shots_for_side_overlap",
     "plan_height_range",
     "trigger_distance_m",
 ]
@@ -113,6 +114,27 @@ class CameraCalc:
     image_footprint_front_m: float
     adjusted_footprint_side_m: float  # = line spacing
     adjusted_footprint_front_m: float  # = trigger distance
+
+
+def orbit_shots_for_side_overlap(
+    camera: CameraIntrinsics, standoff_m: float, orbit_radius_m: float, side_overlap: float
+) -> int:
+    """Photos per round of an orbit so that neighbours overlap ``side_overlap`` sideways.
+
+    The overlap is taken on the footprint ``standoff_m`` deep along the optical axis (the caller
+    picks the nearest surface it must cover): the shots are one :func:`line_spacing_m` of that
+    footprint's width apart along the orbit's circumference ``2 pi orbit_radius_m``.
+
+    >>> cam = CameraIntrinsics.from_sensor(
+    ...     sensor_width_mm=6.17, sensor_height_mm=4.55, focal_mm=3.61, width_px=4000, height_px=3000
+    ... )
+    >>> orbit_shots_for_side_overlap(cam, 2.0, 4.5, 0.8)
+    42
+    """
+    _check_positive("standoff_m", standoff_m)
+    _check_positive("orbit_radius_m", orbit_radius_m)
+    spacing = line_spacing_m(footprint_at(camera, standoff_m).width_m, side_overlap)
+    return math.ceil(2.0 * math.pi * orbit_radius_m / spacing - 1e-9)
 
 
 def camera_calc(
