@@ -69,8 +69,8 @@ def scene_variant(
 # flies 96 shots per round there (29 cm on the 4.5 m orbit), without analysis latency, so that
 # the table runs in reasonable time and every run fits one battery: at the paper's 200-shot
 # spacing the stop-and-go loop in 6 m/s gusts needed 217 shots and the whole battery (each stick
-# waits for the drone to settle, ~1.5 s longer in gusts). The paper-scale runs (200 shots, with
-# and without the tablet's 3 s analysis time) are the last two lines.
+# waits for the drone to settle, ~1.5 s longer in gusts). The paper-scale runs (200 shots: the
+# paper loop with and without the tablet's 3 s analysis time, then the servo) are the last three.
 COVER_SCENES = [
     # (layout, markers, colour, wind, sun)
     ("circle", 8, RED, 0.0, "high"),
@@ -87,6 +87,8 @@ def cover_table() -> list[tuple[Any, ...]]:
     rows.append(("circle", 8, RED, 0.0, "high", "paper", 200, 0.0))
     # the paper-scale run with the tablet's analysis time: ~200 images, ~6 s per loop
     rows.append(("circle", 8, RED, 1.0, "high", "paper", 200, 3.0))
+    # and the servo loop at the paper's spacing: ~200 images in ~7 min
+    rows.append(("circle", 8, RED, 1.0, "high", "servo", 200, 0.0))
     return rows
 
 

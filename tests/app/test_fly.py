@@ -47,6 +47,9 @@ def test_servo_round_on_the_fake_vehicle(tmp_path):
     assert s["images"] >= 24
     assert s["radial_error_rms_pct"] < 3.0 and s["heading_error_rms_deg"] < 2.0
     assert s["capture_s"] <= 1.2 * s["camera_floor_s"]
+    # the balls that passed the camera axis agree with the compass: one round (+ the overlap)
+    n = len(load_scene().markers_in_world())
+    assert s["marker_crossings"] in (n, n + 1) and s["rounds_from_markers"] >= 1.0
     run = result.run_dir
     assert len(list((run / "images").glob("IMG_*.jpg"))) == s["images"]
     records = read_flight_log(run / "flight.jsonl")

@@ -21,6 +21,7 @@ from orbitscan.core.mission import (
     Velocity,
     Warn,
     initial_state,
+    near_pair,
     paper_target_alpha,
     paper_yaw_response,
     servo_speed_m_s,
@@ -113,6 +114,48 @@ def test_servo_times_a_shot_due_between_frames():
     assert cap3.delay_s == pytest.approx(0.15, abs=1e-6)
 
 
+@pytest.mark.parametrize("controller", ["servo", "paper"])
+def test_balls_passing_the_axis_count_the_rounds(controller):
+    # 12 balls, one round plus the 10 deg overlap in 2 deg steps, facing the centre: 12 balls
+    # pass the camera axis right to left (one more if a ball sits in the overlap)
+    p = params(controller=controller, overlap=math.radians(10))
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    angle = -math.pi / 2
+    for k in range(1, 200):
+        angle += math.radians(2)
+        s, _ = step(s, obs_at(angle, t=k * 3.0), p)
+        if s.done:
+            break
+    assert s.done and s.marker_crossings in (12, 13)
+    # flown back the other way the count goes down again
+    back = replace(s, phase="orbit" if controller == "servo" else "attitude")
+    for k in range(1, 46):
+        angle -= math.radians(2)
+        back, _ = step(back, obs_at(angle, t=600 + k * 3.0), p)
+    assert back.marker_crossings == s.marker_crossings - 3  # 90 deg: three balls
+
+
+def test_a_false_or_missed_ball_is_no_crossing():
+    p = params(controller="servo")
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    o = obs_at(-math.pi / 2 + math.radians(2), t=0.25)
+    s1, _ = step(s, o, p)
+    before = s1.marker_crossings
+    # a false ball just left of the axis on the near arc appears for one frame, then goes
+    k_uv = np.vstack([o.markers_uv, [[K.cx - 8.0, K.height_px - 30.0]]])
+    s2, _ = step(s1, replace(o, markers_uv=k_uv, t_s=0.5), p)
+    s3, _ = step(s2, replace(o, t_s=0.75), p)
+    assert s3.marker_crossings == before
+    # the nearest left ball is missed for a frame
+    left, _ = near_pair(s1.estimate)
+    lx = [i for i, uv in enumerate(o.markers_uv) if uv[0] < K.cx]
+    nearest_left = max(lx, key=lambda i: o.markers_uv[i][1])  # lowest in the image: nearest
+    keep = [i for i in range(len(o.markers_uv)) if i != nearest_left]
+    s4, _ = step(s1, replace(o, markers_uv=o.markers_uv[keep], t_s=0.5), p)
+    s5, _ = step(s4, replace(o, t_s=0.75), p)
+    assert math.isfinite(left) and s5.marker_crossings == before
+
+
 def test_termination_after_one_round_and_overlap():
     p = params(controller="servo", overlap=math.radians(10))
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
@@ -200,13 +243,15 @@ def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
     rise = s2.alpha - s.alpha_at_shot
     assert rise > 0
     w = p.shift_yaw_rate
-    want = (1 - w) * s.shift_yaw + w * (s.shift_yaw_used + rise / paper_yaw_response(s))
-    assert s2.shift_yaw == pytest.approx(want, rel=1e-9)
-    assert s2.shift_yaw > s.shift_yaw
+    need = (s.shift_yaw_used + rise / paper_yaw_response(s)) / s.shift_yaw_base
+    assert s2.shift_yaw_scale == pytest.approx((1 - w) * 1.0 + w * need, rel=1e-9)
+    # it turned half of the ~L / R needed: alpha shows about that, and the scale grows
+    assert 1.2 < need < 1.8 and s2.shift_yaw_scale > s.shift_yaw_scale == 1.0
     # alpha inside the band: no correction, no lead (the shift leaves no rise to lead)
     assert isinstance(cmds2[0], Capture) and s2.corrections == 0
     turned2 = sum(-c.yaw * c.duration_s for c in cmds2 if isinstance(c, Stick))
-    assert turned2 == pytest.approx(s2.shift_yaw, rel=1e-9)
+    assert turned2 == pytest.approx(s2.shift_yaw_scale * s2.shift_yaw_base, rel=1e-9)
+    assert s2.shift_yaw_base == pytest.approx(p.step_angle, rel=0.03)  # L / R on the circle
     with pytest.raises(ValueError, match="shift_yaw"):
         params(shift_yaw="sideways")
 
@@ -214,13 +259,13 @@ def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
 def test_paper_does_not_learn_the_shift_yaw_across_a_search():
     p = params(controller="paper", shots_per_round=200)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
-    learnt = s.shift_yaw
+    learnt = s.shift_yaw_scale
     blind = replace(obs_at(-math.pi / 2, t=5.0), markers_uv=np.empty((0, 2)))
     s, _ = step(s, blind, p)
     assert s.phase == "lost" and not s.after_shift
     # found again 12 deg off after the sweep: a correction, not a shift's rise
     s, cmds = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(12), t=9.0), p)
-    assert s.shift_yaw == learnt and isinstance(cmds[0], Stick) and s.corrections == 1
+    assert s.shift_yaw_scale == learnt and isinstance(cmds[0], Stick) and s.corrections == 1
 
 
 def test_paper_learns_the_yaw_response_from_its_corrections():

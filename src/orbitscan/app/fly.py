@@ -796,6 +796,10 @@ def _summary(
         "duration_s": float(t1 - t0),
         "capture_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
         "corrections": state.corrections,
+        # balls that passed the camera axis (net, from the markers alone) and the rounds they
+        # make with the scene's ball count: a check of the compass's round count
+        "marker_crossings": state.marker_crossings,
+        "rounds_from_markers": state.marker_crossings / len(markers) if len(markers) else None,
         "controller": cfg.controller,
         "shots_per_round": cfg.shots_per_round,
     }

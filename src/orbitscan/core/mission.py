@@ -114,6 +114,7 @@ __all__ = [
     "Velocity",
     "Warn",
     "initial_state",
+    "near_pair",
     "paper_target_alpha",
     "paper_yaw_response",
     "servo_speed_m_s",
@@ -382,8 +383,11 @@ class MissionState:
     after_shift: bool = False
     alpha_at_shot: float = float("nan")
     shift_alpha: float = float("nan")  # mean rise of alpha over one lateral shift
-    shift_yaw: float = float("nan")  # yaw (rad, CCW) the move to the next viewpoint turns
-    shift_yaw_used: float = 0.0  # ... on the last shift
+    # the move to the next viewpoint turns shift_yaw_scale x L / R_local (CCW), R_local the
+    # camera path's radius in that frame's estimate; the scale is learnt
+    shift_yaw_scale: float = 1.0
+    shift_yaw_base: float = float("nan")  # L / R_local of the last shift (rad)
+    shift_yaw_used: float = 0.0  # yaw the last shift turned (rad)
     baseline_depression: float = float("nan")  # angle below horizontal of the ray to P_T
     baseline_phi: float = float("nan")  # that ray below the optical axis
     climb_target_m: float = float("nan")
@@ -404,6 +408,11 @@ class MissionState:
     level_shift_sum: float = 0.0  # commanded shifts since then, in shot steps
     shift_scale: float = 1.0  # stick duration factor that makes a shift advance one step
     wind_mean_m_s: float = float("nan")
+    # balls that passed the camera axis on the near arc (right to left is the orbit's way),
+    # counted from the markers alone: a round count that does not trust the compass
+    marker_crossings: int = 0
+    near_left_m: float = float("nan")  # lateral offset of the nearest ball left of the axis
+    near_right_m: float = float("nan")  # ... and right of it (< 0), in the previous estimate
     land_reason: str = ""
     # what the last step saw and decided (for the flight log)
     decision: str = ""
@@ -572,6 +581,8 @@ def step(
         )
     if s.phase == "lost":
         s = replace(s, phase=s.resume_phase, lost_since_s=None)
+    if isinstance(est, TrajectoryEstimate):
+        s = _count_crossings(s, est)
 
     if s.phase == "start":
         assert isinstance(est, TrajectoryEstimate)
@@ -588,6 +599,46 @@ def step(
         assert isinstance(est, TrajectoryEstimate)
         return _servo(s, obs, params, est)
     return _paper(s, obs, params, geom)
+
+
+def near_pair(est: TrajectoryEstimate) -> tuple[float, float]:
+    """Lateral offsets (m, left > 0) of the nearest ball left and right of the camera axis on
+    the near arc of the trajectory (in front of its centre); NaN where there is none."""
+    p = est.points_in_heading
+    # balls the fit rejected count too: on a hand-laid ring the leave-one-out drops a real ball
+    # now and then, and a false one rarely sits where the crossing rule matches
+    keep = np.isfinite(p).all(axis=1)
+    reach = est.distance_m + (
+        1.0 / est.curvature_per_m if est.curvature_per_m > 0 else est.distance_m
+    )
+    near = p[keep & (p[:, 0] < reach)]
+    left = near[near[:, 1] > 0, 1]
+    right = near[near[:, 1] <= 0, 1]
+    return (
+        float(left.min()) if len(left) else float("nan"),
+        float(right.max()) if len(right) else float("nan"),
+    )
+
+
+def _count_crossings(s: MissionState, est: TrajectoryEstimate) -> MissionState:
+    """Count a ball crossing the camera axis between the previous estimate and this one.
+
+    A right-to-left crossing (the way the orbit goes) makes the nearest left ball the one that
+    was nearest on the right: the new left offset is where the old right one was (within a
+    quarter of the gap between the old pair) and the old left ball has moved out of first
+    place. The mirrored change counts -1 (pushed back, or a search sweep). A missed or a false
+    ball changes the pair without that match, and does not count.
+    """
+    left, right = near_pair(est)
+    crossings = s.marker_crossings
+    pl, pr = s.near_left_m, s.near_right_m
+    if all(math.isfinite(x) for x in (pl, pr)):
+        tol = 0.25 * (pl - pr)
+        if math.isfinite(left) and abs(left - pr) < tol and pl - left > tol:
+            crossings += 1
+        elif math.isfinite(right) and abs(right - pl) < tol and right - pr > tol:
+            crossings -= 1
+    return replace(s, marker_crossings=crossings, near_left_m=left, near_right_m=right)
 
 
 def _land(s: MissionState, reason: str) -> tuple[MissionState, list[Command]]:
@@ -778,7 +829,12 @@ def _paper(
     s: MissionState, obs: Observation, params: MissionParams, geom: ViewGeometry
 ) -> tuple[MissionState, list[Command]]:
     alpha = s.alpha
-    if s.after_shift and math.isfinite(s.alpha_at_shot) and math.isfinite(alpha):
+    if (
+        s.after_shift
+        and math.isfinite(s.alpha_at_shot)
+        and math.isfinite(alpha)
+        and (params.shift_yaw == "none" or s.shift_yaw_base > 0)
+    ):
         # how much one move to the next viewpoint turns alpha; without its yaw (Table 1) the
         # prior is the geometry's: a shift L needs a yaw of L / R, which alpha shows
         # alpha_gain times. With the yaw the rise left over says how much more it needs
@@ -790,9 +846,11 @@ def _paper(
             mean = prior if not math.isfinite(s.shift_alpha) else s.shift_alpha
             s = replace(s, shift_alpha=0.7 * mean + 0.3 * rise)
         else:
-            need = s.shift_yaw_used + rise / paper_yaw_response(s)
+            # the yaw the last shift needed, as a multiple of the geometric L / R it was based on
+            need = (s.shift_yaw_used + rise / paper_yaw_response(s)) / s.shift_yaw_base
             w = params.shift_yaw_rate
-            s = replace(s, shift_yaw=(1.0 - w) * s.shift_yaw + w * need)
+            scale = (1.0 - w) * s.shift_yaw_scale + w * need
+            s = replace(s, shift_yaw_scale=min(max(scale, 0.0), 3.0))
     s = replace(s, after_shift=False)
     if params.learn_yaw_response and math.isfinite(s.psi_prev) and math.isfinite(alpha):
         # the frame after a correction: how much alpha the commanded yaw turned
@@ -864,10 +922,15 @@ def _paper(
         ]
     # the viewpoint after a shift L on the orbit faces the centre again after a yaw of L / R
     # (counter-clockwise for a shift to the right); the rise it leaves corrects that (above)
-    if not math.isfinite(s.shift_yaw):
-        s = replace(s, shift_yaw=spacing / s.orbit_radius_m)
-    yaw = min(max(s.shift_yaw, 0.0), 3.0 * spacing / s.orbit_radius_m)
-    s = replace(s, shift_yaw_used=yaw)
+    # on the local radius of the path (an ellipse turns faster at its ends than at its sides)
+    radius = s.orbit_radius_m
+    est = s.estimate
+    if isinstance(est, TrajectoryEstimate) and est.model == "circle" and est.curvature_per_m > 0:
+        local = 1.0 / est.curvature_per_m + est.distance_m
+        radius = local if 0.25 * s.orbit_radius_m < local < 4.0 * s.orbit_radius_m else radius
+    base = spacing / radius
+    yaw = s.shift_yaw_scale * base
+    s = replace(s, shift_yaw_used=yaw, shift_yaw_base=base)
     decision += f", yaw {math.degrees(yaw):+.2f} deg"
     if params.shift_yaw == "arc":
         arc = Stick(roll=params.roll_opt, yaw=-yaw / duration, duration_s=duration)
