@@ -239,6 +239,9 @@ def main() -> int:
         print(f"{name}.heading_error_rms_deg: {s['heading_error_rms_deg']:.2f} deg")
         print(f"{name}.spacing_cv: {s['spacing_cv']:.3f} ratio")
         print(f"{name}.markers_lost_events: {s['markers_lost_events']} events")
+        print(
+            f"{name}.rounds_from_markers: {s.get('rounds_from_markers') or float('nan'):.3f} rounds"
+        )
         print(f"{name}.duration_s: {s['duration_s']:.1f} s")
         print(f"{name}.wall_s: {wall:.1f} s")
         print(f"{name}.floors: {'met' if not fails else 'NOT met: ' + '; '.join(fails)}")

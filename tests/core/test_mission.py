@@ -146,14 +146,18 @@ def test_a_false_or_missed_ball_is_no_crossing():
     s2, _ = step(s1, replace(o, markers_uv=k_uv, t_s=0.5), p)
     s3, _ = step(s2, replace(o, t_s=0.75), p)
     assert s3.marker_crossings == before
-    # the nearest left ball is missed for a frame
-    left, _ = near_pair(s1.estimate)
-    lx = [i for i, uv in enumerate(o.markers_uv) if uv[0] < K.cx]
-    nearest_left = max(lx, key=lambda i: o.markers_uv[i][1])  # lowest in the image: nearest
-    keep = [i for i in range(len(o.markers_uv)) if i != nearest_left]
+    # the ball nearest above the counting line is missed for a frame
+    above, _ = near_pair(s1.estimate)
+    est = s1.estimate
+    pts = est.points_in_heading  # in the order of the markers
+    psi = np.arctan2(pts[:, 1], est.distance_m + 1 / est.curvature_per_m - pts[:, 0])
+    missed = int(np.argmin(np.abs(psi - above)))
+    assert abs(psi[missed] - above) < 1e-9
+    keep = [i for i in range(len(o.markers_uv)) if i != missed]
     s4, _ = step(s1, replace(o, markers_uv=o.markers_uv[keep], t_s=0.5), p)
     s5, _ = step(s4, replace(o, t_s=0.75), p)
-    assert math.isfinite(left) and s5.marker_crossings == before
+    assert s4.near_above > above + 0.1  # the next ball up took its place, uncounted
+    assert s5.marker_crossings == before
 
 
 def test_termination_after_one_round_and_overlap():
@@ -212,7 +216,8 @@ def test_paper_stop_and_go():
     assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.alpha_gain, rel=1e-6)
     assert 1.2 < s2.alpha_gain < 3.0  # the view exaggerates yaw errors (curved ring)
     # a rise far beyond any shift's (6 deg off: ~11 deg of alpha) is not learnt from
-    s4, _ = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
+    p0 = replace(p, paper_confirm=0.0)  # correct at once (no second look)
+    s4, _ = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p0)
     assert s4.corrections == 1 and math.isnan(s4.shift_alpha)
     # within 2 deg: no yaw; too near by 0.3 m: move back (pitch < 0)
     s3, cmds3 = step(s, obs_at(-math.pi / 2, radius=4.2, t=10.0), p)
@@ -263,13 +268,16 @@ def test_paper_does_not_learn_the_shift_yaw_across_a_search():
     blind = replace(obs_at(-math.pi / 2, t=5.0), markers_uv=np.empty((0, 2)))
     s, _ = step(s, blind, p)
     assert s.phase == "lost" and not s.after_shift
-    # found again 12 deg off after the sweep: a correction, not a shift's rise
+    # found again 12 deg off after the sweep: looked at twice, then a correction, and not
+    # learnt as a shift's rise
     s, cmds = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(12), t=9.0), p)
+    assert cmds == [Hover()] and s.confirming and s.corrections == 0
+    s, cmds = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(12), t=12.0), p)
     assert s.shift_yaw_scale == learnt and isinstance(cmds[0], Stick) and s.corrections == 1
 
 
 def test_paper_learns_the_yaw_response_from_its_corrections():
-    p = params(controller="paper", shots_per_round=200)
+    p = params(controller="paper", shots_per_round=200, paper_confirm=0.0)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     g = s.alpha_gain
     assert paper_yaw_response(s) == pytest.approx(g)
@@ -282,11 +290,28 @@ def test_paper_learns_the_yaw_response_from_its_corrections():
     want = (w0 * g + psi * d_alpha) / (w0 + psi**2)
     assert paper_yaw_response(s2) == pytest.approx(want, rel=1e-9)
     assert paper_yaw_response(s2) > 1.2 * g
-    off = params(controller="paper", shots_per_round=200, learn_yaw_response=False)
+    off = params(
+        controller="paper", shots_per_round=200, learn_yaw_response=False, paper_confirm=0.0
+    )
     t, _ = step(initial_state(), obs_at(-math.pi / 2), off)
     t1, _ = step(t, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), off)
     t2, _ = step(t1, obs_at(-math.pi / 2, dyaw=-math.radians(6) + 2 * psi, t=10.0), off)
     assert paper_yaw_response(t2) == pytest.approx(t2.alpha_gain)
+
+
+def test_paper_looks_again_at_an_implausible_alpha():
+    p = params(controller="paper", shots_per_round=200)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    # one frame reads 10 deg off (an estimate glitch), the next the true pose: no correction
+    s1, cmds1 = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
+    assert cmds1 == [Hover()] and "confirm" in s1.decision
+    s2, cmds2 = step(s1, obs_at(-math.pi / 2 + p.step_angle, t=8.0), p)
+    assert s2.corrections == 0 and isinstance(cmds2[0], Capture) and not s2.confirming
+    # a glitch pair does not teach the yaw response: the geometry says 1 deg, alpha moved 9
+    g = s.alpha_gain
+    glitch = replace(s, psi_pending=math.radians(1.0), alpha_pending=math.radians(9.0))
+    s3, _ = step(glitch, obs_at(-math.pi / 2, t=5.0), p)
+    assert paper_yaw_response(s3) == pytest.approx(g)
 
 
 def test_paper_target_alpha_inside_the_band():

@@ -52,6 +52,7 @@ class MissionModel(_Model):
     shift_yaw_rate: float = Field(0.2, gt=0, le=1)  # weight of one shift in the learnt yaw
     learn_shift: bool = False  # paper: scale the shift duration by the heading each achieved
     max_corrections: int = Field(6, ge=0, le=50)
+    paper_confirm_deg: float = Field(8.0, ge=0, le=90)  # paper: look again above this alpha
     blur_max_px: float = Field(0.5, gt=0, le=10)
     interval_margin: float = Field(0.03, ge=0, le=2)
     loop_gain: float = Field(0.25, gt=0, le=1)
@@ -144,6 +145,7 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "shift_yaw_rate": m.shift_yaw_rate,
         "learn_shift": m.learn_shift,
         "max_corrections": m.max_corrections,
+        "paper_confirm": rad(m.paper_confirm_deg),
         "blur_max_px": m.blur_max_px,
         "interval_margin": m.interval_margin,
         "loop_gain": m.loop_gain,

@@ -8,8 +8,10 @@ Controllers
 -----------
 ``"paper"`` (Mentasti & Pedersini 2019, Fig. 2): stop and go. Attitude analysis (alpha) and yaw
 correction psi = k_P * alpha while |alpha| > alpha_min; distance analysis (y_T - y_T0) and a
-forward/backward move k_S * dy_T while |dy_T| > 5 % of the image height; capture; lateral shift L.
-All motion through the virtual-stick primitives of Table 1.
+forward/backward move k_S * dy_T while |dy_T| > 5 % of the image height; capture; the move to the
+next viewpoint (the lateral shift L and the yaw the orbit turns per shot, below). All motion
+through virtual-stick commands: Table 1's primitives, the shift with a small pitch along the
+chord.
 
 Choices in the paper loop (each measured in the simulator, default scene, 200 shots):
 
@@ -28,13 +30,17 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   the lateral shift along the chord to it (half the turn inside the tangent, so the drone does
   not drift out by L^2 / 2R per shot) and then an attitude primitive of Table 1 turning the yaw
   the orbit needs (``"after"``, the default), or both in one stick, an arc (``"arc"``). That yaw
-  starts at L / R on the orbit radius estimated at the start and is learnt from the alpha each
-  shift leaves (the rise over the shift divided by the yaw response, an exponential mean with
-  weight ``shift_yaw_rate``), so a shift that under- or over-turns is corrected from the next
-  shot on; no correction then needs to lead a rise. For the bare shift the loop aims each
-  correction past zero instead (``paper_lead``): at ``-rise / 2`` (the centre of the window
-  from which the next shift stays inside the band), capped at ``paper_lead_cap`` x alpha_min,
-  the rise learnt from the frames before and after each shift.
+  is ``shift_yaw_scale`` x L / R_local, R_local the radius of the camera path in the capture
+  frame's estimate (an ellipse turns faster at its ends: on the constant learnt yaw of a first
+  version, the 12-ball ellipse at 96 shots took 7.79 s per loop, on the local radius 6.98 s);
+  the scale starts at 1 and is learnt from the alpha each shift leaves (the rise over the shift
+  divided by the yaw response, an exponential mean with weight ``shift_yaw_rate``), so a shift
+  that under- or over-turns is corrected from the next shot on; it is not learnt from a frame
+  after a search or a climb, nor from a rise twice what a bare shift makes. No correction then
+  needs to lead a rise. For the bare shift the loop aims each correction past zero instead
+  (``paper_lead``): at ``-rise / 2`` (the centre of the window from which the next shift stays
+  inside the band), capped at ``paper_lead_cap`` x alpha_min, the rise learnt from the frames
+  before and after each shift.
 - k_P = 0.8 is kept: in a Monte Carlo of the loop with the measured noise (alpha after a
   correction scatters by ~1 deg: the estimate through jittered balls, the position hold's
   wander during the 3 s analysis) it needed the same or fewer corrections than k_P = 1.
@@ -49,11 +55,13 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   autopilot ramped its yaw-rate setpoint at 500 deg/s^2 and under-executed sticks shorter than
   yaw_OPT / 500 s. Its yaw-rate reference is now a first-order lag of the stick, which turns a
   short stick by its whole angle; 10 deg/s is kept (not re-measured).
-- Result (latency 3 s, 200-shot spacing, the whole round, wind 1 m/s, seed 0): 7.43 s per
-  loop, 1.04 corrections per shot (183 for 176 images); the battery reaches the 20 % reserve
-  at 176 images, 339 of the 370 deg. Each loop is 3 s of analysis and the shift (~1 s with
-  settling) plus ~3.3 s per correction, so the paper's 6 s (and a round in one battery) needs
-  fewer than one correction per shot.
+- Result (latency 3 s, 200-shot spacing, the whole round, wind 1 m/s, seed 0; the numbers are
+  benchmarks/mission.py's). With Table 1's bare shift: 7.43 s per loop, 1.04 corrections per
+  shot (183 for 176 images), and the battery reached the 20 % reserve at 339 of the 370 deg.
+  With the orbit's yaw in the move (``"after"``): RESULT_AFTER. The corrections left come
+  from the position hold's wander (alpha after a shift scatters by ~1.5 deg, the true heading
+  by ~1 deg: the simulated GNSS-like position bias drifts ~7 cm during a loop, 0.9 deg at
+  4.5 m); each costs another 3 s analysis.
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
   the vehicle before the loop (app/fly.py ``_measure_shift_lag``, clamped at >= 0). Since the
   simulated brake holds where the drone stops (it used to hold a point it passed while braking
@@ -64,12 +72,17 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
 
 ``"servo"``: continuous closed loop at the video frame rate on the metric estimate of
 :func:`orbitscan.core.guidance.estimate_trajectory`: lateral speed for the shot spacing at the
-camera's photo interval (bounded by motion blur), feed-forward yaw rate from the estimated orbit
-curvature plus proportional heading correction, proportional forward correction of the distance;
-photos are taken while moving.
+camera's photo interval on the local radius (bounded by motion blur), feed-forward yaw rate from
+the estimated orbit curvature plus proportional heading correction, proportional forward
+correction of the distance; photos are taken while moving, each timed to the moment its heading
+step and the camera's interval are both reached when that falls before the next frame
+(``Capture.delay_s``): waiting for the first frame after it made every shot up to a frame period
+late (2.25 s per photo for a 2 s camera at 4 Hz, 1.15 x the camera floor; timed, 2.11 s).
 
 Both terminate when the accumulated heading change reaches one round plus an overlap, optionally
-climb to further levels, and land. Safety: markers lost -> hover, yaw search sweep, land on
+climb to further levels, and land. The balls passing the camera axis on the near arc are counted
+as well (``marker_crossings``; the runner divides by the scene's ball count), a round count from
+the markers alone that checks the compass's. Safety: markers lost -> hover, yaw search sweep, land on
 timeout; battery below the reserve -> land; wind above the limit -> hold and warn, land if it
 persists; operator abort -> land.
 """
@@ -223,6 +236,8 @@ class MissionParams:
     shift_learn_shots: int = 5  # shifts before their achieved heading step is trusted
     max_shift_scale: float = 2.0
     max_corrections: int = 6  # per shot and phase, then accept and go on
+    # an alpha beyond this is analysed once more before it is corrected (0 = never)
+    paper_confirm: float = math.radians(8.0)
     # camera
     min_photo_interval_s: float = 2.0  # Phantom 4 12 MP stills
     exposure_s: float = 1.0 / 500.0
@@ -277,7 +292,13 @@ class MissionParams:
             raise ValueError(f"layer_step_m must be > 0 m, got {self.layer_step_m}")
         if not 0 <= self.vertical_overlap < 1:
             raise ValueError(f"vertical_overlap must be in [0, 1), got {self.vertical_overlap}")
-        for name in ("alpha_min", "dy_min_frac", "min_photo_interval_s", "interval_margin"):
+        for name in (
+            "alpha_min",
+            "dy_min_frac",
+            "min_photo_interval_s",
+            "interval_margin",
+            "paper_confirm",
+        ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in (
@@ -381,6 +402,7 @@ class MissionState:
     psi_prev: float = float("nan")  # ... at the previous step
     alpha_prev: float = float("nan")
     after_shift: bool = False
+    confirming: bool = False  # the paper loop is looking again at an implausible alpha
     alpha_at_shot: float = float("nan")
     shift_alpha: float = float("nan")  # mean rise of alpha over one lateral shift
     # the move to the next viewpoint turns shift_yaw_scale x L / R_local (CCW), R_local the
@@ -411,8 +433,8 @@ class MissionState:
     # balls that passed the camera axis on the near arc (right to left is the orbit's way),
     # counted from the markers alone: a round count that does not trust the compass
     marker_crossings: int = 0
-    near_left_m: float = float("nan")  # lateral offset of the nearest ball left of the axis
-    near_right_m: float = float("nan")  # ... and right of it (< 0), in the previous estimate
+    near_above: float = float("nan")  # angle of the nearest ball above the counting line
+    near_below: float = float("nan")  # ... and below it, in the previous estimate (rad)
     land_reason: str = ""
     # what the last step saw and decided (for the flight log)
     decision: str = ""
@@ -601,44 +623,54 @@ def step(
     return _paper(s, obs, params, geom)
 
 
+COUNT_LINE = math.radians(-30.0)  # where balls are counted: 30 deg right of the nearest point
+
+
 def near_pair(est: TrajectoryEstimate) -> tuple[float, float]:
-    """Lateral offsets (m, left > 0) of the nearest ball left and right of the camera axis on
-    the near arc of the trajectory (in front of its centre); NaN where there is none."""
+    """Angles (rad, around the trajectory's local centre, counter-clockwise) of the balls
+    nearest the counting line on either side of it: the smallest above, the largest below.
+
+    The angle of a ball is 0 at the trajectory point nearest the camera, negative to its right.
+    The counting line is ``COUNT_LINE`` (30 deg to the right), not the camera axis: the ball on
+    the axis is often at or below the image's bottom edge, and one not seen on both sides of the
+    line is not counted. Balls beyond 120 deg (the far arc) are ignored. NaN where none is.
+    """
     p = est.points_in_heading
     # balls the fit rejected count too: on a hand-laid ring the leave-one-out drops a real ball
     # now and then, and a false one rarely sits where the crossing rule matches
-    keep = np.isfinite(p).all(axis=1)
-    reach = est.distance_m + (
-        1.0 / est.curvature_per_m if est.curvature_per_m > 0 else est.distance_m
-    )
-    near = p[keep & (p[:, 0] < reach)]
-    left = near[near[:, 1] > 0, 1]
-    right = near[near[:, 1] <= 0, 1]
+    p = p[np.isfinite(p).all(axis=1)]
+    if est.curvature_per_m <= 0 or len(p) == 0:
+        return float("nan"), float("nan")
+    centre_x = est.distance_m + 1.0 / est.curvature_per_m
+    psi = np.arctan2(p[:, 1], centre_x - p[:, 0])  # 0 towards the camera; left > 0
+    rel = psi[np.abs(psi) < math.radians(120.0)] - COUNT_LINE
+    above = rel[rel > 0]
+    below = rel[rel <= 0]
     return (
-        float(left.min()) if len(left) else float("nan"),
-        float(right.max()) if len(right) else float("nan"),
+        float(above.min()) + COUNT_LINE if len(above) else float("nan"),
+        float(below.max()) + COUNT_LINE if len(below) else float("nan"),
     )
 
 
 def _count_crossings(s: MissionState, est: TrajectoryEstimate) -> MissionState:
-    """Count a ball crossing the camera axis between the previous estimate and this one.
+    """Count a ball crossing the counting line between the previous estimate and this one.
 
-    A right-to-left crossing (the way the orbit goes) makes the nearest left ball the one that
-    was nearest on the right: the new left offset is where the old right one was (within a
-    quarter of the gap between the old pair) and the old left ball has moved out of first
-    place. The mirrored change counts -1 (pushed back, or a search sweep). A missed or a false
+    A crossing the way the orbit goes (the balls turn counter-clockwise in the view) makes the
+    ball nearest above the line the one that was nearest below it: its angle is where the old
+    one below was (within a quarter of the gap between the old pair) and the old one above has
+    moved out of first place. The mirrored change counts -1 (pushed back, or a search sweep). A missed or a false
     ball changes the pair without that match, and does not count.
     """
     left, right = near_pair(est)
     crossings = s.marker_crossings
-    pl, pr = s.near_left_m, s.near_right_m
+    pl, pr = s.near_above, s.near_below
     if all(math.isfinite(x) for x in (pl, pr)):
         tol = 0.25 * (pl - pr)
         if math.isfinite(left) and abs(left - pr) < tol and pl - left > tol:
             crossings += 1
         elif math.isfinite(right) and abs(right - pl) < tol and right - pr > tol:
             crossings -= 1
-    return replace(s, marker_crossings=crossings, near_left_m=left, near_right_m=right)
+    return replace(s, marker_crossings=crossings, near_above=left, near_below=right)
 
 
 def _land(s: MissionState, reason: str) -> tuple[MissionState, list[Command]]:
@@ -853,13 +885,30 @@ def _paper(
             s = replace(s, shift_yaw_scale=min(max(scale, 0.0), 3.0))
     s = replace(s, after_shift=False)
     if params.learn_yaw_response and math.isfinite(s.psi_prev) and math.isfinite(alpha):
-        # the frame after a correction: how much alpha the commanded yaw turned
+        # the frame after a correction: how much alpha the commanded yaw turned; a pair that
+        # disagrees with the geometry by more than its own size (or 2 deg) holds an estimate
+        # glitch on one side, and one such pair had pushed the fit to its 2.5 x bound
         d_alpha = s.alpha_prev - alpha
-        s = replace(
-            s,
-            yaw_fit_num=s.yaw_fit_num + s.psi_prev * d_alpha,
-            yaw_fit_den=s.yaw_fit_den + s.psi_prev**2,
-        )
+        expected = s.alpha_gain * s.psi_prev
+        if abs(d_alpha - expected) <= max(abs(expected), math.radians(2.0)):
+            s = replace(
+                s,
+                yaw_fit_num=s.yaw_fit_num + s.psi_prev * d_alpha,
+                yaw_fit_den=s.yaw_fit_den + s.psi_prev**2,
+            )
+    confirm = (
+        s.phase == "attitude"
+        and params.paper_confirm > 0
+        and abs(alpha) > params.paper_confirm
+        and not s.confirming
+    )
+    s = replace(s, confirming=confirm)
+    if confirm:
+        # far beyond what a shift or a correction leaves: most often the estimate of a sparse
+        # ring jumping (an ellipse's ends, 8 balls); look again before turning the drone
+        return replace(
+            s, decision=f"attitude: alpha {math.degrees(alpha):+.1f} deg: confirm on the next frame"
+        ), [Hover()]
     if s.phase == "attitude":
         # the paper's law psi = k_P * alpha (§3.3, eq. 2), triggered by |alpha| > alpha_min on
         # the image slope; k_P acts on the yaw error alpha implies in this view (alpha divided
