@@ -208,12 +208,13 @@ def test_paper_stop_and_go():
     assert s2.shift_alpha == pytest.approx(0.7 * prior + 0.3 * rise, rel=1e-6)
     target = paper_target_alpha(p, s2.shift_alpha)
     assert target == pytest.approx(-min(0.5 * s2.shift_alpha, 0.75 * p.alpha_min))
-    assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.alpha_gain, rel=1e-6)
+    # on the local gain of this view, here the start view's up to the estimate
+    assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.alpha_gain, rel=1e-3)
     plain = params(controller="paper", shots_per_round=200, paper_lead=False, shift_yaw="none")
     s_plain, _ = step(initial_state(), obs_at(-math.pi / 2), plain)
     _, (stick_plain,) = step(s_plain, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), plain)
     turned_plain = abs(stick_plain.yaw) * stick_plain.duration_s
-    assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.alpha_gain, rel=1e-6)
+    assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.alpha_gain, rel=1e-3)
     assert 1.2 < s2.alpha_gain < 3.0  # the view exaggerates yaw errors (curved ring)
     # a rise far beyond any shift's (6 deg off: ~11 deg of alpha) is not learnt from
     p0 = replace(p, paper_confirm=0.0)  # correct at once (no second look)
@@ -248,8 +249,8 @@ def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
     rise = s2.alpha - s.alpha_at_shot
     assert rise > 0
     w = p.shift_yaw_rate
-    need = (s.shift_yaw_used + rise / paper_yaw_response(s)) / s.shift_yaw_base
-    assert s2.shift_yaw_scale == pytest.approx((1 - w) * 1.0 + w * need, rel=1e-9)
+    need = (s.shift_yaw_used + rise / paper_yaw_response(s)) / s.shift_yaw_base  # start gain
+    assert s2.shift_yaw_scale == pytest.approx((1 - w) * 1.0 + w * need, rel=1e-4)
     # it turned half of the ~L / R needed: alpha shows about that, and the scale grows
     assert 1.2 < need < 1.8 and s2.shift_yaw_scale > s.shift_yaw_scale == 1.0
     # alpha inside the band: no correction, no lead (the shift leaves no rise to lead)
@@ -286,9 +287,12 @@ def test_paper_learns_the_yaw_response_from_its_corrections():
     # the vehicle turns twice what it was told: alpha moves about twice as far as predicted
     s2, _ = step(s1, obs_at(-math.pi / 2, dyaw=-math.radians(6) + 2 * psi, t=10.0), p)
     d_alpha = s1.alpha - s2.alpha
-    w0 = p.yaw_prior_weight
-    want = (w0 * g + psi * d_alpha) / (w0 + psi**2)
-    assert paper_yaw_response(s2) == pytest.approx(want, rel=1e-9)
+    assert d_alpha == pytest.approx(2 * g * psi, rel=0.15)  # what the pose change shows
+    # the factor on the geometry: least squares of d alpha on the predicted g * psi, prior 1
+    w = p.yaw_prior_weight * g**2
+    u = g * psi
+    want = (w + u * d_alpha) / (w + u**2)
+    assert paper_yaw_response(s2) == pytest.approx(g * want, rel=1e-3)  # local ~ start gain
     assert paper_yaw_response(s2) > 1.2 * g
     off = params(
         controller="paper", shots_per_round=200, learn_yaw_response=False, paper_confirm=0.0
@@ -309,9 +313,25 @@ def test_paper_looks_again_at_an_implausible_alpha():
     assert s2.corrections == 0 and isinstance(cmds2[0], Capture) and not s2.confirming
     # a glitch pair does not teach the yaw response: the geometry says 1 deg, alpha moved 9
     g = s.alpha_gain
-    glitch = replace(s, psi_pending=math.radians(1.0), alpha_pending=math.radians(9.0))
+    glitch = replace(s, predicted_pending=g * math.radians(1.0), alpha_pending=math.radians(9.0))
     s3, _ = step(glitch, obs_at(-math.pi / 2, t=5.0), p)
     assert paper_yaw_response(s3) == pytest.approx(g)
+
+
+def test_paper_does_not_correct_inside_an_uncertain_estimate():
+    # balls found 14 px off their true places: the estimate's sigma is ~1.7 deg of heading,
+    # the alpha it reads (-3.9 deg) is inside two of its sigmas: no correction on it; the same
+    # with the sigma band off corrects, as the paper's 2 deg band alone would
+    p = params(controller="paper", shots_per_round=200)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    o = obs_at(-math.pi / 2, dyaw=-math.radians(2.0), t=5.0)
+    uv = o.markers_uv + np.random.default_rng(0).normal(0.0, 14.0, o.markers_uv.shape)
+    s1, cmds = step(s, replace(o, markers_uv=uv), p)
+    assert abs(s1.alpha) > p.alpha_min and math.degrees(s1.estimate.heading_sigma) > 1.0
+    assert s1.corrections == 0 and isinstance(cmds[0], Capture)
+    plain = replace(p, paper_sigma_band=0.0)
+    s2, cmds2 = step(s, replace(o, markers_uv=uv), plain)
+    assert s2.corrections == 1 and isinstance(cmds2[0], Stick)
 
 
 def test_paper_target_alpha_inside_the_band():

@@ -53,6 +53,7 @@ class MissionModel(_Model):
     learn_shift: bool = False  # paper: scale the shift duration by the heading each achieved
     max_corrections: int = Field(6, ge=0, le=50)
     paper_confirm_deg: float = Field(8.0, ge=0, le=90)  # paper: look again above this alpha
+    paper_sigma_band: float = Field(2.0, ge=0, le=10)  # paper: no correction within k sigma
     blur_max_px: float = Field(0.5, gt=0, le=10)
     interval_margin: float = Field(0.03, ge=0, le=2)
     loop_gain: float = Field(0.25, gt=0, le=1)
@@ -146,6 +147,7 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "learn_shift": m.learn_shift,
         "max_corrections": m.max_corrections,
         "paper_confirm": rad(m.paper_confirm_deg),
+        "paper_sigma_band": m.paper_sigma_band,
         "blur_max_px": m.blur_max_px,
         "interval_margin": m.interval_margin,
         "loop_gain": m.loop_gain,

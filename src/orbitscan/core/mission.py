@@ -41,13 +41,21 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   (``paper_lead``): at ``-rise / 2`` (the centre of the window from which the next shift stays
   inside the band), capped at ``paper_lead_cap`` x alpha_min, the rise learnt from the frames
   before and after each shift.
+- An alpha beyond ``paper_confirm`` (8 deg) is analysed once more before it is corrected: far
+  more than a shift or a correction leaves, it is most often the estimate of a sparse ring
+  jumping (on the 8-ball ellipse at 96 shots alpha read +18 and +20 deg between readings of
+  about -1, and the loop took 12.07 s per loop with 1.9 corrections per shot). A pair of frames
+  around a correction whose d(alpha) disagrees with the geometry's by more than its own size
+  (or 2 deg) does not enter the yaw-response fit.
 - k_P = 0.8 is kept: in a Monte Carlo of the loop with the measured noise (alpha after a
   correction scatters by ~1 deg: the estimate through jittered balls, the position hold's
   wander during the 3 s analysis) it needed the same or fewer corrections than k_P = 1.
 - The yaw the attitude primitive turns alpha by is measured, not assumed
   (``learn_yaw_response``): after each correction the next frame gives d(alpha) for the
-  commanded psi, and the loop divides by sum(psi * d alpha) / sum(psi^2), with the geometric
-  ``alpha_gain`` as a prior worth three 2 deg corrections. In the simulator alpha moves 1.82
+  commanded psi, and the loop fits d(alpha) = f * u, u = psi times the view's geometric gain
+  at the correction (least squares through the origin, f = 1 as a prior worth three 2 deg
+  corrections), and divides by f times the gain of the frame it corrects: the gain follows the
+  local curvature (1 + D kappa), which on an ellipse's ends is up to ~1.4 x its sides'. In the simulator alpha moves 1.82
   deg per commanded degree (least squares over 175 corrections), the geometric 1.84. (Before
   the simulated autopilot tracked its yaw reference through the rotor lag it overshot each
   stop by ~0.5 deg and reported settled at that peak, and alpha moved 2.4-2.8 deg per degree.)
@@ -238,6 +246,7 @@ class MissionParams:
     max_corrections: int = 6  # per shot and phase, then accept and go on
     # an alpha beyond this is analysed once more before it is corrected (0 = never)
     paper_confirm: float = math.radians(8.0)
+    paper_sigma_band: float = 2.0  # alpha is corrected beyond this many of its sigmas too
     # camera
     min_photo_interval_s: float = 2.0  # Phantom 4 12 MP stills
     exposure_s: float = 1.0 / 500.0
@@ -298,6 +307,7 @@ class MissionParams:
             "min_photo_interval_s",
             "interval_margin",
             "paper_confirm",
+            "paper_sigma_band",
         ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -394,12 +404,14 @@ class MissionState:
     y_t0: float = float("nan")
     k_s_m_per_px: float = float("nan")
     alpha_gain: float = 1.0  # image slope per radian of yaw error at the start geometry
-    # the attitude primitive's measured response: sum(psi * d alpha) / sum(psi^2) with a prior
+    # the attitude primitive's measured response, as a factor on the local geometry's: the fit
+    # sum(u * d alpha) / sum(u^2) of the alpha change d alpha on the change u the geometry
+    # predicted for the commanded yaw, with a prior of 1
     yaw_fit_num: float = float("nan")
     yaw_fit_den: float = float("nan")
-    psi_pending: float = float("nan")  # yaw commanded at this step (rad), alpha before it
-    alpha_pending: float = float("nan")
-    psi_prev: float = float("nan")  # ... at the previous step
+    predicted_pending: float = float("nan")  # u of the correction commanded now (rad)
+    alpha_pending: float = float("nan")  # alpha before it
+    predicted_prev: float = float("nan")  # ... at the previous step
     alpha_prev: float = float("nan")
     after_shift: bool = False
     confirming: bool = False  # the paper loop is looking again at an implausible alpha
@@ -501,9 +513,9 @@ def step(
         yaw_prev=obs.yaw,
         heading_total=heading_total,
         estimate=None,
-        psi_prev=state.psi_pending,
+        predicted_prev=state.predicted_pending,
         alpha_prev=state.alpha_pending,
-        psi_pending=float("nan"),
+        predicted_pending=float("nan"),
         alpha_pending=float("nan"),
     )
 
@@ -707,8 +719,8 @@ def _baseline(
     s = replace(
         s,
         alpha_gain=gain,
-        yaw_fit_num=params.yaw_prior_weight * gain,
-        yaw_fit_den=params.yaw_prior_weight,
+        yaw_fit_num=params.yaw_prior_weight * gain**2,
+        yaw_fit_den=params.yaw_prior_weight * gain**2,
         target_distance_m=est.distance_m
         if not math.isfinite(s.target_distance_m)
         else s.target_distance_m,
@@ -849,18 +861,36 @@ def paper_target_alpha(params: MissionParams, shift_alpha: float) -> float:
     return -min(max(0.5 * shift_alpha, 0.0), params.paper_lead_cap * params.alpha_min)
 
 
-def paper_yaw_response(s: MissionState) -> float:
-    """d(alpha)/d(commanded yaw) the paper loop uses: measured, within 0.5-2.5 x the geometry's."""
-    g = s.alpha_gain
+def paper_yaw_response(s: MissionState, gain: float | None = None) -> float:
+    """d(alpha)/d(commanded yaw) the paper loop uses: the geometry's ``gain`` (default the start
+    view's) times the measured factor, which is kept within 0.5-2.5."""
+    g = s.alpha_gain if gain is None else gain
     if not (math.isfinite(s.yaw_fit_num) and s.yaw_fit_den > 0):
         return g
-    return min(max(s.yaw_fit_num / s.yaw_fit_den, 0.5 * g), 2.5 * g)
+    return g * min(max(s.yaw_fit_num / s.yaw_fit_den, 0.5), 2.5)
+
+
+def _local_alpha_gain(s: MissionState, geom: ViewGeometry, params: MissionParams) -> float:
+    """d(alpha)/d(yaw) of this frame's view: the local curvature of the trajectory (an
+    ellipse's end turns alpha up to ~1.4 x as fast as its sides), else the start view's."""
+    est = s.estimate
+    if not (
+        params.scale_k_p
+        and isinstance(est, TrajectoryEstimate)
+        and est.model == "circle"
+        and est.curvature_per_m > 0
+    ):
+        return s.alpha_gain
+    g = alpha_gain(geom, est.distance_m) * (1.0 + est.distance_m * est.curvature_per_m)
+    return g if math.isfinite(g) and 0.4 * s.alpha_gain < g < 3.0 * s.alpha_gain else s.alpha_gain
 
 
 def _paper(
     s: MissionState, obs: Observation, params: MissionParams, geom: ViewGeometry
 ) -> tuple[MissionState, list[Command]]:
     alpha = s.alpha
+    gain = _local_alpha_gain(s, geom, params)
+    response = paper_yaw_response(s, gain)
     if (
         s.after_shift
         and math.isfinite(s.alpha_at_shot)
@@ -879,27 +909,33 @@ def _paper(
             s = replace(s, shift_alpha=0.7 * mean + 0.3 * rise)
         else:
             # the yaw the last shift needed, as a multiple of the geometric L / R it was based on
-            need = (s.shift_yaw_used + rise / paper_yaw_response(s)) / s.shift_yaw_base
+            need = (s.shift_yaw_used + rise / response) / s.shift_yaw_base
             w = params.shift_yaw_rate
             scale = (1.0 - w) * s.shift_yaw_scale + w * need
             s = replace(s, shift_yaw_scale=min(max(scale, 0.0), 3.0))
     s = replace(s, after_shift=False)
-    if params.learn_yaw_response and math.isfinite(s.psi_prev) and math.isfinite(alpha):
-        # the frame after a correction: how much alpha the commanded yaw turned; a pair that
-        # disagrees with the geometry by more than its own size (or 2 deg) holds an estimate
-        # glitch on one side, and one such pair had pushed the fit to its 2.5 x bound
+    if params.learn_yaw_response and math.isfinite(s.predicted_prev) and math.isfinite(alpha):
+        # the frame after a correction: how much alpha the commanded yaw turned, against what
+        # the geometry predicted; a pair that disagrees by more than its own size (or 2 deg)
+        # holds an estimate glitch on one side (one such pair had pushed the fit to its bound)
         d_alpha = s.alpha_prev - alpha
-        expected = s.alpha_gain * s.psi_prev
-        if abs(d_alpha - expected) <= max(abs(expected), math.radians(2.0)):
+        u = s.predicted_prev
+        if abs(d_alpha - u) <= max(abs(u), math.radians(2.0)):
             s = replace(
-                s,
-                yaw_fit_num=s.yaw_fit_num + s.psi_prev * d_alpha,
-                yaw_fit_den=s.yaw_fit_den + s.psi_prev**2,
+                s, yaw_fit_num=s.yaw_fit_num + u * d_alpha, yaw_fit_den=s.yaw_fit_den + u**2
             )
+            response = paper_yaw_response(s, gain)
+    # the band alpha must leave before it is corrected: alpha_min (the paper's), widened to
+    # two sigmas of this estimate where it is less certain than that (a sparse ring whose
+    # local fit over far balls leaves a large residual: on the 8-ball ellipse those fits read
+    # alpha ~5-10 deg off and every correction on them overshot)
+    est = s.estimate
+    sigma = est.heading_sigma * gain if isinstance(est, TrajectoryEstimate) else 0.0
+    band = max(params.alpha_min, params.paper_sigma_band * sigma)
     confirm = (
         s.phase == "attitude"
         and params.paper_confirm > 0
-        and abs(alpha) > params.paper_confirm
+        and abs(alpha) > max(params.paper_confirm, band)
         and not s.confirming
     )
     s = replace(s, confirming=confirm)
@@ -918,8 +954,8 @@ def _paper(
         rise = s.shift_alpha if params.shift_yaw == "none" else 0.0
         target = paper_target_alpha(params, rise)
         psi = 0.0
-        if abs(alpha) > params.alpha_min:
-            psi = params.k_p / paper_yaw_response(s) * (alpha - target)
+        if abs(alpha) > band:
+            psi = params.k_p / response * (alpha - target)
         if psi != 0.0 and s.phase_corrections < params.max_corrections:
             stick = Stick(
                 yaw=-math.copysign(params.yaw_opt, psi), duration_s=abs(psi) / params.yaw_opt
@@ -928,7 +964,7 @@ def _paper(
                 s,
                 corrections=s.corrections + 1,
                 phase_corrections=s.phase_corrections + 1,
-                psi_pending=psi,
+                predicted_pending=psi * gain,
                 alpha_pending=alpha,
                 decision=f"attitude: alpha {math.degrees(alpha):+.1f} deg -> yaw {math.degrees(psi):+.1f} deg",
             )
