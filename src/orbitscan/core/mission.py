@@ -41,6 +41,11 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   (``paper_lead``): at ``-rise / 2`` (the centre of the window from which the next shift stays
   inside the band), capped at ``paper_lead_cap`` x alpha_min, the rise learnt from the frames
   before and after each shift.
+- The band alpha must leave is alpha_min, widened to ``paper_sigma_band`` (2) sigmas of the
+  frame's estimate where that is less certain: on a sparse ring the local fit over far balls
+  leaves a large residual (sigma ~3 deg against ~0.3-0.8), those fits read alpha 5-10 deg off
+  the better ones, and every correction on them overshot (8-ball ellipse, 96 shots: 11.25 s
+  per loop before, 8.41 s with the band; the 200-shot circle is unchanged, 4.91-5.00 s).
 - An alpha beyond ``paper_confirm`` (8 deg) is analysed once more before it is corrected: far
   more than a shift or a correction leaves, it is most often the estimate of a sparse ring
   jumping (on the 8-ball ellipse at 96 shots alpha read +18 and +20 deg between readings of
@@ -55,8 +60,9 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   commanded psi, and the loop fits d(alpha) = f * u, u = psi times the view's geometric gain
   at the correction (least squares through the origin, f = 1 as a prior worth three 2 deg
   corrections), and divides by f times the gain of the frame it corrects: the gain follows the
-  local curvature (1 + D kappa), which on an ellipse's ends is up to ~1.4 x its sides'. In the simulator alpha moves 1.82
-  deg per commanded degree (least squares over 175 corrections), the geometric 1.84. (Before
+  local curvature (1 + D kappa), which on an ellipse's ends is up to ~1.4 x its sides'. In the
+  simulator alpha moved 1.82 deg per commanded degree (least squares over 175 corrections,
+  measured on the bare-shift loop), the geometric 1.84. (Before
   the simulated autopilot tracked its yaw reference through the rotor lag it overshot each
   stop by ~0.5 deg and reported settled at that peak, and alpha moved 2.4-2.8 deg per degree.)
 - yaw_OPT = 10 deg/s, not 20 (Table 1's values are tuned per drone): chosen when the simulated
@@ -66,7 +72,9 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
 - Result (latency 3 s, 200-shot spacing, the whole round, wind 1 m/s, seed 0; the numbers are
   benchmarks/mission.py's). With Table 1's bare shift: 7.43 s per loop, 1.04 corrections per
   shot (183 for 176 images), and the battery reached the 20 % reserve at 339 of the 370 deg.
-  With the orbit's yaw in the move (``"after"``): RESULT_AFTER. The corrections left come
+  With the orbit's yaw in the move (``"after"``) and the local gain and sigma band below: 5.00 s
+  per loop, 0.21 corrections per shot (41 for 191 images), the round done and landed at 41 %
+  battery (``"arc"``, an earlier version: 4.60 s). The corrections left come
   from the position hold's wander (alpha after a shift scatters by ~1.5 deg, the true heading
   by ~1 deg: the simulated GNSS-like position bias drifts ~7 cm during a loop, 0.9 deg at
   4.5 m); each costs another 3 s analysis.
