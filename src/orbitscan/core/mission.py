@@ -78,6 +78,11 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   from the position hold's wander (alpha after a shift scatters by ~1.5 deg, the true heading
   by ~1 deg: the simulated GNSS-like position bias drifts ~7 cm during a loop, 0.9 deg at
   4.5 m); each costs another 3 s analysis.
+- Known limits (``benchmarks/mission.py --l9``, 96 shots, 3 s analysis): in 6 m/s gusts (std
+  2.1 m/s) the drone moves during each analysis, the alpha after a move scatters by several
+  degrees, nearly every loop corrects, and the battery runs out before the round ends (14.8-19.0
+  s per loop on the three gusty scenes; without the latency the same loop completes at 5.6 s
+  per image). On the 8-ball ellipse the estimate alternates between two local fits: 8.41 s.
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
   the vehicle before the loop (app/fly.py ``_measure_shift_lag``, clamped at >= 0). Since the
   simulated brake holds where the drone stops (it used to hold a point it passed while braking
