@@ -15,6 +15,7 @@ from orbitscan.core.mission import (
     Hover,
     Land,
     MissionParams,
+    MissionState,
     Observation,
     SetGimbal,
     Stick,
@@ -114,18 +115,25 @@ def test_servo_times_a_shot_due_between_frames():
     assert cap3.delay_s == pytest.approx(0.15, abs=1e-6)
 
 
-@pytest.mark.parametrize("controller", ["servo", "paper"])
-def test_balls_passing_the_axis_count_the_rounds(controller):
-    # 12 balls, one round plus the 10 deg overlap in 2 deg steps, facing the centre: 12 balls
-    # pass the camera axis right to left (one more if a ball sits in the overlap)
-    p = params(controller=controller, overlap=math.radians(10))
-    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+def fly_round(p: MissionParams, dt_s: float) -> tuple[MissionState, list, float]:
+    """Step the mission around the orbit in 2 deg steps, ``dt_s`` apart, facing the centre,
+    until it is done (at most 200 steps); the last state and commands, and the polar angle."""
+    s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
     angle = -math.pi / 2
     for k in range(1, 200):
         angle += math.radians(2)
-        s, _ = step(s, obs_at(angle, t=k * 3.0), p)
+        s, cmds = step(s, obs_at(angle, t=k * dt_s), p)
         if s.done:
             break
+    return s, cmds, angle
+
+
+@pytest.mark.parametrize("controller", ["servo", "paper"])
+def test_balls_crossing_the_counting_line_count_the_rounds(controller):
+    # 12 balls, one round plus the 10 deg overlap in 2 deg steps, facing the centre: 12 balls
+    # cross the counting line the orbit's way (one more if a ball sits in the overlap)
+    p = params(controller=controller, overlap=math.radians(10))
+    s, _, angle = fly_round(p, 3.0)
     assert s.done and s.marker_crossings in (12, 13)
     # flown back the other way the count goes down again
     back = replace(s, phase="orbit" if controller == "servo" else "attitude")
@@ -162,13 +170,7 @@ def test_a_false_or_missed_ball_is_no_crossing():
 
 def test_termination_after_one_round_and_overlap():
     p = params(controller="servo", overlap=math.radians(10))
-    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
-    angle = -math.pi / 2
-    for k in range(1, 200):
-        angle += math.radians(2)
-        s, cmds = step(s, obs_at(angle, t=k * 1.0), p)
-        if s.done:
-            break
+    s, cmds, _ = fly_round(p, 1.0)
     assert s.done and s.land_reason == "round complete"
     assert isinstance(cmds[-1], Land)
     assert math.degrees(s.heading_total) == pytest.approx(370, abs=2.1)

@@ -332,9 +332,8 @@ async def _measure_shift_lag(
     yaw0 = (await veh.telemetry()).yaw
 
     async def turn(sign: float) -> None:
-        if (
-            yaw_step > 0 and not arc
-        ):  # DJI yaw > 0 is clockwise: a right shift turns counter-clockwise
+        # DJI yaw > 0 is clockwise: a right shift turns counter-clockwise
+        if yaw_step > 0 and not arc:
             await veh.send_stick(0.0, 0.0, -sign * yaw_rate, 0.0, yaw_step / yaw_rate)
             await veh.sleep(settle_s)
 
@@ -397,7 +396,7 @@ async def _shots_for_side_overlap(
             f"side overlap {cfg.side_overlap:g}: the markers at the start pose do not curve "
             "(no orbit radius); give --shots or --step-deg instead"
         )
-    radius = 1.0 / est.curvature_per_m + est.distance_m
+    radius = est.path_radius_m
     still = camera.intrinsics.scaled(*cfg.still_size)
     # the nearest the object can be is the marker trajectory, D away horizontally: where the
     # optical axis meets a surface there it is D / cos(pitch) deep, the width the overlap is on
@@ -796,7 +795,7 @@ def _summary(
         "duration_s": float(t1 - t0),
         "capture_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
         "corrections": state.corrections,
-        # balls that passed the camera axis (net, from the markers alone) and the rounds they
+        # balls that crossed the counting line (net, from the markers alone) and the rounds they
         # make with the scene's ball count: a check of the compass's round count
         "marker_crossings": state.marker_crossings,
         "rounds_from_markers": state.marker_crossings / len(markers) if len(markers) else None,

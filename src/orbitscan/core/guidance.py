@@ -160,6 +160,13 @@ class TrajectoryEstimate:
     def __bool__(self) -> bool:
         return True
 
+    @property
+    def path_radius_m(self) -> float:
+        """Radius of the camera's path around the trajectory's local centre (m): 1 / curvature
+        plus the distance, the centre's distance ahead along the axis; inf for the chord."""
+        curvature = self.curvature_per_m
+        return (1.0 / curvature if curvature > 0 else math.inf) + self.distance_m
+
 
 _EPS: Final = 1e-9
 

@@ -101,10 +101,10 @@ step and the camera's interval are both reached when that falls before the next 
 late (2.25 s per photo for a 2 s camera at 4 Hz, 1.15 x the camera floor; timed, 2.11 s).
 
 Both terminate when the accumulated heading change reaches one round plus an overlap, optionally
-climb to further levels, and land. The balls passing the camera axis on the near arc are counted
-as well (``marker_crossings``; the runner divides by the scene's ball count), a round count from
-the markers alone that checks the compass's. Safety: markers lost -> hover, yaw search sweep, land on
-timeout; battery below the reserve -> land; wind above the limit -> hold and warn, land if it
+climb to further levels, and land. The balls crossing a line 30 deg right of the nearest
+trajectory point are counted as well (``marker_crossings``; the runner divides by the scene's ball
+count), a round count from the markers alone that checks the compass's. Safety: markers lost ->
+hover, yaw search sweep, land on timeout; battery below the reserve -> land; wind above the limit -> hold and warn, land if it
 persists; operator abort -> land.
 """
 
@@ -455,8 +455,8 @@ class MissionState:
     level_shift_sum: float = 0.0  # commanded shifts since then, in shot steps
     shift_scale: float = 1.0  # stick duration factor that makes a shift advance one step
     wind_mean_m_s: float = float("nan")
-    # balls that passed the camera axis on the near arc (right to left is the orbit's way),
-    # counted from the markers alone: a round count that does not trust the compass
+    # balls that crossed the counting line (near_pair; the orbit's way counts +1), counted
+    # from the markers alone: a round count that does not trust the compass
     marker_crossings: int = 0
     near_above: float = float("nan")  # angle of the nearest ball above the counting line
     near_below: float = float("nan")  # ... and below it, in the previous estimate (rad)
@@ -666,8 +666,7 @@ def near_pair(est: TrajectoryEstimate) -> tuple[float, float]:
     p = p[np.isfinite(p).all(axis=1)]
     if est.curvature_per_m <= 0 or len(p) == 0:
         return float("nan"), float("nan")
-    centre_x = est.distance_m + 1.0 / est.curvature_per_m
-    psi = np.arctan2(p[:, 1], centre_x - p[:, 0])  # 0 towards the camera; left > 0
+    psi = np.arctan2(p[:, 1], est.path_radius_m - p[:, 0])  # 0 towards the camera; left > 0
     rel = psi[np.abs(psi) < math.radians(120.0)] - COUNT_LINE
     above = rel[rel > 0]
     below = rel[rel <= 0]
@@ -683,19 +682,19 @@ def _count_crossings(s: MissionState, est: TrajectoryEstimate) -> MissionState:
     A crossing the way the orbit goes (the balls turn counter-clockwise in the view) makes the
     ball nearest above the line the one that was nearest below it: its angle is where the old
     one below was (within a quarter of the gap between the old pair) and the old one above has
-    moved out of first place. The mirrored change counts -1 (pushed back, or a search sweep). A missed or a false
-    ball changes the pair without that match, and does not count.
+    moved out of first place. The mirrored change counts -1 (pushed back, or a search sweep).
+    A missed or a false ball changes the pair without that match, and does not count.
     """
-    left, right = near_pair(est)
+    above, below = near_pair(est)
     crossings = s.marker_crossings
-    pl, pr = s.near_above, s.near_below
-    if all(math.isfinite(x) for x in (pl, pr)):
-        tol = 0.25 * (pl - pr)
-        if math.isfinite(left) and abs(left - pr) < tol and pl - left > tol:
+    was_above, was_below = s.near_above, s.near_below
+    if math.isfinite(was_above) and math.isfinite(was_below):
+        tol = 0.25 * (was_above - was_below)
+        if math.isfinite(above) and abs(above - was_below) < tol and was_above - above > tol:
             crossings += 1
-        elif math.isfinite(right) and abs(right - pl) < tol and right - pr > tol:
+        elif math.isfinite(below) and abs(below - was_above) < tol and below - was_below > tol:
             crossings -= 1
-    return replace(s, marker_crossings=crossings, near_above=left, near_below=right)
+    return replace(s, marker_crossings=crossings, near_above=above, near_below=below)
 
 
 def _land(s: MissionState, reason: str) -> tuple[MissionState, list[Command]]:
@@ -714,7 +713,7 @@ def _baseline(
     y_t0: float,
 ) -> tuple[MissionState, list[Command]]:
     """Record the start pose's distance (and y_T0), then take the first photo."""
-    radius = (1.0 / est.curvature_per_m if est.curvature_per_m > 0 else math.inf) + est.distance_m
+    radius = est.path_radius_m
     k_s = params.k_s_m_per_px
     if k_s is None:
         k_s = distance_gain_m_per_px(geom, y_t0) if math.isfinite(y_t0) else float("nan")
@@ -838,8 +837,9 @@ def _servo(
         to_go = s.heading_at_shot + step_angle - s.heading_total
         wait_heading = 0.0 if to_go <= 0 else (to_go / yaw_rate if yaw_rate > 1e-6 else math.inf)
         wait = max(wait_heading, s.t_last_photo_s + params.min_photo_interval_s - obs.t_s, 0.0)
+    # video_period_s <= control_period_s (checked in MissionParams)
     timed = params.video_period_s if params.video_period_s is not None else period
-    if wait < min(timed, period):
+    if wait < timed:
         late = s.heading_total - (s.heading_at_shot + step_angle)
         scheduled = None if s.images == 0 or late > step_angle else s.heading_at_shot + step_angle
         s = _take_photo(s, scheduled, delay_s=wait)
@@ -1022,9 +1022,8 @@ def _paper(
     # (counter-clockwise for a shift to the right); the rise it leaves corrects that (above)
     # on the local radius of the path (an ellipse turns faster at its ends than at its sides)
     radius = s.orbit_radius_m
-    est = s.estimate
     if isinstance(est, TrajectoryEstimate) and est.model == "circle" and est.curvature_per_m > 0:
-        local = 1.0 / est.curvature_per_m + est.distance_m
+        local = est.path_radius_m
         radius = local if 0.25 * s.orbit_radius_m < local < 4.0 * s.orbit_radius_m else radius
     base = spacing / radius
     yaw = s.shift_yaw_scale * base
