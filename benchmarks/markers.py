@@ -10,7 +10,7 @@ cache; ``jit_cache_misses`` counts the kernels it had to compile instead), ``jit
 the same warm-up in a subprocess with an empty temporary cache, i.e. a first run's compilation.
 
 Then (``sim_`` lines) real simulator frames of the shipped scenes (default, backlit,
-distractors) at 640x480 and 1600x1200 from 8 bearings around the start orbit, calibrated from the
+distractors, and the default with orange balls) at 640x480 and 1600x1200 from 8 bearings around the start orbit, calibrated from the
 simulated reference photo as the mission does; required balls are those of radius >= 3 px with
 >= 90 % of their disc showing.
 
@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from typing import Any
 
 import cv2
 import numpy as np
@@ -225,13 +226,28 @@ def _compile_seconds() -> float:
     raise RuntimeError(f"no warm-up time from the compile subprocess: {run.stdout!r}")
 
 
+def _orange_scene() -> Any:
+    """The default scene with orange balls (the mission benchmark's second colour): a hue
+    near the grass's dry patches, where small noisy balls lose edge points."""
+    import tomllib
+
+    import tomli_w
+
+    from orbitscan.sim.scene import default_scene_path, parse_scene
+
+    doc = tomllib.loads(default_scene_path().read_text(encoding="utf-8"))
+    doc["name"] = "orange"
+    doc["markers"]["rgb"] = [235, 110, 20]
+    return parse_scene(tomli_w.dumps(doc), source="orange")
+
+
 def _sim() -> None:
     from orbitscan.sim.scene import load_scene
     from orbitscan.sim.synthetic import render_orbit_frames, score_orbit_frame
 
     bearings = (180.0, 225.0, 270.0, 315.0, 0.0, 45.0, 90.0, 135.0)
-    for scene_name in ("default", "backlit", "distractors"):
-        scene = load_scene(scene_name)
+    for scene_name in ("default", "backlit", "distractors", "orange"):
+        scene = _orange_scene() if scene_name == "orange" else load_scene(scene_name)
         for size in ((640, 480), (1600, 1200)):
             tag = f"{scene_name}_{size[0]}x{size[1]}"
             ref, frames = render_orbit_frames(scene, size, bearings)

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from orbitscan.app.config import load_fly_config
-from orbitscan.app.fly import reference_curve, run_flight, trajectory_metrics
+from orbitscan.app.fly import odometry_since, reference_curve, run_flight, trajectory_metrics
 from orbitscan.core.camera import find_camera
 from orbitscan.io.flightlog import read_flight_log
 from orbitscan.sim.scene import load_scene
+from orbitscan.vehicles.base import Telemetry
 from orbitscan.vehicles.fake import FakeScript, FakeVehicle
 
 
@@ -282,3 +283,20 @@ def test_missing_calibration_file_fails_before_take_off(tmp_path):
     with pytest.raises(ValueError, match="nope.json"):
         asyncio.run(run_flight(cfg, vehicle=veh, scene=scene, calibration=tmp_path / "nope.json"))
     assert not veh.landed_once and not (tmp_path / "run" / "flight.jsonl").exists()
+
+
+def test_odometry_since_is_in_the_frame_heading_frame():
+    def tel(t, x, y, yaw):
+        return Telemetry(
+            t_s=t, position_in_world=np.array([x, y, 4.0]), velocity_in_world=np.zeros(3), yaw=yaw
+        )
+
+    # facing north (ENU yaw 90 deg): 0.3 m north is forward, 0.2 m west is left
+    dx, dy, dyaw = odometry_since(tel(1.0, 0.0, 0.0, math.pi / 2), tel(4.0, -0.2, 0.3, 1.6))
+    assert (dx, dy) == pytest.approx((0.3, 0.2)) and dyaw == pytest.approx(1.6 - math.pi / 2)
+    # across the +-pi seam the yaw change is the short way round
+    *_, dyaw = odometry_since(tel(0.0, 0, 0, math.pi - 0.01), tel(3.0, 0, 0, -math.pi + 0.01))
+    assert dyaw == pytest.approx(0.02)
+    # no analysis time (the telemetry's noise alone), or no position: no motion
+    assert odometry_since(tel(2.0, 0, 0, 0.0), tel(2.0, 0.1, 0, 0.0)) is None
+    assert odometry_since(tel(2.0, 0, 0, 0.0), tel(5.0, math.nan, 0, 0.0)) is None

@@ -168,3 +168,30 @@ def test_tangent_alpha_has_the_papers_sign():
 def test_fit_circle_needs_three_points():
     with pytest.raises(ValueError, match="at least 3"):
         fit_circle([[0, 0], [1, 1]])
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(
+    dx=st.floats(-0.4, 0.4),
+    dy=st.floats(-0.4, 0.4),
+    dyaw=st.floats(-0.1, 0.1),
+    yaw_err=st.floats(-0.08, 0.08),
+)
+def test_motion_moves_the_estimate_to_the_pose_after_it(dx, dy, dyaw, yaw_err):
+    # the estimate of one frame, moved by the vehicle's own motion since it, is the estimate
+    # the frame taken after that motion gives (latency compensation)
+    markers = ring(12)
+    yaw_a = math.pi / 2 + yaw_err
+    pos_a = np.array([0.0, -4.5])
+    c, s = math.cos(yaw_a), math.sin(yaw_a)
+    pos_b = pos_a + np.array([c * dx - s * dy, s * dx + c * dy])  # dx forward, dy left
+    g = geom()
+    uv_a = view(markers, (*pos_a, 4.0), yaw_a, math.radians(-34))
+    uv_b = view(markers, (*pos_b, 4.0), yaw_a + dyaw, math.radians(-34))
+    moved = estimate_trajectory(uv_a, g, motion=(dx, dy, dyaw))
+    after = estimate_trajectory(uv_b, g)
+    assert not isinstance(moved, EstimationFailure) and not isinstance(after, EstimationFailure)
+    assert moved.heading_error == pytest.approx(after.heading_error, abs=math.radians(0.05))
+    assert moved.distance_m == pytest.approx(after.distance_m, abs=0.005)
+    still = estimate_trajectory(uv_a, g, motion=(0.0, 0.0, 0.0))
+    assert still.heading_error == pytest.approx(estimate_trajectory(uv_a, g).heading_error)

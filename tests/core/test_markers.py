@@ -408,6 +408,20 @@ def test_detection_uses_row_radius_limits() -> None:
     assert detect_markers(frame.image, cal, params=DetectionParams(radius_limits=too_big)) == ()
     with pytest.raises(ValueError, match="increasing"):
         RadiusLimits(v_px=(5.0, 1.0), min_radius_px=(1.0, 1.0), max_radius_px=(2.0, 2.0))
+    # the expected size (before the tolerance) is what a noisy ball is judged round against
+    sized = RadiusLimits(
+        v_px=(0.0, 599.0),
+        min_radius_px=(5.0, 10.0),
+        max_radius_px=(15.0, 30.0),
+        expected_px=((10.0, 20.0), (10.0, 20.0)),
+    )
+    assert sized.sized_as_ball([0.0, 0.0, 599.0, 599.0], [9.0, 12.0, 20.0, 24.0]).tolist() == [
+        True,
+        False,
+        True,
+        False,
+    ]
+    assert not fits.sized_as_ball(300.0, 15.0)
 
 
 def _all_colours() -> np.ndarray:

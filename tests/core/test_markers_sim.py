@@ -95,3 +95,46 @@ def test_backlit_scene_no_false_positives() -> None:
     found, req, fp, _errors = _score(frames, _calibrate(ref))
     assert fp == 0
     assert found / max(req, 1) >= 0.7
+
+
+def test_noisy_small_balls_of_the_expected_size_are_found() -> None:
+    """Orange balls on the default scene's grass in 640x480 video: an 8 px ball's edge scatters
+    by ~0.7 px and reads ~0.8 round; with the geometry's expected size it is judged with that
+    scatter allowed (the mission's detector settings), without it some are dropped."""
+    import dataclasses
+    import tomllib
+
+    import tomli_w
+
+    from orbitscan.core.markers import DetectionParams, radius_limits_from_geometry
+    from orbitscan.sim.scene import default_scene_path, parse_scene
+
+    doc = tomllib.loads(default_scene_path().read_text(encoding="utf-8"))
+    doc["markers"]["rgb"] = [235, 110, 20]
+    scene = parse_scene(tomli_w.dumps(doc), source="orange")
+    ref, frames = render_orbit_frames(scene, (640, 480), BEARINGS)
+    cal = _calibrate(ref)
+    f0 = frames[0]
+    limits = radius_limits_from_geometry(
+        f0.intrinsics,
+        height_m=f0.height_m,
+        gimbal_pitch=f0.gimbal_pitch,
+        ball_radius_m=scene.marker_radius_m,
+        tolerance=0.5,
+        height_tolerance_m=0.2,
+    )
+
+    def score(lim):  # type: ignore[no-untyped-def]
+        found = req = fp = 0
+        for f in frames:
+            ms = detect_markers(f.image, cal, params=DetectionParams(radius_limits=lim))
+            c = np.array([[m.u, m.v] for m in ms], float).reshape(-1, 2)
+            k, n, n_fp, _ = score_orbit_frame(f, c)
+            found, req, fp = found + k, req + n, fp + n_fp
+        return found, req, fp
+
+    found, req, fp = score(limits)
+    plain, _, plain_fp = score(dataclasses.replace(limits, expected_px=None))
+    assert req >= 18 and fp == 0 == plain_fp
+    # measured 20 of 22 with the allowance, 19 without (over 8 bearings 55 and 51 of 58)
+    assert found >= req - 2 and found > plain

@@ -336,6 +336,43 @@ def test_paper_does_not_correct_inside_an_uncertain_estimate():
     assert s2.corrections == 1 and isinstance(cmds2[0], Stick)
 
 
+def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
+    # a correction that left alpha 4 deg off what it predicted (gusts moved the drone): the
+    # next alpha of 3 deg is inside 1.5 x that scatter and is not corrected; the same alpha
+    # with the scatter band off is (the paper's 2 deg band)
+    p = params(controller="paper", shots_per_round=200, paper_confirm=0.0)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    g = s.alpha_gain
+    o = obs_at(-math.pi / 2, dyaw=-math.radians(3.0) / g, t=5.0)
+    corrected = replace(s, predicted_pending=math.radians(1.0), alpha_pending=math.radians(-3.0))
+    s1, cmds = step(corrected, o, p)
+    assert abs(s1.alpha) > p.alpha_min and s1.corrections == 0 and isinstance(cmds[0], Capture)
+    assert math.degrees(math.sqrt(s1.correction_scatter_sq)) > 2.0
+    plain = replace(p, paper_scatter_band=0.0)
+    s2, cmds2 = step(corrected, o, plain)
+    assert s2.corrections == 1 and isinstance(cmds2[0], Stick)
+    # a correction that did what was predicted leaves no scatter: the band stays alpha_min
+    s3, _ = step(
+        replace(s, predicted_pending=math.radians(3.0), alpha_pending=math.radians(3.0)),
+        obs_at(-math.pi / 2, t=5.0),
+        p,
+    )
+    assert math.degrees(math.sqrt(s3.correction_scatter_sq)) < 0.5
+
+
+def test_paper_distance_band_widens_with_what_moves_leave():
+    p = params(controller="paper", shots_per_round=200)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    # 0.4 m too far: the distance analysis moves forward
+    s1, cmds = step(s, obs_at(-math.pi / 2, radius=4.9, t=5.0), p)
+    assert "distance" in s1.decision and s1.distance_pending and isinstance(cmds[0], Stick)
+    # the move left dy_T where it was (the drone drifted back): that is the scatter, and the
+    # same offset inside 1.5 x it is then accepted and photographed
+    s2, cmds2 = step(s1, obs_at(-math.pi / 2, radius=4.9, t=10.0), p)
+    assert s2.distance_scatter_sq == pytest.approx((s1.y_t - s1.y_t0) ** 2, rel=0.05)
+    assert isinstance(cmds2[0], Capture) and s2.corrections == 1
+
+
 def test_paper_target_alpha_inside_the_band():
     p = params(controller="paper")
     amin = p.alpha_min

@@ -54,6 +54,8 @@ class MissionModel(_Model):
     max_corrections: int = Field(6, ge=0, le=50)
     paper_confirm_deg: float = Field(8.0, ge=0, le=90)  # paper: look again above this alpha
     paper_sigma_band: float = Field(2.0, ge=0, le=10)  # paper: no correction within k sigma
+    paper_scatter_band: float = Field(1.5, ge=0, le=10)  # paper: ... nor within k x scatter
+    latency_compensation: bool = True  # estimate the pose after the analysis time (odometry)
     blur_max_px: float = Field(0.5, gt=0, le=10)
     interval_margin: float = Field(0.03, ge=0, le=2)
     loop_gain: float = Field(0.25, gt=0, le=1)
@@ -148,6 +150,8 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "max_corrections": m.max_corrections,
         "paper_confirm": rad(m.paper_confirm_deg),
         "paper_sigma_band": m.paper_sigma_band,
+        "paper_scatter_band": m.paper_scatter_band,
+        "latency_compensation": m.latency_compensation,
         "blur_max_px": m.blur_max_px,
         "interval_margin": m.interval_margin,
         "loop_gain": m.loop_gain,

@@ -57,7 +57,7 @@ from orbitscan.core.mission import (
 )
 from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
 from orbitscan.io.flightlog import FlightLog
-from orbitscan.vehicles.base import Frame, Photo, Vehicle
+from orbitscan.vehicles.base import Frame, Photo, Telemetry, Vehicle
 
 __all__ = [
     "FlightResult",
@@ -229,6 +229,23 @@ def _truth_detector(frame: Frame) -> NDArray[np.float64]:
     uv = np.asarray(frame.truth.markers_uv, float).reshape(-1, 2)
     vis = np.asarray(frame.truth.markers_visible, bool)
     return uv[vis] if len(vis) == len(uv) else uv
+
+
+def odometry_since(then: Telemetry, now: Telemetry) -> tuple[float, float, float] | None:
+    """The vehicle's own motion from ``then`` to ``now`` (m forward, m left in the heading
+    frame of ``then``; yaw rad counter-clockwise), for :class:`Observation`'s ``motion``.
+
+    None when no time passed (the analysis took none: the difference would be the telemetry's
+    noise alone) or the vehicle does not report a finite position or yaw.
+    """
+    if now.t_s - then.t_s < 1e-3:
+        return None
+    d = np.asarray(now.position_in_world, float)[:2] - np.asarray(then.position_in_world, float)[:2]
+    dyaw = wrap_angle(float(now.yaw) - float(then.yaw))
+    if not (np.isfinite(d).all() and math.isfinite(dyaw)):
+        return None
+    c, s = math.cos(then.yaw), math.sin(then.yaw)
+    return (float(c * d[0] + s * d[1]), float(-s * d[0] + c * d[1]), float(dyaw))
 
 
 def _camera_yaw_pos(frame_or_photo: Frame | Photo) -> tuple[NDArray[np.float64], float]:
@@ -471,6 +488,7 @@ async def run_flight(
     t_takeoff = float("nan")
     t_end = float("nan")
     error: str | None = None
+    battery_end = float("nan")  # at the last analysed frame
     params: MissionParams | None = None
 
     def on_photo(photo: Photo) -> None:
@@ -625,9 +643,11 @@ async def run_flight(
                 await veh.sleep(cfg.analysis_latency_s)  # the tablet's analysis time (paper §4.2)
             markers_uv = detector(frame)
             tel = frame.telemetry
+            now = await veh.telemetry()
             wind = float(np.linalg.norm(np.asarray(tel.wind_in_world, float)[:2]))
             obs = Observation(
-                t_s=(await veh.telemetry()).t_s,
+                t_s=now.t_s,
+                motion=odometry_since(tel, now),
                 markers_uv=markers_uv,
                 intrinsics=frame.intrinsics,
                 height_m=float(tel.height_agl_m),
@@ -637,6 +657,7 @@ async def run_flight(
                 wind_m_s=wind,
                 abort=bool(abort()) if abort is not None else False,
             )
+            battery_end = obs.battery_frac
             if obs.t_s - t_takeoff > cfg.max_duration_s:
                 obs = replace(obs, abort=True)
             state, cmds = step(state, obs, params)
@@ -664,6 +685,7 @@ async def run_flight(
                 wind_m_s=wind,
                 heading_total=state.heading_total,
                 level=state.level,
+                motion=obs.motion,  # odometry over the analysis time (latency compensation)
             )
             for cmd in cmds:
                 flog.write("command", obs.t_s, command=type(cmd).__name__, **_fields(cmd))
@@ -733,6 +755,7 @@ async def run_flight(
             time.monotonic() - wall0,
             error,
         )
+        summary["battery_end"] = battery_end if math.isfinite(battery_end) else None
         flog.write("event", t_end, message="summary", **summary)
         flog.close()
         if own_vehicle:

@@ -474,6 +474,7 @@ def estimate_trajectory(
     *,
     target_distance_m: float | None = None,
     params: GuidanceParams | None = None,
+    motion: tuple[float, float, float] | None = None,
 ) -> TrajectoryEstimate | EstimationFailure:
     """Heading error and distance to the marker trajectory from one frame (metric estimator).
 
@@ -486,6 +487,11 @@ def estimate_trajectory(
     target_distance_m : float, optional
         The distance to hold (recorded at the start pose); gives ``distance_error_m``.
     params : GuidanceParams, optional
+    motion : (forward m, left m, yaw rad), optional
+        How the camera moved since the image was taken (the vehicle's own odometry, in the
+        image's heading frame; yaw counter-clockwise): the estimate is then of the pose after
+        that motion, not of the pose in the image. An analysis that takes seconds (the paper's
+        tablet, ~3 s) otherwise corrects where the drone was, not where it is.
 
     Returns
     -------
@@ -511,7 +517,7 @@ def estimate_trajectory(
     uv = _as_uv(markers_uv)
     if len(uv) < 2:
         return EstimationFailure(reason=f"{len(uv)} marker(s) visible, need at least 2")
-    p = ground_points(uv, geometry)
+    p = _moved(ground_points(uv, geometry), motion)
     ok = np.isfinite(p).all(axis=1) & (np.linalg.norm(p, axis=1) <= params.max_range_m)
     candidates = [int(i) for i in np.flatnonzero(ok)]
     if len(candidates) < 2:
@@ -548,7 +554,7 @@ def estimate_trajectory(
                 chosen, rejected = best, (best_k,)
     if isinstance(chosen, EstimationFailure):
         return chosen
-    h_sigma, d_sigma = _propagate(uv, chosen, geometry, params)
+    h_sigma, d_sigma = _propagate(uv, chosen, geometry, params, motion)
     # an unexplained fit residual adds to the uncertainty
     if chosen.model == "circle" and len(chosen.used) > 3:
         d_sigma = math.hypot(d_sigma, chosen.residual)
@@ -573,8 +579,25 @@ def estimate_trajectory(
     )
 
 
+def _moved(
+    p: NDArray[np.float64], motion: tuple[float, float, float] | None
+) -> NDArray[np.float64]:
+    """Ground points of the heading frame seen from the pose after ``motion`` (see
+    :func:`estimate_trajectory`): shifted by the displacement, then turned by minus the yaw."""
+    if motion is None:
+        return p
+    dx, dy, dyaw = motion
+    c, s = math.cos(dyaw), math.sin(dyaw)
+    q = p - np.array([dx, dy])
+    return np.c_[c * q[:, 0] + s * q[:, 1], -s * q[:, 0] + c * q[:, 1]]
+
+
 def _propagate(
-    uv: NDArray[np.float64], local: _Local, geometry: ViewGeometry, params: GuidanceParams
+    uv: NDArray[np.float64],
+    local: _Local,
+    geometry: ViewGeometry,
+    params: GuidanceParams,
+    motion: tuple[float, float, float] | None = None,
 ) -> tuple[float, float]:
     """One-sigma heading and distance uncertainty from pixel noise, by finite differences."""
     used = list(local.used)
@@ -586,7 +609,7 @@ def _propagate(
         for c in range(2):
             q = base_uv.copy()
             q[r, c] += s
-            pts = ground_points(q, geometry)
+            pts = _moved(ground_points(q, geometry), motion)
             trial = _local_model(pts, list(range(len(used))), params)
             if isinstance(trial, _Local) and trial.model == local.model:
                 var_h += _wrap(trial.heading_error - local.heading_error) ** 2

@@ -162,12 +162,15 @@ class RadiusLimits:
     """Expected marker radius bounds (px) as a function of the image row ``v``.
 
     ``v_px`` increasing rows; ``min_radius_px``/``max_radius_px`` the bounds there (0, 0 where no
-    ground is visible). Between rows the bounds are linearly interpolated.
+    ground is visible). Between rows the bounds are linearly interpolated. ``expected_px``, when
+    given, is the (smallest, largest) radius the geometry predicts per row before the bounds'
+    tolerance: a candidate that size is judged round with its edge noise allowed for.
     """
 
     v_px: tuple[float, ...]
     min_radius_px: tuple[float, ...]
     max_radius_px: tuple[float, ...]
+    expected_px: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.v_px)
@@ -187,6 +190,16 @@ class RadiusLimits:
             np.interp(vv, self.v_px, self.min_radius_px),
             np.interp(vv, self.v_px, self.max_radius_px),
         )
+
+    def sized_as_ball(self, v: ArrayLike, r: ArrayLike, slack: float = 0.15) -> NDArray[np.bool_]:
+        """Whether radius ``r`` at row ``v`` is within ``slack`` of the predicted range."""
+        vv = np.asarray(v, dtype=float)
+        rr = np.asarray(r, dtype=float)
+        if self.expected_px is None:
+            return np.zeros(np.broadcast(vv, rr).shape, dtype=bool)
+        lo = np.interp(vv, self.v_px, self.expected_px[0])
+        hi = np.interp(vv, self.v_px, self.expected_px[1])
+        return (lo > 0) & (rr >= (1.0 - slack) * lo) & (rr <= (1.0 + slack) * hi)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -808,15 +821,16 @@ def radius_limits_from_geometry(
         r_minor = f * np.tan(ang) / np.maximum(cos_off, 1e-6)
         r_major = r_minor / np.maximum(cos_off, 1e-6)
         sink[:] = r_major if sink is hi_all else r_minor
-    lo = np.nan_to_num(lo_all.reshape(n_rows, 3), nan=np.inf).min(axis=1) * (1.0 - tolerance)
-    hi = np.nan_to_num(hi_all.reshape(n_rows, 3), nan=-np.inf).max(axis=1) * (1.0 + tolerance)
-    none = ~np.isfinite(lo) | ~np.isfinite(hi)
-    lo[none] = 0.0
-    hi[none] = 0.0
+    e_lo = np.nan_to_num(lo_all.reshape(n_rows, 3), nan=np.inf).min(axis=1)
+    e_hi = np.nan_to_num(hi_all.reshape(n_rows, 3), nan=-np.inf).max(axis=1)
+    none = ~np.isfinite(e_lo) | ~np.isfinite(e_hi)
+    e_lo[none] = 0.0
+    e_hi[none] = 0.0
     return RadiusLimits(
         v_px=tuple(float(r) for r in rows),
-        min_radius_px=tuple(float(x) for x in lo),
-        max_radius_px=tuple(float(x) for x in hi),
+        min_radius_px=tuple(float(x) for x in e_lo * (1.0 - tolerance)),
+        max_radius_px=tuple(float(x) for x in e_hi * (1.0 + tolerance)),
+        expected_px=(tuple(float(x) for x in e_lo), tuple(float(x) for x in e_hi)),
     )
 
 
@@ -1351,6 +1365,20 @@ def _refine(
     rms = np.minimum(rms, rms_h)
     n_inl = np.maximum(n_inl, n_inl_h)
     small = np.minimum(1.0, (_CIRC_SLACK_R / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px, then r^-6
+    circ_floor = p.min_circularity - _CIRC_SLACK * small
+    if p.radius_limits is not None:
+        # The p10/p90 edge-radius ratio of a true circle whose edge points scatter by the fit's
+        # rms is ~(r - 1.28 rms) / (r + 1.28 rms): a noisy video frame's 8 px ball (rms ~0.7 px)
+        # reads ~0.8 however round it is, and was dropped (orange balls on dry grass, 640x480:
+        # recall 0.88). A candidate the size the geometry predicts for its row is allowed that
+        # scatter (same-coloured blobs of any size are not: they read 0.78-0.83 too); squares
+        # still fail the rms ceiling and the 4th harmonic.
+        noise = 1.28 * np.minimum(rms, p.max_fit_rms_px + 0.02 * fr + _RMS_SLACK_PX * small)
+        noisy = p.min_circularity * (fr - noise) / np.maximum(fr + noise, 1e-9)
+        # never below the floor of the smallest balls (far blobs of 3-4 px read ~0.62)
+        noisy = np.maximum(noisy, p.min_circularity - _CIRC_SLACK)
+        sized = p.radius_limits.sized_as_ball(fv, fr)
+        circ_floor = np.where(sized, np.minimum(circ_floor, noisy), circ_floor)
     visible = n_inside / n_rays
     inlier_frac = n_inl / np.maximum(n_valid, 1)
     valid_frac = n_valid / np.maximum(n_inside, 1)
@@ -1362,7 +1390,7 @@ def _refine(
         & (valid_frac >= 0.7)
         & (inlier_frac >= p.min_inlier_fraction)
         & (rms <= p.max_fit_rms_px + 0.02 * fr + _RMS_SLACK_PX * small)
-        & (circ >= p.min_circularity - _CIRC_SLACK * small)
+        & (circ >= circ_floor)
         & (a4 <= _SQUARE_A4_REL * fr + _SQUARE_A4_PX * small)
         & _radius_ok(p, fv, fr)
         & (np.hypot(fu - cu, fv - cv) <= 0.5 * rr + 1.0)

@@ -257,9 +257,22 @@ class MissionParams:
     shift_learn_shots: int = 5  # shifts before their achieved heading step is trusted
     max_shift_scale: float = 2.0
     max_corrections: int = 6  # per shot and phase, then accept and go on
+    # estimate the pose at the decision, not at the frame: the markers moved by the vehicle's
+    # odometry over the analysis time (Observation.motion; see the module doc)
+    latency_compensation: bool = True
+    # the noise of that odometry (a difference of two telemetry readings: the simulator's 2 cm
+    # and 0.1 deg per reading); a motion within two of these is taken as none and a larger one
+    # shrunk by 1 - (2 sigma / m)^2: in calm air the drone moves less than the readings' noise
+    # over 3 s, and compensating added it (alpha after a shift scattered 1.6 deg, not 1.0)
+    odometry_sigma_m: float = 0.03
+    odometry_sigma_yaw: float = math.radians(0.15)
     # an alpha beyond this is analysed once more before it is corrected (0 = never)
     paper_confirm: float = math.radians(8.0)
     paper_sigma_band: float = 2.0  # alpha is corrected beyond this many of its sigmas too
+    # ... and beyond this many times the scatter corrections leave (0 = off): a yaw cannot
+    # put alpha closer to zero than the drone wanders between a frame and the next
+    paper_scatter_band: float = 1.5
+    scatter_rate: float = 0.2  # weight of one correction in that scatter's exponential mean
     # camera
     min_photo_interval_s: float = 2.0  # Phantom 4 12 MP stills
     exposure_s: float = 1.0 / 500.0
@@ -312,6 +325,8 @@ class MissionParams:
             raise ValueError(f"levels must be in 1..10, got {self.levels}")
         if self.layer_step_m is not None and not self.layer_step_m > 0:
             raise ValueError(f"layer_step_m must be > 0 m, got {self.layer_step_m}")
+        if not 0 < self.scatter_rate <= 1:
+            raise ValueError(f"scatter_rate must be in (0, 1], got {self.scatter_rate}")
         if not 0 <= self.vertical_overlap < 1:
             raise ValueError(f"vertical_overlap must be in [0, 1), got {self.vertical_overlap}")
         for name in (
@@ -321,6 +336,9 @@ class MissionParams:
             "interval_margin",
             "paper_confirm",
             "paper_sigma_band",
+            "paper_scatter_band",
+            "odometry_sigma_m",
+            "odometry_sigma_yaw",
         ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -392,6 +410,9 @@ class Observation:
     battery_frac: float = 1.0
     wind_m_s: float = 0.0
     abort: bool = False
+    # how the vehicle moved between the frame and t_s by its own odometry (metres forward and
+    # left in the frame's heading frame, yaw rad counter-clockwise); None = unknown or nil
+    motion: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -429,6 +450,12 @@ class MissionState:
     after_shift: bool = False
     confirming: bool = False  # the paper loop is looking again at an implausible alpha
     alpha_at_shot: float = float("nan")
+    # mean square of what a correction leaves unexplained: alpha after it minus the alpha the
+    # fitted response predicted (rad^2; exponential mean, NaN before the first correction)
+    correction_scatter_sq: float = float("nan")
+    distance_scatter_sq: float = float("nan")  # the same for dy_T after a distance move (px^2)
+    distance_pending: bool = False  # a distance move is commanded now
+    distance_prev: bool = False  # ... was commanded at the previous step
     shift_alpha: float = float("nan")  # mean rise of alpha over one lateral shift
     # the move to the next viewpoint turns shift_yaw_scale x L / R_local (CCW), R_local the
     # camera path's radius in that frame's estimate; the scale is learnt
@@ -488,6 +515,22 @@ def _geometry(obs: Observation, params: MissionParams) -> ViewGeometry | Estimat
         return EstimationFailure(reason=f"camera geometry unusable: {exc}")
 
 
+def _odometry(obs: Observation, params: MissionParams) -> tuple[float, float, float] | None:
+    """The motion to move this frame's estimate by: the vehicle's odometry, each part (the
+    displacement, the yaw) of size m shrunk by max(0, 1 - (2 sigma / m)^2) against its noise
+    sigma (None: no compensation)."""
+    if not params.latency_compensation or obs.motion is None:
+        return None
+    dx, dy, dyaw = obs.motion
+
+    def shrink(m2: float, sigma: float) -> float:
+        return max(0.0, 1.0 - 4.0 * sigma**2 / m2) if m2 > 0 else 0.0
+
+    k = shrink(dx * dx + dy * dy, params.odometry_sigma_m)
+    ky = shrink(dyaw * dyaw, params.odometry_sigma_yaw)
+    return (k * dx, k * dy, ky * dyaw)
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -530,6 +573,8 @@ def step(
         alpha_prev=state.alpha_pending,
         predicted_pending=float("nan"),
         alpha_pending=float("nan"),
+        distance_prev=state.distance_pending,
+        distance_pending=False,
     )
 
     if obs.abort:
@@ -573,7 +618,11 @@ def step(
         return _lost(s, obs, params, geom.reason)
     target = s.target_distance_m if math.isfinite(s.target_distance_m) else None
     est = estimate_trajectory(
-        obs.markers_uv, geom, target_distance_m=target, params=params.guidance
+        obs.markers_uv,
+        geom,
+        target_distance_m=target,
+        params=params.guidance,
+        motion=_odometry(obs, params),
     )
     alpha = estimate_alpha(obs.markers_uv, obs.intrinsics)
     yt = estimate_yt(obs.markers_uv, obs.intrinsics)
@@ -933,6 +982,14 @@ def _paper(
         # holds an estimate glitch on one side (one such pair had pushed the fit to its bound)
         d_alpha = s.alpha_prev - alpha
         u = s.predicted_prev
+        # what the correction left unexplained, for the band below (all pairs: a glitch is
+        # scatter too, clipped to 3 x the mean so far so one cannot swamp it)
+        left = (d_alpha - u * response / gain) ** 2
+        old = s.correction_scatter_sq
+        if math.isfinite(old):
+            left = min(left, 9.0 * old)
+            left = (1.0 - params.scatter_rate) * old + params.scatter_rate * left
+        s = replace(s, correction_scatter_sq=left)
         if abs(d_alpha - u) <= max(abs(u), math.radians(2.0)):
             s = replace(
                 s, yaw_fit_num=s.yaw_fit_num + u * d_alpha, yaw_fit_den=s.yaw_fit_den + u**2
@@ -945,6 +1002,11 @@ def _paper(
     est = s.estimate
     sigma = est.heading_sigma * gain if isinstance(est, TrajectoryEstimate) else 0.0
     band = max(params.alpha_min, params.paper_sigma_band * sigma)
+    if math.isfinite(s.correction_scatter_sq):
+        # a correction leaves alpha within about its scatter of zero (the position hold's
+        # wander over a frame period; measured ~1 deg in calm air, ~3.5 deg in 6 m/s gusts):
+        # correcting an alpha inside that chases noise at another analysis each
+        band = max(band, params.paper_scatter_band * math.sqrt(s.correction_scatter_sq))
     confirm = (
         s.phase == "attitude"
         and params.paper_confirm > 0
@@ -982,10 +1044,21 @@ def _paper(
                 decision=f"attitude: alpha {math.degrees(alpha):+.1f} deg -> yaw {math.degrees(psi):+.1f} deg",
             )
             return s, [stick]
-    s = replace(s, phase="distance", phase_corrections=0)
+    if s.phase == "attitude":
+        s = replace(s, phase="distance", phase_corrections=0)
     # distance analysis on the same frame (paper §3.1.2)
     dy = s.y_t - s.y_t0
     limit = params.dy_min_frac * obs.intrinsics.height_px
+    if s.distance_prev and math.isfinite(dy):
+        # the frame after a distance move, which aimed dy_T at zero: what it left
+        left = dy**2
+        old = s.distance_scatter_sq
+        if math.isfinite(old):
+            left = min(left, 9.0 * old)
+            left = (1.0 - params.scatter_rate) * old + params.scatter_rate * left
+        s = replace(s, distance_scatter_sq=left)
+    if math.isfinite(s.distance_scatter_sq):
+        limit = max(limit, params.paper_scatter_band * math.sqrt(s.distance_scatter_sq))
     if abs(dy) > limit and s.phase_corrections < params.max_corrections:
         move = -s.k_s_m_per_px * dy  # row grows downwards: a lower P_T is nearer -> back off
         stick = Stick(
@@ -995,6 +1068,7 @@ def _paper(
             s,
             corrections=s.corrections + 1,
             phase_corrections=s.phase_corrections + 1,
+            distance_pending=True,
             decision=f"distance: dy_T {dy:+.1f} px -> move {move:+.2f} m",
         )
         return s, [stick]
