@@ -100,7 +100,8 @@ def cover_table() -> list[tuple[Any, ...]]:
 # An L9 orthogonal array over wind x sun (every pair of their levels once), with the layout
 # and marker count on the array's other two columns (three levels folded onto two) and the
 # colour alternating: nine scenes, both controllers, the paper loop with the tablet's 3 s
-# analysis at 96 shots so that its loop-time floor applies to every row.
+# analysis at 96 shots so that its loop-time floor applies to every row in light air (the six
+# at 0 and 3 m/s; the three gusty ones must do their round and land).
 L9 = [
     (0, 0, 0, 0),
     (0, 1, 1, 1),
@@ -248,7 +249,9 @@ def main() -> int:
             f"{name}.rounds_from_markers: {s.get('rounds_from_markers') or float('nan'):.3f} rounds"
         )
         print(f"{name}.duration_s: {s['duration_s']:.1f} s")
-        print(f"{name}.battery_end: {100 * (s.get('battery_end') or float('nan')):.0f} %")
+        print(
+            f"{name}.battery_last_frame: {100 * (s.get('battery_last_frame') or float('nan')):.0f} %"
+        )
         print(f"{name}.wall_s: {wall:.1f} s")
         print(f"{name}.floors: {'met' if not fails else 'NOT met: ' + '; '.join(fails)}")
         sys.stdout.flush()

@@ -300,3 +300,6 @@ def test_odometry_since_is_in_the_frame_heading_frame():
     # no analysis time (the telemetry's noise alone), or no position: no motion
     assert odometry_since(tel(2.0, 0, 0, 0.0), tel(2.0, 0.1, 0, 0.0)) is None
     assert odometry_since(tel(2.0, 0, 0, 0.0), tel(5.0, math.nan, 0, 0.0)) is None
+    # a jump faster than the vehicle flies is its estimator resetting, not a motion
+    assert odometry_since(tel(2.0, 0, 0, 0.0), tel(5.0, 40.0, 0, 0.0), 4.0) is None
+    assert odometry_since(tel(2.0, 0, 0, 0.0), tel(5.0, 4.0, 0, 0.0), 4.0) is not None

@@ -13,6 +13,7 @@ from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import transform_points, world_from_camera
 from orbitscan.core.guidance import (
     EstimationFailure,
+    GuidanceParams,
     ViewGeometry,
     distance_gain_m_per_px,
     estimate_alpha,
@@ -134,6 +135,28 @@ def test_metric_estimate_rejects_one_false_marker():
         assert est.rejected == ((len(uv),) if on_hull else ())
         assert est.distance_m == pytest.approx(clean.distance_m, abs=0.02)
         assert est.heading_error == pytest.approx(clean.heading_error, abs=math.radians(0.5))
+
+
+def test_leave_one_out_keeps_a_ball_the_fit_without_it_encloses():
+    # a simulated frame of the 8-ball ellipse (2.5 x 1.9 m) with the near-left ball missed by
+    # the detector: the fit without the nearest ball (right of the axis) is smoother, but
+    # bulges past it towards the camera (distance 2.00 m; the true crossing is 2.47 m away)
+    uv = np.array(
+        [
+            [387.75, 234.95],
+            [206.27, 239.17],
+            [471.04, 284.96],
+            [152.08, 291.15],
+            [466.89, 368.25],
+            [344.54, 407.73],
+        ]
+    )
+    g = geom()
+    kept = estimate_trajectory(uv, g)
+    assert kept and kept.rejected == ()
+    assert kept.distance_m == pytest.approx(2.47, abs=0.1)
+    dropped = estimate_trajectory(uv, g, params=GuidanceParams(keep_inside=False))
+    assert dropped and dropped.rejected == (5,) and dropped.distance_m < 2.1
 
 
 def test_metric_estimate_failures():

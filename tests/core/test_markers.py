@@ -422,6 +422,13 @@ def test_detection_uses_row_radius_limits() -> None:
         False,
     ]
     assert not fits.sized_as_ball(300.0, 15.0)
+    with pytest.raises(ValueError, match="expected_px"):
+        RadiusLimits(
+            v_px=(0.0, 599.0),
+            min_radius_px=(5.0, 10.0),
+            max_radius_px=(15.0, 30.0),
+            expected_px=((10.0, 20.0), (9.0, 20.0)),
+        )
 
 
 def _all_colours() -> np.ndarray:

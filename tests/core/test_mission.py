@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -337,17 +338,29 @@ def test_paper_does_not_correct_inside_an_uncertain_estimate():
 
 
 def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
-    # a correction that left alpha 4 deg off what it predicted (gusts moved the drone): the
-    # next alpha of 3 deg is inside 1.5 x that scatter and is not corrected; the same alpha
-    # with the scatter band off is (the paper's 2 deg band)
+    # earlier corrections in gusts left 3 deg rms; this one should have taken alpha from 6 deg
+    # to 0 and left it at 4 deg: the 4 deg alpha, inside 1.5 x the scatter, is photographed;
+    # with the scatter band off it is corrected (the paper's 2 deg band)
     p = params(controller="paper", shots_per_round=200, paper_confirm=0.0)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     g = s.alpha_gain
-    o = obs_at(-math.pi / 2, dyaw=-math.radians(3.0) / g, t=5.0)
-    corrected = replace(s, predicted_pending=math.radians(1.0), alpha_pending=math.radians(-3.0))
+    o = obs_at(-math.pi / 2, dyaw=-math.radians(4.0) / g, t=5.0)
+    corrected = replace(
+        s,
+        predicted_pending=math.radians(6.0),
+        alpha_pending=math.radians(6.0),
+        correction_scatter_sq=math.radians(3.0) ** 2,
+    )
     s1, cmds = step(corrected, o, p)
-    assert abs(s1.alpha) > p.alpha_min and s1.corrections == 0 and isinstance(cmds[0], Capture)
-    assert math.degrees(math.sqrt(s1.correction_scatter_sq)) > 2.0
+    assert math.degrees(s1.alpha) == pytest.approx(4.0, abs=0.7)
+    assert s1.corrections == 0 and isinstance(cmds[0], Capture)
+    want = (1 - p.scatter_rate) * math.radians(3.0) ** 2 + p.scatter_rate * s1.alpha**2
+    prior = (p.alpha_min / p.paper_scatter_band) ** 2
+    forget = 0.25 * p.scatter_rate  # the shot then forgets a little of it
+    assert s1.correction_scatter_sq == pytest.approx((1 - forget) * want + forget * prior, rel=0.01)
+    # one such sample from the prior alone does not widen the band past 4 deg
+    s0, cmds0 = step(replace(corrected, correction_scatter_sq=float("nan")), o, p)
+    assert s0.corrections == 1 and isinstance(cmds0[0], Stick)
     plain = replace(p, paper_scatter_band=0.0)
     s2, cmds2 = step(corrected, o, plain)
     assert s2.corrections == 1 and isinstance(cmds2[0], Stick)
@@ -357,7 +370,37 @@ def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
         obs_at(-math.pi / 2, t=5.0),
         p,
     )
-    assert math.degrees(math.sqrt(s3.correction_scatter_sq)) < 0.5
+    assert math.sqrt(s3.correction_scatter_sq) < p.alpha_min / p.paper_scatter_band
+    # an alpha beyond paper_confirm after a correction is a glitch, not a sample, and however
+    # wide the scatter the band stays within paper_confirm
+    q = params(controller="paper", shots_per_round=200)
+    t, _ = step(initial_state(), obs_at(-math.pi / 2), q)
+    glitch = replace(t, predicted_pending=math.radians(1.0), alpha_pending=math.radians(1.0))
+    t1, cmds_t = step(glitch, obs_at(-math.pi / 2, dyaw=-math.radians(12.0) / g, t=5.0), q)
+    assert not math.isfinite(t1.correction_scatter_sq) and cmds_t == [Hover()]
+    wide = replace(t, correction_scatter_sq=math.radians(30.0) ** 2, confirming=True)
+    t2, cmds2 = step(wide, obs_at(-math.pi / 2, dyaw=-math.radians(9.0) / g, t=5.0), q)
+    assert t2.corrections == 1 and isinstance(cmds2[0], Stick)
+
+
+def test_paper_max_corrections_per_phase():
+    # a drone that never turns: six yaw corrections, then the distance phase; one that never
+    # moves: six distance moves, then the photo
+    p = params(controller="paper", shots_per_round=200, paper_confirm=0.0, paper_scatter_band=0.0)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    off = obs_at(-math.pi / 2, dyaw=-math.radians(5.0), t=5.0)
+    yaws = 0
+    for k in range(p.max_corrections + 1):
+        s, cmds = step(s, replace(off, t_s=5.0 + k), p)
+        yaws += isinstance(cmds[0], Stick) and cmds[0].yaw != 0
+    assert yaws == p.max_corrections and s.images == 2
+    d, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    far = obs_at(-math.pi / 2, radius=5.2, t=5.0)
+    moves = 0
+    for k in range(p.max_corrections + 1):
+        d, cmds = step(d, replace(far, t_s=5.0 + k), p)
+        moves += isinstance(cmds[0], Stick) and cmds[0].pitch != 0 and cmds[0].roll == 0
+    assert moves == p.max_corrections and d.images == 2
 
 
 def test_paper_distance_band_widens_with_what_moves_leave():
@@ -366,11 +409,21 @@ def test_paper_distance_band_widens_with_what_moves_leave():
     # 0.4 m too far: the distance analysis moves forward
     s1, cmds = step(s, obs_at(-math.pi / 2, radius=4.9, t=5.0), p)
     assert "distance" in s1.decision and s1.distance_pending and isinstance(cmds[0], Stick)
-    # the move left dy_T where it was (the drone drifted back): that is the scatter, and the
-    # same offset inside 1.5 x it is then accepted and photographed
-    s2, cmds2 = step(s1, obs_at(-math.pi / 2, radius=4.9, t=10.0), p)
-    assert s2.distance_scatter_sq == pytest.approx((s1.y_t - s1.y_t0) ** 2, rel=0.05)
-    assert isinstance(cmds2[0], Capture) and s2.corrections == 1
+    # every move leaves dy_T where it was (the drone drifts back): that is the scatter, which
+    # grows with each until the offset is inside 1.5 x it and is photographed, before
+    # max_corrections; the band never passes twice the paper's 5 %
+    seen = [s1.distance_scatter_sq]
+    d = s1
+    for k in range(p.max_corrections):
+        d, cmds = step(d, obs_at(-math.pi / 2, radius=4.9, t=10.0 + k), p)
+        seen.append(d.distance_scatter_sq)
+        if isinstance(cmds[0], Capture):
+            break
+    assert isinstance(cmds[0], Capture) and 1 < d.corrections < p.max_corrections
+    growing = seen[1:-1]  # the first is before any move was judged, the last the photo's
+    assert growing and all(b > a for a, b in itertools.pairwise(growing))
+    limit = p.dy_min_frac * K.height_px
+    assert abs(s1.y_t - s1.y_t0) < 2 * limit
 
 
 def test_paper_target_alpha_inside_the_band():

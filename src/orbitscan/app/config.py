@@ -55,7 +55,10 @@ class MissionModel(_Model):
     paper_confirm_deg: float = Field(8.0, ge=0, le=90)  # paper: look again above this alpha
     paper_sigma_band: float = Field(2.0, ge=0, le=10)  # paper: no correction within k sigma
     paper_scatter_band: float = Field(1.5, ge=0, le=10)  # paper: ... nor within k x scatter
+    paper_scatter_rate: float = Field(0.2, gt=0, le=1)  # weight of one sample of that scatter
     latency_compensation: bool = True  # estimate the pose after the analysis time (odometry)
+    odometry_sigma_m: float = Field(0.03, ge=0, le=5)  # noise of that odometry (two readings)
+    odometry_sigma_yaw_deg: float = Field(0.15, ge=0, le=10)
     blur_max_px: float = Field(0.5, gt=0, le=10)
     interval_margin: float = Field(0.03, ge=0, le=2)
     loop_gain: float = Field(0.25, gt=0, le=1)
@@ -151,7 +154,10 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "paper_confirm": rad(m.paper_confirm_deg),
         "paper_sigma_band": m.paper_sigma_band,
         "paper_scatter_band": m.paper_scatter_band,
+        "scatter_rate": m.paper_scatter_rate,
         "latency_compensation": m.latency_compensation,
+        "odometry_sigma_m": m.odometry_sigma_m,
+        "odometry_sigma_yaw": rad(m.odometry_sigma_yaw_deg),
         "blur_max_px": m.blur_max_px,
         "interval_margin": m.interval_margin,
         "loop_gain": m.loop_gain,

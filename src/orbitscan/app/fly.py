@@ -231,18 +231,24 @@ def _truth_detector(frame: Frame) -> NDArray[np.float64]:
     return uv[vis] if len(vis) == len(uv) else uv
 
 
-def odometry_since(then: Telemetry, now: Telemetry) -> tuple[float, float, float] | None:
+def odometry_since(
+    then: Telemetry, now: Telemetry, max_speed_m_s: float = 10.0
+) -> tuple[float, float, float] | None:
     """The vehicle's own motion from ``then`` to ``now`` (m forward, m left in the heading
     frame of ``then``; yaw rad counter-clockwise), for :class:`Observation`'s ``motion``.
 
     None when no time passed (the analysis took none: the difference would be the telemetry's
-    noise alone) or the vehicle does not report a finite position or yaw.
+    noise alone), when the vehicle does not report a finite position or yaw, or when the
+    position moved faster than ``max_speed_m_s`` (a reset of its estimator, not a motion).
     """
-    if now.t_s - then.t_s < 1e-3:
+    dt = now.t_s - then.t_s
+    if dt < 1e-3:
         return None
     d = np.asarray(now.position_in_world, float)[:2] - np.asarray(then.position_in_world, float)[:2]
     dyaw = wrap_angle(float(now.yaw) - float(then.yaw))
     if not (np.isfinite(d).all() and math.isfinite(dyaw)):
+        return None
+    if float(np.hypot(*d)) > max_speed_m_s * dt + 0.1:
         return None
     c, s = math.cos(then.yaw), math.sin(then.yaw)
     return (float(c * d[0] + s * d[1]), float(-s * d[0] + c * d[1]), float(dyaw))
@@ -488,7 +494,7 @@ async def run_flight(
     t_takeoff = float("nan")
     t_end = float("nan")
     error: str | None = None
-    battery_end = float("nan")  # at the last analysed frame
+    battery_last = float("nan")  # at the last analysed frame
     params: MissionParams | None = None
 
     def on_photo(photo: Photo) -> None:
@@ -645,19 +651,22 @@ async def run_flight(
             tel = frame.telemetry
             now = await veh.telemetry()
             wind = float(np.linalg.norm(np.asarray(tel.wind_in_world, float)[:2]))
+            motion = odometry_since(tel, now, 2.0 * params.max_speed_m_s)
+            # the compass at the decision when the estimate is moved there, else at the frame
+            at_decision = motion is not None and params.latency_compensation
             obs = Observation(
                 t_s=now.t_s,
-                motion=odometry_since(tel, now),
+                motion=motion,
                 markers_uv=markers_uv,
                 intrinsics=frame.intrinsics,
                 height_m=float(tel.height_agl_m),
                 gimbal_pitch=float(tel.gimbal_pitch),
-                yaw=float(tel.yaw),
+                yaw=float(now.yaw if at_decision else tel.yaw),
                 battery_frac=float(tel.battery_frac),
                 wind_m_s=wind,
                 abort=bool(abort()) if abort is not None else False,
             )
-            battery_end = obs.battery_frac
+            battery_last = obs.battery_frac
             if obs.t_s - t_takeoff > cfg.max_duration_s:
                 obs = replace(obs, abort=True)
             state, cmds = step(state, obs, params)
@@ -755,7 +764,7 @@ async def run_flight(
             time.monotonic() - wall0,
             error,
         )
-        summary["battery_end"] = battery_end if math.isfinite(battery_end) else None
+        summary["battery_last_frame"] = battery_last if math.isfinite(battery_last) else None
         flog.write("event", t_end, message="summary", **summary)
         flog.close()
         if own_vehicle:

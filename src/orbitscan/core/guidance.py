@@ -97,6 +97,8 @@ class GuidanceParams:
     max_range_m: float = 60.0  # ground points farther than this are not markers of ours
     min_radius_m: float = 0.5  # a fitted trajectory curvature radius below this is rejected
     anchor_near_pair: bool = True  # local arc through the two balls straddling the axis
+    # leave-one-out never drops a ball the fit without it would enclose (see _inside)
+    keep_inside: bool = True
 
     def __post_init__(self) -> None:
         if not self.pixel_sigma_px > 0:
@@ -543,6 +545,7 @@ def estimate_trajectory(
                 and trial.model == "circle"
                 and len(trial.used) >= 4
                 and (best is None or trial.residual < best.residual)
+                and not (params.keep_inside and _inside(p[k], trial, tol))
             ):
                 best, best_k = trial, k
         if best is not None and best.residual <= tol:
@@ -590,6 +593,21 @@ def _moved(
     c, s = math.cos(dyaw), math.sin(dyaw)
     q = p - np.array([dx, dy])
     return np.c_[c * q[:, 0] + s * q[:, 1], -s * q[:, 0] + c * q[:, 1]]
+
+
+def _inside(q: NDArray[np.float64], local: _Local, tol: float) -> bool:
+    """Whether ground point ``q`` lies inside the local circle by more than ``tol`` (m).
+
+    A false marker that bends the near edge lies between the camera and the trajectory, outside
+    its circle; a true ball dropped because a neighbour was missed (the fit without it is
+    smoother) lies inside the trial circle, which then bulges past it towards the camera.
+    """
+    if local.model != "circle" or not local.curvature > 0:
+        return False
+    r = 1.0 / local.curvature
+    he = local.heading_error
+    centre = np.array([local.distance_m + r * math.cos(he), r * math.sin(he)])
+    return bool(np.linalg.norm(q - centre) < r - tol)
 
 
 def _propagate(

@@ -182,6 +182,14 @@ class RadiusLimits:
             lo > hi or lo < 0 for lo, hi in zip(self.min_radius_px, self.max_radius_px, strict=True)
         ):
             raise ValueError("radius bounds must satisfy 0 <= min_radius_px <= max_radius_px")
+        if self.expected_px is not None and (
+            len(self.expected_px) != 2
+            or any(len(e) != n for e in self.expected_px)
+            or any(lo > hi or lo < 0 for lo, hi in zip(*self.expected_px, strict=True))
+        ):
+            raise ValueError(
+                "expected_px must be (smallest, largest) radii per row, 0 <= smallest <= largest"
+            )
 
     def bounds(self, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(min, max) radius in pixels at rows ``v`` (array-like)."""

@@ -46,6 +46,33 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   leaves a large residual (sigma ~3 deg against ~0.3-0.8), those fits read alpha 5-10 deg off
   the better ones, and every correction on them overshot (8-ball ellipse, 96 shots: 11.25 s
   per loop before, 8.41 s with the band; the 200-shot circle is unchanged, 4.91-5.00 s).
+- The bands widen further to ``paper_scatter_band`` (1.5) x the scatter corrections leave:
+  the exponential mean (weight ``scatter_rate``, from a prior of the band's own width over
+  1.5, one sample clipped at 3 x the rms so far) of the square of alpha after a yaw minus the
+  alpha the fitted response predicted, and of dy_T after a distance move (which aims it at
+  zero). A correction cannot put either closer to zero than the drone wanders between two
+  frames; correcting inside that scatter chases noise at another analysis each. In calm air
+  alpha's scatter is ~1 deg and the paper's 2 deg band is unchanged; in 6 m/s gusts it is
+  ~3.5 deg (after latency compensation), and the 12-ball circle at 96 shots went from 146
+  corrections and out of battery at 67 images to a round done with 30-50. The alpha band is
+  at most ``paper_confirm`` (an alpha beyond it is no sample: a glitch, most often), dy_T's
+  at most twice the paper's 5 %; each shot forgets a quarter of a sample's weight of both
+  (towards the prior), since a wide band makes no corrections to measure them by; a new level
+  starts them again (its pixels and gain differ).
+- Latency compensation (``latency_compensation``): the runner passes the vehicle's own
+  odometry from the frame to the decision (``Observation.motion``) and the estimate is moved by
+  it (``guidance.estimate_trajectory(motion=)``), so the loop corrects the pose the drone is in
+  after the 3 s analysis, not the one in the frame. In 6 m/s gusts the drone moved ~0.2 m
+  tangentially (std) during one analysis, ~4.5 deg of heading error in the estimate's terms;
+  compensated, alpha after a shift scattered 3.7 deg instead of 5.4. A motion within two
+  odometry sigmas (``odometry_sigma_m``, ``odometry_sigma_yaw``: a difference of two telemetry
+  readings) is taken as none and a larger one shrunk by 1 - (2 sigma / m)^2: in calm air the
+  drone moves less than the readings' noise over 3 s, and compensating all of it raised the
+  scatter after a shift from 1.0 to 1.6 deg. A position that moved faster than twice
+  ``max_speed_m_s`` is no motion (an estimator reset) and none is applied. Compensation moves
+  the metric estimate and the tangent alpha and y_T read on it (the default); with
+  ``alpha_model="segment"`` the paper loop's alpha and y_T come from the frame's pixels as
+  they are.
 - An alpha beyond ``paper_confirm`` (8 deg) is analysed once more before it is corrected: far
   more than a shift or a correction leaves, it is most often the estimate of a sparse ring
   jumping (on the 8-ball ellipse at 96 shots alpha read +18 and +20 deg between readings of
@@ -78,11 +105,10 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   from the position hold's wander (alpha after a shift scatters by ~1.5 deg, the true heading
   by ~1 deg: the simulated GNSS-like position bias drifts ~7 cm during a loop, 0.9 deg at
   4.5 m); each costs another 3 s analysis.
-- Known limits (``benchmarks/mission.py --l9``, 96 shots, 3 s analysis): in 6 m/s gusts (std
-  2.1 m/s) the drone moves during each analysis, the alpha after a move scatters by several
-  degrees, nearly every loop corrects, and the battery runs out before the round ends (14.8-19.0
-  s per loop on the three gusty scenes; without the latency the same loop completes at 5.6 s
-  per image). On the 8-ball ellipse the estimate alternates between two local fits: 8.41 s.
+- Gusts (``benchmarks/mission.py --l9``, 96 shots, 3 s analysis): in 6 m/s gusts (std 2.1
+  m/s) each stick waits longer for the drone to settle (a shot's shift and turn take ~4.3 s
+  against ~2.5 s in calm air), so even a loop without corrections takes ~7.3 s, beyond the
+  paper's ~6 s; the round is done within one battery (figures in the benchmark).
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
   the vehicle before the loop (app/fly.py ``_measure_shift_lag``, clamped at >= 0). Since the
   simulated brake holds where the drone stops (it used to hold a point it passed while braking
@@ -794,6 +820,9 @@ def _baseline(
         level_start_heading=s.heading_total,
         level_first_heading=float("nan"),
         level_shift_sum=0.0,
+        # what corrections leave is in this level's pixels and alpha gain: start again
+        correction_scatter_sq=float("nan"),
+        distance_scatter_sq=float("nan"),
         phase="orbit" if params.controller == "servo" else "attitude",
         decision=f"baseline: distance {est.distance_m:.2f} m, y_T0 {y_t0:.1f} px",
     )
@@ -932,6 +961,20 @@ def paper_yaw_response(s: MissionState, gain: float | None = None) -> float:
     return g * min(max(s.yaw_fit_num / s.yaw_fit_den, 0.5), 2.5)
 
 
+def _scatter_cap(params: MissionParams) -> float:
+    """Widest alpha band the scatter makes (rad): paper_confirm, at least 4 x alpha_min."""
+    return max(params.paper_confirm, 4.0 * params.alpha_min)
+
+
+def _scatter_mean(old: float, sample: float, prior: float, params: MissionParams) -> float:
+    """Exponential mean of a squared residual (weight ``scatter_rate``), starting from
+    ``prior``; one sample is clipped at 9 x the mean so far (3 x its rms)."""
+    mean = prior if not math.isfinite(old) else old
+    if mean > 0:
+        sample = min(sample, 9.0 * mean)
+    return (1.0 - params.scatter_rate) * mean + params.scatter_rate * sample
+
+
 def _local_alpha_gain(s: MissionState, geom: ViewGeometry, params: MissionParams) -> float:
     """d(alpha)/d(yaw) of this frame's view: the local curvature of the trajectory (an
     ellipse's end turns alpha up to ~1.4 x as fast as its sides), else the start view's."""
@@ -976,20 +1019,32 @@ def _paper(
             scale = (1.0 - w) * s.shift_yaw_scale + w * need
             s = replace(s, shift_yaw_scale=min(max(scale, 0.0), 3.0))
     s = replace(s, after_shift=False)
+    if (
+        math.isfinite(s.predicted_prev)
+        and math.isfinite(alpha)
+        and abs(alpha) <= _scatter_cap(params)
+    ):
+        # the frame after a correction: what it left unexplained (alpha now against the alpha
+        # the fitted response predicted), for the band below; an alpha beyond paper_confirm
+        # is most often an estimate glitch and is looked at again instead
+        left = (s.alpha_prev - alpha - s.predicted_prev * response / gain) ** 2
+        s = replace(
+            s,
+            correction_scatter_sq=_scatter_mean(
+                s.correction_scatter_sq,
+                left,
+                (params.alpha_min / params.paper_scatter_band) ** 2
+                if params.paper_scatter_band > 0
+                else 0.0,
+                params,
+            ),
+        )
     if params.learn_yaw_response and math.isfinite(s.predicted_prev) and math.isfinite(alpha):
         # the frame after a correction: how much alpha the commanded yaw turned, against what
         # the geometry predicted; a pair that disagrees by more than its own size (or 2 deg)
         # holds an estimate glitch on one side (one such pair had pushed the fit to its bound)
         d_alpha = s.alpha_prev - alpha
         u = s.predicted_prev
-        # what the correction left unexplained, for the band below (all pairs: a glitch is
-        # scatter too, clipped to 3 x the mean so far so one cannot swamp it)
-        left = (d_alpha - u * response / gain) ** 2
-        old = s.correction_scatter_sq
-        if math.isfinite(old):
-            left = min(left, 9.0 * old)
-            left = (1.0 - params.scatter_rate) * old + params.scatter_rate * left
-        s = replace(s, correction_scatter_sq=left)
         if abs(d_alpha - u) <= max(abs(u), math.radians(2.0)):
             s = replace(
                 s, yaw_fit_num=s.yaw_fit_num + u * d_alpha, yaw_fit_den=s.yaw_fit_den + u**2
@@ -1005,8 +1060,11 @@ def _paper(
     if math.isfinite(s.correction_scatter_sq):
         # a correction leaves alpha within about its scatter of zero (the position hold's
         # wander over a frame period; measured ~1 deg in calm air, ~3.5 deg in 6 m/s gusts):
-        # correcting an alpha inside that chases noise at another analysis each
-        band = max(band, params.paper_scatter_band * math.sqrt(s.correction_scatter_sq))
+        # correcting an alpha inside that chases noise at another analysis each. Never wider
+        # than paper_confirm (beyond it an alpha is looked at again, then corrected), and an
+        # alpha beyond that is not taken as a sample of the scatter (a glitch, most often)
+        wide = params.paper_scatter_band * math.sqrt(s.correction_scatter_sq)
+        band = max(band, min(wide, _scatter_cap(params)))
     confirm = (
         s.phase == "attitude"
         and params.paper_confirm > 0
@@ -1048,17 +1106,18 @@ def _paper(
         s = replace(s, phase="distance", phase_corrections=0)
     # distance analysis on the same frame (paper §3.1.2)
     dy = s.y_t - s.y_t0
-    limit = params.dy_min_frac * obs.intrinsics.height_px
+    limit0 = params.dy_min_frac * obs.intrinsics.height_px
+    limit = limit0
     if s.distance_prev and math.isfinite(dy):
         # the frame after a distance move, which aimed dy_T at zero: what it left
-        left = dy**2
-        old = s.distance_scatter_sq
-        if math.isfinite(old):
-            left = min(left, 9.0 * old)
-            left = (1.0 - params.scatter_rate) * old + params.scatter_rate * left
-        s = replace(s, distance_scatter_sq=left)
+        prior = (limit / params.paper_scatter_band) ** 2 if params.paper_scatter_band > 0 else 0.0
+        s = replace(
+            s, distance_scatter_sq=_scatter_mean(s.distance_scatter_sq, dy**2, prior, params)
+        )
     if math.isfinite(s.distance_scatter_sq):
-        limit = max(limit, params.paper_scatter_band * math.sqrt(s.distance_scatter_sq))
+        # at most twice the paper's 5 %
+        wide = params.paper_scatter_band * math.sqrt(s.distance_scatter_sq)
+        limit = max(limit, min(wide, 2.0 * limit))
     if abs(dy) > limit and s.phase_corrections < params.max_corrections:
         move = -s.k_s_m_per_px * dy  # row grows downwards: a lower P_T is nearer -> back off
         stick = Stick(
@@ -1073,6 +1132,17 @@ def _paper(
         )
         return s, [stick]
     s = _take_photo(replace(s, phase="attitude", after_shift=True, alpha_at_shot=alpha))
+    # the scatters are measured only when a correction is made, and a wide band makes none:
+    # each shot forgets a little of them (back to the bands' own width), so a band widened by
+    # a gusty spell or a glitch narrows again
+    forget = 0.25 * params.scatter_rate
+    s = replace(
+        s,
+        correction_scatter_sq=(1.0 - forget) * s.correction_scatter_sq
+        + forget * (params.alpha_min / max(params.paper_scatter_band, 1e-9)) ** 2,
+        distance_scatter_sq=(1.0 - forget) * s.distance_scatter_sq
+        + forget * (limit0 / max(params.paper_scatter_band, 1e-9)) ** 2,
+    )
     spacing = _spacing(params, s)
     # Table 1's shift is roll_OPT for L / roll_OPT s; when the vehicle executes less than
     # that (lag, brake, wander of its position hold), the round takes more shots than planned.
