@@ -12,7 +12,13 @@ import numpy as np
 import pytest
 
 from orbitscan.app.config import load_fly_config
-from orbitscan.app.fly import odometry_since, reference_curve, run_flight, trajectory_metrics
+from orbitscan.app.fly import (
+    _travel_during,
+    odometry_since,
+    reference_curve,
+    run_flight,
+    trajectory_metrics,
+)
 from orbitscan.core.camera import find_camera
 from orbitscan.io.flightlog import read_flight_log
 from orbitscan.sim.scene import load_scene
@@ -303,3 +309,30 @@ def test_odometry_since_is_in_the_frame_heading_frame():
     # a jump faster than the vehicle flies is its estimator resetting, not a motion
     assert odometry_since(tel(2.0, 0, 0, 0.0), tel(5.0, 40.0, 0, 0.0), 4.0) is None
     assert odometry_since(tel(2.0, 0, 0, 0.0), tel(5.0, 4.0, 0, 0.0), 4.0) is not None
+
+
+def test_travel_during_integrates_the_reported_velocity():
+    class Drifting:
+        """Reports a velocity ramping up from 0 to 0.3 m/s east over 3 s (a logic stub)."""
+
+        t = 0.0
+
+        async def sleep(self, dt):
+            self.t += dt
+
+        async def telemetry(self):
+            return Telemetry(
+                t_s=self.t,
+                position_in_world=np.zeros(3),  # a position that does not follow (a bias)
+                velocity_in_world=np.array([0.1 * self.t, 0.0, 0.0]),
+                yaw=0.0,
+            )
+
+    veh = Drifting()
+    start = asyncio.run(veh.telemetry())
+    moved = asyncio.run(_travel_during(veh, start, 3.0))
+    assert veh.t == pytest.approx(3.0)
+    assert moved == pytest.approx([0.45, 0.0], abs=1e-9)  # 0.5 * 0.1 * 3^2, trapezoids exact
+    now = asyncio.run(veh.telemetry())
+    dx, dy, _ = odometry_since(start, now, 4.0, moved)
+    assert (dx, dy) == pytest.approx((0.45, 0.0))

@@ -350,14 +350,13 @@ def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
         predicted_pending=math.radians(6.0),
         alpha_pending=math.radians(6.0),
         correction_scatter_sq=math.radians(3.0) ** 2,
+        after_shift=False,
     )
     s1, cmds = step(corrected, o, p)
     assert math.degrees(s1.alpha) == pytest.approx(4.0, abs=0.7)
     assert s1.corrections == 0 and isinstance(cmds[0], Capture)
     want = (1 - p.scatter_rate) * math.radians(3.0) ** 2 + p.scatter_rate * s1.alpha**2
-    prior = (p.alpha_min / p.paper_scatter_band) ** 2
-    forget = 0.25 * p.scatter_rate  # the shot then forgets a little of it
-    assert s1.correction_scatter_sq == pytest.approx((1 - forget) * want + forget * prior, rel=0.01)
+    assert s1.correction_scatter_sq == pytest.approx(want, rel=0.01)
     # one such sample from the prior alone does not widen the band past 4 deg
     s0, cmds0 = step(replace(corrected, correction_scatter_sq=float("nan")), o, p)
     assert s0.corrections == 1 and isinstance(cmds0[0], Stick)
@@ -411,7 +410,7 @@ def test_paper_distance_band_widens_with_what_moves_leave():
     assert "distance" in s1.decision and s1.distance_pending and isinstance(cmds[0], Stick)
     # every move leaves dy_T where it was (the drone drifts back): that is the scatter, which
     # grows with each until the offset is inside 1.5 x it and is photographed, before
-    # max_corrections; the band never passes twice the paper's 5 %
+    # max_corrections; the band never passes twice the paper's 5 % (the offset is inside it)
     seen = [s1.distance_scatter_sq]
     d = s1
     for k in range(p.max_corrections):
@@ -419,9 +418,9 @@ def test_paper_distance_band_widens_with_what_moves_leave():
         seen.append(d.distance_scatter_sq)
         if isinstance(cmds[0], Capture):
             break
-    assert isinstance(cmds[0], Capture) and 1 < d.corrections < p.max_corrections
-    growing = seen[1:-1]  # the first is before any move was judged, the last the photo's
-    assert growing and all(b > a for a, b in itertools.pairwise(growing))
+    assert isinstance(cmds[0], Capture) and 1 <= d.corrections < p.max_corrections
+    # (the first sample is the shift's from the baseline photo, at dy_T 0, to this 0.4 m)
+    assert len(seen) >= 2 and all(b > a for a, b in itertools.pairwise(seen))
     limit = p.dy_min_frac * K.height_px
     assert abs(s1.y_t - s1.y_t0) < 2 * limit
 

@@ -57,7 +57,7 @@ class MissionModel(_Model):
     paper_scatter_band: float = Field(1.5, ge=0, le=10)  # paper: ... nor within k x scatter
     paper_scatter_rate: float = Field(0.2, gt=0, le=1)  # weight of one sample of that scatter
     latency_compensation: bool = True  # estimate the pose after the analysis time (odometry)
-    odometry_sigma_m: float = Field(0.03, ge=0, le=5)  # noise of that odometry (two readings)
+    odometry_sigma_m: float = Field(0.015, ge=0, le=5)  # noise of that odometry (two readings)
     odometry_sigma_yaw_deg: float = Field(0.15, ge=0, le=10)
     blur_max_px: float = Field(0.5, gt=0, le=10)
     interval_margin: float = Field(0.03, ge=0, le=2)

@@ -46,33 +46,35 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   leaves a large residual (sigma ~3 deg against ~0.3-0.8), those fits read alpha 5-10 deg off
   the better ones, and every correction on them overshot (8-ball ellipse, 96 shots: 11.25 s
   per loop before, 8.41 s with the band; the 200-shot circle is unchanged, 4.91-5.00 s).
-- The bands widen further to ``paper_scatter_band`` (1.5) x the scatter corrections leave:
-  the exponential mean (weight ``scatter_rate``, from a prior of the band's own width over
-  1.5, one sample clipped at 3 x the rms so far) of the square of alpha after a yaw minus the
-  alpha the fitted response predicted, and of dy_T after a distance move (which aims it at
-  zero). A correction cannot put either closer to zero than the drone wanders between two
-  frames; correcting inside that scatter chases noise at another analysis each. In calm air
-  alpha's scatter is ~1 deg and the paper's 2 deg band is unchanged; in 6 m/s gusts it is
-  ~3.5 deg (after latency compensation), and the 12-ball circle at 96 shots went from 146
-  corrections and out of battery at 67 images to a round done with 30-50. The alpha band is
-  at most ``paper_confirm`` (an alpha beyond it is no sample: a glitch, most often), dy_T's
-  at most twice the paper's 5 %; each shot forgets a quarter of a sample's weight of both
-  (towards the prior), since a wide band makes no corrections to measure them by; a new level
-  starts them again (its pixels and gain differ).
-- Latency compensation (``latency_compensation``): the runner passes the vehicle's own
-  odometry from the frame to the decision (``Observation.motion``) and the estimate is moved by
-  it (``guidance.estimate_trajectory(motion=)``), so the loop corrects the pose the drone is in
-  after the 3 s analysis, not the one in the frame. In 6 m/s gusts the drone moved ~0.2 m
-  tangentially (std) during one analysis, ~4.5 deg of heading error in the estimate's terms;
-  compensated, alpha after a shift scattered 3.7 deg instead of 5.4. A motion within two
-  odometry sigmas (``odometry_sigma_m``, ``odometry_sigma_yaw``: a difference of two telemetry
-  readings) is taken as none and a larger one shrunk by 1 - (2 sigma / m)^2: in calm air the
-  drone moves less than the readings' noise over 3 s, and compensating all of it raised the
-  scatter after a shift from 1.0 to 1.6 deg. A position that moved faster than twice
-  ``max_speed_m_s`` is no motion (an estimator reset) and none is applied. Compensation moves
-  the metric estimate and the tangent alpha and y_T read on it (the default); with
-  ``alpha_model="segment"`` the paper loop's alpha and y_T come from the frame's pixels as
-  they are.
+- The bands widen further to ``paper_scatter_band`` (1.5) x the scatter moves leave: the
+  exponential mean (weight ``scatter_rate``, from a prior of the band's own width over 1.5,
+  one sample clipped at 3 x the rms so far) of the square of what each move left unexplained:
+  alpha after a yaw minus the alpha the fitted response predicted, alpha after the move to the
+  next viewpoint minus the rise expected of it, dy_T after a distance move (which aims it at
+  zero) and dy_T's change over the move to the next viewpoint (which keeps the distance). A
+  correction cannot put either closer to zero than the drone wanders between two frames;
+  correcting inside that scatter chases noise at another analysis each. In calm air alpha's
+  scatter is ~1 deg and the paper's 2 deg band is unchanged; in 6 m/s gusts it is ~3.5 deg
+  (after latency compensation). The alpha band is at most ``paper_confirm`` (an alpha beyond
+  it is no sample: a glitch, most often), dy_T's at most twice the paper's 5 %; the moves to
+  the next viewpoint give a sample every shot, so a band that stopped corrections still
+  follows the conditions (a first version measured only after corrections and one glitch
+  locked a band wide); a new level starts them again (its pixels and gain differ).
+- Latency compensation (``latency_compensation``): during the analysis the runner integrates
+  the vehicle's reported velocity (``app.fly.odometry_since``: metres forward and left in the
+  frame's heading frame, and the compass's yaw change) and passes it as ``Observation.motion``;
+  the estimate is moved by it (``guidance.estimate_trajectory(motion=)``), so the loop corrects
+  the pose the drone is in after the 3 s analysis, not the one in the frame. In 6 m/s gusts the
+  drone moved ~0.2 m tangentially (std) during one analysis, ~4.5 deg of heading error in the
+  estimate's terms; compensated, alpha after a shift scattered 3.7 deg instead of 5.4. The
+  velocity, not the position: the simulated position estimate's bias wanders ~5 cm in 3 s, more
+  than a hovering drone moves in calm air, and compensating by position differences raised the
+  scatter after a shift there from 1.0 to 1.6 deg. A motion within two odometry sigmas
+  (``odometry_sigma_m``, ``odometry_sigma_yaw``) is taken as none and a larger one shrunk by
+  1 - (2 sigma / m)^2; a displacement faster than twice ``max_speed_m_s`` is no motion (an
+  estimator reset). Compensation moves the metric estimate and the tangent alpha and y_T read
+  on it (the default); with ``alpha_model="segment"`` the paper loop's alpha and y_T come from
+  the frame's pixels as they are.
 - An alpha beyond ``paper_confirm`` (8 deg) is analysed once more before it is corrected: far
   more than a shift or a correction leaves, it is most often the estimate of a sparse ring
   jumping (on the 8-ball ellipse at 96 shots alpha read +18 and +20 deg between readings of
@@ -286,11 +288,11 @@ class MissionParams:
     # estimate the pose at the decision, not at the frame: the markers moved by the vehicle's
     # odometry over the analysis time (Observation.motion; see the module doc)
     latency_compensation: bool = True
-    # the noise of that odometry (a difference of two telemetry readings: the simulator's 2 cm
-    # and 0.1 deg per reading); a motion within two of these is taken as none and a larger one
-    # shrunk by 1 - (2 sigma / m)^2: in calm air the drone moves less than the readings' noise
-    # over 3 s, and compensating added it (alpha after a shift scattered 1.6 deg, not 1.0)
-    odometry_sigma_m: float = 0.03
+    # the noise of that odometry (the runner integrates the reported velocity, 2 cm/s noise
+    # per reading in the simulator: ~1.1 cm over 3 s at 10 Hz; the compass 0.1 deg per
+    # reading); a motion within two of these is taken as none and a larger one shrunk by
+    # 1 - (2 sigma / m)^2: in calm air the drone moves about as little as that noise
+    odometry_sigma_m: float = 0.015
     odometry_sigma_yaw: float = math.radians(0.15)
     # an alpha beyond this is analysed once more before it is corrected (0 = never)
     paper_confirm: float = math.radians(8.0)
@@ -476,6 +478,7 @@ class MissionState:
     after_shift: bool = False
     confirming: bool = False  # the paper loop is looking again at an implausible alpha
     alpha_at_shot: float = float("nan")
+    dy_at_shot: float = float("nan")  # dy_T - dy_T0 at the last photo (px)
     # mean square of what a correction leaves unexplained: alpha after it minus the alpha the
     # fitted response predicted (rad^2; exponential mean, NaN before the first correction)
     correction_scatter_sq: float = float("nan")
@@ -966,6 +969,17 @@ def _scatter_cap(params: MissionParams) -> float:
     return max(params.paper_confirm, 4.0 * params.alpha_min)
 
 
+def _alpha_prior(params: MissionParams) -> float:
+    """Prior of alpha's scatter (rad^2): the paper's band is 1.5 of its rms."""
+    return (params.alpha_min / params.paper_scatter_band) ** 2 if params.paper_scatter_band else 0.0
+
+
+def _dy_prior(params: MissionParams, obs: Observation) -> float:
+    """Prior of dy_T's scatter (px^2): the paper's 5 % is 1.5 of its rms."""
+    limit = params.dy_min_frac * obs.intrinsics.height_px
+    return (limit / params.paper_scatter_band) ** 2 if params.paper_scatter_band else 0.0
+
+
 def _scatter_mean(old: float, sample: float, prior: float, params: MissionParams) -> float:
     """Exponential mean of a squared residual (weight ``scatter_rate``), starting from
     ``prior``; one sample is clipped at 9 x the mean so far (3 x its rms)."""
@@ -1018,6 +1032,28 @@ def _paper(
             w = params.shift_yaw_rate
             scale = (1.0 - w) * s.shift_yaw_scale + w * need
             s = replace(s, shift_yaw_scale=min(max(scale, 0.0), 3.0))
+    if s.after_shift and math.isfinite(alpha) and abs(alpha) <= _scatter_cap(params):
+        # the frame after the move to the next viewpoint: what it left of alpha beyond the
+        # rise expected of it (none once its yaw is learnt; the learnt rise of a bare shift),
+        # and of dy_T (a move along the orbit keeps the distance); a sample every shot, so a
+        # band that stopped corrections still follows the conditions
+        expected = s.shift_alpha if params.shift_yaw == "none" else 0.0
+        rise = alpha - s.alpha_at_shot - (expected if math.isfinite(expected) else 0.0)
+        if math.isfinite(rise):
+            s = replace(
+                s,
+                correction_scatter_sq=_scatter_mean(
+                    s.correction_scatter_sq, rise**2, _alpha_prior(params), params
+                ),
+            )
+        d_dy = s.y_t - s.y_t0 - s.dy_at_shot
+        if math.isfinite(d_dy):
+            s = replace(
+                s,
+                distance_scatter_sq=_scatter_mean(
+                    s.distance_scatter_sq, d_dy**2, _dy_prior(params, obs), params
+                ),
+            )
     s = replace(s, after_shift=False)
     if (
         math.isfinite(s.predicted_prev)
@@ -1031,12 +1067,7 @@ def _paper(
         s = replace(
             s,
             correction_scatter_sq=_scatter_mean(
-                s.correction_scatter_sq,
-                left,
-                (params.alpha_min / params.paper_scatter_band) ** 2
-                if params.paper_scatter_band > 0
-                else 0.0,
-                params,
+                s.correction_scatter_sq, left, _alpha_prior(params), params
             ),
         )
     if params.learn_yaw_response and math.isfinite(s.predicted_prev) and math.isfinite(alpha):
@@ -1106,13 +1137,14 @@ def _paper(
         s = replace(s, phase="distance", phase_corrections=0)
     # distance analysis on the same frame (paper §3.1.2)
     dy = s.y_t - s.y_t0
-    limit0 = params.dy_min_frac * obs.intrinsics.height_px
-    limit = limit0
+    limit = params.dy_min_frac * obs.intrinsics.height_px
     if s.distance_prev and math.isfinite(dy):
         # the frame after a distance move, which aimed dy_T at zero: what it left
-        prior = (limit / params.paper_scatter_band) ** 2 if params.paper_scatter_band > 0 else 0.0
         s = replace(
-            s, distance_scatter_sq=_scatter_mean(s.distance_scatter_sq, dy**2, prior, params)
+            s,
+            distance_scatter_sq=_scatter_mean(
+                s.distance_scatter_sq, dy**2, _dy_prior(params, obs), params
+            ),
         )
     if math.isfinite(s.distance_scatter_sq):
         # at most twice the paper's 5 %
@@ -1131,17 +1163,8 @@ def _paper(
             decision=f"distance: dy_T {dy:+.1f} px -> move {move:+.2f} m",
         )
         return s, [stick]
-    s = _take_photo(replace(s, phase="attitude", after_shift=True, alpha_at_shot=alpha))
-    # the scatters are measured only when a correction is made, and a wide band makes none:
-    # each shot forgets a little of them (back to the bands' own width), so a band widened by
-    # a gusty spell or a glitch narrows again
-    forget = 0.25 * params.scatter_rate
-    s = replace(
-        s,
-        correction_scatter_sq=(1.0 - forget) * s.correction_scatter_sq
-        + forget * (params.alpha_min / max(params.paper_scatter_band, 1e-9)) ** 2,
-        distance_scatter_sq=(1.0 - forget) * s.distance_scatter_sq
-        + forget * (limit0 / max(params.paper_scatter_band, 1e-9)) ** 2,
+    s = _take_photo(
+        replace(s, phase="attitude", after_shift=True, alpha_at_shot=alpha, dy_at_shot=dy)
     )
     spacing = _spacing(params, s)
     # Table 1's shift is roll_OPT for L / roll_OPT s; when the vehicle executes less than
