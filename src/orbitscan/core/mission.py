@@ -103,14 +103,21 @@ Choices in the paper loop (each measured in the simulator, default scene, 200 sh
   shot (183 for 176 images), and the battery reached the 20 % reserve at 339 of the 370 deg.
   With the orbit's yaw in the move (``"after"``) and the local gain and sigma band below: 5.00 s
   per loop, 0.21 corrections per shot (41 for 191 images), the round done and landed at 41 %
-  battery (``"arc"``, an earlier version: 4.60 s). The corrections left come
+  battery (``"arc"``, an earlier version: 4.60 s); with latency compensation and the scatter
+  bands, 4.86 s per loop, 35 corrections for 191 images, 42 % battery. The corrections left come
   from the position hold's wander (alpha after a shift scatters by ~1.5 deg, the true heading
   by ~1 deg: the simulated GNSS-like position bias drifts ~7 cm during a loop, 0.9 deg at
   4.5 m); each costs another 3 s analysis.
 - Gusts (``benchmarks/mission.py --l9``, 96 shots, 3 s analysis): in 6 m/s gusts (std 2.1
   m/s) each stick waits longer for the drone to settle (a shot's shift and turn take ~4.3 s
   against ~2.5 s in calm air), so even a loop without corrections takes ~7.3 s, beyond the
-  paper's ~6 s; the round is done within one battery (figures in the benchmark).
+  paper's ~6 s. Without latency compensation and scatter bands the battery ran out before the
+  round ended on all three gusty scenes (14.8-19.0 s per loop, 104-146 corrections); with them
+  the rounds are done at 10.2-11.1 s per loop with 47-70 corrections, landing with 25-29 %
+  battery against the 20 % reserve (the 8-ball ellipse took 116 images for its 96 planned
+  shots: each shift advances less in gusts). That margin is thin: a stop-and-go loop with a 3 s
+  analysis is no tool for 6 m/s gusts; the servo flies the same scenes at 1.13-1.15 x the
+  camera floor.
 - The shift is held ``shift_lag_s`` longer than L / roll_OPT; the runner measures that lag on
   the vehicle before the loop (app/fly.py ``_measure_shift_lag``, clamped at >= 0). Since the
   simulated brake holds where the drone stops (it used to hold a point it passed while braking
