@@ -1373,6 +1373,7 @@ def _refine(
     rms = np.minimum(rms, rms_h)
     n_inl = np.maximum(n_inl, n_inl_h)
     small = np.minimum(1.0, (_CIRC_SLACK_R / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px, then r^-6
+    rms_ceiling = p.max_fit_rms_px + 0.02 * fr + _RMS_SLACK_PX * small
     circ_floor = p.min_circularity - _CIRC_SLACK * small
     if p.radius_limits is not None:
         # The p10/p90 edge-radius ratio of a true circle whose edge points scatter by the fit's
@@ -1381,7 +1382,7 @@ def _refine(
         # recall 0.88). A candidate the size the geometry predicts for its row is allowed that
         # scatter (same-coloured blobs of any size are not: they read 0.78-0.83 too); squares
         # still fail the rms ceiling and the 4th harmonic.
-        noise = 1.28 * np.minimum(rms, p.max_fit_rms_px + 0.02 * fr + _RMS_SLACK_PX * small)
+        noise = 1.28 * np.minimum(rms, rms_ceiling)
         noisy = p.min_circularity * (fr - noise) / np.maximum(fr + noise, 1e-9)
         # never below the floor of the smallest balls (far blobs of 3-4 px read ~0.62)
         noisy = np.maximum(noisy, p.min_circularity - _CIRC_SLACK)
@@ -1397,7 +1398,7 @@ def _refine(
         & (visible >= p.min_visible_fraction)
         & (valid_frac >= 0.7)
         & (inlier_frac >= p.min_inlier_fraction)
-        & (rms <= p.max_fit_rms_px + 0.02 * fr + _RMS_SLACK_PX * small)
+        & (rms <= rms_ceiling)
         & (circ >= circ_floor)
         & (a4 <= _SQUARE_A4_REL * fr + _SQUARE_A4_PX * small)
         & _radius_ok(p, fv, fr)

@@ -304,10 +304,10 @@ class MissionParams:
     # an alpha beyond this is analysed once more before it is corrected (0 = never)
     paper_confirm: float = math.radians(8.0)
     paper_sigma_band: float = 2.0  # alpha is corrected beyond this many of its sigmas too
-    # ... and beyond this many times the scatter corrections leave (0 = off): a yaw cannot
-    # put alpha closer to zero than the drone wanders between a frame and the next
+    # ... and beyond this many times the scatter moves leave (0 = off): a yaw cannot put
+    # alpha closer to zero than the drone wanders between a frame and the next
     paper_scatter_band: float = 1.5
-    scatter_rate: float = 0.2  # weight of one correction in that scatter's exponential mean
+    scatter_rate: float = 0.2  # weight of one sample in that scatter's exponential mean
     # camera
     min_photo_interval_s: float = 2.0  # Phantom 4 12 MP stills
     exposure_s: float = 1.0 / 500.0
@@ -486,10 +486,12 @@ class MissionState:
     confirming: bool = False  # the paper loop is looking again at an implausible alpha
     alpha_at_shot: float = float("nan")
     dy_at_shot: float = float("nan")  # dy_T - dy_T0 at the last photo (px)
-    # mean square of what a correction leaves unexplained: alpha after it minus the alpha the
-    # fitted response predicted (rad^2; exponential mean, NaN before the first correction)
+    # mean square of what moves leave unexplained: alpha after a correction minus the alpha
+    # the fitted response predicted, and after a move to the next viewpoint minus the rise
+    # expected of it (rad^2; exponential mean from a prior, NaN until the first sample)
     correction_scatter_sq: float = float("nan")
-    distance_scatter_sq: float = float("nan")  # the same for dy_T after a distance move (px^2)
+    # the same for dy_T after a distance move and over a move to the next viewpoint (px^2)
+    distance_scatter_sq: float = float("nan")
     distance_pending: bool = False  # a distance move is commanded now
     distance_prev: bool = False  # ... was commanded at the previous step
     shift_alpha: float = float("nan")  # mean rise of alpha over one lateral shift
