@@ -12,17 +12,12 @@ import numpy as np
 import pytest
 
 from orbitscan.app.config import load_fly_config
-from orbitscan.app.fly import (
-    _travel_during,
-    odometry_since,
-    reference_curve,
-    run_flight,
-    trajectory_metrics,
-)
-from orbitscan.core.camera import find_camera
+from orbitscan.app.fly import _travel_during, odometry_since, run_flight
+from orbitscan.core.orbit_metrics import reference_curve, trajectory_metrics
+from orbitscan.core.telemetry import Telemetry
+from orbitscan.io.cameras import find_camera
 from orbitscan.io.flightlog import read_flight_log
 from orbitscan.sim.scene import load_scene
-from orbitscan.vehicles.base import Telemetry
 from orbitscan.vehicles.fake import FakeScript, FakeVehicle
 
 

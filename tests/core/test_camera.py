@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from orbitscan.core.camera import CameraIntrinsics, find_camera, load_camera_database
+from orbitscan.core.camera import CameraIntrinsics
+from orbitscan.io.cameras import find_camera, load_camera_database
 
 
 def test_phantom4_from_database():

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from orbitscan.core.camera import CameraIntrinsics, find_camera
+from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import world_from_camera
 from orbitscan.core.photogrammetry import (
     AngleParams,
@@ -27,6 +27,7 @@ from orbitscan.core.photogrammetry import (
     plan_height_range,
     trigger_distance_m,
 )
+from orbitscan.io.cameras import find_camera
 
 P4 = find_camera("phantom4").intrinsics
 

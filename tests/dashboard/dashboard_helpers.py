@@ -6,7 +6,7 @@ import asyncio
 from pathlib import Path
 
 from orbitscan.app.config import FlyConfig, load_fly_config
-from orbitscan.core.camera import find_camera
+from orbitscan.io.cameras import find_camera
 from orbitscan.vehicles.fake import FakeVehicle
 
 

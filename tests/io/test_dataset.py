@@ -15,17 +15,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.frames import world_from_camera
 from orbitscan.core.geodesy import enu_from_geodetic, geodetic_from_enu
 from orbitscan.core.planning.route import GeodeticOrigin
+from orbitscan.core.telemetry import GroundTruth, Photo, Telemetry
+from orbitscan.io.cameras import find_camera
 from orbitscan.io.dataset import (
     POSES_COLUMNS,
     DatasetWriter,
     angles_from_world_from_camera,
     read_poses_csv,
 )
-from orbitscan.vehicles.base import GroundTruth, Photo, Telemetry
 
 ORIGIN = GeodeticOrigin(lat_deg=-33.4489, lon_deg=-70.6693, alt_m=520.0)
 START = datetime(2026, 5, 17, 10, 30, 0, tzinfo=UTC)

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from mavlink_heartbeat import HeartbeatPeer, free_udp_port
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.budget import route_photos
 from orbitscan.core.planning.orbit import OrbitParams, plan_orbit
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.core.planning.survey import SurveyParams, plan_survey
+from orbitscan.io.cameras import find_camera
 from orbitscan.io.exports import (
     export_route,
     plan_document,

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from orbitscan.core.camera import CameraSpec
 from orbitscan.core.frames import world_from_camera
 from orbitscan.core.planning.route import GeodeticOrigin
+from orbitscan.core.telemetry import GroundTruth, Photo, Telemetry
 from orbitscan.io.dataset import DatasetWriter
 from orbitscan.io.reconstruct import (
     ReconstructionReport,
@@ -29,7 +30,6 @@ from orbitscan.io.reconstruct import (
     reconstruct_run,
     score_against_mesh,
 )
-from orbitscan.vehicles.base import GroundTruth, Photo, Telemetry
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -340,7 +340,7 @@ def test_focal_prior_from_writer(orbit_run: Path) -> None:
 def test_focal_prior_non_square_pixels(tmp_path: Path) -> None:
     """The Phantom 4 database entry (6.17 x 4.55 mm, 4000 x 3000 px) has fy/fx = 1.017: EXIF
     keeps both, so the reconstruction can pick a two-focal camera model."""
-    from orbitscan.core.camera import find_camera
+    from orbitscan.io.cameras import find_camera
 
     spec = find_camera("phantom4")
     k = spec.intrinsics.scaled(400, 300)

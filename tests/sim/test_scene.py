@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.frames import transform_points, world_from_camera
+from orbitscan.io.cameras import find_camera
 from orbitscan.sim.scene import load_scene, object_mesh_in_world, parse_scene, scene_names
 
 

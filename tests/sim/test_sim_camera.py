@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.frames import world_from_camera
+from orbitscan.io.cameras import find_camera
 from orbitscan.sim.camera import (
     PhotometricParams,
     apply_photometrics,

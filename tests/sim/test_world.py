@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.frames import world_from_camera
+from orbitscan.io.cameras import find_camera
 from orbitscan.sim.scene import load_scene, parse_scene
 from orbitscan.sim.world import SimWorld, look_at
 

@@ -13,8 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from orbitscan.sim.sitl import Sitl, SitlParams
-from orbitscan.vehicles.base import Frame, Vehicle, VehicleError
+from orbitscan.core.telemetry import Frame
+from orbitscan.sitl import Sitl, SitlParams
+from orbitscan.vehicles.base import Vehicle, VehicleError
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle, body_frd_from_flu
 
 T = TypeVar("T")

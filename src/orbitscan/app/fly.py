@@ -5,20 +5,6 @@ pose, then loops: newest video frame -> (modelled analysis latency) -> marker de
 :func:`orbitscan.core.mission.step` -> execute the commands; every frame and command goes to
 flight.jsonl, every photo to the dataset writer. On any exception it holds, lands, and closes
 what it wrote so the run folder stays valid.
-
-Trajectory metrics (ground truth, simulator only), as reported by ``--json``:
-
-- the *reference curve* is the closed periodic cubic spline through the true marker centres
-  (ordered by angle around the object); the *intended orbit* is that curve offset outwards by
-  ``D0``, the true horizontal distance from the start pose to the curve;
-- radial error of an image = (true horizontal distance of its camera to the curve, positive
-  outside) - ``D0``; ``radial_error_*_pct`` divide by the *standoff*, the horizontal distance
-  from the start pose to the object's vertical axis (the scene's orbit radius);
-- heading error of an image = true camera heading minus the direction of the curve's inward
-  normal at the nearest point;
-- ``radial_error_rms_from_first_*``: the same against the distance of the first photo (the
-  start pose as reached on the drone's own, biased, position estimate);
-- ``spacing_cv`` = std / mean of the distances between consecutive images of one level.
 """
 
 from __future__ import annotations
@@ -37,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.app.config import FlyConfig, mission_params, write_config
-from orbitscan.core.camera import CameraSpec, find_camera
+from orbitscan.core.camera import CameraSpec
 from orbitscan.core.frames import wrap_angle
 from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
 from orbitscan.core.mission import (
@@ -55,17 +41,18 @@ from orbitscan.core.mission import (
     initial_state,
     step,
 )
+from orbitscan.core.orbit_metrics import reference_curve, spacing_cv, trajectory_metrics
 from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
+from orbitscan.core.telemetry import Frame, Photo, Telemetry
+from orbitscan.io.cameras import find_camera
 from orbitscan.io.flightlog import FlightLog
-from orbitscan.vehicles.base import Frame, Photo, Telemetry, Vehicle
+from orbitscan.io.ply import write_ply
+from orbitscan.vehicles.base import Vehicle
 
 __all__ = [
     "FlightResult",
-    "ReferenceCurve",
     "fly",
-    "reference_curve",
     "run_flight",
-    "trajectory_metrics",
 ]
 
 log = logging.getLogger(__name__)
@@ -78,94 +65,6 @@ Detector = Callable[[Frame], NDArray[np.float64]]
 class FlightResult:
     run_dir: Path
     summary: dict[str, Any]
-
-
-# --- ground-truth metrics ---------------------------------------------------------------------
-@dataclass(frozen=True, kw_only=True, slots=True)
-class ReferenceCurve:
-    """Dense samples of the closed curve through the markers, with outward unit normals."""
-
-    points: NDArray[np.float64]  # (M, 2)
-    normals_out: NDArray[np.float64]  # (M, 2)
-    centre: NDArray[np.float64]  # (2,)
-
-    def signed_distance(
-        self, xy: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
-        """Horizontal distance of points (N, 2) to the curve (> 0 outside) and nearest sample."""
-        p = np.asarray(xy, float).reshape(-1, 2)
-        d2 = ((p[:, None, :] - self.points[None, :, :]) ** 2).sum(axis=2)
-        k = np.argmin(d2, axis=1)
-        sign = np.sign(((p - self.points[k]) * self.normals_out[k]).sum(axis=1))
-        return np.sqrt(d2[np.arange(len(p)), k]) * np.where(sign == 0, 1.0, sign), k
-
-
-def reference_curve(
-    markers_xy: NDArray[np.float64], centre_xy: NDArray[np.float64], samples: int = 2000
-) -> ReferenceCurve:
-    """Periodic cubic spline (chord-length parameter) through markers ordered around ``centre``."""
-    from scipy.interpolate import CubicSpline
-
-    m = np.asarray(markers_xy, float).reshape(-1, 2)
-    c = np.asarray(centre_xy, float).reshape(2)
-    order = np.argsort(np.arctan2(m[:, 1] - c[1], m[:, 0] - c[0]))
-    m = m[order]
-    closed = np.vstack([m, m[:1]])
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
-    spline = CubicSpline(s, closed, bc_type="periodic")
-    t = np.linspace(0.0, s[-1], samples, endpoint=False)
-    pts = spline(t)
-    tan = spline(t, 1)
-    tan /= np.linalg.norm(tan, axis=1, keepdims=True)
-    normals = np.c_[tan[:, 1], -tan[:, 0]]  # CCW order: right of the tangent is outside
-    outward = ((pts - c) * normals).sum(axis=1) >= 0
-    normals[~outward] *= -1
-    return ReferenceCurve(points=pts, normals_out=normals, centre=c)
-
-
-def trajectory_metrics(
-    curve: ReferenceCurve,
-    photo_xy: NDArray[np.float64],
-    photo_heading: NDArray[np.float64],
-    start_xy: NDArray[np.float64],
-    standoff_m: float,
-) -> dict[str, float]:
-    """Radial and heading errors of the images against the intended orbit (see module doc)."""
-    d0, _ = curve.signed_distance(np.asarray(start_xy, float).reshape(1, 2))
-    out: dict[str, float] = {"intended_distance_m": float(d0[0]), "standoff_m": float(standoff_m)}
-    xy = np.asarray(photo_xy, float).reshape(-1, 2)
-    if len(xy) == 0:
-        nan = float("nan")
-        out.update(
-            radial_error_rms_m=nan,
-            radial_error_rms_pct=nan,
-            radial_error_max_pct=nan,
-            heading_error_rms_deg=nan,
-            heading_error_max_deg=nan,
-        )
-        return out
-    d, k = curve.signed_distance(xy)
-    radial = d - d0[0]
-    inward = -curve.normals_out[k]
-    want = np.arctan2(inward[:, 1], inward[:, 0])
-    herr = (np.asarray(photo_heading, float) - want + np.pi) % (2 * np.pi) - np.pi
-    rms = float(np.sqrt(np.mean(radial**2)))
-    out.update(
-        radial_error_rms_m=rms,
-        radial_error_rms_pct=100.0 * rms / standoff_m,
-        radial_error_max_pct=100.0 * float(np.max(np.abs(radial))) / standoff_m,
-        heading_error_rms_deg=math.degrees(float(np.sqrt(np.mean(herr**2)))),
-        heading_error_max_deg=math.degrees(float(np.max(np.abs(herr)))),
-    )
-    return out
-
-
-def spacing_cv(xy: NDArray[np.float64]) -> float:
-    p = np.asarray(xy, float).reshape(-1, 2)
-    if len(p) < 3:
-        return float("nan")
-    gaps = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    return float(np.std(gaps) / np.mean(gaps)) if np.mean(gaps) > 0 else float("nan")
 
 
 # --- outputs ----------------------------------------------------------------------------------
@@ -206,20 +105,6 @@ def _make_writer(run_dir: Path, camera: CameraSpec, origin: Any) -> Any:
         return _PlainWriter(run_dir)
     geo = GeodeticOrigin(lat_deg=origin.lat_deg, lon_deg=origin.lon_deg, alt_m=origin.alt_m)
     return DatasetWriter(run_dir, camera=camera, origin=geo)
-
-
-def _write_ply(path: Path, vertices: NDArray[np.float64], faces: NDArray[np.int32]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    v = np.asarray(vertices, float)
-    f = np.asarray(faces, np.int64)
-    with path.open("w", encoding="ascii") as fh:
-        fh.write(
-            "ply\nformat ascii 1.0\n"
-            f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
-            f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
-        )
-        np.savetxt(fh, v, fmt="%.5f")
-        np.savetxt(fh, np.c_[np.full(len(f), 3), f], fmt="%d")
 
 
 # --- the runner -------------------------------------------------------------------------------
@@ -905,7 +790,7 @@ def _finish_outputs(run_dir: Path, scene: Any, summary: dict[str, Any]) -> None:
         from orbitscan.sim.scene import object_mesh_in_world
 
         v, f = object_mesh_in_world(scene)
-        _write_ply(run_dir / "truth" / "object.ply", v, f)
+        write_ply(run_dir / "truth" / "object.ply", v, faces=f, precision="<f8")
     except Exception as exc:
         log.warning("truth mesh not written: %s", exc)
     try:

@@ -12,7 +12,6 @@ import typer
 from rich.table import Table
 
 from orbitscan.cli.common import CliError, console, parse_length_m, parse_xy, print_json
-from orbitscan.core.camera import find_camera
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.avoid import (
     PLANNERS,
@@ -24,6 +23,7 @@ from orbitscan.core.planning.avoid import (
     plan_leg_settings,
     plan_route,
 )
+from orbitscan.io.cameras import find_camera
 
 
 def _world_with_margin(world: World, margin: str | None) -> World:

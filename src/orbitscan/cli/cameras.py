@@ -9,7 +9,7 @@ import typer
 from rich.table import Table
 
 from orbitscan.cli.common import console, print_json
-from orbitscan.core.camera import load_camera_database
+from orbitscan.io.cameras import load_camera_database
 
 
 def cameras(

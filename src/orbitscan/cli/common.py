@@ -5,12 +5,11 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import asdict, is_dataclass
-from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rich.console import Console
+
+from orbitscan.io.jsonable import to_jsonable
 
 __all__ = [
     "CliError",
@@ -19,7 +18,6 @@ __all__ = [
     "parse_length_m",
     "parse_xy",
     "print_json",
-    "to_jsonable",
 ]
 
 console = Console()
@@ -60,25 +58,6 @@ def parse_xy(text: str, *, what: str, n: int = 2) -> tuple[float, ...]:
         example = ",".join(["1.5"] * n)
         raise CliError(f"{what} {text!r} must be {n} comma-separated numbers, e.g. {example}")
     return values
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Dataclasses, numpy values, paths and tuples to plain JSON types."""
-    if is_dataclass(obj) and not isinstance(obj, type):
-        return to_jsonable(asdict(obj))
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return to_jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def print_json(obj: Any) -> None:

@@ -11,7 +11,7 @@ import typer
 from rich.table import Table
 
 from orbitscan.cli.common import CliError, console, parse_length_m, parse_xy, print_json
-from orbitscan.core.camera import CameraSpec, find_camera
+from orbitscan.core.camera import CameraSpec
 from orbitscan.core.frames import yaw_from_heading_deg
 from orbitscan.core.geodesy import enu_from_geodetic
 from orbitscan.core.photogrammetry import (
@@ -32,6 +32,7 @@ from orbitscan.core.planning.budget import FlightBudget, estimate_flight
 from orbitscan.core.planning.orbit import OrbitParams, plan_orbit
 from orbitscan.core.planning.route import GeodeticOrigin, Route
 from orbitscan.core.planning.survey import SurveyParams, plan_survey
+from orbitscan.io.cameras import find_camera
 
 plan_app = typer.Typer(
     help="Plan photography: heights and angles for a GSD, orbits around objects, area surveys.",

@@ -31,7 +31,7 @@ def sitl(
 ) -> None:
     """Run the simulator as a MAVLink vehicle; connect with `udpin://0.0.0.0:PORT`."""
     from orbitscan.sim.scene import load_scene
-    from orbitscan.sim.sitl import Sitl, SitlParams
+    from orbitscan.sitl import Sitl, SitlParams
 
     if duration < 0:
         raise ValueError(f"--duration must be >= 0 s, got {duration}")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, replace
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -14,8 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "CameraIntrinsics",
     "CameraSpec",
-    "find_camera",
-    "load_camera_database",
+    "parse_camera_database",
 ]
 
 
@@ -277,7 +274,8 @@ class CameraSpec:
 _FIELDS = set(CameraSpec.__dataclass_fields__)
 
 
-def _parse_database(text: str, source: str) -> dict[str, CameraSpec]:
+def parse_camera_database(text: str, source: str) -> dict[str, CameraSpec]:
+    """Cameras of a database in TOML text (tables ``[camera.<key>]``); ``source`` names it in errors."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -300,28 +298,3 @@ def _parse_database(text: str, source: str) -> dict[str, CameraSpec]:
         except TypeError as exc:
             raise ValueError(f"{source}: [camera.{key}]: {exc}") from exc
     return out
-
-
-def load_camera_database(extra: Path | None = None) -> dict[str, CameraSpec]:
-    """The shipped cameras, plus (overriding) those of a user's TOML file if given."""
-    text = resources.files("orbitscan.data").joinpath("cameras.toml").read_text(encoding="utf-8")
-    db = _parse_database(text, "cameras.toml")
-    if extra is not None:
-        path = Path(extra)
-        if not path.is_file():
-            raise ValueError(f"camera file {path} does not exist")
-        db.update(_parse_database(path.read_text(encoding="utf-8"), str(path)))
-    return db
-
-
-def find_camera(key: str, extra: Path | None = None) -> CameraSpec:
-    """Look a camera up by key (case-insensitive, '-' and '_' ignored)."""
-    db = load_camera_database(extra)
-
-    def norm(s: str) -> str:
-        return s.lower().replace("-", "").replace("_", "").replace(" ", "")
-
-    for k, spec in db.items():
-        if norm(k) == norm(key):
-            return spec
-    raise ValueError(f"unknown camera {key!r}; known cameras: {', '.join(sorted(db))}")

@@ -30,6 +30,7 @@ __all__ = [
     "world_from_body",
     "world_from_camera",
     "wrap_angle",
+    "wrap_angles",
     "yaw_from_heading_deg",
 ]
 
@@ -51,6 +52,15 @@ def wrap_angle(a: float) -> float:
     -1.570796
     """
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def wrap_angles(a: ArrayLike) -> NDArray[np.float64]:
+    """:func:`wrap_angle` of every element of an array.
+
+    >>> wrap_angles([3 * math.pi / 2, 0.5]).round(6).tolist()
+    [-1.570796, 0.5]
+    """
+    return (np.asarray(a, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def yaw_from_heading_deg(heading_deg: float) -> float:

@@ -55,7 +55,7 @@ def distance_from_gsd(camera: CameraIntrinsics, gsd_m: float) -> float:
     Seed 003 eq. (4-1), D = GSD n / (2 tan(FOV/2)) over the long (horizontal) side, which is
     GSD * fx and equals QGroundControl's D = GSD imW f / Sw.
 
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> round(distance_from_gsd(find_camera("phantom4").intrinsics, 0.004273), 1)
     10.0
     """
@@ -150,7 +150,7 @@ def camera_calc(
     Computed in QGroundControl's order (its CameraCalc): distance from the sensor width, footprints
     as pixel count times GSD, adjusted footprints as footprint times (1 - overlap).
 
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> c = camera_calc(find_camera("sony_qx1"), 0.25)
     >>> c.distance_m, round(c.adjusted_footprint_side_m, 6), round(c.adjusted_footprint_front_m, 6)
     (940.6896551724138, 409.2, 272.4)
@@ -268,7 +268,7 @@ def plan_height_range(camera: CameraIntrinsics, params: HeightParams) -> HeightR
     relief, ceiling). The best height is the highest inside the range: it meets the required GSD
     with the widest footprint, so the fewest photos, the shortest flight and the most clearance.
 
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> r = plan_height_range(find_camera("phantom4").intrinsics, HeightParams(gsd_max_m=0.004273))
     >>> bool(r), round(r.best_m, 1)
     (True, 10.0)
@@ -478,7 +478,7 @@ def best_shooting_angle(camera: CameraIntrinsics, params: AngleParams) -> Shooti
     bound (seed 003 task 2). The pitch is swept in ``step_rad`` steps; the curve is returned so a
     plotter can draw the objective against the angle.
 
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> cam = find_camera("phantom4").intrinsics
     >>> r = best_shooting_angle(cam, AngleParams(height_m=20, speed_m_s=3, near_m=-5, far_m=5))
     >>> bool(r), round(math.degrees(r.pitch_rad))  # a region right below: look straight down

@@ -36,7 +36,9 @@ from orbitscan.app.config import FlyConfig
 from orbitscan.app.fly import open_sim_vehicle
 from orbitscan.core.frames import heading_deg_from_yaw
 from orbitscan.core.guidance import YtEstimate, estimate_yt
-from orbitscan.vehicles.base import Frame, Telemetry, Vehicle
+from orbitscan.core.telemetry import Frame, Telemetry
+from orbitscan.io.jsonable import to_jsonable
+from orbitscan.vehicles.base import Vehicle
 from orbitscan.vehicles.observed import ObservedVehicle
 
 __all__ = ["Cursor", "FlightSession", "SessionError", "State", "format_command"]
@@ -532,7 +534,7 @@ class FlightSession:
             },
             last_commands=f.commands[-commands:] if commands > 0 else [],
             decision=f.decision,
-            summary=_jsonable(f.summary) if f.summary is not None else None,
+            summary=to_jsonable(f.summary) if f.summary is not None else None,
             error=f.error,
             outcome=f.outcome,
             elapsed_s=round((f.wall1 or time.monotonic()) - f.wall0, 1),
@@ -585,17 +587,3 @@ class FlightSession:
 def _raw(rec: dict[str, Any]) -> dict[str, Any]:
     skip = {"kind", "t_s", "command"}
     return {"command": rec.get("command"), "args": {k: v for k, v in rec.items() if k not in skip}}
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj

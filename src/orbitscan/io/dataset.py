@@ -34,7 +34,7 @@ from orbitscan.core.camera import CameraIntrinsics, CameraSpec
 from orbitscan.core.frames import heading_deg_from_yaw, world_from_camera
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.route import GeodeticOrigin
-from orbitscan.vehicles.base import Photo
+from orbitscan.core.telemetry import Photo
 
 __all__ = [
     "POSES_COLUMNS",
@@ -211,8 +211,8 @@ class DatasetWriter:
     Examples
     --------
     >>> import tempfile
-    >>> from orbitscan.core.camera import find_camera
-    >>> from orbitscan.vehicles.base import Telemetry
+    >>> from orbitscan.io.cameras import find_camera
+    >>> from orbitscan.core.telemetry import Telemetry
     >>> spec = find_camera("phantom4pro")
     >>> tel = Telemetry(t_s=1.0, position_in_world=np.array([1.0, 2.0, 10.0]),
     ...                 velocity_in_world=np.zeros(3), yaw=0.0, gimbal_pitch=-0.5)

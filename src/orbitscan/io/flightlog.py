@@ -8,29 +8,12 @@ after a crash. Records carry ``t_s`` (vehicle clock) and ``kind`` (``frame``, ``
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
+from orbitscan.io.jsonable import to_jsonable
 
 __all__ = ["FlightLog", "read_flight_log"]
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _clean(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 class FlightLog:
@@ -55,7 +38,7 @@ class FlightLog:
         if self._fh is None:
             raise ValueError(f"flight log {self.path} is closed")
         record = {"t_s": round(float(t_s), 4), "kind": kind, **fields}
-        self._fh.write(json.dumps(_clean(record), separators=(",", ":")) + "\n")
+        self._fh.write(json.dumps(to_jsonable(record), separators=(",", ":")) + "\n")
         self._fh.flush()
         self.records += 1
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import shutil
 import time
 from collections.abc import Callable
@@ -25,6 +24,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from orbitscan.io.jsonable import to_jsonable
+from orbitscan.io.ply import write_ply
 
 __all__ = [
     "ReconstructParams",
@@ -665,7 +667,7 @@ def reconstruct_run(
         final.outputs["run_report"] = "report.html"
     recon_report.write_html_fragment(out / "report.html", final)
     recon_report.embed_in_run_report(run_dir / "report.html", final)
-    (out / "report.json").write_text(json.dumps(_jsonable(final.to_dict()), indent=2) + "\n")
+    (out / "report.json").write_text(json.dumps(to_jsonable(final.to_dict()), indent=2) + "\n")
     return final
 
 
@@ -742,18 +744,6 @@ def _with_times(
     return replace(
         r, stage_wall_s={k: round(v, 3) for k, v in stage_s.items()}, wall_s=wall, cpu_s=cpu
     )
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def _evaluate(
@@ -866,7 +856,7 @@ def _evaluate(
         xyz_world = xyz
         if target:
             problems.append(f"could not align the model to the world: {sim.reason}")
-    _write_ply(out / "cloud.ply", xyz_world, rgb)
+    write_ply(out / "cloud.ply", xyz_world, colours=rgb)
     outputs["cloud"] = "colmap/cloud.ply"
 
     kw: dict[str, Any] = {}
@@ -986,22 +976,3 @@ def _load_mesh(run_dir: Path) -> Any:
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"{path}: the mesh has no faces")
     return mesh
-
-
-def _write_ply(path: Path, xyz: NDArray[np.float64], rgb: NDArray[np.uint8]) -> None:
-    """Binary little-endian PLY with float xyz and uchar colours, written atomically."""
-    n = len(xyz)
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {n}\n"
-        "property float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
-    ).encode()
-    rec = np.empty(n, dtype=[("xyz", "<f4", 3), ("rgb", "u1", 3)])
-    rec["xyz"] = xyz
-    rec["rgb"] = rgb
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("wb") as fh:
-        fh.write(header)
-        fh.write(rec.tobytes())
-    os.replace(tmp, path)

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from orbitscan.core.frames import wrap_angles
+from orbitscan.core.orbit_metrics import reference_curve
 from orbitscan.io.flightlog import read_flight_log
 
 __all__ = ["write_report"]
@@ -60,9 +62,7 @@ def write_report(
         ax.plot(m[:, 0], m[:, 1], "o", color="tab:red", ms=7, label="markers")
         c = np.asarray(scene.object_centre_in_world, float)
         ax.plot([c[0]], [c[1]], "k^", label="object")
-        try:
-            from orbitscan.app.fly import reference_curve
-
+        if len(m) >= 3:  # a closed curve needs three markers
             curve = reference_curve(m[:, :2], c[:2])
             d0 = _num(summary.get("intended_distance_m"))
             ring = np.vstack([curve.points, curve.points[:1]])
@@ -71,8 +71,6 @@ def write_report(
                 orbit = curve.points + d0 * curve.normals_out
                 orbit = np.vstack([orbit, orbit[:1]])
                 ax.plot(orbit[:, 0], orbit[:, 1], "--", color="gray", lw=1, label="intended orbit")
-        except Exception:
-            pass
     ax.set_aspect("equal")
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
@@ -102,11 +100,9 @@ def write_report(
     a1.plot(t[~used], d_err[~used], "x", ms=3, color="0.7", label="rejected (gated / < 3 markers)")
     a2.plot(t[~used], np.degrees(h_err[~used]), "x", ms=3, color="0.7", label="rejected")
     if scene is not None and len(path):
-        try:
-            from orbitscan.app.fly import reference_curve
-
-            m = np.asarray(scene.markers_in_world(), float)
-            c = np.asarray(scene.object_centre_in_world, float)
+        m = np.asarray(scene.markers_in_world(), float)
+        c = np.asarray(scene.object_centre_in_world, float)
+        if len(m) >= 3:  # a closed curve needs three markers
             curve = reference_curve(m[:, :2], c[:2])
             d0 = _num(summary.get("intended_distance_m"))
             tt = np.array([r["t_s"] for r in frames if r.get("true_position")], float)
@@ -115,11 +111,9 @@ def write_report(
             want = np.arctan2(inward[:, 1], inward[:, 0])
             hd = np.array([_num(r.get("true_heading")) for r in frames if r.get("true_position")])
             # as the estimate: the counter-clockwise rotation that would face the normal
-            herr = (want - hd + np.pi) % (2 * np.pi) - np.pi
+            herr = wrap_angles(want - hd)
             a1.plot(tt, dist - d0, "-", lw=1, color="tab:orange", label="true")
             a2.plot(tt, np.degrees(herr), "-", lw=1, color="tab:orange", label="true")
-        except Exception:
-            pass
     a1.set_ylabel("distance error (m)")
     a2.set_ylabel("heading error (deg)")
     a2.set_xlabel("time (s, vehicle clock)")
@@ -185,7 +179,7 @@ def write_report(
         f"<table>{rows}</table>{imgs}"
         "<p>Errors are measured from the simulator's ground truth against the intended orbit "
         "(the closed spline through the true markers offset by the start distance); see "
-        "orbitscan.app.fly for the exact definitions.</p></body></html>"
+        "orbitscan.core.orbit_metrics for the exact definitions.</p></body></html>"
     )
     out = run_dir / "report.html"
     out.write_text(page, encoding="utf-8")

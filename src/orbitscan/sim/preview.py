@@ -9,8 +9,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.camera import CameraIntrinsics, find_camera
+from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import transform_points, world_from_camera
+from orbitscan.io.cameras import find_camera
 from orbitscan.sim.scene import Scene
 
 __all__ = ["render_preview"]

@@ -17,10 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.camera import CameraIntrinsics
+from orbitscan.core.telemetry import GroundTruth
 from orbitscan.sim import objects, textures
 from orbitscan.sim.drone import QuadrotorParams, drone_mjcf
 from orbitscan.sim.scene import Scene, object_vertices_in_world
-from orbitscan.vehicles.base import GroundTruth
 
 __all__ = [
     "RenderResult",

@@ -16,8 +16,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from orbitscan.core.camera import CameraIntrinsics
-from orbitscan.core.frames import transform_points, world_from_camera
-from orbitscan.vehicles.base import Frame, GroundTruth, Photo, Telemetry, VehicleError
+from orbitscan.core.frames import transform_points, world_from_camera, wrap_angle
+from orbitscan.core.telemetry import Frame, GroundTruth, Photo, Telemetry
+from orbitscan.vehicles.base import VehicleError
 
 __all__ = ["FakeScript", "FakeVehicle"]
 
@@ -92,7 +93,7 @@ class FakeVehicle:
             self.velocity += a * (target - self.velocity)
             self.yaw_rate += a * (wz + self.script.yaw_rate_bias - self.yaw_rate)
             self.position = self.position + self.velocity * dt
-            self.yaw = (self.yaw + self.yaw_rate * dt + math.pi) % (2 * math.pi) - math.pi
+            self.yaw = wrap_angle(self.yaw + self.yaw_rate * dt)
             if self.position[2] < 0.0:
                 self.position[2] = 0.0
                 self.velocity[2] = max(self.velocity[2], 0.0)

@@ -37,9 +37,11 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from orbitscan.core.camera import CameraIntrinsics, find_camera
+from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import yaw_from_heading_deg
-from orbitscan.vehicles.base import Frame, Photo, Telemetry, VehicleError
+from orbitscan.core.telemetry import Frame, Photo, Telemetry
+from orbitscan.io.cameras import find_camera
+from orbitscan.vehicles.base import VehicleError
 
 __all__ = [
     "MavlinkParams",

@@ -24,7 +24,8 @@ import time
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
-from orbitscan.vehicles.base import Frame, Photo, Telemetry, Vehicle
+from orbitscan.core.telemetry import Frame, Photo, Telemetry
+from orbitscan.vehicles.base import Vehicle
 
 __all__ = ["ObservedVehicle"]
 

@@ -17,8 +17,10 @@ from collections.abc import AsyncIterator
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.camera import CameraIntrinsics, find_camera
+from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import world_from_camera as make_world_from_camera
+from orbitscan.core.telemetry import Frame, GroundTruth, Photo, Telemetry
+from orbitscan.io.cameras import find_camera
 from orbitscan.sim.camera import (
     PhotometricParams,
     apply_photometrics,
@@ -35,7 +37,7 @@ from orbitscan.sim.drone import (
 )
 from orbitscan.sim.scene import Scene
 from orbitscan.sim.world import SimWorld, look_at
-from orbitscan.vehicles.base import Frame, GroundTruth, Photo, Telemetry, VehicleError
+from orbitscan.vehicles.base import VehicleError
 
 __all__ = ["SimVehicle"]
 

@@ -11,7 +11,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.planning.avoid import (
     AvoidParams,
     Cylinder,
@@ -31,6 +30,7 @@ from orbitscan.core.planning.avoid import (
     validate_path,
     world_from_mapping,
 )
+from orbitscan.io.cameras import find_camera
 
 
 def random_world(seed: int, n: int | None = None, *, margin: float = 2.0) -> World:

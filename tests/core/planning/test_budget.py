@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.planning.budget import BudgetParams, estimate_flight, route_photos
 from orbitscan.core.planning.route import Route, Waypoint
+from orbitscan.io.cameras import find_camera
 
 P4 = find_camera("phantom4")  # cruise 10 m/s, 174 W hover, 28 min
 

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.frames import transform_points, world_from_camera
 from orbitscan.core.planning.orbit import OrbitParams, plan_orbit
+from orbitscan.io.cameras import find_camera
 
 P4 = find_camera("phantom4").intrinsics
 

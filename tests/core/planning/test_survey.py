@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.photogrammetry import footprint_at
 from orbitscan.core.planning.budget import route_photos
 from orbitscan.core.planning.survey import SurveyParams, plan_survey
+from orbitscan.io.cameras import find_camera
 
 P4 = find_camera("phantom4").intrinsics
 RECT = [(0, 0), (100, 0), (100, 60), (0, 60)]

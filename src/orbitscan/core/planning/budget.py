@@ -132,7 +132,7 @@ def estimate_flight(
     ``spec`` (its cruise speed, hover power and battery), from take-off below the first waypoint
     back to landing there.
 
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> from orbitscan.core.planning.route import Route, Waypoint
     >>> r = Route(waypoints=(Waypoint(position_in_world=(0, 0, 30)),
     ...                      Waypoint(position_in_world=(100, 0, 30))))

@@ -162,7 +162,7 @@ def plan_orbit(
 
     Examples
     --------
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> cam = find_camera("phantom4").intrinsics
     >>> p = plan_orbit(cam, OrbitParams(object_radius_m=5, standoff_m=15, object_height_m=10))
     >>> p.route.photo_count, round(math.degrees(p.angle_step_rad))  # one photo every 10 degrees

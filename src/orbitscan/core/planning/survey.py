@@ -134,7 +134,7 @@ def plan_survey(
     (front overlap) inside the polygon; each line is extended by the turnaround distance at both
     ends so the drone enters it straight and at speed. ``crosshatch`` flies a second pass at 90°.
 
-    >>> from orbitscan.core.camera import find_camera
+    >>> from orbitscan.io.cameras import find_camera
     >>> cam = find_camera("phantom4").intrinsics
     >>> s = plan_survey(cam, [(0, 0), (100, 0), (100, 60), (0, 60)], SurveyParams(altitude_m=40))
     >>> s.lines, round(s.line_spacing_m, 2)

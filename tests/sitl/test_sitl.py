@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavutil
 
 from orbitscan.cli import main
-from orbitscan.sim.sitl import PX4_MODES, Sitl, SitlParams, px4_custom_mode
+from orbitscan.sitl import PX4_MODES, Sitl, SitlParams, px4_custom_mode
 
 mav = mavutil.mavlink
 GCS_SYS, GCS_COMP = 245, 190
