@@ -46,13 +46,13 @@ def render_orbit_run(
     """Render ``n_images`` on the default scene's orbit into a dataset with ground truth."""
     import trimesh
 
-    from orbitscan.core.camera import find_camera
     from orbitscan.core.frames import world_from_camera
     from orbitscan.core.planning.route import GeodeticOrigin
+    from orbitscan.core.telemetry import Photo, Telemetry
+    from orbitscan.io.cameras import find_camera
     from orbitscan.io.dataset import DatasetWriter
     from orbitscan.sim.scene import load_scene, object_mesh_in_world
     from orbitscan.sim.world import SimWorld
-    from orbitscan.vehicles.base import Photo, Telemetry
 
     scene = load_scene(scene_path)
     spec = find_camera(scene.camera)

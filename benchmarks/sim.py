@@ -20,8 +20,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
-from orbitscan.core.camera import find_camera
 from orbitscan.core.frames import world_from_camera
+from orbitscan.io.cameras import find_camera
 from orbitscan.sim.camera import PhotometricParams, apply_photometrics
 from orbitscan.sim.scene import load_scene
 from orbitscan.sim.world import SimWorld

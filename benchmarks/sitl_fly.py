@@ -22,7 +22,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.fly import run_flight
-from orbitscan.sim.sitl import Sitl, SitlParams
+from orbitscan.sitl import Sitl, SitlParams
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
 
