@@ -187,3 +187,43 @@ def test_core_imports_nothing_heavy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"core imported: {out.stdout.strip()}"
+
+
+# --- one job per file ------------------------------------------------------------------------
+MAX_FILE_LINES = 600
+MAX_FUNCTION_LINES = 100  # longer only with a "# long: <reason>" comment at the def
+
+
+def _long_functions(path: Path) -> list[str]:
+    src = path.read_text(encoding="utf-8")
+    lines = src.split("\n")
+    out = []
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            n = (node.end_lineno or node.lineno) - node.lineno + 1
+            first = node.decorator_list[0].lineno if node.decorator_list else node.lineno
+            around = "\n".join(lines[max(0, first - 3) : node.lineno + 1])
+            if n > MAX_FUNCTION_LINES and "# long:" not in around:
+                out.append(f"{node.name} ({n} lines)")
+    return out
+
+
+def test_no_file_over_600_lines():
+    big = [
+        f"{name}: {n} lines"
+        for name, path in _modules().items()
+        if (n := path.read_text(encoding="utf-8").count("\n") + 1) > MAX_FILE_LINES
+    ]
+    assert not big, "files doing more than one job:\n" + "\n".join(big)
+
+
+def test_no_function_over_100_lines_without_a_reason():
+    long = [f"{name}.{f}" for name, path in _modules().items() for f in _long_functions(path)]
+    assert not long, "functions over 100 lines with no '# long:' reason:\n" + "\n".join(long)
+
+
+def test_the_length_check_sees_a_long_function(tmp_path: Path):
+    body = "\n".join(f"    x{i} = {i}" for i in range(110))
+    p = tmp_path / "m.py"
+    p.write_text(f"def f():\n{body}\n\n\n# long: one table\ndef g():\n{body}\n")
+    assert _long_functions(p) == ["f (111 lines)"]
