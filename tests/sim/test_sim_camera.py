@@ -15,7 +15,6 @@ from orbitscan.sim.camera import (
     apply_photometrics,
     blur_displacement_px,
     motion_blur,
-    video_intrinsics,
 )
 
 
@@ -60,8 +59,9 @@ def test_photometrics_exposure_vignetting_noise_jpeg() -> None:
     corner = out[:10, :10].mean()
     assert corner < centre * 0.95  # vignetting
     assert out[50:70, 70:90].std() > 0.3  # sensor noise
-    decoded = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
-    assert np.array_equal(decoded, out)  # the returned image is what the JPEG holds
+    bgr = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert bgr is not None
+    assert np.array_equal(bgr[:, :, ::-1], out)  # the returned image is what the JPEG holds
     bright = np.full((120, 160, 3), 250, np.uint8)
     assert apply_photometrics(bright, np.random.default_rng(0), p)[2] < 1.0
     # deterministic for a given generator state, different for another
@@ -86,14 +86,13 @@ def test_glare_washes_out_contrast() -> None:
 
 
 def test_video_intrinsics_crop_a_16_9_stream() -> None:
-    spec = find_camera("phantom4")
-    k = video_intrinsics(spec, 1280, 720)
-    full = spec.intrinsics
+    full = find_camera("phantom4").intrinsics
+    k = full.cropped_to_aspect(1280, 720)
     assert k.fx == pytest.approx(full.fx * 1280 / 4000)
     assert k.fy / k.fx == pytest.approx(full.fy / full.fx)
     assert k.hfov == pytest.approx(full.hfov)
     assert k.vfov < full.vfov  # top and bottom cropped
-    assert video_intrinsics(spec, 640, 480) == full.scaled(640, 480)
+    assert full.cropped_to_aspect(640, 480) == full.scaled(640, 480)
 
 
 def test_params_are_validated() -> None:

@@ -143,6 +143,28 @@ class CameraIntrinsics:
             height_px=height_px,
         )
 
+    def cropped_to_aspect(self, width_px: int, height_px: int) -> CameraIntrinsics:
+        """The live video of this still lens: scaled by width, cropped to the stream's aspect
+        (a 16:9 stream of a 4:3 sensor loses the top and bottom), principal point centred.
+
+        The distortion coefficients are dropped: the result is a pinhole model.
+
+        >>> still = CameraIntrinsics(fx=2000.0, fy=2000.0, cx=1999.5, cy=1499.5, width_px=4000,
+        ...     height_px=3000)
+        >>> v = still.cropped_to_aspect(1280, 720)
+        >>> v.fx, v.cx, v.cy
+        (640.0, 639.5, 359.5)
+        """
+        s = width_px / self.width_px
+        return CameraIntrinsics(
+            fx=self.fx * s,
+            fy=self.fy * s,
+            cx=(width_px - 1) / 2.0,
+            cy=(height_px - 1) / 2.0,
+            width_px=width_px,
+            height_px=height_px,
+        )
+
     # --- distortion -----------------------------------------------------------------------
     def distort(self, xy_norm: ArrayLike) -> NDArray[np.float64]:
         """Apply Brown distortion to normalised image coordinates, shape (N, 2)."""

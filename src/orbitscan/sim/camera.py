@@ -15,14 +15,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.camera import CameraIntrinsics, CameraSpec
+from orbitscan.core.camera import CameraIntrinsics
 
 __all__ = [
     "PhotometricParams",
     "apply_photometrics",
     "blur_displacement_px",
     "motion_blur",
-    "video_intrinsics",
 ]
 
 _SRGB_TO_LIN = ((np.arange(256) / 255.0) ** 2.2).astype(np.float32)
@@ -54,21 +53,6 @@ class PhotometricParams:
         for name in ("jpeg_quality_still", "jpeg_quality_video"):
             if not 1 <= getattr(self, name) <= 100:
                 raise ValueError(f"{name} must be in [1, 100]")
-
-
-def video_intrinsics(spec: CameraSpec, width_px: int, height_px: int) -> CameraIntrinsics:
-    """Live-video intrinsics: the still lens scaled by width, the frame cropped to its aspect
-    (a 16:9 stream of a 4:3 sensor loses the top and bottom), principal point centred."""
-    k = spec.intrinsics
-    s = width_px / k.width_px
-    return CameraIntrinsics(
-        fx=k.fx * s,
-        fy=k.fy * s,
-        cx=(width_px - 1) / 2.0,
-        cy=(height_px - 1) / 2.0,
-        width_px=width_px,
-        height_px=height_px,
-    )
 
 
 def blur_displacement_px(

@@ -445,18 +445,7 @@ class MavlinkVehicle:
             if (k.width_px, k.height_px) != (width_px, height_px):
                 k = k.scaled(width_px, height_px)
             return k
-        # The still lens scaled by width, cropped to the stream's aspect (a 16:9 stream of a
-        # 4:3 sensor loses the top and bottom).
-        full = find_camera(self.params.camera).intrinsics
-        s = width_px / full.width_px
-        return CameraIntrinsics(
-            fx=full.fx * s,
-            fy=full.fy * s,
-            cx=(width_px - 1) / 2.0,
-            cy=(height_px - 1) / 2.0,
-            width_px=width_px,
-            height_px=height_px,
-        )
+        return find_camera(self.params.camera).intrinsics.cropped_to_aspect(width_px, height_px)
 
     async def _open_video(self, action: str) -> _VideoReader:
         url = self.params.video_url

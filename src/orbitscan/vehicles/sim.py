@@ -26,7 +26,6 @@ from orbitscan.sim.camera import (
     apply_photometrics,
     blur_displacement_px,
     motion_blur,
-    video_intrinsics,
 )
 from orbitscan.sim.drone import (
     BatteryParams,
@@ -106,7 +105,7 @@ class SimVehicle:
             self.intrinsics: CameraIntrinsics = full
         else:
             self.intrinsics = full.scaled(*still_size)
-        self.video_intrinsics: CameraIntrinsics = video_intrinsics(self.spec, *video_size)
+        self.video_intrinsics: CameraIntrinsics = full.cropped_to_aspect(*video_size)
         if video_fps <= 0:
             raise ValueError(f"video_fps must be > 0, got {video_fps}")
         self.video_fps = video_fps
