@@ -51,7 +51,8 @@ def render_orbit_run(
     from orbitscan.core.telemetry import Photo, Telemetry
     from orbitscan.io.cameras import find_camera
     from orbitscan.io.dataset import DatasetWriter
-    from orbitscan.sim.scene import load_scene, object_mesh_in_world
+    from orbitscan.sim.object_mesh import object_mesh_in_world
+    from orbitscan.sim.scene import load_scene
     from orbitscan.sim.world import SimWorld
 
     scene = load_scene(scene_path)

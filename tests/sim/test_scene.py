@@ -10,8 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orbitscan.core.frames import transform_points, world_from_camera
+from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.io.cameras import find_camera
-from orbitscan.sim.scene import load_scene, object_mesh_in_world, parse_scene, scene_names
+from orbitscan.sim.object_mesh import object_mesh_in_world
+from orbitscan.sim.scene import load_scene, parse_scene, scene_names
 
 
 def test_default_scene_is_the_papers_case() -> None:
@@ -51,6 +53,13 @@ def test_start_view_holds_whole_sculpture_and_two_near_markers() -> None:
     bottom = k.in_image(muv) & (muv[:, 1] > k.height_px / 2)
     assert np.sum(bottom & (muv[:, 0] < k.cx)) >= 1
     assert np.sum(bottom & (muv[:, 0] > k.cx)) >= 1
+
+
+def test_geodetic_origin_is_the_planners_dataclass() -> None:
+    scene = parse_scene("[geodetic_origin]\nlat_deg = -33.5\n")
+    assert scene.geodetic_origin == GeodeticOrigin(lat_deg=-33.5, lon_deg=9.2270, alt_m=120.0)
+    with pytest.raises(ValueError, match="geodetic_origin.lon_deg"):
+        parse_scene("[geodetic_origin]\nlon_deg = 200.0\n")
 
 
 @pytest.mark.parametrize("name", scene_names())

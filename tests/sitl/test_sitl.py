@@ -185,12 +185,10 @@ def test_mission_upload_download_and_flight_with_mavsdk() -> None:
     from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 
     from orbitscan.core.geodesy import geodetic_from_enu
-    from orbitscan.core.planning.route import GeodeticOrigin
 
     port = free_udp_port()
     with Sitl(params=SitlParams(port=port)) as sitl:
-        o = sitl.scene.geodetic_origin
-        origin = GeodeticOrigin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
+        origin = sitl.scene.geodetic_origin
         p0 = sitl.true_position_in_world
         # Away from the object (it stands at the origin, north of the start).
         wps = p0 + np.array([[0.0, -5.0, 0.0], [-4.0, -5.0, 0.0]])

@@ -787,7 +787,7 @@ def _summary(
 def _finish_outputs(run_dir: Path, scene: Any, summary: dict[str, Any]) -> None:
     """Truth mesh for reconstruction checks, and the report; failures here are logged only."""
     try:
-        from orbitscan.sim.scene import object_mesh_in_world
+        from orbitscan.sim.object_mesh import object_mesh_in_world
 
         v, f = object_mesh_in_world(scene)
         write_ply(run_dir / "truth" / "object.ply", v, faces=f, precision="<f8")

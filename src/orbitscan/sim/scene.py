@@ -21,10 +21,11 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from orbitscan.core.frames import yaw_from_heading_deg
+from orbitscan.core.planning.route import GeodeticOrigin
 
 __all__ = [
     "DistractorConfig",
-    "GeodeticOrigin",
+    "GeodeticOriginConfig",
     "GroundConfig",
     "MarkersConfig",
     "ObjectConfig",
@@ -36,7 +37,6 @@ __all__ = [
     "WindConfig",
     "default_scene_path",
     "load_scene",
-    "object_mesh_in_world",
     "parse_scene",
     "scene_names",
 ]
@@ -46,8 +46,9 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class GeodeticOrigin(_Model):
-    """Where the world origin is on Earth (for EXIF GPS and geodetic exports)."""
+class GeodeticOriginConfig(_Model):
+    """Where the world origin is on Earth (for EXIF GPS and geodetic exports); the scene gives
+    it as a :class:`~orbitscan.core.planning.route.GeodeticOrigin`."""
 
     lat_deg: float = Field(default=45.4781, ge=-90, le=90)
     lon_deg: float = Field(default=9.2270, ge=-180, le=180)
@@ -176,7 +177,7 @@ class SceneConfig(_Model):
     name: str = "scene"
     camera: str = "phantom4"
     seed: int = 0
-    geodetic_origin: GeodeticOrigin = GeodeticOrigin()
+    geodetic_origin: GeodeticOriginConfig = GeodeticOriginConfig()
     ground: GroundConfig = GroundConfig()
     object: ObjectConfig = ObjectConfig()
     markers: MarkersConfig = MarkersConfig()
@@ -218,7 +219,8 @@ class Scene:
 
     @property
     def geodetic_origin(self) -> GeodeticOrigin:
-        return self.config.geodetic_origin
+        o = self.config.geodetic_origin
+        return GeodeticOrigin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
 
     @property
     def ground(self) -> GroundConfig:
@@ -333,22 +335,6 @@ def _place_markers(cfg: SceneConfig) -> NDArray[np.float64]:
         placed.append(q)
     out = np.c_[np.array(placed), np.full(n, m.radius_m)]
     return out
-
-
-def object_mesh_in_world(scene: Scene) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
-    """The object's true surface: vertices (N, 3) in the world (m, ENU) and faces (M, 3)."""
-    from orbitscan.sim.world import build_object_mesh
-
-    mesh = build_object_mesh(scene)
-    return object_vertices_in_world(scene, mesh.vertices), mesh.faces
-
-
-def object_vertices_in_world(scene: Scene, vertices_in_object: NDArray) -> NDArray[np.float64]:
-    """Move object-frame vertices (N, 3) into the world by the object's yaw and centre."""
-    yaw = math.radians(scene.object.yaw_deg)
-    c, s = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return np.asarray(vertices_in_object, float) @ rot.T + scene.object_centre_in_world
 
 
 # --- loading ------------------------------------------------------------------------------

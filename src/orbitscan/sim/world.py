@@ -20,13 +20,13 @@ from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.telemetry import GroundTruth
 from orbitscan.sim import objects, textures
 from orbitscan.sim.drone import QuadrotorParams, drone_mjcf
-from orbitscan.sim.scene import Scene, object_vertices_in_world
+from orbitscan.sim.object_mesh import build_object_mesh, object_vertices_in_world
+from orbitscan.sim.scene import Scene
 
 __all__ = [
     "RenderResult",
     "SimWorld",
     "build_mjcf",
-    "build_object_mesh",
     "compile_model",
     "look_at",
 ]
@@ -35,31 +35,6 @@ __all__ = [
 _MJCAM_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 _VIEW = "view"
 _DRONE_GROUP = 3
-
-
-def build_object_mesh(scene: Scene) -> objects.TexturedMesh:
-    """The scene's object as a textured mesh in its own frame (cached per object config)."""
-    return _object_mesh_cached(scene.object.model_dump_json(), str(scene.base_dir or ""))
-
-
-@lru_cache(maxsize=4)
-def _object_mesh_cached(obj_json: str, base_dir: str) -> objects.TexturedMesh:
-    from pathlib import Path
-
-    from orbitscan.sim.scene import ObjectConfig
-
-    o = ObjectConfig.model_validate_json(obj_json)
-    if o.kind == "sculpture":
-        return objects.sculpture(o.height_m, o.width_m, seed=o.seed, texture_style=o.style)
-    if o.kind == "tower":
-        return objects.tower(o.height_m, o.width_m, seed=o.seed)
-    if o.kind == "building":
-        return objects.box_building(o.height_m, o.width_m, o.depth_m or o.width_m, seed=o.seed)
-    assert o.mesh is not None
-    path = Path(o.mesh)
-    if not path.is_absolute() and base_dir:
-        path = Path(base_dir) / path
-    return objects.load_user_mesh(path, height_m=o.height_m)
 
 
 @lru_cache(maxsize=4)
