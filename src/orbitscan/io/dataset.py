@@ -23,18 +23,19 @@ import os
 import re
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, TiffImagePlugin
+from PIL import Image
 
 from orbitscan.core.camera import CameraIntrinsics, CameraSpec
 from orbitscan.core.frames import heading_deg_from_yaw, world_from_camera
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.route import GeodeticOrigin
-from orbitscan.core.telemetry import Photo
+from orbitscan.core.telemetry import Photo, Telemetry
+from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.exif import camera_exif, drone_xmp
 
 __all__ = [
     "POSES_COLUMNS",
@@ -76,18 +77,6 @@ POSES_COLUMNS: tuple[str, ...] = (
     "true_qz",
 )
 
-_XMP_NS_DJI = "http://www.dji.com/drone-dji/1.0/"
-
-# EXIF tag numbers (EXIF 2.32); named here so the writer reads like the standard.
-_TAG_MAKE, _TAG_MODEL, _TAG_SOFTWARE, _TAG_DATETIME = 0x010F, 0x0110, 0x0131, 0x0132
-_TAG_EXIF_IFD, _TAG_GPS_IFD = 0x8769, 0x8825
-_TAG_EXPOSURE_TIME, _TAG_DATETIME_ORIGINAL, _TAG_SUBSEC_ORIGINAL = 0x829A, 0x9003, 0x9291
-_TAG_OFFSET_TIME_ORIGINAL, _TAG_FOCAL_LENGTH = 0x9011, 0x920A
-_TAG_PIXEL_X, _TAG_PIXEL_Y, _TAG_FOCAL_35MM = 0xA002, 0xA003, 0xA405
-_TAG_FP_XRES, _TAG_FP_YRES, _TAG_FP_UNIT = 0xA20E, 0xA20F, 0xA210
-_GPS_VERSION, _GPS_LAT_REF, _GPS_LAT, _GPS_LON_REF, _GPS_LON = 0, 1, 2, 3, 4
-_GPS_ALT_REF, _GPS_ALT, _GPS_TIME, _GPS_MAP_DATUM, _GPS_DATE = 5, 6, 7, 18, 29
-
 
 # --- orientation ---------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -128,46 +117,7 @@ def _quaternion_wxyz(r: NDArray[np.float64]) -> NDArray[np.float64]:
     return -q if q[0] < 0 else q
 
 
-# --- EXIF / XMP ----------------------------------------------------------------------------
-def _rational(value: float, max_den: int = 1_000_000) -> TiffImagePlugin.IFDRational:
-    f = Fraction(value).limit_denominator(max_den)
-    return TiffImagePlugin.IFDRational(f.numerator, f.denominator)
-
-
-def _dms(value_deg: float) -> tuple[TiffImagePlugin.IFDRational, ...]:
-    """Degrees -> EXIF (deg, min, sec) rationals; seconds to 1e-5" (0.3 mm)."""
-    v = abs(value_deg)
-    d = int(v)
-    m = int((v - d) * 60.0)
-    s = (v - d - m / 60.0) * 3600.0
-    return (
-        TiffImagePlugin.IFDRational(d, 1),
-        TiffImagePlugin.IFDRational(m, 1),
-        TiffImagePlugin.IFDRational(round(s * 100_000), 100_000),
-    )
-
-
-def _xmp_packet(fields: dict[str, float]) -> bytes:
-    attrs = "\n".join(f'   drone-dji:{k}="{v:+.2f}"' for k, v in fields.items())
-    return (
-        '<?xpacket begin="\ufeff" id="W5M0MpCehiHzreSzNTczkc9d"?>\n'
-        '<x:xmpmeta xmlns:x="adobe:ns:meta/">\n'
-        ' <rdf:RDF xmlns:rdf="http://www.w3.org/1999/02/22-rdf-syntax-ns#">\n'
-        '  <rdf:Description rdf:about=""\n'
-        f'   xmlns:drone-dji="{_XMP_NS_DJI}"\n'
-        f"{attrs}/>\n"
-        " </rdf:RDF>\n"
-        "</x:xmpmeta>\n"
-        '<?xpacket end="w"?>'
-    ).encode()
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
+# --- side files ----------------------------------------------------------------------------
 def _append_line(path: Path, line: str, header: str | None = None) -> None:
     new = not path.exists() or path.stat().st_size == 0
     with path.open("a", encoding="utf-8", newline="") as fh:
@@ -184,8 +134,116 @@ def _csv_line(values: list[object]) -> str:
     return buf.getvalue()
 
 
-def _fmt(v: float, digits: int) -> str:
-    return "" if not math.isfinite(v) else f"{v:.{digits}f}"
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _PhotoPose:
+    """Where the vehicle says a photo was taken, in the forms the side files use."""
+
+    p_est: NDArray[np.float64]  # (3,) local ENU (m), the vehicle's estimate
+    lat_deg: float
+    lon_deg: float
+    alt_m: float  # above the WGS84 ellipsoid
+    heading_deg: float  # the camera's compass heading (vehicle yaw + gimbal yaw)
+    flight_heading_deg: float  # the vehicle's compass heading
+    gimbal_pitch_deg: float
+    when: datetime  # UTC wall-clock time of the shot
+
+
+def _photo_pose(photo: Photo, origin: GeodeticOrigin, start_utc: datetime) -> _PhotoPose:
+    tel = photo.telemetry
+    p_est = np.asarray(tel.position_in_world, dtype=float).reshape(3)
+    lat, lon, alt = (float(v) for v in geodetic_from_enu(p_est, origin)[0])
+    return _PhotoPose(
+        p_est=p_est,
+        lat_deg=lat,
+        lon_deg=lon,
+        alt_m=alt,
+        heading_deg=heading_deg_from_yaw(tel.yaw + tel.gimbal_yaw),
+        flight_heading_deg=heading_deg_from_yaw(tel.yaw),
+        gimbal_pitch_deg=math.degrees(tel.gimbal_pitch),
+        when=start_utc + timedelta(seconds=float(photo.t_s)),
+    )
+
+
+def _truth_columns(photo: Photo) -> list[object]:
+    """The ten true_* cells of poses.csv (empty without ground truth)."""
+    if photo.truth is None:
+        return [""] * 10
+    t = np.asarray(photo.truth.world_from_camera, dtype=float)
+    a = angles_from_world_from_camera(t)
+    q = _quaternion_wxyz(t[:3, :3])
+    return [
+        *(f"{v:.6f}" for v in t[:3, 3]),
+        f"{a.heading_deg:.4f}",
+        f"{a.pitch_deg:.4f}",
+        f"{a.roll_deg:.4f}",
+        *(f"{v:.9f}" for v in q),
+    ]
+
+
+def _poses_row(name: str, photo: Photo, pose: _PhotoPose) -> list[object]:
+    """One row of poses.csv, in the order of :data:`POSES_COLUMNS`."""
+    tel = photo.telemetry
+    return [
+        name,
+        f"{photo.t_s:.3f}",
+        *(f"{v:.6f}" for v in pose.p_est),
+        f"{pose.lat_deg:.9f}",
+        f"{pose.lon_deg:.9f}",
+        f"{pose.alt_m:.4f}",
+        f"{pose.p_est[2]:.4f}",
+        f"{pose.heading_deg:.4f}",
+        f"{pose.flight_heading_deg:.4f}",
+        f"{pose.gimbal_pitch_deg:.4f}",
+        f"{math.degrees(tel.gimbal_yaw):.4f}",
+        "0.0000",
+        f"{math.degrees(tel.pitch):.4f}",
+        f"{math.degrees(tel.roll):.4f}",
+        *_truth_columns(photo),
+    ]
+
+
+_REFERENCE_HEADER = (
+    "# WGS84 (EPSG:4326), altitude above ellipsoid (m); "
+    "angles in degrees: yaw = compass heading, pitch 0 = nadir / 90 = horizon, roll\n"
+    "#Label,Longitude,Latitude,Altitude,Yaw,Pitch,Roll\n"
+)
+
+
+def _reference_line(name: str, pose: _PhotoPose) -> str:
+    """One row of reference.csv. Metashape's convention for camera angles: yaw = heading,
+    pitch 0 = nadir, 90 = level."""
+    return _csv_line(
+        [
+            name,
+            f"{pose.lon_deg:.9f}",
+            f"{pose.lat_deg:.9f}",
+            f"{pose.alt_m:.4f}",
+            f"{pose.heading_deg:.3f}",
+            f"{pose.gimbal_pitch_deg + 90.0:.3f}",
+            "0.000",
+        ]
+    )
+
+
+_PRIOR_IMAGES_HEADER = (
+    "# Image list with two lines of data per image:\n"
+    "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n"
+    "#   POINTS2D[] as (X, Y, POINT3D_ID)\n"
+    "# Poses: the vehicle's estimate, cam_from_world, world = local ENU (m)\n"
+)
+
+
+def _prior_image_lines(
+    image_id: int, name: str, cam_id: int, tel: Telemetry, p_est: NDArray[np.float64]
+) -> str:
+    """The two lines of colmap_priors/images.txt for one image (no 2D points): the vehicle's
+    estimated pose (position ``p_est`` (3,), local ENU) as cam_from_world."""
+    wfc = world_from_camera(p_est, tel.yaw, tel.gimbal_pitch, gimbal_yaw=tel.gimbal_yaw)
+    r_cw = wfc[:3, :3].T
+    t_cw = -r_cw @ wfc[:3, 3]
+    q = _quaternion_wxyz(r_cw)
+    fields = [str(image_id), *(f"{v:.12f}" for v in q), *(f"{v:.9f}" for v in t_cw)]
+    return " ".join([*fields, str(cam_id), name]) + "\n\n"
 
 
 _IMG_RE = re.compile(r"IMG_(\d{4,})\.jpg$")
@@ -256,7 +314,7 @@ class DatasetWriter:
         self._closed = False
         points = self.priors_dir / "points3D.txt"
         if not points.exists():
-            _atomic_write(points, "# 3D point list: none (pose priors only)\n")
+            write_text_atomic(points, "# 3D point list: none (pose priors only)\n")
         self._write_cameras_txt()
 
     # -- public -------------------------------------------------------------------------
@@ -278,114 +336,27 @@ class DatasetWriter:
         name = f"IMG_{self._count:04d}.jpg"
         path = self.images_dir / name
         height_px, width_px = image.shape[:2]
-        tel = photo.telemetry
-        p_est = np.asarray(tel.position_in_world, dtype=float).reshape(3)
-        lat, lon, alt = (float(v) for v in geodetic_from_enu(p_est, self.origin)[0])
-        cam_yaw = tel.yaw + tel.gimbal_yaw
-        heading = heading_deg_from_yaw(cam_yaw)
-        flight_heading = heading_deg_from_yaw(tel.yaw)
-        gimbal_pitch_deg = math.degrees(tel.gimbal_pitch)
-        when = self.start_utc + timedelta(seconds=float(photo.t_s))
-
-        xmp = _xmp_packet(
-            {
-                "AbsoluteAltitude": alt,
-                "RelativeAltitude": float(p_est[2]),
-                "GimbalRollDegree": 0.0,
-                "GimbalYawDegree": _signed_heading(heading),
-                "GimbalPitchDegree": gimbal_pitch_deg,
-                "FlightRollDegree": math.degrees(tel.roll),
-                "FlightYawDegree": _signed_heading(flight_heading),
-                "FlightPitchDegree": math.degrees(tel.pitch),
-            }
+        pose = _photo_pose(photo, self.origin, self.start_utc)
+        self._write_jpeg(path, photo, image, pose)
+        _append_line(
+            self.poses_path,
+            _csv_line(_poses_row(name, photo, pose)),
+            header=_csv_line(list(POSES_COLUMNS)),
         )
-        exif = self._exif(width_px, height_px, lat, lon, alt, when, photo.exposure_s)
-        tmp = path.with_name(path.name + ".tmp")
-        if photo.jpeg is not None:
-            with Image.open(io.BytesIO(photo.jpeg)) as src:
-                src.save(tmp, "JPEG", quality="keep", exif=exif, xmp=xmp)
-        else:
-            Image.fromarray(image, "RGB").save(
-                tmp, "JPEG", quality=self.quality, exif=exif, xmp=xmp, subsampling=0
-            )
-        os.replace(tmp, path)
-
-        truth_cols: list[object] = [""] * 10
-        if photo.truth is not None:
-            t = np.asarray(photo.truth.world_from_camera, dtype=float)
-            a = angles_from_world_from_camera(t)
-            q = _quaternion_wxyz(t[:3, :3])
-            truth_cols = [
-                *(f"{v:.6f}" for v in t[:3, 3]),
-                f"{a.heading_deg:.4f}",
-                f"{a.pitch_deg:.4f}",
-                f"{a.roll_deg:.4f}",
-                *(f"{v:.9f}" for v in q),
-            ]
-        row: list[object] = [
-            name,
-            f"{photo.t_s:.3f}",
-            *(f"{v:.6f}" for v in p_est),
-            f"{lat:.9f}",
-            f"{lon:.9f}",
-            f"{alt:.4f}",
-            f"{p_est[2]:.4f}",
-            f"{heading:.4f}",
-            f"{flight_heading:.4f}",
-            f"{gimbal_pitch_deg:.4f}",
-            f"{math.degrees(tel.gimbal_yaw):.4f}",
-            "0.0000",
-            f"{math.degrees(tel.pitch):.4f}",
-            f"{math.degrees(tel.roll):.4f}",
-            *truth_cols,
-        ]
-        _append_line(self.poses_path, _csv_line(row), header=_csv_line(list(POSES_COLUMNS)))
         # ODM: angles are optional there (used for radiometry); we give camera heading, pitch
         # with 0 = level as DJI reports it, and roll.
         _append_line(
             self.geo_path,
-            f"{name} {lon:.9f} {lat:.9f} {alt:.4f} {heading:.3f} {gimbal_pitch_deg:.3f} 0.000\n",
+            f"{name} {pose.lon_deg:.9f} {pose.lat_deg:.9f} {pose.alt_m:.4f} "
+            f"{pose.heading_deg:.3f} {pose.gimbal_pitch_deg:.3f} 0.000\n",
             header="EPSG:4326\n",
         )
-        # Metashape's convention for camera angles: yaw = heading, pitch 0 = nadir, 90 = level.
-        _append_line(
-            self.reference_path,
-            _csv_line(
-                [
-                    name,
-                    f"{lon:.9f}",
-                    f"{lat:.9f}",
-                    f"{alt:.4f}",
-                    f"{heading:.3f}",
-                    f"{gimbal_pitch_deg + 90.0:.3f}",
-                    "0.000",
-                ]
-            ),
-            header="# WGS84 (EPSG:4326), altitude above ellipsoid (m); "
-            "angles in degrees: yaw = compass heading, pitch 0 = nadir / 90 = horizon, roll\n"
-            "#Label,Longitude,Latitude,Altitude,Yaw,Pitch,Roll\n",
-        )
+        _append_line(self.reference_path, _reference_line(name, pose), header=_REFERENCE_HEADER)
         cam_id = self._camera_id(photo.intrinsics, width_px, height_px)
-        wfc = world_from_camera(p_est, tel.yaw, tel.gimbal_pitch, gimbal_yaw=tel.gimbal_yaw)
-        r_cw = wfc[:3, :3].T
-        t_cw = -r_cw @ wfc[:3, 3]
-        q = _quaternion_wxyz(r_cw)
         _append_line(
             self.priors_dir / "images.txt",
-            " ".join(
-                [
-                    str(self._count),
-                    *(f"{v:.12f}" for v in q),
-                    *(f"{v:.9f}" for v in t_cw),
-                    str(cam_id),
-                    name,
-                ]
-            )
-            + "\n\n",
-            header="# Image list with two lines of data per image:\n"
-            "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n"
-            "#   POINTS2D[] as (X, Y, POINT3D_ID)\n"
-            "# Poses: the vehicle's estimate, cam_from_world, world = local ENU (m)\n",
+            _prior_image_lines(self._count, name, cam_id, photo.telemetry, pose.p_est),
+            header=_PRIOR_IMAGES_HEADER,
         )
         return path
 
@@ -404,54 +375,41 @@ class DatasetWriter:
         self.close()
 
     # -- private ------------------------------------------------------------------------
-    def _exif(
-        self,
-        width_px: int,
-        height_px: int,
-        lat: float,
-        lon: float,
-        alt: float,
-        when: datetime,
-        exposure_s: float,
-    ) -> Image.Exif:
-        spec = self.camera
-        exif = Image.Exif()
-        stamp = when.strftime("%Y:%m:%d %H:%M:%S")
-        exif[_TAG_MAKE] = spec.make
-        exif[_TAG_MODEL] = spec.model
-        exif[_TAG_SOFTWARE] = "orbitscan"
-        exif[_TAG_DATETIME] = stamp
-        sub = exif.get_ifd(_TAG_EXIF_IFD)
-        sub[_TAG_DATETIME_ORIGINAL] = stamp
-        sub[_TAG_SUBSEC_ORIGINAL] = f"{when.microsecond // 1000:03d}"
-        sub[_TAG_OFFSET_TIME_ORIGINAL] = "+00:00"
-        if exposure_s > 0:
-            sub[_TAG_EXPOSURE_TIME] = _rational(exposure_s)
-        sub[_TAG_FOCAL_LENGTH] = _rational(spec.focal_mm, 10_000)
-        sub[_TAG_FOCAL_35MM] = round(spec.focal_35mm)
-        sub[_TAG_PIXEL_X] = width_px
-        sub[_TAG_PIXEL_Y] = height_px
-        # Focal-plane resolution lets tools turn the mm focal into pixels at this resolution.
-        sub[_TAG_FP_XRES] = _rational(width_px / spec.sensor_width_mm, 10_000)
-        sub[_TAG_FP_YRES] = _rational(height_px / spec.sensor_height_mm, 10_000)
-        sub[_TAG_FP_UNIT] = 4  # millimetres
-        gps = exif.get_ifd(_TAG_GPS_IFD)
-        gps[_GPS_VERSION] = b"\x02\x03\x00\x00"
-        gps[_GPS_LAT_REF] = "N" if lat >= 0 else "S"
-        gps[_GPS_LAT] = _dms(lat)
-        gps[_GPS_LON_REF] = "E" if lon >= 0 else "W"
-        gps[_GPS_LON] = _dms(lon)
-        gps[_GPS_ALT_REF] = b"\x00" if alt >= 0 else b"\x01"
-        gps[_GPS_ALT] = _rational(abs(alt), 10_000)
-        utc = when.astimezone(UTC)
-        gps[_GPS_TIME] = (
-            TiffImagePlugin.IFDRational(utc.hour, 1),
-            TiffImagePlugin.IFDRational(utc.minute, 1),
-            _rational(utc.second + utc.microsecond / 1e6, 1000),
+    def _write_jpeg(
+        self, path: Path, photo: Photo, image: NDArray[np.uint8], pose: _PhotoPose
+    ) -> None:
+        """The JPEG with its EXIF and XMP, atomically; the camera's own JPEG is kept as it
+        came (no recompression) when the photo carries one."""
+        height_px, width_px = image.shape[:2]
+        tel = photo.telemetry
+        xmp = drone_xmp(
+            alt_m=pose.alt_m,
+            rel_alt_m=float(pose.p_est[2]),
+            camera_heading_deg=pose.heading_deg,
+            gimbal_pitch_deg=pose.gimbal_pitch_deg,
+            flight_heading_deg=pose.flight_heading_deg,
+            flight_pitch_deg=math.degrees(tel.pitch),
+            flight_roll_deg=math.degrees(tel.roll),
         )
-        gps[_GPS_DATE] = utc.strftime("%Y:%m:%d")
-        gps[_GPS_MAP_DATUM] = "WGS-84"
-        return exif
+        exif = camera_exif(
+            self.camera,
+            width_px=width_px,
+            height_px=height_px,
+            lat_deg=pose.lat_deg,
+            lon_deg=pose.lon_deg,
+            alt_m=pose.alt_m,
+            when=pose.when,
+            exposure_s=photo.exposure_s,
+        )
+        tmp = path.with_name(path.name + ".tmp")
+        if photo.jpeg is not None:
+            with Image.open(io.BytesIO(photo.jpeg)) as src:
+                src.save(tmp, "JPEG", quality="keep", exif=exif, xmp=xmp)
+        else:
+            Image.fromarray(image, "RGB").save(
+                tmp, "JPEG", quality=self.quality, exif=exif, xmp=xmp, subsampling=0
+            )
+        os.replace(tmp, path)
 
     def _camera_id(self, intr: CameraIntrinsics, width_px: int, height_px: int) -> int:
         if (intr.width_px, intr.height_px) != (width_px, height_px):
@@ -485,12 +443,7 @@ class DatasetWriter:
             lines.append(
                 f"{cam_id} OPENCV {int(w)} {int(h)} " + " ".join(f"{v:.9g}" for v in params)
             )
-        _atomic_write(self.priors_dir / "cameras.txt", "\n".join(lines) + "\n")
-
-
-def _signed_heading(heading_deg: float) -> float:
-    """Compass heading in [0, 360) -> DJI's (-180, 180]."""
-    return heading_deg - 360.0 if heading_deg > 180.0 else heading_deg
+        write_text_atomic(self.priors_dir / "cameras.txt", "\n".join(lines) + "\n")
 
 
 def read_poses_csv(path: Path) -> list[dict[str, float | str]]:
