@@ -490,7 +490,7 @@ def _fake_report(registered: int = 12, **kw: object) -> ReconstructionReport:
 
 
 def test_section_embedded_in_run_report(tmp_path: Path) -> None:
-    from orbitscan.io.recon_report import SECTION_BEGIN, SECTION_END, embed_in_run_report
+    from orbitscan.io.reconstruct.section import SECTION_BEGIN, SECTION_END, embed_in_run_report
 
     page = tmp_path / "report.html"
     head = "<!doctype html><html><body><h1>Flight report</h1><table><tr><td>x</td></tr></table>"
@@ -512,7 +512,7 @@ def test_section_embedded_in_run_report(tmp_path: Path) -> None:
 
 
 def test_section_without_body_tag_or_page(tmp_path: Path) -> None:
-    from orbitscan.io.recon_report import SECTION_BEGIN, embed_in_run_report
+    from orbitscan.io.reconstruct.section import SECTION_BEGIN, embed_in_run_report
 
     page = tmp_path / "report.html"
     page.write_text("<h1>partial page</h1>", encoding="utf-8")

@@ -1,20 +1,15 @@
-"""What a reconstruction looks like to a user: a two-view PNG preview of the sparse cloud with
-the cameras, and an HTML ``<section>`` the run's report.html embeds (links relative to the run
+"""What a reconstruction looks like to a user: an HTML ``<section>`` (``colmap/report.html``)
+that the run's report.html embeds between two marker comments (links relative to the run
 folder)."""
 
 from __future__ import annotations
 
 import html
 import math
-import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-import numpy as np
-from numpy.typing import NDArray
-
-if TYPE_CHECKING:
-    from orbitscan.io.reconstruct import ReconstructionReport
+from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.reconstruct.result import ReconstructionReport
 
 __all__ = [
     "SECTION_BEGIN",
@@ -22,87 +17,12 @@ __all__ = [
     "embed_in_run_report",
     "section_html",
     "write_html_fragment",
-    "write_preview_png",
 ]
 
 # The run's report.html carries the reconstruction between these two comments; a later
 # reconstruction replaces what is between them and leaves the rest of the page alone.
 SECTION_BEGIN = "<!-- orbitscan:reconstruction -->"
 SECTION_END = "<!-- /orbitscan:reconstruction -->"
-
-_MAX_PLOTTED_POINTS = 30_000
-
-
-def write_preview_png(
-    path: Path,
-    points: NDArray[np.float64],
-    colours: NDArray[np.uint8],
-    camera_centres: NDArray[np.float64],
-) -> None:
-    """Cloud (N, 3) coloured by (N, 3) uint8 RGB and camera centres (M, 3), seen obliquely and
-    from above; written atomically as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    rgb = np.asarray(colours, dtype=float).reshape(-1, 3) / 255.0
-    cams = np.asarray(camera_centres, dtype=float).reshape(-1, 3)
-    # Frame the cameras and what they look at, not the far ground: a cube around the camera
-    # ring (or the central 90 % of the points without cameras); points outside are not drawn.
-    if len(cams) >= 2:
-        lo, hi = cams.min(axis=0), cams.max(axis=0)
-        half = max(float(np.max(hi - lo)) / 2.0, 1e-3) * 1.15
-        centre = (lo + hi) / 2.0
-        centre[2] = hi[2] - half  # cameras near the top of the cube, the ground below
-    elif len(pts):
-        lo, hi = np.percentile(pts, 5, axis=0), np.percentile(pts, 95, axis=0)
-        half = max(float(np.max(hi - lo)) / 2.0, 1e-3)
-        centre = (lo + hi) / 2.0
-    else:
-        half, centre = 1.0, np.zeros(3)
-    if len(pts):
-        keep_box = np.all(np.abs(pts - centre) <= half, axis=1)
-        pts, rgb = pts[keep_box], rgb[keep_box]
-    if len(pts) > _MAX_PLOTTED_POINTS:
-        keep = np.random.default_rng(0).choice(len(pts), _MAX_PLOTTED_POINTS, replace=False)
-        pts, rgb = pts[keep], rgb[keep]
-    fig = plt.figure(figsize=(12, 6), dpi=100)
-    for k, (elev, azim, title) in enumerate(((25.0, -60.0, "oblique"), (89.0, -90.0, "top"))):
-        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        if len(pts):
-            ax.scatter(
-                pts[:, 0],
-                pts[:, 1],
-                pts[:, 2],
-                c=rgb,
-                s=2.0 if len(pts) < 5000 else 0.8,
-                depthshade=False,
-                linewidths=0,
-            )
-        if len(cams):
-            ax.scatter(
-                cams[:, 0], cams[:, 1], cams[:, 2], c="red", s=14, marker="^", label="cameras"
-            )
-            ring = np.vstack([cams, cams[:1]])
-            ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color="red", lw=0.6, alpha=0.6)
-        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
-            setter(c - half, c + half)
-        ax.set_box_aspect((1, 1, 1))
-        ax.view_init(elev=elev, azim=azim)
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_zlabel("z (m)")
-        if elev > 80:
-            ax.set_zticks([])
-            ax.set_zlabel("")
-        ax.set_title(f"{title}: {len(points)} points, {len(cams)} cameras")
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, path)
 
 
 def _fmt(v: float | int | None, spec: str, unit: str = "") -> str:
@@ -125,7 +45,7 @@ def _points_text(r: ReconstructionReport) -> str:
 
 def write_html_fragment(path: Path, report: ReconstructionReport) -> None:
     """Write :func:`section_html` to ``path`` atomically."""
-    _atomic_write(path, section_html(report))
+    write_text_atomic(path, section_html(report))
 
 
 def embed_in_run_report(path: Path, report: ReconstructionReport) -> bool:
@@ -149,14 +69,8 @@ def embed_in_run_report(path: Path, report: ReconstructionReport) -> bool:
             page = page[:body] + block + "\n" + page[body:]
         else:
             page = page + ("" if page.endswith("\n") or not page else "\n") + block + "\n"
-    _atomic_write(path, page)
+    write_text_atomic(path, page)
     return True
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def section_html(report: ReconstructionReport) -> str:
