@@ -28,22 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from orbitscan.core.planning.avoid import (
-    AvoidResult,
-    Cylinder,
-    Prism,
-    World,
-    _Compiled,
-    box_footprint,
-    clearance_at,
-    heading_changes,
-    plan_avoid,
-    plan_route,
-    visibility_shortest_path,
-)
-from orbitscan.core.planning.avoid_3d import OmplParams, plan_avoid_3d
-from orbitscan.core.planning.avoid_aco import plan_avoid_aco
-from orbitscan.core.planning.avoid_apf import plan_avoid_apf
+from orbitscan.core.planning.avoid.aco import plan_avoid_aco
+from orbitscan.core.planning.avoid.apf import plan_avoid_apf
+from orbitscan.core.planning.avoid.clearance import CompiledObstacles, clearance_at
+from orbitscan.core.planning.avoid.default import plan_avoid
+from orbitscan.core.planning.avoid.planners import plan_route
+from orbitscan.core.planning.avoid.result import AvoidResult
+from orbitscan.core.planning.avoid.rrt3d import OmplParams, plan_avoid_3d
+from orbitscan.core.planning.avoid.validate import heading_changes
+from orbitscan.core.planning.avoid.visibility import visibility_shortest_path
+from orbitscan.core.planning.avoid.world import Cylinder, Prism, World, box_footprint
 from orbitscan.core.planning.movingai import run_scenarios
 from orbitscan.io.obstacles import read_movingai
 
@@ -203,7 +197,7 @@ def report(prefix: str, recs: list[dict], best: list[float], exists: list[bool])
 
 
 def reference_2d(w: World, s: tuple, g: tuple) -> float:
-    comp = _Compiled.of(w.obstacles)
+    comp = CompiledObstacles.of(w.obstacles)
     vis = visibility_shortest_path(
         comp, np.asarray(s[:2]), np.asarray(g[:2]), w.margin_m, bounds=w.bounds_xy_m, quad_segs=4
     )

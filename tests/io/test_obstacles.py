@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from orbitscan.core.geodesy import geodetic_from_enu
-from orbitscan.core.planning.avoid import Cylinder, Prism
+from orbitscan.core.planning.avoid.world import Cylinder, Prism
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.io.obstacles import read_movingai, read_world
 

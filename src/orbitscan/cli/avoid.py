@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -13,35 +15,28 @@ from rich.table import Table
 
 from orbitscan.cli.common import CliError, console, parse_length_m, parse_xy, print_json
 from orbitscan.core.geodesy import geodetic_from_enu
-from orbitscan.core.planning.avoid import (
-    PLANNERS,
-    AvoidParams,
-    AvoidResult,
+from orbitscan.core.planning.avoid.legs import (
+    LegSetting,
     PhotoLimits,
-    World,
     apply_leg_settings,
     plan_leg_settings,
-    plan_route,
 )
+from orbitscan.core.planning.avoid.params import AvoidParams
+from orbitscan.core.planning.avoid.planners import PLANNERS, plan_route
+from orbitscan.core.planning.avoid.result import AvoidResult
+from orbitscan.core.planning.avoid.world import World
 from orbitscan.io.cameras import find_camera
 
 
 def _world_with_margin(world: World, margin: str | None) -> World:
     if margin is None:
         return world
-    m = parse_length_m(margin, what="--margin")
-    return World(
-        obstacles=world.obstacles,
-        margin_m=m,
-        z_min_m=world.z_min_m,
-        z_max_m=world.z_max_m,
-        bounds_xy_m=world.bounds_xy_m,
-        origin=world.origin,
-        name=world.name,
-    )
+    return replace(world, margin_m=parse_length_m(margin, what="--margin"))
 
 
-def _result_dict(result: AvoidResult, legs: Any, elapsed_s: float) -> dict[str, Any]:
+def _result_dict(
+    result: AvoidResult, legs: Sequence[LegSetting], elapsed_s: float
+) -> dict[str, Any]:
     out: dict[str, Any] = {
         "ok": result.ok,
         "planner": result.planner,
@@ -87,7 +82,7 @@ def _result_dict(result: AvoidResult, legs: Any, elapsed_s: float) -> dict[str, 
     return out
 
 
-def _print_result(result: AvoidResult, legs: Any, elapsed_s: float) -> None:
+def _print_result(result: AvoidResult, legs: Sequence[LegSetting], elapsed_s: float) -> None:
     if not result.ok or result.route is None:
         console.print(f"[bold red]no route[/]: {result.reason}")
         for n in result.trace.notes:
@@ -189,18 +184,10 @@ def avoid(
     t0 = time.perf_counter()
     result = plan_route(world, s, g, planner=planner, params=params)
     elapsed = time.perf_counter() - t0
-    legs: tuple[Any, ...] = ()
+    legs: tuple[LegSetting, ...] = ()
     if result.route is not None:
         legs = plan_leg_settings(result.route, cam, limits, max_speed_m_s=speed)
-        route = apply_leg_settings(result.route, legs)
-        result = AvoidResult(
-            ok=result.ok,
-            reason=result.reason,
-            planner=result.planner,
-            route=route,
-            check=result.check,
-            trace=result.trace,
-        )
+        result = replace(result, route=apply_leg_settings(result.route, legs))
     if plot is not None:
         from orbitscan.io.avoid_plots import plot_avoid
 

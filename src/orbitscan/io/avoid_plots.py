@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.planning.avoid import AvoidResult, Cylinder, Prism, World
+from orbitscan.core.planning.avoid.result import AvoidResult
+from orbitscan.core.planning.avoid.world import Cylinder, Prism, World
 
 __all__ = ["plot_avoid"]
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from orbitscan.core.geodesy import enu_from_geodetic
-from orbitscan.core.planning.avoid import World, world_from_mapping
+from orbitscan.core.planning.avoid.world import World, world_from_mapping
 from orbitscan.core.planning.movingai import MovingAIMap, Scenario, parse_map, parse_scenarios
 from orbitscan.core.planning.route import GeodeticOrigin
 
@@ -28,8 +28,9 @@ def _read_text(path: Path, what: str) -> str:
 
 
 def read_world(path: Path | str) -> World:
-    """Read a world file: ``.toml`` (see :func:`orbitscan.core.planning.avoid.world_from_mapping`)
-    or ``.geojson`` / ``.json`` (see :func:`world_from_geojson`)."""
+    """Read a world file: ``.toml`` (see
+    :func:`orbitscan.core.planning.avoid.world.world_from_mapping`) or ``.geojson`` / ``.json``
+    (see :func:`world_from_geojson`)."""
     p = Path(path)
     text = _read_text(p, "world file")
     suffix = p.suffix.lower()

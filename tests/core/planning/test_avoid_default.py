@@ -11,23 +11,23 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orbitscan.core.planning.avoid import (
-    AvoidParams,
+from orbitscan.core.planning.avoid.clearance import (
+    CompiledObstacles,
+    batch_segment_clearance_planar,
+    clearance_at,
+)
+from orbitscan.core.planning.avoid.default import plan_avoid
+from orbitscan.core.planning.avoid.grid import astar_grid, grid_shortest_path
+from orbitscan.core.planning.avoid.legs import plan_leg_settings
+from orbitscan.core.planning.avoid.params import AvoidParams
+from orbitscan.core.planning.avoid.planners import plan_route
+from orbitscan.core.planning.avoid.smoothing import fillet_corners
+from orbitscan.core.planning.avoid.validate import heading_changes, validate_path
+from orbitscan.core.planning.avoid.world import (
     Cylinder,
     Prism,
     World,
-    _Compiled,
-    astar_grid,
-    batch_segment_clearance_planar,
     box_footprint,
-    clearance_at,
-    fillet_corners,
-    grid_shortest_path,
-    heading_changes,
-    plan_avoid,
-    plan_leg_settings,
-    plan_route,
-    validate_path,
     world_from_mapping,
 )
 from orbitscan.io.cameras import find_camera
@@ -183,7 +183,7 @@ def test_batch_segment_clearance_is_exact(seed: int) -> None:
     that minimum (the distance field is 1-Lipschitz)."""
     rng = np.random.default_rng(seed)
     w = random_world(seed, 6)
-    comp = _Compiled.of(w.obstacles)
+    comp = CompiledObstacles.of(w.obstacles)
     a = rng.uniform(0, 100, (5, 2))
     b = rng.uniform(0, 100, (5, 2))
     exact = batch_segment_clearance_planar(comp, a, b)

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orbitscan.core.planning.avoid import astar_grid, grid_shortest_path
+from orbitscan.core.planning.avoid.grid import astar_grid, grid_shortest_path
 from orbitscan.core.planning.movingai import parse_map, parse_scenarios, run_scenarios
 
 DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "benchmarks" / "movingai"

@@ -9,18 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from orbitscan.core.planning.avoid import (
-    Cylinder,
-    Prism,
-    World,
-    box_footprint,
-    clearance_at,
-    heading_changes,
-    plan_route,
-)
-from orbitscan.core.planning.avoid_3d import OmplParams, blocked_height_map, plan_avoid_3d
-from orbitscan.core.planning.avoid_aco import AcoParams, plan_avoid_aco, run_colony
-from orbitscan.core.planning.avoid_apf import ApfParams, plan_avoid_apf
+from orbitscan.core.planning.avoid.aco import AcoParams, plan_avoid_aco, run_colony
+from orbitscan.core.planning.avoid.apf import ApfParams, plan_avoid_apf
+from orbitscan.core.planning.avoid.clearance import clearance_at
+from orbitscan.core.planning.avoid.planners import plan_route
+from orbitscan.core.planning.avoid.rrt3d import OmplParams, blocked_height_map, plan_avoid_3d
+from orbitscan.core.planning.avoid.validate import heading_changes
+from orbitscan.core.planning.avoid.world import Cylinder, Prism, World, box_footprint
 
 
 def dense_clearance(world: World, pts: np.ndarray, step: float = 0.02) -> float:

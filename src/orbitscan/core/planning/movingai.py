@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.planning.avoid import GridPath, astar_grid
+from orbitscan.core.planning.avoid.grid import GridPath, astar_grid
 
 __all__ = [
     "MovingAIMap",

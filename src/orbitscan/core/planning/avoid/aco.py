@@ -20,19 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.planning.avoid import (
-    SQRT2,
-    AvoidParams,
-    AvoidResult,
-    AvoidTrace,
-    World,
-    _nearest_free_visible,
-    finish_path,
-    occupancy_grid,
-    planar_problem,
-)
+from orbitscan.core.planning.avoid.finish import finish_path
+from orbitscan.core.planning.avoid.grid import SQRT2, nearest_free_visible, occupancy_grid
+from orbitscan.core.planning.avoid.params import AvoidParams
+from orbitscan.core.planning.avoid.problem import planar_problem
+from orbitscan.core.planning.avoid.result import AvoidResult, AvoidTrace
+from orbitscan.core.planning.avoid.world import World
 
-__all__ = ["AcoParams", "plan_avoid_aco"]
+__all__ = ["AcoParams", "plan_avoid_aco", "run_colony"]
 
 # opposite directions have indices k and 7 - k
 _DIRS = ((1, 0), (0, 1), (1, 1), (1, -1), (-1, 1), (-1, -1), (0, -1), (-1, 0))
@@ -186,16 +181,11 @@ def plan_avoid_aco(
     prob = planar_problem(world, start, goal)
     inflate = world.margin_m + params.smoothing_buffer_m
     grid = occupancy_grid(prob.obstacles, prob.bounds, aco.cell_m, inflate)
-    sc = _nearest_free_visible(grid, prob.comp, prob.start[:2], inflate, params.check_step_m)
-    gc = _nearest_free_visible(grid, prob.comp, prob.goal[:2], inflate, params.check_step_m)
+    sc = nearest_free_visible(grid, prob.comp, prob.start[:2], inflate, params.check_step_m)
+    gc = nearest_free_visible(grid, prob.comp, prob.goal[:2], inflate, params.check_step_m)
     if sc is None or gc is None:
-        return AvoidResult(
-            ok=False,
-            reason="aco: start or goal cannot reach a free grid cell",
-            planner="aco",
-            route=None,
-            check=None,
-            trace=AvoidTrace(grid=grid),
+        return AvoidResult.failed(
+            "aco: start or goal cannot reach a free grid cell", "aco", trace=AvoidTrace(grid=grid)
         )
     cols = grid.free.shape[1]
     path, _length, per_iter, arrived = run_colony(
@@ -206,12 +196,9 @@ def plan_avoid_aco(
         f"best length per iteration (cells): first {per_iter[0]:.1f}, last {per_iter[-1]:.1f}",
     )
     if path is None:
-        return AvoidResult(
-            ok=False,
-            reason=f"aco: no ant reached the goal in {aco.iterations} iterations",
-            planner="aco",
-            route=None,
-            check=None,
+        return AvoidResult.failed(
+            f"aco: no ant reached the goal in {aco.iterations} iterations",
+            "aco",
             trace=AvoidTrace(grid=grid, notes=notes),
         )
     centers = np.array([grid.center(divmod(i, cols)) for i in path])

@@ -5,8 +5,8 @@ above a conservative "blocked up to" height map: for every cell, the highest poi
 inflated shape reaches over that cell (obstacles stand on the ground, so this is exact up to the
 cell size, which is added to the inflation). Motions are checked by OMPL at a fine resolution;
 the final path is shortcut, filleted and validated against the true obstacles by
-:func:`orbitscan.core.planning.avoid.finish_path`, so a path OMPL got wrong between its checks is
-reported as failed, never returned.
+:func:`orbitscan.core.planning.avoid.finish.finish_path`, so a path OMPL got wrong between its
+checks is reported as failed, never returned.
 
 OMPL seeds its random generator once per process (``ompl.util.RNG.setSeed`` only works before
 any sampler is created), so runs are reproducible per process, not per call.
@@ -15,26 +15,22 @@ any sampler is created), so runs are reproducible per process, not per call.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.planning.avoid import (
-    SQRT2,
-    AvoidParams,
-    AvoidResult,
-    AvoidTrace,
-    World,
-    _Compiled,
-    _polyline_clearance,
-    check_endpoints,
-    finish_path,
-    planar_distance_windows,
-)
+from orbitscan.core.planning.avoid.clearance import CompiledObstacles, polyline_clearance
+from orbitscan.core.planning.avoid.finish import finish_path
+from orbitscan.core.planning.avoid.grid import SQRT2, planar_distance_windows
+from orbitscan.core.planning.avoid.params import AvoidParams
+from orbitscan.core.planning.avoid.result import AvoidResult, AvoidTrace
+from orbitscan.core.planning.avoid.validate import check_endpoints
+from orbitscan.core.planning.avoid.world import World
 
-__all__ = ["OmplParams", "blocked_height_map", "plan_avoid_3d"]
+__all__ = ["HeightMap", "OmplParams", "blocked_height_map", "plan_avoid_3d"]
 
 _SEEDED: list[int] = []
 
@@ -49,6 +45,8 @@ class OmplParams:
     cell_m: float = 0.5  # height-map resolution
     extra_margin_m: float = 0.3  # keep-out added while planning (room for smoothing)
     seed: int = 1
+    simplify_time_s: float = 0.05  # OMPL's path simplification budget
+    shortcut_step_m: float = 0.1  # 3D clearance sampling of the shortcuts after OMPL
 
     def __post_init__(self) -> None:
         if self.planner not in ("bitstar", "rrtconnect"):
@@ -57,6 +55,10 @@ class OmplParams:
             raise ValueError("time_budget_s must be > 0 and fallback_time_s >= 0")
         if self.cell_m <= 0 or self.extra_margin_m < 0:
             raise ValueError("cell_m must be > 0 and extra_margin_m >= 0")
+        if self.simplify_time_s < 0:
+            raise ValueError(f"simplify_time_s must be >= 0, got {self.simplify_time_s}")
+        if not self.shortcut_step_m > 0:
+            raise ValueError(f"shortcut_step_m must be > 0, got {self.shortcut_step_m}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -81,7 +83,7 @@ def blocked_height_map(
     ys = y0 + (np.arange(rows) + 0.5) * cell_m
     top = np.full((rows, cols), -np.inf)
     half_diag = cell_m * SQRT2 / 2
-    comp = _Compiled.of(world.obstacles)
+    comp = CompiledObstacles.of(world.obstacles)
     heights = list(comp.cyl[:, 3]) + list(comp.poly_top)
     for k, window, d in planar_distance_windows(comp, xs, ys, cell_m, inflate_m + half_diag):
         dh = np.maximum(d - half_diag, 0.0)
@@ -93,7 +95,7 @@ def blocked_height_map(
 
 
 def _shortcut_3d(
-    comp: _Compiled, pts: NDArray[np.float64], clearance_m: float
+    comp: CompiledObstacles, pts: NDArray[np.float64], clearance_m: float, step_m: float
 ) -> NDArray[np.float64]:
     """Greedy shortcutting with exact 3D clearance checks (lower bounds)."""
     if len(pts) <= 2:
@@ -104,7 +106,7 @@ def _shortcut_3d(
         j = len(pts) - 1
         while j > i + 1:
             if (
-                _polyline_clearance(comp, np.stack([pts[i], pts[j]]), 0.1, clearance_m)
+                polyline_clearance(comp, np.stack([pts[i], pts[j]]), step_m, clearance_m)
                 >= clearance_m
             ):
                 break
@@ -112,6 +114,17 @@ def _shortcut_3d(
         out.append(pts[j])
         i = j
     return np.array(out)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _OmplRun:
+    """What OMPL found: the planner that answered, its path (N, 3) and OMPL's simplification of
+    it (None when nothing was found), and notes."""
+
+    planner: str
+    raw: NDArray[np.float64] | None
+    simplified: NDArray[np.float64] | None
+    notes: tuple[str, ...]
 
 
 def plan_avoid_3d(
@@ -127,18 +140,62 @@ def plan_avoid_3d(
     band; returns a failed result (falsy) when OMPL finds nothing within its budget or the path
     does not validate.
     """
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
     params = params or AvoidParams()
     op = ompl_params or OmplParams()
     check_endpoints(world, start, goal)
     s = np.asarray(start, dtype=float)
     g = np.asarray(goal, dtype=float)
     bounds = world.bounds_for(np.stack([s, g]))
-    inflate = world.margin_m + op.extra_margin_m
-    hmap = blocked_height_map(world, bounds, op.cell_m, inflate)
+    hmap = blocked_height_map(world, bounds, op.cell_m, world.margin_m + op.extra_margin_m)
+    run = _run_ompl(world, bounds, hmap, s, g, op)
+    name = f"rrt3d-{run.planner}"
+    if run.raw is None or run.simplified is None:
+        return AvoidResult.failed(
+            f"{name}: no route found within the time budget",
+            name,
+            trace=AvoidTrace(notes=run.notes),
+        )
+    comp = CompiledObstacles.of(world.obstacles)
+    short = _shortcut_3d(
+        comp, run.simplified, world.margin_m + params.smoothing_buffer_m, op.shortcut_step_m
+    )
+    stages = {"ompl": run.raw, "simplified": run.simplified, "shortcut": short}
+    return finish_path(
+        world, short, params=params, planner=name, stages=stages, bounds=bounds, notes=run.notes
+    )
+
+
+def _height_map_validity(hmap: HeightMap) -> Callable[[Any], bool]:
+    """OMPL's state validity: inside the map and at or above its blocked height."""
+    top = hmap.top_m
+    rows, cols = top.shape
+    x0, y0, cell = hmap.x0_m, hmap.y0_m, hmap.cell_m
+    top_list = top.tolist()
+
+    def valid(state: Any) -> bool:
+        x, y, z = state[0], state[1], state[2]
+        c = int((x - x0) / cell)
+        r = int((y - y0) / cell)
+        if r < 0 or c < 0 or r >= rows or c >= cols:
+            return False
+        return bool(z >= top_list[r][c])
+
+    return valid
+
+
+def _run_ompl(
+    world: World,
+    bounds: tuple[float, float, float, float],
+    hmap: HeightMap,
+    s: NDArray[np.float64],
+    g: NDArray[np.float64],
+    op: OmplParams,
+) -> _OmplRun:
+    """Set up OMPL's problem on the height map and solve it (BIT*, then RRT-Connect)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
     if not _SEEDED:
         ou.RNG.setSeed(op.seed)
@@ -153,19 +210,7 @@ def plan_avoid_3d(
         b.setHigh(axis, float(hi))
     space.setBounds(b)
     ss = og.SimpleSetup(space)
-    top = hmap.top_m
-    rows, cols = top.shape
-    x0, y0, cell = hmap.x0_m, hmap.y0_m, hmap.cell_m
-    top_list = top.tolist()
-
-    def valid(state: object) -> bool:
-        x, y, z = state[0], state[1], state[2]  # type: ignore[index]
-        c = int((x - x0) / cell)
-        r = int((y - y0) / cell)
-        if r < 0 or c < 0 or r >= rows or c >= cols:
-            return False
-        return bool(z >= top_list[r][c])
-
+    valid = _height_map_validity(hmap)
     ss.setStateValidityChecker(valid)
     st = space.allocState()
     gl = space.allocState()
@@ -175,7 +220,7 @@ def plan_avoid_3d(
     ss.setStartAndGoalStates(st, gl)
     si = ss.getSpaceInformation()
     extent = max(bounds[2] - bounds[0], bounds[3] - bounds[1], world.z_max_m - world.z_min_m)
-    si.setStateValidityCheckingResolution(min(0.5, 0.25 * cell / extent))
+    si.setStateValidityCheckingResolution(min(0.5, 0.25 * hmap.cell_m / extent))
     notes: list[str] = []
     if not valid(st) or not valid(gl):
         notes.append("start or goal is inside the planning keep-out (margin + extra)")
@@ -192,35 +237,16 @@ def plan_avoid_3d(
         ss.solve(op.fallback_time_s if op.planner == "bitstar" else op.time_budget_s)
         solved = bool(ss.haveExactSolutionPath())
         used = "rrtconnect"
-        notes.append(
-            "BIT* found nothing in its budget; RRT-Connect fallback"
-            if op.planner == "bitstar"
-            else ""
-        )
-    name = f"rrt3d-{used}"
+        if op.planner == "bitstar":
+            notes.append("BIT* found nothing in its budget; RRT-Connect fallback")
     if not solved:
-        return AvoidResult(
-            ok=False,
-            reason=f"{name}: no route found within the time budget",
-            planner=name,
-            route=None,
-            check=None,
-            trace=AvoidTrace(notes=tuple(n for n in notes if n)),
-        )
-    path = ss.getSolutionPath()
-    raw = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
-    ss.simplifySolution(0.05)
-    path = ss.getSolutionPath()
-    simp = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
-    comp = _Compiled.of(world.obstacles)
-    short = _shortcut_3d(comp, simp, world.margin_m + params.smoothing_buffer_m)
-    stages = {"ompl": raw, "simplified": simp, "shortcut": short}
-    return finish_path(
-        world,
-        short,
-        params=params,
-        planner=name,
-        stages=stages,
-        bounds=bounds,
-        notes=tuple(n for n in notes if n),
-    )
+        return _OmplRun(planner=used, raw=None, simplified=None, notes=tuple(notes))
+    raw = _path_points(ss.getSolutionPath())
+    ss.simplifySolution(op.simplify_time_s)
+    simplified = _path_points(ss.getSolutionPath())
+    return _OmplRun(planner=used, raw=raw, simplified=simplified, notes=tuple(notes))
+
+
+def _path_points(path: Any) -> NDArray[np.float64]:
+    """An OMPL geometric path as points (N, 3)."""
+    return np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
