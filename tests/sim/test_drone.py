@@ -9,16 +9,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from orbitscan.sim.drone import (
+from orbitscan.sim.drone.airframe import drone_mjcf
+from orbitscan.sim.drone.params import (
+    BatteryParams,
     ControllerParams,
     EstimatorParams,
     ExecutionErrorParams,
     G,
-    Gusts,
-    Quadrotor,
+    GimbalParams,
     QuadrotorParams,
-    drone_mjcf,
 )
+from orbitscan.sim.drone.quadrotor import Gusts, Quadrotor
 
 
 def _model(hz: float = 200.0) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -35,7 +36,7 @@ def test_mixer_inverts_the_rotor_geometry() -> None:
     m, d = _model()
     q = Quadrotor(m, d, rng=np.random.default_rng(0))
     # pure yaw torque: equal thrust pairs, total unchanged
-    f = q.mix_inv @ np.array([4 * 3.0, 0.0, 0.0, 0.01])
+    f = q.autopilot.mix_inv @ np.array([4 * 3.0, 0.0, 0.0, 0.01])
     assert f.sum() == pytest.approx(12.0)
     assert f[0] == pytest.approx(f[2]) and f[1] == pytest.approx(f[3])
     assert f[0] > f[1]
@@ -189,3 +190,13 @@ def test_params_validate() -> None:
         ExecutionErrorParams(gain_base=-1.0)
     with pytest.raises(ValueError, match="yaw_rate_tau_s"):
         ControllerParams(yaw_rate_tau_s=0.0)
+    with pytest.raises(ValueError, match="min_thrust_frac"):
+        ControllerParams(min_thrust_frac=1.0)
+    with pytest.raises(ValueError, match="touchdown_speed_m_s"):
+        ControllerParams(touchdown_speed_m_s=0.0)
+    with pytest.raises(ValueError, match="min_pitch < max_pitch"):
+        GimbalParams(min_pitch=0.5, max_pitch=0.0)
+    with pytest.raises(ValueError, match="pos_bias_time_s"):
+        EstimatorParams(pos_bias_time_s=0.0)
+    with pytest.raises(ValueError, match="induced_power_frac"):
+        BatteryParams(induced_power_frac=-0.1)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from orbitscan.core.frames import wrap_angle
-from orbitscan.sim.drone import BatteryParams
+from orbitscan.sim.drone.params import BatteryParams
 from orbitscan.sim.scene import load_scene, parse_scene
 from orbitscan.vehicles.base import Vehicle, VehicleError
 from orbitscan.vehicles.sim import SimVehicle
@@ -213,10 +213,12 @@ def test_photo_pose_is_pose_at_capture_and_interval_is_respected() -> None:
         await v.takeoff(4.0)
         await v.set_velocity(0.5, 0.0, 0.0, 0.0)
         p1 = await v.capture_photo()
+        assert p1.truth is not None
         np.testing.assert_allclose(p1.truth.world_from_camera, v.camera_pose(), atol=1e-12)
         assert p1.t_s == pytest.approx(v.t_s)
         p2 = await v.capture_photo()
         assert p2.t_s - p1.t_s >= v.spec.min_photo_interval_s - 1e-9
+        assert p2.truth is not None
         np.testing.assert_allclose(p2.truth.world_from_camera, v.camera_pose(), atol=1e-12)
         # telemetry is the drone's estimate: near the truth, not equal to it
         cam = p2.truth.world_from_camera[:3, 3]

@@ -19,7 +19,8 @@ from numpy.typing import NDArray
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.telemetry import GroundTruth
 from orbitscan.sim import objects, textures
-from orbitscan.sim.drone import QuadrotorParams, drone_mjcf
+from orbitscan.sim.drone.airframe import drone_mjcf
+from orbitscan.sim.drone.params import QuadrotorParams
 from orbitscan.sim.object_mesh import build_object_mesh, object_vertices_in_world
 from orbitscan.sim.scene import Scene
 

@@ -27,13 +27,13 @@ from orbitscan.sim.camera import (
     blur_displacement_px,
     motion_blur,
 )
-from orbitscan.sim.drone import (
+from orbitscan.sim.drone.params import (
     BatteryParams,
     ControllerParams,
     ExecutionErrorParams,
-    Quadrotor,
     QuadrotorParams,
 )
+from orbitscan.sim.drone.quadrotor import Quadrotor
 from orbitscan.sim.scene import Scene
 from orbitscan.sim.world import SimWorld, look_at
 from orbitscan.vehicles.base import VehicleError
