@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from orbitscan.app.config import load_fly_config
-from orbitscan.app.fly import _travel_during, odometry_since, run_flight
+from orbitscan.app.odometry import odometry_since, travel_during
+from orbitscan.app.params import GoToParams, RunnerParams, ShiftProbeParams
+from orbitscan.app.runner import run_flight
 from orbitscan.core.orbit_metrics import reference_curve, trajectory_metrics
 from orbitscan.core.telemetry import Telemetry
 from orbitscan.io.cameras import find_camera
@@ -173,6 +175,34 @@ def test_side_overlap_sets_the_shots_from_the_start_view(tmp_path):
     assert any(e["message"] == "shots from side overlap" for e in events)
 
 
+def test_runner_params_reach_the_flight(tmp_path):
+    # the side overlap's clamp is the runner's: a ceiling below the 0.8 overlap's shots holds
+    scene = load_scene()
+    cfg = load_fly_config(
+        detector="truth", out=str(tmp_path / "run"), controller="servo", side_overlap=0.8
+    )
+    runner = RunnerParams(max_shots=10)
+    result = asyncio.run(run_flight(cfg, vehicle=fake_for(scene), scene=scene, runner=runner))
+    assert result.summary["shots_per_round"] == 10 and result.summary["landed"]
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: RunnerParams(min_shots=0),
+        lambda: RunnerParams(min_shots=50, max_shots=10),
+        lambda: RunnerParams(min_cos_pitch=0.0),
+        lambda: RunnerParams(odometry_slack_m=-0.1),
+        lambda: GoToParams(tol_m=0.0),
+        lambda: GoToParams(settle_s=-1.0),
+        lambda: ShiftProbeParams(shifts=1),
+    ],
+)
+def test_runner_params_reject_out_of_range_values(make):
+    with pytest.raises(ValueError, match="must be"):
+        make()
+
+
 def test_side_overlap_without_markers_at_the_start_lands(tmp_path):
     scene = load_scene()
     veh = fake_for(scene, FakeScript(markers_hidden=lambda t: True))
@@ -325,7 +355,7 @@ def test_travel_during_integrates_the_reported_velocity():
 
     veh = Drifting()
     start = asyncio.run(veh.telemetry())
-    moved = asyncio.run(_travel_during(veh, start, 3.0))
+    moved = asyncio.run(travel_during(veh, start, 3.0))
     assert veh.t == pytest.approx(3.0)
     assert moved == pytest.approx([0.45, 0.0], abs=1e-9)  # 0.5 * 0.1 * 3^2, trapezoids exact
     now = asyncio.run(veh.telemetry())

@@ -1,0 +1,121 @@
+"""What one flight writes and remembers: the run folder's log and photos, the mission state."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orbitscan.app.config import FlyConfig
+from orbitscan.core.camera import CameraSpec
+from orbitscan.core.mission import Command, MissionParams, MissionState, Observation, initial_state
+from orbitscan.core.telemetry import Frame, Photo
+from orbitscan.io.flightlog import FlightLog
+from orbitscan.vehicles.base import Vehicle
+
+__all__ = ["FlightRecord", "camera_yaw_pos"]
+
+
+def camera_yaw_pos(frame_or_photo: Frame | Photo) -> tuple[NDArray[np.float64], float]:
+    """True camera position and heading when known, else the telemetry's."""
+    truth = frame_or_photo.truth
+    if truth is not None:
+        r = truth.world_from_camera[:3, :3]
+        axis = r @ np.array([0.0, 0.0, 1.0])
+        return truth.world_from_camera[:3, 3].copy(), math.atan2(axis[1], axis[0])
+    t = frame_or_photo.telemetry
+    return np.asarray(t.position_in_world, float), t.yaw
+
+
+def _fields(cmd: Command) -> dict[str, Any]:
+    return {k: getattr(cmd, k) for k in getattr(cmd, "__slots__", ())}
+
+
+@dataclass(slots=True)
+class FlightRecord:
+    """One flight from preparation to summary: its setup, outputs and what happened so far.
+
+    ``cfg`` is the configuration as flown (``--side-overlap`` resolves its shots per round
+    before the loop); ``params`` is None until the pre-flight has built the mission's.
+    """
+
+    cfg: FlyConfig
+    scene: Any
+    camera: CameraSpec
+    run_dir: Path
+    vehicle: Vehicle
+    own_vehicle: bool  # opened by the runner, closed by it
+    log: FlightLog
+    writer: Any
+    calibration: Any = None  # a marker calibration given instead of a reference photo
+    wall0: float = field(default_factory=time.monotonic)
+    state: MissionState = field(default_factory=initial_state)
+    params: MissionParams | None = None
+    landed: bool = False
+    t_takeoff: float = float("nan")
+    t_end: float = float("nan")
+    error: str | None = None
+    battery_last: float = float("nan")  # at the last analysed frame
+    photos_xy: list[NDArray[np.float64]] = field(default_factory=list)
+    photos_heading: list[float] = field(default_factory=list)
+    photos_t: list[float] = field(default_factory=list)
+    photos_level: list[int] = field(default_factory=list)
+
+    def on_photo(self, photo: Photo) -> None:
+        """Write a photo taken to the dataset and the log; remember where it was taken."""
+        path = self.writer.add(photo)
+        pos, heading = camera_yaw_pos(photo)
+        self.photos_xy.append(pos[:2])
+        self.photos_heading.append(heading)
+        self.photos_t.append(photo.t_s)
+        self.photos_level.append(self.state.level)
+        self.log.write(
+            "photo",
+            photo.t_s,
+            image=path.name,
+            index=len(self.photos_t),
+            position_in_world=pos,
+            heading=heading,
+            telemetry_position=photo.telemetry.position_in_world,
+            telemetry_yaw=photo.telemetry.yaw,
+        )
+
+    def log_frame(
+        self, frame: Frame, obs: Observation, markers_uv: NDArray[np.float64], wind: float
+    ) -> None:
+        """The analysed frame's record: what the mission saw and decided, and the truth."""
+        state = self.state
+        est = state.estimate
+        pos, heading = camera_yaw_pos(frame)
+        self.log.write(
+            "frame",
+            frame.t_s,
+            phase=state.phase,
+            markers_uv=markers_uv.round(2),
+            alpha=state.alpha,
+            y_t=state.y_t,
+            heading_error=getattr(est, "heading_error", None),
+            distance_m=getattr(est, "distance_m", None),
+            distance_error_m=getattr(est, "distance_error_m", None),
+            heading_sigma=getattr(est, "heading_sigma", None),
+            distance_sigma_m=getattr(est, "distance_sigma_m", None),
+            estimate_model=getattr(est, "model", None),
+            rejected=list(getattr(est, "rejected", ())),
+            failure=getattr(est, "reason", None),
+            decision=state.decision,
+            true_position=pos,
+            true_heading=heading,
+            battery=obs.battery_frac,
+            wind_m_s=wind,
+            heading_total=state.heading_total,
+            level=state.level,
+            motion=obs.motion,  # odometry over the analysis time (latency compensation)
+        )
+
+    def log_command(self, t_s: float, cmd: Command) -> None:
+        self.log.write("command", t_s, command=type(cmd).__name__, **_fields(cmd))

@@ -1,0 +1,101 @@
+"""The end of a flight: its summary (the last flight.jsonl record), the truth mesh, the report."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orbitscan.app.record import FlightRecord
+from orbitscan.core.orbit_metrics import reference_curve, spacing_cv, trajectory_metrics
+from orbitscan.io.ply import write_ply
+
+__all__ = ["finish_flight", "finish_outputs", "summarise"]
+
+log = logging.getLogger(__name__)
+
+
+async def finish_flight(rec: FlightRecord) -> dict[str, Any]:
+    """Close what the flight wrote and return its summary, whether it flew to the end or not."""
+    rec.writer.close()
+    summary = summarise(rec, time.monotonic() - rec.wall0)
+    battery_last = rec.battery_last
+    summary["battery_last_frame"] = battery_last if math.isfinite(battery_last) else None
+    rec.log.write("event", rec.t_end, message="summary", **summary)
+    rec.log.close()
+    if rec.own_vehicle:
+        await rec.vehicle.close()
+    finish_outputs(rec.run_dir, rec.scene, summary)
+    return summary
+
+
+def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
+    """The flight's figures: photos, rounds, times, and the photos' true camera path against
+    the markers' trajectory; ``wall_s`` the wall-clock seconds the flight took."""
+    cfg, scene, state, params = rec.cfg, rec.scene, rec.state, rec.params
+    xy = np.array(rec.photos_xy).reshape(-1, 2)
+    heading = np.array(rec.photos_heading)
+    t = np.array(rec.photos_t)
+    level = np.array(rec.photos_level)
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    markers = np.asarray(scene.markers_in_world(), float)
+    out: dict[str, Any] = {
+        "images": len(t),
+        "rounds": state.rounds_done,
+        "levels": state.level,
+        "duration_s": float(rec.t_end - rec.t_takeoff),
+        "capture_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+        "corrections": state.corrections,
+        # balls that crossed the counting line (net, from the markers alone) and the rounds they
+        # make with the scene's ball count: a check of the compass's round count
+        "marker_crossings": state.marker_crossings,
+        "rounds_from_markers": state.marker_crossings / len(markers) if len(markers) else None,
+        "controller": cfg.controller,
+        "shots_per_round": cfg.shots_per_round,
+    }
+    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
+    standoff = float(np.linalg.norm(start_xy - centre))
+    if len(markers) >= 3:
+        curve = reference_curve(markers[:, :2], centre)
+        out.update(trajectory_metrics(curve, xy, heading, start_xy, standoff))
+        if len(xy) >= 2:
+            # the same radial error against the distance at the first photo: the drone reaches
+            # the start pose only as well as its own position estimate (GNSS bias), and the
+            # mission holds the distance it measured there
+            d, _ = curve.signed_distance(xy)
+            rms = float(np.sqrt(np.mean((d - d[0]) ** 2)))
+            out["radial_error_rms_from_first_m"] = rms
+            out["radial_error_rms_from_first_pct"] = 100.0 * rms / standoff
+    cvs = [spacing_cv(xy[level == lv]) for lv in np.unique(level)] if len(level) else []
+    cvs = [c for c in cvs if math.isfinite(c)]
+    out["spacing_cv"] = float(np.mean(cvs)) if cvs else float("nan")
+    interval = params.min_photo_interval_s if params is not None else float("nan")
+    out["camera_floor_s"] = max(0, len(t) - 1) * interval
+    out["seconds_per_image"] = out["capture_s"] / (len(t) - 1) if len(t) > 1 else float("nan")
+    out["markers_lost_events"] = state.lost_events
+    out["land_reason"] = state.land_reason or (rec.error or "")
+    out["landed"] = bool(rec.landed)
+    out["wall_s"] = round(wall_s, 1)
+    out["run_dir"] = str(rec.run_dir)
+    return out
+
+
+def finish_outputs(run_dir: Path, scene: Any, summary: dict[str, Any]) -> None:
+    """Truth mesh for reconstruction checks, and the report; failures here are logged only."""
+    try:
+        from orbitscan.sim.object_mesh import object_mesh_in_world
+
+        v, f = object_mesh_in_world(scene)
+        write_ply(run_dir / "truth" / "object.ply", v, faces=f, precision="<f8")
+    except Exception as exc:
+        log.warning("truth mesh not written: %s", exc)
+    try:
+        from orbitscan.io.report import write_report
+
+        write_report(run_dir, scene=scene, summary=summary)
+    except Exception as exc:
+        log.warning("report not written: %s", exc)
