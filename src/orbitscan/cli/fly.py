@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -60,19 +62,15 @@ def fly(
     from orbitscan.app.config import load_fly_config
     from orbitscan.app.fly import fly as run
 
-    spacing = [
-        n
-        for n, v in (("--shots", shots), ("--step-deg", step_deg), ("--side-overlap", side_overlap))
-        if v is not None
-    ]
-    if len(spacing) > 1:
-        raise ValueError(
-            f"give one of --shots, --step-deg and --side-overlap, not {' and '.join(spacing)}"
-        )
-    if connect is None and (video is not None or stills_from_video):
-        raise ValueError("--video and --stills-from-video need --connect URL")
-    if calibration is not None and not calibration.is_file():
-        raise ValueError(f"--calibration {calibration}: no such file")
+    _check_flags(
+        shots=shots,
+        step_deg=step_deg,
+        side_overlap=side_overlap,
+        connect=connect,
+        video=video,
+        stills_from_video=stills_from_video,
+        calibration=calibration,
+    )
     cfg = load_fly_config(
         config,
         scene=scene,
@@ -87,23 +85,7 @@ def fly(
         seed=seed,
         detector=detector,
     )
-    with Progress(
-        TextColumn("[bold]fly[/]"),
-        BarColumn(),
-        TextColumn("{task.fields[status]}"),
-        console=err_console,
-        transient=json_out,
-    ) as bar:
-        task = bar.add_task("orbit", total=float(cfg.levels), status="starting")
-
-        def progress(p: dict[str, Any]) -> None:
-            bar.update(
-                task,
-                completed=min(float(p["rounds"]), float(cfg.levels)),
-                status=f"round {p['rounds']:.2f}/{p['levels']}  images {p['images']}  "
-                f"battery {p['battery']:.0%}  {p['phase']}",
-            )
-
+    with _progress_bar(cfg.levels, transient=json_out) as progress:
         if connect is None:
             result = run(cfg, progress=progress, calibration=calibration)
         else:
@@ -117,10 +99,62 @@ def fly(
                     progress=progress,
                 )
             )
-    s = result.summary
     if json_out:
-        print_json(s)
-        return
+        print_json(result.summary)
+    else:
+        _print_summary(result.summary)
+
+
+def _check_flags(
+    *,
+    shots: int | None,
+    step_deg: float | None,
+    side_overlap: float | None,
+    connect: str | None,
+    video: str | None,
+    stills_from_video: bool,
+    calibration: Path | None,
+) -> None:
+    """The flag combinations the configuration cannot judge (one line each, exit code 2)."""
+    spacing = [
+        n
+        for n, v in (("--shots", shots), ("--step-deg", step_deg), ("--side-overlap", side_overlap))
+        if v is not None
+    ]
+    if len(spacing) > 1:
+        raise ValueError(
+            f"give one of --shots, --step-deg and --side-overlap, not {' and '.join(spacing)}"
+        )
+    if connect is None and (video is not None or stills_from_video):
+        raise ValueError("--video and --stills-from-video need --connect URL")
+    if calibration is not None and not calibration.is_file():
+        raise ValueError(f"--calibration {calibration}: no such file")
+
+
+@contextlib.contextmanager
+def _progress_bar(levels: int, *, transient: bool) -> Iterator[Callable[[dict[str, Any]], None]]:
+    """A progress bar on stderr; yields the runner's ``progress`` callback that updates it."""
+    with Progress(
+        TextColumn("[bold]fly[/]"),
+        BarColumn(),
+        TextColumn("{task.fields[status]}"),
+        console=err_console,
+        transient=transient,
+    ) as bar:
+        task = bar.add_task("orbit", total=float(levels), status="starting")
+
+        def progress(p: dict[str, Any]) -> None:
+            bar.update(
+                task,
+                completed=min(float(p["rounds"]), float(levels)),
+                status=f"round {p['rounds']:.2f}/{p['levels']}  images {p['images']}  "
+                f"battery {p['battery']:.0%}  {p['phase']}",
+            )
+
+        yield progress
+
+
+def _print_summary(s: dict[str, Any]) -> None:
     err_console.print(
         f"{s['images']} images, {s['rounds']} round(s), {s['duration_s']:.0f} s flight, "
         f"radial error RMS {s.get('radial_error_rms_pct', float('nan')):.2f} %, "
@@ -139,7 +173,7 @@ async def _fly_mavlink(
     progress: Any,
 ) -> Any:
     """Connect to the MAVLink drone, fly the mission on it, close the link."""
-    from orbitscan.app.fly import run_flight
+    from orbitscan.app.runner import run_flight
     from orbitscan.sim.scene import load_scene
     from orbitscan.vehicles.base import VehicleError
     from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
