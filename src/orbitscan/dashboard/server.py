@@ -21,7 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +74,15 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
     app = FastAPI(title="orbitscan dashboard", lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.session = session
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    _add_page(app, session)
+    _add_actions(app, session)
+    _add_run_files(app, session)
+    _add_feed(app, session, fps)
+    return app
+
+
+def _add_page(app: FastAPI, session: FlightSession) -> None:
+    """``GET /`` and ``GET /api/state``."""
 
     @app.get("/", response_class=HTMLResponse)
     async def index() -> HTMLResponse:
@@ -82,6 +91,10 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
     @app.get("/api/state")
     async def state() -> dict[str, Any]:
         return session.snapshot()
+
+
+def _add_actions(app: FastAPI, session: FlightSession) -> None:
+    """``POST /api/start|pause|resume|abort``: 409 with the error when the state refuses."""
 
     def refused(exc: SessionError) -> JSONResponse:
         return JSONResponse(
@@ -95,26 +108,22 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
         except SessionError as exc:
             return refused(exc)
 
-    @app.post("/api/pause")
-    async def pause() -> Any:
-        try:
-            return session.pause()
-        except SessionError as exc:
-            return refused(exc)
+    def action(name: str, act: Callable[[], dict[str, Any]]) -> None:
+        async def route() -> Any:
+            try:
+                return act()
+            except SessionError as exc:
+                return refused(exc)
 
-    @app.post("/api/resume")
-    async def resume() -> Any:
-        try:
-            return session.resume()
-        except SessionError as exc:
-            return refused(exc)
+        app.post(f"/api/{name}", name=name)(route)
 
-    @app.post("/api/abort")
-    async def abort() -> Any:
-        try:
-            return session.abort()
-        except SessionError as exc:
-            return refused(exc)
+    action("pause", session.pause)
+    action("resume", session.resume)
+    action("abort", session.abort)
+
+
+def _add_run_files(app: FastAPI, session: FlightSession) -> None:
+    """``GET /runs/NAME/PATH``: files of the session's run folders, read-only."""
 
     @app.get("/runs/{name}/{path:path}")
     async def run_file(name: str, path: str) -> FileResponse:
@@ -126,6 +135,10 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
         if not target.is_relative_to(root) or not target.is_file():
             raise HTTPException(status_code=404, detail=f"{path!r} is not a file of run {name}")
         return FileResponse(target)
+
+
+def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
+    """``WS /ws``: the session's updates, at most ``fps`` messages a second."""
 
     @app.websocket("/ws")
     async def feed(ws: WebSocket) -> None:
@@ -140,5 +153,3 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
             return  # the page went away
         except Exception as exc:  # a closed socket surfaces as several types; log, don't crash
             log.debug("websocket closed: %s", exc)
-
-    return app

@@ -7,36 +7,28 @@
     flying --(round complete, landed)--> landed;   any exception --> error
     landed | error --start--> flying (a new run folder)
 
-The flight itself is :func:`orbitscan.app.fly.run_flight`, unchanged: pause goes through the
+The flight itself is :func:`orbitscan.app.runner.run_flight`, unchanged: pause goes through the
 :class:`~orbitscan.vehicles.observed.ObservedVehicle` wrapper (the vehicle holds at the next
 frame or motion call), abort through the runner's ``abort`` poll (the mission lands). What the
-page shows comes from two sources: the frames the mission takes (via the wrapper) and the run's
-flight.jsonl (tailed after every frame), whose ``frame`` records carry the marker centres, alpha,
-y_T and the decision, and whose ``command`` and ``photo`` records are the command history. A view
-is published only when a frame's analysis record has arrived, so image and overlays always match.
+page shows is a :class:`~orbitscan.dashboard.live.LiveFlight`, built from the frames the mission
+takes (via the wrapper) and the run's flight.jsonl; dashboard/present.py encodes it as JSON.
 """
 
 from __future__ import annotations
 
 import asyncio
-import base64
 import contextlib
 import logging
-import math
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
-
 from orbitscan.app.config import FlyConfig
-from orbitscan.app.fly import open_sim_vehicle
-from orbitscan.core.frames import heading_deg_from_yaw
-from orbitscan.core.guidance import YtEstimate, estimate_yt
-from orbitscan.core.telemetry import Frame, Telemetry
+from orbitscan.app.prepare import open_sim_vehicle
+from orbitscan.dashboard.live import LiveFlight
+from orbitscan.dashboard.present import format_command, num, scene_view
 from orbitscan.io.jsonable import to_jsonable
 from orbitscan.vehicles.base import Vehicle
 from orbitscan.vehicles.observed import ObservedVehicle
@@ -63,112 +55,6 @@ class Cursor:
     path: int = 0
     photos: int = 0
     view: int = 0
-
-
-@dataclass(slots=True)
-class _View:
-    """One analysed live frame: the image and what the mission saw in it."""
-
-    seq: int
-    t_s: float
-    image: np.ndarray
-    overlay: dict[str, Any]
-    jpeg_b64: str | None = None
-
-
-@dataclass(slots=True)
-class _Flight:
-    """Everything that belongs to one flight (reset by each start)."""
-
-    number: int
-    cfg: FlyConfig
-    run_dir: Path
-    wall0: float = field(default_factory=time.monotonic)
-    wall1: float | None = None
-    phase: str = "preparing"
-    progress: dict[str, Any] = field(default_factory=dict)
-    telemetry: dict[str, Any] = field(default_factory=dict)
-    decision: str = ""
-    commands: list[dict[str, Any]] = field(default_factory=list)
-    photos: list[dict[str, Any]] = field(default_factory=list)
-    path: list[list[float]] = field(default_factory=list)
-    events: list[dict[str, Any]] = field(default_factory=list)
-    frames_analysed: int = 0
-    lost_frames: int = 0
-    y_t0: float | None = None
-    view: _View | None = None
-    recent: deque[tuple[int, Frame]] = field(default_factory=lambda: deque(maxlen=12))
-    frame_seq: int = 0
-    summary: dict[str, Any] | None = None
-    error: str | None = None
-    outcome: str | None = None
-    log_offset: int = 0
-    log_tail: bytes = b""
-
-
-def _num(x: Any, nd: int = 3) -> float | None:
-    """A finite float rounded for the page, or None."""
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return round(v, nd) if math.isfinite(v) else None
-
-
-def format_command(rec: dict[str, Any]) -> tuple[str, str]:
-    """A one-line label and a kind (move, photo, gimbal, land, warn, hover) of a command record.
-
-    >>> format_command({"command": "Stick", "pitch": 0.3, "roll": 0.0, "yaw": 0.0,
-    ...                 "throttle": 0.0, "duration_s": 1.5})
-    ('STICK pitch +0.30 m/s, 1.50 s', 'move')
-    >>> format_command({"command": "Land", "reason": "operator abort"})
-    ('LAND: operator abort', 'land')
-    """
-    name = str(rec.get("command", "?"))
-
-    def sgn(key: str, unit: str, scale: float = 1.0, nd: int = 2) -> str | None:
-        v = rec.get(key)
-        if v is None or abs(float(v)) < 1e-9:
-            return None
-        return f"{float(v) * scale:+.{nd}f} {unit}"
-
-    if name == "Stick":
-        parts = [
-            f"{label} {text}"
-            for label, text in (
-                ("pitch", sgn("pitch", "m/s")),
-                ("roll", sgn("roll", "m/s")),
-                ("yaw", sgn("yaw", "deg/s", 180 / math.pi, 1)),
-                ("throttle", sgn("throttle", "m/s")),
-            )
-            if text is not None
-        ]
-        body = " ".join(parts) if parts else "neutral"
-        return f"STICK {body}, {float(rec.get('duration_s') or 0.0):.2f} s", "move"
-    if name == "Velocity":
-        parts = [
-            f"{label} {text}"
-            for label, text in (
-                ("fwd", sgn("forward_m_s", "m/s")),
-                ("left", sgn("left_m_s", "m/s")),
-                ("up", sgn("up_m_s", "m/s")),
-                ("yaw", sgn("yaw_rate_rad_s", "deg/s", 180 / math.pi, 1)),
-            )
-            if text is not None
-        ]
-        return "VEL " + (" ".join(parts) if parts else "zero"), "move"
-    if name == "Hover":
-        return "HOVER", "hover"
-    if name == "Capture":
-        return "CAPTURE", "photo"
-    if name == "SetGimbal":
-        return f"GIMBAL pitch {math.degrees(float(rec.get('pitch') or 0.0)):+.1f} deg", "gimbal"
-    if name == "Land":
-        reason = rec.get("reason") or ""
-        return ("LAND: " + reason) if reason else "LAND", "land"
-    if name == "Warn":
-        return f"WARN {rec.get('message', '')}", "warn"
-    return name.upper(), "other"
 
 
 class FlightSession:
@@ -203,7 +89,7 @@ class FlightSession:
         self.vehicle_factory: VehicleFactory = vehicle_factory or open_sim_vehicle
         self.history = history
         self.runs: dict[str, Path] = {}
-        self.flight: _Flight | None = None
+        self.flight: LiveFlight | None = None
         self.vehicle: ObservedVehicle | None = None
         self._task: asyncio.Task[None] | None = None
         self._abort = False
@@ -242,7 +128,7 @@ class FlightSession:
         self._abort = False
         self._pause_wanted = False
         self.vehicle = None
-        self.flight = _Flight(number=self._count, cfg=cfg, run_dir=out)
+        self.flight = LiveFlight(number=self._count, cfg=cfg, run_dir=out)
         self._task = asyncio.get_running_loop().create_task(self._fly(self.flight))
         return self.snapshot()
 
@@ -293,18 +179,14 @@ class FlightSession:
                 await self._task
 
     # --- the flight task ------------------------------------------------------------------
-    async def _fly(self, f: _Flight) -> None:
-        from orbitscan.app.fly import run_flight
+    async def _fly(self, f: LiveFlight) -> None:
+        from orbitscan.app.runner import run_flight
 
         inner: Vehicle | None = None
         try:
             await asyncio.sleep(0)  # let the start request answer before the scene is built
             inner = self.vehicle_factory(f.cfg, self.scene)
-            self.vehicle = ObservedVehicle(
-                inner,
-                on_frame=lambda fr: self._on_frame(f, fr),
-                on_telemetry=lambda t: self._telemetry(f, t),
-            )
+            self.vehicle = ObservedVehicle(inner, on_frame=f.on_frame, on_telemetry=f.on_telemetry)
             if self._pause_wanted:
                 self.vehicle.request_pause()
             f.phase = "takeoff"
@@ -312,7 +194,7 @@ class FlightSession:
                 f.cfg,
                 vehicle=self.vehicle,
                 scene=self.scene,
-                progress=lambda p: self._on_progress(f, p),
+                progress=f.on_progress,
                 abort=lambda: self._abort,
             )
             f.summary = result.summary
@@ -329,10 +211,10 @@ class FlightSession:
             f.phase = "error"
         finally:
             f.wall1 = time.monotonic()
-            self._ingest(f)
+            f.ingest()
             if inner is not None:
                 try:
-                    self._telemetry(f, await inner.telemetry())  # on the ground now
+                    f.on_telemetry(await inner.telemetry())  # on the ground now
                 except Exception as exc:
                     log.warning("no telemetry after the flight: %s", exc)
                 try:
@@ -340,147 +222,10 @@ class FlightSession:
                 except Exception as exc:
                     log.warning("closing the vehicle: %s", exc)
 
-    def _on_frame(self, f: _Flight, frame: Frame) -> None:
-        f.frame_seq += 1
-        f.recent.append((f.frame_seq, frame))
-        self._telemetry(f, frame.telemetry)
-
-    def _telemetry(self, f: _Flight, t: Telemetry) -> None:
-        p = np.asarray(t.position_in_world, float)
-        v = np.asarray(t.velocity_in_world, float)
-        wind = np.asarray(t.wind_in_world, float)
-        f.telemetry = {
-            "t_s": _num(t.t_s, 2),
-            "position_m": [_num(x, 2) for x in p[:3]],
-            "height_m": _num(t.height_agl_m, 2),
-            "heading_deg": _num(heading_deg_from_yaw(t.yaw), 1),
-            "gimbal_pitch_deg": _num(math.degrees(t.gimbal_pitch), 1),
-            "speed_m_s": _num(float(np.linalg.norm(v[:2])), 2),
-            "climb_m_s": _num(v[2], 2),
-            "battery_frac": _num(t.battery_frac, 4),
-            "wind_m_s": _num(float(np.linalg.norm(wind[:2])), 1),
-            "in_air": bool(t.in_air),
-        }
-        last = f.path[-1] if f.path else None
-        if last is None or math.hypot(p[0] - last[0], p[1] - last[1]) > 0.03:
-            f.path.append([round(float(p[0]), 3), round(float(p[1]), 3), round(t.yaw, 4)])
-
-    def _on_progress(self, f: _Flight, p: dict[str, Any]) -> None:
-        f.progress = dict(p)
-        f.phase = str(p.get("phase", f.phase))
-        self._ingest(f)
-
-    # --- flight.jsonl tail ----------------------------------------------------------------
-    def _ingest(self, f: _Flight) -> None:
-        path = f.run_dir / "flight.jsonl"
-        try:
-            with path.open("rb") as fh:
-                fh.seek(f.log_offset)
-                chunk = fh.read()
-        except FileNotFoundError:
-            return
-        f.log_offset += len(chunk)
-        data = f.log_tail + chunk
-        lines = data.split(b"\n")
-        f.log_tail = lines.pop()  # an incomplete last line waits for the next read
-        import json
-
-        for line in lines:
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            self._record(f, rec)
-
-    def _record(self, f: _Flight, rec: dict[str, Any]) -> None:
-        kind = rec.get("kind")
-        t_s = _num(rec.get("t_s"), 2)
-        if kind == "frame":
-            f.frames_analysed += 1
-            f.decision = str(rec.get("decision") or "")
-            phase = str(rec.get("phase"))
-            if phase in ("start", "climb"):
-                f.y_t0 = None  # a new baseline follows (each level has its own)
-            elif f.y_t0 is None and phase != "lost" and rec.get("y_t") is not None:
-                f.y_t0 = float(rec["y_t"])  # the first analysed frame after the baseline
-            if phase == "lost":
-                f.lost_frames += 1
-            self._publish_view(f, rec)
-        elif kind == "command":
-            label, ckind = format_command(rec)
-            if ckind == "photo":
-                label = f"CAPTURE #{len(f.photos) + 1}"
-            f.commands.append(
-                {"i": len(f.commands), "t_s": t_s, "label": label, "kind": ckind, **_raw(rec)}
-            )
-        elif kind == "photo":
-            pos = rec.get("telemetry_position") or rec.get("position_in_world") or [None, None]
-            f.photos.append(
-                {
-                    "i": len(f.photos),
-                    "t_s": t_s,
-                    "image": rec.get("image"),
-                    "xy": [_num(pos[0], 3), _num(pos[1], 3)],
-                }
-            )
-        elif kind == "event":
-            msg = str(rec.get("message", ""))
-            if msg == "summary":
-                return
-            f.events.append({"t_s": t_s, "message": msg, "error": rec.get("error")})
-
-    def _publish_view(self, f: _Flight, rec: dict[str, Any]) -> None:
-        t = float(rec.get("t_s") or 0.0)
-        match = next((sf for sf in reversed(f.recent) if abs(sf[1].t_s - t) < 2e-3), None)
-        if match is None:
-            return
-        seq, frame = match
-        uv = np.asarray(rec.get("markers_uv") or [], float).reshape(-1, 2)
-        k = frame.intrinsics
-        pair = estimate_yt(uv, k)
-        seg = None
-        if isinstance(pair, YtEstimate):
-            seg = [list(pair.left_uv), list(pair.right_uv)]
-        alpha = rec.get("alpha")
-        overlay = {
-            "width": int(frame.image.shape[1]),
-            "height": int(frame.image.shape[0]),
-            "cx": round(k.cx, 2),
-            "cy": round(k.cy, 2),
-            "markers_uv": uv.round(1).tolist(),
-            "rejected": [int(i) for i in rec.get("rejected") or []],
-            "segment": seg,
-            "y_t": _num(rec.get("y_t"), 1),
-            "y_t0": _num(f.y_t0, 1),
-            "alpha_deg": _num(math.degrees(alpha), 2) if alpha is not None else None,
-            "heading_error_deg": (
-                _num(math.degrees(rec["heading_error"]), 2)
-                if rec.get("heading_error") is not None
-                else None
-            ),
-            "distance_error_m": _num(rec.get("distance_error_m"), 3),
-            "phase": rec.get("phase"),
-            "decision": rec.get("decision") or "",
-            "failure": rec.get("failure"),
-        }
-        f.view = _View(seq=seq, t_s=round(t, 3), image=frame.image, overlay=overlay)
-
     # --- what the page gets ---------------------------------------------------------------
     def scene_info(self) -> dict[str, Any]:
         """Static top-view context: markers, object, start (simulator truth)."""
-        sc = self.scene
-        markers = np.asarray(sc.markers_in_world(), float).reshape(-1, 3)
-        centre = np.asarray(sc.object_centre_in_world, float)
-        start = sc.start
-        return {
-            "name": sc.name,
-            "markers_xy": markers[:, :2].round(3).tolist(),
-            "centre_xy": [round(float(centre[0]), 3), round(float(centre[1]), 3)],
-            "object_radius_m": _num(sc.object.radius_m, 3),
-            "start_xy": np.asarray(start.position_in_world, float)[:2].round(3).tolist(),
-        }
+        return scene_view(self.scene)
 
     def snapshot(self, *, commands: int = 20) -> dict[str, Any]:
         """The whole status as plain JSON (GET /api/state); ``commands`` latest history items."""
@@ -506,7 +251,7 @@ class FlightSession:
             return out
         p = f.progress
         planned = cfg.shots_per_round * cfg.levels
-        rounds = _num(p.get("rounds"), 3) or 0.0
+        rounds = num(p.get("rounds"), 3) or 0.0
         out.update(
             flight=f.number,
             phase=f.phase,
@@ -565,25 +310,7 @@ class FlightSession:
             msg["frame"] = {
                 "seq": view.seq,
                 "t_s": view.t_s,
-                "jpeg_b64": self._jpeg(view),
+                "jpeg_b64": view.jpeg(),
                 **view.overlay,
             }
         return msg
-
-    @staticmethod
-    def _jpeg(view: _View) -> str:
-        if view.jpeg_b64 is None:
-            import cv2
-
-            ok, buf = cv2.imencode(
-                ".jpg", cv2.cvtColor(view.image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 82]
-            )
-            if not ok:
-                raise RuntimeError("JPEG encoding of the live frame failed")
-            view.jpeg_b64 = base64.b64encode(buf.tobytes()).decode("ascii")
-        return view.jpeg_b64
-
-
-def _raw(rec: dict[str, Any]) -> dict[str, Any]:
-    skip = {"kind", "t_s", "command"}
-    return {"command": rec.get("command"), "args": {k: v for k, v in rec.items() if k not in skip}}
