@@ -58,6 +58,8 @@ class OrbitParams:
     min_altitude_m: float = 2.0  # keep clear of the ground and people
     top_cap: bool = False
     cap_shots: int = 8
+    cap_radius_fraction: float = 0.5  # the cap ring's radius / the top's equivalent radius
+    point_top_fraction: float = 0.05  # a cap ring below this x standoff is one nadir shot
     clockwise: bool = False
     start_angle_rad: float = 0.0
 
@@ -92,6 +94,12 @@ class OrbitParams:
             raise ValueError("max_angle_step_rad must be in (0, pi]")
         if self.cap_shots < 1:
             raise ValueError(f"cap_shots must be >= 1, got {self.cap_shots}")
+        if not 0 < self.cap_radius_fraction <= 1:
+            raise ValueError(
+                f"cap_radius_fraction must be in (0, 1], got {self.cap_radius_fraction}"
+            )
+        if not 0 <= self.point_top_fraction < 1:
+            raise ValueError(f"point_top_fraction must be in [0, 1), got {self.point_top_fraction}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -144,6 +152,17 @@ def _resample_closed(path: NDArray, n: int, start_angle: float, center: NDArray)
     return np.stack([x, y], axis=1)
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _Ring:
+    """The closed path a ring flies (M, 2), the object's outline (K, 2), its centre (2,) and,
+    for a footprint, its polygon."""
+
+    path: NDArray[np.float64]
+    object_xy: NDArray[np.float64]
+    center: NDArray[np.float64]
+    polygon: Polygon | None
+
+
 def plan_orbit(
     camera: CameraIntrinsics,
     params: OrbitParams,
@@ -168,72 +187,18 @@ def plan_orbit(
     >>> p.route.photo_count, round(math.degrees(p.angle_step_rad))  # one photo every 10 degrees
     (36, 10)
     """
-    center = np.asarray(params.center_xy, dtype=float)
-    standoff = params.standoff_m if params.standoff_m is not None else 0.0
-    if params.standoff_m is None:
-        assert params.gsd_m is not None
-        standoff = distance_from_gsd(camera, params.gsd_m)
+    standoff = _standoff_m(camera, params)
     gsd = gsd_from_distance(camera, standoff)
-
-    # --- the ring path and the object outline --------------------------------------------------
-    obj_poly: Polygon | None = None
-    if params.shape == "polygon":
-        if footprint is None:
-            raise ValueError("shape 'polygon' needs a footprint polygon")
-        obj_poly = as_polygon(footprint, what="footprint polygon")
-        ring = obj_poly.buffer(standoff, quad_segs=32, join_style="round")
-        path = np.asarray(ring.exterior.coords)[:-1, :2]
-        if shapely.LinearRing(path).is_ccw == params.clockwise:
-            path = path[::-1]
-        object_xy = np.asarray(obj_poly.exterior.coords)[:, :2]
-        center = np.array([obj_poly.centroid.x, obj_poly.centroid.y])
-    else:
-        a = params.object_radius_m
-        b = params.object_semi_minor_m if params.shape == "ellipse" else a
-        assert b is not None
-        path = _ellipse(center[0], center[1], a + standoff, b + standoff, params.rotation_rad)
-        object_xy = _ellipse(center[0], center[1], a, b, params.rotation_rad, 180)
-        if params.clockwise:
-            path = path[::-1]
-    seg = np.linalg.norm(np.diff(np.vstack([path, path[:1]]), axis=0), axis=1)
+    ring = _ring(params, footprint, standoff)
+    seg = np.linalg.norm(np.diff(np.vstack([ring.path, ring.path[:1]]), axis=0), axis=1)
     perimeter = float(seg.sum())
-
-    # --- how many shots per ring ---------------------------------------------------------------
     fp = footprint_at(camera, standoff)
-    if params.side_overlap is not None:
-        # Overlap is measured at the object's surface, standoff away from the path; on the path
-        # that spacing grows by radius / standoff for a rounded object, which we keep as-is
-        # (conservative: the surface is smaller than the path).
-        spacing = line_spacing_m(fp.width_m, params.side_overlap)
-        n = math.ceil(perimeter / spacing - 1e-9)
-    else:
-        assert params.angle_step_rad is not None
-        n = math.ceil(2 * math.pi / params.angle_step_rad - 1e-9)
-    n = max(n, math.ceil(2 * math.pi / params.max_angle_step_rad - 1e-9), 3)
-    xy = _resample_closed(path, n, params.start_angle_rad, center)
-
-    # --- where each shot looks horizontally ----------------------------------------------------
-    if obj_poly is not None:
-        boundary = obj_poly.exterior
-        look_xy = np.array(
-            [np.asarray(nearest_points(boundary, shapely.Point(p))[0].coords[0]) for p in xy]
-        )
-    else:
-        look_xy = np.repeat(center[None, :], n, axis=0)
+    n = _shots_per_ring(params, fp.width_m, perimeter)
+    xy = _resample_closed(ring.path, n, params.start_angle_rad, ring.center)
+    look_xy = _look_points(ring, xy)
     horiz = np.linalg.norm(look_xy - xy, axis=1)
     yaws = np.arctan2(look_xy[:, 1] - xy[:, 1], look_xy[:, 0] - xy[:, 0])
-
-    # --- levels --------------------------------------------------------------------------------
-    h = params.object_height_m
-    if params.altitude_m is not None and params.levels in (1, "auto") and h == 0.0:
-        bands = [0.0]
-    elif params.levels == "auto":
-        dz = fp.height_m * (1.0 - params.vertical_overlap)
-        count = max(1, math.ceil(h / dz - 1e-9)) if h > 0 else 1
-        bands = [(i + 0.5) * h / count for i in range(count)]
-    else:
-        count = int(params.levels)
-        bands = [(i + 0.5) * h / count for i in range(count)]
+    bands = _level_bands(params, fp.height_m)
     levels: list[OrbitLevel] = []
     wps: list[Waypoint] = []
     aims: list[NDArray] = []
@@ -242,58 +207,11 @@ def plan_orbit(
             alt = params.altitude_m
         else:
             alt = max(z_aim, params.min_altitude_m)
-        pitches = np.arctan2(z_aim - alt, horiz)
-        for i in range(n):
-            wps.append(
-                Waypoint(
-                    position_in_world=(float(xy[i, 0]), float(xy[i, 1]), float(alt)),
-                    yaw=float(yaws[i]),
-                    gimbal_pitch=float(pitches[i]),
-                    take_photo=True,
-                )
-            )
-            aims.append(np.array([look_xy[i, 0], look_xy[i, 1], z_aim]))
-        levels.append(
-            OrbitLevel(
-                altitude_m=float(alt),
-                gimbal_pitch_rad=float(np.median(pitches)),
-                aim_z_m=float(z_aim),
-                shots=n,
-            )
-        )
+        levels.append(_ring_level(z_aim, alt, xy, look_xy, horiz, yaws, wps, aims))
     if params.top_cap:
-        alt = h + standoff
-        if obj_poly is not None:
-            r_cap = 0.5 * math.sqrt(obj_poly.area / math.pi)
-        else:
-            r_cap = 0.5 * math.sqrt(params.object_radius_m * (b or 0.0))
-        top = np.array([center[0], center[1], h])
-        if r_cap < 0.05 * standoff:
-            cap_xy = center[None, :]
-        else:
-            t = (
-                params.start_angle_rad
-                + np.arange(params.cap_shots) * 2 * math.pi / params.cap_shots
-            )
-            cap_xy = center + r_cap * np.stack([np.cos(t), np.sin(t)], axis=1)
-        pitch_cap = -math.atan2(standoff, r_cap) if len(cap_xy) > 1 else -math.pi / 2
-        for p in cap_xy:
-            d = center - p
-            yaw = math.atan2(d[1], d[0]) if np.linalg.norm(d) > 1e-9 else float(yaws[0])
-            wps.append(
-                Waypoint(
-                    position_in_world=(float(p[0]), float(p[1]), float(alt)),
-                    yaw=yaw,
-                    gimbal_pitch=pitch_cap,
-                    take_photo=True,
-                )
-            )
-            aims.append(top)
-        levels.append(
-            OrbitLevel(
-                altitude_m=alt, gimbal_pitch_rad=pitch_cap, aim_z_m=h, shots=len(cap_xy), cap=True
-            )
-        )
+        levels.append(_top_cap(params, ring, standoff, float(yaws[0]), wps, aims))
+    h = params.object_height_m
+    center = ring.center
     route = Route(
         waypoints=tuple(wps),
         origin=origin or GeodeticOrigin(lat_deg=0.0, lon_deg=0.0),
@@ -309,6 +227,152 @@ def plan_orbit(
         path_length_m=perimeter,
         levels=tuple(levels),
         aim_points=np.array(aims),
-        object_xy=object_xy,
+        object_xy=ring.object_xy,
         object_height_m=h,
+    )
+
+
+def _standoff_m(camera: CameraIntrinsics, params: OrbitParams) -> float:
+    """The given standoff, or the distance that gives the target GSD."""
+    if params.standoff_m is not None:
+        return params.standoff_m
+    assert params.gsd_m is not None
+    return distance_from_gsd(camera, params.gsd_m)
+
+
+def _ring(params: OrbitParams, footprint: ArrayLike | Polygon | None, standoff: float) -> _Ring:
+    """The ring path standoff away from the object (a round-join buffer of a footprint, or the
+    grown circle / ellipse), turning the way ``params.clockwise`` asks."""
+    if params.shape == "polygon":
+        if footprint is None:
+            raise ValueError("shape 'polygon' needs a footprint polygon")
+        obj_poly = as_polygon(footprint, what="footprint polygon")
+        ring = obj_poly.buffer(standoff, quad_segs=32, join_style="round")
+        path = np.asarray(ring.exterior.coords)[:-1, :2]
+        if shapely.LinearRing(path).is_ccw == params.clockwise:
+            path = path[::-1]
+        return _Ring(
+            path=path,
+            object_xy=np.asarray(obj_poly.exterior.coords)[:, :2],
+            center=np.array([obj_poly.centroid.x, obj_poly.centroid.y]),
+            polygon=obj_poly,
+        )
+    center = np.asarray(params.center_xy, dtype=float)
+    a = params.object_radius_m
+    b = params.object_semi_minor_m if params.shape == "ellipse" else a
+    assert b is not None
+    path = _ellipse(center[0], center[1], a + standoff, b + standoff, params.rotation_rad)
+    object_xy = _ellipse(center[0], center[1], a, b, params.rotation_rad, 180)
+    if params.clockwise:
+        path = path[::-1]
+    return _Ring(path=path, object_xy=object_xy, center=center, polygon=None)
+
+
+def _shots_per_ring(params: OrbitParams, footprint_width_m: float, perimeter_m: float) -> int:
+    """Shots per ring: by side overlap or angle step, never sparser than the largest step."""
+    if params.side_overlap is not None:
+        # Overlap is measured at the object's surface, standoff away from the path; on the path
+        # that spacing grows by radius / standoff for a rounded object, which we keep as-is
+        # (conservative: the surface is smaller than the path).
+        spacing = line_spacing_m(footprint_width_m, params.side_overlap)
+        n = math.ceil(perimeter_m / spacing - 1e-9)
+    else:
+        assert params.angle_step_rad is not None
+        n = math.ceil(2 * math.pi / params.angle_step_rad - 1e-9)
+    return max(n, math.ceil(2 * math.pi / params.max_angle_step_rad - 1e-9), 3)
+
+
+def _look_points(ring: _Ring, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Where each shot (N, 2) looks horizontally: the nearest point of a footprint, else the
+    object's centre."""
+    if ring.polygon is not None:
+        boundary = ring.polygon.exterior
+        return np.array(
+            [np.asarray(nearest_points(boundary, shapely.Point(p))[0].coords[0]) for p in xy]
+        )
+    return np.repeat(ring.center[None, :], len(xy), axis=0)
+
+
+def _level_bands(params: OrbitParams, footprint_height_m: float) -> list[float]:
+    """The aim height of each level: band centres of the object's height."""
+    h = params.object_height_m
+    if params.altitude_m is not None and params.levels in (1, "auto") and h == 0.0:
+        return [0.0]
+    if params.levels == "auto":
+        dz = footprint_height_m * (1.0 - params.vertical_overlap)
+        count = max(1, math.ceil(h / dz - 1e-9)) if h > 0 else 1
+    else:
+        count = int(params.levels)
+    return [(i + 0.5) * h / count for i in range(count)]
+
+
+def _ring_level(
+    z_aim: float,
+    alt: float,
+    xy: NDArray[np.float64],
+    look_xy: NDArray[np.float64],
+    horiz: NDArray[np.float64],
+    yaws: NDArray[np.float64],
+    wps: list[Waypoint],
+    aims: list[NDArray],
+) -> OrbitLevel:
+    """Append one ring's shots at ``alt`` aimed at height ``z_aim`` to ``wps`` and ``aims``."""
+    pitches = np.arctan2(z_aim - alt, horiz)
+    for i in range(len(xy)):
+        wps.append(
+            Waypoint(
+                position_in_world=(float(xy[i, 0]), float(xy[i, 1]), float(alt)),
+                yaw=float(yaws[i]),
+                gimbal_pitch=float(pitches[i]),
+                take_photo=True,
+            )
+        )
+        aims.append(np.array([look_xy[i, 0], look_xy[i, 1], z_aim]))
+    return OrbitLevel(
+        altitude_m=float(alt),
+        gimbal_pitch_rad=float(np.median(pitches)),
+        aim_z_m=float(z_aim),
+        shots=len(xy),
+    )
+
+
+def _top_cap(
+    params: OrbitParams,
+    ring: _Ring,
+    standoff: float,
+    first_yaw: float,
+    wps: list[Waypoint],
+    aims: list[NDArray],
+) -> OrbitLevel:
+    """Append the ring above the top (standoff above it, looking at its centre) to ``wps`` and
+    ``aims``: one nadir shot for a point-like top."""
+    h = params.object_height_m
+    center = ring.center
+    alt = h + standoff
+    if ring.polygon is not None:
+        r_cap = params.cap_radius_fraction * math.sqrt(ring.polygon.area / math.pi)
+    else:
+        b = params.object_semi_minor_m if params.shape == "ellipse" else params.object_radius_m
+        r_cap = params.cap_radius_fraction * math.sqrt(params.object_radius_m * (b or 0.0))
+    top = np.array([center[0], center[1], h])
+    if r_cap < params.point_top_fraction * standoff:
+        cap_xy = center[None, :]
+    else:
+        t = params.start_angle_rad + np.arange(params.cap_shots) * 2 * math.pi / params.cap_shots
+        cap_xy = center + r_cap * np.stack([np.cos(t), np.sin(t)], axis=1)
+    pitch_cap = -math.atan2(standoff, r_cap) if len(cap_xy) > 1 else -math.pi / 2
+    for p in cap_xy:
+        d = center - p
+        yaw = math.atan2(d[1], d[0]) if np.linalg.norm(d) > 1e-9 else first_yaw
+        wps.append(
+            Waypoint(
+                position_in_world=(float(p[0]), float(p[1]), float(alt)),
+                yaw=yaw,
+                gimbal_pitch=pitch_cap,
+                take_photo=True,
+            )
+        )
+        aims.append(top)
+    return OrbitLevel(
+        altitude_m=alt, gimbal_pitch_rad=pitch_cap, aim_z_m=h, shots=len(cap_xy), cap=True
     )
