@@ -73,33 +73,12 @@ def plan_document(
     DO_SET_ROI (201) at the route's point of interest. It ends with return to launch (20) or
     land (21) at the last waypoint.
     """
-    if not route.waypoints:
-        raise ValueError("route has no waypoints; nothing to export")
-    if gimbal_command not in (MAV_CMD_DO_MOUNT_CONTROL, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW):
-        raise ValueError(f"gimbal_command must be 205 or 1000, got {gimbal_command}")
-    if heading not in ("yaw", "roi"):
-        raise ValueError(f"heading must be 'yaw' or 'roi', got {heading!r}")
-    if heading == "roi" and route.roi_in_world is None:
-        raise ValueError("heading='roi' needs a route with roi_in_world")
-    items: list[dict[str, Any]] = []
-
-    def add(command: int, params: list[float | None], frame: int = MAV_FRAME_MISSION) -> None:
-        items.append(
-            {
-                "type": "SimpleItem",
-                "autoContinue": True,
-                "command": command,
-                "doJumpId": len(items) + 1,
-                "frame": frame,
-                "params": [None if (p is not None and math.isnan(p)) else p for p in params],
-            }
-        )
-
-    home = np.array(home_of(route))
-    home_geo = _geo(route, home[None, :])[0]
+    _check_plan_options(route, heading, gimbal_command)
+    items = _MissionItems()
+    home_geo = _geo(route, np.array(home_of(route))[None, :])[0]
     wp_geo = _geo(route, route.positions)
     first_alt = float(route.takeoff_height_m or route.waypoints[0].position_in_world[2])
-    add(
+    items.add(
         MAV_CMD_NAV_TAKEOFF,
         [0, 0, 0, None, float(home_geo[0]), float(home_geo[1]), first_alt],
         MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -107,46 +86,13 @@ def plan_document(
     if heading == "roi":
         assert route.roi_in_world is not None
         roi = _geo(route, np.array([route.roi_in_world]))[0]
-        add(
+        items.add(
             MAV_CMD_DO_SET_ROI,
             [MAV_ROI_LOCATION, 0, 0, 0, float(roi[0]), float(roi[1]), float(route.roi_in_world[2])],
             MAV_FRAME_GLOBAL_RELATIVE_ALT,
         )
-    pitch_now: float | None = None
-    speed_now: float | None = None
-    for w, g in zip(route.waypoints, wp_geo, strict=True):
-        if w.speed_m_s is not None and w.speed_m_s != speed_now:
-            add(MAV_CMD_DO_CHANGE_SPEED, [1, w.speed_m_s, -1, 0, 0, 0, 0])
-            speed_now = w.speed_m_s
-        yaw_deg = heading_deg_from_yaw(w.yaw) if (w.yaw is not None and heading == "yaw") else None
-        add(
-            MAV_CMD_NAV_WAYPOINT,
-            [w.hold_s, 0, 0, yaw_deg, float(g[0]), float(g[1]), float(w.position_in_world[2])],
-            MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        )
-        if yaw_deg is not None:
-            add(MAV_CMD_CONDITION_YAW, [yaw_deg, 0, 0, 0, 0, 0, 0])
-        if w.gimbal_pitch is not None and (
-            pitch_now is None or abs(w.gimbal_pitch - pitch_now) > 1e-6
-        ):
-            pitch_deg = math.degrees(w.gimbal_pitch)
-            if gimbal_command == MAV_CMD_DO_MOUNT_CONTROL:
-                add(gimbal_command, [pitch_deg, 0, 0, 0, 0, 0, MAV_MOUNT_MODE_MAVLINK_TARGETING])
-            else:
-                add(gimbal_command, [pitch_deg, 0, math.nan, math.nan, 0, 0, 0])
-            pitch_now = w.gimbal_pitch
-        if w.trigger_distance_m is not None:
-            add(MAV_CMD_DO_SET_CAM_TRIGG_DIST, [w.trigger_distance_m, 0, 1, 0, 0, 0, 0])
-        if w.take_photo:
-            add(MAV_CMD_IMAGE_START_CAPTURE, [0, 0, 1, 0, math.nan, math.nan, math.nan])
-    if finish == "land":
-        last = wp_geo[-1]
-        add(MAV_CMD_NAV_LAND, [0, 0, 0, None, float(last[0]), float(last[1]), 0.0],
-            MAV_FRAME_GLOBAL_RELATIVE_ALT)  # fmt: skip
-    elif finish == "rtl":
-        add(MAV_CMD_NAV_RETURN_TO_LAUNCH, [0, 0, 0, 0, 0, 0, 0])
-    else:
-        raise ValueError(f"finish must be 'rtl' or 'land', got {finish!r}")
+    _add_waypoints(items, route, wp_geo, heading=heading, gimbal_command=gimbal_command)
+    _add_finish(items, finish, wp_geo[-1])
     return {
         "fileType": "Plan",
         "version": 1,
@@ -161,9 +107,95 @@ def plan_document(
             "hoverSpeed": cruise_speed_m_s,
             "globalPlanAltitudeMode": 1,
             "plannedHomePosition": [float(home_geo[0]), float(home_geo[1]), float(home_geo[2])],
-            "items": items,
+            "items": items.items,
         },
     }
+
+
+def _check_plan_options(route: Route, heading: str, gimbal_command: int) -> None:
+    if not route.waypoints:
+        raise ValueError("route has no waypoints; nothing to export")
+    if gimbal_command not in (MAV_CMD_DO_MOUNT_CONTROL, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW):
+        raise ValueError(f"gimbal_command must be 205 or 1000, got {gimbal_command}")
+    if heading not in ("yaw", "roi"):
+        raise ValueError(f"heading must be 'yaw' or 'roi', got {heading!r}")
+    if heading == "roi" and route.roi_in_world is None:
+        raise ValueError("heading='roi' needs a route with roi_in_world")
+
+
+class _MissionItems:
+    """The SimpleItems of a mission, numbered (doJumpId) in the order they are added."""
+
+    def __init__(self) -> None:
+        self.items: list[dict[str, Any]] = []
+
+    def add(self, command: int, params: list[float | None], frame: int = MAV_FRAME_MISSION) -> None:
+        """Append one item; NaN parameters are written as null (QGC's "unset")."""
+        self.items.append(
+            {
+                "type": "SimpleItem",
+                "autoContinue": True,
+                "command": command,
+                "doJumpId": len(self.items) + 1,
+                "frame": frame,
+                "params": [None if (p is not None and math.isnan(p)) else p for p in params],
+            }
+        )
+
+
+def _add_waypoints(
+    items: _MissionItems,
+    route: Route,
+    wp_geo: NDArray[np.float64],
+    *,
+    heading: str,
+    gimbal_command: int,
+) -> None:
+    """Per waypoint: speed change, NAV_WAYPOINT, yaw, gimbal pitch when it changes, distance
+    trigger and photo."""
+    pitch_now: float | None = None
+    speed_now: float | None = None
+    for w, g in zip(route.waypoints, wp_geo, strict=True):
+        if w.speed_m_s is not None and w.speed_m_s != speed_now:
+            items.add(MAV_CMD_DO_CHANGE_SPEED, [1, w.speed_m_s, -1, 0, 0, 0, 0])
+            speed_now = w.speed_m_s
+        yaw_deg = heading_deg_from_yaw(w.yaw) if (w.yaw is not None and heading == "yaw") else None
+        items.add(
+            MAV_CMD_NAV_WAYPOINT,
+            [w.hold_s, 0, 0, yaw_deg, float(g[0]), float(g[1]), float(w.position_in_world[2])],
+            MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        )
+        if yaw_deg is not None:
+            items.add(MAV_CMD_CONDITION_YAW, [yaw_deg, 0, 0, 0, 0, 0, 0])
+        if w.gimbal_pitch is not None and (
+            pitch_now is None or abs(w.gimbal_pitch - pitch_now) > 1e-6
+        ):
+            pitch_deg = math.degrees(w.gimbal_pitch)
+            if gimbal_command == MAV_CMD_DO_MOUNT_CONTROL:
+                items.add(
+                    gimbal_command, [pitch_deg, 0, 0, 0, 0, 0, MAV_MOUNT_MODE_MAVLINK_TARGETING]
+                )
+            else:
+                items.add(gimbal_command, [pitch_deg, 0, math.nan, math.nan, 0, 0, 0])
+            pitch_now = w.gimbal_pitch
+        if w.trigger_distance_m is not None:
+            items.add(MAV_CMD_DO_SET_CAM_TRIGG_DIST, [w.trigger_distance_m, 0, 1, 0, 0, 0, 0])
+        if w.take_photo:
+            items.add(MAV_CMD_IMAGE_START_CAPTURE, [0, 0, 1, 0, math.nan, math.nan, math.nan])
+
+
+def _add_finish(items: _MissionItems, finish: str, last_geo: NDArray[np.float64]) -> None:
+    """Land at the last waypoint or return to launch."""
+    if finish == "land":
+        items.add(
+            MAV_CMD_NAV_LAND,
+            [0, 0, 0, None, float(last_geo[0]), float(last_geo[1]), 0.0],
+            MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        )
+    elif finish == "rtl":
+        items.add(MAV_CMD_NAV_RETURN_TO_LAUNCH, [0, 0, 0, 0, 0, 0, 0])
+    else:
+        raise ValueError(f"finish must be 'rtl' or 'land', got {finish!r}")
 
 
 def write_plan(route: Route, path: Path | str, **options: Any) -> Path:
