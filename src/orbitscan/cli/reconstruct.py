@@ -15,7 +15,7 @@ from rich.progress import (
 )
 
 from orbitscan.cli.common import console, err_console, print_json
-from orbitscan.io.reconstruct import ReconstructParams
+from orbitscan.io.reconstruct import ReconstructionReport, ReconstructParams, reconstruct_run
 
 _DEFAULTS = ReconstructParams()
 
@@ -72,8 +72,6 @@ def reconstruct(
     RUN/report.html when the flight wrote one. Every figure counts the points the filter keeps
     (--max-point-error, --min-tri-angle, --min-track-length). Exit code 1 when not every image
     registered in one model."""
-    from orbitscan.io.reconstruct import ReconstructParams, reconstruct_run
-
     params = ReconstructParams(
         matcher=matcher,
         max_image_size=max_image_size,
@@ -109,10 +107,7 @@ def reconstruct(
         raise typer.Exit(1)
 
 
-def _print_summary(r: object) -> None:
-    from orbitscan.io.reconstruct import ReconstructionReport
-
-    assert isinstance(r, ReconstructionReport)
+def _print_summary(r: ReconstructionReport) -> None:
     ok = "[green]complete[/]" if r else "[red]incomplete[/]"
     console.print(
         f"Reconstruction {ok}: {r.images_registered}/{r.images_total} images registered, {r.models} model(s)"
