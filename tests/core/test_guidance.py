@@ -11,19 +11,12 @@ from hypothesis import strategies as st
 
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import transform_points, world_from_camera
-from orbitscan.core.guidance import (
-    EstimationFailure,
-    GuidanceParams,
-    ViewGeometry,
-    distance_gain_m_per_px,
-    estimate_alpha,
-    estimate_trajectory,
-    estimate_yt,
-    fit_circle,
-    ground_points,
-    tangent_alpha,
-    yaw_correction,
-)
+from orbitscan.core.guidance.circle import fit_circle
+from orbitscan.core.guidance.geometry import ViewGeometry, ground_points
+from orbitscan.core.guidance.results import EstimationFailure
+from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt, yaw_correction
+from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha
+from orbitscan.core.guidance.trajectory import GuidanceParams, estimate_trajectory
 
 K = CameraIntrinsics.from_sensor(
     sensor_width_mm=6.17, sensor_height_mm=4.55, focal_mm=3.61, width_px=640, height_px=480
