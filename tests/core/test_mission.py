@@ -23,12 +23,12 @@ from orbitscan.core.mission import (
     Velocity,
     Warn,
     initial_state,
-    near_pair,
-    paper_target_alpha,
-    paper_yaw_response,
-    servo_speed_m_s,
     step,
 )
+from orbitscan.core.mission.paper import paper_target_alpha, paper_yaw_response
+from orbitscan.core.mission.params import ClimbParams, PaperParams, SafetyParams
+from orbitscan.core.mission.rounds import near_pair
+from orbitscan.core.mission.servo import servo_speed_m_s
 
 K = CameraIntrinsics.from_sensor(
     sensor_width_mm=6.17, sensor_height_mm=4.55, focal_mm=3.61, width_px=640, height_px=480
@@ -58,14 +58,19 @@ def params(**kw) -> MissionParams:
     return MissionParams(marker_radius_m=0.1, **kw)
 
 
+def paper(shots: int = 200, **kw) -> MissionParams:
+    """The paper loop at ``shots`` per round, ``kw`` its PaperParams."""
+    return params(controller="paper", shots_per_round=shots, paper=PaperParams(**kw))
+
+
 def test_servo_baseline_then_orbit_commands():
     p = params(controller="servo")
     s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
-    assert s.phase == "orbit" and s.target_distance_m == pytest.approx(2.0, abs=0.01)
-    assert s.orbit_radius_m == pytest.approx(4.5, abs=0.05)
+    assert s.phase == "orbit" and s.baseline.target_distance_m == pytest.approx(2.0, abs=0.01)
+    assert s.baseline.orbit_radius_m == pytest.approx(4.5, abs=0.05)
     assert isinstance(cmds[0], Velocity) and isinstance(cmds[1], Capture) and s.images == 1
     v = cmds[0]
-    speed = servo_speed_m_s(p, s.orbit_radius_m, 4.0, 2.0)
+    speed = servo_speed_m_s(p, s.baseline.orbit_radius_m, 4.0, 2.0)
     assert v.left_m_s == pytest.approx(-speed)
     assert v.yaw_rate_rad_s == pytest.approx(speed / 4.5, rel=0.02)  # feed-forward, CCW
     # yawed clockwise by 3 deg: the yaw rate adds a counter-clockwise correction
@@ -96,8 +101,8 @@ def test_servo_times_a_shot_due_between_frames():
     # is commanded at that frame with a 0.1 s delay instead of waiting for the next frame
     p = params(controller="servo", shots_per_round=24, control_period_s=0.25)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
-    v = servo_speed_m_s(p, s.orbit_radius_m, 4.0, 2.0)
-    rate = v / s.orbit_radius_m  # the feed-forward yaw rate the prediction uses
+    v = servo_speed_m_s(p, s.baseline.orbit_radius_m, 4.0, 2.0)
+    rate = v / s.baseline.orbit_radius_m  # the feed-forward yaw rate the prediction uses
     t = 2.3  # past the photo interval; the heading is 0.1 s of yaw rate short of the step
     s1 = replace(s, heading_total=p.step_angle - 0.1 * rate, yaw_prev=None)
     s1, cmds = step(s1, obs_at(-math.pi / 2, t=t), p)
@@ -165,7 +170,7 @@ def test_a_false_or_missed_ball_is_no_crossing():
     keep = [i for i in range(len(o.markers_uv)) if i != missed]
     s4, _ = step(s1, replace(o, markers_uv=o.markers_uv[keep], t_s=0.5), p)
     s5, _ = step(s4, replace(o, t_s=0.75), p)
-    assert s4.near_above > above + 0.1  # the next ball up took its place, uncounted
+    assert s4.crossing.near_above > above + 0.1  # the next ball up took its place, uncounted
     assert s5.marker_crossings == before
 
 
@@ -178,7 +183,7 @@ def test_termination_after_one_round_and_overlap():
 
 
 def test_multi_level_climbs_and_rebaselines():
-    p = params(controller="servo", levels=2, layer_step_m=1.0)
+    p = params(controller="servo", levels=2, climb=ClimbParams(layer_step_m=1.0))
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     angle = -math.pi / 2
     s = replace(s, heading_total=p.round_angle)  # one round flown
@@ -192,11 +197,11 @@ def test_multi_level_climbs_and_rebaselines():
 
 def test_paper_stop_and_go():
     # Table 1's bare lateral shift (no yaw): alpha rises each shot and the correction leads it
-    p = params(controller="paper", shots_per_round=200, shift_yaw="none")
+    p = paper(shift_yaw="none")
     s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
     # at the start pose: capture, then the lateral shift L = step x orbit radius (Table 1 roll)
     assert len(cmds) == 2 and isinstance(cmds[0], Capture) and isinstance(cmds[1], Stick)
-    assert cmds[1].roll == p.roll_opt and cmds[1].yaw == 0
+    assert cmds[1].roll == p.paper.roll_opt and cmds[1].yaw == 0
     assert cmds[1].roll * cmds[1].duration_s == pytest.approx(p.step_angle * 4.5, rel=0.03)
     # yawed 2.5 deg clockwise: an attitude correction, counter-clockwise (DJI yaw < 0)
     s2, cmds2 = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), p)
@@ -206,23 +211,23 @@ def test_paper_stop_and_go():
     turned = abs(stick.yaw) * stick.duration_s
     # psi = k_P * (alpha - target) / gain, the target half a shift's alpha rise below zero,
     # at most 3/4 of alpha_min; before a measured rise it is the geometry's (gain x L / R)
-    prior = s.alpha_gain * p.step_angle
-    rise = s2.alpha - s.alpha_at_shot
-    assert s2.shift_alpha == pytest.approx(0.7 * prior + 0.3 * rise, rel=1e-6)
-    target = paper_target_alpha(p, s2.shift_alpha)
-    assert target == pytest.approx(-min(0.5 * s2.shift_alpha, 0.75 * p.alpha_min))
+    prior = s.baseline.alpha_gain * p.step_angle
+    rise = s2.alpha - s.paper.alpha_at_shot
+    assert s2.paper.shift_alpha == pytest.approx(0.7 * prior + 0.3 * rise, rel=1e-6)
+    target = paper_target_alpha(p.paper, s2.paper.shift_alpha)
+    assert target == pytest.approx(-min(0.5 * s2.paper.shift_alpha, 0.75 * p.paper.alpha_min))
     # on the local gain of this view, here the start view's up to the estimate
-    assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.alpha_gain, rel=1e-3)
-    plain = params(controller="paper", shots_per_round=200, paper_lead=False, shift_yaw="none")
+    assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.baseline.alpha_gain, rel=1e-3)
+    plain = paper(paper_lead=False, shift_yaw="none")
     s_plain, _ = step(initial_state(), obs_at(-math.pi / 2), plain)
     _, (stick_plain,) = step(s_plain, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), plain)
     turned_plain = abs(stick_plain.yaw) * stick_plain.duration_s
-    assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.alpha_gain, rel=1e-3)
-    assert 1.2 < s2.alpha_gain < 3.0  # the view exaggerates yaw errors (curved ring)
+    assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.baseline.alpha_gain, rel=1e-3)
+    assert 1.2 < s2.baseline.alpha_gain < 3.0  # the view exaggerates yaw errors (curved ring)
     # a rise far beyond any shift's (6 deg off: ~11 deg of alpha) is not learnt from
-    p0 = replace(p, paper_confirm=0.0)  # correct at once (no second look)
+    p0 = replace(p, paper=replace(p.paper, paper_confirm=0.0))  # correct at once (no second look)
     s4, _ = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p0)
-    assert s4.corrections == 1 and math.isnan(s4.shift_alpha)
+    assert s4.corrections == 1 and math.isnan(s4.paper.shift_alpha)
     # within 2 deg: no yaw; too near by 0.3 m: move back (pitch < 0)
     s3, cmds3 = step(s, obs_at(-math.pi / 2, radius=4.2, t=10.0), p)
     assert s3.phase == "distance" and cmds3[0].pitch < 0
@@ -230,7 +235,7 @@ def test_paper_stop_and_go():
 
 @pytest.mark.parametrize("mode", ["after", "arc"])
 def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
-    p = params(controller="paper", shots_per_round=200, shift_yaw=mode)
+    p = paper(shift_yaw=mode)
     s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
     assert isinstance(cmds[0], Capture)
     sticks = [c for c in cmds if isinstance(c, Stick)]
@@ -242,49 +247,51 @@ def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
         assert len(sticks) == 1 and sticks[0].roll > 0 > sticks[0].yaw
     else:  # Table 1 primitives: the shift, then an attitude primitive at yaw_OPT
         assert [c.roll > 0 for c in sticks] == [True, False]
-        assert sticks[1].yaw == -p.yaw_opt and sticks[1].pitch == 0
+        assert sticks[1].yaw == -p.paper.yaw_opt and sticks[1].pitch == 0
         # along the chord to the next orbit point: half the turn inside the tangent
         assert sticks[0].pitch / sticks[0].roll == pytest.approx(math.tan(0.5 * turned))
-    assert s.shift_yaw_used == pytest.approx(turned, rel=1e-9)
+    assert s.paper.shift_yaw_used == pytest.approx(turned, rel=1e-9)
     # the vehicle turned only half of it: alpha rises, and the next shift turns more
     nxt = obs_at(-math.pi / 2 + p.step_angle, dyaw=-0.5 * p.step_angle, t=5.0)
     s2, cmds2 = step(s, nxt, p)
-    rise = s2.alpha - s.alpha_at_shot
+    rise = s2.alpha - s.paper.alpha_at_shot
     assert rise > 0
-    w = p.shift_yaw_rate
-    need = (s.shift_yaw_used + rise / paper_yaw_response(s)) / s.shift_yaw_base  # start gain
-    assert s2.shift_yaw_scale == pytest.approx((1 - w) * 1.0 + w * need, rel=1e-4)
+    w = p.paper.shift_yaw_rate
+    need = (
+        s.paper.shift_yaw_used + rise / paper_yaw_response(s, p.paper)
+    ) / s.paper.shift_yaw_base  # start gain
+    assert s2.paper.shift_yaw_scale == pytest.approx((1 - w) * 1.0 + w * need, rel=1e-4)
     # it turned half of the ~L / R needed: alpha shows about that, and the scale grows
-    assert 1.2 < need < 1.8 and s2.shift_yaw_scale > s.shift_yaw_scale == 1.0
+    assert 1.2 < need < 1.8 and s2.paper.shift_yaw_scale > s.paper.shift_yaw_scale == 1.0
     # alpha inside the band: no correction, no lead (the shift leaves no rise to lead)
     assert isinstance(cmds2[0], Capture) and s2.corrections == 0
     turned2 = sum(-c.yaw * c.duration_s for c in cmds2 if isinstance(c, Stick))
-    assert turned2 == pytest.approx(s2.shift_yaw_scale * s2.shift_yaw_base, rel=1e-9)
-    assert s2.shift_yaw_base == pytest.approx(p.step_angle, rel=0.03)  # L / R on the circle
+    assert turned2 == pytest.approx(s2.paper.shift_yaw_scale * s2.paper.shift_yaw_base, rel=1e-9)
+    assert s2.paper.shift_yaw_base == pytest.approx(p.step_angle, rel=0.03)  # L / R on the circle
     with pytest.raises(ValueError, match="shift_yaw"):
-        params(shift_yaw="sideways")
+        PaperParams(shift_yaw="sideways")  # type: ignore[arg-type]
 
 
 def test_paper_does_not_learn_the_shift_yaw_across_a_search():
-    p = params(controller="paper", shots_per_round=200)
+    p = paper()
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
-    learnt = s.shift_yaw_scale
+    learnt = s.paper.shift_yaw_scale
     blind = replace(obs_at(-math.pi / 2, t=5.0), markers_uv=np.empty((0, 2)))
     s, _ = step(s, blind, p)
-    assert s.phase == "lost" and not s.after_shift
+    assert s.phase == "lost" and not s.paper.after_shift
     # found again 12 deg off after the sweep: looked at twice, then a correction, and not
     # learnt as a shift's rise
     s, cmds = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(12), t=9.0), p)
-    assert cmds == [Hover()] and s.confirming and s.corrections == 0
+    assert cmds == [Hover()] and s.paper.confirming and s.corrections == 0
     s, cmds = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(12), t=12.0), p)
-    assert s.shift_yaw_scale == learnt and isinstance(cmds[0], Stick) and s.corrections == 1
+    assert s.paper.shift_yaw_scale == learnt and isinstance(cmds[0], Stick) and s.corrections == 1
 
 
 def test_paper_learns_the_yaw_response_from_its_corrections():
-    p = params(controller="paper", shots_per_round=200, paper_confirm=0.0)
+    p = paper(paper_confirm=0.0)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
-    g = s.alpha_gain
-    assert paper_yaw_response(s) == pytest.approx(g)
+    g = s.baseline.alpha_gain
+    assert paper_yaw_response(s, p.paper) == pytest.approx(g)
     s1, (stick,) = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
     psi = -stick.yaw * stick.duration_s  # commanded, counter-clockwise > 0
     # the vehicle turns twice what it was told: alpha moves about twice as far as predicted
@@ -292,47 +299,52 @@ def test_paper_learns_the_yaw_response_from_its_corrections():
     d_alpha = s1.alpha - s2.alpha
     assert d_alpha == pytest.approx(2 * g * psi, rel=0.15)  # what the pose change shows
     # the factor on the geometry: least squares of d alpha on the predicted g * psi, prior 1
-    w = p.yaw_prior_weight * g**2
+    w = p.paper.yaw_prior_weight * g**2
     u = g * psi
     want = (w + u * d_alpha) / (w + u**2)
-    assert paper_yaw_response(s2) == pytest.approx(g * want, rel=1e-3)  # local ~ start gain
-    assert paper_yaw_response(s2) > 1.2 * g
-    off = params(
-        controller="paper", shots_per_round=200, learn_yaw_response=False, paper_confirm=0.0
-    )
+    assert paper_yaw_response(s2, p.paper) == pytest.approx(
+        g * want, rel=1e-3
+    )  # local ~ start gain
+    assert paper_yaw_response(s2, p.paper) > 1.2 * g
+    off = paper(learn_yaw_response=False, paper_confirm=0.0)
     t, _ = step(initial_state(), obs_at(-math.pi / 2), off)
     t1, _ = step(t, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), off)
     t2, _ = step(t1, obs_at(-math.pi / 2, dyaw=-math.radians(6) + 2 * psi, t=10.0), off)
-    assert paper_yaw_response(t2) == pytest.approx(t2.alpha_gain)
+    assert paper_yaw_response(t2, off.paper) == pytest.approx(t2.baseline.alpha_gain)
 
 
 def test_paper_looks_again_at_an_implausible_alpha():
-    p = params(controller="paper", shots_per_round=200)
+    p = paper()
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     # one frame reads 10 deg off (an estimate glitch), the next the true pose: no correction
     s1, cmds1 = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p)
     assert cmds1 == [Hover()] and "confirm" in s1.decision
     s2, cmds2 = step(s1, obs_at(-math.pi / 2 + p.step_angle, t=8.0), p)
-    assert s2.corrections == 0 and isinstance(cmds2[0], Capture) and not s2.confirming
+    assert s2.corrections == 0 and isinstance(cmds2[0], Capture) and not s2.paper.confirming
     # a glitch pair does not teach the yaw response: the geometry says 1 deg, alpha moved 9
-    g = s.alpha_gain
-    glitch = replace(s, predicted_pending=g * math.radians(1.0), alpha_pending=math.radians(9.0))
+    g = s.baseline.alpha_gain
+    glitch = replace(
+        s,
+        paper=replace(
+            s.paper, predicted_pending=g * math.radians(1.0), alpha_pending=math.radians(9.0)
+        ),
+    )
     s3, _ = step(glitch, obs_at(-math.pi / 2, t=5.0), p)
-    assert paper_yaw_response(s3) == pytest.approx(g)
+    assert paper_yaw_response(s3, p.paper) == pytest.approx(g)
 
 
 def test_paper_does_not_correct_inside_an_uncertain_estimate():
     # balls found 14 px off their true places: the estimate's sigma is ~1.7 deg of heading,
     # the alpha it reads (-3.9 deg) is inside two of its sigmas: no correction on it; the same
     # with the sigma band off corrects, as the paper's 2 deg band alone would
-    p = params(controller="paper", shots_per_round=200)
+    p = paper()
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     o = obs_at(-math.pi / 2, dyaw=-math.radians(2.0), t=5.0)
     uv = o.markers_uv + np.random.default_rng(0).normal(0.0, 14.0, o.markers_uv.shape)
     s1, cmds = step(s, replace(o, markers_uv=uv), p)
-    assert abs(s1.alpha) > p.alpha_min and math.degrees(s1.estimate.heading_sigma) > 1.0
+    assert abs(s1.alpha) > p.paper.alpha_min and math.degrees(s1.estimate.heading_sigma) > 1.0
     assert s1.corrections == 0 and isinstance(cmds[0], Capture)
-    plain = replace(p, paper_sigma_band=0.0)
+    plain = replace(p, paper=replace(p.paper, paper_sigma_band=0.0))
     s2, cmds2 = step(s, replace(o, markers_uv=uv), plain)
     assert s2.corrections == 1 and isinstance(cmds2[0], Stick)
 
@@ -341,43 +353,63 @@ def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
     # earlier corrections in gusts left 3 deg rms; this one should have taken alpha from 6 deg
     # to 0 and left it at 4 deg: the 4 deg alpha, inside 1.5 x the scatter, is photographed;
     # with the scatter band off it is corrected (the paper's 2 deg band)
-    p = params(controller="paper", shots_per_round=200, paper_confirm=0.0)
+    p = paper(paper_confirm=0.0)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
-    g = s.alpha_gain
+    g = s.baseline.alpha_gain
     o = obs_at(-math.pi / 2, dyaw=-math.radians(4.0) / g, t=5.0)
     corrected = replace(
         s,
-        predicted_pending=math.radians(6.0),
-        alpha_pending=math.radians(6.0),
-        correction_scatter_sq=math.radians(3.0) ** 2,
-        after_shift=False,
+        paper=replace(
+            s.paper,
+            predicted_pending=math.radians(6.0),
+            alpha_pending=math.radians(6.0),
+            correction_scatter_sq=math.radians(3.0) ** 2,
+            after_shift=False,
+        ),
     )
     s1, cmds = step(corrected, o, p)
     assert math.degrees(s1.alpha) == pytest.approx(4.0, abs=0.7)
     assert s1.corrections == 0 and isinstance(cmds[0], Capture)
-    want = (1 - p.scatter_rate) * math.radians(3.0) ** 2 + p.scatter_rate * s1.alpha**2
-    assert s1.correction_scatter_sq == pytest.approx(want, rel=0.01)
+    want = (1 - p.paper.scatter_rate) * math.radians(3.0) ** 2 + p.paper.scatter_rate * s1.alpha**2
+    assert s1.paper.correction_scatter_sq == pytest.approx(want, rel=0.01)
     # one such sample from the prior alone does not widen the band past 4 deg
-    s0, cmds0 = step(replace(corrected, correction_scatter_sq=float("nan")), o, p)
+    s0, cmds0 = step(
+        replace(corrected, paper=replace(corrected.paper, correction_scatter_sq=float("nan"))), o, p
+    )
     assert s0.corrections == 1 and isinstance(cmds0[0], Stick)
-    plain = replace(p, paper_scatter_band=0.0)
+    plain = replace(p, paper=replace(p.paper, paper_scatter_band=0.0))
     s2, cmds2 = step(corrected, o, plain)
     assert s2.corrections == 1 and isinstance(cmds2[0], Stick)
     # a correction that did what was predicted leaves no scatter: the band stays alpha_min
     s3, _ = step(
-        replace(s, predicted_pending=math.radians(3.0), alpha_pending=math.radians(3.0)),
+        replace(
+            s,
+            paper=replace(
+                s.paper, predicted_pending=math.radians(3.0), alpha_pending=math.radians(3.0)
+            ),
+        ),
         obs_at(-math.pi / 2, t=5.0),
         p,
     )
-    assert math.sqrt(s3.correction_scatter_sq) < p.alpha_min / p.paper_scatter_band
+    assert (
+        math.sqrt(s3.paper.correction_scatter_sq) < p.paper.alpha_min / p.paper.paper_scatter_band
+    )
     # an alpha beyond paper_confirm after a correction is a glitch, not a sample, and however
     # wide the scatter the band stays within paper_confirm
-    q = params(controller="paper", shots_per_round=200)
+    q = paper()
     t, _ = step(initial_state(), obs_at(-math.pi / 2), q)
-    glitch = replace(t, predicted_pending=math.radians(1.0), alpha_pending=math.radians(1.0))
+    glitch = replace(
+        t,
+        paper=replace(
+            t.paper, predicted_pending=math.radians(1.0), alpha_pending=math.radians(1.0)
+        ),
+    )
     t1, cmds_t = step(glitch, obs_at(-math.pi / 2, dyaw=-math.radians(12.0) / g, t=5.0), q)
-    assert not math.isfinite(t1.correction_scatter_sq) and cmds_t == [Hover()]
-    wide = replace(t, correction_scatter_sq=math.radians(30.0) ** 2, confirming=True)
+    assert not math.isfinite(t1.paper.correction_scatter_sq) and cmds_t == [Hover()]
+    wide = replace(
+        t,
+        paper=replace(t.paper, correction_scatter_sq=math.radians(30.0) ** 2, confirming=True),
+    )
     t2, cmds2 = step(wide, obs_at(-math.pi / 2, dyaw=-math.radians(9.0) / g, t=5.0), q)
     assert t2.corrections == 1 and isinstance(cmds2[0], Stick)
 
@@ -385,81 +417,75 @@ def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
 def test_paper_max_corrections_per_phase():
     # a drone that never turns: six yaw corrections, then the distance phase; one that never
     # moves: six distance moves, then the photo
-    p = params(controller="paper", shots_per_round=200, paper_confirm=0.0, paper_scatter_band=0.0)
+    p = paper(paper_confirm=0.0, paper_scatter_band=0.0)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     off = obs_at(-math.pi / 2, dyaw=-math.radians(5.0), t=5.0)
     yaws = 0
-    for k in range(p.max_corrections + 1):
+    for k in range(p.paper.max_corrections + 1):
         s, cmds = step(s, replace(off, t_s=5.0 + k), p)
         yaws += isinstance(cmds[0], Stick) and cmds[0].yaw != 0
-    assert yaws == p.max_corrections and s.images == 2
+    assert yaws == p.paper.max_corrections and s.images == 2
     d, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     far = obs_at(-math.pi / 2, radius=5.2, t=5.0)
     moves = 0
-    for k in range(p.max_corrections + 1):
+    for k in range(p.paper.max_corrections + 1):
         d, cmds = step(d, replace(far, t_s=5.0 + k), p)
         moves += isinstance(cmds[0], Stick) and cmds[0].pitch != 0 and cmds[0].roll == 0
-    assert moves == p.max_corrections and d.images == 2
+    assert moves == p.paper.max_corrections and d.images == 2
 
 
 def test_paper_distance_band_widens_with_what_moves_leave():
-    p = params(controller="paper", shots_per_round=200)
+    p = paper()
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     # 0.4 m too far: the distance analysis moves forward
     s1, cmds = step(s, obs_at(-math.pi / 2, radius=4.9, t=5.0), p)
-    assert "distance" in s1.decision and s1.distance_pending and isinstance(cmds[0], Stick)
+    assert "distance" in s1.decision and s1.paper.distance_pending and isinstance(cmds[0], Stick)
     # every move leaves dy_T where it was (the drone drifts back): that is the scatter, which
     # grows with each until the offset is inside 1.5 x it and is photographed, before
     # max_corrections; the band never passes twice the paper's 5 % (the offset is inside it)
-    seen = [s1.distance_scatter_sq]
+    seen = [s1.paper.distance_scatter_sq]
     d = s1
-    for k in range(p.max_corrections):
+    for k in range(p.paper.max_corrections):
         d, cmds = step(d, obs_at(-math.pi / 2, radius=4.9, t=10.0 + k), p)
-        seen.append(d.distance_scatter_sq)
+        seen.append(d.paper.distance_scatter_sq)
         if isinstance(cmds[0], Capture):
             break
-    assert isinstance(cmds[0], Capture) and 1 <= d.corrections < p.max_corrections
+    assert isinstance(cmds[0], Capture) and 1 <= d.corrections < p.paper.max_corrections
     # (the first sample is the shift's from the baseline photo, at dy_T 0, to this 0.4 m)
     assert len(seen) >= 2 and all(b > a for a, b in itertools.pairwise(seen))
-    limit = p.dy_min_frac * K.height_px
-    assert abs(s1.y_t - s1.y_t0) < 2 * limit
+    limit = p.paper.dy_min_frac * K.height_px
+    assert abs(s1.y_t - s1.baseline.y_t0) < 2 * limit
 
 
 def test_paper_target_alpha_inside_the_band():
-    p = params(controller="paper")
-    amin = p.alpha_min
+    p = paper(48)
+    amin = p.paper.alpha_min
     # small rise: half of it below zero, so the next shift lands at +rise/2
-    assert paper_target_alpha(p, 0.5 * amin) == pytest.approx(-0.25 * amin)
+    assert paper_target_alpha(p.paper, 0.5 * amin) == pytest.approx(-0.25 * amin)
     # a rise wider than the band: capped inside it, so noise does not cross -alpha_min
-    assert paper_target_alpha(p, 3.0 * amin) == pytest.approx(-0.75 * amin)
-    assert paper_target_alpha(p, -1.0) == 0.0  # a falling alpha (odd): aim at zero
-    assert paper_target_alpha(p, float("nan")) == 0.0
-    assert paper_target_alpha(params(controller="paper", paper_lead=False), amin) == 0.0
+    assert paper_target_alpha(p.paper, 3.0 * amin) == pytest.approx(-0.75 * amin)
+    assert paper_target_alpha(p.paper, -1.0) == 0.0  # a falling alpha (odd): aim at zero
+    assert paper_target_alpha(p.paper, float("nan")) == 0.0
+    assert paper_target_alpha(PaperParams(paper_lead=False), amin) == 0.0
     with pytest.raises(ValueError, match="paper_lead_cap"):
-        params(paper_lead_cap=1.5)
+        PaperParams(paper_lead_cap=1.5)
 
 
 def test_paper_shift_held_longer_by_the_measured_lag():
-    p = params(controller="paper", shots_per_round=200, shift_lag_s=0.12)
+    p = paper(shift_lag_s=0.12)
     _, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
     shift = cmds[1]
-    assert isinstance(shift, Stick) and shift.roll == p.roll_opt
-    planned = p.step_angle * 4.5 / p.roll_opt
+    assert isinstance(shift, Stick) and shift.roll == p.paper.roll_opt
+    planned = p.step_angle * 4.5 / p.paper.roll_opt
     assert shift.duration_s == pytest.approx(planned + 0.12, rel=0.03)
     with pytest.raises(ValueError, match="shift_lag_s"):
-        params(shift_lag_s=-1.0)
+        PaperParams(shift_lag_s=-1.0)
 
 
 def test_paper_shift_lengthened_when_shots_advance_less_than_planned():
     # every shift only advances half a step around the ring: after a few shots the mission
     # holds the stick twice as long (the bound), from its compass alone
-    p = params(
-        controller="paper",
-        shots_per_round=200,
-        learn_shift=True,
-        shift_learn_shots=4,
-        max_shift_scale=2.5,
-    )
+    p = paper(learn_shift=True, shift_learn_shots=4, max_shift_scale=2.5)
     s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
     first = cmds[1].duration_s
     durations = []
@@ -477,7 +503,7 @@ def test_paper_shift_lengthened_when_shots_advance_less_than_planned():
 
 
 def test_markers_lost_hover_search_then_land():
-    p = params(controller="servo", lost_timeout_s=10.0)
+    p = params(controller="servo", safety=SafetyParams(lost_timeout_s=10.0))
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     blind = replace(obs_at(-math.pi / 2), markers_uv=np.empty((0, 2)))
     s, cmds = step(s, replace(blind, t_s=0.2), p)
@@ -497,7 +523,10 @@ def test_markers_lost_hover_search_then_land():
 
 
 def test_battery_wind_and_abort():
-    p = params(controller="servo", battery_reserve=0.25, wind_limit_m_s=8.0, wind_hold_timeout_s=5)
+    p = params(
+        controller="servo",
+        safety=SafetyParams(battery_reserve=0.25, wind_limit_m_s=8.0, wind_hold_timeout_s=5),
+    )
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
     low, cmds = step(s, obs_at(-math.pi / 2, t=1.0, battery_frac=0.2), p)
     assert low.done and "battery" in low.land_reason and isinstance(cmds[-1], Land)
@@ -529,12 +558,12 @@ def test_battery_wind_and_abort():
 def test_gust_at_the_start_does_not_hold_before_the_baseline():
     # a first wind sample far above the limit used to hold the drone at the start pose while
     # the gust pushed it off; the baseline must be recorded where it was put
-    p = params(controller="servo", wind_limit_m_s=8.0)
+    p = params(controller="servo", safety=SafetyParams(wind_limit_m_s=8.0))
     s, _ = step(initial_state(), obs_at(-math.pi / 2, wind_m_s=11.0), p)
-    assert s.phase == "orbit" and s.target_distance_m == pytest.approx(2.0, abs=0.01)
+    assert s.phase == "orbit" and s.baseline.target_distance_m == pytest.approx(2.0, abs=0.01)
     s, _ = step(s, obs_at(-math.pi / 2, t=0.25, wind_m_s=6.0), p)
     assert s.phase == "orbit"  # the mean of 11 and 6 m/s over 0.25 s is not judged yet
-    assert s.wind_mean_m_s == pytest.approx(6.0, abs=0.01)  # running mean over the span so far
+    assert s.wind.mean_m_s == pytest.approx(6.0, abs=0.01)  # running mean over the span so far
 
 
 def test_params_validate():
@@ -543,4 +572,4 @@ def test_params_validate():
     with pytest.raises(ValueError, match="shots_per_round"):
         MissionParams(shots_per_round=2)
     with pytest.raises(ValueError, match="battery_reserve"):
-        MissionParams(battery_reserve=1.5)
+        SafetyParams(battery_reserve=1.5)

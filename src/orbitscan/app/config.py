@@ -14,6 +14,7 @@ Example file::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -23,9 +24,16 @@ from typing import Any, Literal
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from orbitscan.core.mission import MissionParams
+from orbitscan.core.mission.params import MissionParams
 
-__all__ = ["FlyConfig", "load_fly_config", "mission_params", "write_config"]
+__all__ = [
+    "FlyConfig",
+    "flat_mission_fields",
+    "load_fly_config",
+    "mission_params",
+    "mission_params_from_flat",
+    "write_config",
+]
 
 
 class _Model(BaseModel):
@@ -243,14 +251,68 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
 
 
 def mission_params(cfg: FlyConfig, **known: Any) -> MissionParams:
-    """MissionParams from the config plus what the runner knows (camera, marker size, rates)."""
-    return MissionParams(
-        controller=cfg.controller,
-        shots_per_round=cfg.shots_per_round,
-        levels=cfg.levels,
-        **cfg.mission,
-        **known,
+    """MissionParams from the config plus what the runner knows (camera, marker size, rates),
+    both as flat field names (see :func:`mission_params_from_flat`)."""
+    return mission_params_from_flat(
+        {
+            "controller": cfg.controller,
+            "shots_per_round": cfg.shots_per_round,
+            "levels": cfg.levels,
+            **cfg.mission,
+            **known,
+        }
     )
+
+
+def _groups() -> dict[str, str]:
+    """Flat field name -> the MissionParams group holding it ("" for the top level)."""
+    out: dict[str, str] = {}
+    for f in dataclasses.fields(MissionParams):
+        default = f.default_factory() if callable(f.default_factory) else f.default
+        if f.name != "guidance" and dataclasses.is_dataclass(default):
+            out.update({g.name: f.name for g in dataclasses.fields(default)})
+        else:
+            out[f.name] = ""
+    return out
+
+
+def mission_params_from_flat(fields: dict[str, Any]) -> MissionParams:
+    """MissionParams from flat field names (``alpha_min``, ``battery_reserve``, ...; SI and
+    radians), each put into the group that holds it; unknown names are refused.
+
+    >>> p = mission_params_from_flat({"controller": "paper", "alpha_min": 0.05, "coast_s": 2.0})
+    >>> p.controller, p.paper.alpha_min, p.safety.coast_s
+    ('paper', 0.05, 2.0)
+    """
+    groups = _groups()
+    unknown = sorted(set(fields) - set(groups))
+    if unknown:
+        raise ValueError(f"unknown mission parameter(s) {unknown}; known: {sorted(groups)}")
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for name, value in fields.items():
+        group = groups[name]
+        if group:
+            nested.setdefault(group, {})[name] = value
+        else:
+            top[name] = value
+    for group, values in nested.items():
+        if group in top:
+            raise ValueError(f"give the group {group!r} or its fields {sorted(values)}, not both")
+        default = getattr(MissionParams(), group)
+        top[group] = replace(default, **values)
+    return MissionParams(**top)
+
+
+def flat_mission_fields(params: MissionParams) -> dict[str, Any]:
+    """The flat field names and values of ``params`` (the groups' fields, the guidance
+    estimator's left out): what :func:`mission_params_from_flat` takes back."""
+    groups = _groups()
+    return {
+        name: getattr(getattr(params, group), name) if group else getattr(params, name)
+        for name, group in groups.items()
+        if name != "guidance"
+    }
 
 
 def write_config(cfg: FlyConfig, path: Path, **resolved: Any) -> None:

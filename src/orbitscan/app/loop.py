@@ -84,7 +84,7 @@ async def _observe(
         slack_m=runner.odometry_slack_m,
     )
     # the compass at the decision when the estimate is moved there, else at the frame
-    at_decision = motion is not None and params.latency_compensation
+    at_decision = motion is not None and params.odometry.latency_compensation
     obs = Observation(
         t_s=now.t_s,
         motion=motion,

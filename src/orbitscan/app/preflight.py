@@ -7,14 +7,13 @@ written to the run's config.toml.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import replace
 
 import numpy as np
 
-from orbitscan.app.config import mission_params, write_config
+from orbitscan.app.config import flat_mission_fields, mission_params, write_config
 from orbitscan.app.detector import Detector
 from orbitscan.app.execute import go_to, measure_shift_lag
 from orbitscan.app.params import RunnerParams
@@ -143,15 +142,15 @@ async def _probe_shift_lag(rec: FlightRecord, runner: RunnerParams) -> float:
     spacing = cfg.mission.get("lateral_step_m") or 2 * math.pi * standoff / max(
         cfg.shots_per_round, 1
     )
-    roll_opt = float(cfg.mission.get("roll_opt", MissionParams().roll_opt))
-    yaw_opt = float(cfg.mission.get("yaw_opt", MissionParams().yaw_opt))
+    roll_opt = float(cfg.mission.get("roll_opt", MissionParams().paper.roll_opt))
+    yaw_opt = float(cfg.mission.get("yaw_opt", MissionParams().paper.yaw_opt))
     shift_lag_s = await measure_shift_lag(
         rec.vehicle,
         roll_opt,
         spacing / roll_opt,
         yaw_step=spacing / standoff,
         yaw_rate=yaw_opt,
-        arc=cfg.mission.get("shift_yaw", MissionParams().shift_yaw) == "arc",
+        arc=cfg.mission.get("shift_yaw", MissionParams().paper.shift_yaw) == "arc",
         p=runner.shift_probe,
     )
     rec.log.write(
@@ -183,12 +182,8 @@ def _mission_setup(rec: FlightRecord, first: Frame, shift_lag_s: float) -> Missi
         video_fx_px=first.intrinsics.fx,
         still_fx_px=still.fx,
         control_period_s=params.control_period_s,
-        min_photo_interval_s=params.min_photo_interval_s,
+        min_photo_interval_s=params.camera.min_photo_interval_s,
         side_overlap=cfg.side_overlap,
-        mission={
-            f.name: getattr(params, f.name)
-            for f in dataclasses.fields(params)
-            if f.name != "guidance"
-        },
+        mission=flat_mission_fields(params),
     )
     return params

@@ -73,7 +73,7 @@ def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
     cvs = [spacing_cv(xy[level == lv]) for lv in np.unique(level)] if len(level) else []
     cvs = [c for c in cvs if math.isfinite(c)]
     out["spacing_cv"] = float(np.mean(cvs)) if cvs else float("nan")
-    interval = params.min_photo_interval_s if params is not None else float("nan")
+    interval = params.camera.min_photo_interval_s if params is not None else float("nan")
     out["camera_floor_s"] = max(0, len(t) - 1) * interval
     out["seconds_per_image"] = out["capture_s"] / (len(t) - 1) if len(t) > 1 else float("nan")
     out["markers_lost_events"] = state.lost_events

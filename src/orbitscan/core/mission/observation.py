@@ -1,0 +1,30 @@
+"""What the runner knows at one analysed frame: the mission's only input besides its state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orbitscan.core.camera import CameraIntrinsics
+
+__all__ = ["Observation"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Observation:
+    """What the runner knows at one analysed frame (vehicle clock ``t_s``)."""
+
+    t_s: float
+    markers_uv: NDArray[np.float64]
+    intrinsics: CameraIntrinsics
+    height_m: float
+    gimbal_pitch: float
+    yaw: float
+    battery_frac: float = 1.0
+    wind_m_s: float = 0.0
+    abort: bool = False
+    # how the vehicle moved between the frame and t_s by its own odometry (metres forward and
+    # left in the frame's heading frame, yaw rad counter-clockwise); None = unknown or nil
+    motion: tuple[float, float, float] | None = None

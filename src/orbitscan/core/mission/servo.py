@@ -1,0 +1,134 @@
+"""The servo controller: a continuous closed loop at the video frame rate on the metric estimate,
+photos taken while moving, each timed to the moment it is due (docs/mission.md)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from orbitscan.core.guidance.results import TrajectoryEstimate
+from orbitscan.core.mission.commands import Capture, Command, Velocity
+from orbitscan.core.mission.observation import Observation
+from orbitscan.core.mission.params import MissionParams
+from orbitscan.core.mission.rounds import take_photo
+from orbitscan.core.mission.state import MissionState
+from orbitscan.core.photogrammetry import max_speed_for_blur
+
+__all__ = ["feedforward_velocity", "fly_servo", "servo_speed_m_s"]
+
+
+def _clip(x: float, lim: float) -> float:
+    return max(-lim, min(lim, x))
+
+
+def servo_speed_m_s(
+    params: MissionParams,
+    orbit_radius_m: float,
+    height_m: float,
+    distance_m: float,
+    step_angle: float | None = None,
+) -> float:
+    """Lateral speed: one heading step (``step_angle``, default the params') on a path of
+    radius ``orbit_radius_m`` per photo interval (plus margin), within the blur bound."""
+    camera = params.camera
+    spacing = (params.step_angle if step_angle is None else step_angle) * orbit_radius_m
+    # shots are timed between frames (see fly_servo), so a step takes one photo interval plus
+    # margin
+    shot_period = camera.min_photo_interval_s * (1.0 + params.servo.interval_margin)
+    v = spacing / (shot_period + 1e-9)
+    # blur_px = v * t_exp / GSD, GSD at the nearest viewed point (the trajectory)
+    gsd = math.hypot(height_m, distance_m) / camera.still_fx_px
+    v_blur = max_speed_for_blur(gsd, camera.exposure_s, camera.blur_max_px)
+    return min(v, v_blur, params.max_speed_m_s)
+
+
+def _servo_step(params: MissionParams, s: MissionState) -> float:
+    """Heading between servo shots (rad): the angular step, or a given L on the orbit radius."""
+    if params.lateral_step_m is not None and math.isfinite(s.baseline.orbit_radius_m):
+        return params.lateral_step_m / s.baseline.orbit_radius_m
+    return params.step_angle
+
+
+def _hold_height(s: MissionState, obs: Observation, params: MissionParams) -> float:
+    """Climb rate (m/s) that keeps the level's height."""
+    target = s.baseline.level_height_m
+    if not math.isfinite(target):
+        return 0.0
+    return _clip(
+        (target - obs.height_m) / params.servo.height_time_constant_s, params.servo.max_up_m_s
+    )
+
+
+def feedforward_velocity(s: MissionState, obs: Observation, params: MissionParams) -> Velocity:
+    """The orbit on the start's radius without corrections (coasting through a dropout)."""
+    b = s.baseline
+    v_t = servo_speed_m_s(
+        params, b.orbit_radius_m, obs.height_m, b.target_distance_m, _servo_step(params, s)
+    )
+    radius = b.orbit_radius_m
+    yaw_rate = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
+    return Velocity(left_m_s=-v_t, up_m_s=_hold_height(s, obs, params), yaw_rate_rad_s=yaw_rate)
+
+
+def fly_servo(
+    s: MissionState, obs: Observation, params: MissionParams, est: TrajectoryEstimate
+) -> tuple[MissionState, list[Command]]:
+    """One servo step: the velocity setpoint, and a photo when one is due before the next
+    frame."""
+    period = params.control_period_s
+    servo = params.servo
+    k = min(servo.loop_gain / period, 1.0 / servo.min_time_constant_s)
+    b = s.baseline
+    radius = b.orbit_radius_m
+    if est.curvature_per_m > 0:
+        # local radius of the camera path: trajectory radius plus the held distance
+        local = 1.0 / est.curvature_per_m + b.target_distance_m
+        radius = local if local < servo.local_radius_max_frac * b.orbit_radius_m else radius
+    # shots are due by heading: plan the speed on the local radius, so that the feed-forward
+    # yaw rate turns one step per shot period wherever the curvature differs from the start's
+    # (on the start radius an 8-ball circle ran 6 % slow, an ellipse's tight ends fast)
+    v_t = servo_speed_m_s(params, radius, obs.height_m, b.target_distance_m, _servo_step(params, s))
+    feedforward = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
+    correction = _clip(k * est.heading_error, servo.max_correction_rate)
+    yaw_rate = _clip(feedforward + correction, servo.max_yaw_rate)
+    err = est.distance_error_m if math.isfinite(est.distance_error_m) else 0.0
+    forward = _clip(k * err, min(servo.max_correction_m_s, params.max_speed_m_s))
+    up = _hold_height(s, obs, params)
+    cmds: list[Command] = [
+        Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)
+    ]
+    decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
+    s, wait = _shot_due(s, obs, params, yaw_rate)
+    if wait is not None:
+        cmds.append(Capture(delay_s=wait))
+        decision += f"; capture #{s.images}" + (f" in {wait:.2f} s" if wait > 0 else "")
+    return replace(s, decision=decision), cmds
+
+
+def _shot_due(
+    s: MissionState, obs: Observation, params: MissionParams, yaw_rate: float
+) -> tuple[MissionState, float | None]:
+    """The photo due before the next frame, counted, and its delay (s); None when none is.
+
+    The next shot is due one step after this one's schedule (not after where it fired, so a
+    late shot does not stretch the spacing round after round) and one photo interval after the
+    last photo. Waiting for the first frame after that made every shot up to a period late
+    (2.25 s for a 2 s camera at 4 Hz): a shot due before the next frame is timed, from the yaw
+    rate just commanded, to the moment it is due.
+    """
+    step_angle = _servo_step(params, s)
+    if s.images == 0:
+        wait = 0.0
+    else:
+        to_go = s.heading_at_shot + step_angle - s.heading_total
+        wait_heading = 0.0 if to_go <= 0 else (to_go / yaw_rate if yaw_rate > 1e-6 else math.inf)
+        interval = params.camera.min_photo_interval_s
+        wait = max(wait_heading, s.t_last_photo_s + interval - obs.t_s, 0.0)
+    # video_period_s <= control_period_s (checked in MissionParams)
+    period = params.control_period_s
+    timed = params.video_period_s if params.video_period_s is not None else period
+    if not wait < timed:
+        return s, None
+    late = s.heading_total - (s.heading_at_shot + step_angle)
+    scheduled = None if s.images == 0 or late > step_angle else s.heading_at_shot + step_angle
+    return take_photo(s, scheduled, delay_s=wait), wait

@@ -1,0 +1,248 @@
+"""One step of the mission: ``step(state, observation, params) -> (state, commands)``.
+
+The order of a step: heading bookkeeping, safety (abort, battery, wind), the climb, the frame's
+estimates (lost markers when none is usable), the baseline at a level's start, the end of a
+round, then the controller (``servo`` or ``paper``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from orbitscan.core.frames import wrap_angle
+from orbitscan.core.guidance.geometry import ViewGeometry
+from orbitscan.core.guidance.results import (
+    AlphaEstimate,
+    EstimationFailure,
+    TrajectoryEstimate,
+    YtEstimate,
+)
+from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt
+from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha, tangent_yt
+from orbitscan.core.guidance.trajectory import estimate_trajectory
+from orbitscan.core.mission.commands import Command
+from orbitscan.core.mission.observation import Observation
+from orbitscan.core.mission.paper import fly_paper, view_alpha_gain
+from orbitscan.core.mission.params import MissionParams
+from orbitscan.core.mission.recovery import (
+    check_safety,
+    estimate_jumped,
+    lost_markers,
+    markers_found,
+)
+from orbitscan.core.mission.rounds import climb, count_crossings, finish_round
+from orbitscan.core.mission.servo import fly_servo
+from orbitscan.core.mission.state import MissionState
+
+__all__ = ["step"]
+
+
+def step(
+    state: MissionState, obs: Observation, params: MissionParams
+) -> tuple[MissionState, list[Command]]:
+    """Advance the mission by one analysed frame.
+
+    Parameters
+    ----------
+    state : MissionState
+        From :func:`~orbitscan.core.mission.state.initial_state` or the previous call.
+    obs : Observation
+        The frame's marker centres (pixels, in ``obs.intrinsics``) and the vehicle's report.
+    params : MissionParams
+
+    Returns
+    -------
+    (MissionState, list of Command)
+        Commands to execute in order before the next frame. ``state.decision`` says why.
+    """
+    if state.phase in ("landing", "done"):
+        return replace(state, t_s=obs.t_s, decision="landed"), []
+    s = _advance(state, obs)
+    dt_s = max(0.0, obs.t_s - state.t_s) if state.yaw_prev is not None else 0.0
+    s, cmds = check_safety(s, obs, params, dt_s)
+    if cmds is not None:
+        return s, cmds
+    if s.phase == "climb":
+        return climb(s, obs, params)
+
+    geom = _geometry(obs, params)
+    if isinstance(geom, EstimationFailure):
+        return lost_markers(s, obs, params, geom.reason)
+    s, unusable = _read_frame(s, obs, params, geom)
+    if unusable is not None:
+        return lost_markers(s, obs, params, unusable)
+    est = s.estimate
+    if isinstance(est, TrajectoryEstimate):
+        jumped = estimate_jumped(s, obs, params, est)
+        if jumped is not None:
+            return lost_markers(s, obs, params, jumped)
+    s = markers_found(s, obs, est)
+    if isinstance(est, TrajectoryEstimate):
+        s = count_crossings(s, est)
+
+    if s.phase == "start":
+        assert isinstance(est, TrajectoryEstimate)
+        return _baseline(s, obs, params, est, geom, s.y_t)
+    finished = finish_round(s, obs, params)
+    if finished is not None:
+        return finished
+    if params.controller == "servo":
+        assert isinstance(est, TrajectoryEstimate)
+        return fly_servo(s, obs, params, est)
+    return fly_paper(s, obs, params, geom)
+
+
+def _advance(state: MissionState, obs: Observation) -> MissionState:
+    """Heading bookkeeping from the compass; what was commanded at the last step moves back."""
+    heading_total = state.heading_total
+    if state.yaw_prev is not None:
+        heading_total += wrap_angle(obs.yaw - state.yaw_prev)
+    ps = state.paper
+    return replace(
+        state,
+        t_s=obs.t_s,
+        yaw_prev=obs.yaw,
+        heading_total=heading_total,
+        estimate=None,
+        paper=replace(
+            ps,
+            predicted_prev=ps.predicted_pending,
+            alpha_prev=ps.alpha_pending,
+            predicted_pending=float("nan"),
+            alpha_pending=float("nan"),
+            distance_prev=ps.distance_pending,
+            distance_pending=False,
+        ),
+    )
+
+
+def _geometry(obs: Observation, params: MissionParams) -> ViewGeometry | EstimationFailure:
+    try:
+        return ViewGeometry(
+            intrinsics=obs.intrinsics,
+            height_m=obs.height_m,
+            gimbal_pitch=obs.gimbal_pitch,
+            marker_radius_m=params.marker_radius_m,
+        )
+    except ValueError as exc:
+        return EstimationFailure(reason=f"camera geometry unusable: {exc}")
+
+
+def _odometry(obs: Observation, params: MissionParams) -> tuple[float, float, float] | None:
+    """The motion to move this frame's estimate by: the vehicle's odometry, each part (the
+    displacement, the yaw) of size m shrunk by max(0, 1 - (2 sigma / m)^2) against its noise
+    sigma (None: no compensation)."""
+    odometry = params.odometry
+    if not odometry.latency_compensation or obs.motion is None:
+        return None
+    dx, dy, dyaw = obs.motion
+
+    def shrink(m2: float, sigma: float) -> float:
+        return max(0.0, 1.0 - 4.0 * sigma**2 / m2) if m2 > 0 else 0.0
+
+    k = shrink(dx * dx + dy * dy, odometry.odometry_sigma_m)
+    ky = shrink(dyaw * dyaw, odometry.odometry_sigma_yaw)
+    return (k * dx, k * dy, ky * dyaw)
+
+
+def _read_frame(
+    s: MissionState, obs: Observation, params: MissionParams, geom: ViewGeometry
+) -> tuple[MissionState, str | None]:
+    """The frame's estimates into the state (metric, alpha, y_T), and why it is unusable for
+    this controller and phase (None: usable)."""
+    target = s.baseline.target_distance_m
+    est = estimate_trajectory(
+        obs.markers_uv,
+        geom,
+        target_distance_m=target if math.isfinite(target) else None,
+        params=params.guidance,
+        motion=_odometry(obs, params),
+    )
+    alpha = estimate_alpha(obs.markers_uv, obs.intrinsics)
+    yt = estimate_yt(obs.markers_uv, obs.intrinsics)
+    alpha_value = alpha.alpha if isinstance(alpha, AlphaEstimate) else float("nan")
+    yt_value = yt.y_t if isinstance(yt, YtEstimate) else float("nan")
+    if (
+        params.paper.alpha_model == "tangent"
+        and isinstance(est, TrajectoryEstimate)
+        and est.model == "circle"
+    ):
+        # the paper's definitions (§3.3-3.4) on the smooth imaged trajectory through all
+        # visible markers, not on whichever two balls the detector found nearest the mid-line
+        alpha_value = tangent_alpha(est, geom)
+        yt_value = tangent_yt(est, geom)
+        alpha = AlphaEstimate(alpha=alpha_value, left_uv=(0.0, 0.0), right_uv=(0.0, 0.0))
+        yt = YtEstimate(y_t=yt_value, left_uv=(0.0, 0.0), right_uv=(0.0, 0.0))
+    s = replace(s, estimate=est, alpha=alpha_value, y_t=yt_value)
+    metric = params.controller == "servo" or s.phase == "start"
+    usable = bool(est) if metric else bool(alpha and yt)
+    if not usable:
+        reason = est.reason if isinstance(est, EstimationFailure) else "no near segment"
+        if not alpha:
+            reason = getattr(alpha, "reason", reason)
+        return s, reason
+    if isinstance(est, TrajectoryEstimate) and est.model == "chord" and not params.allow_chord:
+        # two balls give a chord whose slope is off by up to half the angle between them, and
+        # a missed ball in between makes it a chord to a far one: wait for three
+        return s, "only two markers (chord)"
+    return s, None
+
+
+def _baseline(
+    s: MissionState,
+    obs: Observation,
+    params: MissionParams,
+    est: TrajectoryEstimate,
+    geom: ViewGeometry,
+    y_t0: float,
+) -> tuple[MissionState, list[Command]]:
+    """Record the start pose's distance (and y_T0), then take the first photo."""
+    pp = params.paper
+    b = s.baseline
+    radius = est.path_radius_m
+    k_s = pp.k_s_m_per_px
+    if k_s is None:
+        k_s = distance_gain_m_per_px(geom, y_t0) if math.isfinite(y_t0) else float("nan")
+    h = obs.height_m - params.marker_radius_m
+    depression = math.atan2(h, est.distance_m)
+    level_radius = radius if math.isfinite(radius) else b.orbit_radius_m
+    # yawing by psi also slides the crossing point along the curved trajectory, turning its
+    # tangent by D * kappa * psi: alpha moves (1 + D kappa) times as much as the yaw
+    gain = view_alpha_gain(geom, est) if pp.scale_k_p else 1.0
+    gain = gain if math.isfinite(gain) and gain > pp.min_alpha_gain else 1.0
+    baseline = replace(
+        b,
+        alpha_gain=gain,
+        target_distance_m=est.distance_m
+        if not math.isfinite(b.target_distance_m)
+        else b.target_distance_m,
+        orbit_radius_m=level_radius if math.isfinite(level_radius) else 10.0 * est.distance_m,
+        y_t0=y_t0,
+        k_s_m_per_px=k_s,
+        depression=depression if s.level == 1 else b.depression,
+        phi=depression + obs.gimbal_pitch if s.level == 1 else b.phi,
+        level_height_m=obs.height_m,
+    )
+    paper = replace(
+        s.paper,
+        yaw_fit_num=pp.yaw_prior_weight * gain**2,
+        yaw_fit_den=pp.yaw_prior_weight * gain**2,
+        level_first_heading=float("nan"),
+        level_shift_sum=0.0,
+        # what corrections leave is in this level's pixels and alpha gain: start again
+        correction_scatter_sq=float("nan"),
+        distance_scatter_sq=float("nan"),
+    )
+    s = replace(
+        s,
+        baseline=baseline,
+        paper=paper,
+        level_start_heading=s.heading_total,
+        phase="orbit" if params.controller == "servo" else "attitude",
+        decision=f"baseline: distance {est.distance_m:.2f} m, y_T0 {y_t0:.1f} px",
+    )
+    if params.controller == "servo":
+        return fly_servo(s, obs, params, replace(est, distance_error_m=0.0))
+    # the paper starts with an attitude/distance check like every other shot
+    return fly_paper(s, obs, params, geom)
