@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,13 +55,32 @@ def plot_avoid(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Polygon
 
     fig, (ax, axp) = plt.subplots(
         1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.1, 1.0]}, constrained_layout=True
     )
     top = max([o.height_m for o in world.obstacles], default=1.0)
-    cmap = plt.get_cmap("Greys")
+    _draw_obstacles(ax, world, plt.get_cmap("Greys"), top)
+    first_ok = next((r for r in results if r.ok and r.route is not None), None)
+    _draw_results(ax, results)
+    _finish_top_view(ax, world, start, goal)
+    if first_ok is not None and first_ok.route is not None:
+        _draw_profile(axp, world, first_ok, top)
+    else:
+        axp.text(0.5, 0.5, "no valid route", ha="center", va="center", transform=axp.transAxes)
+    if title:
+        fig.suptitle(title)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _draw_obstacles(ax: Any, world: World, cmap: Any, top: float) -> None:
+    """Footprints shaded by height, with the safety margin dashed around them."""
+    from matplotlib.patches import Circle, Polygon
+
     for o in world.obstacles:
         shade = cmap(0.35 + 0.55 * o.height_m / top)
         if isinstance(o, Cylinder):
@@ -69,8 +89,11 @@ def plot_avoid(
             ax.add_patch(Polygon(np.asarray(o.footprint_xy_m), closed=True, color=shade, zorder=2))
         ring = _margin_outline(o, world.margin_m)
         ax.plot(ring[:, 0], ring[:, 1], color="tab:red", lw=0.7, ls="--", zorder=3)
+
+
+def _draw_results(ax: Any, results: Sequence[AvoidResult]) -> None:
+    """Every result's route (or, for a failure, its last stage) and the first one's stages."""
     colors = ["tab:blue", "tab:green", "tab:red", "tab:cyan", "tab:brown"]
-    first_ok = next((r for r in results if r.ok and r.route is not None), None)
     for i, r in enumerate(results):
         if i == 0:
             for name, pts in r.trace.stages.items():
@@ -107,6 +130,10 @@ def plot_avoid(
                     zorder=5,
                     label=f"{r.planner}: FAILED ({r.reason[:40]})",
                 )
+
+
+def _finish_top_view(ax: Any, world: World, start: Sequence[float], goal: Sequence[float]) -> None:
+    """Start and goal markers, limits, labels and legend of the top view."""
     ax.plot(*start[:2], marker="o", color="k", ms=8, zorder=6, label="start")
     ax.plot(*goal[:2], marker="*", color="gold", mec="k", ms=14, zorder=6, label="goal")
     ax.set_aspect("equal")
@@ -121,45 +148,38 @@ def plot_avoid(
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
 
-    if first_ok is not None and first_ok.route is not None:
-        p = first_ok.route.positions
-        seg = np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        dense_t = np.linspace(0, s[-1], 400)
-        dense = np.column_stack([np.interp(dense_t, s, p[:, 0]), np.interp(dense_t, s, p[:, 1])])
-        for o in world.obstacles:
-            if isinstance(o, Cylinder):
-                d = np.hypot(*(dense - np.asarray(o.center_xy_m)).T) - o.radius_m
-            else:
-                import shapely
 
-                poly = shapely.Polygon(o.footprint_xy_m)
-                d = shapely.distance(poly, shapely.points(dense))
-            near = d < world.margin_m + 3.0
-            if not near.any():
-                continue
-            k = int(np.argmin(d))
-            along = dense_t[near]
-            alpha = float(np.clip(1.0 - d[k] / (world.margin_m + 3.0), 0.15, 0.9))
-            axp.fill_between(
-                [along.min(), along.max()], 0, o.height_m, color="0.4", alpha=alpha, lw=0
-            )
-            axp.text(dense_t[k], o.height_m, f"{d[k]:.1f} m", fontsize=6, ha="center", va="bottom")
-        axp.plot(s, p[:, 2], color="tab:blue", lw=2, label=f"{first_ok.planner} altitude")
-        axp.axhline(world.z_min_m, color="tab:green", ls="--", lw=0.8, label="ground clearance")
-        axp.axhline(world.z_max_m, color="tab:red", ls="--", lw=0.8, label="ceiling")
-        axp.set_ylim(0, max(world.z_max_m, top) * 1.05)
-        axp.set_xlabel("distance along route (m)")
-        axp.set_ylabel("altitude (m)")
-        axp.set_title("side profile (grey: obstacles near the route, label: horizontal gap)")
-        axp.legend(fontsize=7)
-        axp.grid(alpha=0.3)
-    else:
-        axp.text(0.5, 0.5, "no valid route", ha="center", va="center", transform=axp.transAxes)
-    if title:
-        fig.suptitle(title)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+def _draw_profile(axp: Any, world: World, result: AvoidResult, top: float) -> None:
+    """Altitude along the route, with the obstacles it passes within the margin + 3 m (their
+    height over the stretch where they are that close, labelled with the horizontal gap)."""
+    assert result.route is not None
+    p = result.route.positions
+    seg = np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    dense_t = np.linspace(0, s[-1], 400)
+    dense = np.column_stack([np.interp(dense_t, s, p[:, 0]), np.interp(dense_t, s, p[:, 1])])
+    for o in world.obstacles:
+        if isinstance(o, Cylinder):
+            d = np.hypot(*(dense - np.asarray(o.center_xy_m)).T) - o.radius_m
+        else:
+            import shapely
+
+            poly = shapely.Polygon(o.footprint_xy_m)
+            d = shapely.distance(poly, shapely.points(dense))
+        near = d < world.margin_m + 3.0
+        if not near.any():
+            continue
+        k = int(np.argmin(d))
+        along = dense_t[near]
+        alpha = float(np.clip(1.0 - d[k] / (world.margin_m + 3.0), 0.15, 0.9))
+        axp.fill_between([along.min(), along.max()], 0, o.height_m, color="0.4", alpha=alpha, lw=0)
+        axp.text(dense_t[k], o.height_m, f"{d[k]:.1f} m", fontsize=6, ha="center", va="bottom")
+    axp.plot(s, p[:, 2], color="tab:blue", lw=2, label=f"{result.planner} altitude")
+    axp.axhline(world.z_min_m, color="tab:green", ls="--", lw=0.8, label="ground clearance")
+    axp.axhline(world.z_max_m, color="tab:red", ls="--", lw=0.8, label="ceiling")
+    axp.set_ylim(0, max(world.z_max_m, top) * 1.05)
+    axp.set_xlabel("distance along route (m)")
+    axp.set_ylabel("altitude (m)")
+    axp.set_title("side profile (grey: obstacles near the route, label: horizontal gap)")
+    axp.legend(fontsize=7)
+    axp.grid(alpha=0.3)
