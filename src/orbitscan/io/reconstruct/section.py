@@ -73,11 +73,9 @@ def embed_in_run_report(path: Path, report: ReconstructionReport) -> bool:
     return True
 
 
-def section_html(report: ReconstructionReport) -> str:
-    """A self-contained ``<section id="reconstruction">``; image links are relative to the run
-    folder (``colmap/preview.png``) so that it reads the same inside ``run_dir/report.html``."""
-    r = report
-    rows = [
+def _model_rows(r: ReconstructionReport) -> list[tuple[str, str]]:
+    """The table rows every report has: the model, the settings and the times."""
+    return [
         ("Images registered", f"{r.images_registered} / {r.images_total}"),
         ("Models", f"{r.models} {r.model_sizes}" if r.models > 1 else str(r.models)),
         ("Mean reprojection error", _fmt(r.reprojection_error_px, ".3f", " px")),
@@ -100,6 +98,11 @@ def section_html(report: ReconstructionReport) -> str:
             + ")",
         ),
     ]
+
+
+def _truth_rows(r: ReconstructionReport) -> list[tuple[str, str]]:
+    """The table rows measured against the truth, when it was known."""
+    rows: list[tuple[str, str]] = []
     if r.camera_rmse_m is not None:
         rows += [
             (
@@ -131,6 +134,14 @@ def section_html(report: ReconstructionReport) -> str:
                 _fmt((r.median_point_error_m or float("nan")) * 1000, ".1f", " mm"),
             ),
         ]
+    return rows
+
+
+def section_html(report: ReconstructionReport) -> str:
+    """A self-contained ``<section id="reconstruction">``; image links are relative to the run
+    folder (``colmap/preview.png``) so that it reads the same inside ``run_dir/report.html``."""
+    r = report
+    rows = _model_rows(r) + _truth_rows(r)
     body = "\n".join(
         f"    <tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in rows
     )
