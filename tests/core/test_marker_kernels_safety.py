@@ -13,13 +13,15 @@ import math
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 from numba.core import caching  # type: ignore[import-untyped]
 
-from orbitscan.core import _marker_kernels as kernels
-from orbitscan.core.markers import _MOMENT_RING
+from orbitscan.core.markers import kernels
+from orbitscan.core.markers.kernels import jit
+from orbitscan.core.markers.params import DetectorTuning
 
 _DEGENERATE_FRAMES = textwrap.dedent(
     """
@@ -123,7 +125,7 @@ def test_moment_refine_skips_non_finite_candidates() -> None:
             np.array([cu]),
             np.array([20.0]),
             np.array([r]),
-            *_MOMENT_RING,
+            *DetectorTuning().moment_ring(),
         )
         assert not ok.any()
 
@@ -141,7 +143,7 @@ _NO_CACHE_LOCATOR = textwrap.dedent(
     caching._CacheLocator.ensure_cache_path = not_writable
     logging.basicConfig(level=logging.WARNING, format="%(name)s %(message)s")
     import orbitscan.core.markers  # noqa: F401  (every CLI verb imports it)
-    from orbitscan.core import _marker_kernels as k
+    from orbitscan.core.markers import kernels as k
 
     assert type(k.edge_points._cache).__name__ == "NullCache"
     ex = np.array([[3.0, 0.0, -3.0, 0.0]])
@@ -159,10 +161,10 @@ def test_kernels_import_and_run_when_numba_cannot_cache() -> None:
     assert run.stdout.split() == ["[1.]"]
     warnings = [ln for ln in run.stderr.splitlines() if "cannot cache" in ln]
     assert len(warnings) == 1, run.stderr  # once, not once per kernel
-    assert warnings[0].startswith("orbitscan.core._marker_kernels")
+    assert warnings[0].startswith("orbitscan.core.markers.kernels.jit")
 
 
-@kernels._jit
+@jit.cached_njit
 def _twice(x: float) -> float:
     return 2.0 * x
 
@@ -175,7 +177,24 @@ def test_kernel_cache_write_failure_is_a_warning(
         raise PermissionError("read-only cache directory")
 
     monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path", fail)
-    monkeypatch.setattr(kernels, "_cache_warned", False)
-    with caplog.at_level(logging.WARNING, logger=kernels.__name__):
+    monkeypatch.setattr(jit, "_cache_warned", False)
+    with caplog.at_level(logging.WARNING, logger=jit.__name__):
         assert _twice(1.5) == 3.0
     assert any("cannot cache" in r.getMessage() for r in caplog.records)
+
+
+def test_every_kernel_file_stamps_each_kernels_cache() -> None:
+    # numba stamps a cached function with its own source file only: a kernel calling a helper
+    # of another kernel file (kernels/common.py) would load stale machine code after that file
+    # changed. Each kernel's cache index is stamped with every kernel file instead.
+    kernel_files = {p.name for p in Path(jit.__file__).parent.glob("*.py")}
+    stamp = jit.package_stamp()
+    assert {name for name, _ in stamp} == kernel_files - {"__init__.py", "jit.py"}
+    cache = jit._TolerantCache(kernels.edge_points.py_func)
+    cache._stamp_with_package()
+    assert cache._cache_file._source_stamp == stamp
+    # a function outside the package keeps numba's own stamp (its file)
+    outside = jit._TolerantCache(_twice.py_func)
+    own = outside._cache_file._source_stamp
+    outside._stamp_with_package()
+    assert outside._cache_file._source_stamp == own

@@ -12,20 +12,22 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orbitscan.core import _marker_kernels as _kernels
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.markers import (
-    _MOMENT_RING,
     DetectionParams,
+    DetectorTuning,
     Marker,
     MarkerCalibration,
     calibrate_markers,
     detect_markers,
-    fit_circle,
-    load_calibration,
+    fit_circle_robust,
     radius_limits_from_geometry,
-    save_calibration,
 )
+from orbitscan.core.markers import kernels as _kernels
+from orbitscan.core.markers.colour import marker_mask, view_mask
+from orbitscan.core.markers.kernels.common import solve_small
+from orbitscan.core.markers.view import as_view
+from orbitscan.io.calibration import load_calibration, save_calibration
 from orbitscan.sim.synthetic import (
     MARKER_COLOURS,
     SyntheticFrame,
@@ -357,13 +359,13 @@ def test_radius_limits_from_geometry() -> None:
     noise=st.floats(0.0, 0.02),
     seed=st.integers(0, 1000),
 )
-def test_fit_circle_recovers_circle(
+def test_fit_circle_robust_recovers_circle(
     cu: float, cv: float, r: float, arc: float, start: float, noise: float, seed: int
 ) -> None:
     rng = np.random.default_rng(seed)
     t = start + np.linspace(0, arc, 40)
     pts = np.c_[cu + r * np.cos(t), cv + r * np.sin(t)] + rng.normal(0, noise, (40, 2))
-    fit = fit_circle(pts)
+    fit = fit_circle_robust(pts)
     assert fit
     tol = 1e-6 + 20 * noise * (2 * math.pi / arc) ** 2
     assert abs(fit.u - cu) < tol and abs(fit.v - cv) < tol and abs(fit.radius - r) < tol
@@ -373,7 +375,7 @@ def test_fit_circle_recovers_circle(
 @given(
     cu=st.floats(-50, 50), cv=st.floats(-50, 50), r=st.floats(3.0, 100.0), seed=st.integers(0, 1000)
 )
-def test_fit_circle_rejects_outliers_and_degenerate(
+def test_fit_circle_robust_rejects_outliers_and_degenerate(
     cu: float, cv: float, r: float, seed: int
 ) -> None:
     rng = np.random.default_rng(seed)
@@ -382,10 +384,10 @@ def test_fit_circle_rejects_outliers_and_degenerate(
     bad = rng.choice(48, 5, replace=False)
     extra = 2.0 + r * (0.4 + 0.5 * rng.random(5))  # clearly off the circle: >= 2 px and 0.4 r
     pts[bad] = np.c_[cu + (r + extra) * np.cos(t[bad]), cv + (r + extra) * np.sin(t[bad])]
-    fit = fit_circle(pts)
+    fit = fit_circle_robust(pts)
     assert fit and abs(fit.u - cu) < 1e-6 * max(1.0, r) and abs(fit.radius - r) < 1e-6 * max(1.0, r)
-    assert not fit_circle(np.c_[np.arange(5.0), 2 * np.arange(5.0)])
-    assert not fit_circle(pts[:2])
+    assert not fit_circle_robust(np.c_[np.arange(5.0), 2 * np.arange(5.0)])
+    assert not fit_circle_robust(pts[:2])
 
 
 def test_detection_uses_row_radius_limits() -> None:
@@ -440,21 +442,19 @@ def _all_colours() -> np.ndarray:
 @pytest.mark.parametrize("colour", ["red", "yellow", "blue", "magenta"])
 def test_colour_mask_kernel_equals_opencv_on_every_colour(colour: str) -> None:
     """The compiled coarse mask is OpenCV's HSV_FULL + inRange test, on all 2^24 colours."""
-    from orbitscan.core import markers as mk
-
     img = _all_colours()
     cal = calibrate_markers(_reference(MARKER_COLOURS[colour]))
-    expected = mk._marker_mask(img, cal)
-    got = mk._view_mask(mk._as_view(img, "rgb"), cal)
+    expected = marker_mask(img, cal)
+    got = view_mask(as_view(img, "rgb"), cal)
     assert np.array_equal(got, expected)
     # strided, windowed and BGR / uint16 reads pick the same pixels
     box = (5, 7, 3001, 2050)
     sub = expected[7:2050:3, 5:3001:3]
-    assert np.array_equal(mk._view_mask(mk._as_view(img, "rgb"), cal, box, 3), sub)
+    assert np.array_equal(view_mask(as_view(img, "rgb"), cal, box, 3), sub)
     bgr = np.ascontiguousarray(img[..., ::-1])
-    assert np.array_equal(mk._view_mask(mk._as_view(bgr, "bgr"), cal, box, 3), sub)
+    assert np.array_equal(view_mask(as_view(bgr, "bgr"), cal, box, 3), sub)
     img16 = img[:512].astype(np.uint16) * 257
-    assert np.array_equal(mk._view_mask(mk._as_view(img16, "rgb"), cal), expected[:512])
+    assert np.array_equal(view_mask(as_view(img16, "rgb"), cal), expected[:512])
 
 
 def _disc_on_ground(
@@ -511,7 +511,7 @@ def test_small_squares_rejected(seed: int) -> None:
 def test_square_test_undetermined_edge_is_nan_so_rejected() -> None:
     # Edge points on only 3 directions do not determine the radius harmonics: the solver used
     # to return zeros there, i.e. a 4th harmonic of 0 that passes the square test.
-    assert np.isnan(_kernels._solve_small(np.zeros((3, 3)), np.ones(3))).all()
+    assert np.isnan(solve_small(np.zeros((3, 3)), np.ones(3))).all()
     n = 24
     t = np.repeat([0.2, 2.1, 4.0], n // 3)
     ex = (50.0 + 10.0 * np.cos(t))[None, :]
@@ -534,7 +534,7 @@ def _moment_of_one(
         np.array([cu]),
         np.array([cv]),
         np.array([r]),
-        *_MOMENT_RING,
+        *DetectorTuning().moment_ring(),
     )
 
 

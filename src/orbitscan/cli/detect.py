@@ -10,14 +10,8 @@ import numpy as np
 import typer
 
 from orbitscan.cli.common import CliError, console, err_console, parse_xy, print_json
-from orbitscan.core.markers import (
-    DetectionParams,
-    Marker,
-    calibrate_markers,
-    detect_markers,
-    load_calibration,
-    save_calibration,
-)
+from orbitscan.core.markers import DetectionParams, Marker, calibrate_markers, detect_markers
+from orbitscan.io.calibration import load_calibration, save_calibration
 
 
 def _read_rgb(path: Path) -> np.ndarray:

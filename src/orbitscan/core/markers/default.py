@@ -1,0 +1,170 @@
+"""The default detector (``method="default"``): coarse candidates on a subsampled colour mask.
+
+A hue/saturation test (invariant to the brightness loss of shadows; OpenCV's HSV_FULL
+arithmetic) on every s-th pixel of the frame, read in place; connected regions gated by area;
+disc-like regions start from their centroid, the others (touching balls, shaded balls that lost
+their dark side, distractors) are split into balls by distance-transform peaks at full
+resolution. All candidates are then refined at once (:mod:`orbitscan.core.markers.refine`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from orbitscan.core.markers.colour import MarkerCalibration, view_mask
+from orbitscan.core.markers.params import DetectionParams
+from orbitscan.core.markers.refine import Candidates, refine_candidates
+from orbitscan.core.markers.results import Marker
+from orbitscan.core.markers.view import ImageView
+
+
+def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) -> list[Marker]:
+    """The default detector's markers: coarse candidates, refined by :mod:`.refine`."""
+    t = p.tuning
+    s = p.coarse_stride()
+    mask = view_mask(view, cal, step=s)
+    st, ce = region_stats(mask, t.min_area_fraction * math.pi * (p.min_radius_px / s) ** 2 - 1.0)
+    if st.shape[0] == 0:
+        return []
+    area = st[:, cv2.CC_STAT_AREA]
+    bw, bh = st[:, cv2.CC_STAT_WIDTH], st[:, cv2.CC_STAT_HEIGHT]
+    r_lo = p.min_radius_px
+    r_hi = p.max_radius_px
+    if p.radius_limits is not None:
+        lo_rows, hi_rows = p.radius_limits.bounds(
+            np.arange(0, view.height, max(1, view.height // 64))
+        )
+        pos = hi_rows > 0
+        if pos.any():
+            r_lo = max(r_lo, float(lo_rows[pos].min()))
+            r_hi = min(r_hi, float(hi_rows[pos].max()))
+        else:
+            return []
+    # Loose gates in subsampled pixels: a shaded ball may lose up to half of its disc to the
+    # brightness floor, and clusters of touching balls can be several discs wide.
+    a_min = max(1.0, t.min_area_fraction * math.pi * (r_lo / s) ** 2 - 1.0)
+    a_max = t.max_area_discs * math.pi * (r_hi / s + 1.0) ** 2
+    keep = (area >= a_min) & (area <= a_max) & (np.maximum(bw, bh) * s >= r_lo)
+    idx = np.nonzero(keep)[0]
+    if idx.size == 0:
+        return []
+    aspect = np.minimum(bw, bh) / np.maximum(bw, bh)
+    fill = area / (bw * bh)
+    # Disc-like regions start from their centroid; the others (touching balls, shaded balls that
+    # lost their dark side, distractors) from distance-transform peaks in a full-resolution
+    # window, which also splits touching balls. Then one vectorised refinement for all.
+    # Two touching discs fill at most ~0.68 of their bounding box (0.54 side by side diagonally).
+    simple = (
+        (aspect[idx] >= t.simple_aspect)
+        & (fill[idx] >= t.simple_fill)
+        & (np.maximum(bw[idx], bh[idx]) * s <= t.simple_max_diameters * r_hi + 2 * s)
+    )
+    cand_u = ce[idx, 0] * s
+    cand_v = ce[idx, 1] * s
+    cand_r = np.maximum(np.sqrt(area[idx] / math.pi), 0.5 * np.maximum(bw[idx], bh[idx])) * s
+    u_all, v_all, r_all = [cand_u[simple]], [cand_v[simple]], [cand_r[simple]]
+    if (~simple).any():
+        pieces = split_regions(view, cal, p, st[idx[~simple]], s, r_lo)
+        u_all.append(pieces.u)
+        v_all.append(pieces.v)
+        r_all.append(pieces.r)
+    cands = Candidates(u=np.concatenate(u_all), v=np.concatenate(v_all), r=np.concatenate(r_all))
+    return refine_candidates(view, cal, p, cands)
+
+
+def region_stats(
+    mask: NDArray[Any], min_area: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Stats (x, y, w, h, area) and centroids of the 8-connected regions of a sparse mask.
+
+    The same rows as ``cv2.connectedComponentsWithStats`` gives (ordered by each region's first
+    pixel in raster order) for the regions whose bounding box holds at least ``min_area`` pixels (the others cannot
+    pass the area gate): outer borders from ``cv2.findContours`` (several times cheaper on a
+    mostly empty mask than labelling it) give each region's box, and labelling only that box
+    gives its exact area and centroid.
+    """
+    contours, hier = cv2.findContours(mask, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    rows: list[tuple[int, int, list[float], list[float]]] = []
+    if hier is None:
+        return np.empty((0, 5)), np.empty((0, 2))
+    for c, hrow in zip(contours, hier[0], strict=True):
+        if hrow[3] != -1:  # a hole's border
+            continue
+        x, y, w, h = cv2.boundingRect(c)
+        if w * h < min_area:
+            continue
+        x0, y0 = int(c[0, 0, 0]), int(c[0, 0, 1])  # topmost, then leftmost pixel of the region
+        crop = mask[y : y + h, x : x + w]
+        _n, lab, st, ce = cv2.connectedComponentsWithStats(crop, connectivity=8)
+        k = int(lab[y0 - y, x0 - x])
+        a = float(st[k, cv2.CC_STAT_AREA])
+        rows.append((y0, x0, [x, y, w, h, a], [float(ce[k, 0]) + x, float(ce[k, 1]) + y]))
+    rows.sort(key=lambda r: (r[0], r[1]))
+    if not rows:
+        return np.empty((0, 5)), np.empty((0, 2))
+    return np.array([r[2] for r in rows], float), np.array([r[3] for r in rows], float)
+
+
+def split_regions(
+    view: ImageView,
+    cal: MarkerCalibration,
+    p: DetectionParams,
+    stats: NDArray[np.float64],
+    s: int,
+    r_lo: float,
+) -> Candidates:
+    """Ball candidates in each region (stats rows x, y, w, h, area in subsampled pixels) from
+    the peaks of its full-resolution distance transform; touching balls give one each."""
+    t = p.tuning
+    us: list[float] = []
+    vs: list[float] = []
+    rs: list[float] = []
+    pad = 2 * s + 2
+    for x, y, w, h, _a in stats:
+        x0 = max(0, int(x * s) - pad)
+        y0 = max(0, int(y * s) - pad)
+        x1 = min(view.width, int((x + w) * s) + pad)
+        y1 = min(view.height, int((y + h) * s) + pad)
+        m: NDArray[Any] = view_mask(view, cal, (x0, y0, x1, y1))
+        close = np.ones((t.split_close_px, t.split_close_px), np.uint8)
+        m = fill_holes(cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
+        dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+        k = max(3, round(t.split_window_r * r_lo) * 2 + 1)
+        peaks = (dt >= max(t.split_peak_min_px, t.split_peak_r * r_lo)) & (
+            dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3
+        )
+        _n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
+        found: list[tuple[float, float, float]] = []
+        for j in np.argsort([-dt[round(c[1]), round(c[0])] for c in pc[1:]]):
+            cx, cy = pc[1 + j]
+            # A window without a background pixel (a frame-filling patch of marker colour) has
+            # a distance transform of ~1e38 everywhere; no marker is larger than the largest.
+            rr = min(float(dt[round(cy), round(cx)]), p.max_radius_px)
+            if all(
+                math.hypot(cx - fx, cy - fy) > t.split_separation * max(rr, fr)
+                for fx, fy, fr in found
+            ):
+                found.append((float(cx), float(cy), rr))
+        for cx, cy, rr in found:
+            us.append(cx + x0)
+            vs.append(cy + y0)
+            rs.append(rr)
+    return Candidates(u=np.asarray(us, float), v=np.asarray(vs, float), r=np.asarray(rs, float))
+
+
+def fill_holes(mask: NDArray[Any]) -> NDArray[Any]:
+    """The mask (uint8, 0/255) with its enclosed holes set."""
+    h, w = mask.shape
+    flood = np.zeros((h + 2, w + 2), np.uint8)
+    flood[1:-1, 1:-1] = mask
+    ff_mask = np.zeros((h + 4, w + 4), np.uint8)
+    cv2.floodFill(flood, ff_mask, (0, 0), 255)
+    holes = flood[1:-1, 1:-1] == 0
+    out = mask.copy()
+    out[holes] = 255
+    return out

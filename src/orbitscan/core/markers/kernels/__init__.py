@@ -1,0 +1,35 @@
+"""Compiled (numba) loops of the default marker detector (:mod:`orbitscan.core.markers`).
+
+- ``marker_mask`` (mask.py): the colour mask of every step-th pixel of a box, read in place
+  (OpenCV's 8-bit ``COLOR_RGB2HSV_FULL`` + ``cv2.inRange``, equal to them on every colour).
+- ``edge_points`` (edge.py): sub-pixel edge points along rays from each candidate centre.
+- ``robust_fit`` (fit.py): Kasa circle fits with outlier rejection, then Gauss-Newton, per
+  candidate.
+- ``edge_circularity`` (edge.py) and ``roundness`` (fit.py): p10/p90 radius ratios, the
+  perspective-stretch fit and the 4th radius harmonic (the square test).
+- ``moment_refine`` (moment.py): the centre from the first moment of the shading-unmixed ball
+  coverage.
+
+The per-candidate work is small (tens of candidates, a few thousand samples each), so as numpy
+code it was mostly per-call overhead; each kernel does it in one pass per candidate, in float32
+where the samples are. The kernels index without bounds checks: their callers pass
+C-contiguous, writeable arrays (one compiled signature per dtype) and the kernels check or clamp
+every computed index and skip candidates whose centre or radius is not finite. Compiled once per
+machine and kept in numba's on-disk cache (``jit.cached_njit``: without a writable cache
+directory they are compiled in each process, with one logged warning); a first run compiles for
+~20-30 s.
+"""
+
+from orbitscan.core.markers.kernels.edge import edge_circularity, edge_points
+from orbitscan.core.markers.kernels.fit import robust_fit, roundness
+from orbitscan.core.markers.kernels.mask import marker_mask
+from orbitscan.core.markers.kernels.moment import moment_refine
+
+__all__ = [
+    "edge_circularity",
+    "edge_points",
+    "marker_mask",
+    "moment_refine",
+    "robust_fit",
+    "roundness",
+]

@@ -1,0 +1,105 @@
+"""Small compiled helpers the marker kernels share: masked sorts and medians, percentile
+ratios and small linear solves."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from orbitscan.core.markers.kernels.jit import cached_njit
+
+
+@cached_njit
+def masked_sorted(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> np.ndarray:
+    """The masked entries of a 1-D array, sorted (gathered through ``buf``, as long as ``a``)."""
+    cnt = 0
+    for j in range(a.shape[0]):
+        if mask[j]:
+            buf[cnt] = a[j]
+            cnt += 1
+    return np.sort(buf[:cnt])
+
+
+@cached_njit
+def masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float:
+    """Median of the masked entries of a 1-D array (0 when none): mean of the two middle ones."""
+    srt = masked_sorted(a, mask, buf)
+    cnt = srt.shape[0]
+    if cnt == 0:
+        return 0.0
+    lo = (cnt - 1) // 2
+    hi = min(cnt // 2, a.shape[0] - 1)
+    return 0.5 * (srt[lo] + srt[hi])
+
+
+@cached_njit
+def solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """3x3 solve by Cramer's rule (a determinant below 1e-300 taken as 1e-300)."""
+    a00, a01, a02 = a[0, 0], a[0, 1], a[0, 2]
+    a10, a11, a12 = a[1, 0], a[1, 1], a[1, 2]
+    a20, a21, a22 = a[2, 0], a[2, 1], a[2, 2]
+    c00 = a11 * a22 - a12 * a21
+    c01 = a02 * a21 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c10 = a12 * a20 - a10 * a22
+    c11 = a00 * a22 - a02 * a20
+    c12 = a02 * a10 - a00 * a12
+    c20 = a10 * a21 - a11 * a20
+    c21 = a01 * a20 - a00 * a21
+    c22 = a00 * a11 - a01 * a10
+    det = a00 * c00 + a01 * c10 + a02 * c20
+    if not abs(det) > 1e-300:
+        det = 1e-300
+    b0, b1, b2 = b[0], b[1], b[2]
+    return (
+        (c00 * b0 + c01 * b1 + c02 * b2) / det,
+        (c10 * b0 + c11 * b1 + c12 * b2) / det,
+        (c20 * b0 + c21 * b1 + c22 * b2) / det,
+    )
+
+
+@cached_njit
+def p10_p90_ratio(d: np.ndarray, valid: np.ndarray, buf: np.ndarray) -> float:
+    """10th / 90th percentile of the valid entries of d (0 for fewer than 3 or a zero p90)."""
+    m = d.shape[0]
+    srt = masked_sorted(d, valid, buf)
+    cnt = srt.shape[0]
+    if cnt < 3:
+        return 0.0
+    q10 = srt[min(max(int(0.1 * (cnt - 1)), 0), m - 1)]
+    q90 = srt[min(max(int(0.9 * (cnt - 1)), 0), m - 1)]
+    if not (np.isfinite(q90) and q90 > 0):
+        return 0.0
+    return q10 / q90
+
+
+@cached_njit
+def solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a x = b (k x k, k small) by Gaussian elimination with partial pivoting.
+
+    NaN everywhere for a singular (or non-finite) system, so no test on the result can pass.
+    """
+    k = b.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for c in range(k):
+        p = c
+        for q in range(c + 1, k):
+            if abs(m[q, c]) > abs(m[p, c]):
+                p = q
+        if not abs(m[p, c]) >= 1e-12:
+            return np.full(k, np.nan)
+        if p != c:
+            for t in range(k):
+                m[c, t], m[p, t] = m[p, t], m[c, t]
+            x[c], x[p] = x[p], x[c]
+        for q in range(c + 1, k):
+            f = m[q, c] / m[c, c]
+            for t in range(c, k):
+                m[q, t] -= f * m[c, t]
+            x[q] -= f * x[c]
+    for c in range(k - 1, -1, -1):
+        acc = x[c]
+        for t in range(c + 1, k):
+            acc -= m[c, t] * x[t]
+        x[c] = acc / m[c, c]
+    return x

@@ -1,0 +1,65 @@
+"""Compiled colour mask of the default marker detector: OpenCV's 8-bit HSV_FULL + inRange test
+of every step-th pixel of a box, read in place."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from orbitscan.core.markers.kernels.jit import cached_njit
+
+
+@cached_njit
+def marker_mask(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    y0: int,
+    y1: int,
+    x0: int,
+    x1: int,
+    step: int,
+    swap: bool,
+    min_diff: np.ndarray,
+    hdiv: np.ndarray,
+    hue_ok: np.ndarray,
+) -> np.ndarray:
+    """255 where 8-bit pixel (y0 + i * step, x0 + j * step) passes the marker's HSV test, else 0.
+
+    The test is OpenCV's ``COLOR_RGB2HSV_FULL`` for 8-bit input (the same integer arithmetic
+    and tables; R and B swapped with ``swap``, i.e. ``COLOR_BGR2HSV_FULL``) followed by
+    ``cv2.inRange``, so the mask equals that of the subsampled crop: ``min_diff[v]`` (256,) is
+    the smallest max - min channel difference whose saturation passes at value v (256: v
+    fails), ``hue_ok`` (256,) the accepted hues. The frame is read in place: only the sampled
+    pixels are touched.
+    """
+    rows = (y1 - y0 + step - 1) // step
+    cols = (x1 - x0 + step - 1) // step
+    out = np.zeros((rows, cols), np.uint8)
+    c0, c1, c2 = ch[0], ch[1], ch[2]
+    if swap:
+        c0, c2 = c2, c0
+    for i in range(rows):
+        row = arr[y0 + i * step]
+        o = out[i]
+        for j in range(cols):
+            x = x0 + j * step
+            r = row[x, c0]
+            g = row[x, c1]
+            b = row[x, c2]
+            v = max(b, g, r)
+            diff = np.int64(v - min(b, g, r))
+            if diff >= min_diff[v]:  # value and saturation pass: the hue decides
+                ri = np.int64(r)
+                gi = np.int64(g)
+                bi = np.int64(b)
+                if v == r:
+                    h = gi - bi
+                elif v == g:
+                    h = bi - ri + 2 * diff
+                else:
+                    h = ri - gi + 4 * diff
+                h = (h * hdiv[diff] + 2048) >> 12
+                if h < 0:
+                    h += 256
+                if hue_ok[min(h, 255)]:
+                    o[j] = 255
+    return out

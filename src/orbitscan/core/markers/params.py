@@ -1,0 +1,317 @@
+"""Parameters of marker detection: size limits, per-row radius bounds, the detector's tuning."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def check_range(name: str, value: Any, lo: float, hi: float) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is a number in [lo, hi]."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not math.isfinite(value)
+        or not lo <= value <= hi
+    ):
+        raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class RadiusLimits:
+    """Expected marker radius bounds (px) as a function of the image row ``v``.
+
+    ``v_px`` increasing rows; ``min_radius_px``/``max_radius_px`` the bounds there (0, 0 where no
+    ground is visible). Between rows the bounds are linearly interpolated. ``expected_px``, when
+    given, is the (smallest, largest) radius the geometry predicts per row before the bounds'
+    tolerance: a candidate that size is judged round with its edge noise allowed for.
+    """
+
+    v_px: tuple[float, ...]
+    min_radius_px: tuple[float, ...]
+    max_radius_px: tuple[float, ...]
+    expected_px: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.v_px)
+        if n < 2 or len(self.min_radius_px) != n or len(self.max_radius_px) != n:
+            raise ValueError("v_px, min_radius_px and max_radius_px need the same length >= 2")
+        if any(b <= a for a, b in zip(self.v_px, self.v_px[1:], strict=False)):
+            raise ValueError("v_px must be strictly increasing")
+        if any(
+            lo > hi or lo < 0 for lo, hi in zip(self.min_radius_px, self.max_radius_px, strict=True)
+        ):
+            raise ValueError("radius bounds must satisfy 0 <= min_radius_px <= max_radius_px")
+        if self.expected_px is not None and (
+            len(self.expected_px) != 2
+            or any(len(e) != n for e in self.expected_px)
+            or any(lo > hi or lo < 0 for lo, hi in zip(*self.expected_px, strict=True))
+        ):
+            raise ValueError(
+                "expected_px must be (smallest, largest) radii per row, 0 <= smallest <= largest"
+            )
+
+    def bounds(self, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(min, max) radius in pixels at rows ``v`` (array-like)."""
+        vv = np.asarray(v, dtype=float)
+        return (
+            np.interp(vv, self.v_px, self.min_radius_px),
+            np.interp(vv, self.v_px, self.max_radius_px),
+        )
+
+    def sized_as_ball(self, v: ArrayLike, r: ArrayLike, slack: float = 0.15) -> NDArray[np.bool_]:
+        """Whether radius ``r`` at row ``v`` is within ``slack`` of the predicted range."""
+        vv = np.asarray(v, dtype=float)
+        rr = np.asarray(r, dtype=float)
+        if self.expected_px is None:
+            return np.zeros(np.broadcast(vv, rr).shape, dtype=bool)
+        lo = np.interp(vv, self.v_px, self.expected_px[0])
+        hi = np.interp(vv, self.v_px, self.expected_px[1])
+        return (lo > 0) & (rr >= (1.0 - slack) * lo) & (rr <= (1.0 + slack) * hi)
+
+
+# (name, lowest, highest) of every DetectorTuning field; ints are marked by an int lowest.
+_TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
+    ("coarse_r_per_stride", 0.5, 16.0),
+    ("coarse_max_stride", 1, 16),
+    ("min_area_fraction", 0.0, 1.0),
+    ("max_area_discs", 1.0, 100.0),
+    ("simple_aspect", 0.0, 1.0),
+    ("simple_fill", 0.0, 1.0),
+    ("simple_max_diameters", 1.0, 10.0),
+    ("split_close_px", 1, 31),
+    ("split_peak_min_px", 0.0, 100.0),
+    ("split_peak_r", 0.0, 1.0),
+    ("split_window_r", 0.0, 4.0),
+    ("split_separation", 0.0, 4.0),
+    ("chroma_weight", 0.0, 10.0),
+    ("centroid_half_px", 0.1, 20.0),
+    ("centroid_floor", 0.0, 1.0),
+    ("band_inner_min", 0.0, 1.0),
+    ("pass1_rays", 8, 1024),
+    ("pass1_samples", 8, 1024),
+    ("pass1_inner_min_px", 0.0, 100.0),
+    ("pass1_outer", 1.0, 10.0),
+    ("pass1_outer_px", 0.0, 100.0),
+    ("pass1_fit_iterations", 1, 20),
+    ("pass1_fit_gn_steps", 0, 20),
+    ("pass1_min_edges", 3, 1024),
+    ("pass1_min_radius_px", 0.0, 100.0),
+    ("pass1_min_circularity", 0.0, 1.0),
+    ("pass1_rms_rel", 0.0, 10.0),
+    ("pass1_rms_px", 0.0, 100.0),
+    ("pass1_radius_lo", 0.0, 1.0),
+    ("pass1_radius_hi", 1.0, 10.0),
+    ("pass1_radius_hi_px", 0.0, 100.0),
+    ("pass2_samples", 8, 1024),
+    ("pass2_band_px", 0.0, 100.0),
+    ("pass2_band_rel", 0.0, 1.0),
+    ("fit2_iterations", 1, 20),
+    ("fit2_gn_steps", 0, 20),
+    ("rms_rel", 0.0, 1.0),
+    ("circ_slack", 0.0, 1.0),
+    ("rms_slack_px", 0.0, 10.0),
+    ("slack_radius_px", 0.0, 100.0),
+    ("square_a4_px", 0.0, 10.0),
+    ("square_a4_rel", 0.0, 1.0),
+    ("f_min_diag", 0.05, 10.0),
+    ("elong_slack", 0.0, 1.0),
+    ("min_inliers", 3, 1024),
+    ("min_valid_fraction", 0.0, 1.0),
+    ("max_centre_move_rel", 0.0, 10.0),
+    ("max_centre_move_px", 0.0, 100.0),
+    ("max_ellipse_shift_rel", 0.0, 1.0),
+    ("moment_max_shift_px", 0.0, 100.0),
+    ("moment_radius_extra_px", 0.0, 100.0),
+    ("moment_far", 0.0, 100.0),
+    ("moment_agree_px", 0.0, 100.0),
+    ("core_in_px", 0.0, 100.0),
+    ("ring_out_px", 0.0, 100.0),
+    ("b_band_px", 0.0, 100.0),
+    ("g_band_px", 0.0, 100.0),
+    ("n_sectors", 1, 64),
+    ("rim_extrapolation", 0.0, 10.0),
+    ("rim_shade_min", 0.0, 1.0),
+    ("min_mix", 0.0, 1.0),
+    ("dedupe_rel", 0.0, 10.0),
+)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DetectorTuning:
+    """Design constants of the default detector (:func:`detect_markers` ``method="default"``).
+
+    Chosen on the synthetic benchmark and the simulator frames (benchmarks/markers.py); not
+    user-facing limits (those are the other :class:`DetectionParams` fields). Radii ``r`` in
+    pixels; ``*_rel`` fields are fractions of the radius, ``*_px`` pixels.
+    """
+
+    # coarse pass: subsampled colour mask and its regions
+    coarse_r_per_stride: float = 1.6  # stride = r_min / 1.6: the smallest ball spans ~4 samples
+    coarse_max_stride: int = 8  # coarser strides lose the shape of small balls
+    min_area_fraction: float = 0.25  # of the smallest disc: shading may take half of a ball
+    max_area_discs: float = 6.0  # clusters of touching balls are several discs wide
+    simple_aspect: float = 0.75  # boxes less square than this are split
+    simple_fill: float = 0.68  # two touching discs fill at most ~0.68 of their box
+    simple_max_diameters: float = 2.2  # times the largest radius (+ 2 strides): wider is split
+    # splitting regions by distance-transform peaks (full resolution)
+    split_close_px: int = 5  # morphological closing of the window's mask
+    split_peak_min_px: float = 1.5  # a peak is at least this far from the background ...
+    split_peak_r: float = 0.6  # ... and this fraction of the smallest radius
+    split_window_r: float = 0.8  # local-maximum window half width, times the smallest radius
+    split_separation: float = 0.8  # peaks nearer than this times the larger radius are one ball
+    # edge points along rays
+    chroma_weight: float = 0.3  # chroma against luma in the adaptive (pass 2) edge profile
+    centroid_half_px: float = 1.5  # half width of the falling-gradient centroid
+    centroid_floor: float = 0.2  # gradient below this fraction of its peak is not counted
+    band_inner_min: float = 0.3  # rays start no nearer the centre than 0.3 r (highlights)
+    # pass 1: wide search from the coarse estimate
+    pass1_rays: int = 32  # fewer rays place the fine band worse (measured)
+    pass1_samples: int = 28
+    pass1_inner_min_px: float = 0.5
+    pass1_outer: float = 1.8  # the band reaches 1.8 r + 3 px
+    pass1_outer_px: float = 3.0
+    pass1_fit_iterations: int = 2
+    pass1_fit_gn_steps: int = 1
+    # pass 1's cheap loose rejection (squares, blobs and far-off sizes)
+    pass1_min_edges: int = 8
+    pass1_min_radius_px: float = 0.5
+    pass1_min_circularity: float = 0.62  # loose p10/p90 edge radius (the strict floor is later)
+    pass1_rms_rel: float = 0.15  # rms ceiling 0.15 r + 0.6 px
+    pass1_rms_px: float = 0.6
+    pass1_radius_lo: float = 0.6  # times min_radius_px
+    pass1_radius_hi: float = 1.4  # times max_radius_px + 2 px
+    pass1_radius_hi_px: float = 2.0
+    # pass 2: rays from the fitted centre, a narrow band around the fitted radius
+    pass2_samples: int = 32  # the band is +-max(2.5 px, r / 4)
+    pass2_band_px: float = 2.5
+    pass2_band_rel: float = 0.25
+    fit2_iterations: int = 2  # trimmed start + one MAD pass; more changed nothing (benchmark)
+    fit2_gn_steps: int = 1
+    # acceptance of pass 2's fit
+    rms_rel: float = 0.02  # the rms ceiling is max_fit_rms_px + 2 % of the radius
+    # Edge noise of small balls (JPEG 4:2:0 chroma, ground texture: ~0.4 px rms at r = 5 in the
+    # simulator's video frames) widens the p10..p90 radius spread by ~1 px whatever the radius:
+    # the roundness floor is lowered by up to circ_slack and the rms ceiling raised by up to
+    # rms_slack_px below slack_radius_px, fading as r^-6 above (squares of r ~ 10 must fail).
+    circ_slack: float = 0.22
+    rms_slack_px: float = 0.3
+    slack_radius_px: float = 6.0
+    # Small squares (r ~ 8 px) pass the p10/p90 test once blur rounds their corners, but keep a
+    # 4th radius harmonic of ~0.09 r (0.72-0.76 px); balls on the benchmark frames reach 0.06 r
+    # (0.49 px at r = 8) from JPEG and texture, and balls of r < 6 in simulator frames more: the
+    # ceiling is 0.07 r plus up to square_a4_px with the same small-ball fade as the slacks.
+    square_a4_px: float = 0.6
+    square_a4_rel: float = 0.07
+    f_min_diag: float = 0.45  # shortest focal length / image diagonal (~96 deg diagonal FOV)
+    elong_slack: float = 0.01  # perspective stretch allowed beyond that lens's
+    min_inliers: int = 8  # edge points on the fitted circle
+    min_valid_fraction: float = 0.7  # of the in-image rays with a valid edge
+    max_centre_move_rel: float = 0.5  # pass 2 may move the centre by 0.5 r + 1 px
+    max_centre_move_px: float = 1.0
+    max_ellipse_shift_rel: float = 0.1  # ellipse -> ball centre correction cap, times r
+    # coverage moment (the final centre of whole balls)
+    moment_max_shift_px: float = 0.8  # farther from the edge fit needs a confirming 2nd pass
+    moment_radius_extra_px: float = 0.2  # radius change allowed beyond moment_max_shift_px
+    moment_far: float = 1.5  # times max(1 px, r / 10): farther still is not this ball's moment
+    moment_agree_px: float = 0.3  # between the two passes
+    core_in_px: float = 2.0  # pixels farther inside than r - 2 count 1
+    ring_out_px: float = 3.5  # pixels farther out than r + 3.5 count 0 (chroma blur + JPEG)
+    b_band_px: float = 2.0  # ball colour band just inside the edge ring
+    g_band_px: float = 2.5  # ground colour band just outside it
+    n_sectors: int = 8  # local ball / ground colours per sector around the ball
+    rim_extrapolation: float = 0.75  # B-band brightness step (inner to outer half) to the rim
+    rim_shade_min: float = 0.7  # the rim is never taken darker than 70 % of the band
+    min_mix: float = 0.05  # ring pixels below 5 % of their B/G mix are not unmixed
+    # results
+    dedupe_rel: float = 0.5  # markers nearer than half the larger radius are one
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in _TUNING_RANGES:
+            value = getattr(self, name)
+            if isinstance(lo, int) and not isinstance(value, int):
+                raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+            check_range(name, value, lo, hi)
+
+    def moment_ring(self) -> tuple[float, float, float, float, int, float, float, float]:
+        """The coverage-moment kernel's ring settings, in its argument order."""
+        return (
+            self.core_in_px,
+            self.ring_out_px,
+            self.b_band_px,
+            self.g_band_px,
+            self.n_sectors,
+            self.rim_extrapolation,
+            self.rim_shade_min,
+            self.min_mix,
+        )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DetectionParams:
+    """Parameters of :func:`detect_markers`.
+
+    ``min_radius_px``/``max_radius_px`` bound the image radius of a marker (and, for the paper
+    method, the area interval ``S_min = pi r_min^2``, ``S_max = pi r_max^2``). ``radius_limits``
+    (from :func:`radius_limits_from_geometry`) narrows them per image row. ``stride`` is the
+    subsampling step of the coarse pass (``None``: chosen from the smallest radius so that the
+    smallest marker still spans ~4 subsampled pixels). ``n_rays`` edge rays per candidate.
+    ``tuning`` holds the default detector's design constants (:class:`DetectorTuning`).
+    """
+
+    min_radius_px: float = 4.0
+    max_radius_px: float = 400.0
+    radius_limits: RadiusLimits | None = None
+    stride: int | None = None
+    n_rays: int = 48  # fewer lose accuracy on the benchmark frames, more gain nothing (measured)
+    min_circularity: float = 0.86  # p10/p90 edge radius: a square gives 0.71
+    max_fit_rms_px: float = 0.45  # plus 2 % of the radius; a square of radius 12 gives ~1.4 px
+    min_inlier_fraction: float = 0.7  # of the valid rays; shading biases push some off the fit
+    min_visible_fraction: float = 0.55  # fewer in-image edge rays: a cut ball is dropped
+    min_edge_contrast: float = 6.0  # chroma step (8-bit units) at a real ball edge
+    include_partial: bool = True
+    paper_min_ci: float = math.pi / 8.0  # paper section 3.2.2
+    tuning: DetectorTuning = DetectorTuning()  # the default detector's internal constants
+
+    def __post_init__(self) -> None:
+        check_range("min_radius_px", self.min_radius_px, 1.0, 5000.0)
+        check_range("max_radius_px", self.max_radius_px, self.min_radius_px, 10000.0)
+        if self.stride is not None and (
+            isinstance(self.stride, bool)
+            or not isinstance(self.stride, int)
+            or not 1 <= self.stride <= 16
+        ):
+            raise ValueError(f"stride must be None or an integer in [1, 16], got {self.stride!r}")
+        if (
+            isinstance(self.n_rays, bool)
+            or not isinstance(self.n_rays, int)
+            or not 12 <= self.n_rays <= 1024
+        ):
+            raise ValueError(f"n_rays must be an integer in [12, 1024], got {self.n_rays!r}")
+        check_range("min_circularity", self.min_circularity, 0.0, 1.0)
+        check_range("max_fit_rms_px", self.max_fit_rms_px, 0.0, 100.0)
+        check_range("min_inlier_fraction", self.min_inlier_fraction, 0.0, 1.0)
+        check_range("min_visible_fraction", self.min_visible_fraction, 0.0, 1.0)
+        check_range("min_edge_contrast", self.min_edge_contrast, 0.0, 255.0)
+        check_range("paper_min_ci", self.paper_min_ci, 0.0, math.pi / 4.0)
+        if self.radius_limits is not None and not isinstance(self.radius_limits, RadiusLimits):
+            raise ValueError("radius_limits must be a RadiusLimits or None")
+        if not isinstance(self.tuning, DetectorTuning):
+            raise ValueError("tuning must be a DetectorTuning")
+
+    def coarse_stride(self) -> int:
+        """The subsampling step of the coarse pass (``stride``, or chosen from the radius)."""
+        if self.stride is not None:
+            return self.stride
+        r_min = self.min_radius_px
+        if self.radius_limits is not None:
+            lim = np.asarray(self.radius_limits.min_radius_px)
+            lim = lim[lim > 0]
+            if lim.size:
+                r_min = max(r_min, float(lim.min()))
+        t = self.tuning
+        return int(max(1, min(t.coarse_max_stride, math.floor(r_min / t.coarse_r_per_stride))))
