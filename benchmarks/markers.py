@@ -186,7 +186,10 @@ def _warm_up() -> tuple[float, int]:
     Exits when a ball is missed: then not every kernel ran (the moment kernel only runs for
     accepted balls) and frame times could include compilation.
     """
-    from orbitscan.core import _marker_kernels
+    import importlib
+    import pkgutil
+
+    from orbitscan.core.markers import kernels
 
     t0 = time.perf_counter()
     f = make_synthetic_frame(
@@ -199,11 +202,17 @@ def _warm_up() -> tuple[float, int]:
         if k != len(f.balls):
             sys.exit(f"warm-up frame ({image.dtype}): {k} of {len(f.balls)} balls found")
     seconds = time.perf_counter() - t0
-    misses = sum(
-        sum(obj.stats.cache_misses.values())
-        for obj in vars(_marker_kernels).values()
+    modules = [
+        importlib.import_module(m.name)
+        for m in pkgutil.iter_modules(kernels.__path__, kernels.__name__ + ".")
+    ]
+    dispatchers = {
+        id(obj): obj
+        for mod in modules
+        for obj in vars(mod).values()
         if hasattr(obj, "stats") and hasattr(obj, "py_func")
-    )
+    }
+    misses = sum(sum(d.stats.cache_misses.values()) for d in dispatchers.values())
     return seconds, misses
 
 
@@ -243,7 +252,7 @@ def _orange_scene() -> Any:
 
 def _sim() -> None:
     from orbitscan.sim.scene import load_scene
-    from orbitscan.sim.synthetic import render_orbit_frames, score_orbit_frame
+    from orbitscan.vehicles.sim_frames import render_orbit_frames, score_orbit_frame
 
     bearings = (180.0, 225.0, 270.0, 315.0, 0.0, 45.0, 90.0, 135.0)
     for scene_name in ("default", "backlit", "distractors", "orange"):

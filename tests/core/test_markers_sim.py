@@ -11,7 +11,7 @@ import pytest
 
 from orbitscan.core.markers import calibrate_markers, detect_markers
 from orbitscan.sim.scene import load_scene
-from orbitscan.sim.synthetic import render_orbit_frames, score_orbit_frame
+from orbitscan.vehicles.sim_frames import render_orbit_frames, score_orbit_frame
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -60,9 +63,26 @@ def test_bad_params_raise() -> None:
         SyntheticParams(radius_px=(5.0, 2.0))
 
 
-def test_does_not_import_mujoco() -> None:
-    import inspect
+_LOADED_AFTER = """
+import sys
+import {module}
+{call}
+print(",".join(m for m in ("mujoco", "orbitscan.vehicles") if m in sys.modules))
+"""
 
-    import orbitscan.sim.synthetic as mod
 
-    assert "import mujoco" not in inspect.getsource(mod)
+def _loaded_after(module: str, call: str = "") -> str:
+    """The heavy modules loaded in a fresh interpreter by importing ``module`` and ``call``."""
+    code = _LOADED_AFTER.format(module=module, call=call)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return run.stdout.strip()
+
+
+def test_drawing_a_frame_loads_neither_mujoco_nor_a_vehicle() -> None:
+    draw = (
+        "orbitscan.sim.synthetic.make_synthetic_frame(orbitscan.sim.synthetic.SyntheticParams("
+        "width_px=64, height_px=48, n_balls=1, n_shadowed=0, radius_px=(4.0, 5.0)))"
+    )
+    assert _loaded_after("orbitscan.sim.synthetic", draw) == ""
+    # the probe sees MuJoCo where it is imported
+    assert _loaded_after("orbitscan.sim.world") == "mujoco"

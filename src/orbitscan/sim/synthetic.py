@@ -8,10 +8,8 @@ size limit, then blur, sensor noise and JPEG. The ``backlit`` variant lights the
 behind and adds a warm veil and a soft flare. Ball edges are drawn with exact pixel coverage
 (supersampled), so the true centre of each ball is the centre of its drawn disc.
 
-:func:`render_orbit_frames` renders real simulator frames of a scene instead (MuJoCo, imported
-only when called): views from the start height and gimbal pitch at bearings around the orbit,
-with each ball's projected centre, image radius and unoccluded fraction (from a segmentation
-render), and the reference photo the mission calibrates from.
+Real simulator frames of a scene, with the same kind of truth, are
+:func:`orbitscan.vehicles.sim_frames.render_orbit_frames` (they need the simulated vehicle).
 """
 
 from __future__ import annotations
@@ -26,14 +24,16 @@ from numpy.typing import NDArray
 
 __all__ = [
     "MARKER_COLOURS",
-    "OrbitFrame",
     "SyntheticBall",
     "SyntheticFrame",
     "SyntheticParams",
     "make_synthetic_frame",
-    "render_orbit_frames",
-    "score_orbit_frame",
 ]
+
+_SHADOW_FACTOR = 0.33  # light left in a sun shadow
+_SKY_TINT = (0.92, 1.0, 1.12)  # skylight in shadows is bluish
+# A drawn ball before its shadow is known: centre u, v, radius (px), in a shadow patch.
+_Ball = tuple[float, float, float, bool]
 
 #: Ball colours (8-bit sRGB) used by the tests.
 MARKER_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -137,6 +137,28 @@ def _ground(rng: np.random.Generator, h: int, w: int, backlit: bool) -> NDArray[
     return g
 
 
+class _Layout:
+    """Non-overlapping discs for balls, distractors and specks, placed at random."""
+
+    def __init__(self, rng: np.random.Generator, w: int, h: int) -> None:
+        self.rng = rng
+        self.w = w
+        self.h = h
+        self.placed: list[tuple[float, float, float]] = []
+
+    def free(self, u: float, v: float, r: float, gap: float) -> bool:
+        return all(math.hypot(u - a, v - b) > r + c + gap for a, b, c in self.placed)
+
+    def place(self, r: float, gap: float, margin: float) -> tuple[float, float] | None:
+        for _ in range(400):
+            u = float(self.rng.uniform(margin, self.w - 1 - margin))
+            v = float(self.rng.uniform(margin, self.h - 1 - margin))
+            if self.free(u, v, r, gap):
+                self.placed.append((u, v, r))
+                return u, v
+        return None
+
+
 def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0) -> SyntheticFrame:
     """Draw one frame with known ball centres.
 
@@ -149,40 +171,55 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
     rng = np.random.default_rng(seed)
     h, w = p.height_px, p.width_px
     img: Any = _ground(rng, h, w, p.backlit)
-    colour = np.asarray(p.colour_rgb, np.float32)
+    layout = _Layout(rng, w, h)
+    balls, n_free = _place_balls(layout, p)
+    sun_el, light = _sun(rng, p.backlit)
+    shadow = _shadow_map(rng, p, balls, n_free)
+    # Any ball whose disc lies mostly in shadow counts as shadowed (random shadows may cover one).
+    truth_shadow = []
+    for cu, cv, _rr, sh in balls:
+        iu, iv = int(np.clip(round(cu), 0, w - 1)), int(np.clip(round(cv), 0, h - 1))
+        truth_shadow.append(sh or bool(shadow[iv, iu] < 0.6))
+    if p.ball_cast_shadows:
+        _cast_ball_shadows(shadow, balls, truth_shadow, light, sun_el)
+    tint = np.array(_SKY_TINT, np.float32)
+    # Skylight tint grows with the shadow depth (no hard colour edge at the penumbra).
+    depth = np.clip((1.0 - shadow) / (1.0 - _SHADOW_FACTOR), 0.0, 1.0)[..., None]
+    shade3 = shadow[..., None] * (1.0 + (tint - 1.0) * depth)
+    img *= shade3
+    truth = _draw_balls(img, p, balls, truth_shadow, light, tint)
+    distractors = _draw_distractors(img, layout, p, shadow)
+    distractors += _draw_specks(img, layout, p)
+    out = _optics_and_sensor(img, rng, p)
+    return SyntheticFrame(
+        image=np.ascontiguousarray(out),
+        balls=tuple(truth),
+        distractors=tuple(distractors),
+        colour_rgb=tuple(int(c) for c in p.colour_rgb),  # type: ignore[arg-type]
+    )
+
+
+def _place_balls(layout: _Layout, p: SyntheticParams) -> tuple[list[_Ball], int]:
+    """Touching pairs, balls cut by the border, then free balls; and how many free ones."""
+    rng = layout.rng
+    w, h = layout.w, layout.h
     r_lo, r_hi = p.radius_px
-
-    # --- layout: non-overlapping discs for balls, distractors and specks -----------------------
-    placed: list[tuple[float, float, float]] = []
-
-    def free(u: float, v: float, r: float, gap: float) -> bool:
-        return all(math.hypot(u - a, v - b) > r + c + gap for a, b, c in placed)
-
-    def place(r: float, gap: float, margin: float) -> tuple[float, float] | None:
-        for _ in range(400):
-            u = float(rng.uniform(margin, w - 1 - margin))
-            v = float(rng.uniform(margin, h - 1 - margin))
-            if free(u, v, r, gap):
-                placed.append((u, v, r))
-                return u, v
-        return None
-
-    balls: list[tuple[float, float, float, bool]] = []
+    balls: list[_Ball] = []
     n_free = p.n_balls - 2 * p.n_touching_pairs - p.n_border_balls
     if n_free < 0:
         raise ValueError("n_balls must cover the touching pairs and border balls")
     for _ in range(p.n_touching_pairs):
         r1, r2 = rng.uniform(r_lo, r_hi, size=2)
-        spot = place(r1 + r2, 3.0 * r_hi, r1 + r2 + 4)
+        spot = layout.place(r1 + r2, 3.0 * r_hi, r1 + r2 + 4)
         if spot is None:
             continue
-        placed.pop()
+        layout.placed.pop()
         ang = rng.uniform(0, 2 * math.pi)
         gap = rng.uniform(0.0, 0.6)
         c1 = (spot[0] - r2 * math.cos(ang), spot[1] - r2 * math.sin(ang))
         c2 = (c1[0] + (r1 + r2 + gap) * math.cos(ang), c1[1] + (r1 + r2 + gap) * math.sin(ang))
         for (cu, cv), rr in ((c1, r1), (c2, r2)):
-            placed.append((cu, cv, rr))
+            layout.placed.append((cu, cv, rr))
             balls.append((cu, cv, float(rr), False))
     for _ in range(p.n_border_balls):
         rr = float(rng.uniform(r_lo, r_hi))
@@ -190,20 +227,39 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
         depth = float(rng.uniform(-0.4, 0.4)) * rr  # centre within 0.4 r of the border line
         t = float(rng.uniform(3 * rr, (w if side < 2 else h) - 3 * rr))
         cu, cv = {0: (t, depth), 1: (t, h - 1 - depth), 2: (depth, t), 3: (w - 1 - depth, t)}[side]
-        if free(cu, cv, rr, 3.0):
-            placed.append((cu, cv, rr))
+        if layout.free(cu, cv, rr, 3.0):
+            layout.placed.append((cu, cv, rr))
             balls.append((cu, cv, rr, False))
     for _ in range(n_free):
         rr = float(rng.uniform(r_lo, r_hi))
-        spot = place(rr, 2.5 * rr + 6, rr + 4)
+        spot = layout.place(rr, 2.5 * rr + 6, rr + 4)
         if spot is not None:
             balls.append((spot[0], spot[1], rr, False))
-    # Shadowed balls: the first n_shadowed of the free ones get a sun shadow patch over them.
-    shadow = np.ones((h, w), np.float32)
+    return balls, n_free
+
+
+def _sun(rng: np.random.Generator, backlit: bool) -> tuple[float, NDArray[np.float64]]:
+    """The sun's elevation (rad) and the direction of the light on the balls (x east, y north,
+    z towards the camera)."""
     sun_az = float(rng.uniform(0, 2 * math.pi))
     sun_el = math.radians(float(rng.uniform(35, 60)))
+    light = np.array(
+        [math.cos(sun_az) * math.cos(sun_el), math.sin(sun_az) * math.cos(sun_el), math.sin(sun_el)]
+    )
+    if backlit:
+        # Sun low and in front of the camera: the visible half of each ball is unlit.
+        light = np.array([math.cos(sun_az) * 0.95, math.sin(sun_az) * 0.95, -0.31])
+    return sun_el, light
+
+
+def _shadow_map(
+    rng: np.random.Generator, p: SyntheticParams, balls: list[_Ball], n_free: int
+) -> NDArray[np.float32]:
+    """Light left by sun shadows (H, W): patches over the first n_shadowed free balls (marked
+    shadowed in ``balls``) and two wider ones elsewhere (buildings, trees), softened."""
+    h, w = p.height_px, p.width_px
+    shadow = np.ones((h, w), np.float32)
     shadow_idx = list(range(len(balls) - n_free, len(balls)))[: p.n_shadowed]
-    shadow_factor = 0.33
     for i in shadow_idx:
         cu, cv, rr, _ = balls[i]
         n_v = 7
@@ -211,63 +267,64 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
         rad = rng.uniform(2.5, 4.5, n_v) * rr
         pts = np.c_[cu + rad * np.cos(ang), cv + rad * np.sin(ang)]
         cv2.fillPoly(
-            shadow, [np.round(pts * 16).astype(np.int32)], shadow_factor, cv2.LINE_AA, shift=4
+            shadow, [np.round(pts * 16).astype(np.int32)], _SHADOW_FACTOR, cv2.LINE_AA, shift=4
         )
         balls[i] = (cu, cv, rr, True)
-    # Wider random shadows elsewhere (buildings, trees).
     for _ in range(2):
         cu, cv = rng.uniform(0, w), rng.uniform(0, h)
         ang = np.sort(rng.uniform(0, 2 * math.pi, 6))
         rad = rng.uniform(0.05, 0.15, 6) * min(w, h)
         pts = np.c_[cu + rad * np.cos(ang), cv + rad * np.sin(ang)]
         cv2.fillPoly(
-            shadow, [np.round(pts * 16).astype(np.int32)], shadow_factor, cv2.LINE_AA, shift=4
+            shadow, [np.round(pts * 16).astype(np.int32)], _SHADOW_FACTOR, cv2.LINE_AA, shift=4
         )
     soft = max(1, round(0.004 * min(w, h)))
-    shadow = cv2.GaussianBlur(shadow, (0, 0), soft)
-    # Any ball whose disc lies mostly in shadow counts as shadowed (random shadows may cover one).
-    truth_shadow = []
-    for cu, cv, _rr, sh in balls:
-        iu, iv = int(np.clip(round(cu), 0, w - 1)), int(np.clip(round(cv), 0, h - 1))
-        truth_shadow.append(sh or bool(shadow[iv, iu] < 0.6))
-    tint = np.array([0.92, 1.0, 1.12], np.float32)  # skylight in shadows is bluish
+    return cv2.GaussianBlur(shadow, (0, 0), soft)  # type: ignore[return-value]
 
-    # Cast shadows of sunlit balls on the ground, away from the sun.
-    light = np.array(
-        [math.cos(sun_az) * math.cos(sun_el), math.sin(sun_az) * math.cos(sun_el), math.sin(sun_el)]
-    )
-    if p.backlit:
-        # Sun low and in front of the camera: the visible half of each ball is unlit.
-        light = np.array([math.cos(sun_az) * 0.95, math.sin(sun_az) * 0.95, -0.31])
-    if p.ball_cast_shadows:
-        for (cu, cv, rr, _), sh in zip(balls, truth_shadow, strict=True):
-            if sh:
-                continue
-            off = rr / max(math.tan(sun_el), 0.3)
-            centre = (
-                cu - light[0] / math.hypot(light[0], light[1]) * off,
-                cv - light[1] / math.hypot(light[0], light[1]) * off,
-            )
-            axes = (rr * 0.95, rr * 0.95 + 0.5 * off)
-            angle = math.degrees(math.atan2(light[1], light[0]))
-            cv2.ellipse(
-                shadow,
-                (round(centre[0] * 16), round(centre[1] * 16)),
-                (round(axes[1] * 16), round(axes[0] * 16)),
-                angle,
-                0,
-                360,
-                shadow_factor + 0.1,
-                -1,
-                cv2.LINE_AA,
-                shift=4,
-            )
-    # Skylight tint grows with the shadow depth (no hard colour edge at the penumbra).
-    depth = np.clip((1.0 - shadow) / (1.0 - shadow_factor), 0.0, 1.0)[..., None]
-    shade3 = shadow[..., None] * (1.0 + (tint - 1.0) * depth)
-    img *= shade3
 
-    # --- balls -------------------------------------------------------------------------------
+def _cast_ball_shadows(
+    shadow: NDArray[np.float32],
+    balls: list[_Ball],
+    truth_shadow: list[bool],
+    light: NDArray[np.float64],
+    sun_el: float,
+) -> None:
+    """Cast shadows of sunlit balls on the ground, away from the sun, drawn into ``shadow``."""
+    for (cu, cv, rr, _), sh in zip(balls, truth_shadow, strict=True):
+        if sh:
+            continue
+        off = rr / max(math.tan(sun_el), 0.3)
+        centre = (
+            cu - light[0] / math.hypot(light[0], light[1]) * off,
+            cv - light[1] / math.hypot(light[0], light[1]) * off,
+        )
+        axes = (rr * 0.95, rr * 0.95 + 0.5 * off)
+        angle = math.degrees(math.atan2(light[1], light[0]))
+        cv2.ellipse(
+            shadow,
+            (round(centre[0] * 16), round(centre[1] * 16)),
+            (round(axes[1] * 16), round(axes[0] * 16)),
+            angle,
+            0,
+            360,
+            _SHADOW_FACTOR + 0.1,
+            -1,
+            cv2.LINE_AA,
+            shift=4,
+        )
+
+
+def _draw_balls(
+    img: NDArray[np.float32],
+    p: SyntheticParams,
+    balls: list[_Ball],
+    truth_shadow: list[bool],
+    light: NDArray[np.float64],
+    tint: NDArray[np.float32],
+) -> list[SyntheticBall]:
+    """Shaded spheres (sky dome, sun, specular) with exact pixel coverage; their truth."""
+    h, w = p.height_px, p.width_px
+    colour = np.asarray(p.colour_rgb, np.float32)
     view_dir = np.array([0.0, 0.0, 1.0])  # towards the camera (image z out of the ground)
     half = (light + view_dir) / np.linalg.norm(light + view_dir)
     truth: list[SyntheticBall] = []
@@ -286,7 +343,7 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
         sky = 0.55 + 0.45 * nz  # sky dome visibility: darker towards the rim
         amb = 0.32 * sky
         if sh:
-            shade = (amb / 0.32 * shadow_factor)[..., None] * tint
+            shade = (amb / 0.32 * _SHADOW_FACTOR)[..., None] * tint
             spec = np.zeros_like(nz)
         else:
             shade = (amb + 0.75 * np.clip(ndl, 0.0, None))[..., None] * np.ones(3, np.float32)
@@ -304,14 +361,23 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
             and (cv + rr <= h - 0.5)
         )
         truth.append(SyntheticBall(u=cu, v=cv, radius_px=rr, shadowed=sh, partial=not visible_full))
+    return truth
 
-    # --- distractors and specks ---------------------------------------------------------------
+
+def _draw_distractors(
+    img: NDArray[np.float32], layout: _Layout, p: SyntheticParams, shadow: NDArray[np.float32]
+) -> list[tuple[float, float, str]]:
+    """Same-coloured non-round shapes (cycling elongated, square, irregular): (u, v, kind)."""
+    rng = layout.rng
+    h, w = p.height_px, p.width_px
+    colour = np.asarray(p.colour_rgb, np.float32)
+    r_lo, r_hi = p.radius_px
     kinds = ("elongated", "square", "irregular")
     distractors: list[tuple[float, float, str]] = []
     for k in range(p.n_distractors):
         kind = kinds[k % 3]
         size = float(rng.uniform(r_lo, r_hi))
-        spot = place(2.2 * size, 2.0 * size + 6, 2.5 * size + 4)
+        spot = layout.place(2.2 * size, 2.0 * size + 6, 2.5 * size + 4)
         if spot is None:
             continue
         cu, cv = spot
@@ -347,9 +413,20 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
         patch = img[y0:y1, x0:x1]
         patch[:] = patch * (1.0 - cov) + colour * bright * cov
         distractors.append((cu, cv, kind))
+    return distractors
+
+
+def _draw_specks(
+    img: NDArray[np.float32], layout: _Layout, p: SyntheticParams
+) -> list[tuple[float, float, str]]:
+    """Marker-coloured discs below the size limit: (u, v, "speck")."""
+    rng = layout.rng
+    h, w = p.height_px, p.width_px
+    colour = np.asarray(p.colour_rgb, np.float32)
+    specks: list[tuple[float, float, str]] = []
     for _ in range(p.n_specks):
         rr = float(rng.uniform(*p.speck_radius_px))
-        spot = place(rr, 4.0, rr + 2)
+        spot = layout.place(rr, 4.0, rr + 2)
         if spot is None:
             continue
         cu, cv = spot
@@ -360,9 +437,15 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
         cov = _coverage_disc(xs, ys, cu, cv, rr)[..., None]
         patch = img[y0:y1, x0:x1]
         patch[:] = patch * (1.0 - cov) + colour * 0.9 * cov
-        distractors.append((cu, cv, "speck"))
+        specks.append((cu, cv, "speck"))
+    return specks
 
-    # --- backlight veil, optics, sensor ---------------------------------------------------------
+
+def _optics_and_sensor(
+    img: NDArray[np.float32], rng: np.random.Generator, p: SyntheticParams
+) -> NDArray[np.uint8]:
+    """Backlight veil and flare, blur, sensor noise, 8 bits and JPEG."""
+    h, w = p.height_px, p.width_px
     if p.backlit:
         gy = np.linspace(1.0, 0.0, h, dtype=np.float32)[:, None, None]
         veil = 0.12 * gy
@@ -384,144 +467,4 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
         if not ok:  # pragma: no cover - OpenCV always encodes uint8 RGB
             raise RuntimeError("JPEG encoding failed")
         out = cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1]
-    return SyntheticFrame(
-        image=np.ascontiguousarray(out),
-        balls=tuple(truth),
-        distractors=tuple(distractors),
-        colour_rgb=tuple(int(c) for c in p.colour_rgb),  # type: ignore[arg-type]
-    )
-
-
-# ------------------------------------------------------------------------------------------------
-# Simulator frames (MuJoCo)
-# ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True, kw_only=True, slots=True)
-class OrbitFrame:
-    """A rendered video frame and the truth of every ball of the scene.
-
-    ``markers_uv`` (N, 2): projected ball centres (px). ``radius_px`` (N,): image radius
-    ``fx * R / depth``. ``visible_frac`` (N,): fraction of the ball's projected disc that shows
-    the ball itself (0 outside the image or hidden, < 1 partly hidden or cut by the border).
-    """
-
-    image: NDArray[np.uint8]
-    bearing_deg: float
-    intrinsics: Any  # orbitscan.core.camera.CameraIntrinsics of the video frame
-    height_m: float
-    gimbal_pitch: float
-    markers_uv: NDArray[np.float64]
-    radius_px: NDArray[np.float64]
-    visible_frac: NDArray[np.float64]
-
-
-def render_orbit_frames(
-    scene: Any,
-    size: tuple[int, int],
-    bearings_deg: tuple[float, ...],
-    *,
-    seed: int = 0,
-    still_size: tuple[int, int] = (1600, 1200),
-) -> tuple[NDArray[np.uint8], list[OrbitFrame]]:
-    """Reference photo and video frames of ``scene`` (a :class:`orbitscan.sim.scene.Scene`).
-
-    Frames are taken on the start orbit (radius, height, gimbal pitch of ``scene.start``) at the
-    compass ``bearings_deg`` from the object, facing it, through the simulator's renderer and
-    camera model (glare, exposure, noise, video JPEG), without motion blur. The reference photo
-    is :meth:`SimVehicle.reference_photo` at ``still_size``.
-    """
-    import asyncio
-
-    from orbitscan.core.frames import world_from_camera
-    from orbitscan.sim.camera import apply_photometrics
-    from orbitscan.vehicles.sim import SimVehicle
-
-    veh = SimVehicle(scene, seed=seed, video_size=size, still_size=still_size, shadow_size=4096)
-    try:
-        ref = asyncio.run(veh.reference_photo()).image
-        k = veh.video_intrinsics
-        world = veh.world
-        rng = np.random.default_rng(seed)
-        st = scene.start
-        c = scene.object_centre_in_world
-        r_orbit = scene.orbit_radius_m
-        markers = scene.markers_in_world()
-        sun = scene.sun.direction_to_sun
-        frames: list[OrbitFrame] = []
-        for bearing in bearings_deg:
-            b = math.radians(90.0 - bearing)  # compass bearing -> ENU angle
-            pos = c + np.array([r_orbit * math.cos(b), r_orbit * math.sin(b), st.height_m])
-            yaw = math.atan2(c[1] - pos[1], c[0] - pos[0])
-            pose = world_from_camera(pos, yaw, st.gimbal_pitch)
-            res = world.render(pose, k, segmentation=True)
-            d_cam = pose[:3, :3].T @ sun
-            off_axis = math.acos(max(-1.0, min(1.0, float(d_cam[2]))))
-            sun_uv = None
-            if d_cam[2] > 0:
-                uv = k.project(d_cam.reshape(1, 3) * 1e4)[0]
-                sun_uv = (float(uv[0]), float(uv[1]))
-            image, _jpeg, _gain = apply_photometrics(
-                res.image, rng, veh.photometrics, sun_uv=sun_uv, sun_off_axis=off_axis, still=False
-            )
-            cam = np.linalg.inv(pose)
-            pc = markers @ cam[:3, :3].T + cam[:3, 3]
-            uv = res.truth.markers_uv
-            rad = k.fx * scene.marker_radius_m / np.maximum(pc[:, 2], 1e-6)
-            frac = np.zeros(len(markers))
-            assert res.geom_ids is not None
-            h, w = res.geom_ids.shape
-            yy, xx = np.mgrid[0:h, 0:w]
-            for i in range(len(markers)):
-                if pc[i, 2] <= 0:
-                    continue
-                disc = (xx - uv[i, 0]) ** 2 + (yy - uv[i, 1]) ** 2 <= (0.8 * rad[i]) ** 2
-                n_all = math.pi * (0.8 * rad[i]) ** 2
-                own = disc & (res.geom_ids == int(world.marker_geom_ids[i]))
-                frac[i] = min(1.0, float(own.sum()) / max(n_all, 1.0))
-            frames.append(
-                OrbitFrame(
-                    image=image,
-                    bearing_deg=float(bearing),
-                    intrinsics=k,
-                    height_m=float(st.height_m),
-                    gimbal_pitch=float(st.gimbal_pitch),
-                    markers_uv=np.asarray(uv, float),
-                    radius_px=rad,
-                    visible_frac=frac,
-                )
-            )
-        return ref, frames
-    finally:
-        asyncio.run(veh.close())
-
-
-def score_orbit_frame(
-    frame: OrbitFrame,
-    centres_uv: NDArray[np.float64],
-    *,
-    min_radius_px: float = 3.0,
-    min_visible_frac: float = 0.9,
-    tol_px: float = 3.0,
-) -> tuple[int, int, int, list[float]]:
-    """Match detected centres (M, 2) to the balls of ``frame``.
-
-    A ball counts as required when its image radius is >= ``min_radius_px`` and at least
-    ``min_visible_frac`` of its disc shows; detections within ``tol_px`` of any ball that shows
-    at all are not false positives. Returns (required found, required, false positives, centre
-    errors of the required balls found).
-    """
-    c = np.asarray(centres_uv, float).reshape(-1, 2)
-    uv = frame.markers_uv
-    shows = frame.visible_frac > 0.05
-    req = (frame.radius_px >= min_radius_px) & (frame.visible_frac >= min_visible_frac)
-    used = np.zeros(len(c), bool)
-    errors: list[float] = []
-    for i in np.flatnonzero(shows):
-        if len(c) == 0:
-            break
-        d = np.hypot(c[:, 0] - uv[i, 0], c[:, 1] - uv[i, 1])
-        j = int(np.argmin(d))
-        if d[j] < tol_px:
-            used[j] = True
-            if req[i]:
-                errors.append(float(d[j]))
-    return len(errors), int(req.sum()), int((~used).sum()), errors
+    return out  # type: ignore[no-any-return]
