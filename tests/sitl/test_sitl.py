@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavutil
 
 from orbitscan.cli import main
-from orbitscan.sitl import PX4_MODES, Sitl, SitlParams, px4_custom_mode
+from orbitscan.sitl import PX4_MODES, NavParams, Sitl, SitlParams, px4_custom_mode
 
 mav = mavutil.mavlink
 GCS_SYS, GCS_COMP = 245, 190
@@ -144,7 +144,7 @@ def test_flight_offboard_body_velocity_gimbal_rtl(link: tuple[Sitl, Any]) -> Non
 
     pitch = command(conn, mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, -45, 0, 0, 0, 0, 0, 0)
     assert pitch == mav.MAV_RESULT_ACCEPTED
-    assert sitl._endpoint.q.s.gimbal_pitch_target == pytest.approx(math.radians(-45))
+    assert sitl.gimbal_pitch_target == pytest.approx(math.radians(-45))
 
     # RTL flies back over home and lands; the drone disarms itself on touchdown.
     assert command(conn, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mav.MAV_RESULT_ACCEPTED
@@ -160,6 +160,10 @@ def test_params_validate() -> None:
         SitlParams(tick_s=1.0)
     with pytest.raises(ValueError, match="video_size"):
         SitlParams(video_size=(8, 8))
+    with pytest.raises(ValueError, match="approach_gain"):
+        NavParams(approach_gain=0.0)
+    with pytest.raises(ValueError, match="min_takeoff_m < max_takeoff_m"):
+        NavParams(min_takeoff_m=10.0, max_takeoff_m=5.0)
 
 
 def test_cli_sitl_runs_and_stops(capsys: pytest.CaptureFixture[str]) -> None:
@@ -236,4 +240,4 @@ def test_mission_upload_download_and_flight_with_mavsdk() -> None:
         assert not sitl.armed and not sitl.in_air
         # Landed where the last waypoint is (within its 0.5 m acceptance radius + drift).
         assert np.linalg.norm(sitl.true_position_in_world[:2] - wps[1, :2]) < 0.8
-        assert sitl._endpoint.q.s.gimbal_pitch_target == pytest.approx(math.radians(-30))
+        assert sitl.gimbal_pitch_target == pytest.approx(math.radians(-30))

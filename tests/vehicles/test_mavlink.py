@@ -105,7 +105,7 @@ def test_fly_forward_yaw_and_land(sitl: Sitl) -> None:
             assert np.linalg.norm((await v.telemetry()).velocity_in_world) < 0.15
 
             await v.set_gimbal(math.radians(-60.0))
-            assert sitl._endpoint.q.s.gimbal_pitch_target == pytest.approx(math.radians(-60.0))
+            assert sitl.gimbal_pitch_target == pytest.approx(math.radians(-60.0))
             assert (await v.telemetry()).gimbal_pitch == pytest.approx(math.radians(-60.0))
 
             await v.hold()

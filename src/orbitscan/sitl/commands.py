@@ -1,0 +1,156 @@
+"""COMMAND_LONG and COMMAND_INT: one handler per command, each acking to the sender; any other
+command is acked UNSUPPORTED."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from orbitscan.sitl.mission import set_mission_current
+from orbitscan.sitl.modes import set_mode
+from orbitscan.sitl.px4 import DEFAULT_PERIODS_S, PX4_MODES, mav
+from orbitscan.sitl.state import Px4State
+from orbitscan.sitl.streams import send, send_version
+
+__all__ = ["handle_command"]
+
+_FORCE_DISARM = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in the air
+
+
+def handle_command(st: Px4State, m: Any) -> None:
+    """Do one command and ack it (the result goes back to the sender's system and component)."""
+    handler = _HANDLERS.get(int(m.command))
+    if handler is None:
+        _ack(st, m, mav.MAV_RESULT_UNSUPPORTED)
+        return
+    p = [m.param1, m.param2, m.param3, m.param4]
+    p7 = float(m.z if m.get_type() == "COMMAND_INT" else m.param7)
+    handler(st, m, p, p7)
+
+
+def _ack(st: Px4State, m: Any, result: int) -> None:
+    st.conn.mav.command_ack_send(m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
+
+
+def _arm_disarm(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    q = st.q
+    if p[0] >= 0.5:
+        if q.s.forced_landing:
+            return _ack(st, m, mav.MAV_RESULT_DENIED)
+        if not q.armed:
+            q.arm()
+        return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+    if q.in_air and int(p[1]) != _FORCE_DISARM:
+        return _ack(st, m, mav.MAV_RESULT_DENIED)
+    q.s.armed = False
+    q.s.landing = False
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _takeoff(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    """To MIS_TAKEOFF_ALT, or to the command's altitude (AMSL) when it gives one."""
+    q, nav = st.q, st.p.nav
+    if not q.armed or q.s.forced_landing:
+        return _ack(st, m, mav.MAV_RESULT_DENIED)
+    h = st.params["MIS_TAKEOFF_ALT"]
+    if math.isfinite(p7):
+        h = p7 - (st.origin.alt_m + st.home_in_world[2])
+    if not nav.min_takeoff_m <= h <= nav.max_takeoff_m:
+        return _ack(st, m, mav.MAV_RESULT_DENIED)
+    q.command_takeoff(h)
+    st.takeoff_target_m = h
+    st.mode = PX4_MODES["TAKEOFF"]
+    st.applied = None
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _land(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    if st.q.armed:
+        st.q.command_land()
+    st.mode = PX4_MODES["LAND"]
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _return_to_launch(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    if not st.q.armed:
+        return _ack(st, m, mav.MAV_RESULT_DENIED)
+    st.mode = PX4_MODES["RTL"]
+    st.applied = None
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _do_set_mode(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    return _ack(st, m, set_mode(st, int(p[1]), int(p[2])))
+
+
+def _gimbal(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    """DO_GIMBAL_MANAGER_PITCHYAW (pitch, yaw in param1, 2) or DO_MOUNT_CONTROL (param1, 3)."""
+    pitch_deg = p[0]
+    yaw_deg = p[1] if int(m.command) == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW else p[2]
+    if not (math.isfinite(pitch_deg) and math.isfinite(yaw_deg)):
+        return _ack(st, m, mav.MAV_RESULT_DENIED)
+    st.point_gimbal(pitch_deg, yaw_deg)
+    st.gimbal_cmd = (pitch_deg, yaw_deg)
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _set_mission_current(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    ok = set_mission_current(st, int(p[0]))
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
+
+
+def _mission_start(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    if not st.mission:
+        return _ack(st, m, mav.MAV_RESULT_DENIED)
+    st.mode = PX4_MODES["MISSION"]
+    st.item_started = False
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _set_message_interval(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    """A stream's period: < 0 stops it, 0 restores the default, else the interval (us)."""
+    msg_id, interval_us = int(p[0]), float(p[1])
+    if msg_id not in DEFAULT_PERIODS_S:
+        return _ack(st, m, mav.MAV_RESULT_UNSUPPORTED)
+    if interval_us < 0:
+        st.periods[msg_id] = math.inf
+    elif interval_us == 0:
+        st.periods[msg_id] = DEFAULT_PERIODS_S[msg_id]
+    else:
+        st.periods[msg_id] = max(interval_us * 1e-6, st.p.tick_s)
+    st.next_due[msg_id] = st.t
+    return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+
+
+def _request_message(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    msg_id = int(p[0])
+    if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+        _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+        return send_version(st)
+    if msg_id in DEFAULT_PERIODS_S:
+        _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+        return send(st, msg_id)
+    return _ack(st, m, mav.MAV_RESULT_UNSUPPORTED)
+
+
+def _request_capabilities(st: Px4State, m: Any, p: list[float], p7: float) -> None:
+    _ack(st, m, mav.MAV_RESULT_ACCEPTED)
+    return send_version(st)
+
+
+_Handler = Callable[[Px4State, Any, list[float], float], None]
+_HANDLERS: dict[int, _Handler] = {
+    mav.MAV_CMD_COMPONENT_ARM_DISARM: _arm_disarm,
+    mav.MAV_CMD_NAV_TAKEOFF: _takeoff,
+    mav.MAV_CMD_NAV_LAND: _land,
+    mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: _return_to_launch,
+    mav.MAV_CMD_DO_SET_MODE: _do_set_mode,
+    mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: _gimbal,
+    mav.MAV_CMD_DO_MOUNT_CONTROL: _gimbal,
+    mav.MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
+    mav.MAV_CMD_MISSION_START: _mission_start,
+    mav.MAV_CMD_SET_MESSAGE_INTERVAL: _set_message_interval,
+    mav.MAV_CMD_REQUEST_MESSAGE: _request_message,
+    mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_capabilities,
+}

@@ -1,0 +1,45 @@
+"""PX4 parameters over MAVLink: PARAM_SET (stored and echoed), PARAM_REQUEST_READ (by name or
+index) and PARAM_REQUEST_LIST, all answered with PARAM_VALUE."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from orbitscan.sitl.px4 import mav
+from orbitscan.sitl.state import Px4State
+
+__all__ = ["handle_param_message"]
+
+
+def handle_param_message(st: Px4State, kind: str, m: Any) -> None:
+    if kind == "PARAM_SET":
+        name = _param_name(m.param_id)
+        st.params[name] = float(m.param_value)
+        _send_param(st, name)
+    elif kind == "PARAM_REQUEST_READ":
+        names = list(st.params)
+        name = _param_name(m.param_id)
+        if not name and 0 <= m.param_index < len(names):
+            name = names[m.param_index]
+        if name in st.params:
+            _send_param(st, name)
+    elif kind == "PARAM_REQUEST_LIST":
+        for name in st.params:
+            _send_param(st, name)
+
+
+def _send_param(st: Px4State, name: str) -> None:
+    names = list(st.params)
+    st.conn.mav.param_value_send(
+        name.encode(),
+        st.params[name],
+        mav.MAV_PARAM_TYPE_REAL32,
+        len(names),
+        names.index(name),
+    )
+
+
+def _param_name(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "ignore")
+    return str(raw).rstrip("\x00")

@@ -1,0 +1,77 @@
+"""Where the SITL talks and how it behaves like PX4."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["NavParams", "SitlParams"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class NavParams:
+    """How the emulated PX4 flies by itself (take-off, return to launch, missions)."""
+
+    takeoff_done_m: float = 0.1  # TAKEOFF mode ends within this of the height ...
+    takeoff_done_m_s: float = 0.2  # ... and slower than this vertically
+    mission_takeoff_done_m: float = 0.15  # a mission's NAV_TAKEOFF item: within this height
+    min_takeoff_m: float = 0.5  # lowest take-off height a command or mission item gets
+    max_takeoff_m: float = 500.0
+    cruise_m_s: float = 5.0  # PX4 MPC_XY_CRUISE default: mission speed
+    return_alt_m: float = 30.0  # PX4 RTL_RETURN_ALT default (reported, not flown)
+    approach_gain: float = 0.8  # 1/s: speed at most this times the distance left
+    rtl_arrive_m: float = 0.3  # return to launch lands within this of home
+    rtl_setpoint_hz: int = 5  # each new setpoint draws a fresh execution error
+    mission_setpoint_hz: int = 10
+    climb_gain: float = 1.0  # 1/s: vertical speed per metre of height error ...
+    max_climb_m_s: float = 2.0  # ... within this
+    yaw_gain: float = 1.5  # 1/s: yaw rate per radian off the leg's bearing ...
+    max_yaw_rate: float = 1.0  # ... within this (rad/s)
+    nose_along_leg_m: float = 1.0  # turn the nose along the leg only farther than this
+    acceptance_m: float = 1.0  # waypoint acceptance radius when the item gives none
+    waypoint_dz_m: float = 0.5  # height tolerance of a reached waypoint
+
+    def __post_init__(self) -> None:
+        for name in self.__slots__:  # type: ignore[attr-defined]
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.min_takeoff_m < self.max_takeoff_m:
+            raise ValueError("need min_takeoff_m < max_takeoff_m")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SitlParams:
+    """Where the simulated vehicle talks and how it behaves like PX4."""
+
+    host: str = "127.0.0.1"  # the ground station's address
+    port: int = 14540  # the ground station's port (PX4 SITL convention)
+    system_id: int = 1
+    component_id: int = 1  # MAV_COMP_ID_AUTOPILOT1
+    tick_s: float = 0.02  # simulated time per loop turn (50 Hz)
+    offboard_loss_s: float = 1.0  # PX4 COM_OF_LOSS_T default
+    takeoff_alt_m: float = 2.5  # PX4 MIS_TAKEOFF_ALT default
+    rtl_speed_m_s: float = 3.0
+    seed: int = 0
+    video_port: int | None = None  # HTTP MJPEG stream of the camera; 0 = any free port
+    video_host: str = "127.0.0.1"
+    video_size: tuple[int, int] = (640, 480)
+    video_fps: float = 10.0
+    nav: NavParams = field(default_factory=NavParams)
+
+    def __post_init__(self) -> None:
+        if not 0 < self.port < 65536:
+            raise ValueError(f"port must be in 1..65535, got {self.port}")
+        if not 1 <= self.system_id <= 255:
+            raise ValueError(f"system_id must be in 1..255, got {self.system_id}")
+        if not 0.001 <= self.tick_s <= 0.2:
+            raise ValueError(f"tick_s must be in [0.001, 0.2] s, got {self.tick_s}")
+        if self.offboard_loss_s <= 0:
+            raise ValueError(f"offboard_loss_s must be > 0, got {self.offboard_loss_s}")
+        if not 0.5 <= self.takeoff_alt_m <= 500:
+            raise ValueError(f"takeoff_alt_m must be in [0.5, 500] m, got {self.takeoff_alt_m}")
+        if self.video_port is not None and not 0 <= self.video_port < 65536:
+            raise ValueError(f"video_port must be in 0..65535, got {self.video_port}")
+        w, h = self.video_size
+        if not (16 <= w <= 4000 and 16 <= h <= 3000):
+            raise ValueError(f"video_size must be within 16x16..4000x3000, got {self.video_size}")
+        if not 0.5 <= self.video_fps <= 60:
+            raise ValueError(f"video_fps must be in [0.5, 60], got {self.video_fps}")
