@@ -27,8 +27,6 @@ import contextlib
 import json
 import logging
 import math
-import os
-import threading
 import time
 import urllib.request
 from collections.abc import AsyncIterator, Awaitable, Callable
@@ -42,6 +40,7 @@ from orbitscan.core.frames import yaw_from_heading_deg
 from orbitscan.core.telemetry import Frame, Photo, Telemetry
 from orbitscan.io.cameras import find_camera
 from orbitscan.vehicles.base import VehicleError
+from orbitscan.vehicles.video_reader import VideoReader
 
 __all__ = [
     "MavlinkParams",
@@ -146,7 +145,7 @@ class MavlinkVehicle:
         self._t0 = time.monotonic()
         self._offboard_active = False
         self._gimbal = (0.0, 0.0)
-        self._capture: _VideoReader | None = None
+        self._capture: VideoReader | None = None
         self._video_seq = 0
         self._closed = False
 
@@ -447,7 +446,7 @@ class MavlinkVehicle:
             return k
         return find_camera(self.params.camera).intrinsics.cropped_to_aspect(width_px, height_px)
 
-    async def _open_video(self, action: str) -> _VideoReader:
+    async def _open_video(self, action: str) -> VideoReader:
         url = self.params.video_url
         if url is None:
             raise VehicleError(
@@ -457,7 +456,7 @@ class MavlinkVehicle:
             )
         if self._capture is None:
             loop = asyncio.get_running_loop()
-            reader = await loop.run_in_executor(None, _VideoReader.open, url)
+            reader = await loop.run_in_executor(None, VideoReader.open, url)
             if reader is None:
                 raise VehicleError(
                     "OpenCV cannot open the video", action=action, params={"url": url}
@@ -578,72 +577,3 @@ class MavlinkVehicle:
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
-
-
-class _VideoReader:
-    """Reads a video source in a thread and keeps only the newest frame (RGB), so that a slow
-    consumer never gets stale frames from OpenCV's buffer. A file plays at its own frame rate,
-    like a live stream."""
-
-    def __init__(self, cap: Any, is_file: bool) -> None:
-        self._cap = cap
-        self._period_s = 0.0
-        if is_file:
-            import cv2
-
-            fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
-            self._period_s = 1.0 / fps if 0 < fps < 1000 else 0.04
-        self._cond = threading.Condition()
-        self._latest: tuple[int, Any] | None = None
-        self._stop = False
-        self.ended = False
-        self._thread = threading.Thread(target=self._run, name="mavlink-video", daemon=True)
-        self._thread.start()
-
-    @classmethod
-    def open(cls, url: str) -> _VideoReader | None:
-        import cv2
-
-        cap = cv2.VideoCapture(url)
-        if not cap.isOpened():
-            cap.release()
-            return None
-        return cls(cap, is_file=os.path.exists(url))
-
-    def _run(self) -> None:
-        import cv2
-
-        seq = 0
-        next_t = time.monotonic()
-        try:
-            while not self._stop:
-                ok, bgr = self._cap.read()
-                if not ok or bgr is None:
-                    break
-                if self._period_s:
-                    next_t += self._period_s
-                    time.sleep(max(0.0, next_t - time.monotonic()))
-                seq += 1
-                rgb = np.ascontiguousarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-                with self._cond:
-                    self._latest = (seq, rgb)
-                    self._cond.notify_all()
-        finally:
-            with self._cond:
-                self.ended = True
-                self._cond.notify_all()
-            self._cap.release()
-
-    def next_after(self, seq: int, timeout_s: float) -> tuple[int, Any] | None:
-        with self._cond:
-            self._cond.wait_for(
-                lambda: (self._latest is not None and self._latest[0] > seq) or self.ended,
-                timeout_s,
-            )
-            if self._latest is not None and self._latest[0] > seq:
-                return self._latest
-            return None
-
-    def close(self) -> None:
-        self._stop = True
-        self._thread.join(timeout=5.0)
