@@ -297,10 +297,7 @@ def mission_params_from_flat(fields: dict[str, Any]) -> MissionParams:
         else:
             top[name] = value
     for group, values in nested.items():
-        if group in top:
-            raise ValueError(f"give the group {group!r} or its fields {sorted(values)}, not both")
-        default = getattr(MissionParams(), group)
-        top[group] = replace(default, **values)
+        top[group] = replace(getattr(MissionParams(), group), **values)
     return MissionParams(**top)
 
 
