@@ -40,8 +40,8 @@ async def make_detector(rec: FlightRecord, runner: RunnerParams) -> Detector:
         calibrate_markers,
         detect_markers,
         radius_limits_from_geometry,
-        save_calibration,
     )
+    from orbitscan.io.calibration import save_calibration
 
     if rec.calibration is not None:
         marker_cal = rec.calibration

@@ -59,7 +59,7 @@ def prepare_flight(
     camera = find_camera(scene.camera)
     preloaded = None
     if calibration is not None:  # a bad file fails here, before anything flies
-        from orbitscan.core.markers import load_calibration
+        from orbitscan.io.calibration import load_calibration
 
         preloaded = load_calibration(calibration)
     run_dir = Path(cfg.out)

@@ -53,7 +53,7 @@ async def run_flight(
     ``vehicle`` defaults to the simulator on ``scene`` (default: ``cfg.scene`` or the shipped
     default scene). ``progress`` is called after each frame with a small status dict. ``abort``
     is polled every frame; when it returns True the mission lands. ``calibration`` is a marker
-    calibration file (:func:`orbitscan.core.markers.save_calibration`) used instead of a
+    calibration file (:func:`orbitscan.io.calibration.save_calibration`) used instead of a
     reference photo: a MAVLink drone has none, so it needs one. ``runner`` tunes the runner
     itself (default :class:`RunnerParams`).
     """
