@@ -12,7 +12,7 @@ from orbitscan.core.frames import wrap_angle
 from orbitscan.sim.drone.params import BatteryParams
 from orbitscan.sim.scene import load_scene, parse_scene
 from orbitscan.vehicles.base import Vehicle, VehicleError
-from orbitscan.vehicles.sim import SimVehicle
+from orbitscan.vehicles.sim import SimVehicle, SimVehicleParams
 
 CALM = "[wind]\nspeed_m_s = 0.0\ngust_std_m_s = 0.0\n"
 
@@ -317,3 +317,10 @@ def test_realtime_paces_to_the_wall_clock() -> None:
         return wall
 
     assert run(go()) >= 0.45  # never ahead of the wall clock (upper bound is machine-dependent)
+
+
+def test_params_validate() -> None:
+    with pytest.raises(ValueError, match="settle_dwell_s"):
+        SimVehicleParams(settle_dwell_s=0.0)
+    with pytest.raises(ValueError, match="takeoff_tolerance_m"):
+        SimVehicleParams(takeoff_tolerance_m=-0.1)

@@ -13,6 +13,7 @@ import logging
 import math
 import time
 from collections.abc import AsyncIterator
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,13 +39,35 @@ from orbitscan.sim.scene import Scene
 from orbitscan.sim.world import SimWorld, look_at
 from orbitscan.vehicles.base import VehicleError
 
-__all__ = ["SimVehicle"]
+__all__ = ["SimVehicle", "SimVehicleParams"]
 
 log = logging.getLogger(__name__)
 
-# send_stick returns once speed < 5 cm/s and yaw rate < 0.02 rad/s have held this long
-SETTLE_DWELL_S = 0.1
-GUST_HOLD_S = 0.3
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SimVehicleParams:
+    """When the simulated vehicle's blocking calls return."""
+
+    # send_stick returns settled: slower than settle_speed_m_s and turning slower than
+    # settle_yaw_rate for settle_dwell_s, or (in gusts the drone is never that calm for long)
+    # holding its point at under gust_hold_speed_m_s for gust_hold_s; at most settle_timeout_s.
+    settle_speed_m_s: float = 0.05
+    settle_yaw_rate: float = 0.02  # rad/s
+    settle_dwell_s: float = 0.1
+    gust_hold_speed_m_s: float = 0.1
+    gust_hold_s: float = 0.3
+    settle_timeout_s: float = 8.0
+    # takeoff returns within takeoff_tolerance_m of the height, climbing slower than
+    # takeoff_speed_m_s, after takeoff_dwell_s more.
+    takeoff_tolerance_m: float = 0.05
+    takeoff_speed_m_s: float = 0.1
+    takeoff_dwell_s: float = 0.5
+    gimbal_timeout_s: float = 3.0  # set_gimbal waits at most this for the gimbal to settle
+
+    def __post_init__(self) -> None:
+        for name in self.__slots__:  # type: ignore[attr-defined]
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
 
 class SimVehicle:
@@ -95,8 +118,10 @@ class SimVehicle:
         controller: ControllerParams | None = None,
         errors: ExecutionErrorParams | None = None,
         shadow_size: int = 8192,
+        params: SimVehicleParams | None = None,
     ) -> None:
         self.scene = scene
+        self.params = params or SimVehicleParams()
         self.seed = seed
         self.realtime = realtime
         self.spec = find_camera(scene.camera)
@@ -200,15 +225,16 @@ class SimVehicle:
             )
         self.quad.command_takeoff(height_m)
         q = self.quad
+        tol_m, slow_m_s = self.params.takeoff_tolerance_m, self.params.takeoff_speed_m_s
 
         def reached() -> bool:
-            return abs(q.height_agl_m - height_m) < 0.05 and abs(q.velocity[2]) < 0.1
+            return abs(q.height_agl_m - height_m) < tol_m and abs(q.velocity[2]) < slow_m_s
 
         if not await self._advance_until(reached, timeout_s=30.0 + height_m / 1.5):
             raise VehicleError(
                 "did not reach the height", action="takeoff", params={"height_m": height_m}
             )
-        await self._advance(0.5)
+        await self._advance(self.params.takeoff_dwell_s)
 
     async def land(self) -> None:
         q = self.quad
@@ -224,7 +250,9 @@ class SimVehicle:
 
     async def set_gimbal(self, pitch_rad: float, yaw_rad: float = 0.0) -> None:
         self.quad.set_gimbal(pitch_rad, yaw_rad)
-        await self._advance_until(lambda: self.quad.gimbal_settled, timeout_s=3.0, step_s=0.02)
+        await self._advance_until(
+            lambda: self.quad.gimbal_settled, timeout_s=self.params.gimbal_timeout_s, step_s=0.02
+        )
 
     async def send_stick(
         self, pitch: float, roll: float, yaw: float, throttle: float, duration_s: float
@@ -239,24 +267,25 @@ class SimVehicle:
         self.quad.set_setpoint(pitch, -roll, throttle, -yaw)
         await self._advance(duration_s)
         self.quad.set_setpoint(0.0, 0.0, 0.0, 0.0)
-        q = self.quad
+        q, sp = self.quad, self.params
         # Settled: slow in speed and yaw rate for a dwell, not at the first instant (a yaw
         # rate crossing zero at the peak of an overshoot, a speed dipping under the bound).
         # In gusts the drone is never that slow for long: then settled once the autopilot has
-        # held its point for GUST_HOLD_S at under 10 cm/s.
+        # held its point for gust_hold_s.
         step_s = 0.02
-        need = round(SETTLE_DWELL_S / step_s)
-        need_hold = round(GUST_HOLD_S / step_s)
+        need = round(sp.settle_dwell_s / step_s)
+        need_hold = round(sp.gust_hold_s / step_s)
         calm = held = 0
 
         def settled() -> bool:
             nonlocal calm, held
             speed = float(np.linalg.norm(q.velocity))
-            calm = calm + 1 if speed < 0.05 and abs(q.omega_body[2]) < 0.02 else 0
-            held = held + 1 if q.holding and speed < 0.1 else 0
+            still = speed < sp.settle_speed_m_s and abs(q.omega_body[2]) < sp.settle_yaw_rate
+            calm = calm + 1 if still else 0
+            held = held + 1 if q.holding and speed < sp.gust_hold_speed_m_s else 0
             return calm > need or held > need_hold
 
-        await self._advance_until(settled, timeout_s=8.0, step_s=step_s)
+        await self._advance_until(settled, timeout_s=sp.settle_timeout_s, step_s=step_s)
 
     async def set_velocity(
         self, forward_m_s: float, left_m_s: float, up_m_s: float, yaw_rate_rad_s: float
@@ -279,14 +308,16 @@ class SimVehicle:
         return Telemetry(
             t_s=self.t_s,
             position_in_world=pos,
-            velocity_in_world=q.velocity + rng.normal(0.0, 0.02, 3),
+            velocity_in_world=q.velocity + rng.normal(0.0, est.velocity_noise_m_s, 3),
             yaw=float(q.yaw_estimate + rng.normal(0.0, est.yaw_noise)),
             pitch=pitch,
             roll=roll,
             yaw_rate=float(q.omega_body[2]),
             gimbal_pitch=float(q.s.gimbal_pitch + rng.normal(0.0, est.gimbal_noise)),
             gimbal_yaw=q.s.gimbal_yaw,
-            height_agl_m=float(q.height_agl_m + q.s.pos_bias[2] + rng.normal(0.0, 0.01)),
+            height_agl_m=float(
+                q.height_agl_m + q.s.pos_bias[2] + rng.normal(0.0, est.height_noise_m)
+            ),
             battery_frac=q.s.battery_frac,
             armed=q.armed,
             in_air=q.in_air,

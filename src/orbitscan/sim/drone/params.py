@@ -150,6 +150,8 @@ class EstimatorParams:
     yaw_bias_std: float = math.radians(0.5)
     yaw_bias_time_s: float = 60.0
     pos_noise_m: float = 0.02
+    velocity_noise_m_s: float = 0.02
+    height_noise_m: float = 0.01  # on the reported height above ground
     yaw_noise: float = math.radians(0.1)
     gimbal_noise: float = math.radians(0.05)
 
@@ -162,6 +164,8 @@ class EstimatorParams:
             "alt_bias_std_m",
             "yaw_bias_std",
             "pos_noise_m",
+            "velocity_noise_m_s",
+            "height_noise_m",
             "yaw_noise",
             "gimbal_noise",
         ):
