@@ -134,6 +134,39 @@ def fly_round(p: MissionParams, dt_s: float) -> tuple[MissionState, list, float]
     return s, cmds, angle
 
 
+def fly_paper_loop(
+    p: MissionParams,
+    frames: int,
+    *,
+    yaw_gain: float = 1.0,
+    shift_turn_gain: float = 1.0,
+    kicks: dict[int, float] | None = None,
+) -> tuple[MissionState, list[float]]:
+    """Fly the paper loop on a kinematic drone that executes its sticks, one frame per 5 s.
+
+    A stick with roll moves the drone along the orbit by its length (its world yaw unchanged
+    but for the stick's own yaw, times ``shift_turn_gain``; so does a yaw stick after it); a
+    bare yaw stick turns it ``yaw_gain`` times what it commands; ``kicks`` adds a yaw error
+    (rad) before the frame with that index. The last state and the yaw error at each frame.
+    """
+    angle, dyaw = -math.pi / 2, 0.0
+    s, cmds = step(initial_state(), obs_at(angle), p)
+    errors = [dyaw]
+    for k in range(1, frames):
+        shifted = False
+        for c in cmds:
+            if isinstance(c, Stick) and c.roll:
+                d = c.roll * c.duration_s / 4.5
+                angle, dyaw = angle + d, dyaw - d - c.yaw * c.duration_s * shift_turn_gain
+                shifted = True
+            elif isinstance(c, Stick) and c.yaw:
+                dyaw -= c.yaw * c.duration_s * (shift_turn_gain if shifted else yaw_gain)
+        dyaw += (kicks or {}).get(k, 0.0)
+        s, cmds = step(s, obs_at(angle, dyaw=dyaw, t=5.0 * k), p)
+        errors.append(dyaw)
+    return s, errors
+
+
 @pytest.mark.parametrize("controller", ["servo", "paper"])
 def test_balls_crossing_the_counting_line_count_the_rounds(controller):
     # 12 balls, one round plus the 10 deg overlap in 2 deg steps, facing the centre: 12 balls
@@ -208,22 +241,24 @@ def test_paper_stop_and_go():
     assert s2.phase == "attitude" and s2.corrections == 1
     (stick,) = cmds2
     assert stick.yaw < 0 and stick.pitch == stick.roll == 0
-    turned = abs(stick.yaw) * stick.duration_s
-    # psi = k_P * (alpha - target) / gain, the target half a shift's alpha rise below zero,
-    # at most 3/4 of alpha_min; before a measured rise it is the geometry's (gain x L / R)
-    prior = s.baseline.alpha_gain * p.step_angle
-    rise = s2.alpha - s.paper.alpha_at_shot
-    assert s2.paper.shift_alpha == pytest.approx(0.7 * prior + 0.3 * rise, rel=1e-6)
-    target = paper_target_alpha(p.paper, s2.paper.shift_alpha)
-    assert target == pytest.approx(-min(0.5 * s2.paper.shift_alpha, 0.75 * p.paper.alpha_min))
-    # on the local gain of this view, here the start view's up to the estimate
-    assert turned == pytest.approx(0.8 * abs(s2.alpha - target) / s2.baseline.alpha_gain, rel=1e-3)
+    # without lead it turns k_P times the yaw error (2.5 deg), whatever the view's gain
     plain = paper(paper_lead=False, shift_yaw="none")
     s_plain, _ = step(initial_state(), obs_at(-math.pi / 2), plain)
     _, (stick_plain,) = step(s_plain, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), plain)
     turned_plain = abs(stick_plain.yaw) * stick_plain.duration_s
-    assert turned_plain == pytest.approx(0.8 * abs(s2.alpha) / s2.baseline.alpha_gain, rel=1e-3)
+    assert turned_plain == pytest.approx(0.8 * math.radians(2.5), rel=0.01)
     assert 1.2 < s2.baseline.alpha_gain < 3.0  # the view exaggerates yaw errors (curved ring)
+    # with lead the correction aims past zero, so the next bare shift's rise stays inside the
+    # band: at k_P = 1 the drone turned by it sees alpha on the far side of zero, inside the
+    # band (the aim is capped at 3/4 of alpha_min: the rise is wider than the band)
+    for lead, lo, hi in ((False, -0.05, 0.05), (True, -1.0, -0.5)):
+        q = paper(shift_yaw="none", paper_lead=lead, k_p=1.0)
+        t0, _ = step(initial_state(), obs_at(-math.pi / 2), q)
+        t1, (yaw_stick,) = step(t0, obs_at(-math.pi / 2, dyaw=-math.radians(2.5), t=5.0), q)
+        dyaw = -math.radians(2.5) - yaw_stick.yaw * yaw_stick.duration_s
+        t2, cmds_t2 = step(t1, obs_at(-math.pi / 2, dyaw=dyaw, t=10.0), q)
+        assert lo * q.paper.alpha_min < t2.alpha < hi * q.paper.alpha_min
+        assert isinstance(cmds_t2[0], Capture) and t2.corrections == 1
     # a rise far beyond any shift's (6 deg off: ~11 deg of alpha) is not learnt from
     p0 = replace(p, paper=replace(p.paper, paper_confirm=0.0))  # correct at once (no second look)
     s4, _ = step(s, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), p0)
@@ -231,6 +266,19 @@ def test_paper_stop_and_go():
     # within 2 deg: no yaw; too near by 0.3 m: move back (pitch < 0)
     s3, cmds3 = step(s, obs_at(-math.pi / 2, radius=4.2, t=10.0), p)
     assert s3.phase == "distance" and cmds3[0].pitch < 0
+
+
+def test_paper_bare_shift_learns_the_rise_it_leaves():
+    # Table 1's shift keeps the world yaw: each shot the drone faces one step (L / R) off the
+    # centre. What that does to alpha, read at the start pose yawed by one step, is what the
+    # loop learns from the shifts it flies
+    p = paper(shift_yaw="none")
+    s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
+    facing = step(s, obs_at(-math.pi / 2, t=5.0), p)[0].alpha
+    one_step_off = step(s, obs_at(-math.pi / 2, dyaw=-p.step_angle, t=5.0), p)[0].alpha
+    flown, _ = fly_paper_loop(p, 40)
+    assert flown.images >= 15
+    assert flown.paper.shift_alpha == pytest.approx(one_step_off - facing, rel=0.02)
 
 
 @pytest.mark.parametrize("mode", ["after", "arc"])
@@ -250,24 +298,19 @@ def test_paper_shift_turns_by_the_orbit_yaw_and_learns_it(mode):
         assert sticks[1].yaw == -p.paper.yaw_opt and sticks[1].pitch == 0
         # along the chord to the next orbit point: half the turn inside the tangent
         assert sticks[0].pitch / sticks[0].roll == pytest.approx(math.tan(0.5 * turned))
-    assert s.paper.shift_yaw_used == pytest.approx(turned, rel=1e-9)
-    # the vehicle turned only half of it: alpha rises, and the next shift turns more
+    # the vehicle turned only half of it: alpha rises, no correction (inside the band), and
+    # the next shift turns more
     nxt = obs_at(-math.pi / 2 + p.step_angle, dyaw=-0.5 * p.step_angle, t=5.0)
     s2, cmds2 = step(s, nxt, p)
-    rise = s2.alpha - s.paper.alpha_at_shot
-    assert rise > 0
-    w = p.paper.shift_yaw_rate
-    need = (
-        s.paper.shift_yaw_used + rise / paper_yaw_response(s, p.paper)
-    ) / s.paper.shift_yaw_base  # start gain
-    assert s2.paper.shift_yaw_scale == pytest.approx((1 - w) * 1.0 + w * need, rel=1e-4)
-    # it turned half of the ~L / R needed: alpha shows about that, and the scale grows
-    assert 1.2 < need < 1.8 and s2.paper.shift_yaw_scale > s.paper.shift_yaw_scale == 1.0
-    # alpha inside the band: no correction, no lead (the shift leaves no rise to lead)
+    assert s2.alpha - s.paper.alpha_at_shot > 0
     assert isinstance(cmds2[0], Capture) and s2.corrections == 0
     turned2 = sum(-c.yaw * c.duration_s for c in cmds2 if isinstance(c, Stick))
-    assert turned2 == pytest.approx(s2.paper.shift_yaw_scale * s2.paper.shift_yaw_base, rel=1e-9)
-    assert s2.paper.shift_yaw_base == pytest.approx(p.step_angle, rel=0.03)  # L / R on the circle
+    assert turned2 > 1.05 * turned
+    # a vehicle that always turns half: the loop learns to command twice the orbit's yaw, and
+    # the drone faces the centre again after each shift
+    flown, errors = fly_paper_loop(p, 40, shift_turn_gain=0.5)
+    assert flown.paper.shift_yaw_scale == pytest.approx(2.0, rel=0.05)
+    assert max(abs(e) for e in errors[-10:]) < math.radians(1.0)
     with pytest.raises(ValueError, match="shift_yaw"):
         PaperParams(shift_yaw="sideways")  # type: ignore[arg-type]
 
@@ -298,14 +341,15 @@ def test_paper_learns_the_yaw_response_from_its_corrections():
     s2, _ = step(s1, obs_at(-math.pi / 2, dyaw=-math.radians(6) + 2 * psi, t=10.0), p)
     d_alpha = s1.alpha - s2.alpha
     assert d_alpha == pytest.approx(2 * g * psi, rel=0.15)  # what the pose change shows
-    # the factor on the geometry: least squares of d alpha on the predicted g * psi, prior 1
-    w = p.paper.yaw_prior_weight * g**2
-    u = g * psi
-    want = (w + u * d_alpha) / (w + u**2)
-    assert paper_yaw_response(s2, p.paper) == pytest.approx(
-        g * want, rel=1e-3
-    )  # local ~ start gain
-    assert paper_yaw_response(s2, p.paper) > 1.2 * g
+    # one such correction moves the response up from the geometry's, part of the way (prior)
+    assert 1.2 * g < paper_yaw_response(s2, p.paper) < 2.0 * g
+    # kicked 6 deg off every fourth frame and corrected by a vehicle that always turns twice
+    # what it is told, the loop learns twice the geometry's response
+    kicks = {k: -math.radians(6.0) for k in range(1, 60, 4)}
+    flown, _ = fly_paper_loop(p, 60, yaw_gain=2.0, kicks=kicks)
+    assert flown.corrections >= 10
+    factor = paper_yaw_response(flown, p.paper) / flown.baseline.alpha_gain
+    assert factor == pytest.approx(2.0, rel=0.06)
     off = paper(learn_yaw_response=False, paper_confirm=0.0)
     t, _ = step(initial_state(), obs_at(-math.pi / 2), off)
     t1, _ = step(t, obs_at(-math.pi / 2, dyaw=-math.radians(6), t=5.0), off)
@@ -370,8 +414,9 @@ def test_paper_does_not_correct_inside_the_scatter_its_corrections_leave():
     s1, cmds = step(corrected, o, p)
     assert math.degrees(s1.alpha) == pytest.approx(4.0, abs=0.7)
     assert s1.corrections == 0 and isinstance(cmds[0], Capture)
-    want = (1 - p.paper.scatter_rate) * math.radians(3.0) ** 2 + p.paper.scatter_rate * s1.alpha**2
-    assert s1.paper.correction_scatter_sq == pytest.approx(want, rel=0.01)
+    # the correction should have left alpha at zero: the 4 deg it left widen the scatter (3 deg
+    # rms so far) towards 4 deg, a sample among others
+    assert math.radians(3.0) < math.sqrt(s1.paper.correction_scatter_sq) < abs(s1.alpha)
     # one such sample from the prior alone does not widen the band past 4 deg
     s0, cmds0 = step(
         replace(corrected, paper=replace(corrected.paper, correction_scatter_sq=float("nan"))), o, p
