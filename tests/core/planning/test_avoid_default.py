@@ -21,6 +21,7 @@ from orbitscan.core.planning.avoid.grid import astar_grid, grid_shortest_path
 from orbitscan.core.planning.avoid.legs import plan_leg_settings
 from orbitscan.core.planning.avoid.params import AvoidParams
 from orbitscan.core.planning.avoid.planners import plan_route
+from orbitscan.core.planning.avoid.result import AvoidResult, AvoidTrace
 from orbitscan.core.planning.avoid.smoothing import fillet_corners
 from orbitscan.core.planning.avoid.validate import heading_changes, validate_path
 from orbitscan.core.planning.avoid.world import (
@@ -295,3 +296,64 @@ def test_leg_settings_keep_gsd_and_blur_limits() -> None:
         assert leg.blur_px <= 1.0 + 1e-9
         assert leg.speed_m_s <= 10 + 1e-9
         assert leg.ok == (leg.gsd_m <= 0.03)
+
+
+def test_validate_path_names_the_rule_a_route_breaks() -> None:
+    w = World(
+        obstacles=(Cylinder(center_xy_m=(10, 0), radius_m=1, height_m=30),),
+        margin_m=2,
+        z_min_m=2,
+        z_max_m=50,
+        bounds_xy_m=(-5, -20, 30, 20),
+    )
+    single = validate_path(w, [(0, 0, 5)])
+    assert not single and "at least two points" in single.reason
+    assert math.isnan(single.min_clearance_m)
+    nan = validate_path(w, [(0, 0, 5), (math.nan, 0, 5)])
+    assert not nan and "non-finite" in nan.reason
+    through = validate_path(w, [(0, 0, 5), (20, 0, 5)])
+    assert not through and "below the safety margin" in through.reason
+    assert through.min_clearance_m == 0.0  # the segment crosses the tower
+    high = validate_path(w, [(0, 10, 5), (20, 10, 60)])
+    assert not high and "leaves the band" in high.reason
+    outside = validate_path(w, [(0, 10, 5), (40, 10, 5)])
+    assert not outside and "leaves the bounds" in outside.reason
+    sharp = validate_path(w, [(0, 10, 5), (5, 10, 5), (5, 15, 5)])
+    assert not sharp and "heading change 90.0 deg exceeds 45.0 deg" in sharp.reason
+    ok = validate_path(w, [(0, 10, 5), (20, 10, 5)])
+    assert ok and ok.reason == "ok" and ok.min_clearance_m == pytest.approx(9.0, abs=0.05)
+
+
+def test_failed_result_is_falsy_with_no_route() -> None:
+    r = AvoidResult.failed("x: no route", "x", trace=AvoidTrace(notes=("tried",)))
+    assert not r and r.route is None and r.check is None and math.isnan(r.length_m)
+    assert r.reason == "x: no route" and r.trace.notes == ("tried",)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"fillet_check_step_m": 0.0}, "fillet_check_step_m must be in"),
+        ({"min_fillet_radius_m": 0.0}, "min_fillet_radius_m must be > 0"),
+        ({"spike_turn_rad": 4.0}, "spike_turn_rad must be in"),
+        ({"min_speed_m_s": 0.0}, "min_speed_m_s must be > 0"),
+    ],
+)
+def test_smoothing_params_validated(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        AvoidParams(**kwargs)
+
+
+def test_corner_speeds_never_go_below_the_floor() -> None:
+    """A slow floor above every corner speed is the speed of every leg that turns."""
+    w = World(obstacles=(Cylinder(center_xy_m=(10, 0), radius_m=2, height_m=30),), margin_m=1)
+    fast = plan_avoid(w, (0, 0, 10), (20, 0, 10))
+    assert fast and fast.route is not None
+    speeds = [wp.speed_m_s for wp in fast.route.waypoints]
+    slowest = min(s for s in speeds if s is not None)
+    assert slowest < 8.0  # the corners slow the drone down
+    floored = plan_avoid(w, (0, 0, 10), (20, 0, 10), AvoidParams(min_speed_m_s=7.9))
+    assert floored.route is not None
+    assert min(wp.speed_m_s or 0.0 for wp in floored.route.waypoints) == pytest.approx(
+        max(slowest, 7.9)
+    )

@@ -80,6 +80,17 @@ def test_apf_trap_is_reported_as_failure() -> None:
 def test_apf_params_validated() -> None:
     with pytest.raises(ValueError, match="k_att"):
         ApfParams(k_att=0)
+    with pytest.raises(ValueError, match="gradient_step_m must be > 0"):
+        ApfParams(gradient_step_m=0.0)
+    with pytest.raises(ValueError, match="escape_push_off must be >= 0"):
+        ApfParams(escape_push_off=-0.1)
+
+
+def test_ompl_params_validated() -> None:
+    with pytest.raises(ValueError, match="simplify_time_s must be >= 0"):
+        OmplParams(simplify_time_s=-1.0)
+    with pytest.raises(ValueError, match="shortcut_step_m must be > 0"):
+        OmplParams(shortcut_step_m=0.0)
 
 
 def test_aco_finds_a_valid_path_on_a_small_grid() -> None:

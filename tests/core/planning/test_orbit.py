@@ -87,6 +87,20 @@ def test_point_top_gets_one_nadir_shot():
     assert p.levels[-1].shots == 1 and last.gimbal_pitch == pytest.approx(-math.pi / 2)
 
 
+def test_top_cap_ring_radius_follows_its_fraction():
+    """A 4 m top: the cap ring flies at cap_radius_fraction x 4 m around the centre; with the
+    point-top threshold above that it is one nadir shot instead."""
+    base = dict(object_radius_m=4, standoff_m=8, object_height_m=10, top_cap=True, cap_shots=6)
+    for fraction in (0.5, 0.25):
+        p = plan_orbit(P4, OrbitParams(**base, cap_radius_fraction=fraction))
+        cap = p.route.waypoints[-6:]
+        assert p.levels[-1].cap and p.levels[-1].shots == 6
+        for w in cap:
+            assert math.hypot(*w.position_in_world[:2]) == pytest.approx(fraction * 4)
+    point = plan_orbit(P4, OrbitParams(**base, point_top_fraction=0.3))  # 2 m < 0.3 x 8 m
+    assert point.levels[-1].shots == 1
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     radius=st.floats(0.0, 30.0),
@@ -157,6 +171,8 @@ def test_self_intersecting_footprint_is_rejected():
         ({}, "give standoff_m or gsd_m"),
         ({"standoff_m": 5, "levels": 0}, "levels must be 'auto' or an integer"),
         ({"standoff_m": 5, "shape": "square"}, "shape must be"),
+        ({"standoff_m": 5, "cap_radius_fraction": 0.0}, "cap_radius_fraction must be in"),
+        ({"standoff_m": 5, "point_top_fraction": 1.0}, "point_top_fraction must be in"),
     ],
 )
 def test_bad_parameters(kwargs, match):

@@ -71,66 +71,60 @@ def validate_path(
     length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
     turns = heading_changes(pts)
     max_turn = float(turns.max()) if len(turns) else 0.0
+    clearance = math.nan
+    reason: str | None
     if len(pts) < 2:
-        return RouteCheck(
-            ok=False,
-            reason="a route needs at least two points",
-            min_clearance_m=math.nan,
-            max_heading_change_rad=max_turn,
-            length_m=length,
+        reason = "a route needs at least two points"
+    elif not np.all(np.isfinite(pts)):
+        reason = "route has non-finite coordinates"
+    else:
+        clearance = polyline_clearance(
+            CompiledObstacles.of(world.obstacles), pts, check_step_m, near_m=world.margin_m
         )
-    if not np.all(np.isfinite(pts)):
-        return RouteCheck(
-            ok=False,
-            reason="route has non-finite coordinates",
-            min_clearance_m=math.nan,
-            max_heading_change_rad=max_turn,
-            length_m=length,
-        )
-    clearance = polyline_clearance(
-        CompiledObstacles.of(world.obstacles), pts, check_step_m, near_m=world.margin_m
+        b = bounds_xy_m if bounds_xy_m is not None else world.bounds_xy_m
+        reason = _broken_rule(world, pts, clearance, max_turn, max_heading_change_rad, b)
+    return RouteCheck(
+        ok=reason is None,
+        reason=reason or "ok",
+        min_clearance_m=clearance,
+        max_heading_change_rad=max_turn,
+        length_m=length,
     )
 
-    def fail(reason: str) -> RouteCheck:
-        return RouteCheck(
-            ok=False,
-            reason=reason,
-            min_clearance_m=clearance,
-            max_heading_change_rad=max_turn,
-            length_m=length,
-        )
 
+def _broken_rule(
+    world: World,
+    pts: NDArray[np.float64],
+    clearance: float,
+    max_turn: float,
+    max_heading_change_rad: float | None,
+    bounds: tuple[float, float, float, float] | None,
+) -> str | None:
+    """The first flight rule the route (N, 3) breaks, or None: margin, altitude band, bounds,
+    heading change."""
     if clearance < world.margin_m - 1e-3:
-        return fail(
-            f"clearance {clearance:.2f} m is below the safety margin {world.margin_m:.2f} m"
-        )
+        return f"clearance {clearance:.2f} m is below the safety margin {world.margin_m:.2f} m"
     zmin, zmax = float(pts[:, 2].min()), float(pts[:, 2].max())
     if zmin < world.z_min_m - 1e-6 or zmax > world.z_max_m + 1e-6:
-        return fail(
+        return (
             f"altitude {zmin:.1f}..{zmax:.1f} m leaves the band {world.z_min_m}..{world.z_max_m} m"
         )
-    b = bounds_xy_m if bounds_xy_m is not None else world.bounds_xy_m
-    if b is not None:
+    if bounds is not None:
         eps = 1e-6
+        b = bounds
         if (
             pts[:, 0].min() < b[0] - eps
             or pts[:, 0].max() > b[2] + eps
             or pts[:, 1].min() < b[1] - eps
             or pts[:, 1].max() > b[3] + eps
         ):
-            return fail(f"route leaves the bounds {list(b)}")
+            return f"route leaves the bounds {list(b)}"
     if max_heading_change_rad is not None and max_turn > max_heading_change_rad + 1e-6:
-        return fail(
+        return (
             f"heading change {math.degrees(max_turn):.1f} deg exceeds "
             f"{math.degrees(max_heading_change_rad):.1f} deg"
         )
-    return RouteCheck(
-        ok=True,
-        reason="ok",
-        min_clearance_m=clearance,
-        max_heading_change_rad=max_turn,
-        length_m=length,
-    )
+    return None
 
 
 def check_endpoints(world: World, start: Sequence[float], goal: Sequence[float]) -> None:
