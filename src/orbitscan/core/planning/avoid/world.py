@@ -282,12 +282,13 @@ def world_from_mapping(data: Mapping[str, Any], *, source: str = "world") -> Wor
             lon_deg=_num(o, "lon_deg", f"{source}: origin"),
             alt_m=_num(o, "alt_m", f"{source}: origin", 0.0),
         )
+    defaults = World()
     try:
         return World(
             obstacles=obstacles,
-            margin_m=_num(data, "margin_m", source, 2.0),
-            z_min_m=_num(data, "z_min_m", source, 2.0),
-            z_max_m=_num(data, "z_max_m", source, 120.0),
+            margin_m=_num(data, "margin_m", source, defaults.margin_m),
+            z_min_m=_num(data, "z_min_m", source, defaults.z_min_m),
+            z_max_m=_num(data, "z_max_m", source, defaults.z_max_m),
             bounds_xy_m=bounds,  # type: ignore[arg-type]
             origin=origin,
             name=str(data.get("name", "world")),
