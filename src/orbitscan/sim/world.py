@@ -90,6 +90,35 @@ def _distractor_geoms(scene: Scene) -> str:
     return "".join(out)
 
 
+def _shadow_half_m(scene: Scene) -> float:
+    """Half the sun's shadow box (m), centred on the line through the light's pos.
+
+    The box covers what casts shadows onto the ground near the object (object, balls,
+    distractors) and the shadows' length; a tight box keeps shadow texels small.
+    """
+    obj = scene.object
+    reach = obj.radius_m
+    if len(scene.markers_in_world()):
+        reach = max(
+            reach,
+            float(
+                np.max(
+                    np.linalg.norm(
+                        scene.markers_in_world()[:, :2] - scene.object_centre_in_world[:2], axis=1
+                    )
+                )
+            ),
+        )
+    for d in scene.distractors:
+        reach = max(
+            reach, float(np.hypot(*(np.array(d.position) - scene.object_centre_in_world[:2]))) + 2.5
+        )
+    tan_el = max(math.tan(math.radians(scene.sun.elevation_deg)), 0.2)
+    # Beyond the box's edge the ground gets speckled (shadow-map clamping): at least 20 m, and
+    # distance fog fades what lies further out.
+    return max(20.0, reach + min(obj.height_m / tan_el, 3.0 * obj.height_m) + 5.0)
+
+
 def build_mjcf(
     scene: Scene,
     mesh: objects.TexturedMesh,
@@ -107,29 +136,7 @@ def build_mjcf(
     g = scene.ground
     obj = scene.object
     extent = 20.0
-    # Shadow box: centred on the line through the light's pos; cover the visible ground.
-    # The box covers what casts shadows onto the ground near the object (object, balls,
-    # distractors) and the shadows' length; a tight box keeps shadow texels small.
-    reach = obj.radius_m
-    if len(scene.markers_in_world()):
-        reach = max(
-            reach,
-            float(
-                np.max(
-                    np.linalg.norm(
-                        scene.markers_in_world()[:, :2] - scene.object_centre_in_world[:2], axis=1
-                    )
-                )
-            ),
-        )
-    for d in scene.distractors:
-        reach = max(
-            reach, float(np.hypot(*(np.array(d.position) - scene.object_centre_in_world[:2]))) + 2.5
-        )
-    tan_el = max(math.tan(math.radians(sun.elevation_deg)), 0.2)
-    # Beyond the box's edge the ground gets speckled (shadow-map clamping): at least 20 m, and
-    # distance fog fades what lies further out.
-    shadow_half = max(20.0, reach + min(obj.height_m / tan_el, 3.0 * obj.height_m) + 5.0)
+    shadow_half = _shadow_half_m(scene)
     target = scene.object_centre_in_world
     to_sun = sun.direction_to_sun
     light_pos = target + to_sun * (shadow_half + obj.height_m + 20.0)
