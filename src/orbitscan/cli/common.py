@@ -13,6 +13,9 @@ from orbitscan.io.jsonable import to_jsonable
 
 __all__ = [
     "CliError",
+    "check_count",
+    "check_number",
+    "check_work",
     "console",
     "err_console",
     "parse_length_m",
@@ -58,6 +61,85 @@ def parse_xy(text: str, *, what: str, n: int = 2) -> tuple[float, ...]:
         example = ",".join(["1.5"] * n)
         raise CliError(f"{what} {text!r} must be {n} comma-separated numbers, e.g. {example}")
     return values
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+def check_number(
+    value: float | None,
+    *,
+    what: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    unit: str = "",
+) -> float | None:
+    """Refuse a NaN, an infinity or a number outside [lo, hi] (open ends with ``*_open``).
+
+    ``None`` (an option not given) passes through. The message names the option, the value and
+    the accepted range, as every bad number on the command line does.
+
+    >>> check_number(2.0, what="--height", lo=0, lo_open=True, hi=500, unit="m")
+    2.0
+    >>> check_number(float("nan"), what="--height", lo=0, hi=500, unit="m")
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: --height nan is not accepted; accepted: a number from 0 to 500 m
+    """
+    if value is None:
+        return None
+    v = float(value)
+    below = lo is not None and (v <= lo if lo_open else v < lo)
+    above = hi is not None and (v >= hi if hi_open else v > hi)
+    if math.isfinite(v) and not below and not above:
+        return v
+    u = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        rng = f"a number {'above' if lo_open else 'from'} {_fmt(lo)} {'and below' if hi_open else 'to'} {_fmt(hi)}{u}"
+    elif lo is not None:
+        rng = f"a number {'above' if lo_open else 'of at least'} {_fmt(lo)}{u}"
+    elif hi is not None:
+        rng = f"a number {'below' if hi_open else 'of at most'} {_fmt(hi)}{u}"
+    else:
+        rng = "a finite number"
+    raise CliError(f"{what} {_fmt(v)} is not accepted; accepted: {rng}")
+
+
+def check_count(value: int | None, *, what: str, lo: int, hi: int) -> int | None:
+    """Refuse a count outside [lo, hi]; ``None`` passes through.
+
+    >>> check_count(100000, what="--levels", lo=1, hi=50)
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: --levels 100000 is not accepted; accepted: a whole number from 1 to 50
+    """
+    if value is None:
+        return None
+    if not lo <= int(value) <= hi:
+        raise CliError(
+            f"{what} {value} is not accepted; accepted: a whole number from {lo} to {hi}"
+        )
+    return int(value)
+
+
+def check_work(estimate: float, *, what: str, limit: float, unit: str, hint: str = "") -> None:
+    """Refuse a job whose estimated size (photos, grid cells, points) exceeds ``limit``.
+
+    Called before anything is allocated, so a huge request is refused at once with the estimate
+    instead of exhausting the memory or running for hours.
+
+    >>> check_work(2.6e9, what="the orbit", limit=1e5, unit="photos", hint="raise --angle-step-deg")
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: the orbit would need about 2.6e+09 photos, more than the limit of 100000; raise --angle-step-deg
+    """
+    if not math.isfinite(estimate) or estimate > limit:
+        est = "an unbounded number of" if not math.isfinite(estimate) else f"about {estimate:.3g}"
+        tail = f"; {hint}" if hint else ""
+        raise CliError(f"{what} would need {est} {unit}, more than the limit of {limit:g}{tail}")
 
 
 def print_json(obj: Any) -> None:
