@@ -21,7 +21,10 @@ def world():
     w.close()
 
 
-def _mask_centres(world: SimWorld, geom_ids: np.ndarray) -> dict[int, tuple[np.ndarray, int]]:
+def _mask_centres(
+    world: SimWorld, geom_ids: np.ndarray | None
+) -> dict[int, tuple[np.ndarray, int]]:
+    assert geom_ids is not None  # rendered with segmentation=True
     out = {}
     for i, g in enumerate(world.marker_geom_ids):
         vv, uu = np.nonzero(geom_ids == g)
