@@ -13,6 +13,7 @@ from orbitscan.core.markers.kernels.jit import cached_njit
 _F32 = np.float32
 
 
+# long: one loop over the rays: its steps as helpers, even numba-inlined, cost 4-10 %
 @cached_njit
 def edge_points(
     arr: np.ndarray,
@@ -58,25 +59,7 @@ def edge_points(
     inside = np.zeros((n, n_rays), np.bool_)
     contrast = np.empty((n, n_rays))
     ok_ray = np.zeros((n, n_rays), np.bool_)
-    # Gradient-centroid half width in samples; the window is as wide as the widest candidate's.
-    ds = np.empty(n)
-    gs = np.empty(n, np.int64)
-    # A candidate whose centre or band is not finite (e.g. a radius from a distance transform
-    # with no background pixel) has no edge: its rays stay invalid and outside.
-    usable = np.zeros(n, np.bool_)
-    gmax = 2
-    for i in range(n):
-        ds[i] = (s_hi[i] - s_lo[i]) / (k_n - 1)
-        usable[i] = (
-            math.isfinite(cu[i])
-            and math.isfinite(cv[i])
-            and math.isfinite(s_lo[i])
-            and math.isfinite(ds[i])
-        )
-        if not usable[i]:
-            continue
-        gs[i] = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
-        gmax = max(gmax, gs[i])
+    ds, gs, usable, gmax = _sample_steps(cu, cv, s_lo, s_hi, k_n, centroid_half_px)
     f = np.empty(k_n, np.float32)
     d = np.zeros(k_n, np.float32)
     yl = np.empty(k_n, np.float32)
@@ -221,6 +204,39 @@ def edge_points(
         for j in range(n_rays):
             valid[i, j] = ok_ray[i, j] and inside[i, j] and contrast[i, j] >= thr_c
     return ex, ey, valid, inside, contrast
+
+
+@cached_njit
+def _sample_steps(
+    cu: np.ndarray,
+    cv: np.ndarray,
+    s_lo: np.ndarray,
+    s_hi: np.ndarray,
+    k_n: int,
+    centroid_half_px: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Per candidate: the sample step (px), the gradient-centroid half width in samples, whether
+    it is usable; and the widest half width (the centroid window is that wide for all)."""
+    n = cu.shape[0]
+    ds = np.empty(n)
+    gs = np.empty(n, np.int64)
+    # A candidate whose centre or band is not finite (e.g. a radius from a distance transform
+    # with no background pixel) has no edge: its rays stay invalid and outside.
+    usable = np.zeros(n, np.bool_)
+    gmax = 2
+    for i in range(n):
+        ds[i] = (s_hi[i] - s_lo[i]) / (k_n - 1)
+        usable[i] = (
+            math.isfinite(cu[i])
+            and math.isfinite(cv[i])
+            and math.isfinite(s_lo[i])
+            and math.isfinite(ds[i])
+        )
+        if not usable[i]:
+            continue
+        gs[i] = max(2, math.ceil(centroid_half_px / max(ds[i], 1e-6)))
+        gmax = max(gmax, gs[i])
+    return ds, gs, usable, gmax
 
 
 @cached_njit

@@ -8,10 +8,11 @@ the helper's file changed: the stamp of every kernel of this package covers all 
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from numba import njit  # type: ignore[import-untyped]
 from numba.core.caching import FunctionCache  # type: ignore[import-untyped]
@@ -79,19 +80,23 @@ class _TolerantCache(FunctionCache):  # type: ignore[misc]
             _warn_no_cache(e)
 
 
-def cached_njit(fn: Callable[..., Any]) -> Any:
+def cached_njit(fn: Callable[..., Any] | None = None, *, inline: bool = False) -> Any:
     """``njit(cache=True, nogil=True)``, without the cache where numba cannot keep one.
 
     numba raises at decoration when no cache directory is writable (a read-only install and
     no writable home: RuntimeError "no locator available"), and a cache directory that fails
     later raises OSError at the first call's save; both fall back to compiling in-process,
-    with one logged warning.
+    with one logged warning. ``inline``: the function's code is inlined into its callers (numba
+    ``inline="always"``), for a step of a kernel's inner loop.
     """
+    if fn is None:
+        return functools.partial(cached_njit, inline=inline)
+    how: Literal["always", "never"] = "always" if inline else "never"
     try:
-        disp: Any = njit(cache=True, nogil=True)(fn)
+        disp: Any = njit(cache=True, nogil=True, inline=how)(fn)
     except RuntimeError as e:
         _warn_no_cache(e)
-        return njit(nogil=True)(fn)
+        return njit(nogil=True, inline=how)(fn)
     if isinstance(getattr(disp, "_cache", None), FunctionCache):
         disp._cache = _TolerantCache(fn)  # what Dispatcher.enable_caching does, tolerant
     return disp
