@@ -1,4 +1,4 @@
-"""Pinhole camera model with Brown distortion, and the shipped camera database."""
+"""Pinhole camera model with Brown distortion, and camera specs (the database is parsed here, read from disk by io/cameras.py)."""
 
 from __future__ import annotations
 
