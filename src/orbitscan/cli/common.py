@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import re
+import sys
+import tempfile
+from collections.abc import Iterator
 from typing import Any
 
 from rich.console import Console
@@ -12,16 +17,21 @@ from rich.console import Console
 from orbitscan.io.jsonable import to_jsonable
 
 __all__ = [
+    "MAX_SEED",
     "CliError",
     "check_count",
     "check_number",
     "check_work",
     "console",
     "err_console",
+    "native_stderr_held",
+    "parse_host",
     "parse_length_m",
     "parse_xy",
     "print_json",
 ]
+
+MAX_SEED = 2**63 - 1  # every random generator of the simulator takes a seed up to this
 
 console = Console()
 err_console = Console(stderr=True)
@@ -29,6 +39,13 @@ err_console = Console(stderr=True)
 
 class CliError(ValueError):
     """A user error the CLI reports as one line, exit code 2."""
+
+
+def _quote(text: str, limit: int = 60) -> str:
+    """``repr(text)``, shortened in the middle when long (a message stays readable)."""
+    if len(text) <= limit:
+        return repr(text)
+    return repr(text[: limit // 2]) + "..." + repr(text[-limit // 4 :])
 
 
 _LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "km": 1e3, "": 1.0}
@@ -42,11 +59,11 @@ def parse_length_m(text: str, *, what: str = "length", default_unit: str = "m") 
     """
     m = re.fullmatch(r"\s*([-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)\s*(mm|cm|m|km)?\s*(?:/px)?\s*", text)
     if not m:
-        raise CliError(f"{what} {text!r} is not a length; use e.g. 2mm, 1.5cm, 0.02m")
+        raise CliError(f"{what} {_quote(text)} is not a length; use e.g. 2mm, 1.5cm, 0.02m")
     unit = m.group(2) if m.group(2) is not None else default_unit
     value = float(m.group(1)) * _LENGTH_UNITS[unit]
     if not math.isfinite(value):
-        raise CliError(f"{what} {text!r} is not finite")
+        raise CliError(f"{what} {_quote(text)} is not finite")
     return value
 
 
@@ -59,7 +76,7 @@ def parse_xy(text: str, *, what: str, n: int = 2) -> tuple[float, ...]:
         values = ()
     if len(values) != n or not all(math.isfinite(v) for v in values):
         example = ",".join(["1.5"] * n)
-        raise CliError(f"{what} {text!r} must be {n} comma-separated numbers, e.g. {example}")
+        raise CliError(f"{what} {_quote(text)} must be {n} comma-separated numbers, e.g. {example}")
     return values
 
 
@@ -76,11 +93,13 @@ def check_number(
     lo_open: bool = False,
     hi_open: bool = False,
     unit: str = "",
+    hint: str = "",
 ) -> float | None:
     """Refuse a NaN, an infinity or a number outside [lo, hi] (open ends with ``*_open``).
 
     ``None`` (an option not given) passes through. The message names the option, the value and
-    the accepted range, as every bad number on the command line does.
+    the accepted range, as every bad number on the command line does; ``hint`` follows it in
+    parentheses (e.g. what 0 means).
 
     >>> check_number(2.0, what="--height", lo=0, lo_open=True, hi=500, unit="m")
     2.0
@@ -105,10 +124,11 @@ def check_number(
         rng = f"a number {'below' if hi_open else 'of at most'} {_fmt(hi)}{u}"
     else:
         rng = "a finite number"
-    raise CliError(f"{what} {_fmt(v)} is not accepted; accepted: {rng}")
+    tail = f" ({hint})" if hint else ""
+    raise CliError(f"{what} {_fmt(v)} is not accepted; accepted: {rng}{tail}")
 
 
-def check_count(value: int | None, *, what: str, lo: int, hi: int) -> int | None:
+def check_count(value: int | None, *, what: str, lo: int, hi: int, hint: str = "") -> int | None:
     """Refuse a count outside [lo, hi]; ``None`` passes through.
 
     >>> check_count(100000, what="--levels", lo=1, hi=50)
@@ -119,10 +139,40 @@ def check_count(value: int | None, *, what: str, lo: int, hi: int) -> int | None
     if value is None:
         return None
     if not lo <= int(value) <= hi:
+        tail = f" ({hint})" if hint else ""
         raise CliError(
-            f"{what} {value} is not accepted; accepted: a whole number from {lo} to {hi}"
+            f"{what} {value} is not accepted; accepted: a whole number from {lo} to {hi}{tail}"
         )
     return int(value)
+
+
+def parse_host(text: str, *, what: str = "--host", ipv6: bool = True) -> str:
+    """An IP address (v4, or v6 unless ``ipv6`` is False) or ``localhost``; refused before any
+    socket sees it (so a mistyped address is an error, not a DNS lookup or a silent send into
+    nowhere).
+
+    >>> parse_host("127.0.0.1"), parse_host(" ::1 "), parse_host("localhost")
+    ('127.0.0.1', '::1', 'localhost')
+    >>> parse_host("999.1.1.1")
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: --host '999.1.1.1' is not accepted; accepted: an IP address (e.g. 127.0.0.1 or ::1) or localhost
+    """
+    import ipaddress
+
+    host = text.strip()
+    if host.lower() == "localhost":
+        return "localhost"
+    try:
+        address = ipaddress.ip_address(host)
+    except ValueError:
+        address = None
+    if address is None or (address.version == 6 and not ipv6):
+        kind = (
+            "an IP address (e.g. 127.0.0.1 or ::1)" if ipv6 else "an IPv4 address (e.g. 127.0.0.1)"
+        )
+        raise CliError(f"{what} {_quote(text)} is not accepted; accepted: {kind} or localhost")
+    return str(address)
 
 
 def check_work(estimate: float, *, what: str, limit: float, unit: str, hint: str = "") -> None:
@@ -140,6 +190,32 @@ def check_work(estimate: float, *, what: str, limit: float, unit: str, hint: str
         est = "an unbounded number of" if not math.isfinite(estimate) else f"about {estimate:.3g}"
         tail = f"; {hint}" if hint else ""
         raise CliError(f"{what} would need {est} {unit}, more than the limit of {limit:g}{tail}")
+
+
+@contextlib.contextmanager
+def native_stderr_held() -> Iterator[list[str]]:
+    """Hold what C libraries write straight to file descriptor 2 during the block (libpng's
+    "libpng error: ...", libjpeg's "Premature end of JPEG file"), so that a bad file still
+    gives one error line; the yielded list receives the text when the block ends.
+
+    Where descriptor 2 cannot be redirected, the block runs as is and the list stays empty.
+    """
+    held: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):
+        yield held
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held.append(tmp.read().decode("utf-8", "replace").strip())
 
 
 def print_json(obj: Any) -> None:

@@ -8,7 +8,7 @@ from typing import Any
 
 import typer
 
-from orbitscan.cli.common import err_console
+from orbitscan.cli.common import MAX_SEED, check_count, err_console, parse_host
 
 
 def build_app(
@@ -75,6 +75,8 @@ def dashboard(
     """Serve the live dashboard: start, pause, resume and abort a simulated flight in a browser."""
     import uvicorn
 
+    host = parse_host(host)
+    check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
     _check_port(host, port)
     app = build_app(
         scene=scene,

@@ -6,9 +6,11 @@ import time
 
 import typer
 
-from orbitscan.cli.common import err_console
+from orbitscan.cli.common import MAX_SEED, check_count, check_number, err_console, parse_host
 
 __all__ = ["register"]
+
+MAX_DURATION_S = 7 * 24 * 3600.0  # a week; 0 runs until Ctrl-C
 
 
 def sitl(
@@ -33,8 +35,13 @@ def sitl(
     from orbitscan.sim.scene import load_scene
     from orbitscan.sitl import Sitl, SitlParams
 
-    if duration < 0:
-        raise ValueError(f"--duration must be >= 0 s, got {duration}")
+    host = parse_host(host, ipv6=False)  # pymavlink's UDP is IPv4 only
+    check_count(port, what="--port", lo=1, hi=65535)
+    check_count(video_port, what="--video-port", lo=0, hi=65535, hint="0 = any free port")
+    check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
+    check_number(
+        duration, what="--duration", lo=0, hi=MAX_DURATION_S, unit="s", hint="0 = until Ctrl-C"
+    )
     params = SitlParams(host=host, port=port, seed=seed, video_port=video_port)
     sim = Sitl(load_scene(scene), params)
     sim.start()
