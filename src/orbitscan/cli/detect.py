@@ -9,7 +9,14 @@ import cv2
 import numpy as np
 import typer
 
-from orbitscan.cli.common import CliError, console, err_console, parse_xy, print_json
+from orbitscan.cli.common import (
+    CliError,
+    console,
+    err_console,
+    native_stderr_held,
+    parse_xy,
+    print_json,
+)
 from orbitscan.core.markers import DetectionParams, Marker, calibrate_markers, detect_markers
 from orbitscan.io.calibration import load_calibration, save_calibration
 
@@ -19,9 +26,15 @@ def _read_rgb(path: Path) -> np.ndarray:
     if not path.is_file():
         raise ValueError(f"image {str(path)!r} does not exist")
     data = np.fromfile(str(path), dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if img is None:
-        raise ValueError(f"image {str(path)!r} cannot be decoded (corrupt or not an image)")
+    with native_stderr_held() as decoder_said:  # libpng and libjpeg complain on fd 2
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    said = "; ".join(line for line in decoder_said[0].splitlines() if line) if decoder_said else ""
+    if img is None or "premature end" in said.lower():  # truncated: part of it is made up
+        why = f": {said}" if said else ""
+        raise ValueError(
+            f"image {str(path)!r} cannot be decoded (corrupt, truncated or not an image{why}); "
+            "give a PNG or JPEG file"
+        )
     if img.ndim == 2:
         return img  # detect_markers reports that colour is needed
     if img.shape[2] == 4:
@@ -74,9 +87,21 @@ def _draw_overlay(image: np.ndarray, markers: tuple[Marker, ...], path: Path) ->
         cu, cv_ = round(m.u), round(m.v)
         cv2.line(bgr, (cu - s, cv_), (cu + s, cv_), (255, 0, 255), thick)
         cv2.line(bgr, (cu, cv_ - s), (cu, cv_ + s), (255, 0, 255), thick)
-    path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), bgr):
         raise ValueError(f"cannot write overlay {str(path)!r}")
+
+
+def _make_overlay_dir(folder: Path) -> None:
+    """Create the --overlay folder up front: naming a file is an error before any image is read."""
+    if folder.exists() and not folder.is_dir():
+        raise CliError(f"--overlay {str(folder)!r} is a file; give a folder for the annotated PNGs")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(
+            f"--overlay {str(folder)!r}: cannot create the folder ({exc.strerror or exc}); "
+            "give a folder that can be written"
+        ) from exc
 
 
 def detect(
@@ -92,6 +117,8 @@ def detect(
     if method not in ("default", "paper"):
         raise CliError(f"--method must be 'default' or 'paper', got {method!r}")
     cal = load_calibration(calibration)
+    if overlay is not None:
+        _make_overlay_dir(overlay)
     params = DetectionParams(min_radius_px=min_radius, max_radius_px=max_radius)
     failures = 0
     for path in images:
