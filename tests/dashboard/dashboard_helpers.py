@@ -52,3 +52,61 @@ def fake_for_tests() -> YieldingFake:
     from orbitscan.sim.scene import load_scene
 
     return fake_factory(short_config(Path("unused")), load_scene())
+
+
+TEST_PORT = 8765
+
+
+def guard_for_tests(**kw):
+    """A loopback guard on the port the test clients name in their Host header."""
+    from orbitscan.dashboard.guard import Guard, new_token
+
+    return Guard(token=kw.pop("token", new_token()), port=kw.pop("port", TEST_PORT), **kw)
+
+
+def operator_client(app, guard, **kw):
+    """A TestClient that talks like the operator's page: loopback Host, token, JSON bodies."""
+    from fastapi.testclient import TestClient
+
+    return TestClient(
+        app,
+        base_url=f"http://127.0.0.1:{guard.port}",
+        headers={"X-Orbitscan-Token": guard.token, "Content-Type": "application/json"},
+        **kw,
+    )
+
+
+WS = f"ws://127.0.0.1:{TEST_PORT}/ws"
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ServedApp:
+    """A real uvicorn server in a thread, bound to 127.0.0.1 on ``port``; ``stop()`` ends it."""
+
+    def __init__(self, app, port: int, **options) -> None:
+        import threading
+        import time
+
+        import uvicorn
+
+        self.server = uvicorn.Server(
+            uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", **options)
+        )
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        end = time.monotonic() + 30
+        while not self.server.started:
+            assert self.thread.is_alive() and time.monotonic() < end, "uvicorn did not start"
+            time.sleep(0.05)
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(90)
+        assert not self.thread.is_alive(), "uvicorn did not stop"

@@ -8,7 +8,7 @@ import time
 import cv2
 import numpy as np
 import pytest
-from dashboard_helpers import short_config
+from dashboard_helpers import WS, guard_for_tests, operator_client, short_config
 from fastapi.testclient import TestClient
 
 from orbitscan.dashboard.server import create_app
@@ -30,8 +30,9 @@ def _poll(client: TestClient, pred, timeout_s: float = 90.0) -> dict:
 
 def test_state_machine_on_the_simulator(tmp_path):
     session = FlightSession(short_config(tmp_path / "run", shots=12))
-    app = create_app(session)
-    with TestClient(app) as client:
+    guard = guard_for_tests()
+    app = create_app(session, guard=guard)
+    with operator_client(app, guard) as client:
         page = client.get("/")
         assert page.status_code == 200 and 'id="video"' in page.text
         assert client.get("/static/app.js").status_code == 200
@@ -45,7 +46,7 @@ def test_state_machine_on_the_simulator(tmp_path):
         assert client.post("/api/resume").status_code == 409
 
         # the live feed: the scene first, then analysed frames with overlay data, commands
-        with client.websocket_connect("/ws") as ws:
+        with client.websocket_connect(WS, subprotocols=["orbitscan"]) as ws:
             msg = ws.receive_json()
             assert msg["reset"] and len(msg["scene"]["markers_xy"]) == 8
             frame, commands = None, []

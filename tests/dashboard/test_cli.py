@@ -48,8 +48,13 @@ def test_serves_the_configured_app(monkeypatch, tmp_path, capsys):
     seen = {}
 
     def fake_run(app, **kwargs):  # what the CLI would serve, without blocking
-        with TestClient(app) as client:
-            seen["state"] = client.get("/api/state").json()
+        guard = app.state.guard
+        with TestClient(app, base_url=f"http://127.0.0.1:{kwargs['port']}") as client:
+            seen["state"] = client.get(
+                "/api/state", headers={"X-Orbitscan-Token": guard.token}
+            ).json()
+            seen["page"] = client.get("/").text
+        seen["guard"] = guard
         seen.update(kwargs)
 
     monkeypatch.setattr(uvicorn, "run", fake_run)
@@ -64,4 +69,47 @@ def test_serves_the_configured_app(monkeypatch, tmp_path, capsys):
     assert state["config"]["controller"] == "paper" and state["config"]["shots_per_round"] == 12
     assert state["config"]["realtime"] is False
     assert seen["host"] == "127.0.0.1" and seen["port"] == port
-    assert f"http://127.0.0.1:{port}/" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"http://127.0.0.1:{port}/" in err and "#token=" not in err and "warning" not in err
+    assert seen["guard"].token in seen["page"]  # the loopback page carries the token
+
+
+def _served(monkeypatch, argv):
+    import uvicorn
+
+    seen = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(kw, guard=app.state.guard))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    code = main(["dashboard", "--fast", "--port", str(port), *argv])
+    return code, seen, port
+
+
+def test_beyond_loopback_the_url_carries_the_token_with_a_qr_code(monkeypatch, capsys, tmp_path):
+    token = "field-token-0123456789"
+    code, seen, port = _served(
+        monkeypatch, ["--host", "0.0.0.0", "--token", token, "--out", str(tmp_path / "r")]
+    )
+    assert code == 0
+    err = capsys.readouterr().err
+    assert f":{port}/#token={token}" in err
+    assert "plain HTTP on 0.0.0.0" in err and "--tls-cert" in err
+    assert "█" in err or "▀" in err  # the QR code
+    guard = seen["guard"]
+    assert guard.token == token and not guard.loopback and not guard.viewers
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--token", "short"], "token must be 16-128 characters"),
+        (["--tls-cert", "cert.pem"], "--tls-cert and --tls-key go together"),
+        (["--tls-cert", "nope.pem", "--tls-key", "nope.key"], "--tls-cert nope.pem: no such file"),
+        (["--allow-origin", "tablet.local"], "must be scheme://host[:port]"),
+    ],
+)
+def test_bad_security_options_are_one_line(monkeypatch, capsys, argv, message, tmp_path):
+    code, _, _ = _served(monkeypatch, [*argv, "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1

@@ -21,6 +21,7 @@ def build_app(
     seed: int | None = None,
     fast: bool = False,
     autostart: bool = False,
+    guard: Any = None,
 ) -> Any:
     """The configured dashboard app (the CLI serves it; tests call it directly)."""
     from orbitscan.app.config import load_fly_config
@@ -39,7 +40,8 @@ def build_app(
         seed=seed,
         realtime=not fast,
     )
-    return create_app(FlightSession(cfg, scene=load_scene(cfg.scene)), autostart=autostart)
+    session = FlightSession(cfg, scene=load_scene(cfg.scene))
+    return create_app(session, autostart=autostart, guard=guard)
 
 
 def _check_port(host: str, port: int) -> None:
@@ -71,6 +73,20 @@ def dashboard(
     fast: bool = typer.Option(
         False, "--fast", help="Run the simulator unpaced (default: paced to real time)."
     ),
+    token: str | None = typer.Option(
+        None,
+        "--token",
+        envvar="ORBITSCAN_DASHBOARD_TOKEN",
+        help="Session token for control (16+ of A-Z a-z 0-9 _ -; default: a fresh one).",
+    ),
+    viewers: bool = typer.Option(
+        False, "--viewers", help="Let clients without the token watch (never control)."
+    ),
+    allow_origin: list[str] = typer.Option(
+        [], "--allow-origin", help="Another origin allowed to use the page (scheme://host:port)."
+    ),
+    tls_cert: Path | None = typer.Option(None, "--tls-cert", help="Serve HTTPS: certificate."),
+    tls_key: Path | None = typer.Option(None, "--tls-key", help="Serve HTTPS: its private key."),
 ) -> None:
     """Serve the live dashboard: start, pause, resume and abort a simulated flight in a browser."""
     import uvicorn
@@ -78,6 +94,17 @@ def dashboard(
     host = parse_host(host)
     check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
     _check_port(host, port)
+    from orbitscan.dashboard.serving import plan_serving, qr_text
+
+    serving = plan_serving(
+        host=host,
+        port=port,
+        token=token,
+        viewers=viewers,
+        allow_origins=tuple(allow_origin),
+        tls_cert=tls_cert,
+        tls_key=tls_key,
+    )
     app = build_app(
         scene=scene,
         config=config,
@@ -87,9 +114,19 @@ def dashboard(
         seed=seed,
         fast=fast,
         autostart=autostart,
+        guard=serving.guard,
     )
-    err_console.print(f"dashboard on http://{host}:{port}/  (Ctrl-C stops: the drone lands first)")
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    for warning in serving.warnings:
+        err_console.print(f"[yellow]warning:[/] {warning}")
+    if not serving.guard.loopback:
+        err_console.print(qr_text(serving.url), markup=False, highlight=False)
+    err_console.print(
+        f"dashboard on {serving.url}  (Ctrl-C stops: the drone lands first)",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+    uvicorn.run(app, host=host, port=port, log_level="warning", **serving.uvicorn_options)
 
 
 def register(app: typer.Typer) -> None:

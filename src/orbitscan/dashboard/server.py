@@ -4,12 +4,17 @@ Routes
 ------
 ``GET /``                       the page (static/index.html; app.js and style.css under /static)
 ``GET /api/state``              the session snapshot (state, phase, telemetry, counts, commands)
-``POST /api/start|pause|resume|abort``  operator actions; 409 with ``{"error"}`` when the state
-                                does not allow one
+``POST /api/start|pause|resume|abort``  operator actions (a JSON object body, ``{}``); 409 with
+                                ``{"error"}`` when the state does not allow one
+``POST /api/settings``          what the next flight uses (dashboard/settings.py); 422 when refused
 ``WS /ws``                      JSON messages at most ``fps`` a second: status, new command
                                 history entries, path points, photos, and the newest analysed
                                 frame (JPEG, base64) with its overlay data
 ``GET /runs/NAME/PATH``         files of the session's run folders, read-only (report.html ...)
+
+Every request and handshake passes dashboard/guard.py first (Host, Origin, token, JSON-only
+writes); the page served on loopback carries the session token in a meta tag, a page served
+beyond loopback reads it from the URL fragment the CLI prints (``/#token=...``).
 
 Overlays are drawn by the page on a canvas from the overlay data (marker centres, the mid-line
 ``u = cx``, the target row ``y_T0``, the near segment), not burnt into the JPEG: they stay crisp
@@ -20,16 +25,27 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import html
+import json
 import logging
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from orbitscan.dashboard.guard import (
+    MAX_BODY_BYTES,
+    WS_PROTOCOL,
+    Guard,
+    GuardMiddleware,
+    new_token,
+    token_cookie,
+)
 from orbitscan.dashboard.session import Cursor, FlightSession, SessionError
+from orbitscan.dashboard.settings import SettingsError, parse_settings
 
 __all__ = ["STATIC_DIR", "create_app"]
 
@@ -38,13 +54,21 @@ log = logging.getLogger(__name__)
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 
 
-def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 5.0) -> FastAPI:
+def create_app(
+    session: FlightSession,
+    *,
+    guard: Guard | None = None,
+    autostart: bool = False,
+    fps: float = 5.0,
+) -> FastAPI:
     """The FastAPI app serving ``session``.
 
     Parameters
     ----------
     session
         The flight session (created outside, so tests and the CLI choose the configuration).
+    guard
+        Who may read and control (default: loopback on port 8765 with a fresh token).
     autostart
         Start the flight when the server starts.
     fps
@@ -54,10 +78,14 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
     --------
     >>> from fastapi.testclient import TestClient
     >>> from orbitscan.app.config import load_fly_config
-    >>> app = create_app(FlightSession(load_fly_config()))
-    >>> with TestClient(app) as client:
-    ...     client.get("/api/state").json()["state"]
+    >>> guard = Guard(token=new_token(), port=8765)
+    >>> app = create_app(FlightSession(load_fly_config()), guard=guard)
+    >>> with TestClient(app, base_url="http://127.0.0.1:8765") as client:
+    ...     client.get("/api/state", headers={"X-Orbitscan-Token": guard.token}).json()["state"]
     'idle'
+    >>> with TestClient(app, base_url="http://evil.example:8765") as client:
+    ...     client.get("/api/state").status_code
+    421
     """
     if not 0 < fps <= 30:
         raise ValueError(f"fps must be in (0, 30], got {fps}")
@@ -71,22 +99,70 @@ def create_app(session: FlightSession, *, autostart: bool = False, fps: float = 
         finally:
             await session.shutdown()
 
-    app = FastAPI(title="orbitscan dashboard", lifespan=lifespan, docs_url=None, redoc_url=None)
+    guard = guard if guard is not None else Guard(token=new_token(), port=8765)
+    app = FastAPI(
+        title="orbitscan dashboard",
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
+    )
     app.state.session = session
+    app.state.guard = guard
+    app.add_middleware(GuardMiddleware, guard=guard)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    _add_page(app, session)
+    _add_page(app, session, guard)
     _add_actions(app, session)
     _add_run_files(app, session)
     _add_feed(app, session, fps)
     return app
 
 
-def _add_page(app: FastAPI, session: FlightSession) -> None:
+_PAGE_HEADERS = {
+    "Cache-Control": "no-store",
+    "Content-Security-Policy": "default-src 'self'; img-src 'self' data: blob:; "
+    "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'",
+    "X-Frame-Options": "DENY",
+    "Referrer-Policy": "no-referrer",
+    "X-Content-Type-Options": "nosniff",
+}
+
+
+def page_html(guard: Guard) -> str:
+    """index.html with the meta tags the page reads: the token (loopback only) and the port."""
+    meta = f'<meta name="orbitscan-cookie" content="{html.escape(token_cookie(guard.port))}">'
+    if guard.loopback:
+        meta += f'\n<meta name="orbitscan-token" content="{html.escape(guard.token)}">'
+    text = (STATIC_DIR / "index.html").read_text(encoding="utf-8")
+    return text.replace("<!-- orbitscan:meta -->", meta, 1)
+
+
+async def json_object(request: Request) -> dict[str, Any]:
+    """The request's JSON object body (an empty body is ``{}``); 400 / 413 otherwise."""
+    raw = b""
+    async for chunk in request.stream():
+        raw += chunk
+        if len(raw) > MAX_BODY_BYTES:
+            raise HTTPException(status_code=413, detail=f"body over {MAX_BODY_BYTES} bytes")
+    if not raw.strip():
+        return {}
+    try:
+        body = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        log.warning("refused %s: body is not JSON (%s)", request.url.path, exc)
+        raise HTTPException(status_code=400, detail="body is not JSON") from exc
+    if not isinstance(body, dict):
+        log.warning("refused %s: body is not a JSON object", request.url.path)
+        raise HTTPException(status_code=400, detail="body must be a JSON object")
+    return body
+
+
+def _add_page(app: FastAPI, session: FlightSession, guard: Guard) -> None:
     """``GET /`` and ``GET /api/state``."""
 
     @app.get("/", response_class=HTMLResponse)
     async def index() -> HTMLResponse:
-        return HTMLResponse((STATIC_DIR / "index.html").read_text(encoding="utf-8"))
+        return HTMLResponse(page_html(guard), headers=_PAGE_HEADERS)
 
     @app.get("/api/state")
     async def state() -> dict[str, Any]:
@@ -102,14 +178,28 @@ def _add_actions(app: FastAPI, session: FlightSession) -> None:
         )
 
     @app.post("/api/start")
-    async def start() -> Any:
+    async def start(request: Request) -> Any:
+        await _no_arguments(request)
         try:
             return await session.start()
         except SessionError as exc:
             return refused(exc)
 
+    @app.post("/api/settings")
+    async def settings(request: Request) -> Any:
+        try:
+            values = parse_settings(await json_object(request))
+        except SettingsError as exc:
+            log.warning("refused /api/settings: %s", exc)
+            return JSONResponse(status_code=422, content={"error": str(exc)})
+        try:
+            return session.configure(values)
+        except SessionError as exc:
+            return refused(exc)
+
     def action(name: str, act: Callable[[], dict[str, Any]]) -> None:
-        async def route() -> Any:
+        async def route(request: Request) -> Any:
+            await _no_arguments(request)
             try:
                 return act()
             except SessionError as exc:
@@ -120,6 +210,13 @@ def _add_actions(app: FastAPI, session: FlightSession) -> None:
     action("pause", session.pause)
     action("resume", session.resume)
     action("abort", session.abort)
+
+
+async def _no_arguments(request: Request) -> None:
+    body = await json_object(request)
+    if body:
+        log.warning("refused %s: unexpected arguments %s", request.url.path, sorted(body))
+        raise HTTPException(status_code=400, detail=f"{request.url.path} takes no arguments")
 
 
 def _add_run_files(app: FastAPI, session: FlightSession) -> None:
@@ -142,7 +239,8 @@ def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
 
     @app.websocket("/ws")
     async def feed(ws: WebSocket) -> None:
-        await ws.accept()
+        offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",")]
+        await ws.accept(subprotocol=WS_PROTOCOL if WS_PROTOCOL in offered else None)
         cursor = Cursor()
         period = 1.0 / fps
         try:

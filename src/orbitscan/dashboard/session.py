@@ -95,6 +95,7 @@ class FlightSession:
         self._abort = False
         self._pause_wanted = False
         self._count = 0
+        self.options: dict[str, Any] = {"vehicle": "simulator", "video": None, "marker_uv": None}
 
     # --- operator actions -----------------------------------------------------------------
     @property
@@ -158,6 +159,32 @@ class FlightSession:
         self._pause_wanted = False
         if self.vehicle is not None:
             self.vehicle.release()
+        return self.snapshot()
+
+    def configure(self, settings: dict[str, Any]) -> dict[str, Any]:
+        """Set what the next flight uses (validated by dashboard/settings.py); not in flight."""
+        if self.state in ACTIVE:
+            raise SessionError(f"cannot change the settings: the drone is {self.state}")
+        from orbitscan.sim.scene import load_scene
+
+        cfg = self.cfg
+        changes: dict[str, Any] = {
+            k: settings[k]
+            for k in ("controller", "detector", "levels")
+            if settings.get(k) is not None
+        }
+        if settings.get("shots") is not None:
+            changes.update(shots_per_round=settings["shots"], side_overlap=None)
+        if settings.get("side_overlap") is not None:
+            changes.update(side_overlap=settings["side_overlap"])
+        if settings.get("scene") is not None and settings["scene"] != cfg.scene:
+            self.scene = load_scene(settings["scene"])
+            changes["scene"] = settings["scene"]
+        self.cfg = replace(cfg, **changes)
+        for key in ("vehicle", "video", "marker_uv"):
+            if key in settings:
+                self.options[key] = settings[key]
+        log.info("settings for the next flight: %s", settings)
         return self.snapshot()
 
     async def wait(self, timeout_s: float | None = None) -> None:
@@ -241,6 +268,8 @@ class FlightSession:
                 "detector": cfg.detector,
                 "scene": self.scene.name,
                 "video_size": list(cfg.video_size),
+                "side_overlap": cfg.side_overlap,
+                "vehicle": self.options["vehicle"],
             },
         }
         if f is None:

@@ -15,6 +15,30 @@ const S = {
   lastFrameWall: 0, commands: 0,
 };
 
+// ---------------------------------------------------------------- the session token
+// On loopback the page carries it (meta tag); beyond loopback the printed URL does (#token=...),
+// kept for this tab in sessionStorage and as a cookie so links and images of run files load.
+function meta(name) { const m = document.querySelector(`meta[name="${name}"]`); return m ? m.content : ""; }
+const TOKEN = (() => {
+  const frag = new URLSearchParams(location.hash.slice(1)).get("token");
+  if (frag) { sessionStorage.setItem("orbitscan-token", frag); history.replaceState(null, "", location.pathname + location.search); }
+  return meta("orbitscan-token") || frag || sessionStorage.getItem("orbitscan-token") || "";
+})();
+if (TOKEN && meta("orbitscan-cookie")) {
+  document.cookie = `${meta("orbitscan-cookie")}=${TOKEN}; path=/; SameSite=Strict` + (location.protocol === "https:" ? "; Secure" : "");
+}
+function authHeaders(extra = {}) { return TOKEN ? { "X-Orbitscan-Token": TOKEN, ...extra } : extra; }
+async function post(path, body = {}) {
+  return fetch(path, {
+    method: "POST", headers: authHeaders({ "Content-Type": "application/json" }), body: JSON.stringify(body),
+  });
+}
+async function getJSON(path) {
+  const r = await fetch(path, { headers: authHeaders() });
+  if (!r.ok) throw new Error((await r.json().catch(() => ({}))).error || r.statusText);
+  return r.json();
+}
+
 // ---------------------------------------------------------------- helpers
 function fmt(v, nd = 1, unit = "") {
   if (v === null || v === undefined || Number.isNaN(v)) return "-";
@@ -32,7 +56,7 @@ function toast(msg) {
 
 async function act(name) {
   try {
-    const r = await fetch("/api/" + name, { method: "POST" });
+    const r = await post("/api/" + name);
     const body = await r.json();
     if (!r.ok) { toast(body.error || r.statusText); if (body.state) applyStatus(body.state); return; }
     toast("");
@@ -336,7 +360,8 @@ function onMessage(msg) {
 
 let backoff = 500;
 function connect() {
-  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
+  const protocols = TOKEN ? ["orbitscan", "orbitscan.token." + TOKEN] : ["orbitscan"];
+  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws", protocols);
   ws.onopen = () => { backoff = 500; const l = $("link"); l.textContent = "LIVE"; l.className = "link link-up"; };
   ws.onmessage = (ev) => onMessage(JSON.parse(ev.data));
   ws.onclose = () => {
@@ -345,5 +370,5 @@ function connect() {
   };
 }
 window.addEventListener("resize", () => { drawVideo(); drawTop(); });
-fetch("/api/state").then((r) => r.json()).then(applyStatus).catch(() => {});
+getJSON("/api/state").then(applyStatus).catch((e) => toast(TOKEN ? String(e) : "read-only: open the URL with #token=... to control"));
 connect();
