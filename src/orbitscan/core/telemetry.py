@@ -51,6 +51,13 @@ class GroundTruth:
     markers_visible: NDArray[np.bool_] = field(default_factory=lambda: np.empty(0, dtype=bool))
     markers_in_world: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 3)))
     object_visible_frac: float = float("nan")
+    # A moving target (only when the world has one): its centre (3,) in the world, projected
+    # centre (2,) in pixels, whether that centre is in frame and not hidden, and its image
+    # velocity (2,) in px/s during the exposure (relative motion of target and camera).
+    target_in_world: NDArray[np.float64] | None = None
+    target_uv: NDArray[np.float64] | None = None
+    target_visible: bool = False
+    target_image_velocity_px_s: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

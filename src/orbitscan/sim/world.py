@@ -9,7 +9,7 @@ principal point are honoured), and returns the image and the ground truth.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import mujoco
@@ -23,6 +23,7 @@ from orbitscan.sim.drone.airframe import drone_mjcf
 from orbitscan.sim.drone.params import QuadrotorParams
 from orbitscan.sim.object_mesh import build_object_mesh, object_vertices_in_world
 from orbitscan.sim.scene import Scene
+from orbitscan.sim.target import TARGET_BODY, CarTarget, target_mjcf
 
 __all__ = [
     "RenderResult",
@@ -128,9 +129,11 @@ def build_mjcf(
     offscreen_size: tuple[int, int] = (1600, 1200),
     shadow_size: int = 8192,
     multisamples: int = 4,
+    car: CarTarget | None = None,
 ) -> str:
     """MJCF text of a scene with the drone in it, without the object mesh and the textures
-    (:func:`compile_model` adds those from arrays: no image files are encoded)."""
+    (:func:`compile_model` adds those from arrays: no image files are encoded). ``car``
+    adds the car's mocap body (without one the text is that of the scene alone)."""
     quad = quad or QuadrotorParams()
     sun = scene.sun
     g = scene.ground
@@ -182,7 +185,7 @@ def build_mjcf(
     <geom name="ground" type="plane" size="{_f(g.size_m / 2)} {_f(g.size_m / 2)} 0.1"
           material="ground" friction="1 0.01 0.001"/>
     {marker_geoms}
-    {_distractor_geoms(scene)}
+    {_distractor_geoms(scene)}{target_mjcf(car) if car is not None else ""}
     {body_xml}
     <body name="viewer" mocap="true" pos="0 0 10">
       <camera name="{_VIEW}" mode="fixed" sensorsize="4000 3000" resolution="4000 3000"
@@ -255,6 +258,7 @@ class SimWorld:
         physics_hz: float = 200.0,
         quad: QuadrotorParams | None = None,
         shadow_size: int = 8192,
+        target: CarTarget | None = None,
     ) -> None:
         if physics_hz < 50 or physics_hz > 2000:
             raise ValueError(f"physics_hz must be in [50, 2000], got {physics_hz}")
@@ -268,7 +272,9 @@ class SimWorld:
             physics_hz=physics_hz,
             offscreen_size=offscreen_size,
             shadow_size=shadow_size,
+            car=target,
         )
+        self.target = target
         self.xml = xml
         self.model = compile_model(scene, self.mesh, xml)
         self.data = mujoco.MjData(self.model)
@@ -283,6 +289,11 @@ class SimWorld:
             ]
         )
         self._drone_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "drone")
+        self._target_body = -1
+        self._target_mocap = -1
+        if target is not None:
+            self._target_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, TARGET_BODY)
+            self._target_mocap = int(self.model.body_mocapid[self._target_body])
         self.marker_geom_ids = np.array(
             [
                 mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"marker{i}")
@@ -346,6 +357,11 @@ class SimWorld:
         """Copy the physics state (the drone's pose) into the render data."""
         self._rdata.qpos[:] = self.data.qpos
         self._rdata.time = self.data.time
+        if self.target is not None:  # the car where its route has it at this time
+            st = self.target.state_at(float(self.data.time))
+            h = st.heading
+            self._rdata.mocap_pos[self._target_mocap] = [*st.position_in_world, 0.0]
+            self._rdata.mocap_quat[self._target_mocap] = [math.cos(h / 2), 0, 0, math.sin(h / 2)]
 
     def render(
         self,
@@ -423,13 +439,44 @@ class SimWorld:
             visible[i] = int(geomid[0]) == int(self.marker_geom_ids[i]) or d < 0
         ps = self._object_samples @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
         inside = (ps[:, 2] > 0) & k.in_image(k.project(ps))
-        return GroundTruth(
+        truth = GroundTruth(
             world_from_camera=t.copy(),
             markers_uv=uv,
             markers_visible=visible,
             markers_in_world=markers,
             object_visible_frac=float(np.mean(inside)),
         )
+        if self.target is None:
+            return truth
+        return self._target_truth(truth, t, k)
+
+    def _target_truth(
+        self, truth: GroundTruth, world_from_camera: NDArray[np.float64], k: CameraIntrinsics
+    ) -> GroundTruth:
+        """The car's centre, its projection, and whether it is in frame and not hidden."""
+        assert self.target is not None
+        centre = self.target.centre_at(float(self._rdata.time))
+        cam_from_world = np.linalg.inv(world_from_camera)
+        pc = cam_from_world[:3, :3] @ centre + cam_from_world[:3, 3]
+        uv = k.project(pc.reshape(1, 3))[0]
+        visible = bool(pc[2] > 0 and k.in_image(uv.reshape(1, 2))[0])
+        if visible:
+            origin = world_from_camera[:3, 3].copy()
+            vec = centre - origin
+            geomid = np.zeros(1, dtype=np.int32)
+            mujoco.mj_ray(
+                self.model,
+                self._rdata,
+                origin,
+                vec / np.linalg.norm(vec),
+                None,
+                1,
+                self._drone_body,
+                geomid,
+            )
+            hit = int(geomid[0])
+            visible = hit < 0 or int(self.model.geom_bodyid[hit]) == self._target_body
+        return replace(truth, target_in_world=centre, target_uv=uv, target_visible=visible)
 
     def close(self) -> None:
         for r in self._renderers.values():

@@ -9,6 +9,7 @@ Same scene and seed, same calls: the same flight, bit for bit.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import math
 import time
@@ -36,6 +37,7 @@ from orbitscan.sim.drone.params import (
 )
 from orbitscan.sim.drone.quadrotor import Quadrotor
 from orbitscan.sim.scene import Scene
+from orbitscan.sim.target import CarTarget
 from orbitscan.sim.world import SimWorld, look_at
 from orbitscan.vehicles.base import VehicleError
 
@@ -68,6 +70,13 @@ class SimVehicleParams:
         for name in self.__slots__:  # type: ignore[attr-defined]
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+def _project(
+    k: CameraIntrinsics, world_from_camera: NDArray[np.float64], p_in_world: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    inv = np.linalg.inv(world_from_camera)
+    return k.project((inv[:3, :3] @ p_in_world + inv[:3, 3]).reshape(1, 3))[0]
 
 
 class SimVehicle:
@@ -119,8 +128,10 @@ class SimVehicle:
         errors: ExecutionErrorParams | None = None,
         shadow_size: int = 8192,
         params: SimVehicleParams | None = None,
+        target: CarTarget | None = None,
     ) -> None:
         self.scene = scene
+        self.target = target
         self.params = params or SimVehicleParams()
         self.seed = seed
         self.realtime = realtime
@@ -140,7 +151,12 @@ class SimVehicle:
             max(self.intrinsics.height_px, self.video_intrinsics.height_px),
         )
         self.world = SimWorld(
-            scene, offscreen_size=size, physics_hz=physics_hz, quad=quad, shadow_size=shadow_size
+            scene,
+            offscreen_size=size,
+            physics_hz=physics_hz,
+            quad=quad,
+            shadow_size=shadow_size,
+            target=target,
         )
         ss = np.random.SeedSequence([seed, 4242])
         phys_seed, cam_seed, tel_seed = ss.spawn(3)
@@ -372,7 +388,18 @@ class SimVehicle:
     ) -> tuple[NDArray[np.uint8], bytes, GroundTruth]:
         res = self.world.render(pose, k)
         image = res.image
-        if on_drone:
+        truth = res.truth
+        if on_drone and self.target is not None:
+            # Blur: the car's image motion during the exposure (the camera tracks it).
+            end = self._pose_after(exposure_s)
+            t0 = self.t_s
+            d = _project(k, end, self.target.centre_at(t0 + exposure_s)) - _project(
+                k, pose, self.target.centre_at(t0)
+            )
+            d = np.where(np.isfinite(d), d, 0.0)
+            image = motion_blur(image, d)
+            truth = dataclasses.replace(truth, target_image_velocity_px_s=d / exposure_s)
+        elif on_drone:
             # Blur: image motion, during the exposure, of the point the camera looks at.
             end = self._pose_after(exposure_s)
             half_up = np.array([0.0, 0.0, 0.5 * self.scene.object.height_m])
@@ -387,7 +414,7 @@ class SimVehicle:
             sun_off_axis=off_axis,
             still=still,
         )
-        return image, jpeg, res.truth
+        return image, jpeg, truth
 
     async def frame(self) -> Frame:
         pose = self.camera_pose()
