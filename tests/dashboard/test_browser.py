@@ -113,3 +113,62 @@ def test_a_foreign_page_in_chromium_cannot_start_or_watch(chromium, tmp_path, ca
     assert session.state == "idle" and session.flight is None  # the POST was not obeyed
     reasons = " | ".join(r.getMessage() for r in caplog.records)
     assert f"Origin 'http://localhost:{evil_port}' is not allowed" in reasons
+
+
+def test_replay_of_a_finished_run_in_chromium(chromium, finished_run, tmp_path):
+    from dashboard_helpers import fake_factory
+
+    from orbitscan.dashboard.replay import load_replay
+
+    session = FlightSession(
+        short_config(tmp_path / "live"), vehicle_factory=fake_factory, runs_dir=finished_run.parent
+    )
+    port = free_port()
+    served = ServedApp(create_app(session, guard=guard_for_tests(port=port), replay="statue"), port)
+    expected = load_replay(finished_run)
+    page = chromium.new_page(viewport={"width": 1280, "height": 900}, bypass_csp=True)
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.wait_for_selector("#replay-bar:not([hidden])", timeout=20_000)
+        page.wait_for_function("Number(document.getElementById('video').dataset.frames) >= 1")
+        assert page.locator("#run-list").input_value() == "statue"
+        assert page.locator("#replay-report").get_attribute("href") == expected["report"]
+        assert page.locator("#replay-model").get_attribute("href") == expected["model"]
+        # to the end of the flight with the slider: every command, the last photo
+        page.evaluate(
+            """() => { const s = document.getElementById('replay-t');
+                s.value = s.max; s.dispatchEvent(new Event('input')); }"""
+        )
+        n = len(expected["commands"])
+        page.wait_for_function(f"document.querySelectorAll('#commands li').length === {n}")
+        assert "LAND: round complete" in page.locator("#commands li").first.inner_text()
+        page.wait_for_function(
+            f"document.getElementById('video').dataset.seq === '{len(expected['timeline'])}'"
+        )
+        photos = len(expected["photos"])
+        assert page.locator("#t-images").inner_text() == f"{photos} / {photos}"
+        # the photo (the fake vehicle's are black, 64x48) under the frame's overlays
+        drawn = page.evaluate(
+            """() => { const c = document.getElementById('video');
+                const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+                let red = 0; for (let i = 0; i < d.length; i += 4)
+                  if (d[i] === 255 && d[i + 1] === 59 && d[i + 2] === 48) red++;
+                return [red, S.img.naturalWidth, S.img.src]; }"""
+        )
+        assert drawn[0] > 0 and drawn[1] == 64, drawn
+        assert drawn[2].endswith(expected["photos"][-1]["url"])
+        # back to the middle: fewer commands, an earlier photo
+        page.evaluate(
+            """() => { const s = document.getElementById('replay-t');
+                s.value = (Number(s.min) + Number(s.max)) / 2; s.dispatchEvent(new Event('input')); }"""
+        )
+        page.wait_for_function(f"document.querySelectorAll('#commands li').length < {n}")
+        page.click("#replay-live")
+        page.wait_for_selector("#replay-bar[hidden]", state="attached")
+        page.wait_for_selector("#link.link-up", timeout=20_000)
+        assert not errors, errors
+    finally:
+        page.close()
+        served.stop()

@@ -22,6 +22,7 @@ def build_app(
     fast: bool = False,
     autostart: bool = False,
     guard: Any = None,
+    replay: Path | None = None,
 ) -> Any:
     """The configured dashboard app (the CLI serves it; tests call it directly)."""
     from orbitscan.app.config import load_fly_config
@@ -40,8 +41,18 @@ def build_app(
         seed=seed,
         realtime=not fast,
     )
-    session = FlightSession(cfg, scene=load_scene(cfg.scene))
-    return create_app(session, autostart=autostart, guard=guard)
+    runs_dir = None
+    if replay is not None:
+        if not (replay / "flight.jsonl").is_file():
+            raise ValueError(f"--replay {replay}: no flight.jsonl there (not a run folder)")
+        runs_dir = replay.resolve().parent
+    session = FlightSession(cfg, scene=load_scene(cfg.scene), runs_dir=runs_dir)
+    return create_app(
+        session,
+        autostart=autostart,
+        guard=guard,
+        replay=replay.resolve().name if replay is not None else None,
+    )
 
 
 def _check_port(host: str, port: int) -> None:
@@ -87,6 +98,9 @@ def dashboard(
     ),
     tls_cert: Path | None = typer.Option(None, "--tls-cert", help="Serve HTTPS: certificate."),
     tls_key: Path | None = typer.Option(None, "--tls-key", help="Serve HTTPS: its private key."),
+    replay: Path | None = typer.Option(
+        None, "--replay", help="Open this finished run folder (runs/NAME) in replay."
+    ),
 ) -> None:
     """Serve the live dashboard: start, pause, resume and abort a simulated flight in a browser."""
     import uvicorn
@@ -115,6 +129,7 @@ def dashboard(
         fast=fast,
         autostart=autostart,
         guard=serving.guard,
+        replay=replay,
     )
     for warning in serving.warnings:
         err_console.print(f"[yellow]warning:[/] {warning}")

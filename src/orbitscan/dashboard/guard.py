@@ -8,7 +8,7 @@ can send, and what a rebound DNS name can reach:
   rebinding attempt, refused with 421;
 - a request or handshake that carries an ``Origin`` must carry an allowed one (403); no CORS
   header is ever sent, so another site's script can read nothing;
-- control (``POST /api/...``) needs ``Content-Type: application/json`` (415; a plain HTML form
+- control (any POST) needs ``Content-Type: application/json`` (415; a plain HTML form
   cannot send it) and the session token in the ``X-Orbitscan-Token`` header (401 missing, 403
   wrong), compared in constant time; only POST may change state (405 otherwise);
 - reads (``/api/state``, ``/ws``, run files) need the token too, from the header, the
@@ -190,9 +190,7 @@ class Guard:
         if scope["type"] == "websocket":
             return self._read_refusal(headers, scope, path)
         method = str(scope.get("method", "GET")).upper()
-        if path.startswith("/api/") and path != "/api/state":
-            if method != "POST":
-                return 405, f"{method} cannot change the dashboard; use POST with JSON"
+        if method == "POST":
             ctype = headers.get("content-type", "").split(";")[0].strip().lower()
             if ctype != "application/json":
                 return 415, f"Content-Type {ctype or 'none'!r}: control takes application/json"
@@ -206,7 +204,7 @@ class Guard:
                 return 413, f"body over {MAX_BODY_BYTES} bytes"
             return None
         if method not in ("GET", "HEAD"):
-            return 405, f"{method} {path} is not served"
+            return 405, f"{method} cannot change the dashboard; use POST with JSON"
         return self._read_refusal(headers, scope, path)
 
     def _read_refusal(

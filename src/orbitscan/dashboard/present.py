@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import heading_deg_from_yaw
 from orbitscan.core.guidance import YtEstimate, estimate_yt
 from orbitscan.core.telemetry import Frame, Telemetry
@@ -18,6 +19,7 @@ __all__ = [
     "format_command",
     "frame_overlay",
     "num",
+    "record_overlay",
     "scene_view",
     "telemetry_view",
 ]
@@ -131,16 +133,29 @@ def telemetry_view(t: Telemetry) -> dict[str, Any]:
 def frame_overlay(rec: dict[str, Any], frame: Frame, y_t0: float | None) -> dict[str, Any]:
     """What the page draws over ``frame`` from its ``frame`` record: the marker centres, the
     mid-line, the target row ``y_t0``, the near segment, and the mission's figures."""
+    size = (int(frame.image.shape[1]), int(frame.image.shape[0]))
+    return record_overlay(rec, frame.intrinsics, y_t0, size=size)
+
+
+def record_overlay(
+    rec: dict[str, Any],
+    k: CameraIntrinsics,
+    y_t0: float | None,
+    *,
+    size: tuple[int, int] | None = None,
+) -> dict[str, Any]:
+    """:func:`frame_overlay` from a ``frame`` record and the video intrinsics (replay);
+    ``size`` (width, height px) defaults to the intrinsics' image size."""
+    width, height = size if size is not None else (k.width_px, k.height_px)
     uv = np.asarray(rec.get("markers_uv") or [], float).reshape(-1, 2)
-    k = frame.intrinsics
     pair = estimate_yt(uv, k)
     seg = None
     if isinstance(pair, YtEstimate):
         seg = [list(pair.left_uv), list(pair.right_uv)]
     alpha = rec.get("alpha")
     return {
-        "width": int(frame.image.shape[1]),
-        "height": int(frame.image.shape[0]),
+        "width": int(width),
+        "height": int(height),
         "cx": round(k.cx, 2),
         "cy": round(k.cy, 2),
         "markers_uv": uv.round(1).tolist(),

@@ -10,7 +10,10 @@ Routes
 ``WS /ws``                      JSON messages at most ``fps`` a second: status, new command
                                 history entries, path points, photos, and the newest analysed
                                 frame (JPEG, base64) with its overlay data
-``GET /runs/NAME/PATH``         files of the session's run folders, read-only (report.html ...)
+``GET /runs/NAME/PATH``         files of the session's run folders and of the runs folder,
+                                read-only (report.html, images ...)
+``GET /api/runs``               the finished runs that can be replayed (dashboard/replay.py)
+``GET /api/replay/NAME``        one run's timeline, overlays, commands and photos for replay
 
 Every request and handshake passes dashboard/guard.py first (Host, Origin, token, JSON-only
 writes); the page served on loopback carries the session token in a meta tag, a page served
@@ -44,7 +47,8 @@ from orbitscan.dashboard.guard import (
     new_token,
     token_cookie,
 )
-from orbitscan.dashboard.session import Cursor, FlightSession, SessionError
+from orbitscan.dashboard.replay import find_runs, load_replay
+from orbitscan.dashboard.session import ACTIVE, Cursor, FlightSession, SessionError
 from orbitscan.dashboard.settings import SettingsError, parse_settings
 
 __all__ = ["STATIC_DIR", "create_app"]
@@ -60,6 +64,7 @@ def create_app(
     guard: Guard | None = None,
     autostart: bool = False,
     fps: float = 5.0,
+    replay: str | None = None,
 ) -> FastAPI:
     """The FastAPI app serving ``session``.
 
@@ -73,6 +78,8 @@ def create_app(
         Start the flight when the server starts.
     fps
         Highest rate of WebSocket messages per client (frames are sent only when new).
+    replay
+        The name of a finished run (under ``session.runs_dir``) the page opens in replay.
 
     Examples
     --------
@@ -111,7 +118,9 @@ def create_app(
     app.state.guard = guard
     app.add_middleware(GuardMiddleware, guard=guard)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    _add_page(app, session, guard)
+    if replay is not None and session.run_folder(replay) is None:
+        raise ValueError(f"no run folder {replay!r} under {session.runs_dir}")
+    _add_page(app, session, guard, replay)
     _add_actions(app, session)
     _add_run_files(app, session)
     _add_feed(app, session, fps)
@@ -128,9 +137,12 @@ _PAGE_HEADERS = {
 }
 
 
-def page_html(guard: Guard) -> str:
-    """index.html with the meta tags the page reads: the token (loopback only) and the port."""
+def page_html(guard: Guard, replay: str | None = None) -> str:
+    """index.html with the meta tags the page reads: the token (loopback only), the cookie name
+    and the run to replay at once."""
     meta = f'<meta name="orbitscan-cookie" content="{html.escape(token_cookie(guard.port))}">'
+    if replay is not None:
+        meta += f'\n<meta name="orbitscan-replay" content="{html.escape(replay)}">'
     if guard.loopback:
         meta += f'\n<meta name="orbitscan-token" content="{html.escape(guard.token)}">'
     text = (STATIC_DIR / "index.html").read_text(encoding="utf-8")
@@ -157,12 +169,12 @@ async def json_object(request: Request) -> dict[str, Any]:
     return body
 
 
-def _add_page(app: FastAPI, session: FlightSession, guard: Guard) -> None:
+def _add_page(app: FastAPI, session: FlightSession, guard: Guard, replay: str | None) -> None:
     """``GET /`` and ``GET /api/state``."""
 
     @app.get("/", response_class=HTMLResponse)
     async def index() -> HTMLResponse:
-        return HTMLResponse(page_html(guard), headers=_PAGE_HEADERS)
+        return HTMLResponse(page_html(guard, replay), headers=_PAGE_HEADERS)
 
     @app.get("/api/state")
     async def state() -> dict[str, Any]:
@@ -222,9 +234,32 @@ async def _no_arguments(request: Request) -> None:
 def _add_run_files(app: FastAPI, session: FlightSession) -> None:
     """``GET /runs/NAME/PATH``: files of the session's run folders, read-only."""
 
+    @app.get("/api/runs")
+    async def runs() -> dict[str, Any]:
+        found = await asyncio.to_thread(find_runs, session.runs_dir)
+        f = session.flight
+        active = f.run_dir.name if f is not None and session.state in ACTIVE else None
+        return {"runs": [r for r in found if r["name"] != active]}
+
+    @app.get("/api/replay/{name}")
+    async def replay(name: str) -> Any:
+        root = session.run_folder(name)
+        if root is None or not (root / "flight.jsonl").is_file():
+            raise HTTPException(status_code=404, detail=f"no run {name!r} to replay")
+        if (
+            session.state in ACTIVE
+            and session.flight is not None
+            and session.flight.run_dir == root
+        ):
+            raise HTTPException(status_code=409, detail=f"run {name!r} is still flying")
+        try:
+            return await asyncio.to_thread(load_replay, root)
+        except ValueError as exc:
+            return JSONResponse(status_code=422, content={"error": str(exc)})
+
     @app.get("/runs/{name}/{path:path}")
     async def run_file(name: str, path: str) -> FileResponse:
-        root = session.runs.get(name)
+        root = session.run_folder(name)
         if root is None:
             raise HTTPException(status_code=404, detail=f"no run {name!r} in this session")
         root = root.resolve()

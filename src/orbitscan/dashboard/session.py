@@ -72,6 +72,8 @@ class FlightSession:
         pacing and image sizes).
     history
         Command-history entries kept for the page.
+    runs_dir
+        Where finished runs are listed for replay (default: the folder holding ``cfg.out``).
     """
 
     def __init__(
@@ -81,6 +83,7 @@ class FlightSession:
         scene: Any = None,
         vehicle_factory: VehicleFactory | None = None,
         history: int = 500,
+        runs_dir: Path | None = None,
     ) -> None:
         from orbitscan.sim.scene import load_scene
 
@@ -89,6 +92,7 @@ class FlightSession:
         self.vehicle_factory: VehicleFactory = vehicle_factory or open_sim_vehicle
         self.history = history
         self.runs: dict[str, Path] = {}
+        self.runs_dir = Path(runs_dir) if runs_dir is not None else Path(cfg.out).parent
         self.flight: LiveFlight | None = None
         self.vehicle: ObservedVehicle | None = None
         self._task: asyncio.Task[None] | None = None
@@ -204,6 +208,18 @@ class FlightSession:
             self._task.cancel()
             with contextlib.suppress(BaseException):
                 await self._task
+
+    def run_folder(self, name: str) -> Path | None:
+        """The run folder called ``name``: one of this session's, or one under ``runs_dir``."""
+        from orbitscan.dashboard.replay import RUN_NAME
+
+        if name in self.runs:
+            return self.runs[name]
+        if not RUN_NAME.fullmatch(name):
+            return None
+        root = self.runs_dir.resolve()
+        d = (root / name).resolve()
+        return d if d.parent == root and d.is_dir() else None
 
     # --- the flight task ------------------------------------------------------------------
     async def _fly(self, f: LiveFlight) -> None:

@@ -12,7 +12,7 @@ const MAX_ROWS = 300;
 
 const S = {
   status: null, scene: null, path: [], photos: [], frame: null, img: null,
-  lastFrameWall: 0, commands: 0,
+  lastFrameWall: 0, commands: 0, mode: "live", ws: null, lastState: null,
 };
 
 // ---------------------------------------------------------------- the session token
@@ -115,6 +115,8 @@ function applyStatus(st) {
   $("t-frames").classList.toggle("warn-text", st.phase === "lost");
   $("decision").textContent = st.decision || "-";
   showSummary(st);
+  if (state !== S.lastState && (state === "landed" || state === "error")) loadRuns();
+  S.lastState = state;
 }
 
 function showSummary(st) {
@@ -236,6 +238,7 @@ function drawVideo() {
     if (st === "pausing") banner = "PAUSING…";
     if (st === "aborting") { banner = "ABORT · LANDING"; col = "#ff7b72"; }
     if (st === "landed" || st === "error") { banner = "LAST FRAME BEFORE LANDING"; col = "#79c0ff"; }
+    if (S.mode === "replay") { banner = `REPLAY · ${f.photo_name || "no photo yet"}`; col = "#79c0ff"; }
     if (banner) {
       g.font = `bold ${Math.round(18 * px)}px system-ui, sans-serif`;
       const w = g.measureText(banner).width + 24 * px;
@@ -336,8 +339,134 @@ function drawTop() {
   g.fillText("● markers (scene)  ✕ start  — path (telemetry)  ▪ photos", 8 * dpr, 6 * dpr);
 }
 
+
+// ---------------------------------------------------------------- replay of a finished run
+// The whole run comes in one request (GET /api/replay/NAME); the page plays it itself: at time t
+// the newest photo taken by then, under the overlays of the frame analysed then, the commands
+// and the path up to t.
+const R = { data: null, t: 0, playing: false, timer: null, images: new Map(), shown: -1, ncmd: -1 };
+
+async function loadRuns() {
+  try {
+    const { runs } = await getJSON("/api/runs");
+    const sel = $("run-list"), keep = sel.value;
+    sel.replaceChildren();
+    if (!runs.length) sel.append(new Option("(no finished run)", ""));
+    for (const r of runs) sel.append(new Option(`${r.name} · ${r.images} photos${r.model ? " · 3D" : ""}`, r.name));
+    if (keep && runs.some((r) => r.name === keep)) sel.value = keep;
+  } catch (e) { /* a viewer without the token, or the server is gone: the list stays */ }
+}
+
+function lastIndexAtOrBefore(list, t) {
+  let lo = 0, hi = list.length - 1, best = -1;
+  while (lo <= hi) { const mid = (lo + hi) >> 1; if (list[mid].t_s <= t + 1e-6) { best = mid; lo = mid + 1; } else hi = mid - 1; }
+  return best;
+}
+
+function replayImage(url) {
+  let img = R.images.get(url);
+  if (!img) { img = new Image(); img.src = url; R.images.set(url, img); }
+  return img;
+}
+
+async function openReplay(name) {
+  if (!name) return;
+  let data;
+  try { data = await getJSON("/api/replay/" + encodeURIComponent(name)); } catch (e) { toast("replay: " + e.message); return; }
+  S.mode = "replay"; R.data = data; R.shown = -1; R.ncmd = -1;
+  document.body.classList.add("replay");
+  S.scene = data.scene; S.frame = null; S.img = null;
+  $("replay-bar").hidden = false;
+  $("replay-name").textContent = "replaying " + data.name;
+  const slider = $("replay-t");
+  slider.min = String(data.t0_s); slider.max = String(Math.max(data.t1_s, data.t0_s + 0.1));
+  for (const [id, href] of [["replay-report", data.report], ["replay-model", data.model]]) {
+    $(id).hidden = !href; if (href) $(id).href = href;
+  }
+  showSummary({ state: "landed", summary: data.summary || {}, outcome: "replay", run: { report: data.report } });
+  seekReplay(data.timeline.length ? data.timeline[0].t_s : data.t0_s);
+}
+
+function seekReplay(t) {
+  const d = R.data; if (!d) return;
+  R.t = Math.min(Math.max(t, d.t0_s), d.t1_s);
+  $("replay-t").value = String(R.t);
+  $("replay-time").textContent = "T+" + fmt(R.t, 1) + " s";
+  $("clock").textContent = "T+" + fmt(R.t, 1) + " s";
+  const i = lastIndexAtOrBefore(d.timeline, R.t);
+  const e = i >= 0 ? d.timeline[i] : null;
+  const n = lastIndexAtOrBefore(d.commands, R.t) + 1;
+  if (n !== R.ncmd) {
+    $("commands").replaceChildren(); S.commands = 0;
+    addCommands(d.commands.slice(Math.max(0, n - MAX_ROWS), n));
+    R.ncmd = n;
+  }
+  S.path = e && e.path_n ? d.path.slice(0, e.path_n) : [];
+  S.photos = d.photos.filter((p) => p.t_s <= R.t + 1e-6);
+  $("t-images").textContent = `${S.photos.length} / ${d.photos.length}`;
+  if (e) {
+    $("t-height").textContent = fmt(e.height_m, 2, "m");
+    $("t-battery").textContent = e.battery_frac === null ? "-" : (100 * e.battery_frac).toFixed(1) + " %";
+    $("t-wind").textContent = fmt(e.wind_m_s, 1, "m/s");
+    $("decision").textContent = e.decision || "-";
+    $("phase").textContent = e.phase || "-";
+  }
+  if (e && i !== R.shown) {
+    R.shown = i;
+    const photo = e.photo >= 0 ? d.photos[e.photo] : null;
+    const frame = { ...e, seq: i + 1, photo_name: photo ? photo.image : null };
+    if (photo && photo.url) {
+      const img = replayImage(photo.url);
+      const show = () => { if (R.shown === i) { S.frame = frame; S.img = img; markFrame(frame); drawVideo(); } };
+      if (img.complete && img.naturalWidth) show(); else img.addEventListener("load", show, { once: true });
+    } else { S.frame = frame; S.img = null; drawVideo(); }
+  }
+  drawTop();
+}
+
+function markFrame(f) {
+  $("video-empty").hidden = true;
+  const cv = $("video");
+  cv.dataset.frames = String(Number(cv.dataset.frames) + 1);
+  cv.dataset.seq = String(f.seq);
+  $("t-markers").textContent = String(f.markers_uv.length);
+  $("t-alpha").textContent = `${signed(f.alpha_deg, 1, "°")} / ${fmt(f.y_t, 0)}`;
+}
+
+function playReplay(on) {
+  R.playing = on; $("replay-play").textContent = on ? "PAUSE" : "PLAY";
+  clearInterval(R.timer);
+  if (!on) return;
+  if (R.data && R.t >= R.data.t1_s) seekReplay(R.data.t0_s);
+  let last = performance.now();
+  R.timer = setInterval(() => {
+    const now = performance.now();
+    seekReplay(R.t + ((now - last) / 1000) * Number($("replay-speed").value));
+    last = now;
+    if (R.data && R.t >= R.data.t1_s) playReplay(false);
+  }, 100);
+}
+
+function leaveReplay() {
+  playReplay(false);
+  S.mode = "live"; R.data = null;
+  document.body.classList.remove("replay");
+  $("replay-bar").hidden = true; $("replay-name").textContent = "";
+  S.frame = null; S.img = null; drawVideo();
+  if (S.ws) S.ws.close();  // the reconnect starts over from the whole live view
+}
+
+$("replay-open").onclick = () => openReplay($("run-list").value);
+$("replay-t").oninput = (e) => { playReplay(false); seekReplay(Number(e.target.value)); };
+$("replay-play").onclick = () => playReplay(!R.playing);
+$("replay-live").onclick = leaveReplay;
+
 // ---------------------------------------------------------------- feed
 function onMessage(msg) {
+  if (S.mode === "replay") {  // the live feed only updates the state badge meanwhile
+    if (msg.status) { const b = $("state"); b.dataset.live = msg.status.state; }
+    return;
+  }
   if (msg.reset) {
     S.path = []; S.photos = []; S.frame = null; S.img = null; S.commands = 0;
     $("commands").replaceChildren(); $("ncmd").textContent = "0";
@@ -362,13 +491,16 @@ let backoff = 500;
 function connect() {
   const protocols = TOKEN ? ["orbitscan", "orbitscan.token." + TOKEN] : ["orbitscan"];
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws", protocols);
+  S.ws = ws;
   ws.onopen = () => { backoff = 500; const l = $("link"); l.textContent = "LIVE"; l.className = "link link-up"; };
   ws.onmessage = (ev) => onMessage(JSON.parse(ev.data));
   ws.onclose = () => {
     const l = $("link"); l.textContent = "OFFLINE"; l.className = "link link-down";
-    setTimeout(connect, backoff); backoff = Math.min(5000, backoff * 2);
+    setTimeout(connect, S.mode === "live" && backoff === 500 ? 100 : backoff);
+    backoff = Math.min(5000, backoff * 2);
   };
 }
 window.addEventListener("resize", () => { drawVideo(); drawTop(); });
 getJSON("/api/state").then(applyStatus).catch((e) => toast(TOKEN ? String(e) : "read-only: open the URL with #token=... to control"));
 connect();
+loadRuns().then(() => { const name = meta("orbitscan-replay"); if (name) { $("run-list").value = name; openReplay(name); } });
