@@ -43,6 +43,17 @@ def _check_positive(name: str, value: float) -> None:
         raise ValueError(f"{name} must be a positive finite number, got {value}")
 
 
+def _check_at_least_zero(name: str, value: float) -> None:
+    # `not (v >= 0)` so that NaN is refused too (a `v < 0` test lets it through)
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+
+
+def _check_finite(name: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value}")
+
+
 def _check_overlap(name: str, value: float) -> None:
     if not 0.0 <= value < 1.0:
         raise ValueError(f"{name} must be a fraction in [0, 1) (e.g. 0.7 for 70 %), got {value}")
@@ -190,6 +201,7 @@ def height_sloped(distance_m: float, horizontal_m: float, slope_rad: float) -> f
     13.3746
     """
     _check_positive("distance_m", distance_m)
+    _check_finite("horizontal_m", horizontal_m)
     if not -math.pi / 2 < slope_rad < math.pi / 2:
         raise ValueError(f"slope_rad must be in (-pi/2, pi/2), got {slope_rad}")
     return horizontal_m * math.tan(slope_rad) + distance_m * math.cos(slope_rad)
@@ -235,8 +247,9 @@ class HeightParams:
                 )
         _check_positive("ceiling_m", self.ceiling_m)
         for name in ("obstacle_height_m", "clearance_m", "min_height_m", "terrain_relief_m"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+            _check_at_least_zero(name, getattr(self, name))
+        for name in ("slope_rad", "horizontal_m", "depression_rad"):
+            _check_finite(name, getattr(self, name))
         if self.route not in ("fixed", "sloped", "surround"):
             raise ValueError(f"route must be fixed, sloped or surround, got {self.route!r}")
 
@@ -402,22 +415,30 @@ class AngleParams:
     pitch_max_rad: float = math.radians(-5.0)
     step_rad: float = math.radians(0.5)
     samples: int = 9  # samples per side of the target region
+    max_pitches: int = 20_000  # work cap of the sweep (about 1 ms per pitch)
+    max_samples: int = 200  # work cap per pitch (samples squared points)
 
     def __post_init__(self) -> None:
         _check_positive("height_m", self.height_m)
         _check_positive("exposure_s", self.exposure_s)
         _check_positive("blur_px", self.blur_px)
         _check_positive("step_rad", self.step_rad)
-        if self.speed_m_s < 0:
-            raise ValueError(f"speed_m_s must be >= 0, got {self.speed_m_s}")
+        for name in ("speed_m_s", "width_m", "margin_px"):
+            _check_at_least_zero(name, getattr(self, name))
+        _check_finite("near_m", self.near_m)
+        _check_finite("far_m", self.far_m)
         if not self.far_m > self.near_m:
             raise ValueError(f"far_m ({self.far_m}) must be > near_m ({self.near_m})")
-        if self.width_m < 0:
-            raise ValueError(f"width_m must be >= 0, got {self.width_m}")
         if not -math.pi / 2 <= self.pitch_min_rad < self.pitch_max_rad < 0:
             raise ValueError("need -pi/2 <= pitch_min_rad < pitch_max_rad < 0 (looking down)")
-        if self.samples < 2:
-            raise ValueError(f"samples must be >= 2, got {self.samples}")
+        if not 2 <= self.samples <= self.max_samples:
+            raise ValueError(f"samples must be from 2 to {self.max_samples}, got {self.samples}")
+        sweep = (self.pitch_max_rad - self.pitch_min_rad) / self.step_rad
+        if not sweep <= self.max_pitches:
+            raise ValueError(
+                f"the pitch sweep would need about {sweep:.3g} pitches, more than the limit of "
+                f"{self.max_pitches}; accepted: a larger step_rad"
+            )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

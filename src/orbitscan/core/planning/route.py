@@ -26,6 +26,8 @@ class GeodeticOrigin:
             raise ValueError(f"lat_deg must be in [-90, 90], got {self.lat_deg}")
         if not -180.0 <= self.lon_deg <= 180.0:
             raise ValueError(f"lon_deg must be in [-180, 180], got {self.lon_deg}")
+        if not math.isfinite(self.alt_m):
+            raise ValueError(f"alt_m must be a finite height in metres, got {self.alt_m}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -52,11 +54,20 @@ class Waypoint:
             math.isfinite(c) for c in self.position_in_world
         ):
             raise ValueError("position_in_world must be three finite numbers (x, y, z in metres)")
-        if self.speed_m_s is not None and self.speed_m_s <= 0:
+        # `not (x > 0)` rather than `x <= 0`: NaN is refused too
+        if self.speed_m_s is not None and not (
+            math.isfinite(self.speed_m_s) and self.speed_m_s > 0
+        ):
             raise ValueError(f"speed_m_s must be > 0, got {self.speed_m_s}")
-        if self.hold_s < 0:
+        if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
             raise ValueError(f"hold_s must be >= 0, got {self.hold_s}")
-        if self.trigger_distance_m is not None and not self.trigger_distance_m >= 0:
+        for name in ("yaw", "gimbal_pitch"):
+            v = getattr(self, name)
+            if v is not None and not math.isfinite(v):
+                raise ValueError(f"{name} must be a finite angle or None, got {v}")
+        if self.trigger_distance_m is not None and not (
+            math.isfinite(self.trigger_distance_m) and self.trigger_distance_m >= 0
+        ):
             raise ValueError(f"trigger_distance_m must be >= 0, got {self.trigger_distance_m}")
 
     @property
