@@ -23,7 +23,7 @@ from orbitscan.core.photogrammetry import (
 from orbitscan.core.planning.route import GeodeticOrigin, Route, Waypoint
 from orbitscan.core.planning.survey import as_polygon
 
-__all__ = ["OrbitLevel", "OrbitParams", "OrbitPlan", "plan_orbit"]
+__all__ = ["OrbitLevel", "OrbitParams", "OrbitPlan", "orbit_photo_count", "plan_orbit"]
 
 Shape = Literal["circle", "ellipse", "polygon"]
 
@@ -62,6 +62,8 @@ class OrbitParams:
     point_top_fraction: float = 0.05  # a cap ring below this x standoff is one nadir shot
     clockwise: bool = False
     start_angle_rad: float = 0.0
+    ceiling_m: float = 120.0  # EU/US open-category limit above the ground: no shot above it
+    max_photos: int = 50_000  # work cap, checked before any waypoint is built
 
     def __post_init__(self) -> None:
         if self.shape not in ("circle", "ellipse", "polygon"):
@@ -71,17 +73,36 @@ class OrbitParams:
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0 metres, got {v}")
         if self.shape == "ellipse" and (
-            self.object_semi_minor_m is None or not self.object_semi_minor_m >= 0
+            self.object_semi_minor_m is None
+            or not (math.isfinite(self.object_semi_minor_m) and self.object_semi_minor_m >= 0)
         ):
-            raise ValueError("an ellipse needs object_semi_minor_m >= 0")
+            raise ValueError("an ellipse needs a finite object_semi_minor_m >= 0")
+        if len(self.center_xy) != 2 or not all(math.isfinite(c) for c in self.center_xy):
+            raise ValueError(f"center_xy must be two finite numbers (m), got {self.center_xy}")
+        for name in ("rotation_rad", "start_angle_rad"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite angle, got {getattr(self, name)}")
         for name in ("standoff_m", "gsd_m", "altitude_m"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v}")
         if self.standoff_m is None and self.gsd_m is None:
             raise ValueError("give standoff_m or gsd_m (the standoff follows from the GSD)")
-        if self.levels != "auto" and (not isinstance(self.levels, int) or self.levels < 1):
+        if not (math.isfinite(self.ceiling_m) and self.ceiling_m > 0):
+            raise ValueError(f"ceiling_m must be a finite height > 0, got {self.ceiling_m}")
+        if self.altitude_m is not None and self.altitude_m > self.ceiling_m:
+            raise ValueError(
+                f"altitude_m {self.altitude_m:g} is above the ceiling of {self.ceiling_m:g} m; "
+                "accepted: a height up to ceiling_m"
+            )
+        if (
+            self.levels != "auto"
+            and (isinstance(self.levels, bool) or not isinstance(self.levels, int)
+                 or self.levels < 1)
+        ):  # fmt: skip
             raise ValueError(f"levels must be 'auto' or an integer >= 1, got {self.levels!r}")
+        if self.max_photos < 1:
+            raise ValueError(f"max_photos must be >= 1, got {self.max_photos}")
         if not 0.0 <= self.vertical_overlap < 1.0:
             raise ValueError(f"vertical_overlap must be in [0, 1), got {self.vertical_overlap}")
         if self.side_overlap is not None and not 0.0 <= self.side_overlap < 1.0:
@@ -92,8 +113,8 @@ class OrbitParams:
             raise ValueError("give angle_step_rad or side_overlap")
         if not 0 < self.max_angle_step_rad <= math.pi:
             raise ValueError("max_angle_step_rad must be in (0, pi]")
-        if self.cap_shots < 1:
-            raise ValueError(f"cap_shots must be >= 1, got {self.cap_shots}")
+        if not 1 <= self.cap_shots <= self.max_photos:
+            raise ValueError(f"cap_shots must be from 1 to {self.max_photos}, got {self.cap_shots}")
         if not 0 < self.cap_radius_fraction <= 1:
             raise ValueError(
                 f"cap_radius_fraction must be in (0, 1], got {self.cap_radius_fraction}"
@@ -187,18 +208,20 @@ def plan_orbit(
     >>> p.route.photo_count, round(math.degrees(p.angle_step_rad))  # one photo every 10 degrees
     (36, 10)
     """
-    standoff = _standoff_m(camera, params)
+    size = _orbit_size(camera, params, footprint)
+    if size.photos > params.max_photos:
+        raise ValueError(
+            f"the orbit would need about {size.photos:.3g} photos ({size.levels} levels of "
+            f"{size.shots} shots), more than the limit of {params.max_photos}; accepted: a "
+            "larger angle step, a smaller side overlap or fewer levels"
+        )
+    standoff, ring, n = size.standoff_m, size.ring, size.shots
     gsd = gsd_from_distance(camera, standoff)
-    ring = _ring(params, footprint, standoff)
-    seg = np.linalg.norm(np.diff(np.vstack([ring.path, ring.path[:1]]), axis=0), axis=1)
-    perimeter = float(seg.sum())
-    fp = footprint_at(camera, standoff)
-    n = _shots_per_ring(params, fp.width_m, perimeter)
     xy = _resample_closed(ring.path, n, params.start_angle_rad, ring.center)
     look_xy = _look_points(ring, xy)
     horiz = np.linalg.norm(look_xy - xy, axis=1)
     yaws = np.arctan2(look_xy[:, 1] - xy[:, 1], look_xy[:, 0] - xy[:, 0])
-    bands = _level_bands(params, fp.height_m)
+    bands = _level_bands(params, size.levels)
     levels: list[OrbitLevel] = []
     wps: list[Waypoint] = []
     aims: list[NDArray] = []
@@ -210,6 +233,12 @@ def plan_orbit(
         levels.append(_ring_level(z_aim, alt, xy, look_xy, horiz, yaws, wps, aims))
     if params.top_cap:
         levels.append(_top_cap(params, ring, standoff, float(yaws[0]), wps, aims))
+    top = max(lv.altitude_m for lv in levels)
+    if top > params.ceiling_m:
+        raise ValueError(
+            f"the orbit flies up to {top:.1f} m, above the ceiling of {params.ceiling_m:g} m; "
+            "accepted: a lower altitude, object height or standoff, or a higher ceiling"
+        )
     h = params.object_height_m
     center = ring.center
     route = Route(
@@ -224,12 +253,57 @@ def plan_orbit(
         standoff_m=standoff,
         gsd_m=gsd,
         angle_step_rad=2 * math.pi / n,
-        path_length_m=perimeter,
+        path_length_m=size.perimeter_m,
         levels=tuple(levels),
         aim_points=np.array(aims),
         object_xy=ring.object_xy,
         object_height_m=h,
     )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _OrbitSize:
+    """What an orbit costs before its waypoints are built: the standoff, the ring, its length,
+    the shots per ring, the levels and the photos in all."""
+
+    standoff_m: float
+    ring: _Ring
+    perimeter_m: float
+    shots: int
+    levels: int
+    photos: int
+
+
+def _orbit_size(
+    camera: CameraIntrinsics, params: OrbitParams, footprint: ArrayLike | Polygon | None
+) -> _OrbitSize:
+    standoff = _standoff_m(camera, params)
+    ring = _ring(params, footprint, standoff)
+    seg = np.linalg.norm(np.diff(np.vstack([ring.path, ring.path[:1]]), axis=0), axis=1)
+    perimeter = float(seg.sum())
+    fp = footprint_at(camera, standoff)
+    n = _shots_per_ring(params, fp.width_m, perimeter)
+    count = _level_count(params, fp.height_m)
+    cap = params.cap_shots if params.top_cap else 0
+    return _OrbitSize(standoff_m=standoff, ring=ring, perimeter_m=perimeter, shots=n,
+                      levels=count, photos=n * count + cap)  # fmt: skip
+
+
+def orbit_photo_count(
+    camera: CameraIntrinsics,
+    params: OrbitParams,
+    *,
+    footprint: ArrayLike | Polygon | None = None,
+) -> int:
+    """The photos :func:`plan_orbit` would take (at most: a point-like top cap is one shot),
+    found without building the waypoints, so a caller can refuse a huge orbit first.
+
+    >>> from orbitscan.io.cameras import find_camera
+    >>> cam = find_camera("phantom4").intrinsics
+    >>> orbit_photo_count(cam, OrbitParams(standoff_m=15, levels=3))
+    108
+    """
+    return _orbit_size(camera, params, footprint).photos
 
 
 def _standoff_m(camera: CameraIntrinsics, params: OrbitParams) -> float:
@@ -293,16 +367,21 @@ def _look_points(ring: _Ring, xy: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.repeat(ring.center[None, :], len(xy), axis=0)
 
 
-def _level_bands(params: OrbitParams, footprint_height_m: float) -> list[float]:
-    """The aim height of each level: band centres of the object's height."""
+def _level_count(params: OrbitParams, footprint_height_m: float) -> int:
+    """How many levels: as asked, or (``"auto"``) bands no taller than the vertical footprint
+    times (1 - vertical overlap)."""
     h = params.object_height_m
     if params.altitude_m is not None and params.levels in (1, "auto") and h == 0.0:
-        return [0.0]
+        return 1
     if params.levels == "auto":
         dz = footprint_height_m * (1.0 - params.vertical_overlap)
-        count = max(1, math.ceil(h / dz - 1e-9)) if h > 0 else 1
-    else:
-        count = int(params.levels)
+        return max(1, math.ceil(h / dz - 1e-9)) if h > 0 else 1
+    return int(params.levels)
+
+
+def _level_bands(params: OrbitParams, count: int) -> list[float]:
+    """The aim height of each of ``count`` levels: band centres of the object's height."""
+    h = params.object_height_m
     return [(i + 0.5) * h / count for i in range(count)]
 
 

@@ -23,7 +23,7 @@ from orbitscan.core.photogrammetry import (
 )
 from orbitscan.core.planning.route import GeodeticOrigin, Route, Waypoint
 
-__all__ = ["SurveyParams", "SurveyPlan", "as_polygon", "plan_survey"]
+__all__ = ["SurveyParams", "SurveyPlan", "as_polygon", "plan_survey", "survey_photo_count"]
 
 
 def as_polygon(points_or_polygon: ArrayLike | Polygon, *, what: str = "polygon") -> Polygon:
@@ -59,19 +59,34 @@ class SurveyParams:
     turnaround_m: float = 10.0  # QGroundControl's default turnaround distance
     gimbal_pitch_rad: float = -math.pi / 2
     speed_m_s: float | None = None
+    ceiling_m: float = 120.0  # EU/US open-category limit above the ground: never fly above it
+    max_photos: int = 50_000  # work cap, estimated before any line is built
 
     def __post_init__(self) -> None:
         if (self.gsd_m is None) == (self.altitude_m is None):
             raise ValueError("give exactly one of gsd_m and altitude_m")
-        for name in ("gsd_m", "altitude_m", "speed_m_s"):
+        for name in ("gsd_m", "altitude_m", "speed_m_s", "ceiling_m"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v}")
+        if self.altitude_m is not None and self.altitude_m > self.ceiling_m:
+            raise ValueError(
+                f"altitude_m {self.altitude_m:g} is above the ceiling of {self.ceiling_m:g} m; "
+                "accepted: a height up to ceiling_m"
+            )
         for name in ("front_overlap", "side_overlap"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"{name} must be a fraction in [0, 1), got {getattr(self, name)}")
-        if self.turnaround_m < 0:
-            raise ValueError(f"turnaround_m must be >= 0, got {self.turnaround_m}")
+        # `not (x >= 0)`: NaN is refused too
+        if not (math.isfinite(self.turnaround_m) and self.turnaround_m >= 0):
+            raise ValueError(
+                f"turnaround_m must be a finite distance >= 0, got {self.turnaround_m}"
+            )
+        for name in ("angle_rad", "gimbal_pitch_rad"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite angle, got {getattr(self, name)}")
+        if self.max_photos < 1:
+            raise ValueError(f"max_photos must be >= 1, got {self.max_photos}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -119,6 +134,65 @@ def _transects(poly: Polygon, angle: float, spacing: float) -> list[tuple[NDArra
     return out
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _SurveyGeometry:
+    """The numbers a survey follows from before any line is built."""
+
+    polygon: Polygon
+    altitude_m: float
+    gsd_m: float
+    spacing_m: float
+    trigger_m: float
+    angles_rad: tuple[float, ...]
+    photos: float  # estimate: the area over the area per photo, plus one per line and pass
+
+
+def _survey_geometry(
+    camera: CameraIntrinsics, polygon: ArrayLike | Polygon, params: SurveyParams
+) -> _SurveyGeometry:
+    """Height and GSD (the ceiling checked), line spacing, trigger distance, the passes and the
+    photo estimate of a survey."""
+    poly = as_polygon(polygon, what="survey polygon")
+    if params.altitude_m is not None:
+        altitude = params.altitude_m
+        gsd = gsd_from_distance(camera, altitude)
+    else:
+        assert params.gsd_m is not None
+        gsd = params.gsd_m
+        altitude = distance_from_gsd(camera, gsd)
+    if altitude > params.ceiling_m:
+        raise ValueError(
+            f"flight height {altitude:.1f} m is above the ceiling of {params.ceiling_m:g} m; "
+            "accepted: a finer GSD, a lower altitude or a higher ceiling"
+        )
+    fp = footprint_at(camera, altitude)
+    spacing = line_spacing_m(fp.width_m, params.side_overlap)
+    trigger = trigger_distance_m(fp.height_m, params.front_overlap)
+    angles = (params.angle_rad,) + ((params.angle_rad + math.pi / 2,) if params.crosshatch else ())
+    photos = 0.0
+    for angle in angles:
+        rot = affinity.rotate(poly, -angle, origin=poly.centroid, use_radians=True)
+        _, miny, _, maxy = rot.bounds
+        photos += poly.area / (spacing * trigger) + max(1, math.ceil((maxy - miny) / spacing))
+    return _SurveyGeometry(polygon=poly, altitude_m=altitude, gsd_m=gsd, spacing_m=spacing,
+                           trigger_m=trigger, angles_rad=angles, photos=photos)  # fmt: skip
+
+
+def survey_photo_count(
+    camera: CameraIntrinsics, polygon: ArrayLike | Polygon, params: SurveyParams
+) -> float:
+    """About how many photos :func:`plan_survey` would take, found without building the lines,
+    so a caller can refuse a huge survey first.
+
+    >>> from orbitscan.io.cameras import find_camera
+    >>> cam = find_camera("phantom4").intrinsics
+    >>> round(survey_photo_count(cam, [(0, 0), (100, 0), (100, 60), (0, 60)],
+    ...                          SurveyParams(altitude_m=40)))  # plan_survey takes 24
+    23
+    """
+    return _survey_geometry(camera, polygon, params).photos
+
+
 def plan_survey(
     camera: CameraIntrinsics,
     polygon: ArrayLike | Polygon,
@@ -140,18 +214,14 @@ def plan_survey(
     >>> s.lines, round(s.line_spacing_m, 2)
     (3, 23.93)
     """
-    poly = as_polygon(polygon, what="survey polygon")
-    if params.altitude_m is not None:
-        altitude = params.altitude_m
-        gsd = gsd_from_distance(camera, altitude)
-    else:
-        assert params.gsd_m is not None
-        gsd = params.gsd_m
-        altitude = distance_from_gsd(camera, gsd)
-    fp = footprint_at(camera, altitude)
-    spacing = line_spacing_m(fp.width_m, params.side_overlap)
-    trigger = trigger_distance_m(fp.height_m, params.front_overlap)
-    angles = [params.angle_rad] + ([params.angle_rad + math.pi / 2] if params.crosshatch else [])
+    geo = _survey_geometry(camera, polygon, params)
+    if geo.photos > params.max_photos:
+        raise ValueError(
+            f"the survey would need about {geo.photos:.3g} photos, more than the limit of "
+            f"{params.max_photos}; accepted: a coarser GSD, smaller overlaps or a smaller area"
+        )
+    poly, altitude, gsd = geo.polygon, geo.altitude_m, geo.gsd_m
+    spacing, trigger, angles = geo.spacing_m, geo.trigger_m, geo.angles_rad
     wps: list[Waypoint] = []
     lines = 0
     for angle in angles:
