@@ -31,6 +31,11 @@ __all__ = [
 
 _PASSABLE = set(".GS")
 _BLOCKED = set("@OTW")
+# Size caps, checked before anything is allocated. The largest published maps are 1024 x 1024
+# (street) and a few just over; A* in pure Python expands about 300,000 cells a second.
+MAX_MAP_SIDE = 4096
+MAX_MAP_CELLS = 2048 * 2048
+MAX_SCENARIOS = 100_000
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -113,17 +118,23 @@ def parse_map(text: str, *, name: str = "map") -> MovingAIMap:
         w = int(header["width"])
     except (KeyError, ValueError) as exc:
         raise ValueError(f"{name}: header needs integer 'height' and 'width' lines") from exc
+    if not (1 <= h <= MAX_MAP_SIDE and 1 <= w <= MAX_MAP_SIDE and h * w <= MAX_MAP_CELLS):
+        raise ValueError(
+            f"{name}: a {w} x {h} map is not accepted; accepted: width and height from 1 to "
+            f"{MAX_MAP_SIDE}, at most {MAX_MAP_CELLS} cells"
+        )
     rows = [ln.rstrip("\r\n") for ln in lines[i + 1 : i + 1 + h]]
     if len(rows) != h or any(len(r) < w for r in rows):
         raise ValueError(f"{name}: expected {h} rows of {w} characters after 'map'")
-    free = np.zeros((h, w), dtype=bool)
-    for r, row in enumerate(rows):
-        for c, ch in enumerate(row[:w]):
-            if ch in _PASSABLE:
-                free[r, c] = True
-            elif ch not in _BLOCKED:
-                raise ValueError(f"{name}: unknown terrain {ch!r} at row {r}, column {c}")
-    return MovingAIMap(free=free, name=name)
+    # one code point per cell, checked and classified with numpy (a Python loop takes seconds)
+    codes = np.frombuffer("".join(r[:w] for r in rows).encode("utf-32-le"), dtype=np.uint32)
+    codes = codes.reshape(h, w)
+    passable = np.isin(codes, [ord(c) for c in sorted(_PASSABLE)])
+    known = passable | np.isin(codes, [ord(c) for c in sorted(_BLOCKED)])
+    if not known.all():
+        r, c = (int(v) for v in np.argwhere(~known)[0])
+        raise ValueError(f"{name}: unknown terrain {rows[r][c]!r} at row {r}, column {c}")
+    return MovingAIMap(free=passable, name=name)
 
 
 def parse_scenarios(text: str, *, name: str = "scen") -> tuple[Scenario, ...]:
@@ -134,32 +145,53 @@ def parse_scenarios(text: str, *, name: str = "scen") -> tuple[Scenario, ...]:
     >>> s[0].start_xy, s[0].goal_xy, s[0].optimal_length
     ((0, 0), (2, 1), 2.41421356)
     """
-    out = []
+    out: list[Scenario] = []
     for n, line in enumerate(text.splitlines(), start=1):
         if line.lstrip().startswith("//"):
             break
         if not line.strip() or line.lower().startswith("version"):
             continue
+        if len(out) == MAX_SCENARIOS:
+            raise ValueError(f"{name}: more than {MAX_SCENARIOS} scenarios; accepted: fewer")
         parts = line.split("\t") if "\t" in line else line.split()
         if len(parts) != 9:
             raise ValueError(
                 f"{name}:{n}: expected 9 fields (bucket map w h sx sy gx gy opt), got {len(parts)}"
             )
         try:
-            out.append(
-                Scenario(
-                    bucket=int(parts[0]),
-                    map_name=parts[1],
-                    width=int(parts[2]),
-                    height=int(parts[3]),
-                    start_xy=(int(parts[4]), int(parts[5])),
-                    goal_xy=(int(parts[6]), int(parts[7])),
-                    optimal_length=float(parts[8]),
-                )
+            sc = Scenario(
+                bucket=int(parts[0]),
+                map_name=parts[1],
+                width=int(parts[2]),
+                height=int(parts[3]),
+                start_xy=(int(parts[4]), int(parts[5])),
+                goal_xy=(int(parts[6]), int(parts[7])),
+                optimal_length=float(parts[8]),
             )
         except ValueError as exc:
-            raise ValueError(f"{name}:{n}: bad number in {line.strip()!r}") from exc
+            raise ValueError(f"{name}:{n}: bad number in {line.strip()[:80]!r}") from exc
+        _check_scenario(sc, f"{name}:{n}")
+        out.append(sc)
     return tuple(out)
+
+
+def _check_scenario(sc: Scenario, where: str) -> None:
+    """Sizes, cells inside the map and a finite optimal length (``nan`` parses as a float)."""
+    if not (1 <= sc.width <= MAX_MAP_SIDE and 1 <= sc.height <= MAX_MAP_SIDE):
+        raise ValueError(
+            f"{where}: map size {sc.width} x {sc.height} is not accepted; accepted: 1 to "
+            f"{MAX_MAP_SIDE} a side"
+        )
+    for label, (x, y) in (("start", sc.start_xy), ("goal", sc.goal_xy)):
+        if not (0 <= x < sc.width and 0 <= y < sc.height):
+            raise ValueError(
+                f"{where}: {label} ({x}, {y}) is outside the {sc.width} x {sc.height} map"
+            )
+    if not (math.isfinite(sc.optimal_length) and sc.optimal_length >= 0):
+        raise ValueError(
+            f"{where}: optimal length {sc.optimal_length} is not accepted; accepted: a finite "
+            "number >= 0"
+        )
 
 
 def run_scenarios(

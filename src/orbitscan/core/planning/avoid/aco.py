@@ -54,11 +54,14 @@ class AcoParams:
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.ants < 1:
             raise ValueError("iterations and ants must be >= 1")
-        if self.alpha < 0 or self.beta < 0:
+        if not (math.isfinite(self.alpha) and self.alpha >= 0 and math.isfinite(self.beta)
+                and self.beta >= 0):  # fmt: skip
             raise ValueError("alpha and beta must be >= 0")
         if not 0 < self.rho <= 1:
             raise ValueError(f"rho must be in (0, 1], got {self.rho}")
-        if self.q <= 0 or self.tau0 <= 0 or self.eta_goal <= 0 or self.cell_m <= 0:
+        if not all(
+            math.isfinite(v) and v > 0 for v in (self.q, self.tau0, self.eta_goal, self.cell_m)
+        ):
             raise ValueError("q, tau0, eta_goal and cell_m must be > 0")
 
 
@@ -180,7 +183,9 @@ def plan_avoid_aco(
     aco = aco or AcoParams()
     prob = planar_problem(world, start, goal)
     inflate = world.margin_m + params.smoothing_buffer_m
-    grid = occupancy_grid(prob.obstacles, prob.bounds, aco.cell_m, inflate)
+    grid = occupancy_grid(
+        prob.obstacles, prob.bounds, aco.cell_m, inflate, max_cells=params.max_grid_cells
+    )
     sc = nearest_free_visible(grid, prob.comp, prob.start[:2], inflate, params.check_step_m)
     gc = nearest_free_visible(grid, prob.comp, prob.goal[:2], inflate, params.check_step_m)
     if sc is None or gc is None:

@@ -223,6 +223,9 @@ class CompiledObstacles:
         return best
 
 
+_MAX_PAIRS = 1_000_000  # sample-obstacle pairs evaluated at once (each takes a few arrays)
+
+
 @functools.lru_cache(maxsize=32)
 def _compile_cached(obstacles: tuple[Obstacle, ...]) -> CompiledObstacles:
     return CompiledObstacles.build(obstacles)
@@ -290,7 +293,16 @@ def polyline_clearance(
             hi = np.maximum(a[:2], b[:2])
             sub = comp.subset_near(lo, hi, pad=near_m)
             dense = densify(np.stack([a, b]), step_m)
-            sampled = float(sub.signed_distance(dense, planar=False).min()) - 0.5 * step_m
+            # in chunks: samples x obstacles arrays of a long segment through a crowded world
+            # would take gigabytes at once
+            chunk = max(1, _MAX_PAIRS // max(1, len(sub.boxes)))
+            sampled = (
+                min(
+                    float(sub.signed_distance(dense[k : k + chunk], planar=False).min())
+                    for k in range(0, len(dense), chunk)
+                )
+                - 0.5 * step_m
+            )
             seg = max(planar, min(sampled, near_m))
         best = min(best, seg)
     if len(points) == 1:

@@ -18,6 +18,7 @@ from orbitscan.core.planning.avoid.clearance import CompiledObstacles, densify, 
 from orbitscan.core.planning.avoid.finish import finish_path
 from orbitscan.core.planning.avoid.grid import (
     OccupancyGrid,
+    grid_cells,
     grid_shortest_path,
     nearest_free_visible,
     occupancy_grid,
@@ -81,11 +82,23 @@ def _search_grids(
     grid = None
     last: AvoidResult | None = None
     while cell >= params.min_cell_m - 1e-12:
+        if cell < params.cell_m and grid_cells(prob.bounds, cell) > params.max_grid_cells:
+            notes.append(
+                f"finer grids not tried: {cell:g} m cells would need about "
+                f"{grid_cells(prob.bounds, cell):.3g} cells, more than the limit of "
+                f"{params.max_grid_cells}"
+            )
+            break
         # Optimistic grid first (cell centres keep the keep-out: finds every passage the grid
         # resolves), conservative second (whole cells keep it: grid moves are always clear).
         for conservative in (False, True):
             grid = occupancy_grid(
-                prob.obstacles, prob.bounds, cell, inflate, conservative=conservative
+                prob.obstacles,
+                prob.bounds,
+                cell,
+                inflate,
+                conservative=conservative,
+                max_cells=params.max_grid_cells,
             )
             attempt = _route_on_grid(world, prob, params, grid, inflate, tuple(notes))
             if attempt is None:

@@ -16,10 +16,13 @@ from orbitscan.core.planning.avoid.clearance import CompiledObstacles, segments_
 from orbitscan.core.planning.avoid.world import Obstacle
 
 __all__ = [
+    "MAX_GRID_CELLS",
     "SQRT2",
     "GridPath",
     "OccupancyGrid",
     "astar_grid",
+    "check_grid_cells",
+    "grid_cells",
     "grid_shortest_path",
     "nearest_free_visible",
     "occupancy_grid",
@@ -29,6 +32,43 @@ __all__ = [
 SQRT2 = math.sqrt(2.0)
 
 _NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+# The grid search (scipy's Dijkstra over a graph built with numpy) needs about 700 bytes per
+# cell at its peak: a million cells stay under 1 GB.
+MAX_GRID_CELLS = 1_000_000
+
+
+def grid_cells(bounds_xy_m: tuple[float, float, float, float], cell_m: float) -> float:
+    """How many cells a grid of ``cell_m`` over ``bounds_xy_m`` has (a float: found before
+    anything is allocated, it may be astronomically large).
+
+    >>> grid_cells((0.0, 0.0, 100.0, 60.0), 0.5)
+    24000.0
+    """
+    x0, y0, x1, y1 = bounds_xy_m
+    cols = max(1.0, math.ceil((x1 - x0) / cell_m)) if math.isfinite(x1 - x0) else math.inf
+    rows = max(1.0, math.ceil((y1 - y0) / cell_m)) if math.isfinite(y1 - y0) else math.inf
+    return float(cols) * float(rows)
+
+
+def check_grid_cells(
+    bounds_xy_m: tuple[float, float, float, float],
+    cell_m: float,
+    max_cells: float,
+    *,
+    what: str = "planning grid",
+) -> None:
+    """Refuse (ValueError with the estimate and the limit) a grid larger than ``max_cells``."""
+    if not (math.isfinite(cell_m) and cell_m > 0):
+        raise ValueError(f"cell_m must be a finite size > 0, got {cell_m}")
+    n = grid_cells(bounds_xy_m, cell_m)
+    if not n <= max_cells:
+        x0, y0, x1, y1 = bounds_xy_m
+        raise ValueError(
+            f"the {cell_m:g} m {what} would need about {n:.3g} cells over "
+            f"{x1 - x0:.6g} x {y1 - y0:.6g} m, more than the limit of {max_cells:g}; accepted: "
+            "a smaller world (bounds_m) or start and goal closer together"
+        )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -195,11 +235,14 @@ def occupancy_grid(
     inflate_m: float,
     *,
     conservative: bool = True,
+    max_cells: float = MAX_GRID_CELLS,
 ) -> OccupancyGrid:
     """Planar grid over ``bounds_xy_m``: a cell is free when its centre is more than
     ``inflate_m + cell_m * sqrt(2) / 2`` from every footprint, so every point of a free cell keeps
     ``inflate_m`` (heights ignored: pass only the obstacles that matter at the flight altitude).
-    With ``conservative=False`` only the centre has to keep ``inflate_m``."""
+    With ``conservative=False`` only the centre has to keep ``inflate_m``. A grid of more than
+    ``max_cells`` is refused (ValueError) before anything is allocated."""
+    check_grid_cells(bounds_xy_m, cell_m, max_cells)
     x0, y0, x1, y1 = bounds_xy_m
     cols = max(1, math.ceil((x1 - x0) / cell_m))
     rows = max(1, math.ceil((y1 - y0) / cell_m))

@@ -26,29 +26,35 @@ class AvoidParams:
     min_fillet_radius_m: float = 0.05  # a rejected arc is halved down to this radius, no further
     spike_turn_rad: float = math.radians(170.0)  # sharper turns are dropped: no fillet rounds them
     min_speed_m_s: float = 0.1  # the corner speeds never go below this
+    max_grid_cells: int = 1_000_000  # memory cap of one grid search (~700 B per cell: < 1 GB)
 
     def __post_init__(self) -> None:
-        if not self.cell_m > 0 or not 0 < self.min_cell_m <= self.cell_m:
+        if not (math.isfinite(self.cell_m) and 0 < self.min_cell_m <= self.cell_m):
             raise ValueError("cell_m must be > 0 and 0 < min_cell_m <= cell_m")
-        if self.smoothing_buffer_m < 0:
+        if not (math.isfinite(self.smoothing_buffer_m) and self.smoothing_buffer_m >= 0):
             raise ValueError(f"smoothing_buffer_m must be >= 0, got {self.smoothing_buffer_m}")
         if not 0 < self.max_heading_change_rad <= math.pi:
             raise ValueError("max_heading_change_rad must be in (0, pi]")
         if not 0 < self.arc_step_rad <= self.max_heading_change_rad:
             raise ValueError("arc_step_rad must be in (0, max_heading_change_rad]")
-        if self.cruise_speed_m_s <= 0 or self.max_lateral_accel_m_s2 <= 0:
+        if not (
+            math.isfinite(self.cruise_speed_m_s) and self.cruise_speed_m_s > 0
+            and math.isfinite(self.max_lateral_accel_m_s2) and self.max_lateral_accel_m_s2 > 0
+        ):  # fmt: skip
             raise ValueError("cruise_speed_m_s and max_lateral_accel_m_s2 must be > 0")
         if self.refine_iterations < 0:
             raise ValueError("refine_iterations must be >= 0")
         for name in ("check_step_m", "fillet_check_step_m"):
             if not 0 < getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in (0, 1] m, got {getattr(self, name)}")
-        if not self.min_fillet_radius_m > 0:
+        if not (math.isfinite(self.min_fillet_radius_m) and self.min_fillet_radius_m > 0):
             raise ValueError(f"min_fillet_radius_m must be > 0, got {self.min_fillet_radius_m}")
         if not 0 < self.spike_turn_rad <= math.pi:
             raise ValueError(f"spike_turn_rad must be in (0, pi], got {self.spike_turn_rad}")
-        if not self.min_speed_m_s > 0:
+        if not (math.isfinite(self.min_speed_m_s) and self.min_speed_m_s > 0):
             raise ValueError(f"min_speed_m_s must be > 0, got {self.min_speed_m_s}")
+        if self.max_grid_cells < 1:
+            raise ValueError(f"max_grid_cells must be >= 1, got {self.max_grid_cells}")
 
     @property
     def turn_radius_m(self) -> float:

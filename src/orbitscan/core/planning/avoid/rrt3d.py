@@ -24,7 +24,12 @@ from numpy.typing import NDArray
 
 from orbitscan.core.planning.avoid.clearance import CompiledObstacles, polyline_clearance
 from orbitscan.core.planning.avoid.finish import finish_path
-from orbitscan.core.planning.avoid.grid import SQRT2, planar_distance_windows
+from orbitscan.core.planning.avoid.grid import (
+    SQRT2,
+    check_grid_cells,
+    grid_cells,
+    planar_distance_windows,
+)
 from orbitscan.core.planning.avoid.params import AvoidParams
 from orbitscan.core.planning.avoid.result import AvoidResult, AvoidTrace
 from orbitscan.core.planning.avoid.validate import check_endpoints
@@ -33,6 +38,10 @@ from orbitscan.core.planning.avoid.world import World
 __all__ = ["HeightMap", "OmplParams", "blocked_height_map", "plan_avoid_3d"]
 
 _SEEDED: list[int] = []
+
+# The height map and OMPL's checks against it take about 60 bytes per cell at the peak: four
+# million cells stay under 0.3 GB.
+MAX_HEIGHT_MAP_CELLS = 4_000_000
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -47,16 +56,20 @@ class OmplParams:
     seed: int = 1
     simplify_time_s: float = 0.05  # OMPL's path simplification budget
     shortcut_step_m: float = 0.1  # 3D clearance sampling of the shortcuts after OMPL
+    max_cells: int = MAX_HEIGHT_MAP_CELLS
 
     def __post_init__(self) -> None:
         if self.planner not in ("bitstar", "rrtconnect"):
             raise ValueError(f"planner must be 'bitstar' or 'rrtconnect', got {self.planner!r}")
-        if self.time_budget_s <= 0 or self.fallback_time_s < 0:
-            raise ValueError("time_budget_s must be > 0 and fallback_time_s >= 0")
-        if self.cell_m <= 0 or self.extra_margin_m < 0:
+        # `not (x >= 0)` patterns: NaN is refused too
+        if not (0 < self.time_budget_s <= 600 and 0 <= self.fallback_time_s <= 600):
+            raise ValueError("time_budget_s must be in (0, 600] s and fallback_time_s in [0, 600]")
+        if not (math.isfinite(self.cell_m) and self.cell_m > 0 and self.extra_margin_m >= 0):
             raise ValueError("cell_m must be > 0 and extra_margin_m >= 0")
-        if self.simplify_time_s < 0:
+        if not 0 <= self.simplify_time_s <= 600:
             raise ValueError(f"simplify_time_s must be >= 0, got {self.simplify_time_s}")
+        if self.max_cells < 1:
+            raise ValueError(f"max_cells must be >= 1, got {self.max_cells}")
         if not self.shortcut_step_m > 0:
             raise ValueError(f"shortcut_step_m must be > 0, got {self.shortcut_step_m}")
 
@@ -73,9 +86,16 @@ class HeightMap:
 
 
 def blocked_height_map(
-    world: World, bounds: tuple[float, float, float, float], cell_m: float, inflate_m: float
+    world: World,
+    bounds: tuple[float, float, float, float],
+    cell_m: float,
+    inflate_m: float,
+    *,
+    max_cells: float = MAX_HEIGHT_MAP_CELLS,
 ) -> HeightMap:
-    """Conservative blocked-height map of the world's obstacles inflated by ``inflate_m``."""
+    """Conservative blocked-height map of the world's obstacles inflated by ``inflate_m``; a map
+    of more than ``max_cells`` is refused (ValueError) before anything is allocated."""
+    check_grid_cells(bounds, cell_m, max_cells, what="height map")
     x0, y0, x1, y1 = bounds
     cols = max(1, math.ceil((x1 - x0) / cell_m))
     rows = max(1, math.ceil((y1 - y0) / cell_m))
@@ -146,7 +166,16 @@ def plan_avoid_3d(
     s = np.asarray(start, dtype=float)
     g = np.asarray(goal, dtype=float)
     bounds = world.bounds_for(np.stack([s, g]))
-    hmap = blocked_height_map(world, bounds, op.cell_m, world.margin_m + op.extra_margin_m)
+    cells = grid_cells(bounds, op.cell_m)
+    if cells > op.max_cells:
+        return AvoidResult.failed(
+            f"rrt3d: the {op.cell_m:g} m height map would need about {cells:.3g} cells, more "
+            f"than the limit of {op.max_cells}",
+            "rrt3d",
+        )
+    hmap = blocked_height_map(
+        world, bounds, op.cell_m, world.margin_m + op.extra_margin_m, max_cells=op.max_cells
+    )
     run = _run_ompl(world, bounds, hmap, s, g, op)
     name = f"rrt3d-{run.planner}"
     if run.raw is None or run.simplified is None:

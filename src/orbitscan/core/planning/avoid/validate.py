@@ -15,7 +15,7 @@ from orbitscan.core.planning.avoid.clearance import (
     clearance_at,
     polyline_clearance,
 )
-from orbitscan.core.planning.avoid.world import World
+from orbitscan.core.planning.avoid.world import MAX_EXTENT_M, World
 
 __all__ = ["RouteCheck", "check_endpoints", "heading_changes", "validate_path"]
 
@@ -133,6 +133,11 @@ def check_endpoints(world: World, start: Sequence[float], goal: Sequence[float])
     for label, p in (("start", start), ("goal", goal)):
         if len(p) != 3 or not all(math.isfinite(float(c)) for c in p):
             raise ValueError(f"{label} must be three finite numbers x,y,z in metres")
+        if not (abs(float(p[0])) <= MAX_EXTENT_M and abs(float(p[1])) <= MAX_EXTENT_M):
+            raise ValueError(
+                f"{label} ({', '.join(f'{float(v):g}' for v in p)}) is too far from the origin; "
+                f"accepted: x and y within +-{MAX_EXTENT_M:g} m (the local ENU frame is flat)"
+            )
         z = float(p[2])
         if not world.z_min_m <= z <= world.z_max_m:
             raise ValueError(

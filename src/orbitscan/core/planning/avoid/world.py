@@ -17,6 +17,10 @@ from numpy.typing import ArrayLike
 from orbitscan.core.planning.route import GeodeticOrigin
 
 __all__ = [
+    "MAX_CORNERS",
+    "MAX_EXTENT_M",
+    "MAX_OBSTACLES",
+    "MAX_OBSTACLE_HEIGHT_M",
     "Cylinder",
     "Obstacle",
     "Prism",
@@ -25,6 +29,29 @@ __all__ = [
     "obstacle_from_mapping",
     "world_from_mapping",
 ]
+
+
+# What a world may hold. ENU metres are a flat map only near the origin: within 50 km the
+# horizontal error stays below 0.01 %. The tallest masts stand about 600 m.
+MAX_EXTENT_M = 50_000.0  # every coordinate within +-this of the origin
+MAX_OBSTACLE_HEIGHT_M = 1_000.0
+MAX_RADIUS_M = 10_000.0  # also the largest box side
+MAX_MARGIN_M = 100.0
+MAX_CEILING_M = 500.0  # z_max_m: the legal ceiling asked for, 120 m by default
+MAX_OBSTACLES = 500  # the planners visit each one per check: 500 in a square km plan in < 10 s
+MAX_CORNERS = 10_000  # per footprint
+
+
+def _in_extent(values: Sequence[float]) -> bool:
+    return all(math.isfinite(v) and abs(v) <= MAX_EXTENT_M for v in values)
+
+
+def _check_height(name: str, height_m: float) -> None:
+    if not (math.isfinite(height_m) and 0 < height_m <= MAX_OBSTACLE_HEIGHT_M):
+        raise ValueError(
+            f"{name}: height_m must be above 0 and at most {MAX_OBSTACLE_HEIGHT_M:g} m, "
+            f"got {height_m}"
+        )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -37,12 +64,17 @@ class Cylinder:
     name: str = "tower"
 
     def __post_init__(self) -> None:
-        if len(self.center_xy_m) != 2 or not all(math.isfinite(c) for c in self.center_xy_m):
-            raise ValueError(f"{self.name}: center_m must be two finite numbers (x, y in metres)")
-        if not (math.isfinite(self.radius_m) and self.radius_m > 0):
-            raise ValueError(f"{self.name}: radius_m must be > 0, got {self.radius_m}")
-        if not (math.isfinite(self.height_m) and self.height_m > 0):
-            raise ValueError(f"{self.name}: height_m must be > 0, got {self.height_m}")
+        if len(self.center_xy_m) != 2 or not _in_extent(self.center_xy_m):
+            raise ValueError(
+                f"{self.name}: center_m must be two numbers (x, y in metres) within "
+                f"+-{MAX_EXTENT_M:g} m of the origin, got {self.center_xy_m}"
+            )
+        if not (math.isfinite(self.radius_m) and 0 < self.radius_m <= MAX_RADIUS_M):
+            raise ValueError(
+                f"{self.name}: radius_m must be > 0, at most {MAX_RADIUS_M:g} m, got "
+                f"{self.radius_m}"
+            )
+        _check_height(self.name, self.height_m)
 
     @property
     def bbox_xy(self) -> tuple[float, float, float, float]:
@@ -61,13 +93,18 @@ class Prism:
     name: str = "house"
 
     def __post_init__(self) -> None:
-        if len(self.footprint_xy_m) < 3:
-            raise ValueError(f"{self.name}: a footprint needs at least 3 corners")
+        if not 3 <= len(self.footprint_xy_m) <= MAX_CORNERS:
+            raise ValueError(
+                f"{self.name}: a footprint needs at least 3 corners (at most {MAX_CORNERS}), got "
+                f"{len(self.footprint_xy_m)}"
+            )
         for p in self.footprint_xy_m:
-            if len(p) != 2 or not all(math.isfinite(c) for c in p):
-                raise ValueError(f"{self.name}: footprint corners must be [x, y] pairs of numbers")
-        if not (math.isfinite(self.height_m) and self.height_m > 0):
-            raise ValueError(f"{self.name}: height_m must be > 0, got {self.height_m}")
+            if len(p) != 2 or not _in_extent(p):
+                raise ValueError(
+                    f"{self.name}: footprint corners must be [x, y] pairs of numbers within "
+                    f"+-{MAX_EXTENT_M:g} m of the origin, got {p}"
+                )
+        _check_height(self.name, self.height_m)
         xy = np.asarray(self.footprint_xy_m, dtype=float)
         area = 0.5 * float(
             np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])
@@ -99,8 +136,13 @@ def box_footprint(
     ((-1.0, -2.0), (1.0, -2.0), (1.0, 2.0), (-1.0, 2.0))
     """
     sx, sy = float(size_xy_m[0]) / 2, float(size_xy_m[1]) / 2
-    if not (sx > 0 and sy > 0):
-        raise ValueError(f"box size_m must be two positive numbers, got {list(size_xy_m)}")
+    if not (0 < sx <= MAX_RADIUS_M / 2 and 0 < sy <= MAX_RADIUS_M / 2):
+        raise ValueError(
+            f"box size_m must be two numbers above 0, at most {MAX_RADIUS_M:g} m, got "
+            f"{list(size_xy_m)}"
+        )
+    if not math.isfinite(yaw_rad):
+        raise ValueError(f"box yaw must be a finite angle, got {yaw_rad}")
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     out = []
     for dx, dy in ((-sx, -sy), (sx, -sy), (sx, sy), (-sx, sy)):
@@ -127,18 +169,24 @@ class World:
     name: str = "world"
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.margin_m) and self.margin_m >= 0):
-            raise ValueError(f"margin_m must be >= 0, got {self.margin_m}")
-        if not (0 <= self.z_min_m < self.z_max_m):
+        if not (math.isfinite(self.margin_m) and 0 <= self.margin_m <= MAX_MARGIN_M):
+            raise ValueError(f"margin_m must be from 0 to {MAX_MARGIN_M:g} m, got {self.margin_m}")
+        if not (0 <= self.z_min_m < self.z_max_m <= MAX_CEILING_M):
             raise ValueError(
-                f"altitude limits need 0 <= z_min_m < z_max_m, got {self.z_min_m}, {self.z_max_m}"
+                f"altitude limits need 0 <= z_min_m < z_max_m <= {MAX_CEILING_M:g} m, got "
+                f"{self.z_min_m}, {self.z_max_m}"
             )
         if self.bounds_xy_m is not None:
             b = self.bounds_xy_m
-            if len(b) != 4 or not (b[0] < b[2] and b[1] < b[3]):
+            if len(b) != 4 or not (_in_extent(b) and b[0] < b[2] and b[1] < b[3]):
                 raise ValueError(
-                    f"bounds_m must be [xmin, ymin, xmax, ymax] with min < max, got {b}"
+                    f"bounds_m must be [xmin, ymin, xmax, ymax] with min < max, each within "
+                    f"+-{MAX_EXTENT_M:g} m of the origin, got {list(b)}"
                 )
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise ValueError(
+                f"a world holds at most {MAX_OBSTACLES} obstacles, got {len(self.obstacles)}"
+            )
 
     @property
     def cylinders(self) -> tuple[Cylinder, ...]:
@@ -163,6 +211,12 @@ class World:
         return (min(xs) - pad, min(ys) - pad, max(xs) + pad, max(ys) + pad)
 
 
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a bad field may hold a whole file)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _num(entry: Mapping[str, Any], key: str, where: str, default: float | None = None) -> float:
     if key not in entry:
         if default is None:
@@ -170,7 +224,9 @@ def _num(entry: Mapping[str, Any], key: str, where: str, default: float | None =
         return default
     value = entry[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{where}: {key} must be a number, got {value!r}")
+        raise ValueError(
+            f"{where}: {key} must be a number, not NaN or infinite; got {_short(value)}"
+        )
     return float(value)
 
 
@@ -180,8 +236,11 @@ def _pair(entry: Mapping[str, Any], key: str, where: str) -> tuple[float, float]
         not isinstance(value, list | tuple)
         or len(value) != 2
         or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        or not all(math.isfinite(v) for v in value)
     ):
-        raise ValueError(f"{where}: {key} must be [x, y] in metres, got {value!r}")
+        raise ValueError(
+            f"{where}: {key} must be [x, y], two finite numbers in metres, got {_short(value)}"
+        )
     return (float(value[0]), float(value[1]))
 
 
@@ -211,34 +270,52 @@ def obstacle_from_mapping(entry: Mapping[str, Any], where: str) -> Obstacle:
     raw_type = entry.get("type")
     kind = _TYPE_ALIASES.get(str(raw_type).lower()) if raw_type is not None else None
     if kind is None:
-        raise ValueError(f"{where}: type must be one of {sorted(_TYPE_ALIASES)}, got {raw_type!r}")
+        raise ValueError(
+            f"{where}: type must be one of {sorted(_TYPE_ALIASES)}, got {_short(raw_type)}"
+        )
     unknown = set(entry) - _OBSTACLE_KEYS[kind]
     if unknown:
         raise ValueError(
             f"{where}: unknown field(s) {sorted(unknown)} for a {kind}; "
             f"accepted: {sorted(_OBSTACLE_KEYS[kind])}"
         )
-    name = str(entry.get("name", where))
+    name = _name(entry, where, where)
     height = _num(entry, "height_m", where)
-    if kind == "cylinder":
-        return Cylinder(
-            center_xy_m=_pair(entry, "center_m", where),
-            radius_m=_num(entry, "radius_m", where),
-            height_m=height,
-            name=name,
-        )
-    if kind == "box":
-        footprint = box_footprint(
-            _pair(entry, "center_m", where),
-            _pair(entry, "size_m", where),
-            math.radians(_num(entry, "yaw_deg", where, 0.0)),
-        )
-        return Prism(footprint_xy_m=footprint, height_m=height, name=name)
-    corners = entry.get("footprint_m")
-    if not isinstance(corners, list | tuple):
-        raise ValueError(f"{where}: footprint_m must be a list of [x, y] corners")
-    pts = tuple(_pair({"c": c}, "c", f"{where} footprint_m") for c in corners)
-    return Prism(footprint_xy_m=pts, height_m=height, name=name)
+    try:
+        if kind == "cylinder":
+            return Cylinder(
+                center_xy_m=_pair(entry, "center_m", where),
+                radius_m=_num(entry, "radius_m", where),
+                height_m=height,
+                name=name,
+            )
+        if kind == "box":
+            footprint = box_footprint(
+                _pair(entry, "center_m", where),
+                _pair(entry, "size_m", where),
+                math.radians(_num(entry, "yaw_deg", where, 0.0)),
+            )
+            return Prism(footprint_xy_m=footprint, height_m=height, name=name)
+        corners = entry.get("footprint_m")
+        if not isinstance(corners, list | tuple) or not 3 <= len(corners) <= MAX_CORNERS:
+            raise ValueError(
+                f"{where}: footprint_m must be a list of [x, y] corners, at least 3 corners "
+                f"and at most {MAX_CORNERS}"
+            )
+        pts = tuple(_pair({"c": c}, "c", f"{where} footprint_m") for c in corners)
+        return Prism(footprint_xy_m=pts, height_m=height, name=name)
+    except ValueError as exc:
+        message = str(exc)
+        raise ValueError(message if message.startswith(where) else f"{where}: {message}") from None
+
+
+def _name(entry: Mapping[str, Any], where: str, default: str) -> str:
+    """The ``name`` field: a short text (a number is taken as its text)."""
+    value = entry.get("name", default)
+    if isinstance(value, bool) or not isinstance(value, str | int | float) or len(str(value)) > 200:
+        raise ValueError(f"{where}: name must be a text of at most 200 characters, got "
+                         f"{_short(value)}")  # fmt: skip
+    return str(value)
 
 
 def world_from_mapping(data: Mapping[str, Any], *, source: str = "world") -> World:
@@ -261,8 +338,10 @@ def world_from_mapping(data: Mapping[str, Any], *, source: str = "world") -> Wor
             f"{source}: unknown key(s) {sorted(unknown)}; accepted: {sorted(_WORLD_KEYS)}"
         )
     raw_obs = data.get("obstacles", [])
-    if not isinstance(raw_obs, list | tuple):
-        raise ValueError(f"{source}: obstacles must be a list of [[obstacles]] tables")
+    if not isinstance(raw_obs, list | tuple) or len(raw_obs) > MAX_OBSTACLES:
+        raise ValueError(
+            f"{source}: obstacles must be a list of at most {MAX_OBSTACLES} [[obstacles]] tables"
+        )
     obstacles = tuple(
         obstacle_from_mapping(o, f"{source}: obstacles[{i}]") for i, o in enumerate(raw_obs)
     )
@@ -277,12 +356,24 @@ def world_from_mapping(data: Mapping[str, Any], *, source: str = "world") -> Wor
         o = data["origin"]
         if not isinstance(o, Mapping):
             raise ValueError(f"{source}: origin must be a table with lat_deg, lon_deg, alt_m")
-        origin = GeodeticOrigin(
-            lat_deg=_num(o, "lat_deg", f"{source}: origin"),
-            lon_deg=_num(o, "lon_deg", f"{source}: origin"),
-            alt_m=_num(o, "alt_m", f"{source}: origin", 0.0),
-        )
+        extra = set(o) - {"lat_deg", "lon_deg", "alt_m"}
+        if extra:
+            raise ValueError(
+                f"{source}: unknown origin key(s) {sorted(map(str, extra))}; accepted: "
+                "lat_deg, lon_deg, alt_m"
+            )
+        where = f"{source}: origin"
+        try:
+            origin = GeodeticOrigin(
+                lat_deg=_num(o, "lat_deg", where),
+                lon_deg=_num(o, "lon_deg", where),
+                alt_m=_num(o, "alt_m", where, 0.0),
+            )
+        except ValueError as exc:
+            message = str(exc)
+            raise ValueError(message if message.startswith(where) else f"{where}: {exc}") from None
     defaults = World()
+    name = _name(data, source, "world")
     try:
         return World(
             obstacles=obstacles,
@@ -291,7 +382,8 @@ def world_from_mapping(data: Mapping[str, Any], *, source: str = "world") -> Wor
             z_max_m=_num(data, "z_max_m", source, defaults.z_max_m),
             bounds_xy_m=bounds,  # type: ignore[arg-type]
             origin=origin,
-            name=str(data.get("name", "world")),
+            name=name,
         )
     except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from exc
+        message = str(exc)
+        raise ValueError(message if message.startswith(source) else f"{source}: {exc}") from None
