@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
-from orbitscan.cli.common import err_console, print_json
+from orbitscan.cli.common import MAX_SEED, CliError, check_count, err_console, print_json
 
 
 def fly(
@@ -70,6 +71,7 @@ def fly(
         video=video,
         stills_from_video=stills_from_video,
         calibration=calibration,
+        seed=seed,
     )
     cfg = load_fly_config(
         config,
@@ -114,6 +116,7 @@ def _check_flags(
     video: str | None,
     stills_from_video: bool,
     calibration: Path | None,
+    seed: int | None,
 ) -> None:
     """The flag combinations the configuration cannot judge (one line each, exit code 2)."""
     spacing = [
@@ -127,13 +130,38 @@ def _check_flags(
         )
     if connect is None and (video is not None or stills_from_video):
         raise ValueError("--video and --stills-from-video need --connect URL")
+    if connect is not None:
+        _check_connect_url(connect)
+    check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
     if calibration is not None and not calibration.is_file():
         raise ValueError(f"--calibration {calibration}: no such file")
 
 
+# The connection URLs MAVSDK opens (its ConnectionResult for anything else comes only after a
+# timeout): network ones end in :PORT, serial ones name a device.
+_CONNECT_URL = re.compile(
+    r"(?:(?P<net>udp|udpin|udpout|tcp|tcpin|tcpout)://[^/\s]*:(?P<port>\d{1,5})"
+    r"|(?:serial|serialflowcontrol)://[^\s]+)"
+)
+
+
+def _check_connect_url(url: str) -> None:
+    m = _CONNECT_URL.fullmatch(url.strip())
+    if m is None or (m.group("port") is not None and not 1 <= int(m.group("port")) <= 65535):
+        raise CliError(
+            f"--connect {url[:80]} is not a MAVLink connection URL; accepted: "
+            "udpin://HOST:PORT (e.g. udpin://0.0.0.0:14540), udpout://, udp://, tcpin://, "
+            "tcpout://, tcp:// with a port from 1 to 65535, or serial:///dev/ttyUSB0:57600"
+        )
+
+
 @contextlib.contextmanager
 def _progress_bar(levels: int, *, transient: bool) -> Iterator[Callable[[dict[str, Any]], None]]:
-    """A progress bar on stderr; yields the runner's ``progress`` callback that updates it."""
+    """A progress bar on stderr; yields the runner's ``progress`` callback that updates it.
+
+    The bar appears with the first frame: a flight refused on the ground (a bad scene, camera
+    or run folder) prints its one error line and no bar.
+    """
     with Progress(
         TextColumn("[bold]fly[/]"),
         BarColumn(),
@@ -141,9 +169,12 @@ def _progress_bar(levels: int, *, transient: bool) -> Iterator[Callable[[dict[st
         console=err_console,
         transient=transient,
     ) as bar:
-        task = bar.add_task("orbit", total=float(levels), status="starting")
+        tasks: list[TaskID] = []
 
         def progress(p: dict[str, Any]) -> None:
+            if not tasks:
+                tasks.append(bar.add_task("orbit", total=float(levels), status="starting"))
+            task = tasks[0]
             bar.update(
                 task,
                 completed=min(float(p["rounds"]), float(levels)),
