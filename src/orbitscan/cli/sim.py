@@ -6,9 +6,12 @@ from pathlib import Path
 
 import typer
 
-from orbitscan.cli.common import console, print_json
+from orbitscan.cli.common import CliError, console, print_json
 
 __all__ = ["register"]
+
+# Two views of this width take about 1 GB to render (2400 px: 1.1 GB, 4000 px: 1.9 GB and 9 s).
+MAX_WIDTH_PX = 1920
 
 sim_app = typer.Typer(
     name="sim",
@@ -17,13 +20,32 @@ sim_app = typer.Typer(
 )
 
 
+def _check_out(out: Path) -> None:
+    """Refuse an --out the PNG cannot be written to before rendering it (and make its folder)."""
+    if out.is_dir():
+        raise CliError(f"--out {out} is a folder; give a .png file name")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(
+            f"--out {out}: cannot create its folder ({exc.strerror or exc}); "
+            "give a .png file name in a folder that can be written"
+        ) from exc
+
+
 @sim_app.command("preview")
 def preview(
     scene_file: Path | None = typer.Argument(
         None, help="Scene TOML file or shipped scene name (default: the shipped default scene)."
     ),
     out: Path = typer.Option(Path("preview.png"), "-o", "--out", help="Output PNG file."),
-    width: int = typer.Option(960, "--width", min=160, max=4000, help="Width of each view (px)."),
+    width: int = typer.Option(
+        960,
+        "--width",
+        min=160,
+        max=MAX_WIDTH_PX,
+        help=f"Width of each view (px, 160 to {MAX_WIDTH_PX}).",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Also print the scene summary as JSON."),
 ) -> None:
     """Draw the scene from the start pose (left) and from above (right) into one PNG."""
@@ -33,11 +55,11 @@ def preview(
     from orbitscan.sim.preview import render_preview
     from orbitscan.sim.scene import load_scene
 
-    scene = load_scene(scene_file)
     if out.suffix.lower() != ".png":
         raise ValueError(f"--out {out}: give a .png file name")
+    _check_out(out)
+    scene = load_scene(scene_file)
     image, summary = render_preview(scene, width_px=width)
-    out.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(np.asarray(image)).save(out)
     if as_json:
         print_json({**summary, "out": str(out)})
