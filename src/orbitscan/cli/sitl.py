@@ -36,15 +36,18 @@ def sitl(
     from orbitscan.sitl import Sitl, SitlParams
 
     host = parse_host(host, ipv6=False)  # pymavlink's UDP is IPv4 only
-    check_count(port, what="--port", lo=1, hi=65535)
-    check_count(video_port, what="--video-port", lo=0, hi=65535, hint="0 = any free port")
     check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
     check_number(
         duration, what="--duration", lo=0, hi=MAX_DURATION_S, unit="s", hint="0 = until Ctrl-C"
     )
-    params = SitlParams(host=host, port=port, seed=seed, video_port=video_port)
+    params = SitlParams(host=host, port=port, seed=seed, video_port=video_port)  # checks ports
     sim = Sitl(load_scene(scene), params)
-    sim.start()
+    try:
+        sim.start()
+    except RuntimeError as exc:  # the SITL thread's own error: a bad scene or port is the user's
+        if isinstance(exc.__cause__, (ValueError, OSError)):
+            raise exc.__cause__ from None
+        raise
     err_console.print(
         f"sitl: {sim.scene.name} as PX4 system {params.system_id} sending to "
         f"{host}:{port}; connect a ground station to udpin://0.0.0.0:{port}"
