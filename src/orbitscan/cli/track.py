@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
 from orbitscan.cli.common import check_number, err_console, print_json
 
@@ -92,11 +92,13 @@ def _progress_bar(*, transient: bool) -> Iterator[Callable[[dict[str, Any]], Non
         console=err_console,
         transient=transient,
     ) as bar:
-        task = bar.add_task("track", total=None, status="taking off")
+        tasks: list[TaskID] = []  # the bar appears with the first frame (none on a refusal)
 
         def progress(p: dict[str, Any]) -> None:
+            if not tasks:
+                tasks.append(bar.add_task("track", total=None, status="taking off"))
             bar.update(
-                task,
+                tasks[0],
                 status=f"{p['t_s']:.1f} s  {p['phase']}  frames {p['frames']}  "
                 f"photos {p['photos']}",
             )
