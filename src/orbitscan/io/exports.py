@@ -17,6 +17,7 @@ from orbitscan.core.frames import heading_deg_from_yaw
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.budget import home_of, route_photos
 from orbitscan.core.planning.route import Route
+from orbitscan.io.textfile import load_json, read_text_file
 
 __all__ = [
     "EXPORT_SUFFIXES",
@@ -49,6 +50,21 @@ MAV_AUTOPILOT_PX4 = 12
 MAV_TYPE_QUADROTOR = 2
 
 EXPORT_SUFFIXES = (".plan", ".kml", ".csv", ".geojson")
+DEFAULT_CEILING_M = 120.0  # EU/US open-category limit above the ground
+
+
+def _check_heights(route: Route, ceiling_m: float) -> None:
+    """Refuse to write a route that flies above ``ceiling_m`` (a file a ground station would
+    fly as it is)."""
+    if not (math.isfinite(ceiling_m) and ceiling_m > 0):
+        raise ValueError(f"ceiling_m must be a finite height > 0, got {ceiling_m}")
+    top = max((w.position_in_world[2] for w in route.waypoints), default=0.0)
+    top = max(top, route.takeoff_height_m or 0.0)
+    if top > ceiling_m:
+        raise ValueError(
+            f"route {route.name!r} flies up to {top:.1f} m, above the ceiling of {ceiling_m:g} m; "
+            "accepted: a route below the ceiling (or a higher ceiling, given explicitly)"
+        )
 
 
 def _geo(route: Route, points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -62,6 +78,7 @@ def plan_document(
     gimbal_command: int = MAV_CMD_DO_MOUNT_CONTROL,
     finish: Literal["rtl", "land"] = "rtl",
     cruise_speed_m_s: float = 5.0,
+    ceiling_m: float = DEFAULT_CEILING_M,
 ) -> dict[str, Any]:
     """The QGroundControl plan (JSON-ready dict) of a route, all SimpleItems.
 
@@ -71,9 +88,14 @@ def plan_document(
     changes, DO_SET_CAM_TRIGG_DIST (206) when distance triggering starts or stops and
     IMAGE_START_CAPTURE (2000, one image) for a photo; ``heading="roi"`` replaces the yaws with one
     DO_SET_ROI (201) at the route's point of interest. It ends with return to launch (20) or
-    land (21) at the last waypoint.
+    land (21) at the last waypoint. A route above ``ceiling_m`` is refused.
     """
     _check_plan_options(route, heading, gimbal_command)
+    _check_heights(route, ceiling_m)
+    if not (math.isfinite(cruise_speed_m_s) and cruise_speed_m_s > 0):
+        raise ValueError(f"cruise_speed_m_s must be a finite speed > 0, got {cruise_speed_m_s}")
+    if finish not in ("rtl", "land"):
+        raise ValueError(f"finish must be 'rtl' or 'land', got {finish!r}")
     items = _MissionItems()
     home_geo = _geo(route, np.array(home_of(route))[None, :])[0]
     wp_geo = _geo(route, route.positions)
@@ -227,9 +249,10 @@ def _photo_rows(route: Route) -> list[dict[str, float | int | None]]:
     return rows
 
 
-def write_csv(route: Route, path: Path | str) -> Path:
+def write_csv(route: Route, path: Path | str, *, ceiling_m: float = DEFAULT_CEILING_M) -> Path:
     """One row per photo: index, lat_deg, lon_deg, alt_m (above take-off), heading_deg (compass),
     gimbal_pitch_deg (negative looks down)."""
+    _check_heights(route, ceiling_m)
     p = Path(path)
     fields = ["index", "lat_deg", "lon_deg", "alt_m", "heading_deg", "gimbal_pitch_deg"]
     with p.open("w", newline="", encoding="utf-8") as fh:
@@ -252,9 +275,10 @@ def _path_lonlatalt(route: Route) -> list[list[float]]:
             for g, w in zip(geo, route.waypoints, strict=True)]  # fmt: skip
 
 
-def write_geojson(route: Route, path: Path | str) -> Path:
+def write_geojson(route: Route, path: Path | str, *, ceiling_m: float = DEFAULT_CEILING_M) -> Path:
     """A FeatureCollection: the flight path (LineString, lon/lat/alt above take-off) and one
     Point per photo with its heading and gimbal pitch."""
+    _check_heights(route, ceiling_m)
     features: list[dict[str, Any]] = [
         {
             "type": "Feature",
@@ -283,9 +307,10 @@ def write_geojson(route: Route, path: Path | str) -> Path:
     return p
 
 
-def write_kml(route: Route, path: Path | str) -> Path:
+def write_kml(route: Route, path: Path | str, *, ceiling_m: float = DEFAULT_CEILING_M) -> Path:
     """Google Earth KML: the path as a LineString and the photos as placemarks (altitudes
     relative to the ground)."""
+    _check_heights(route, ceiling_m)
     ns = "http://www.opengis.net/kml/2.2"
     ET.register_namespace("", ns)
     kml = ET.Element(f"{{{ns}}}kml")
@@ -318,63 +343,93 @@ def write_kml(route: Route, path: Path | str) -> Path:
     return p
 
 
-def export_route(route: Route, path: Path | str, **plan_options: Any) -> Path:
-    """Write ``route`` in the format the file suffix names (.plan, .kml, .csv, .geojson)."""
+def export_route(
+    route: Route, path: Path | str, *, ceiling_m: float = DEFAULT_CEILING_M, **plan_options: Any
+) -> Path:
+    """Write ``route`` in the format the file suffix names (.plan, .kml, .csv, .geojson); a
+    route above ``ceiling_m`` is refused in every format."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix == ".plan":
-        return write_plan(route, p, **plan_options)
+        return write_plan(route, p, ceiling_m=ceiling_m, **plan_options)
     if suffix == ".kml":
-        return write_kml(route, p)
+        return write_kml(route, p, ceiling_m=ceiling_m)
     if suffix == ".csv":
-        return write_csv(route, p)
+        return write_csv(route, p, ceiling_m=ceiling_m)
     if suffix in (".geojson", ".json"):
-        return write_geojson(route, p)
+        return write_geojson(route, p, ceiling_m=ceiling_m)
     raise ValueError(
         f"cannot export to {p.name!r}: unknown suffix {suffix or '(none)'}; accepted: "
         + ", ".join(EXPORT_SUFFIXES)
     )
 
 
+MAX_POLYGON_VERTICES = 100_000
+
+
+def _find_ring(obj: Any, depth: int = 0) -> tuple[Any, str | None]:
+    """The outer ring of the first Polygon (or a MultiPolygon's first polygon) in a GeoJSON
+    object, else None and the geometry type found instead (for the message)."""
+    if not isinstance(obj, dict) or depth > 2:
+        return None, None
+    kind = obj.get("type")
+    if kind == "FeatureCollection":
+        features = obj.get("features")
+        other = None
+        for f in features if isinstance(features, list) else []:
+            ring, found = _find_ring(f, depth + 1)
+            if ring is not None:
+                return ring, None
+            other = other or found
+        return None, other
+    if kind == "Feature":
+        return _find_ring(obj.get("geometry"), depth + 1)
+    coords = obj.get("coordinates")
+    if kind == "Polygon" and isinstance(coords, list) and coords:
+        return coords[0], None
+    if kind == "MultiPolygon" and isinstance(coords, list) and coords:
+        first = coords[0]
+        if isinstance(first, list) and first:
+            return first[0], None
+    return None, kind if isinstance(kind, str) else None
+
+
 def read_polygon_geojson(path: Path | str) -> NDArray[np.float64]:
     """The outer ring (N, 2) of the first Polygon in a GeoJSON file, as (lon, lat) degrees.
 
     Accepts a FeatureCollection, a Feature or a bare geometry (Polygon or MultiPolygon: its first
-    polygon).
+    polygon). Every problem (not a file, not UTF-8, not JSON, no polygon, a malformed or
+    out-of-range position) is one ValueError naming the file.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"polygon file {p} does not exist")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
-
-    def find(obj: Any) -> list[list[float]] | None:
-        if not isinstance(obj, dict):
-            return None
-        kind = obj.get("type")
-        if kind == "FeatureCollection":
-            for f in obj.get("features", []):
-                ring = find(f)
-                if ring is not None:
-                    return ring
-            return None
-        if kind == "Feature":
-            return find(obj.get("geometry"))
-        if kind == "Polygon":
-            return obj["coordinates"][0]
-        if kind == "MultiPolygon":
-            return obj["coordinates"][0][0]
-        return None
-
-    ring = find(data)
+    data = load_json(read_text_file(p, "polygon file"), p)
+    ring, found = _find_ring(data)
     if ring is None:
+        instead = f" (it holds a {found[:40]!r} geometry)" if found else ""
         raise ValueError(
-            f"{p}: no Polygon found; accepted: a GeoJSON Polygon, MultiPolygon, Feature or "
-            "FeatureCollection with one"
+            f"{p}: no Polygon found{instead}; accepted: a GeoJSON Polygon, MultiPolygon, Feature "
+            "or FeatureCollection with one"
         )
-    pts = np.asarray([c[:2] for c in ring], dtype=float)
+    if not isinstance(ring, list) or not 3 <= len(ring) <= MAX_POLYGON_VERTICES:
+        n = len(ring) if isinstance(ring, list) else 0
+        raise ValueError(
+            f"{p}: the polygon's outer ring must be a list of 3 to {MAX_POLYGON_VERTICES} "
+            f"[lon, lat] positions, got {n}"
+        )
+    pts = np.empty((len(ring), 2))
+    for i, c in enumerate(ring):
+        ok = (
+            isinstance(c, list)
+            and 2 <= len(c) <= 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in c)
+        )
+        if not ok or not (abs(float(c[0])) <= 180 and abs(float(c[1])) <= 90):
+            text = repr(c)
+            raise ValueError(
+                f"{p}: polygon position {i} {text[:40]} is not accepted; accepted: [lon, lat] "
+                "numbers, lon from -180 to 180 and lat from -90 to 90 degrees"
+            )
+        pts[i] = (float(c[0]), float(c[1]))
     if len(pts) > 1 and np.allclose(pts[0], pts[-1]):
         pts = pts[:-1]
     if len(pts) < 3:

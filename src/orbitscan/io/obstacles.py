@@ -2,51 +2,97 @@
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from orbitscan.core.geodesy import enu_from_geodetic
-from orbitscan.core.planning.avoid.world import World, world_from_mapping
+from orbitscan.core.planning.avoid.world import (
+    MAX_CORNERS,
+    MAX_OBSTACLES,
+    World,
+    world_from_mapping,
+)
 from orbitscan.core.planning.movingai import MovingAIMap, Scenario, parse_map, parse_scenarios
 from orbitscan.core.planning.route import GeodeticOrigin
+from orbitscan.io.textfile import load_json, load_toml, read_text_file
 
 __all__ = ["read_movingai", "read_world", "world_from_geojson"]
 
 
-def _read_text(path: Path, what: str) -> str:
-    if not path.is_file():
-        raise ValueError(f"{what} {path} does not exist")
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read {what} {path}: {exc}") from exc
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def read_world(path: Path | str) -> World:
     """Read a world file: ``.toml`` (see
     :func:`orbitscan.core.planning.avoid.world.world_from_mapping`) or ``.geojson`` / ``.json``
-    (see :func:`world_from_geojson`)."""
+    (see :func:`world_from_geojson`). Any problem is one ValueError naming the file."""
     p = Path(path)
-    text = _read_text(p, "world file")
     suffix = p.suffix.lower()
+    if suffix not in (".toml", ".geojson", ".json"):
+        raise ValueError(f"world file {p.name!r}: unknown suffix; accepted: .toml, .geojson, .json")
+    text = read_text_file(p, "world file")
     if suffix == ".toml":
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{p}: not valid TOML ({exc})") from exc
-        return world_from_mapping(data, source=str(p))
-    if suffix in (".geojson", ".json"):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{p}: not valid JSON ({exc})") from exc
-        return world_from_geojson(data, source=str(p))
-    raise ValueError(f"world file {p.name!r}: unknown suffix; accepted: .toml, .geojson, .json")
+        return world_from_mapping(load_toml(text, p), source=str(p))
+    return world_from_geojson(load_json(text, p), source=str(p))
+
+
+def _lonlat(c: Any, where: str) -> tuple[float, float]:
+    """One GeoJSON position: [lon, lat] or [lon, lat, alt], numbers within range."""
+    if (
+        not isinstance(c, list)
+        or not 2 <= len(c) <= 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in c)
+    ):
+        raise ValueError(f"{where}: a position must be [lon, lat] or [lon, lat, alt] numbers, "
+                         f"got {_short(c)}")  # fmt: skip
+    lon, lat = float(c[0]), float(c[1])
+    if not (math.isfinite(lon) and math.isfinite(lat) and abs(lon) <= 180 and abs(lat) <= 90):
+        raise ValueError(
+            f"{where}: position {_short(c)} is not accepted; accepted: lon from -180 to 180 and "
+            "lat from -90 to 90 degrees"
+        )
+    return (lon, lat)
+
+
+def _feature_points(f: Any, where: str) -> tuple[str, dict[str, Any], NDArray[np.float64]]:
+    """A Point or Polygon feature: its type, properties and (lon, lat) points (N, 2)."""
+    if not isinstance(f, dict) or not isinstance(f.get("geometry"), dict):
+        raise ValueError(f"{where}: expected a Feature with a geometry")
+    geom = f["geometry"]
+    props = f.get("properties") or {}
+    if not isinstance(props, dict):
+        raise ValueError(f"{where}: properties must be an object")
+    gtype, coords = geom.get("type"), geom.get("coordinates")
+    if gtype == "Point":
+        return gtype, props, np.array([_lonlat(coords, where)])
+    if gtype != "Polygon":
+        raise ValueError(f"{where}: geometry {_short(gtype)} not supported; use Point or Polygon")
+    if not isinstance(coords, list) or not coords or not isinstance(coords[0], list):
+        raise ValueError(f"{where}: a Polygon's coordinates must be a list of rings")
+    ring = coords[0]
+    if not 3 <= len(ring) <= MAX_CORNERS + 1:
+        raise ValueError(
+            f"{where}: a Polygon's outer ring needs 3 to {MAX_CORNERS} positions, got {len(ring)}"
+        )
+    return gtype, props, np.array([_lonlat(c, where) for c in ring])
+
+
+def _origin(settings: dict[str, Any], first: NDArray[np.float64] | None, source: str) -> Any:
+    """The ENU origin: ``orbitscan.origin`` or the first feature's first position."""
+    origin_d = settings.get("origin")
+    if origin_d is None:
+        lon, lat = (0.0, 0.0) if first is None else (float(first[0]), float(first[1]))
+        return GeodeticOrigin(lat_deg=lat, lon_deg=lon)
+    if not isinstance(origin_d, dict):
+        raise ValueError(f"{source}: origin must be an object with lat_deg, lon_deg, alt_m")
+    # the core parser checks every field (types, ranges, unknown keys) and names the file
+    return world_from_mapping({"origin": origin_d}, source=source).origin
 
 
 def world_from_geojson(data: Any, *, source: str = "geojson") -> World:
@@ -60,52 +106,13 @@ def world_from_geojson(data: Any, *, source: str = "geojson") -> World:
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise ValueError(f"{source}: expected a GeoJSON FeatureCollection")
     features = data.get("features")
-    if not isinstance(features, list):
-        raise ValueError(f"{source}: 'features' must be a list")
+    if not isinstance(features, list) or len(features) > MAX_OBSTACLES:
+        raise ValueError(f"{source}: 'features' must be a list of at most {MAX_OBSTACLES}")
     settings = data.get("orbitscan", {})
     if not isinstance(settings, dict):
         raise ValueError(f"{source}: 'orbitscan' must be an object of world settings")
-    origin_d = settings.get("origin")
-    lonlat_first = None
-    parsed: list[tuple[str, dict[str, Any], Any]] = []
-    for i, f in enumerate(features):
-        where = f"{source}: features[{i}]"
-        if not isinstance(f, dict) or not isinstance(f.get("geometry"), dict):
-            raise ValueError(f"{where}: expected a Feature with a geometry")
-        geom = f["geometry"]
-        props = f.get("properties") or {}
-        if not isinstance(props, dict):
-            raise ValueError(f"{where}: properties must be an object")
-        gtype = geom.get("type")
-        coords = geom.get("coordinates")
-        try:
-            if gtype == "Point":
-                pts = np.asarray(coords, dtype=float).reshape(1, -1)[:, :2]
-            elif gtype == "Polygon":
-                pts = np.asarray(coords[0], dtype=float).reshape(
-                    -1, 2 if len(coords[0][0]) == 2 else 3
-                )[:, :2]
-            else:
-                raise ValueError(f"{where}: geometry {gtype!r} not supported; use Point or Polygon")
-        except (TypeError, IndexError) as exc:
-            raise ValueError(f"{where}: malformed coordinates") from exc
-        if not np.all(np.isfinite(pts)):
-            raise ValueError(f"{where}: coordinates must be finite numbers")
-        if lonlat_first is None:
-            lonlat_first = pts[0]
-        parsed.append((gtype, props, pts))
-    if origin_d is None:
-        if lonlat_first is None:
-            origin_d = {"lat_deg": 0.0, "lon_deg": 0.0}
-        else:
-            origin_d = {"lat_deg": float(lonlat_first[1]), "lon_deg": float(lonlat_first[0])}
-    if not isinstance(origin_d, dict):
-        raise ValueError(f"{source}: origin must be an object with lat_deg, lon_deg, alt_m")
-    origin = GeodeticOrigin(
-        lat_deg=float(origin_d.get("lat_deg", 0.0)),
-        lon_deg=float(origin_d.get("lon_deg", 0.0)),
-        alt_m=float(origin_d.get("alt_m", 0.0)),
-    )
+    parsed = [_feature_points(f, f"{source}: features[{i}]") for i, f in enumerate(features)]
+    origin = _origin(settings, parsed[0][2][0] if parsed else None, source)
     obstacles: list[dict[str, Any]] = []
     for i, (gtype, props, pts) in enumerate(parsed):
         enu = enu_from_geodetic(np.column_stack([pts[:, 1], pts[:, 0]]), origin)[:, :2]
@@ -139,6 +146,6 @@ def read_movingai(
 ) -> tuple[MovingAIMap, tuple[Scenario, ...]]:
     """Read a Moving AI ``.map`` and its ``.scen`` file."""
     mp, sp = Path(map_path), Path(scen_path)
-    grid = parse_map(_read_text(mp, "map file"), name=mp.name)
-    scen = parse_scenarios(_read_text(sp, "scenario file"), name=sp.name)
+    grid = parse_map(read_text_file(mp, "map file"), name=mp.name)
+    scen = parse_scenarios(read_text_file(sp, "scenario file"), name=sp.name)
     return grid, scen
