@@ -4,6 +4,7 @@ and the shooting-angle objective curve."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -12,26 +13,32 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.patches import Polygon as MplPolygon
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
 from numpy.typing import ArrayLike, NDArray
 
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import world_from_camera
 from orbitscan.core.photogrammetry import ShootingAngle, ground_footprint
-from orbitscan.core.planning.budget import route_photos
+from orbitscan.core.planning.budget import PhotoShot, route_photos
 from orbitscan.core.planning.route import Route
 
 __all__ = ["plot_angle_objective", "plot_plan", "plot_route_3d", "plot_top_view"]
 
+# Above this many shots each plot draws its footprints and rays as one collection: one artist per
+# shot costs milliseconds, minutes for a large survey. Smaller plans draw as they always did.
+MANY_SHOTS = 1000
+
 
 def _photo_footprints(
-    route: Route, camera: CameraIntrinsics, ground_z_m: float, max_range_m: float
+    shots: Sequence[PhotoShot], camera: CameraIntrinsics, ground_z_m: float, max_range_m: float
 ) -> list[NDArray[np.float64]]:
     """Ground footprints of downward shots; for shots within 45° of the horizon (orbits) the
     horizontal field of view as a wedge ``max_range_m`` long, which is what reads on a map."""
     out = []
     half = camera.hfov / 2.0
-    for s in route_photos(route):
+    for s in shots:
         if s.yaw is None or s.gimbal_pitch is None:
             continue
         if s.gimbal_pitch > -math.pi / 4:
@@ -65,8 +72,16 @@ def plot_top_view(
     if camera is not None and shots:
         span = float(np.ptp(pos[:, :2], axis=0).max()) if len(pos) > 1 else 10.0
         rng = footprint_range_m or max(span, 1.0)
-        fps = _photo_footprints(route, camera, 0.0, rng)
-        for i, fp in enumerate(fps):
+        # Above MANY_SHOTS: one artist, and only every k-th footprint: filling thousands of
+        # translucent wedges takes Agg a millisecond each, and they would cover the map anyway.
+        k = math.ceil(len(shots) / MANY_SHOTS) if len(shots) > MANY_SHOTS else 1
+        fps = _photo_footprints(shots[::k], camera, 0.0, rng)
+        if k > 1:
+            ax.add_collection(
+                PolyCollection(fps, closed=True, facecolor="tab:blue", edgecolor="tab:blue",
+                               alpha=0.05, lw=0.5, label=f"photo footprints / views (1 in {k})")
+            )  # fmt: skip
+        for i, fp in enumerate(fps if k == 1 else []):
             ax.add_patch(
                 MplPolygon(fp, closed=True, facecolor="tab:blue", edgecolor="tab:blue",
                            alpha=0.05, lw=0.5,
@@ -87,11 +102,16 @@ def plot_top_view(
         sp = np.array([s.position_in_world for s in shots])
         ax.plot(sp[:, 0], sp[:, 1], "o", color="tab:red", ms=3.5, label=f"photos ({len(shots)})")
         arrow = 0.03 * max(float(np.ptp(sp[:, :2], axis=0).max()), 1.0)
-        for s in shots:
-            if s.yaw is not None:
-                x, y, _ = s.position_in_world
-                ax.plot([x, x + arrow * math.cos(s.yaw)], [y, y + arrow * math.sin(s.yaw)],
-                        "-", color="tab:red", lw=0.8)  # fmt: skip
+        ticks = [
+            ((x, y), (x + arrow * math.cos(s.yaw), y + arrow * math.sin(s.yaw)))
+            for s in shots
+            if s.yaw is not None
+            for x, y in [s.position_in_world[:2]]
+        ]
+        if len(ticks) > MANY_SHOTS:
+            ax.add_collection(LineCollection(ticks, colors="tab:red", linewidths=0.8))
+        for p0, p1 in ticks if len(ticks) <= MANY_SHOTS else []:
+            ax.plot([p0[0], p1[0]], [p0[1], p1[1]], "-", color="tab:red", lw=0.8)
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     ax.set_xlabel("east (m)")
@@ -126,6 +146,7 @@ def plot_route_3d(
         sp = np.array([s.position_in_world for s in shots])
         ax.scatter(sp[:, 0], sp[:, 1], sp[:, 2], color="tab:red", s=8, label="photos")
         L = 0.06 * max(float(np.ptp(sp, axis=0).max()), 1.0)
+        rays = []
         for s in shots:
             if s.yaw is None:
                 continue
@@ -133,7 +154,10 @@ def plot_route_3d(
             d = np.array([math.cos(s.yaw) * math.cos(pitch), math.sin(s.yaw) * math.cos(pitch),
                           math.sin(pitch)])  # fmt: skip
             a = np.asarray(s.position_in_world)
-            b = a + L * d
+            rays.append((a, a + L * d))
+        if len(rays) > MANY_SHOTS:  # one artist for all: one per shot takes ms each
+            ax.add_collection3d(Line3DCollection(rays, colors="tab:red", linewidths=0.6))
+        for a, b in rays if len(rays) <= MANY_SHOTS else []:
             ax.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], color="tab:red", lw=0.6)
     if object_xy is not None and object_height_m >= 0:
         o = np.asarray(object_xy, dtype=float)
