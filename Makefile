@@ -6,7 +6,7 @@ APT_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libimage-exiftool-pe
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: all setup apt demo test lint typecheck pytest bench clean
+.PHONY: all setup apt demo test lint typecheck pytest fuzz bench clean
 
 all: test
 
@@ -40,6 +40,11 @@ pytest: setup
 	$(VENV)/bin/pytest
 
 test: lint typecheck pytest
+
+# The fuzz suite's long profile: hundreds of new hostile command lines per verb (tests/fuzz/;
+# `make test` runs its quick seeded profile). ORBITSCAN_FUZZ_EXAMPLES=N sets the count.
+fuzz: setup
+	ORBITSCAN_FUZZ=long $(VENV)/bin/pytest -q tests/fuzz
 
 bench: setup
 	for f in benchmarks/*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
