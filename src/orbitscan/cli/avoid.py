@@ -10,11 +10,23 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import typer
 from rich.table import Table
 
-from orbitscan.cli.common import CliError, console, parse_length_m, parse_xy, print_json
+from orbitscan.cli.common import (
+    CliError,
+    check_number,
+    check_work,
+    console,
+    parse_length_m,
+    parse_xy,
+    print_json,
+)
+from orbitscan.cli.plan.common import GSD_MAX_M, GSD_MIN_M, check_export, parse_length_in
 from orbitscan.core.geodesy import geodetic_from_enu
+from orbitscan.core.planning.avoid.aco import AcoParams
+from orbitscan.core.planning.avoid.grid import grid_cells
 from orbitscan.core.planning.avoid.legs import (
     LegSetting,
     PhotoLimits,
@@ -24,14 +36,64 @@ from orbitscan.core.planning.avoid.legs import (
 from orbitscan.core.planning.avoid.params import AvoidParams
 from orbitscan.core.planning.avoid.planners import PLANNERS, plan_route
 from orbitscan.core.planning.avoid.result import AvoidResult
-from orbitscan.core.planning.avoid.world import World
+from orbitscan.core.planning.avoid.rrt3d import OmplParams
+from orbitscan.core.planning.avoid.world import MAX_EXTENT_M, World
 from orbitscan.io.cameras import find_camera
+
+MAX_SPEED_M_S = 50.0
+MAX_MARGIN_M = 100.0
 
 
 def _world_with_margin(world: World, margin: str | None) -> World:
     if margin is None:
         return world
-    return replace(world, margin_m=parse_length_m(margin, what="--margin"))
+    value = parse_length_m(margin, what="--margin")
+    if not 0 <= value <= MAX_MARGIN_M:
+        raise CliError(
+            f"--margin {margin!r} is not accepted; accepted: a length from 0 to "
+            f"{MAX_MARGIN_M:g}m, e.g. 3m"
+        )
+    return replace(world, margin_m=value)
+
+
+def _parse_point(text: str, what: str, world: World) -> tuple[float, float, float]:
+    """``--start`` / ``--goal`` X,Y,Z: x and y near the origin, z in the world's band."""
+    x, y, z = parse_xy(text, what=what, n=3)
+    if not (abs(x) <= MAX_EXTENT_M and abs(y) <= MAX_EXTENT_M):
+        raise CliError(
+            f"{what} {text!r} is not accepted; accepted: x and y within +-{MAX_EXTENT_M:g} m of "
+            "the world's origin (the local frame is flat)"
+        )
+    if not world.z_min_m <= z <= world.z_max_m:
+        raise CliError(
+            f"{what} {text!r}: height {z:g} m is not accepted; accepted: z from "
+            f"{world.z_min_m:g} to {world.z_max_m:g} m (the world's z_min_m and z_max_m)"
+        )
+    return (x, y, z)
+
+
+def _check_grid_work(
+    world: World, s: tuple[float, ...], g: tuple[float, ...], planner: str, params: AvoidParams
+) -> None:
+    """Refuse a planner whose grid (the ant colony's or the 3D height map, built on every run)
+    would be too large, before it is allocated; the default planner checks its own grids, which
+    it builds only when the straight line is blocked."""
+    sizes = {
+        "aco": (AcoParams().cell_m, params.max_grid_cells, "ant-colony grid"),
+        "rrt": (OmplParams().cell_m, OmplParams().max_cells, "3D height map"),
+    }
+    if planner not in sizes:
+        return
+    cell, limit, what = sizes[planner]
+    bounds = world.bounds_for(np.array([s, g]))
+    check_work(
+        grid_cells(bounds, cell),
+        what=f"the {cell:g} m {what} over {bounds[2] - bounds[0]:.6g} x "
+        f"{bounds[3] - bounds[1]:.6g} m",
+        limit=limit,
+        unit="cells",
+        hint="accepted: a smaller world (bounds_m) or start and goal closer together",
+    )
 
 
 def _result_dict(
@@ -173,13 +235,19 @@ def avoid(
         raise CliError("give --world, --start and --goal (or --movingai MAP --scen FILE)")
     from orbitscan.io.obstacles import read_world
 
+    if planner not in PLANNERS:
+        raise CliError(f"--planner: unknown planner {planner!r}; accepted: {', '.join(PLANNERS)}")
+    check_number(speed, what="--speed", lo=0, lo_open=True, hi=MAX_SPEED_M_S, unit="m/s")
+    check_number(max_blur, what="--max-blur-px", lo=0, lo_open=True, hi=100, unit="px")
+    max_gsd_m = parse_length_in(max_gsd, "--max-gsd", GSD_MIN_M, GSD_MAX_M)
+    if export is not None:
+        check_export(export)
     world = _world_with_margin(read_world(world_file), margin)
-    s = parse_xy(start, what="--start", n=3)
-    g = parse_xy(goal, what="--goal", n=3)
-    if not speed > 0:
-        raise CliError(f"--speed must be > 0, got {speed}")
+    s = _parse_point(start, "--start", world)
+    g = _parse_point(goal, "--goal", world)
     params = AvoidParams(cruise_speed_m_s=speed)
-    limits = PhotoLimits(max_gsd_m=parse_length_m(max_gsd, what="--max-gsd"), max_blur_px=max_blur)
+    _check_grid_work(world, s, g, planner, params)
+    limits = PhotoLimits(max_gsd_m=max_gsd_m, max_blur_px=max_blur)
     cam = find_camera(camera)
     t0 = time.perf_counter()
     result = plan_route(world, s, g, planner=planner, params=params)
@@ -197,7 +265,7 @@ def avoid(
     if export is not None and result.route is not None:
         from orbitscan.io.exports import export_route
 
-        export_route(result.route, export)
+        export_route(result.route, export, ceiling_m=world.z_max_m)
     if as_json:
         out = _result_dict(result, legs, elapsed)
         if plot is not None:

@@ -7,8 +7,17 @@ from pathlib import Path
 
 import typer
 
-from orbitscan.cli.common import CliError, print_json
-from orbitscan.cli.plan.common import CAMERA_HELP, CAMERAS_FILE_HELP, print_table
+from orbitscan.cli.common import CliError, check_number, print_json
+from orbitscan.cli.plan.common import (
+    CAMERA_HELP,
+    CAMERAS_FILE_HELP,
+    MAX_DISTANCE_M,
+    MAX_SPEED_M_S,
+    check_distance,
+    check_height,
+    check_photo_options,
+    print_table,
+)
 from orbitscan.core.photogrammetry import AngleParams, best_shooting_angle
 from orbitscan.io.cameras import find_camera
 
@@ -27,6 +36,14 @@ def angle(
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
 ) -> None:
     """Best gimbal pitch at a fixed height and speed for a ground region ahead of the drone."""
+    check_height(height_m, "--height")
+    check_number(speed, what="--speed", lo=0, hi=MAX_SPEED_M_S, unit="m/s")
+    check_number(near, what="--near", lo=-MAX_DISTANCE_M, hi=MAX_DISTANCE_M, unit="m")
+    check_number(far, what="--far", lo=-MAX_DISTANCE_M, hi=MAX_DISTANCE_M, unit="m")
+    if not far > near:
+        raise CliError(f"--far {far:g} is not beyond --near {near:g}; accepted: --far > --near")
+    check_distance(width, "--width")
+    check_photo_options(exposure, blur_px)
     spec = find_camera(camera, cameras_file)
     params = AngleParams(
         height_m=height_m,

@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 from rich.table import Table
 
-from orbitscan.cli.common import CliError, console, parse_length_m, parse_xy
+from orbitscan.cli.common import CliError, check_number, console, parse_length_m, parse_xy
 from orbitscan.core.camera import CameraSpec
 from orbitscan.core.geodesy import enu_from_geodetic
 from orbitscan.core.planning.budget import FlightBudget
@@ -19,13 +20,24 @@ __all__ = [
     "CAMERAS_FILE_HELP",
     "CAMERA_HELP",
     "EXPORT_HELP",
+    "GSD_MAX_M",
+    "GSD_MIN_M",
+    "MAX_DISTANCE_M",
+    "MAX_PHOTOS",
+    "MAX_SPEED_M_S",
     "budget_json",
     "budget_rows",
+    "check_ceiling",
+    "check_distance",
+    "check_export",
+    "check_finish",
+    "check_height",
+    "check_photo_options",
     "export_and_plot",
     "parse_fraction",
     "parse_gsd",
+    "parse_length_in",
     "parse_origin",
-    "positive_length",
     "print_table",
     "read_polygon_enu",
 ]
@@ -35,25 +47,82 @@ CAMERAS_FILE_HELP = "Extra camera TOML file merged into the database."
 EXPORT_HELP = "Write the route to FILE; the suffix picks the format: .plan, .kml, .csv, .geojson."
 
 
-def positive_length(text: str, what: str) -> float:
+# The ranges every planning verb accepts (the messages name them).
+MAX_HEIGHT_M = 500.0  # heights, ceilings, object and obstacle heights
+MAX_DISTANCE_M = 10_000.0  # horizontal distances: radii, standoffs, turnarounds, regions
+GSD_MIN_M, GSD_MAX_M = 1e-4, 1.0  # 0.1 mm to 1 m per pixel
+MAX_OVERLAP = 0.99
+MAX_SPEED_M_S = 50.0
+MAX_EXPOSURE_S = 30.0
+MAX_BLUR_PX = 100.0
+MAX_PHOTOS = 50_000  # a plan's photos: days of flying; the files and plots stay fast
+MAX_AREA_RADIUS_M = 50_000.0  # polygon vertices from its centre: the local ENU frame is flat
+MAX_CENTER_DISTANCE_M = 10_000.0  # a --center this far from the polygon at most
+FINISHES = ("rtl", "land")
+
+
+def _length_range(lo_m: float, hi_m: float) -> str:
+    def fmt(v: float) -> str:
+        return f"{v * 1000:g}mm" if v < 0.01 else (f"{v * 100:g}cm" if v < 1 else f"{v:g}m")
+
+    return f"a length from {fmt(lo_m)} to {fmt(hi_m)}"
+
+
+def parse_length_in(text: str, what: str, lo_m: float, hi_m: float) -> float:
+    """A length option ('2mm', '1.5cm', '3') within [lo_m, hi_m] metres, above 0."""
     value = parse_length_m(text, what=what)
+    accepted = f"{_length_range(lo_m, hi_m)}, e.g. 2mm, 1.5cm, 0.02m"
     if not value > 0:
-        raise CliError(f"{what} must be > 0, got {text!r}; use e.g. 2mm, 1.5cm, 0.02m")
+        raise CliError(f"{what} must be > 0, got {text!r}; accepted: {accepted}")
+    if not lo_m <= value <= hi_m:
+        raise CliError(f"{what} {text!r} is not accepted; accepted: {accepted}")
     return value
 
 
 def parse_gsd(text: str, what: str = "--gsd") -> float:
-    return positive_length(text, what)
+    """A GSD option: a length from 0.1 mm to 1 m per pixel."""
+    return parse_length_in(text, what, GSD_MIN_M, GSD_MAX_M)
 
 
 def parse_fraction(value: float, what: str) -> float:
-    """Overlaps may be given as 0.7 or 70."""
-    f = value / 100.0 if value > 1.0 else value
-    if not 0.0 <= f < 1.0:
+    """Overlaps may be given as 0.7 or 70; accepted up to 0.99 (99 %)."""
+    v = float(value)
+    f = v / 100.0 if v > 1.0 else v
+    if not 0.0 <= f <= MAX_OVERLAP:  # also refuses NaN and infinities
         raise CliError(
-            f"{what} must be a fraction in [0, 1) or a percentage below 100, got {value}"
+            f"{what} {v:g} is not accepted; accepted: a fraction from 0 to {MAX_OVERLAP:g} or a "
+            f"percentage from 1 to {MAX_OVERLAP * 100:g}"
         )
     return f
+
+
+def check_height(value: float | None, what: str, *, zero_ok: bool = False) -> float | None:
+    """A height option: above 0 (or from 0) up to 500 m."""
+    return check_number(value, what=what, lo=0.0, lo_open=not zero_ok, hi=MAX_HEIGHT_M, unit="m")
+
+
+def check_distance(value: float | None, what: str, *, zero_ok: bool = True) -> float | None:
+    """A horizontal distance option: from 0 (or above it) up to 10 km."""
+    return check_number(value, what=what, lo=0.0, lo_open=not zero_ok, hi=MAX_DISTANCE_M, unit="m")
+
+
+def check_ceiling(ceiling: float) -> float:
+    """``--ceiling``: the legal ceiling (120 m unless a larger one is given), at most 500 m."""
+    v = check_height(ceiling, "--ceiling")
+    assert v is not None
+    return v
+
+
+def check_photo_options(exposure: float | None, blur_px: float) -> None:
+    """``--exposure`` (seconds) and ``--blur-px``."""
+    check_number(exposure, what="--exposure", lo=0.0, lo_open=True, hi=MAX_EXPOSURE_S, unit="s")
+    check_number(blur_px, what="--blur-px", lo=0.0, lo_open=True, hi=MAX_BLUR_PX, unit="px")
+
+
+def check_finish(finish: str) -> str:
+    if finish not in FINISHES:
+        raise CliError(f"--finish {finish!r} is unknown; accepted: {', '.join(FINISHES)}")
+    return finish
 
 
 def print_table(title: str, rows: list[tuple[str, str]]) -> None:
@@ -96,18 +165,41 @@ def budget_json(b: FlightBudget) -> dict[str, Any]:
 def read_polygon_enu(
     path: Path, origin: GeodeticOrigin | None
 ) -> tuple[np.ndarray, GeodeticOrigin]:
-    """Polygon file (lon/lat) -> ENU vertices and the origin (the given one or its centroid)."""
+    """Polygon file (lon/lat) -> ENU vertices and the origin (the given one or its centroid).
+
+    The ENU frame is a flat map, true only near its origin: an area reaching more than 50 km
+    from its centre, or a given origin more than 10 km from the area, is refused (at 5,000 km
+    a 100 m field comes out a third smaller and turned)."""
     from orbitscan.io.exports import read_polygon_geojson
 
     lonlat = read_polygon_geojson(path)
+    latlon = np.stack([lonlat[:, 1], lonlat[:, 0]], axis=1)
+    centre = GeodeticOrigin(lat_deg=float(lonlat[:, 1].mean()), lon_deg=float(lonlat[:, 0].mean()))
+    around = enu_from_geodetic(latlon, centre)
+    reach = float(np.linalg.norm(around, axis=1).max())
+    if not reach <= MAX_AREA_RADIUS_M:
+        raise CliError(
+            f"{path}: the polygon reaches {reach / 1000:.0f} km from its centre; accepted: an "
+            f"area within {MAX_AREA_RADIUS_M / 1000:g} km of its centre (the local frame is flat)"
+        )
     if origin is None:
-        lat0, lon0 = float(lonlat[:, 1].mean()), float(lonlat[:, 0].mean())
-        origin = GeodeticOrigin(lat_deg=lat0, lon_deg=lon0)
-    enu = enu_from_geodetic(np.stack([lonlat[:, 1], lonlat[:, 0]], axis=1), origin)
+        return around[:, :2], centre
+    o = enu_from_geodetic(np.array([[origin.lat_deg, origin.lon_deg]]), centre)[0]
+    away = float(np.linalg.norm(o))
+    if away <= 10 * MAX_CENTER_DISTANCE_M:  # near enough for the flat distance to mean something
+        away = float(shapely.Polygon(around[:, :2]).distance(shapely.Point(o[:2])))
+    if not away <= MAX_CENTER_DISTANCE_M:
+        raise CliError(
+            f"--center {origin.lat_deg:g},{origin.lon_deg:g} is {away / 1000:.1f} km from the "
+            f"polygon in {path.name}; accepted: a centre within {MAX_CENTER_DISTANCE_M / 1000:g} "
+            "km of the area (the local frame is flat), or no --center (the area's centre)"
+        )
+    enu = enu_from_geodetic(latlon, origin)
     return enu[:, :2], origin
 
 
 def parse_origin(center: str | None) -> GeodeticOrigin | None:
+    """``--center LAT,LON`` in degrees."""
     if center is None:
         return None
     lat, lon = parse_xy(center, what="--center")
@@ -117,20 +209,34 @@ def parse_origin(center: str | None) -> GeodeticOrigin | None:
         raise CliError(f"--center {center!r}: {exc}; use LAT,LON in degrees") from exc
 
 
+def check_export(export: Path | None) -> None:
+    """``--export``: refused before any planning when its suffix names no format."""
+    from orbitscan.io.exports import EXPORT_SUFFIXES
+
+    if export is not None and export.suffix.lower() not in (*EXPORT_SUFFIXES, ".json"):
+        raise CliError(
+            f"cannot export to {export.name!r}: unknown suffix {export.suffix or '(none)'}; "
+            f"accepted: {', '.join(EXPORT_SUFFIXES)}"
+        )
+
+
 def export_and_plot(
     route: Route,
     export: Path | None,
     plot: Path | None,
     spec: CameraSpec,
     plan_options: dict[str, Any],
+    *,
+    ceiling_m: float,
     **plot_kw: Any,
 ) -> dict[str, str]:
+    """Write the route (refused above ``ceiling_m`` in every format) and its plots."""
     out: dict[str, str] = {}
     if export is not None:
         from orbitscan.io.exports import export_route
 
         opts = plan_options if export.suffix.lower() == ".plan" else {}
-        out["export"] = str(export_route(route, export, **opts))
+        out["export"] = str(export_route(route, export, ceiling_m=ceiling_m, **opts))
     if plot is not None:
         from orbitscan.io.plan_plots import plot_plan
 

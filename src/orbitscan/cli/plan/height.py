@@ -8,10 +8,14 @@ from typing import Any
 
 import typer
 
-from orbitscan.cli.common import CliError, print_json
+from orbitscan.cli.common import CliError, check_number, print_json
 from orbitscan.cli.plan.common import (
     CAMERA_HELP,
     CAMERAS_FILE_HELP,
+    check_ceiling,
+    check_distance,
+    check_height,
+    check_photo_options,
     parse_fraction,
     parse_gsd,
     print_table,
@@ -62,11 +66,21 @@ def height(
 ) -> None:
     """Flight height for a GSD (fixed, sloped and surround routes), the height range and the best
     height, footprint, photo spacing and speed limits."""
-    spec = find_camera(camera, cameras_file)
     g = parse_gsd(gsd)
     gmin = parse_gsd(gsd_min, "--gsd-min") if gsd_min is not None else None
     if route not in ("fixed", "sloped", "surround"):
         raise CliError(f"--route {route!r} is unknown; accepted: fixed, sloped, surround")
+    _check_height_options(
+        ceiling=ceiling,
+        obstacle_height=obstacle_height,
+        clearance=clearance,
+        relief=relief,
+        slope_deg=slope_deg,
+        horizontal=horizontal,
+        pitch_deg=pitch_deg,
+    )
+    check_photo_options(exposure, blur_px)
+    spec = find_camera(camera, cameras_file)
     params = HeightParams(
         gsd_max_m=g,
         gsd_min_m=gmin,
@@ -104,6 +118,27 @@ def height(
         exposure_s=t,
         blur_px=blur_px,
     )
+
+
+def _check_height_options(
+    *,
+    ceiling: float,
+    obstacle_height: float,
+    clearance: float,
+    relief: float,
+    slope_deg: float,
+    horizontal: float,
+    pitch_deg: float,
+) -> None:
+    """Every number of `plan height` finite and in its range (the message names it)."""
+    check_ceiling(ceiling)
+    check_height(obstacle_height, "--obstacle-height", zero_ok=True)
+    check_height(clearance, "--clearance", zero_ok=True)
+    check_height(relief, "--relief", zero_ok=True)
+    check_number(slope_deg, what="--slope-deg", lo=-90, hi=90, lo_open=True, hi_open=True,
+                 unit="deg")  # fmt: skip
+    check_distance(horizontal, "--horizontal")
+    check_number(pitch_deg, what="--pitch-deg", lo=0, hi=90, unit="deg")
 
 
 def _height_result(

@@ -6,16 +6,30 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import typer
 from rich.table import Table
 
-from orbitscan.cli.common import CliError, console, print_json
+from orbitscan.cli.common import (
+    CliError,
+    check_count,
+    check_number,
+    check_work,
+    console,
+    print_json,
+)
 from orbitscan.cli.plan.common import (
     CAMERA_HELP,
     CAMERAS_FILE_HELP,
     EXPORT_HELP,
+    MAX_PHOTOS,
     budget_json,
     budget_rows,
+    check_ceiling,
+    check_distance,
+    check_export,
+    check_finish,
+    check_height,
     export_and_plot,
     parse_fraction,
     parse_gsd,
@@ -26,7 +40,7 @@ from orbitscan.cli.plan.common import (
 from orbitscan.core.camera import CameraSpec
 from orbitscan.core.frames import yaw_from_heading_deg
 from orbitscan.core.planning.budget import FlightBudget, estimate_flight
-from orbitscan.core.planning.orbit import OrbitParams, OrbitPlan, plan_orbit
+from orbitscan.core.planning.orbit import OrbitParams, OrbitPlan, orbit_photo_count, plan_orbit
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.io.cameras import find_camera
 
@@ -61,6 +75,9 @@ def orbit(
         None, "--side-overlap", help="Space shots by overlap instead."
     ),
     top_cap: bool = typer.Option(False, "--top-cap", help="Add a ring above the top looking down."),
+    ceiling: float = typer.Option(
+        120.0, "--ceiling", help="Legal height ceiling (m); no shot is planned above it."
+    ),
     heading: str = typer.Option(
         "yaw", "--heading", help=".plan heading: yaw (per waypoint) or roi."
     ),
@@ -72,16 +89,27 @@ def orbit(
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
 ) -> None:
     """Orbit an object (circle, ellipse or footprint polygon), on one or more levels."""
-    spec = find_camera(camera, cameras_file)
     origin = parse_origin(center)
+    n_levels = _parse_levels(levels)
+    if gsd is None and standoff is None:
+        raise CliError("give --gsd (e.g. 2mm) or --standoff (metres)")
+    _check_orbit_numbers(
+        radius=radius,
+        semi_minor=semi_minor,
+        rotation_deg=rotation_deg,
+        object_height=object_height,
+        standoff=standoff,
+        altitude=altitude,
+        angle_step_deg=angle_step_deg,
+        ceiling=ceiling,
+    )
+    _check_plan_file_options(heading, gimbal_cmd, finish, export)
+    spec = find_camera(camera, cameras_file)
     footprint = None
     if polygon is not None:
         footprint, origin = read_polygon_enu(polygon, origin)
     if origin is None:
         raise CliError("give --center LAT,LON or --polygon FILE.geojson")
-    n_levels = _parse_levels(levels)
-    if gsd is None and standoff is None:
-        raise CliError("give --gsd (e.g. 2mm) or --standoff (metres)")
     shape = (
         "polygon" if footprint is not None else ("ellipse" if semi_minor is not None else "circle")
     )
@@ -101,20 +129,14 @@ def orbit(
         if side_overlap is not None
         else None,
         top_cap=top_cap,
+        ceiling_m=ceiling,
+        max_photos=MAX_PHOTOS,
     )
-    plan = plan_orbit(spec.intrinsics, params, footprint=footprint, origin=origin)
+    plan = _plan_within_limits(spec, params, footprint, origin)
     budget = estimate_flight(plan.route, spec)
-    files = export_and_plot(
-        plan.route,
-        export,
-        plot,
-        spec,
-        {"heading": heading, "gimbal_command": gimbal_cmd, "finish": finish,
-         "cruise_speed_m_s": spec.cruise_speed_m_s},
-        object_xy=plan.object_xy,
-        object_height_m=plan.object_height_m,
-        footprint_range_m=plan.standoff_m * 1.5,
-    )  # fmt: skip
+    plan_options = {"heading": heading, "gimbal_command": gimbal_cmd, "finish": finish,
+                    "cruise_speed_m_s": spec.cruise_speed_m_s}  # fmt: skip
+    files = _write_files(plan, spec, export, plot, plan_options, ceiling)
     result = _orbit_result(spec, shape, plan, origin, budget, files)
     if json_out:
         print_json(result)
@@ -122,14 +144,100 @@ def orbit(
     _print_orbit(spec, shape, plan, budget, files)
 
 
+MAX_LEVELS = 100
+
+
 def _parse_levels(levels: str) -> int | str:
-    """``--levels``: "auto" or a whole number."""
+    """``--levels``: "auto" or a whole number from 1 to 100."""
     if levels == "auto":
         return "auto"
     try:
-        return int(levels)
+        n = int(levels)
     except ValueError:
-        raise CliError(f"--levels {levels!r}: accepted: auto or a whole number >= 1") from None
+        raise CliError(
+            f"--levels {levels!r}: accepted: auto or a whole number from 1 to {MAX_LEVELS}"
+        ) from None
+    return check_count(n, what="--levels", lo=1, hi=MAX_LEVELS) or 1
+
+
+def _check_orbit_numbers(
+    *,
+    radius: float,
+    semi_minor: float | None,
+    rotation_deg: float,
+    object_height: float,
+    standoff: float | None,
+    altitude: float | None,
+    angle_step_deg: float,
+    ceiling: float,
+) -> None:
+    """Every number of `plan orbit` finite and in its range (the message names it)."""
+    check_distance(radius, "--radius")
+    check_distance(semi_minor, "--semi-minor")
+    check_number(rotation_deg, what="--rotation-deg", lo=-360, hi=360, unit="deg")
+    check_height(object_height, "--object-height", zero_ok=True)
+    check_distance(standoff, "--standoff", zero_ok=False)
+    check_number(angle_step_deg, what="--angle-step-deg", lo=0, lo_open=True, hi=180,
+                 unit="deg")  # fmt: skip
+    check_ceiling(ceiling)
+    check_height(altitude, "--altitude")
+    if altitude is not None and altitude > ceiling:
+        raise CliError(
+            f"--altitude {altitude:g} is above the ceiling of {ceiling:g} m; accepted: a height "
+            "up to --ceiling (120 m unless a higher one is given, at most 500 m)"
+        )
+
+
+def _check_plan_file_options(
+    heading: str, gimbal_cmd: int, finish: str, export: Path | None
+) -> None:
+    """The export's format and the .plan options, checked whether or not a .plan is written."""
+    if heading not in ("yaw", "roi"):
+        raise CliError(f"--heading {heading!r} is unknown; accepted: yaw, roi")
+    if gimbal_cmd not in (205, 1000):
+        raise CliError(f"--gimbal-cmd {gimbal_cmd} is unknown; accepted: 205, 1000")
+    check_finish(finish)
+    check_export(export)
+
+
+def _plan_within_limits(
+    spec: CameraSpec,
+    params: OrbitParams,
+    footprint: np.ndarray | None,
+    origin: GeodeticOrigin,
+) -> OrbitPlan:
+    """The orbit, refused first when its photo count (estimated without building it) is over
+    the limit."""
+    check_work(
+        orbit_photo_count(spec.intrinsics, params, footprint=footprint),
+        what="the orbit",
+        limit=MAX_PHOTOS,
+        unit="photos",
+        hint="accepted: a larger --angle-step-deg, a smaller --side-overlap or fewer --levels",
+    )
+    return plan_orbit(spec.intrinsics, params, footprint=footprint, origin=origin)
+
+
+def _write_files(
+    plan: OrbitPlan,
+    spec: CameraSpec,
+    export: Path | None,
+    plot: Path | None,
+    plan_options: dict[str, Any],
+    ceiling: float,
+) -> dict[str, str]:
+    """The export (refused above the ceiling) and the plots."""
+    return export_and_plot(
+        plan.route,
+        export,
+        plot,
+        spec,
+        plan_options,
+        ceiling_m=ceiling,
+        object_xy=plan.object_xy,
+        object_height_m=plan.object_height_m,
+        footprint_range_m=plan.standoff_m * 1.5,
+    )
 
 
 def _orbit_result(

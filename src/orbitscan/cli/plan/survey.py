@@ -4,15 +4,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import typer
 
-from orbitscan.cli.common import CliError, print_json
+from orbitscan.cli.common import CliError, check_number, check_work, print_json
 from orbitscan.cli.plan.common import (
     CAMERA_HELP,
     CAMERAS_FILE_HELP,
     EXPORT_HELP,
+    MAX_PHOTOS,
     budget_json,
     budget_rows,
+    check_ceiling,
+    check_distance,
+    check_export,
+    check_finish,
+    check_height,
+    check_photo_options,
     export_and_plot,
     parse_fraction,
     parse_gsd,
@@ -20,6 +28,7 @@ from orbitscan.cli.plan.common import (
     print_table,
     read_polygon_enu,
 )
+from orbitscan.core.camera import CameraIntrinsics, CameraSpec
 from orbitscan.core.frames import yaw_from_heading_deg
 from orbitscan.core.photogrammetry import (
     distance_from_gsd,
@@ -28,8 +37,14 @@ from orbitscan.core.photogrammetry import (
     max_speed_for_blur,
     max_speed_for_interval,
 )
-from orbitscan.core.planning.budget import estimate_flight
-from orbitscan.core.planning.survey import SurveyParams, plan_survey
+from orbitscan.core.planning.budget import FlightBudget, estimate_flight
+from orbitscan.core.planning.route import GeodeticOrigin
+from orbitscan.core.planning.survey import (
+    SurveyParams,
+    SurveyPlan,
+    plan_survey,
+    survey_photo_count,
+)
 from orbitscan.io.cameras import find_camera
 
 
@@ -61,22 +76,28 @@ def survey(
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
 ) -> None:
     """Grid or crosshatch survey over a polygon with distance-triggered photos."""
-    spec = find_camera(camera, cameras_file)
-    cam = spec.intrinsics
-    area, origin = read_polygon_enu(polygon, parse_origin(center))
     if (gsd is None) == (altitude is None):
         raise CliError("give exactly one of --gsd (e.g. 1.5cm) and --altitude (metres)")
-    alt = altitude if altitude is not None else distance_from_gsd(cam, parse_gsd(gsd or ""))
-    if alt > ceiling:
-        raise CliError(
-            f"flight height {alt:.1f} m is above the ceiling {ceiling:g} m; accepted: a finer "
-            "GSD or a higher --ceiling"
-        )
-    g = gsd_from_distance(cam, alt)
+    g_asked = parse_gsd(gsd) if gsd is not None else None
+    _check_survey_numbers(ceiling, altitude, angle_deg, turnaround, blur_px)
+    check_finish(finish)
+    check_export(export)
     fo, so = (
         parse_fraction(front_overlap, "--front-overlap"),
         parse_fraction(side_overlap, "--side-overlap"),
     )
+    origin = parse_origin(center)
+    spec = find_camera(camera, cameras_file)
+    cam = spec.intrinsics
+    area, origin = read_polygon_enu(polygon, origin)
+    alt = altitude if altitude is not None else distance_from_gsd(cam, g_asked or 0.0)
+    if alt > ceiling:
+        what = f"--altitude {alt:g}" if altitude is not None else f"flight height {alt:.1f} m"
+        raise CliError(
+            f"{what} is above the ceiling {ceiling:g} m; accepted: a finer GSD, a lower "
+            "--altitude or a higher --ceiling (at most 500 m)"
+        )
+    g = gsd_from_distance(cam, alt)
     fp = footprint_at(cam, alt)
     trigger = fp.height_m * (1.0 - fo)
     v = min(
@@ -92,8 +113,10 @@ def survey(
         crosshatch=crosshatch,
         turnaround_m=turnaround,
         speed_m_s=v,
+        ceiling_m=ceiling,
+        max_photos=MAX_PHOTOS,
     )
-    plan = plan_survey(cam, area, params, origin=origin)
+    plan = _plan_within_limits(cam, area, params, origin)
     budget = estimate_flight(plan.route, spec)
     files = export_and_plot(
         plan.route,
@@ -101,6 +124,7 @@ def survey(
         plot,
         spec,
         {"finish": finish, "cruise_speed_m_s": v},
+        ceiling_m=ceiling,
         area_xy=plan.polygon_xy,
     )
     result = {
@@ -119,6 +143,44 @@ def survey(
     if json_out:
         print_json(result)
         return
+    _print_survey(spec, plan, budget, files, speed_m_s=v, crosshatch=crosshatch)
+
+
+def _check_survey_numbers(
+    ceiling: float, altitude: float | None, angle_deg: float, turnaround: float, blur_px: float
+) -> None:
+    """Every number of `plan survey` finite and in its range (the message names it)."""
+    check_ceiling(ceiling)
+    check_height(altitude, "--altitude")
+    check_number(angle_deg, what="--angle-deg", lo=-360, hi=360, unit="deg")
+    check_distance(turnaround, "--turnaround")
+    check_photo_options(None, blur_px)
+
+
+def _plan_within_limits(
+    cam: CameraIntrinsics, area: np.ndarray, params: SurveyParams, origin: GeodeticOrigin
+) -> SurveyPlan:
+    """The survey, refused first when its photo count (estimated without building its lines)
+    is over the limit."""
+    check_work(
+        survey_photo_count(cam, area, params),
+        what="the survey",
+        limit=MAX_PHOTOS,
+        unit="photos",
+        hint="accepted: a coarser --gsd, a higher --altitude, smaller overlaps or a smaller area",
+    )
+    return plan_survey(cam, area, params, origin=origin)
+
+
+def _print_survey(
+    spec: CameraSpec,
+    plan: SurveyPlan,
+    budget: FlightBudget,
+    files: dict[str, str],
+    *,
+    speed_m_s: float,
+    crosshatch: bool,
+) -> None:
     print_table(
         f"{spec.name}: {'crosshatch' if crosshatch else 'grid'} survey",
         [
@@ -126,7 +188,7 @@ def survey(
             ("GSD", f"{plan.gsd_m * 100:.2f} cm/px"),
             ("lines", f"{plan.lines} spaced {plan.line_spacing_m:.1f} m"),
             ("trigger distance", f"{plan.trigger_distance_m:.1f} m"),
-            ("speed", f"{v:.1f} m/s (cruise, blur and photo-interval limits)"),
+            ("speed", f"{speed_m_s:.1f} m/s (cruise, blur and photo-interval limits)"),
             *budget_rows(budget),
             *files.items(),
         ],
