@@ -1,4 +1,4 @@
-"""One headless Chromium for all browser tests of the dashboard (started on first use)."""
+"""One headless Chromium for the browser tests of a module, and a small finished run."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ CHROMIUM_ARGS = [
 ]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")  # module: the sync playwright owns the thread's event loop
 def chromium():
     if not CHROMIUM.exists():
         pytest.skip("Debian chromium is not installed (apt-get install chromium)")

@@ -172,3 +172,98 @@ def test_replay_of_a_finished_run_in_chromium(chromium, finished_run, tmp_path):
     finally:
         page.close()
         served.stop()
+
+
+def test_the_whole_job_on_a_phone_offline(chromium, finished_run, tmp_path):
+    """390x844: nothing overflows, every control is reachable; setup, the calibration by a tap,
+    a flight, thumbnails; the page asks nothing of any host but the dashboard; no CSP breach."""
+    from types import SimpleNamespace
+
+    from dashboard_helpers import fake_factory
+
+    from orbitscan.sim.synthetic import SyntheticParams, make_synthetic_frame
+
+    params = SyntheticParams(
+        width_px=320, height_px=240, n_balls=4, n_shadowed=0, radius_px=(8.0, 10.0),
+        n_distractors=0, n_specks=0,
+    )  # fmt: skip
+    reference = make_synthetic_frame(params, seed=1)
+
+    def factory(cfg, scene):
+        veh = fake_factory(cfg, scene)
+
+        async def reference_photo():
+            return SimpleNamespace(image=reference.image)
+
+        veh.reference_photo = reference_photo  # type: ignore[method-assign]
+        return veh
+
+    session = FlightSession(
+        short_config(tmp_path / "phone", shots=8), vehicle_factory=factory,
+        runs_dir=finished_run.parent,
+    )  # fmt: skip
+    port = free_port()
+    served = ServedApp(create_app(session, guard=guard_for_tests(port=port)), port)
+    base = f"http://127.0.0.1:{port}/"
+    page = chromium.new_page(viewport={"width": 390, "height": 844}, is_mobile=True, has_touch=True)
+    requests: list[str] = []
+    console: list[str] = []
+    page.on("request", lambda r: requests.append(r.url))
+    page.on("console", lambda m: console.append(m.text))
+    try:
+        page.goto(base)
+        page.wait_for_selector("#link.link-up", timeout=20_000)
+        page.wait_for_selector("#s-scene option[value='default']", state="attached")
+        width = page.evaluate("document.documentElement.scrollWidth")
+        assert width <= 390, f"the page is {width} px wide on a 390 px screen"
+        for sel in (
+            "#start",
+            "#pause",
+            "#abort",
+            "#s-apply",
+            "#c-photo",
+            "#replay-open",
+            "#ov-hud",
+        ):
+            reach = page.evaluate(
+                """(sel) => { const el = document.querySelector(sel); el.scrollIntoView({block: 'center'});
+                    const r = el.getBoundingClientRect();
+                    const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
+                    return [r.left, r.right, r.width, el === hit || el.contains(hit)]; }""",
+                sel,
+            )
+            assert reach[0] >= 0 and reach[1] <= 390 and reach[2] > 0 and reach[3], (sel, reach)
+
+        # before the flight: the settings, then the calibration by a tap on the ball
+        page.select_option("#s-controller", "paper")
+        page.fill("#s-spacing-value", "12")
+        page.tap("#s-apply")
+        page.wait_for_selector("#setup-note:not(:empty)")
+        assert page.inner_text("#setup-note") == "applied", page.inner_text("#toast")
+        assert session.cfg.shots_per_round == 12 and session.cfg.controller == "paper"
+        page.tap("#c-photo")
+        page.wait_for_selector("#calib:not([hidden])")
+        page.wait_for_function(
+            "document.getElementById('calib').width === 320", polling=100, timeout=10_000
+        )
+        box = page.locator("#calib").bounding_box()
+        ball = reference.balls[0]
+        page.mouse.click(box["x"] + (ball.u + 0.5) / 320 * box["width"],
+                         box["y"] + (ball.v + 0.5) / 240 * box["height"])  # fmt: skip
+        page.wait_for_selector("#c-note:has-text('4 ball(s) found')", timeout=20_000)
+        assert not page.locator("#c-table").is_hidden()
+        assert session.calibration.file is not None
+
+        # the flight, then the run's thumbnails
+        page.tap("#start")
+        page.wait_for_selector("#state[data-state='landed']", timeout=60_000)
+        page.wait_for_selector("#thumbs img", timeout=10_000)
+        n = page.locator("#thumbs img").count()
+        assert n == session.snapshot()["counts"]["photos"] > 0
+        assert page.evaluate("document.documentElement.scrollWidth") <= 390
+    finally:
+        page.close()
+        served.stop()
+    foreign = [u for u in requests if not (u.startswith(base) or u.startswith("data:"))]
+    assert not foreign, f"requests off the dashboard: {foreign}"
+    assert not [c for c in console if "Content Security Policy" in c], console

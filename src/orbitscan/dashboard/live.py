@@ -143,6 +143,7 @@ class LiveFlight:
                     "t_s": t_s,
                     "image": rec.get("image"),
                     "xy": [num(pos[0], 3), num(pos[1], 3)],
+                    "verdict": rec.get("verdict"),  # an in-flight photo check, where one ran
                 }
             )
         elif kind == "event":

@@ -12,6 +12,13 @@ Routes
                                 frame (JPEG, base64) with its overlay data
 ``GET /runs/NAME/PATH``         files of the session's run folders and of the runs folder,
                                 read-only (report.html, images ...)
+``GET /api/options``            the names the settings accept (scenes, controllers, detectors)
+``POST /api/calibration/photo`` take the reference photo of one ball (before the flight)
+``GET /api/calibration/photo.jpg``  that photo
+``POST /api/calibration``       ``{"marker_uv": [u, v]}`` the clicked ball, or ``{"edit": {...}}``
+                                thresholds; the next flight flies with this calibration
+``POST /api/reconstruct``       ``{"run": NAME}`` start the reconstruction of a finished run
+                                (progress in the state's ``reconstruction``)
 ``GET /api/runs``               the finished runs that can be replayed (dashboard/replay.py)
 ``GET /api/replay/NAME``        one run's timeline, overlays, commands and photos for replay
 
@@ -27,6 +34,7 @@ at any display scale, can be toggled, and cost the server (which also runs the s
 from __future__ import annotations
 
 import asyncio
+import base64
 import contextlib
 import html
 import json
@@ -36,9 +44,10 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 
+from orbitscan.dashboard.groundwork import parse_calibration_request
 from orbitscan.dashboard.guard import (
     MAX_BODY_BYTES,
     WS_PROTOCOL,
@@ -47,9 +56,10 @@ from orbitscan.dashboard.guard import (
     new_token,
     token_cookie,
 )
-from orbitscan.dashboard.replay import find_runs, load_replay
+from orbitscan.dashboard.present import encode_jpeg
+from orbitscan.dashboard.replay import RUN_NAME, find_runs, load_replay
 from orbitscan.dashboard.session import ACTIVE, Cursor, FlightSession, SessionError
-from orbitscan.dashboard.settings import SettingsError, parse_settings
+from orbitscan.dashboard.settings import SettingsError, parse_settings, shipped_scenes
 
 __all__ = ["STATIC_DIR", "create_app"]
 
@@ -122,6 +132,7 @@ def create_app(
         raise ValueError(f"no run folder {replay!r} under {session.runs_dir}")
     _add_page(app, session, guard, replay)
     _add_actions(app, session)
+    _add_groundwork(app, session)
     _add_run_files(app, session)
     _add_feed(app, session, fps)
     return app
@@ -222,6 +233,64 @@ def _add_actions(app: FastAPI, session: FlightSession) -> None:
     action("pause", session.pause)
     action("resume", session.resume)
     action("abort", session.abort)
+
+
+def _add_groundwork(app: FastAPI, session: FlightSession) -> None:
+    """Before the flight (choices, calibration) and after it (reconstruction)."""
+
+    def refused(status: int, exc: Exception, path: str) -> JSONResponse:
+        log.warning("refused %s: %s", path, exc)
+        return JSONResponse(status_code=status, content={"error": str(exc)})
+
+    @app.get("/api/options")
+    async def options() -> dict[str, Any]:
+        return {
+            "scenes": list(shipped_scenes()),
+            "controllers": ["servo", "paper"],
+            "detectors": ["default", "paper", "truth"],
+        }
+
+    @app.post("/api/calibration/photo")
+    async def calibration_photo(request: Request) -> Any:
+        await _no_arguments(request)
+        try:
+            return await session.reference_photo()
+        except SessionError as exc:
+            return refused(409, exc, "/api/calibration/photo")
+        except Exception as exc:  # the vehicle could not give one: say why on the page
+            return refused(502, exc, "/api/calibration/photo")
+
+    @app.get("/api/calibration/photo.jpg")
+    async def calibration_photo_jpeg() -> Response:
+        photo = session.calibration.photo
+        if photo is None:
+            raise HTTPException(status_code=404, detail="no reference photo yet")
+        data = base64.b64decode(await asyncio.to_thread(encode_jpeg, photo))
+        return Response(data, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
+
+    @app.post("/api/calibration")
+    async def calibration(request: Request) -> Any:
+        try:
+            req = parse_calibration_request(await json_object(request))
+            if req.marker_uv is not None:
+                return session.calibration.pick(req.marker_uv)
+            assert req.edit is not None
+            return session.calibration.edit(req.edit)
+        except SettingsError as exc:
+            return refused(422, exc, "/api/calibration")
+
+    @app.post("/api/reconstruct")
+    async def reconstruct(request: Request) -> Any:
+        body = await json_object(request)
+        name = body.get("run")
+        if set(body) != {"run"} or not isinstance(name, str) or not RUN_NAME.fullmatch(name):
+            return refused(
+                422, ValueError('give {"run": NAME} of a finished run'), "/api/reconstruct"
+            )
+        try:
+            return await session.reconstruct(name)
+        except SessionError as exc:
+            return refused(409, exc, "/api/reconstruct")
 
 
 async def _no_arguments(request: Request) -> None:

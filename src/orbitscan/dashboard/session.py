@@ -27,6 +27,7 @@ from typing import Any, Literal
 
 from orbitscan.app.config import FlyConfig
 from orbitscan.app.prepare import open_sim_vehicle
+from orbitscan.dashboard.groundwork import CalibrationStep, ReconstructionJob
 from orbitscan.dashboard.live import LiveFlight
 from orbitscan.dashboard.present import format_command, num, scene_view
 from orbitscan.io.jsonable import to_jsonable
@@ -99,7 +100,10 @@ class FlightSession:
         self._abort = False
         self._pause_wanted = False
         self._count = 0
-        self.options: dict[str, Any] = {"vehicle": "simulator", "video": None, "marker_uv": None}
+        self._jobs: set[asyncio.Task[None]] = set()
+        self.options: dict[str, Any] = {"vehicle": "simulator", "video": None}
+        self.calibration = CalibrationStep(folder=self.runs_dir / ".dashboard")
+        self.reconstruction: ReconstructionJob | None = None
 
     # --- operator actions -----------------------------------------------------------------
     @property
@@ -185,7 +189,7 @@ class FlightSession:
             self.scene = load_scene(settings["scene"])
             changes["scene"] = settings["scene"]
         self.cfg = replace(cfg, **changes)
-        for key in ("vehicle", "video", "marker_uv"):
+        for key in ("vehicle", "video"):
             if key in settings:
                 self.options[key] = settings[key]
         log.info("settings for the next flight: %s", settings)
@@ -209,6 +213,46 @@ class FlightSession:
             with contextlib.suppress(BaseException):
                 await self._task
 
+    async def _open_vehicle(self, cfg: FlyConfig) -> Vehicle:
+        """The simulator (or the given factory), or the MAVLink drone the settings name."""
+        url = self.options["vehicle"]
+        if url == "simulator":
+            return self.vehicle_factory(cfg, self.scene)
+        from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
+
+        params = MavlinkParams(video_url=self.options["video"], camera=self.scene.camera)
+        return await MavlinkVehicle.connect(url, params)
+
+    async def reference_photo(self) -> dict[str, Any]:
+        """Take the reference photo of one ball (before the flight) for the calibration."""
+        if self.state in ACTIVE:
+            raise SessionError(f"cannot take a reference photo: the drone is {self.state}")
+        vehicle = await self._open_vehicle(self.cfg)
+        try:
+            take = getattr(vehicle, "reference_photo", None)
+            if take is None:
+                raise SessionError("this vehicle takes no reference photo: give a calibration file")
+            photo = await take()
+        finally:
+            await vehicle.close()
+        return self.calibration.set_photo(photo.image)
+
+    async def reconstruct(self, name: str) -> dict[str, Any]:
+        """Start the reconstruction of the finished run ``name`` (one at a time, on the ground)."""
+        job = self.reconstruction
+        if job is not None and job.state == "running":
+            raise SessionError(f"the reconstruction of {job.run} is still running")
+        if self.state in ACTIVE:
+            raise SessionError(f"not while the drone is {self.state} (the flight needs the CPU)")
+        root = self.run_folder(name)
+        if root is None or not (root / "images").is_dir():
+            raise SessionError(f"no run {name!r} with images to reconstruct")
+        self.reconstruction = ReconstructionJob(run=name, run_dir=root)
+        task = asyncio.get_running_loop().create_task(self.reconstruction.run_job())
+        self._jobs.add(task)
+        task.add_done_callback(self._jobs.discard)
+        return self.reconstruction.view()
+
     def run_folder(self, name: str) -> Path | None:
         """The run folder called ``name``: one of this session's, or one under ``runs_dir``."""
         from orbitscan.dashboard.replay import RUN_NAME
@@ -228,7 +272,7 @@ class FlightSession:
         inner: Vehicle | None = None
         try:
             await asyncio.sleep(0)  # let the start request answer before the scene is built
-            inner = self.vehicle_factory(f.cfg, self.scene)
+            inner = await self._open_vehicle(f.cfg)
             self.vehicle = ObservedVehicle(inner, on_frame=f.on_frame, on_telemetry=f.on_telemetry)
             if self._pause_wanted:
                 self.vehicle.request_pause()
@@ -239,6 +283,7 @@ class FlightSession:
                 scene=self.scene,
                 progress=f.on_progress,
                 abort=lambda: self._abort,
+                calibration=self.calibration.file,
             )
             f.summary = result.summary
             f.outcome = "aborted" if self._abort else "completed"
@@ -283,10 +328,14 @@ class FlightSession:
                 "realtime": cfg.realtime,
                 "detector": cfg.detector,
                 "scene": self.scene.name,
+                "scene_file": str(cfg.scene) if cfg.scene is not None else "default",
                 "video_size": list(cfg.video_size),
                 "side_overlap": cfg.side_overlap,
                 "vehicle": self.options["vehicle"],
+                "video": self.options["video"],
+                "calibration": "page" if self.calibration.file is not None else "reference photo",
             },
+            "reconstruction": self.reconstruction.view() if self.reconstruction else None,
         }
         if f is None:
             out.update(

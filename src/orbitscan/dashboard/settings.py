@@ -42,7 +42,6 @@ class FlightSettings(BaseModel):
     shots: int | None = Field(None, ge=4, le=2000)
     side_overlap: float | None = Field(None, ge=0.0, lt=1.0)
     levels: int | None = Field(None, ge=1, le=10)
-    marker_uv: tuple[float, float] | None = None  # the clicked reference ball, calibration pixels
 
     @field_validator("scene")
     @classmethod
@@ -65,13 +64,6 @@ class FlightSettings(BaseModel):
     def _video(cls, v: str | None) -> str | None:
         if v is not None and v != "" and not _VIDEO_URL.fullmatch(v):
             raise ValueError("video must be an rtsp/udp/http(s)/tcp URL")
-        return v
-
-    @field_validator("marker_uv")
-    @classmethod
-    def _uv(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
-        if v is not None and not all(0.0 <= x <= 20000.0 for x in v):
-            raise ValueError("marker_uv must be two pixel coordinates in 0..20000")
         return v
 
 

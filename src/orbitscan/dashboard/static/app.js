@@ -115,6 +115,9 @@ function applyStatus(st) {
   $("t-frames").classList.toggle("warn-text", st.phase === "lost");
   $("decision").textContent = st.decision || "-";
   showSummary(st);
+  fillSetup(st.config);
+  for (const id of ["s-apply", "c-photo", "c-apply"]) $(id).disabled = ACTIVE.has(state);
+  showReconstruction(st.reconstruction);
   if (state !== S.lastState && (state === "landed" || state === "error")) loadRuns();
   S.lastState = state;
 }
@@ -148,6 +151,8 @@ function showSummary(st) {
   }
   const rep = $("report");
   if (st.run && st.run.report) { rep.href = st.run.report; rep.hidden = false; } else rep.hidden = true;
+  if (S.mode === "replay" && R.data) showThumbs(R.data.name, R.data.photos);
+  else if (st.run) showThumbs(st.run.name, S.photos);
 }
 
 // ---------------------------------------------------------------- command history
@@ -340,6 +345,140 @@ function drawTop() {
 }
 
 
+// ---------------------------------------------------------------- before the flight
+let setupFilled = false;
+function fillSetup(cfg) {
+  if (setupFilled || !cfg || !$("s-scene").options.length) return;
+  setupFilled = true;
+  const sel = $("s-scene");
+  if (![...sel.options].some((o) => o.value === cfg.scene_file)) sel.append(new Option(cfg.scene_file, cfg.scene_file));
+  sel.value = cfg.scene_file; sel.dataset.initial = cfg.scene_file;
+  $("s-controller").value = cfg.controller || "servo";
+  const overlap = cfg.side_overlap !== null && cfg.side_overlap !== undefined;
+  $("s-spacing").value = overlap ? "side_overlap" : "shots";
+  $("s-spacing-value").value = overlap ? cfg.side_overlap : cfg.shots_per_round;
+  $("s-levels").value = cfg.levels;
+  const mav = cfg.vehicle && cfg.vehicle !== "simulator";
+  $("s-vehicle-kind").value = mav ? "mavlink" : "simulator";
+  if (mav) $("s-url").value = cfg.vehicle;
+  if (cfg.video) $("s-video").value = cfg.video;
+  showVehicleRows();
+}
+function showVehicleRows() {
+  const mav = $("s-vehicle-kind").value === "mavlink";
+  $("s-url-row").hidden = !mav; $("s-video-row").hidden = !mav;
+}
+$("s-vehicle-kind").onchange = showVehicleRows;
+
+function setupBody() {
+  const body = {
+    controller: $("s-controller").value,
+    levels: Number($("s-levels").value),
+    vehicle: $("s-vehicle-kind").value === "mavlink" ? $("s-url").value.trim() : "simulator",
+  };
+  const v = $("s-spacing-value").value;
+  if ($("s-spacing").value === "shots") body.shots = Number(v); else body.side_overlap = Number(v);
+  if (body.vehicle !== "simulator" && $("s-video").value.trim()) body.video = $("s-video").value.trim();
+  const scene = $("s-scene");
+  if (scene.value !== scene.dataset.initial) body.scene = scene.value;  // a scene file given on the CLI stays
+  return body;
+}
+$("s-apply").onclick = async () => {
+  const r = await post("/api/settings", setupBody());
+  const body = await r.json().catch(() => ({}));
+  if (!r.ok) { toast(body.error || r.statusText); $("setup-note").textContent = "refused"; return; }
+  toast(""); $("setup-note").textContent = "applied"; applyStatus(body);
+  $("s-scene").dataset.initial = body.config.scene_file;
+};
+
+async function loadOptions() {
+  try {
+    const o = await getJSON("/api/options");
+    const sel = $("s-scene");
+    sel.replaceChildren(...o.scenes.map((n) => new Option(n, n)));
+  } catch (e) { /* a viewer without the token */ }
+}
+
+// the calibration: a reference photo, the ball picked by a tap, the thresholds editable
+const C = { view: null, img: null };
+function showCalib(view) {
+  C.view = view;
+  const cv = $("calib");
+  cv.hidden = !view.photo;
+  $("c-table").hidden = !view.table;
+  if (view.table) {
+    for (const k of ["hue_tol", "saturation_min", "value_min", "delta_min", "delta_max"]) $("c-" + k).value = view.table[k];
+    $("c-note").textContent = `calibrated: ${view.found_uv.length} ball(s) found in the photo`;
+  } else if (view.photo) $("c-note").textContent = "tap the ball in the photo";
+  if (!view.photo) return;
+  const img = new Image();
+  img.onload = () => { C.img = img; drawCalib(); };
+  img.src = view.photo;
+}
+function drawCalib() {
+  const cv = $("calib"), v = C.view;
+  if (!v || !C.img) return;
+  cv.width = v.width; cv.height = v.height;
+  const g = cv.getContext("2d");
+  g.drawImage(C.img, 0, 0);
+  g.lineWidth = Math.max(2, v.width / 200); g.strokeStyle = "#39d0d8";
+  for (const [u, w] of v.found_uv) { g.beginPath(); g.arc(u, w, Math.max(6, v.width / 60), 0, 2 * Math.PI); g.stroke(); }
+}
+async function calibPost(path, body) {
+  const r = await post(path, body);
+  const out = await r.json().catch(() => ({}));
+  if (!r.ok) { toast(out.error || r.statusText); return; }
+  toast(""); showCalib(out);
+}
+$("c-photo").onclick = () => { $("c-note").textContent = "taking the reference photo…"; calibPost("/api/calibration/photo", {}); };
+$("calib").onclick = (e) => {
+  const cv = $("calib"), rect = cv.getBoundingClientRect();
+  const u = ((e.clientX - rect.left) / rect.width) * cv.width, v = ((e.clientY - rect.top) / rect.height) * cv.height;
+  calibPost("/api/calibration", { marker_uv: [Math.round(u * 10) / 10, Math.round(v * 10) / 10] });
+};
+$("c-apply").onclick = () => {
+  const edit = {};
+  for (const k of ["hue_tol", "saturation_min", "value_min", "delta_min", "delta_max"]) edit[k] = Number($("c-" + k).value);
+  calibPost("/api/calibration", { edit });
+};
+
+// ---------------------------------------------------------------- after the flight
+function showThumbs(run, photos) {
+  const box = $("thumbs");
+  if (box.dataset.key === `${run}:${photos.length}`) return;
+  box.dataset.key = `${run}:${photos.length}`;
+  box.replaceChildren();
+  for (const p of photos) {
+    const url = p.url || (run && p.image ? `/runs/${run}/images/${p.image}` : null);
+    if (!url) continue;
+    const a = document.createElement("a"); a.href = url; a.target = "_blank"; a.title = p.image || "";
+    const img = document.createElement("img"); img.loading = "lazy"; img.src = url; img.alt = p.image || "photo";
+    a.append(img);
+    if (p.verdict) { const s = document.createElement("span"); s.className = "verdict"; s.textContent = p.verdict; a.append(s); }
+    box.append(a);
+  }
+}
+function showReconstruction(job) {
+  const st = $("recon-status"), bar = $("b-recon");
+  if (!job) { st.textContent = ""; bar.style.width = "0"; $("recon-model").hidden = true; return; }
+  const frac = job.state === "done" ? 1 : (job.total ? job.done / job.total : 0);
+  bar.style.width = (100 * frac).toFixed(0) + "%";
+  st.textContent = job.state === "running" ? `${job.run}: ${job.stage} ${job.done}/${job.total} · ${fmt(job.elapsed_s, 0)} s`
+    : job.state === "done" ? `${job.run}: ${job.result.images_registered}/${job.result.images_total} images, ${job.result.points} points, ${fmt(job.elapsed_s, 0)} s`
+    : `${job.run}: failed: ${job.error}`;
+  st.dataset.state = job.state;
+  $("recon-model").hidden = !job.model; if (job.model) $("recon-model").href = job.model;
+  $("reconstruct").disabled = job.state === "running";
+}
+$("reconstruct").onclick = async () => {
+  const run = S.mode === "replay" && R.data ? R.data.name : (S.status && S.status.run ? S.status.run.name : null);
+  if (!run) return;
+  const r = await post("/api/reconstruct", { run });
+  const out = await r.json().catch(() => ({}));
+  if (!r.ok) { toast(out.error || r.statusText); return; }
+  showReconstruction(out);
+};
+
 // ---------------------------------------------------------------- replay of a finished run
 // The whole run comes in one request (GET /api/replay/NAME); the page plays it itself: at time t
 // the newest photo taken by then, under the overlays of the frame analysed then, the commands
@@ -503,4 +642,5 @@ function connect() {
 window.addEventListener("resize", () => { drawVideo(); drawTop(); });
 getJSON("/api/state").then(applyStatus).catch((e) => toast(TOKEN ? String(e) : "read-only: open the URL with #token=... to control"));
 connect();
+loadOptions().then(() => getJSON("/api/state").then((st) => fillSetup(st.config)).catch(() => {}));
 loadRuns().then(() => { const name = meta("orbitscan-replay"); if (name) { $("run-list").value = name; openReplay(name); } });
