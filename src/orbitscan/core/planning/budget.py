@@ -3,6 +3,7 @@ it when one battery is not enough."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,12 +91,15 @@ class BudgetParams:
     forward_power_factor: float = 1.1  # forward flight draws about hover power, slightly more
 
     def __post_init__(self) -> None:
+        # `not (x > 0)` / `not (x >= 0)` with isfinite: NaN and infinities are refused too
         for name in ("climb_m_s", "descent_m_s", "forward_power_factor"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v}")
         for name in ("photo_stop_s", "turn_s"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v}")
         if not 0.0 <= self.reserve < 1.0:
             raise ValueError(f"reserve must be a fraction in [0, 1), got {self.reserve}")
 

@@ -17,6 +17,7 @@ simulation; rho0 and the step are not given there and are chosen for metre-scale
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -60,14 +61,15 @@ class ApfParams:
             "stall_progress_m",
             "gradient_step_m",
         ):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0 (and finite), got {v}")
         for name in ("max_steps", "stall_window", "escape_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1")
         if self.max_escapes < 0:
             raise ValueError("max_escapes must be >= 0")
-        if self.escape_push_off < 0:
+        if not (math.isfinite(self.escape_push_off) and self.escape_push_off >= 0):
             raise ValueError(f"escape_push_off must be >= 0, got {self.escape_push_off}")
 
 

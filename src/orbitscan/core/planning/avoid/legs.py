@@ -24,8 +24,11 @@ class PhotoLimits:
     gimbal_pitch_rad: float = -math.pi / 2  # nadir: best GSD at a given height
 
     def __post_init__(self) -> None:
-        if self.max_gsd_m <= 0 or self.max_blur_px <= 0:
-            raise ValueError("max_gsd_m and max_blur_px must be > 0")
+        if not all(math.isfinite(v) and v > 0 for v in (self.max_gsd_m, self.max_blur_px)):
+            raise ValueError(
+                f"max_gsd_m and max_blur_px must be finite numbers > 0, got {self.max_gsd_m}, "
+                f"{self.max_blur_px}"
+            )
         if not -math.pi / 2 <= self.gimbal_pitch_rad < 0:
             raise ValueError("gimbal_pitch_rad must be in [-pi/2, 0) (negative looks down)")
 

@@ -47,6 +47,10 @@ class AvoidParams:
         for name in ("check_step_m", "fillet_check_step_m"):
             if not 0 < getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in (0, 1] m, got {getattr(self, name)}")
+        if not (math.isfinite(self.active_pad_m) and self.active_pad_m >= 0):
+            raise ValueError(
+                f"active_pad_m must be a finite distance >= 0, got {self.active_pad_m}"
+            )
         if not (math.isfinite(self.min_fillet_radius_m) and self.min_fillet_radius_m > 0):
             raise ValueError(f"min_fillet_radius_m must be > 0, got {self.min_fillet_radius_m}")
         if not 0 < self.spike_turn_rad <= math.pi:

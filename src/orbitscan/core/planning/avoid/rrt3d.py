@@ -64,13 +64,17 @@ class OmplParams:
         # `not (x >= 0)` patterns: NaN is refused too
         if not (0 < self.time_budget_s <= 600 and 0 <= self.fallback_time_s <= 600):
             raise ValueError("time_budget_s must be in (0, 600] s and fallback_time_s in [0, 600]")
-        if not (math.isfinite(self.cell_m) and self.cell_m > 0 and self.extra_margin_m >= 0):
-            raise ValueError("cell_m must be > 0 and extra_margin_m >= 0")
+        if not (math.isfinite(self.cell_m) and self.cell_m > 0):
+            raise ValueError(f"cell_m must be a finite size > 0, got {self.cell_m}")
+        if not (math.isfinite(self.extra_margin_m) and self.extra_margin_m >= 0):
+            raise ValueError(
+                f"extra_margin_m must be a finite distance >= 0, got {self.extra_margin_m}"
+            )
         if not 0 <= self.simplify_time_s <= 600:
             raise ValueError(f"simplify_time_s must be >= 0, got {self.simplify_time_s}")
         if self.max_cells < 1:
             raise ValueError(f"max_cells must be >= 1, got {self.max_cells}")
-        if not self.shortcut_step_m > 0:
+        if not (math.isfinite(self.shortcut_step_m) and self.shortcut_step_m > 0):
             raise ValueError(f"shortcut_step_m must be > 0, got {self.shortcut_step_m}")
 
 

@@ -302,7 +302,10 @@ def obstacle_from_mapping(entry: Mapping[str, Any], where: str) -> Obstacle:
                 f"{where}: footprint_m must be a list of [x, y] corners, at least 3 corners "
                 f"and at most {MAX_CORNERS}"
             )
-        pts = tuple(_pair({"c": c}, "c", f"{where} footprint_m") for c in corners)
+        pts = tuple(
+            _pair({f"corner {j}": c}, f"corner {j}", f"{where}: footprint_m")
+            for j, c in enumerate(corners)
+        )
         return Prism(footprint_xy_m=pts, height_m=height, name=name)
     except ValueError as exc:
         message = str(exc)
