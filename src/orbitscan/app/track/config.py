@@ -29,6 +29,20 @@ class TrackRunnerParams:
     stopped_s: float = 4.0  # ... for this long after having driven: the run ends
     pixel_std: float = 2.0  # detection centre noise (px) for the filter
     history_s: float = 3.0  # filtered track kept for the segmentation
+    # Tracking frames count from the first detection this close to the centre (x image width):
+    # the swing from the sweep onto the target is acquisition, not tracking.
+    lock_radius_frac: float = 0.03
+    velocity_deadband_m_s: float = 0.5  # a new velocity setpoint only past this change ...
+    yaw_rate_deadband: float = math.radians(3.0)  # ... or this yaw-rate change ...
+    resend_s: float = 1.0  # ... or after this long
+    # A photo is taken when due and the expected blur of the target (filter + telemetry) is
+    # under photo_blur_px, with the body's yaw rate steady (changed by less than this since
+    # the last frame): in a yaw transient the measured rate says little about the exposure.
+    photo_blur_px: float = 0.5
+    steady_yaw_rate: float = math.radians(2.0)
+    # ... and its velocity steady (m/s^2 between frames): the simulated body shakes its yaw
+    # while it accelerates, which the telemetry's yaw rate does not show in time
+    steady_accel: float = 1.0
     init_baseline_s: float = 0.3  # the filter starts from two detections this far apart
     max_rejects: int = 4  # this many gated detections in a row restart the filter
     sweep_pitches_deg: tuple[float, float] = (-65.0, -35.0)  # alternate sweep revolutions

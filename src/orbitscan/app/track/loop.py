@@ -26,7 +26,7 @@ from orbitscan.core.tracking.filter import (
     predict_target,
     update_filter,
 )
-from orbitscan.core.tracking.follow import follow_velocity
+from orbitscan.core.tracking.follow import follow_velocity, limit_acceleration
 from orbitscan.core.tracking.geometry import (
     expected_target_area_px,
     ground_point_from_pixel,
@@ -56,6 +56,8 @@ class TrackLoopState:
     lost: bool = False
     pending: tuple[float, NDArray[np.float64]] | None = None  # first point of a (re)start
     rejects: int = 0  # measurements refused by the gate in a row
+    velocity_cmd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    last_sent: tuple[float, NDArray[np.float64], float] | None = None  # t, velocity, yaw rate
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -193,6 +195,7 @@ def _sweep(state: TrackLoopState, t_s: float, cfg: TrackConfig) -> Commands:
     rev = int(t_s * r.sweep_rate / (2 * math.pi))
     pitch = math.radians(r.sweep_pitches_deg[rev % len(r.sweep_pitches_deg)])
     state.law = replace(state.law, pitch=pitch, gimbal_yaw=0.0)
+    state.velocity_cmd = np.zeros(2)
     return Commands(
         velocity_in_world=np.zeros(2),
         up_m_s=0.0,
@@ -243,6 +246,7 @@ def command(
         params=cfg.gimbal,
     )
     if lost:
+        state.velocity_cmd = np.zeros(2)
         _, up = follow_velocity(pose[:3, 3], tel.height_agl_m, target, tv, cfg.follow)
         return Commands(
             velocity_in_world=np.zeros(2),
@@ -256,6 +260,8 @@ def command(
     vel, up = follow_velocity(
         pose[:3, 3], tel.height_agl_m, target, est.velocity_in_world, cfg.follow
     )
+    vel = limit_acceleration(state.velocity_cmd, vel, dt, cfg.follow.max_accel_m_s2)
+    state.velocity_cmd = vel
     return Commands(
         velocity_in_world=vel,
         up_m_s=up,
@@ -267,8 +273,26 @@ def command(
     )
 
 
-async def send(vehicle: Vehicle, cmd: Commands, tel: Telemetry) -> None:
-    """Send the frame's commands: gimbal first (the camera), then the body's velocity."""
+async def send(
+    vehicle: Vehicle, cmd: Commands, tel: Telemetry, state: TrackLoopState, cfg: TrackConfig
+) -> None:
+    """Send the frame's commands: the gimbal every frame, the body's velocity only when it has
+    changed by more than the deadband (or has not been sent for a while): every new setpoint
+    is executed with a fresh error (a few degrees of direction at speed), and setpoints
+    redrawn at the frame rate shake the body, whose yaw jitter smears the target."""
     await vehicle.set_gimbal(cmd.pitch, cmd.gimbal_yaw)
+    r = cfg.runner
+    last = state.last_sent
+    v = np.array([*cmd.velocity_in_world, cmd.up_m_s])
+    if last is not None:
+        t0, v0, yr0 = last
+        same = (
+            float(np.linalg.norm(v - v0)) < r.velocity_deadband_m_s
+            and abs(cmd.yaw_rate - yr0) < r.yaw_rate_deadband
+            and tel.t_s - t0 < r.resend_s
+        )
+        if same:
+            return
     fwd, left = _world_to_body(cmd.velocity_in_world, tel.yaw)
     await vehicle.set_velocity(fwd, left, cmd.up_m_s, cmd.yaw_rate)
+    state.last_sent = (tel.t_s, v, cmd.yaw_rate)

@@ -77,7 +77,15 @@ class TrackRecord:
         """Pixels of the full-resolution still per pixel of this image (by focal length)."""
         return float(self.camera.intrinsics.fx / frame.intrinsics.fx)
 
-    def log_frame(self, frame: Frame, det: Any, state: TrackLoopState, cmd: Commands) -> None:
+    def log_frame(
+        self,
+        frame: Frame,
+        det: Any,
+        state: TrackLoopState,
+        cmd: Commands,
+        *,
+        expected_blur_px: float = math.nan,
+    ) -> None:
         tel, truth, est = frame.telemetry, frame.truth, state.estimate
         true_uv = (math.nan, math.nan)
         visible, rng = False, math.nan
@@ -128,6 +136,8 @@ class TrackRecord:
                 "gimbal_pitch": tel.gimbal_pitch,
                 "gimbal_yaw": tel.gimbal_yaw,
                 "height_agl_m": tel.height_agl_m,
+                "yaw_rate": tel.yaw_rate,
+                "velocity_m_s": tel.velocity_in_world,
             },
             truth=None
             if truth is None
@@ -137,7 +147,9 @@ class TrackRecord:
                 "target_uv": truth.target_uv,
                 "target_visible": truth.target_visible,
                 "blur_full_px": row.blur_full_px,
+                "target_image_velocity_px_s": truth.target_image_velocity_px_s,
             },
+            expected_blur_px=expected_blur_px,
             image_width_px=frame.intrinsics.width_px,
             image_height_px=frame.intrinsics.height_px,
         )

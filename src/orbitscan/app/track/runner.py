@@ -13,9 +13,11 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from orbitscan.app.track.config import TrackConfig
 from orbitscan.app.track.loop import TrackLoopState, command, estimate, measure, send
@@ -24,6 +26,7 @@ from orbitscan.app.track.summary import summarise
 from orbitscan.app.writer import make_writer
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.tracking.detection import ColourTargetDetector, DetectionFailure
+from orbitscan.core.tracking.geometry import predicted_blur_px
 from orbitscan.core.tracking.gimbal import GimbalLawState
 from orbitscan.core.tracking.route import DriveRoute
 from orbitscan.io.cameras import find_camera
@@ -146,6 +149,9 @@ async def _track(
     await veh.set_gimbal(state.law.pitch, 0.0)
     t_start: float | None = None
     last_photo = -math.inf
+    locked = False
+    last_yaw_rate, last_vel, last_t = 0.0, np.zeros(2), -math.inf
+    prev_blur = math.inf
     k = None
     async for frame in veh.frames():
         k = frame.intrinsics
@@ -160,11 +166,21 @@ async def _track(
             rec.log.write(
                 "event", frame.t_s, message="target lost: holding, searching along the prediction"
             )
-        if state.estimate is None:
-            cmd = _acquiring(cmd)
-        await send(veh, cmd, frame.telemetry)
-        rec.log_frame(frame, used, state, cmd)
-        if cmd.phase == "track" and used and frame.t_s - last_photo >= r.photo_interval_s:
+        locked = locked or _centred(used, frame.intrinsics, r.lock_radius_frac)
+        if not locked:  # found but not yet brought to the centre: still acquiring
+            cmd = replace(cmd, phase="acquire")
+        await send(veh, cmd, frame.telemetry, state, cfg)
+        expected_blur = _expected_blur(state, frame, rec)
+        rec.log_frame(frame, used, state, cmd, expected_blur_px=expected_blur)
+        tel = frame.telemetry
+        vel = np.asarray(tel.velocity_in_world, float)[:2]
+        accel = float(np.linalg.norm(vel - last_vel)) / max(frame.t_s - last_t, 1e-3)
+        steady = abs(tel.yaw_rate - last_yaw_rate) < r.steady_yaw_rate and accel < r.steady_accel
+        last_yaw_rate, last_vel, last_t = tel.yaw_rate, vel, frame.t_s
+        due = cmd.phase == "track" and used and frame.t_s - last_photo >= r.photo_interval_s
+        sharp = expected_blur <= r.photo_blur_px and prev_blur <= r.photo_blur_px
+        prev_blur = expected_blur
+        if due and steady and sharp:
             rec.add_photo(await veh.capture_photo())
             last_photo = frame.t_s
         if progress is not None:
@@ -183,10 +199,30 @@ async def _track(
     return "video ended", k
 
 
-def _acquiring(cmd: Any) -> Any:
-    from dataclasses import replace
+def _expected_blur(state: TrackLoopState, frame: Any, rec: TrackRecord) -> float:
+    """The target's blur (px, full still resolution) a photo now would have, from the filter
+    and the telemetry (the shutter is released only when this is small)."""
+    est = state.estimate
+    if est is None:
+        return math.inf
+    tel = frame.telemetry
+    cam = np.array([tel.position_in_world[0], tel.position_in_world[1], tel.height_agl_m])
+    tgt = np.array([est.mean[0], est.mean[1], rec.cfg.target_size_m[2] / 2])
+    blur = predicted_blur_px(
+        cam,
+        np.asarray(tel.velocity_in_world, float),
+        tel.yaw_rate,
+        tgt,
+        est.velocity_in_world,
+        rec.camera.intrinsics.fx,
+        rec.camera.shutter_s,
+    )
+    return blur if math.isfinite(blur) else math.inf
 
-    return replace(cmd, phase="acquire")
+
+def _centred(det: Any, k: CameraIntrinsics, radius_frac: float) -> bool:
+    """Whether a detection lies within ``radius_frac`` x the image width of the centre."""
+    return bool(det) and math.hypot(det.u - k.cx, det.v - k.cy) <= radius_frac * k.width_px
 
 
 def _finished(state: TrackLoopState, t_s: float, t_start: float, cfg: TrackConfig) -> str | None:

@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FollowParams", "Mode", "follow_velocity"]
+__all__ = ["FollowParams", "Mode", "follow_velocity", "limit_acceleration"]
 
 Mode = Literal["follow", "standoff"]
 
@@ -32,6 +32,9 @@ class FollowParams:
     k_position: float = 0.6  # 1/s
     k_height: float = 0.8  # 1/s
     max_climb_m_s: float = 2.0
+    # Velocity changes are spread at this acceleration: a hard acceleration tilts the
+    # simulated body and shakes its yaw, which smears the target during the exposure.
+    max_accel_m_s2: float = 1.5
 
     def __post_init__(self) -> None:
         if self.mode not in ("follow", "standoff"):
@@ -48,6 +51,7 @@ class FollowParams:
             "k_position",
             "k_height",
             "max_climb_m_s",
+            "max_accel_m_s2",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -96,3 +100,15 @@ def follow_velocity(
     goal = np.asarray(target_in_world, float)[:2] + standoff * np.array([math.cos(b), math.sin(b)])
     err = goal - np.asarray(drone_in_world, float)[:2]
     return _clip_norm(vt + p.k_position * err, p.max_speed_m_s), climb
+
+
+def limit_acceleration(
+    previous: NDArray[np.float64], wanted: NDArray[np.float64], dt_s: float, max_accel_m_s2: float
+) -> NDArray[np.float64]:
+    """``wanted`` velocity, moved from ``previous`` by at most ``max_accel x dt``.
+
+    >>> limit_acceleration(np.zeros(2), np.array([3.0, 4.0]), 0.5, 2.0).tolist()
+    [0.6, 0.8]
+    """
+    step = np.asarray(wanted, float) - np.asarray(previous, float)
+    return np.asarray(previous, float) + _clip_norm(step, max_accel_m_s2 * max(dt_s, 0.0))

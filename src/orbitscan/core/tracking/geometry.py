@@ -111,3 +111,38 @@ def centre_error_stats(uv: ArrayLike, in_view: ArrayLike, k: CameraIntrinsics) -
         p95_pct_width=float(np.percentile(err, 95)),
         max_pct_width=float(np.max(err)),
     )
+
+
+def predicted_blur_px(
+    camera_in_world: NDArray[np.float64],
+    camera_velocity_in_world: NDArray[np.float64],
+    camera_yaw_rate: float,
+    target_in_world: NDArray[np.float64],
+    target_velocity_in_world: NDArray[np.float64],
+    fx_px: float,
+    exposure_s: float,
+) -> float:
+    """The target's motion blur (px) expected in an exposure now, from the estimated motions:
+    the rates of its bearing and depression seen from the camera less the camera's own yaw
+    rate (a yaw turns the image of a point seen ``depression`` below the horizon by
+    ``cos(depression)`` of the rate), times the focal length (px) and the exposure (s).
+
+    >>> round(predicted_blur_px(np.array([0.0, 0.0, 30.0]), np.zeros(3), 0.0,
+    ...       np.array([30.0, 0.0, 0.0]), np.array([0.0, 10.0, 0.0]), 2340.0, 0.002), 3)
+    1.103
+    """
+    d = np.asarray(target_in_world, float) - np.asarray(camera_in_world, float)
+    rel = np.zeros(3)
+    rel[:2] = np.asarray(target_velocity_in_world, float)[:2]
+    rel -= np.asarray(camera_velocity_in_world, float)[:3]
+    ground2 = float(d[0] ** 2 + d[1] ** 2)
+    if ground2 < 1e-6:
+        return math.nan
+    ground = math.sqrt(ground2)
+    bearing_rate = float(d[0] * rel[1] - d[1] * rel[0]) / ground2
+    dep = math.atan2(-d[2], ground)
+    ground_rate = float(d[0] * rel[0] + d[1] * rel[1]) / ground
+    r2 = ground2 + float(d[2]) ** 2
+    dep_rate = (float(d[2]) * ground_rate - ground * float(rel[2])) / r2
+    horiz = (bearing_rate - camera_yaw_rate) * math.cos(dep)
+    return math.hypot(horiz, dep_rate) * fx_px * exposure_s

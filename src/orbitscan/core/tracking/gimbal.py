@@ -33,7 +33,10 @@ class GimbalLawParams:
     yaw_limit: float = math.radians(30.0)  # gimbal yaw relative to the body, either side
     yaw_rate: float = math.radians(120.0)  # rad/s
     max_body_yaw_rate: float = math.radians(90.0)
-    k_body_yaw: float = 2.0  # 1/s: body yaw error to yaw rate
+    k_body_yaw: float = 0.8  # 1/s: body yaw error to yaw rate (the gimbal yaw takes the rest)
+    # The body's yaw rate turns the camera during the exposure: smoothed (time constant, s) so
+    # it follows the target's bearing rate and not the noise of each frame's estimate.
+    yaw_rate_tau_s: float = 0.3
     k_integral: float = 0.8  # 1/s: image-error integral gain
     integral_limit: float = math.radians(5.0)
     nadir_ground_m: float = 1.0  # closer than this horizontally the bearing is not turned to
@@ -42,6 +45,7 @@ class GimbalLawParams:
         if not self.min_pitch < self.max_pitch:
             raise ValueError("need min_pitch < max_pitch")
         for name in (
+            "yaw_rate_tau_s",
             "pitch_rate",
             "yaw_limit",
             "yaw_rate",
@@ -63,6 +67,7 @@ class GimbalLawState:
     gimbal_yaw: float = 0.0
     int_pitch: float = 0.0
     int_yaw: float = 0.0
+    body_yaw_rate: float = 0.0  # the smoothed body yaw rate command (rad/s)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -148,9 +153,10 @@ def step_gimbal_law(
         want_yaw = body_yaw + st.gimbal_yaw
     rate = bearing_rate + p.k_body_yaw * yaw_err
     rate = max(-p.max_body_yaw_rate, min(p.max_body_yaw_rate, rate))
+    rate = st.body_yaw_rate + (rate - st.body_yaw_rate) * min(1.0, dt / p.yaw_rate_tau_s)
     want_gyaw = max(-p.yaw_limit, min(p.yaw_limit, wrap_angle(want_yaw - body_yaw)))
     gyaw = _toward(st.gimbal_yaw, want_gyaw, p.yaw_rate * dt)
     cmd = GimbalCommand(
         pitch=pitch, gimbal_yaw=gyaw, body_yaw_rate=rate, aim_yaw=aim_yaw, aim_pitch=aim_pitch
     )
-    return replace(st, pitch=pitch, gimbal_yaw=gyaw), cmd
+    return replace(st, pitch=pitch, gimbal_yaw=gyaw, body_yaw_rate=rate), cmd
