@@ -486,8 +486,9 @@ def _region_metrics(
     if not np.all(np.isfinite(jac)):
         return False, math.inf, math.inf, math.inf
     sv = np.linalg.svd(jac, compute_uv=False)  # pixels per metre along the best/worst ground axis
-    gsd_worst = 1.0 / sv[:, 1]
-    gsd_best = 1.0 / sv[:, 0]
+    with np.errstate(divide="ignore"):  # a degenerate view (0 px/m) is an infinite GSD
+        gsd_worst = 1.0 / sv[:, 1]
+        gsd_best = 1.0 / sv[:, 0]
     # Flying +x moves the image of a ground point like moving the point by -x.
     blur = np.linalg.norm(du_dx, axis=1) * params.speed_m_s * params.exposure_s
     return inside, float(gsd_best.min()), float(gsd_worst.max()), float(blur.max())

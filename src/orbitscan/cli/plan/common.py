@@ -49,6 +49,7 @@ EXPORT_HELP = "Write the route to FILE; the suffix picks the format: .plan, .kml
 
 # The ranges every planning verb accepts (the messages name them).
 MAX_HEIGHT_M = 500.0  # heights, ceilings, object and obstacle heights
+MIN_HEIGHT_M = 0.1  # a flight height or ceiling (0 is the ground; 1e-300 m makes 0 px/m views)
 MAX_DISTANCE_M = 10_000.0  # horizontal distances: radii, standoffs, turnarounds, regions
 GSD_MIN_M, GSD_MAX_M = 1e-4, 1.0  # 0.1 mm to 1 m per pixel
 MAX_OVERLAP = 0.99
@@ -97,13 +98,15 @@ def parse_fraction(value: float, what: str) -> float:
 
 
 def check_height(value: float | None, what: str, *, zero_ok: bool = False) -> float | None:
-    """A height option: above 0 (or from 0) up to 500 m."""
-    return check_number(value, what=what, lo=0.0, lo_open=not zero_ok, hi=MAX_HEIGHT_M, unit="m")
+    """A height option: from 0.1 m (or from 0) up to 500 m."""
+    lo = 0.0 if zero_ok else MIN_HEIGHT_M
+    return check_number(value, what=what, lo=lo, hi=MAX_HEIGHT_M, unit="m")
 
 
 def check_distance(value: float | None, what: str, *, zero_ok: bool = True) -> float | None:
-    """A horizontal distance option: from 0 (or above it) up to 10 km."""
-    return check_number(value, what=what, lo=0.0, lo_open=not zero_ok, hi=MAX_DISTANCE_M, unit="m")
+    """A horizontal distance option: from 0 (or from 0.1 m) up to 10 km."""
+    lo = 0.0 if zero_ok else MIN_HEIGHT_M
+    return check_number(value, what=what, lo=lo, hi=MAX_DISTANCE_M, unit="m")
 
 
 def check_ceiling(ceiling: float) -> float:
