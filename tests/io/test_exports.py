@@ -13,7 +13,7 @@ from mavlink_heartbeat import HeartbeatPeer, free_udp_port
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.budget import route_photos
 from orbitscan.core.planning.orbit import OrbitParams, plan_orbit
-from orbitscan.core.planning.route import GeodeticOrigin
+from orbitscan.core.planning.route import GeodeticOrigin, Route, Waypoint
 from orbitscan.core.planning.survey import SurveyParams, plan_survey
 from orbitscan.io.cameras import find_camera
 from orbitscan.io.exports import (
@@ -208,3 +208,30 @@ def test_read_polygon_geojson(tmp_path):
         read_polygon_geojson(bad)
     with pytest.raises(ValueError, match="does not exist"):
         read_polygon_geojson(tmp_path / "missing.geojson")
+
+
+def test_every_format_refuses_a_route_above_the_ceiling(tmp_path):
+    route = Route(
+        waypoints=(
+            Waypoint(position_in_world=(0.0, 0.0, 30.0), take_photo=True),
+            Waypoint(position_in_world=(50.0, 0.0, 130.0), take_photo=True),
+        ),
+        origin=GeodeticOrigin(lat_deg=45.0, lon_deg=9.0),
+    )
+    for suffix in (".plan", ".kml", ".csv", ".geojson"):
+        path = tmp_path / f"r{suffix}"
+        with pytest.raises(ValueError, match=r"flies up to 130\.0 m, above the ceiling of 120 m"):
+            export_route(route, path)
+        assert not path.exists()
+        assert export_route(route, path, ceiling_m=150).stat().st_size > 0
+    with pytest.raises(ValueError, match="ceiling_m must be a finite height"):
+        export_route(route, tmp_path / "r.csv", ceiling_m=float("nan"))
+    with pytest.raises(ValueError, match="cruise_speed_m_s must be a finite speed"):
+        export_route(route, tmp_path / "r.plan", ceiling_m=150, cruise_speed_m_s=float("inf"))
+
+
+def test_polygon_of_repeated_points_is_refused(tmp_path):
+    f = tmp_path / "same.geojson"
+    f.write_text(json.dumps({"type": "Polygon", "coordinates": [[[9, 45]] * 5]}))
+    with pytest.raises(ValueError, match="at least 3 distinct vertices, got 1"):
+        read_polygon_geojson(f)

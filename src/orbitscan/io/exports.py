@@ -432,6 +432,7 @@ def read_polygon_geojson(path: Path | str) -> NDArray[np.float64]:
         pts[i] = (float(c[0]), float(c[1]))
     if len(pts) > 1 and np.allclose(pts[0], pts[-1]):
         pts = pts[:-1]
-    if len(pts) < 3:
-        raise ValueError(f"{p}: the polygon needs at least 3 distinct vertices, got {len(pts)}")
+    distinct = len(np.unique(pts, axis=0))
+    if distinct < 3:
+        raise ValueError(f"{p}: the polygon needs at least 3 distinct vertices, got {distinct}")
     return pts
