@@ -124,6 +124,7 @@ def test_every_shot_sees_the_object_centre(radius, semi_minor, standoff, height,
         object_height_m=height,
         levels=levels,
         top_cap=top_cap,
+        ceiling_m=150.0,  # the top cap of an 80 m object with 60 m standoff flies at 140 m
     )
     p = plan_orbit(P4, params)
     assert len(p.aim_points) == len(p.route.waypoints)
