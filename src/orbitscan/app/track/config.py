@@ -26,7 +26,9 @@ class TrackRunnerParams:
     acquire_timeout_s: float = 20.0  # finding the target at the start
     sweep_rate: float = math.radians(30.0)  # body yaw rate of the search sweep
     stopped_speed_m_s: float = 0.5  # the target counts as stopped under this ...
-    stopped_s: float = 4.0  # ... for this long after having driven: the run ends
+    stopped_s: float = 5.0  # ... for this long after having driven: the run ends
+    moving_speed_m_s: float = 2.0  # it has driven once the settled filter saw this speed
+    settled_updates: int = 15  # measurements before the filter's speed is trusted
     pixel_std: float = 2.0  # detection centre noise (px) for the filter
     history_s: float = 3.0  # filtered track kept for the segmentation
     # Tracking frames count from the first detection this close to the centre (x image width):
@@ -43,7 +45,7 @@ class TrackRunnerParams:
     # ... and its velocity steady (m/s^2 between frames): the simulated body shakes its yaw
     # while it accelerates, which the telemetry's yaw rate does not show in time
     steady_accel: float = 1.0
-    init_baseline_s: float = 0.3  # the filter starts from two detections this far apart
+    init_baseline_s: float = 0.5  # the filter starts from two detections this far apart
     max_rejects: int = 4  # this many gated detections in a row restart the filter
     sweep_pitches_deg: tuple[float, float] = (-65.0, -35.0)  # alternate sweep revolutions
 
@@ -70,6 +72,9 @@ class TrackConfig:
     still_size: tuple[int, int] | None = (1600, 1200)
     video_fps: float = 15.0
     max_duration_s: float = 300.0
+    # simulator: the car departs this long after the drone should have reached the height
+    # (time to find it first)
+    depart_after_s: float = 20.0
     follow: FollowParams = field(default_factory=FollowParams)
     gimbal: GimbalLawParams = field(default_factory=GimbalLawParams)
     filter: FilterParams = field(default_factory=FilterParams)
@@ -88,5 +93,7 @@ class TrackConfig:
                 raise ValueError(f"still_size must be within 64x48 .. 8000x6000, got {sw}x{sh}")
         if not 1 <= self.video_fps <= 60:
             raise ValueError(f"video_fps must be in [1, 60], got {self.video_fps}")
+        if not 0 <= self.depart_after_s <= 600:
+            raise ValueError(f"depart_after_s must be in [0, 600] s, got {self.depart_after_s}")
         if not 5 <= self.max_duration_s <= 3600:
             raise ValueError(f"max_duration_s must be in [5, 3600] s, got {self.max_duration_s}")

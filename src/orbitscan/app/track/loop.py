@@ -149,7 +149,7 @@ def estimate(
         kind, state.turn_angle = latest_motion(pts, cfg.segmentation)
         state.estimate = replace(est, turning=kind == "turn")
     speed = float(est.mean[2])
-    if speed > 2 * cfg.runner.stopped_speed_m_s:
+    if speed > cfg.runner.moving_speed_m_s and est.updates > cfg.runner.settled_updates:
         state.moved = True
         state.stopped_since_s = None
     elif state.moved and speed < cfg.runner.stopped_speed_m_s and state.stopped_since_s is None:

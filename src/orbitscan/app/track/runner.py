@@ -58,7 +58,11 @@ def open_sim_vehicle(cfg: TrackConfig, scene: Any, route: DriveRoute) -> Vehicle
     climb_s = max(0.0, cfg.follow.height_m - scene.start.height_m) / 2.0
     length, width, height = cfg.target_size_m
     car = CarTarget(
-        route=route, depart_s=climb_s + 16.0, length_m=length, width_m=width, height_m=height
+        route=route,
+        depart_s=climb_s + cfg.depart_after_s,
+        length_m=length,
+        width_m=width,
+        height_m=height,
     )
     return SimVehicle(
         scene,

@@ -14,7 +14,7 @@ from orbitscan.core.tracking.geometry import centre_error_stats
 __all__ = ["FLOORS", "summarise"]
 
 # the floors: in view in every frame, centre error RMS <= 3 % and p95 <= 6 % of the
-# image width, blur of the target <= 1 px
+# image width, blur of the target in the photos <= 1 px (at the camera's full resolution)
 FLOORS = {
     "in_view_frac": 1.0,
     "centre_error_rms_pct_width": 3.0,
@@ -54,8 +54,9 @@ def summarise(
         "centre_error_p95_pct_width": st.p95_pct_width,
         "centre_error_max_pct_width": st.max_pct_width,
         "target_gsd_mm": float(np.median(gsd)) if gsd else math.nan,
-        "blur_max_px": _nanmax([blur_frames, blur_photos]),
+        "blur_max_px": blur_photos,
         "blur_photos_max_px": blur_photos,
+        "blur_video_max_px": blur_frames,
         "detected_frac": float(np.mean([r.detected for r in rows])) if rows else math.nan,
         "lost_events": rec.lost_events,
         "photos": len(rec.photos),

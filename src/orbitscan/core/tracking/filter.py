@@ -37,6 +37,10 @@ class FilterParams:
     init_speed_std_m_s: float = 8.0
     init_turn_rate_std: float = 0.3
     gate_sigmas: float = 5.0  # a measurement further than this from the prediction is refused
+    # what a refused measurement adds to the spread (a manoeuvre may have begun)
+    manoeuvre_speed_std_m_s: float = 1.0
+    manoeuvre_heading_std: float = 0.2
+    manoeuvre_turn_rate_std: float = 0.5
 
     def __post_init__(self) -> None:
         for name in self.__slots__:  # type: ignore[attr-defined]
@@ -143,7 +147,7 @@ def update_filter(
     params: FilterParams | None = None,
 ) -> tuple[TargetEstimate, bool]:
     """Fuse one measured ground position; returns the estimate and whether it was accepted
-    (a measurement outside the gate leaves the estimate as it was)."""
+    (a measurement outside the gate leaves the mean as it was and widens the spread)."""
     p = params or FilterParams()
     z = np.asarray(position_in_world, float)[:2]
     hm = np.zeros((2, 5))
@@ -153,7 +157,14 @@ def update_filter(
     s = hm @ est.cov @ hm.T + r
     d2 = float(innov @ np.linalg.solve(s, innov))
     if est.updates > 2 and d2 > p.gate_sigmas**2:
-        return est, False
+        # Refused, but a measurement this far off on a straight is what the start of a turn
+        # (or a hard brake) looks like: widen the speed, heading and turn-rate spread so the
+        # next one is judged against a manoeuvre, not against a straight line.
+        cov = est.cov.copy()
+        cov[2, 2] += p.manoeuvre_speed_std_m_s**2
+        cov[3, 3] += p.manoeuvre_heading_std**2
+        cov[4, 4] += p.manoeuvre_turn_rate_std**2
+        return replace(est, cov=cov), False
     k = est.cov @ hm.T @ np.linalg.inv(s)
     mean = est.mean + k @ innov
     if mean[2] < 0:  # a car drives forwards: a negative speed is the heading turned round
