@@ -15,6 +15,7 @@ from orbitscan.core.frames import world_from_camera
 from orbitscan.core.tracking import (
     Arc,
     ColourTargetDetector,
+    DetectionFailure,
     DetectionHint,
     DriveRoute,
     GimbalLawParams,
@@ -169,8 +170,8 @@ def test_prediction_over_the_latency_uses_the_segmentation():
     CTRV one, whose turn-rate noise bends it; in the turn both use the turn rate."""
     r = _route(radius=12.0)
     lat = 0.5
-    seg = {"straight": [], "turn": []}
-    ctrv = {"straight": [], "turn": []}
+    seg: dict[str, list[float]] = {"straight": [], "turn": []}
+    ctrv: dict[str, list[float]] = {"straight": [], "turn": []}
     for seed in (1, 2, 3):
         for _, s, est in _run_filter(r, noise_m=0.2, seed=seed)[30:]:
             if s.t_s + lat >= r.duration_s:
@@ -280,7 +281,7 @@ def test_colour_detector_finds_the_car_and_refuses_the_wrong_size():
     det = ColourTargetDetector().detect(img, DetectionHint(u=160, v=105, expected_area_px=300))
     assert det and det.u == pytest.approx(162.5) and det.v == pytest.approx(105.5)
     miss = ColourTargetDetector().detect(img, DetectionHint(expected_area_px=5000))
-    assert not miss and "size" in miss.reason
+    assert isinstance(miss, DetectionFailure) and "size" in miss.reason
     assert not ColourTargetDetector().detect(np.zeros((50, 50, 3), np.uint8))
 
 
@@ -290,6 +291,7 @@ def test_ground_point_round_trip_and_centre_stats():
     p = np.array([20.0, 15.0, 0.75])
     inv = np.linalg.inv(pose)
     uv = k.project((inv[:3, :3] @ p + inv[:3, 3]).reshape(1, 3))[0]
-    assert np.allclose(ground_point_from_pixel(uv, k, pose, 0.75), p[:2], atol=1e-6)
+    g = ground_point_from_pixel(uv, k, pose, 0.75)
+    assert g is not None and np.allclose(g, p[:2], atol=1e-6)
     s = centre_error_stats([[319.5, 239.5], [np.nan, np.nan]], [True, False], k)
     assert s.in_view_frac == 0.5 and s.rms_pct_width == 0.0
