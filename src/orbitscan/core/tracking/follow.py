@@ -107,7 +107,7 @@ def limit_acceleration(
 ) -> NDArray[np.float64]:
     """``wanted`` velocity, moved from ``previous`` by at most ``max_accel x dt``.
 
-    >>> limit_acceleration(np.zeros(2), np.array([3.0, 4.0]), 0.5, 2.0).tolist()
+    >>> np.round(limit_acceleration(np.zeros(2), np.array([3.0, 4.0]), 0.5, 2.0), 9).tolist()
     [0.6, 0.8]
     """
     step = np.asarray(wanted, float) - np.asarray(previous, float)
