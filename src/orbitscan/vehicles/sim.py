@@ -389,8 +389,9 @@ class SimVehicle:
         res = self.world.render(pose, k)
         image = res.image
         truth = res.truth
-        if on_drone and self.target is not None:
-            # Blur: the car's image motion during the exposure (the camera tracks it).
+        if on_drone and self.target is not None and truth.target_visible:
+            # Blur: the car's image motion during the exposure (the camera tracks it; a car
+            # out of view is blurred like the rest of the scene, below).
             end = self._pose_after(exposure_s)
             t0 = self.t_s
             d = _project(k, end, self.target.centre_at(t0 + exposure_s)) - _project(
