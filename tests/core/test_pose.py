@@ -205,3 +205,56 @@ def test_distorted_lens_is_undistorted_before_the_pose() -> None:
         k,
     )
     assert est and _errors(est, pose)[0] < 1e-4
+
+
+# --- relative pose on a rendered pair ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rendered_pair():
+    """Two 640x480 views of the shipped building scene 15 deg apart around it, rendered."""
+    from orbitscan.sim.scene import load_scene
+    from orbitscan.sim.world import SimWorld, look_at
+
+    target = np.array([0.0, 0.0, 2.0])
+
+    def eye(bearing_deg: float) -> np.ndarray:
+        b, e = math.radians(bearing_deg), math.radians(25.0)
+        return target + 20.0 * np.array(
+            [math.sin(b) * math.cos(e), -math.cos(b) * math.cos(e), math.sin(e)]
+        )
+
+    k = K.scaled(640, 480)
+    a, b = look_at(eye(0.0), target), look_at(eye(15.0), target)
+    with SimWorld(load_scene("building"), offscreen_size=(640, 480), shadow_size=2048) as world:
+        images = [world.render(t, k, truth=False).image for t in (a, b)]
+    return images, np.linalg.inv(a) @ b, k
+
+
+def test_relative_pose_recovers_rotation_and_translation_direction(rendered_pair) -> None:
+    from orbitscan.core.pose import RelativePoseParams, estimate_relative_pose
+
+    (img_a, img_b), a_from_b, k = rendered_pair
+    truth_dir = a_from_b[:3, 3] / np.linalg.norm(a_from_b[:3, 3])
+    for refine in ("sampson", "seed"):
+        est = estimate_relative_pose(img_a, img_b, k, RelativePoseParams(refine=refine))
+        assert est, getattr(est, "reason", "")
+        err = rotation_angle_deg(est.a_from_b[:3, :3].T @ a_from_b[:3, :3])
+        assert err < 0.1, (refine, err)
+        assert math.degrees(math.acos(min(1.0, truth_dir @ est.translation_dir))) < 0.5
+        assert est.rotation_deg == pytest.approx(15.0, abs=0.1)
+        want = relative_attitude_deg(a_from_b)
+        assert (est.heading_deg, est.pitch_deg, est.roll_deg) == pytest.approx(want, abs=0.1)
+        assert est.inliers > 100 and est.epipolar_rms_px < 0.5
+
+
+def test_relative_pose_refuses_a_pure_rotation_and_bad_sizes(rendered_pair) -> None:
+    from orbitscan.core.pose import estimate_relative_pose, relative_pose_from_matches
+
+    (img_a, _), _, k = rendered_pair
+    # the same view: every ray meets its partner at 0 deg, no translation can be recovered
+    same = estimate_relative_pose(img_a, img_a, k)
+    assert not same and "degenerate" in same.reason
+    assert not relative_pose_from_matches(np.zeros((3, 2)), np.zeros((3, 2)), k)
+    with pytest.raises(ValueError, match="640x480"):
+        estimate_relative_pose(img_a[:200], img_a[:200], k)

@@ -17,6 +17,13 @@ from orbitscan.core.pose.attitude import (
 )
 from orbitscan.core.pose.lines import MIN_LINES, LinePoseParams, estimate_pose_from_lines
 from orbitscan.core.pose.points import MIN_POINTS, PointPoseParams, estimate_pose_from_points
+from orbitscan.core.pose.relative import (
+    RelativePoseParams,
+    estimate_relative_pose,
+    intrinsics_for_image,
+    match_features,
+    relative_pose_from_matches,
+)
 from orbitscan.core.pose.results import CameraPose, PoseFailure, RelativePose
 
 __all__ = [
@@ -27,9 +34,14 @@ __all__ = [
     "PointPoseParams",
     "PoseFailure",
     "RelativePose",
+    "RelativePoseParams",
     "camera_attitude_deg",
     "estimate_pose_from_lines",
     "estimate_pose_from_points",
+    "estimate_relative_pose",
+    "intrinsics_for_image",
+    "match_features",
     "relative_attitude_deg",
+    "relative_pose_from_matches",
     "rotation_angle_deg",
 ]
