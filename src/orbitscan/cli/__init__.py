@@ -38,6 +38,7 @@ _MODULES = [
     "reconstruct",
     "avoid",
     "track",
+    "pose",
     "dashboard",
     "sitl",
 ]
