@@ -46,6 +46,7 @@ class TrackRunnerParams:
     # while it accelerates, which the telemetry's yaw rate does not show in time
     steady_accel: float = 1.0
     init_baseline_s: float = 0.5  # the filter starts from two detections this far apart
+    restart_baseline_s: float = 0.25  # a restart after refused detections: this far apart
     max_rejects: int = 4  # this many gated detections in a row restart the filter
     sweep_pitches_deg: tuple[float, float] = (-65.0, -35.0)  # alternate sweep revolutions
 

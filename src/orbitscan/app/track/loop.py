@@ -47,7 +47,8 @@ class TrackLoopState:
     estimate: TargetEstimate | None = None
     law: GimbalLawState = field(default_factory=GimbalLawState)
     history: deque[tuple[float, float, float]] = field(default_factory=lambda: deque(maxlen=600))
-    last_seen_s: float = -math.inf
+    last_seen_s: float = -math.inf  # last measurement the filter accepted
+    last_detected_s: float = -math.inf  # last frame the detector found the target in
     last_t_s: float | None = None
     turn_angle: float = 0.0
     moved: bool = False
@@ -127,6 +128,7 @@ def estimate(
     Returns whether a measurement was accepted."""
     accepted = False
     if ground is not None:
+        state.last_detected_s = t_s
         stale = state.estimate is not None and t_s - state.last_seen_s > cfg.runner.search_s
         if state.estimate is None or stale or state.rejects >= cfg.runner.max_rejects:
             accepted = _start_filter(state, t_s, ground, std_m, cfg)
@@ -134,6 +136,10 @@ def estimate(
             est = predict_filter(state.estimate, t_s, cfg.filter)
             state.estimate, accepted = update_filter(est, ground, std_m, cfg.filter)
             state.rejects = 0 if accepted else state.rejects + 1
+            if accepted:
+                state.pending = None
+            elif state.pending is None:  # the first point of a restart, should one be needed
+                state.pending = (t_s, ground.copy())
     if state.estimate is None:
         return False
     if not accepted:  # carried on to this frame along the prediction
@@ -172,7 +178,9 @@ def _start_filter(
         state.pending = (t_s, ground.copy())
         return False
     dt = t_s - first[0]
-    if dt < cfg.runner.init_baseline_s:
+    # a restart has a prior speed to go by and must be quick; a first start waits longer
+    need = cfg.runner.init_baseline_s if state.estimate is None else cfg.runner.restart_baseline_s
+    if dt < need:
         return False
     vel = (ground - first[1]) / dt
     est = init_filter(t_s, ground, std_m, cfg.filter, heading=math.atan2(vel[1], vel[0]))
@@ -223,7 +231,8 @@ def command(
     pose = camera_pose(tel)
     if est is None:  # never seen: sweep
         return _sweep(state, frame.t_s, cfg)
-    unseen = frame.t_s - state.last_seen_s
+    # lost: nothing detected (detections the filter refused do not count as lost: it restarts)
+    unseen = frame.t_s - max(state.last_seen_s, state.last_detected_s)
     state.lost = lost = unseen > r.lost_hold_s
     if unseen > r.search_s:  # the prediction has not found it again: hold and sweep
         return _sweep(state, frame.t_s, cfg)

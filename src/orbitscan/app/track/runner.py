@@ -233,7 +233,7 @@ def _finished(state: TrackLoopState, t_s: float, t_start: float, cfg: TrackConfi
     r = cfg.runner
     if state.estimate is None:
         return "target not found" if t_s - t_start > r.acquire_timeout_s else None
-    if t_s - state.last_seen_s > r.give_up_s:
+    if t_s - max(state.last_seen_s, state.last_detected_s) > r.give_up_s:
         return "target lost"
     if state.stopped_since_s is not None and t_s - state.stopped_since_s > r.stopped_s:
         return "done"
