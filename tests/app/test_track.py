@@ -63,3 +63,42 @@ def test_short_run_folder(short_run):
     for name in ("track_top_view.png", "track_angles.png", "track_error.png"):
         assert (d / "plots" / name).stat().st_size > 1000
     assert json.loads((d / "summary.json").read_text())["frames"] == short_run.summary["frames"]
+
+
+def _frame(t_s: float):
+    from orbitscan.core.camera import CameraIntrinsics
+    from orbitscan.core.telemetry import Frame, Telemetry
+
+    k = CameraIntrinsics(fx=187.0, fy=187.0, cx=159.5, cy=119.5, width_px=320, height_px=240)
+    tel = Telemetry(
+        t_s=t_s,
+        position_in_world=np.array([0.0, 0.0, 30.0]),
+        velocity_in_world=np.array([5.0, 0.0, 0.0]),
+        yaw=0.0,
+        gimbal_pitch=-0.8,
+        height_agl_m=30.0,
+    )
+    return Frame(image=np.zeros((240, 320, 3), np.uint8), t_s=t_s, intrinsics=k, telemetry=tel)
+
+
+def test_a_lost_target_is_held_then_searched_never_flown_on():
+    """Detections stop: within lost_hold_s the drone keeps following; then it holds position
+    (zero velocity) while the camera follows the prediction; after search_s it holds and
+    sweeps. It never keeps flying the last velocity."""
+    from orbitscan.app.track.loop import TrackLoopState, command
+    from orbitscan.core.tracking.detection import DetectionFailure
+    from orbitscan.core.tracking.filter import init_filter, predict_filter
+
+    cfg = TrackConfig()
+    est = init_filter(0.0, np.array([20.0, 0.0]), 0.3, heading=0.0)
+    est.mean[2] = 8.0
+    state = TrackLoopState(estimate=est, last_seen_s=0.0, last_detected_s=0.0)
+    phases = {}
+    for t in np.arange(0.1, 6.0, 0.1):
+        state.estimate = predict_filter(state.estimate, float(t))
+        cmd = command(state, _frame(float(t)), DetectionFailure(reason="gone"), cfg)
+        phases[round(float(t), 1)] = (cmd.phase, float(np.linalg.norm(cmd.velocity_in_world)))
+    assert phases[0.3][0] == "track" and phases[0.3][1] > 0
+    assert phases[1.0] == ("search", 0.0)
+    assert phases[5.0] == ("sweep", 0.0)
+    assert all(v == 0.0 for t, (_, v) in phases.items() if t > cfg.runner.lost_hold_s + 0.05)
