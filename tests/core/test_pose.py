@@ -258,3 +258,26 @@ def test_relative_pose_refuses_a_pure_rotation_and_bad_sizes(rendered_pair) -> N
     assert not relative_pose_from_matches(np.zeros((3, 2)), np.zeros((3, 2)), k)
     with pytest.raises(ValueError, match="640x480"):
         estimate_relative_pose(img_a[:200], img_a[:200], k)
+
+
+def test_relative_pose_of_matches_on_one_plane_is_refused_as_ambiguous() -> None:
+    """Ground-only matches fit two relative poses; the estimate says so instead of guessing."""
+    from orbitscan.core.pose import relative_pose_from_matches
+
+    rng = np.random.default_rng(9)
+    k = K.scaled(1280, 960)
+    a = world_from_camera([0.0, -20.0, 12.0], math.pi / 2, -0.6)
+    b = world_from_camera([4.0, -18.0, 14.0], math.pi / 2 + 0.2, -0.75)
+    ground = np.column_stack([rng.uniform(-10, 10, (400, 2)), np.zeros(400)])
+    uv_a = k.project(transform_points(np.linalg.inv(a), ground)) + rng.normal(0, 0.3, (400, 2))
+    uv_b = k.project(transform_points(np.linalg.inv(b), ground)) + rng.normal(0, 0.3, (400, 2))
+    seen = k.in_image(uv_a) & k.in_image(uv_b)
+    got = relative_pose_from_matches(uv_a[seen], uv_b[seen], k)
+    assert not got and "one plane" in got.reason  # the rival here is 19 deg away
+    # the same views of a scene with relief are fine
+    relief = np.column_stack([ground[:, :2], rng.uniform(0, 6, 400)])
+    uv_a = k.project(transform_points(np.linalg.inv(a), relief)) + rng.normal(0, 0.3, (400, 2))
+    uv_b = k.project(transform_points(np.linalg.inv(b), relief)) + rng.normal(0, 0.3, (400, 2))
+    seen = k.in_image(uv_a) & k.in_image(uv_b)
+    got = relative_pose_from_matches(uv_a[seen], uv_b[seen], k)
+    assert got and rotation_angle_deg(got.a_from_b[:3, :3].T @ (np.linalg.inv(a) @ b)[:3, :3]) < 0.1

@@ -14,6 +14,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from orbitscan.core.camera import CameraIntrinsics
+from orbitscan.core.pose.attitude import rotation_angle_deg
 from orbitscan.core.pose.checks import as_array, rms
 from orbitscan.core.pose.results import PoseFailure, RelativePose
 
@@ -48,7 +49,8 @@ class RelativePoseParams:
     seed_iterations: int = 20  # Gauss-Newton steps of the seed's refinement (Table 5.1)
     min_inliers: int = 15
     min_parallax_deg: float = 0.5  # median ray angle below which t (and so R) is unreliable
-    max_planar_frac: float = 0.95  # inliers a homography also explains: one plane, two poses
+    max_planar_frac: float = 0.95  # inliers a rival pose from a homography fits: ambiguous
+    distinct_deg: float = 1.0  # a rival pose this far from the chosen one makes it ambiguous
 
     def __post_init__(self) -> None:
         if self.n_features < 8:
@@ -242,6 +244,38 @@ def _refine_seed(
     return r, t_seed
 
 
+def _planar_rival(
+    r: NDArray[np.float64],
+    t: NDArray[np.float64],
+    xa: NDArray[np.float64],
+    xb: NDArray[np.float64],
+    ideal_a: NDArray[np.float64],
+    ideal_b: NDArray[np.float64],
+    k: NDArray[np.float64],
+    f: float,
+    p: RelativePoseParams,
+) -> float | None:
+    """The rotation (deg) to another pose that fits the inliers as well, when they lie on one
+    plane: a plane's homography decomposes into two poses in front of the camera, and the
+    essential matrix cannot tell them apart. None when no such rival exists."""
+    h, h_mask = cv2.findHomography(ideal_a, ideal_b, cv2.RANSAC, 2.0 * p.ransac_threshold_px)
+    if h is None or h_mask is None or h_mask.sum() < p.max_planar_frac * len(xa):
+        return None
+    _, rotations, translations, _ = cv2.decomposeHomographyMat(h, k)
+    for rc, tc in zip(rotations, translations, strict=True):
+        tc = np.asarray(tc, dtype=float).reshape(3)
+        norm = float(np.linalg.norm(tc))
+        unit = np.asarray(tc / max(norm, 1e-300), dtype=np.float64)
+        apart = rotation_angle_deg(np.asarray(rc) @ r.T)
+        if norm < 1e-9 or apart < p.distinct_deg:
+            continue
+        fits = np.abs(_sampson_px(np.asarray(rc, dtype=float), unit, xa, xb, f))
+        front, _ = _triangulate(np.asarray(rc, dtype=float), unit, xa, xb)
+        if np.mean((fits < p.ransac_threshold_px) & front) >= p.max_planar_frac:
+            return apart
+    return None
+
+
 def relative_pose_from_matches(
     uv_a: ArrayLike,
     uv_b: ArrayLike,
@@ -323,17 +357,14 @@ def relative_pose_from_matches(
             reason=f"degenerate geometry: the views' rays meet at {median_parallax:.2f} deg "
             f"(median), under {p.min_parallax_deg:g} deg: too short a baseline or a pure rotation"
         )
-    h, h_mask = cv2.findHomography(
-        ideal_a[inliers], ideal_b[inliers], cv2.RANSAC, 2.0 * p.ransac_threshold_px
+    rival = _planar_rival(
+        r, t, xa[inliers], xb[inliers], ideal_a[inliers], ideal_b[inliers], k, f, p
     )
-    on_plane = int(h_mask.sum()) if h is not None and h_mask is not None else 0
-    if on_plane >= p.max_planar_frac * inliers.sum():
-        # A plane's matches fit two relative poses equally well (the homography's twofold
-        # decomposition); the essential matrix picks one of them at random.
+    if rival is not None:
         return PoseFailure(
-            reason=f"degenerate geometry: {on_plane} of the {int(inliers.sum())} inliers lie on "
-            "one plane, which two relative poses explain equally; give views that share "
-            "structure off the plane"
+            reason=f"degenerate geometry: the inliers lie on one plane, and a second relative "
+            f"pose {rival:.1f} deg away explains them as well; give views that share structure "
+            "off the plane"
         )
     return RelativePose.from_b_from_a(
         r,
