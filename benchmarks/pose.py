@@ -221,6 +221,27 @@ def bench_absolute(trials: int, seed: int) -> dict[str, dict]:
     return out
 
 
+def _pair_poses(axis: str, level: float, bearing: float):
+    """Two views of the building for a turn of ``level`` deg about ``axis``, as a drone takes
+    them: B is A moved 3 m right and 1 m up, and the turn is split between the two (A turned
+    by -level/2 off the building, B by +level/2), so the building stays in both views."""
+    a0 = _pose(bearing, 20.0, 22.0)
+    eye_b = a0[:3, 3] + a0[:3, :3] @ np.array([3.0, -1.0, 0.0])  # optical x right, y down
+
+    def view(eye, turn: float):
+        d = CENTRE - eye
+        yaw = math.atan2(d[1], d[0])
+        pitch = math.atan2(d[2], math.hypot(d[0], d[1]))
+        t = math.radians(turn)
+        if axis == "heading":
+            return world_from_camera(eye, yaw - t, pitch)
+        if axis == "pitch":
+            return world_from_camera(eye, yaw, pitch - t)  # B looks further down
+        return world_from_camera(eye, yaw, pitch, gimbal_roll=t)
+
+    return view(a0[:3, 3], -level / 2.0), view(eye_b, level / 2.0)
+
+
 def _render_pairs(size: tuple[int, int]):
     from orbitscan.sim.world import SimWorld
 
@@ -233,15 +254,7 @@ def _render_pairs(size: tuple[int, int]):
         for i, level in enumerate(LEVELS_DEG):
             for j, axis in enumerate(AXES):
                 bearing = 180.0 + 25.0 * (3 * i + j)
-                if level == 0:
-                    a = _pose(bearing, 15.0, 22.0)
-                    b = a.copy()
-                    b[:3, 3] += a[:3, :3] @ np.array([2.0, -1.0, 0.0])  # 2 m right, 1 m up
-                elif axis == "roll":  # the gimbal rolls while the drone moves 8 deg round
-                    a = _pose(bearing, 15.0, 22.0)
-                    b = _pose(bearing + 8.0, 15.0, 22.0, roll_deg=level)
-                else:
-                    a, b = _turned(axis, level, bearing, 15.0, 22.0)
+                a, b = _pair_poses(axis, level, bearing)
                 images = [world.render(t, k, truth=False).image for t in (a, b)]
                 pairs.append((level, axis, images, np.linalg.inv(a) @ b))
                 print(f"rendered pair {len(pairs)}/15", file=sys.stderr, flush=True)
