@@ -40,6 +40,7 @@ from orbitscan.core.pose import (
     estimate_pose_from_lines,
     estimate_pose_from_points,
     match_features,
+    relative_attitude_deg,
     relative_pose_from_matches,
     rotation_angle_deg,
 )
@@ -228,10 +229,11 @@ def _pair_poses(axis: str, level: float, bearing: float):
     a0 = _pose(bearing, 20.0, 22.0)
     eye_b = a0[:3, 3] + a0[:3, :3] @ np.array([3.0, -1.0, 0.0])  # optical x right, y down
 
+    d = CENTRE - a0[:3, 3]
+    yaw = math.atan2(d[1], d[0])
+    pitch = math.atan2(d[2], math.hypot(d[0], d[1]))
+
     def view(eye, turn: float):
-        d = CENTRE - eye
-        yaw = math.atan2(d[1], d[0])
-        pitch = math.atan2(d[2], math.hypot(d[0], d[1]))
         t = math.radians(turn)
         if axis == "heading":
             return world_from_camera(eye, yaw - t, pitch)
@@ -266,7 +268,9 @@ def bench_relative(size: tuple[int, int]) -> dict[str, dict]:
     k, pairs = _render_pairs(size)
     print(f"pose.relative_render_time: {time.perf_counter() - t0:.1f} s")
     methods = {"relative": "sampson", "relative_seed": "seed", "relative_opencv": "none"}
-    out: dict[str, dict] = {m: {"rot": [], "dir": [], "fail": 0, "table": {}} for m in methods}
+    out: dict[str, dict] = {
+        m: {"rot": [], "dir": [], "fail": 0, "table": {}, "truth": {}} for m in methods
+    }
     t_match = []
     for level, axis, (img_a, img_b), a_from_b in pairs:
         t1 = time.perf_counter()
@@ -285,7 +289,10 @@ def bench_relative(size: tuple[int, int]) -> dict[str, dict]:
                 math.degrees(math.acos(min(1.0, float(truth_dir @ est.translation_dir))))
             )
             got = {"heading": est.heading_deg, "pitch": -est.pitch_deg, "roll": est.roll_deg}
+            h, p, r = relative_attitude_deg(a_from_b)
+            true = {"heading": h, "pitch": -p, "roll": r}
             o["table"][(level, axis)] = [got[axis]]
+            o["truth"][(level, axis)] = true[axis]
     print(f"pose.relative_match_time: {statistics.median(t_match):.2f} s")
     for name in methods:
         o = out[name]
@@ -302,13 +309,19 @@ def _print_table2(results: dict[str, dict]) -> None:
     print(f"pose.seed_table2_err_median: {statistics.median(seed_errors):.2f} deg")
     print(f"pose.seed_table2_err_max: {max(seed_errors):.2f} deg")
     methods = [m for m in ("points", "lines", "p4p", "relative") if m in results]
-    print("table 2 (measured turn, deg): actual axis | seed | " + " | ".join(methods))
+    print(
+        "table 2 (measured turn, deg; absolute: mean of the draws; relative: estimate/truth of "
+        "the pair, whose baseline adds to the turn): actual axis | seed | " + " | ".join(methods)
+    )
     for level in LEVELS_DEG:
         for i, axis in enumerate(AXES):
             cells = []
             for m in methods:
                 vals = results[m]["table"].get((level, axis), [])
-                cells.append(f"{statistics.mean(vals):7.3f}" if vals else "   fail")
+                cell = f"{statistics.mean(vals):7.3f}" if vals else "   fail"
+                if m == "relative" and (level, axis) in results[m]["truth"]:
+                    cell += f"/{results[m]['truth'][(level, axis)]:.3f}"
+                cells.append(cell)
             print(f"  {level:2d} {axis:7s} | {SEED_TABLE2[level][i]:6.2f} | " + " | ".join(cells))
 
 

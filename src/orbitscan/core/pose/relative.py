@@ -49,7 +49,7 @@ class RelativePoseParams:
     seed_iterations: int = 20  # Gauss-Newton steps of the seed's refinement (Table 5.1)
     min_inliers: int = 15
     min_parallax_deg: float = 0.5  # median ray angle below which t (and so R) is unreliable
-    max_planar_frac: float = 0.95  # inliers a rival pose from a homography fits: ambiguous
+    max_planar_frac: float = 0.99  # inliers a rival pose from a homography fits: ambiguous
     distinct_deg: float = 1.0  # a rival pose this far from the chosen one makes it ambiguous
 
     def __post_init__(self) -> None:
