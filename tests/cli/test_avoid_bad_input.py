@@ -130,3 +130,17 @@ def test_bad_movingai_files_are_refused(
     _refused(capsys, ["avoid", "--movingai", str(m), "--scen", str(s)], expected)
     m.write_bytes(b"\xff\xd8\xff\xe0 not a map")
     _refused(capsys, ["avoid", "--movingai", str(m), "--scen", str(s)], "m.map is not UTF-8 text")
+
+
+def test_benchmark_mode_checks_every_option_and_takes_no_route_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # found by the fuzz suite: the benchmark mode ignored --max-blur-px nan and --world
+    m, s = tmp_path / "m.map", tmp_path / "m.scen"
+    m.write_text("type octile\nheight 1\nwidth 2\nmap\n..\n")
+    s.write_text("version 1\n0\tm.map\t2\t1\t0\t0\t1\t0\t1\n")
+    bench = ["avoid", "--movingai", str(m), "--scen", str(s)]
+    _refused(capsys, [*bench, "--max-blur-px", "nan"], "--max-blur-px nan")
+    _refused(capsys, [*bench, "--world", _world(tmp_path, TOWER), "--goal", "5,5,10"],
+             "--world, --goal: not used by the Moving AI benchmark")  # fmt: skip
+    assert main(bench) == 0

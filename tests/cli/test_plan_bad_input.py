@@ -161,6 +161,7 @@ def test_orbit_above_the_ceiling_is_refused(
         (["--heading", "north"], "accepted: yaw, roi"),
         (["--export", "x.gpx"], "accepted: .plan, .kml, .csv, .geojson"),
         (["--center", "95,0"], "lat_deg must be in [-90, 90]"),
+        (["--standoff", "10", "--gsd", "1km"], "--gsd '1km'"),  # checked although unused
     ],
 )
 def test_orbit_bad_numbers_are_refused(

@@ -228,20 +228,23 @@ def avoid(
 
     Example: orbitscan avoid --world site.toml --start 0,0,15 --goal 90,80,15 --plot route.png
     """
+    # every option is checked, also those the benchmark mode does not use
+    if planner not in PLANNERS:
+        raise CliError(f"--planner: unknown planner {planner!r}; accepted: {', '.join(PLANNERS)}")
+    check_number(speed, what="--speed", lo=0, lo_open=True, hi=MAX_SPEED_M_S, unit="m/s")
+    check_number(max_blur, what="--max-blur-px", lo=0, lo_open=True, hi=100, unit="px")
+    max_gsd_m = parse_length_in(max_gsd, "--max-gsd", GSD_MIN_M, GSD_MAX_M)
+    check_export(export)
     if movingai is not None or scen is not None:
+        route_options = {"--world": world_file, "--start": start, "--goal": goal,
+                         "--margin": margin, "--plot": plot, "--export": export}  # fmt: skip
+        _refuse_route_options([k for k, v in route_options.items() if v is not None])
         _run_movingai(movingai, scen, as_json)
         return
     if world_file is None or start is None or goal is None:
         raise CliError("give --world, --start and --goal (or --movingai MAP --scen FILE)")
     from orbitscan.io.obstacles import read_world
 
-    if planner not in PLANNERS:
-        raise CliError(f"--planner: unknown planner {planner!r}; accepted: {', '.join(PLANNERS)}")
-    check_number(speed, what="--speed", lo=0, lo_open=True, hi=MAX_SPEED_M_S, unit="m/s")
-    check_number(max_blur, what="--max-blur-px", lo=0, lo_open=True, hi=100, unit="px")
-    max_gsd_m = parse_length_in(max_gsd, "--max-gsd", GSD_MIN_M, GSD_MAX_M)
-    if export is not None:
-        check_export(export)
     world = _world_with_margin(read_world(world_file), margin)
     s = _parse_point(start, "--start", world)
     g = _parse_point(goal, "--goal", world)
@@ -281,6 +284,15 @@ def avoid(
             console.print(f"route written to {export}")
     if not result.ok:
         raise typer.Exit(1)
+
+
+def _refuse_route_options(given: list[str]) -> None:
+    """The Moving AI benchmark takes no route options: refused rather than ignored."""
+    if given:
+        raise CliError(
+            f"{', '.join(given)}: not used by the Moving AI benchmark (--movingai, --scen); "
+            "accepted: either --movingai MAP --scen FILE, or --world, --start and --goal"
+        )
 
 
 def _run_movingai(map_path: Path | None, scen_path: Path | None, as_json: bool) -> None:

@@ -104,6 +104,7 @@ def orbit(
         ceiling=ceiling,
     )
     _check_plan_file_options(heading, gimbal_cmd, finish, export)
+    gsd_m = parse_gsd(gsd) if gsd is not None else None  # checked even when --standoff wins
     spec = find_camera(camera, cameras_file)
     footprint = None
     if polygon is not None:
@@ -120,7 +121,7 @@ def orbit(
         rotation_rad=yaw_from_heading_deg(rotation_deg),
         object_height_m=object_height,
         standoff_m=standoff,
-        gsd_m=parse_gsd(gsd) if gsd is not None and standoff is None else None,
+        gsd_m=gsd_m if standoff is None else None,  # a standoff wins; the GSD follows
         altitude_m=altitude,
         levels=n_levels,  # type: ignore[arg-type]
         vertical_overlap=parse_fraction(vertical_overlap, "--vertical-overlap"),
