@@ -260,8 +260,9 @@ def test_relative_pose_refuses_a_pure_rotation_and_bad_sizes(rendered_pair) -> N
         estimate_relative_pose(img_a[:200], img_a[:200], k)
 
 
-def test_relative_pose_of_matches_on_one_plane_is_refused_as_ambiguous() -> None:
-    """Ground-only matches fit two relative poses; the estimate says so instead of guessing."""
+def test_relative_pose_of_matches_on_one_plane_is_never_the_wrong_pose() -> None:
+    """Ground-only matches fit two relative poses unless cheirality tells them apart: the
+    estimate is the true one or a refusal naming the plane, never the other pose."""
     from orbitscan.core.pose import relative_pose_from_matches
 
     rng = np.random.default_rng(9)
@@ -273,7 +274,11 @@ def test_relative_pose_of_matches_on_one_plane_is_refused_as_ambiguous() -> None
     uv_b = k.project(transform_points(np.linalg.inv(b), ground)) + rng.normal(0, 0.3, (400, 2))
     seen = k.in_image(uv_a) & k.in_image(uv_b)
     got = relative_pose_from_matches(uv_a[seen], uv_b[seen], k)
-    assert not got and "one plane" in got.reason  # the rival here is 19 deg away
+    truth = (np.linalg.inv(a) @ b)[:3, :3]
+    if got:
+        assert rotation_angle_deg(got.a_from_b[:3, :3].T @ truth) < 0.2
+    else:
+        assert "one plane" in got.reason
     # the same views of a scene with relief are fine
     relief = np.column_stack([ground[:, :2], rng.uniform(0, 6, 400)])
     uv_a = k.project(transform_points(np.linalg.inv(a), relief)) + rng.normal(0, 0.3, (400, 2))

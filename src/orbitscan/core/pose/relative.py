@@ -244,9 +244,46 @@ def _refine_seed(
     return r, t_seed
 
 
-def _planar_rival(
+def _support(
     r: NDArray[np.float64],
     t: NDArray[np.float64],
+    xa: NDArray[np.float64],
+    xb: NDArray[np.float64],
+    f: float,
+    p: RelativePoseParams,
+) -> NDArray[np.bool_]:
+    """The matches a pose explains: Sampson distance under the threshold, in front of both."""
+    front, _ = _triangulate(r, t, xa, xb)
+    return np.asarray((np.abs(_sampson_px(r, t, xa, xb, f)) < p.ransac_threshold_px) & front)
+
+
+def _refine_rounds(
+    r: NDArray[np.float64],
+    t: NDArray[np.float64],
+    inliers: NDArray[np.bool_],
+    xa: NDArray[np.float64],
+    xb: NDArray[np.float64],
+    f: float,
+    p: RelativePoseParams,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | PoseFailure:
+    """``params.refine`` on the inliers, the inliers chosen again between rounds."""
+    for round_ in range(p.refine_rounds if p.refine != "none" else 0):
+        if p.refine == "sampson":
+            robust = p.ransac_threshold_px if round_ == 0 else None
+            r, t = _refine_sampson(r, t, xa[inliers], xb[inliers], f, robust)
+        else:
+            r, t = _refine_seed(_skew(t) @ r, r, t, xa[inliers], xb[inliers], p.seed_iterations)
+        again = _support(r, t, xa, xb, f, p)
+        if again.sum() < p.min_inliers:
+            return PoseFailure(reason=f"fewer than {p.min_inliers} matches fit the refined pose")
+        if np.array_equal(again, inliers):
+            break
+        inliers = again
+    return r, t, inliers
+
+
+def _planar_rivals(
+    r: NDArray[np.float64],
     xa: NDArray[np.float64],
     xb: NDArray[np.float64],
     ideal_a: NDArray[np.float64],
@@ -254,26 +291,62 @@ def _planar_rival(
     k: NDArray[np.float64],
     f: float,
     p: RelativePoseParams,
-) -> float | None:
-    """The rotation (deg) to another pose that fits the inliers as well, when they lie on one
-    plane: a plane's homography decomposes into two poses in front of the camera, and the
-    essential matrix cannot tell them apart. None when no such rival exists."""
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Other poses (R, unit t) that fit the inliers as well, when they lie on one plane: a
+    plane's homography decomposes into two poses in front of the camera, and the essential
+    matrix cannot tell them apart."""
     h, h_mask = cv2.findHomography(ideal_a, ideal_b, cv2.RANSAC, 2.0 * p.ransac_threshold_px)
     if h is None or h_mask is None or h_mask.sum() < p.max_planar_frac * len(xa):
-        return None
+        return []
     _, rotations, translations, _ = cv2.decomposeHomographyMat(h, k)
-    for rc, tc in zip(rotations, translations, strict=True):
-        tc = np.asarray(tc, dtype=float).reshape(3)
+    rivals = []
+    for rc_cv, tc_cv in zip(rotations, translations, strict=True):
+        rc = np.asarray(rc_cv, dtype=np.float64)
+        tc = np.asarray(tc_cv, dtype=np.float64).reshape(3)
         norm = float(np.linalg.norm(tc))
-        unit = np.asarray(tc / max(norm, 1e-300), dtype=np.float64)
-        apart = rotation_angle_deg(np.asarray(rc) @ r.T)
-        if norm < 1e-9 or apart < p.distinct_deg:
+        if norm < 1e-9 or rotation_angle_deg(rc @ r.T) < p.distinct_deg:
             continue
-        fits = np.abs(_sampson_px(np.asarray(rc, dtype=float), unit, xa, xb, f))
-        front, _ = _triangulate(np.asarray(rc, dtype=float), unit, xa, xb)
-        if np.mean((fits < p.ransac_threshold_px) & front) >= p.max_planar_frac:
-            return apart
-    return None
+        unit = np.asarray(tc / norm, dtype=np.float64)
+        if np.mean(_support(rc, unit, xa, xb, f, p)) >= p.max_planar_frac:
+            rivals.append((rc, unit))
+    return rivals
+
+
+def _resolve_plane(
+    r: NDArray[np.float64],
+    t: NDArray[np.float64],
+    inliers: NDArray[np.bool_],
+    xa: NDArray[np.float64],
+    xb: NDArray[np.float64],
+    ideal: tuple[NDArray[np.float64], NDArray[np.float64]],
+    k: NDArray[np.float64],
+    f: float,
+    p: RelativePoseParams,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]] | PoseFailure:
+    """Keep the pose, or switch to a planar rival, by what the matches off the plane say: the
+    pose that explains clearly more of all the matches wins; a tie is a failure."""
+    rivals = _planar_rivals(
+        r, xa[inliers], xb[inliers], ideal[0][inliers], ideal[1][inliers], k, f, p
+    )
+    if not rivals:
+        return r, t, inliers
+    margin = max(10, int(0.01 * len(xa)))  # matches off the plane that decide
+    own = int(_support(r, t, xa, xb, f, p).sum())
+    counts = [int(_support(rc, tc, xa, xb, f, p).sum()) for rc, tc in rivals]
+    best = rivals[int(np.argmax(counts))]
+    theirs = max(counts)
+    if own >= theirs + margin:
+        return r, t, inliers
+    apart = rotation_angle_deg(best[0] @ r.T)
+    if theirs >= own + margin:
+        return _refine_rounds(
+            best[0], best[1], _support(best[0], best[1], xa, xb, f, p), xa, xb, f, p
+        )
+    return PoseFailure(
+        reason=f"degenerate geometry: the inliers lie on one plane, and a second relative pose "
+        f"{apart:.1f} deg away explains the matches as well ({theirs} against {own}); give "
+        "views that share structure off the plane"
+    )
 
 
 def relative_pose_from_matches(
@@ -337,34 +410,20 @@ def relative_pose_from_matches(
     r: NDArray[np.float64] = np.asarray(r_cv, dtype=float)
     t: NDArray[np.float64] = np.asarray(t_cv, dtype=float).reshape(3)
     inliers = mask.reshape(-1) > 0
-    for round_ in range(p.refine_rounds if p.refine != "none" else 0):
-        if p.refine == "sampson":
-            robust = p.ransac_threshold_px if round_ == 0 else None
-            r, t = _refine_sampson(r, t, xa[inliers], xb[inliers], f, robust)
-        else:
-            r, t = _refine_seed(_skew(t) @ r, r, t, xa[inliers], xb[inliers], p.seed_iterations)
-        front, _ = _triangulate(r, t, xa, xb)
-        again = (np.abs(_sampson_px(r, t, xa, xb, f)) < p.ransac_threshold_px) & front
-        if again.sum() < p.min_inliers:
-            return PoseFailure(reason=f"fewer than {p.min_inliers} matches fit the refined pose")
-        if np.array_equal(again, inliers):
-            break
-        inliers = again
+    refined = _refine_rounds(r, t, inliers, xa, xb, f, p)
+    if isinstance(refined, PoseFailure):
+        return refined
+    r, t, inliers = refined
+    resolved = _resolve_plane(r, t, inliers, xa, xb, (ideal_a, ideal_b), k, f, p)
+    if isinstance(resolved, PoseFailure):
+        return resolved
+    r, t, inliers = resolved
     _, parallax = _triangulate(r, t, xa[inliers], xb[inliers])
     median_parallax = float(np.median(parallax))
     if median_parallax < p.min_parallax_deg:
         return PoseFailure(
             reason=f"degenerate geometry: the views' rays meet at {median_parallax:.2f} deg "
             f"(median), under {p.min_parallax_deg:g} deg: too short a baseline or a pure rotation"
-        )
-    rival = _planar_rival(
-        r, t, xa[inliers], xb[inliers], ideal_a[inliers], ideal_b[inliers], k, f, p
-    )
-    if rival is not None:
-        return PoseFailure(
-            reason=f"degenerate geometry: the inliers lie on one plane, and a second relative "
-            f"pose {rival:.1f} deg away explains them as well; give views that share structure "
-            "off the plane"
         )
     return RelativePose.from_b_from_a(
         r,
