@@ -360,13 +360,16 @@ def relative_pose_from_matches(
     The pixels are undistorted, E is found by RANSAC (MAGSAC++) at ``ransac_threshold_px``,
     decomposed with OpenCV's cheirality check, refined on its inliers (``params.refine``) with
     the inliers chosen again (Sampson distance under the threshold, triangulated in front of
-    both cameras) between rounds.
+    both cameras) between rounds. When the inliers lie on one plane, the homography's other
+    decomposition is a rival pose: the one of the two that explains clearly more of all the
+    matches is kept (and refined), a tie is refused.
 
     Returns
     -------
     RelativePose or PoseFailure
         The pose of B in A's optical frame (unit translation), or why there is none: too few
-        matches or inliers, or too little parallax (a pure rotation fixes no translation).
+        matches or inliers, the same view, too little parallax (a pure rotation fixes no
+        translation), or a plane that two poses explain equally.
     """
     p = params or RelativePoseParams()
     a = as_array(uv_a, "uv_a", 2)
