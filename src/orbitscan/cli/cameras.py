@@ -8,7 +8,7 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from orbitscan.cli.common import console, print_json
+from orbitscan.cli.common import check_file_numbers, console, print_json
 from orbitscan.io.cameras import load_camera_database
 
 
@@ -17,6 +17,7 @@ def cameras(
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
 ) -> None:
     """List the known cameras (the shipped database plus an optional user file)."""
+    check_file_numbers(file, what="camera file")
     db = load_camera_database(file)
     rows: list[dict[str, Any]] = []
     for key, spec in sorted(db.items()):

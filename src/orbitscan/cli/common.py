@@ -9,7 +9,9 @@ import os
 import re
 import sys
 import tempfile
+import tomllib
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 from rich.console import Console
@@ -20,6 +22,7 @@ __all__ = [
     "MAX_SEED",
     "CliError",
     "check_count",
+    "check_file_numbers",
     "check_number",
     "check_work",
     "console",
@@ -190,6 +193,56 @@ def check_work(estimate: float, *, what: str, limit: float, unit: str, hint: str
         est = "an unbounded number of" if not math.isfinite(estimate) else f"about {estimate:.3g}"
         tail = f"; {hint}" if hint else ""
         raise CliError(f"{what} would need {est} {unit}, more than the limit of {limit:g}{tail}")
+
+
+def _first_non_finite(data: Any, where: str = "") -> tuple[str, float] | None:
+    """The first NaN or infinity in parsed TOML/JSON data, with its dotted key."""
+    if isinstance(data, float):
+        return None if math.isfinite(data) else (where or "value", data)
+    if isinstance(data, dict):
+        items = ((f"{where}.{k}" if where else str(k), v) for k, v in data.items())
+    elif isinstance(data, list):
+        items = ((f"{where}[{i}]", v) for i, v in enumerate(data))
+    else:
+        return None
+    for key, value in items:
+        hit = _first_non_finite(value, key)
+        if hit is not None:
+            return hit
+    return None
+
+
+def check_file_numbers(path: str | Path | None, *, what: str) -> None:
+    """Refuse a TOML or JSON file holding a NaN or an infinity anywhere (TOML's ``nan``/``inf``,
+    JSON's ``NaN``/``Infinity``, ``1e400``): wherever a file gives a number it must be finite.
+
+    Called before the file's own loader, so nothing is computed from the NaN first. A name that
+    is no file (a shipped scene), a missing, unreadable or malformed file pass: the loader
+    reports those in its own words.
+
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "s.toml"
+    >>> _ = p.write_text("[sun]\\nazimuth_deg = nan\\n")
+    >>> check_file_numbers(p, what="scene file")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: scene file .../s.toml: sun.azimuth_deg = nan is not accepted; accepted: a finite number
+    """
+    if path is None:
+        return
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in (".toml", ".json", ".geojson") or not p.is_file():
+        return
+    try:
+        text = p.read_text(encoding="utf-8")
+        data = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
+    except (OSError, ValueError):  # UnicodeDecodeError, TOML and JSON errors are ValueErrors
+        return
+    hit = _first_non_finite(data)
+    if hit is not None:
+        key, value = hit
+        raise CliError(f"{what} {p}: {key} = {value} is not accepted; accepted: a finite number")
 
 
 @contextlib.contextmanager

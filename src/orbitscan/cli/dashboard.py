@@ -8,7 +8,13 @@ from typing import Any
 
 import typer
 
-from orbitscan.cli.common import MAX_SEED, check_count, err_console, parse_host
+from orbitscan.cli.common import (
+    MAX_SEED,
+    check_count,
+    check_file_numbers,
+    err_console,
+    parse_host,
+)
 
 
 def build_app(
@@ -107,6 +113,8 @@ def dashboard(
 
     host = parse_host(host)
     check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
+    check_file_numbers(scene, what="scene file")
+    check_file_numbers(config, what="config file")
     _check_port(host, port)
     from orbitscan.dashboard.serving import plan_serving, qr_text
 

@@ -11,6 +11,7 @@ import typer
 
 from orbitscan.cli.common import (
     CliError,
+    check_file_numbers,
     console,
     err_console,
     native_stderr_held,
@@ -116,6 +117,7 @@ def detect(
     """Detect ball markers; a bad image is reported in one line and the others still run."""
     if method not in ("default", "paper"):
         raise CliError(f"--method must be 'default' or 'paper', got {method!r}")
+    check_file_numbers(calibration, what="calibration file")
     cal = load_calibration(calibration)
     if overlay is not None:
         _make_overlay_dir(overlay)

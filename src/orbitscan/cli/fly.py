@@ -12,7 +12,14 @@ from typing import Any
 import typer
 from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
-from orbitscan.cli.common import MAX_SEED, CliError, check_count, err_console, print_json
+from orbitscan.cli.common import (
+    MAX_SEED,
+    CliError,
+    check_count,
+    check_file_numbers,
+    err_console,
+    print_json,
+)
 
 
 def fly(
@@ -73,6 +80,8 @@ def fly(
         calibration=calibration,
         seed=seed,
     )
+    check_file_numbers(config, what="config file")
+    check_file_numbers(calibration, what="calibration file")
     cfg = load_fly_config(
         config,
         scene=scene,
@@ -87,6 +96,7 @@ def fly(
         seed=seed,
         detector=detector,
     )
+    check_file_numbers(cfg.scene, what="scene file")
     with _progress_bar(cfg.levels, transient=json_out) as progress:
         if connect is None:
             result = run(cfg, progress=progress, calibration=calibration)

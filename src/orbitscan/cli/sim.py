@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from orbitscan.cli.common import CliError, console, print_json
+from orbitscan.cli.common import CliError, check_file_numbers, console, print_json
 
 __all__ = ["register"]
 
@@ -58,6 +58,7 @@ def preview(
     if out.suffix.lower() != ".png":
         raise ValueError(f"--out {out}: give a .png file name")
     _check_out(out)
+    check_file_numbers(scene_file, what="scene file")
     scene = load_scene(scene_file)
     image, summary = render_preview(scene, width_px=width)
     Image.fromarray(np.asarray(image)).save(out)

@@ -6,7 +6,14 @@ import time
 
 import typer
 
-from orbitscan.cli.common import MAX_SEED, check_count, check_number, err_console, parse_host
+from orbitscan.cli.common import (
+    MAX_SEED,
+    check_count,
+    check_file_numbers,
+    check_number,
+    err_console,
+    parse_host,
+)
 
 __all__ = ["register"]
 
@@ -40,6 +47,7 @@ def sitl(
     check_number(
         duration, what="--duration", lo=0, hi=MAX_DURATION_S, unit="s", hint="0 = until Ctrl-C"
     )
+    check_file_numbers(scene, what="scene file")
     params = SitlParams(host=host, port=port, seed=seed, video_port=video_port)  # checks ports
     sim = Sitl(load_scene(scene), params)
     try:

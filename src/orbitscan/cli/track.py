@@ -9,7 +9,7 @@ from typing import Any
 import typer
 from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
-from orbitscan.cli.common import check_number, err_console, print_json
+from orbitscan.cli.common import check_file_numbers, check_number, err_console, print_json
 
 
 def track(
@@ -44,6 +44,7 @@ def track(
     if standoff is not None and mode != "standoff":
         raise ValueError("--standoff needs --mode standoff")
     size = _parse_size(video)
+    check_file_numbers(scene, what="scene file")
     load_route(route)  # a bad route fails here, before anything is built
     cfg = TrackConfig(
         scene=scene,
