@@ -92,6 +92,8 @@ INPUT_KINDS: Mapping[str, str] = {
     "plan": "mission.plan",
     "flight_jsonl": "flight.jsonl",
     "route_toml": "route.toml",
+    "points_csv": "points.csv",
+    "lines_csv": "lines.csv",
     "run": "run",
 }
 # Output kinds: name -> the suffixes a good name has.
@@ -102,6 +104,11 @@ OUTPUT_KINDS: Mapping[str, tuple[str, ...]] = {
     "dir_out": ("",),
 }
 _TEXT_KINDS = {k for k in INPUT_KINDS if k not in ("png", "jpeg", "run")}
+# Kinds whose every value number means something: a NaN in one must be refused.
+_ALL_NUMBERS_MATTER = {
+    "camera_toml", "polygon_geojson", "world_toml", "world_geojson", "map", "scen", "fly_toml",
+    "calibration_toml", "scene_toml", "route_toml", "points_csv", "lines_csv",
+}  # fmt: skip
 
 INPUT_VARIANTS = (
     "valid", "truncated", "random", "flipped", "number", "drop_line", "other_kind", "empty",
@@ -169,12 +176,27 @@ def _flip(data: bytes, noise: bytes, pick: int) -> bytes:
     return bytes(out)
 
 
-def _replace_number(text: str, pick: int, replacement: str) -> str:
-    hits = list(_NUMBER.finditer(text))
+def _value_numbers(text: str) -> list[re.Match[str]]:
+    """The numbers of ``text`` that are values: not in a # comment, not inside a string."""
+    out = []
+    for m in _NUMBER.finditer(text):
+        line_start = text.rfind("\n", 0, m.start()) + 1
+        before = text[line_start : m.start()]
+        if "#" not in before and before.count('"') % 2 == 0:
+            out.append(m)
+    return out
+
+
+def _replace_number(text: str, pick: int, replacement: str) -> tuple[str, str]:
+    """``text`` with one value number replaced, and where (``key = old``), or "" if none."""
+    hits = _value_numbers(text)
     if not hits:
-        return text
+        return text, ""
     m = hits[pick % len(hits)]
-    return text[: m.start()] + replacement + text[m.end() :]
+    line_start = text.rfind("\n", 0, m.start()) + 1
+    line_end = text.find("\n", m.end())
+    line = text[line_start : line_end if line_end >= 0 else len(text)].strip()
+    return text[: m.start()] + replacement + text[m.end() :], f"{line[:60]!r}: {m.group(0)}"
 
 
 def _drop_line(text: str, pick: int) -> str:
@@ -193,6 +215,8 @@ class FileMaker:
         self.samples = samples
         self.run_sample = run_sample
         self._n = 0
+        # The files given a NaN or an infinity where a value was: exit 0 then is a lie.
+        self.non_finite: list[str] = []
 
     def _fresh(self, name: str) -> Path:
         self._n += 1
@@ -226,7 +250,12 @@ class FileMaker:
         if spec.kind in _TEXT_KINDS and v in ("number", "drop_line"):
             text = data.decode("utf-8")
             if v == "number":
-                return _replace_number(text, spec.pick, spec.replacement).encode("utf-8")
+                text, where = _replace_number(text, spec.pick, spec.replacement)
+                if where and spec.kind in _ALL_NUMBERS_MATTER and is_non_finite(spec.replacement):
+                    self.non_finite.append(
+                        f"{INPUT_KINDS[spec.kind]} {where} -> {spec.replacement}"
+                    )
+                return text.encode("utf-8")
             return _drop_line(text, spec.pick).encode("utf-8")
         return data  # valid (and number / drop_line of a binary kind)
 
@@ -283,8 +312,8 @@ class FileMaker:
             poses.write_bytes(_truncate(text.encode(), spec.cut))
         elif v == "poses_random":
             poses.write_bytes(spec.data)
-        elif v == "poses_number":
-            poses.write_text(_replace_number(text, spec.pick, spec.replacement))
+        elif v == "poses_number":  # a NaN there is a missing value: no lie to leave the row out
+            poses.write_text(_replace_number(text, spec.pick, spec.replacement)[0])
         elif v == "poses_drop_line":
             poses.write_text(_drop_line(text, spec.pick))
         elif v == "no_poses":
@@ -495,11 +524,40 @@ def _write_run(run: Path) -> None:
     trimesh.creation.box(extents=[1.0, 1.0, 1.0]).export(run / "truth" / "object.ply")
 
 
+def _pose_tables() -> tuple[str, str]:
+    """Point (x,y,z,u,v) and line correspondences of a phantom4 photo taken from a known pose."""
+    import numpy as np
+
+    from orbitscan.core.frames import transform_points, world_from_camera, yaw_from_heading_deg
+    from orbitscan.io.cameras import find_camera
+
+    k = find_camera("phantom4").intrinsics
+    camera_from_world = np.linalg.inv(
+        world_from_camera([3.0, -22.0, 14.0], yaw_from_heading_deg(10.0), math.radians(-32.0))
+    )
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-8, -8, 0], [8, 8, 6], (12, 3))
+    uv = k.project(transform_points(camera_from_world, pts))
+    points = "x,y,z,u,v\n" + "".join(
+        ",".join(f"{v:.4f}" for v in (*p, *q)) + "\n" for p, q in zip(pts, uv, strict=True)
+    )
+    ends = rng.uniform([-8, -8, 0], [8, 8, 6], (8, 2, 3))
+    cam = transform_points(camera_from_world, ends.reshape(-1, 3)).reshape(8, 2, 3)
+    on = cam[:, :1] + np.array([0.1, 0.8])[None, :, None] * (cam[:, 1:] - cam[:, :1])
+    uv_lines = k.project(on.reshape(-1, 3)).reshape(8, 4)
+    lines = "x1,y1,z1,x2,y2,z2,u1,v1,u2,v2\n" + "".join(
+        ",".join(f"{v:.4f}" for v in (*e.ravel(), *q)) + "\n"
+        for e, q in zip(ends, uv_lines, strict=True)
+    )
+    return points, lines
+
+
 def make_samples(folder: Path) -> tuple[dict[str, bytes], Path]:
     """The valid example of every input kind (bytes) and a valid run folder, made in ``folder``."""
     from importlib.resources import files
 
     png, jpeg, calibration = _frame_images(folder)
+    points, lines = _pose_tables()
     data = files("orbitscan") / "data"
     scene = (data / "scenes" / "default.toml").read_bytes()
     samples = {
@@ -517,6 +575,8 @@ def make_samples(folder: Path) -> tuple[dict[str, bytes], Path]:
         "plan": json.dumps(PLAN_JSON, indent=2).encode(),
         "flight_jsonl": FLIGHT_JSONL.encode(),
         "route_toml": (data / "routes" / "short.toml").read_bytes(),
+        "points_csv": points.encode(),
+        "lines_csv": lines.encode(),
     }
     run = folder / "run"
     _write_run(run)

@@ -65,6 +65,7 @@ class Verb:
     at_most_one: tuple[tuple[str, ...], ...] = ()
     requires: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     exit_1_ok: bool = False  # the verb documents exit 1 for a negative result
+    baseline_rc: int = 0  # what the baseline command line gives
     error_lines: int | None = 1  # None: one error line per bad input file
     weight: float = 1.0  # share of the profile's examples (slow verbs get fewer)
 
@@ -216,6 +217,20 @@ VERBS: tuple[Verb, ...] = (
         requires={"--standoff": ("--mode",)},
     ),
     Verb(
+        ("pose",),
+        valid={"--camera": ("phantom4",)},
+        files={"--points": "points_csv", "--lines": "lines_csv", "--camera-file": "camera_toml"},
+        always=frozenset({"--camera"}),
+        one_of=(("--points", "--lines"),),
+    ),
+    Verb(
+        ("pose", "relative"),
+        valid={"--camera": ("phantom4", "fuzzcam")},
+        files={"image_a": "png", "image_b": "png", "--camera-file": "camera_toml"},
+        requires={"--camera": ("--camera-file",)},
+        baseline_rc=2,  # two views of one plane: refused as ambiguous, cleanly
+    ),
+    Verb(
         ("plan", "height"),
         valid={
             "--camera": _CAMERAS,
@@ -331,6 +346,8 @@ BASELINES: Mapping[str, tuple[Token, ...]] = {
     "dashboard": ("--port", "18765", "--out", _f("dir_out")),
     "sitl": ("--duration", "0.05"),
     "track": ("--route", "short", "--json", "--out", _f("dir_out")),
+    "pose": ("--camera", "phantom4", "--points", _f("points_csv"), "--json"),
+    "pose relative": (_f("png"), _f("jpeg"), "--camera", "phantom4", "--json"),
     "plan height": ("--camera", "phantom4", "--gsd", "4.273mm", "--json"),
     "plan angle": ("--camera", "phantom4", "--height", "30", "--json"),
     "plan orbit": (
@@ -362,11 +379,10 @@ def all_verb_paths() -> set[tuple[str, ...]]:
 
     def walk(cmd: click_core.Command, path: tuple[str, ...]) -> None:
         subs = getattr(cmd, "commands", None)
-        if subs:
-            for name, sub in subs.items():
-                walk(sub, (*path, name))
-        else:
-            out.add(path)
+        if not subs or (path and getattr(cmd, "invoke_without_command", False)):
+            out.add(path)  # a command, or a group that is a command of its own too (pose)
+        for name, sub in (subs or {}).items():
+            walk(sub, (*path, name))
 
     walk(typer.main.get_command(app), ())
     return out

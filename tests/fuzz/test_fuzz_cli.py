@@ -70,10 +70,11 @@ def _run_example(
             outcome,
             exit_1_ok=verb.exit_1_ok,
             error_lines=verb.error_lines,
-            non_finite=drawn.non_finite,
+            non_finite=(*drawn.non_finite, *maker.non_finite),
         )
         if time_s is not None:  # the baseline must succeed, not merely fail cleanly
-            assert outcome.rc in ((0, 1) if verb.exit_1_ok else (0,)), outcome
+            expected = (verb.baseline_rc, 1) if verb.exit_1_ok else (verb.baseline_rc,)
+            assert outcome.rc in expected, outcome
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
