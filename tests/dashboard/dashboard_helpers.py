@@ -96,6 +96,7 @@ class ServedApp:
 
         import uvicorn
 
+        options.setdefault("ws_per_message_deflate", False)  # as the CLI serves it
         self.server = uvicorn.Server(
             uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", **options)
         )
@@ -110,3 +111,12 @@ class ServedApp:
         self.server.should_exit = True
         self.thread.join(90)
         assert not self.thread.is_alive(), "uvicorn did not stop"
+
+
+def receive_update(ws) -> dict:
+    """One feed update; a frame's JPEG (the binary message after it) as ``frame["jpeg"]``."""
+    msg = ws.receive_json()
+    if "frame" in msg:
+        msg["frame"]["jpeg"] = ws.receive_bytes()
+        assert len(msg["frame"]["jpeg"]) == msg["frame"]["jpeg_bytes"]
+    return msg

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import base64
 import time
 
 import cv2
 import numpy as np
 import pytest
-from dashboard_helpers import WS, guard_for_tests, operator_client, short_config
+from dashboard_helpers import WS, guard_for_tests, operator_client, receive_update, short_config
 from fastapi.testclient import TestClient
 
 from orbitscan.dashboard.server import create_app
@@ -47,17 +46,17 @@ def test_state_machine_on_the_simulator(tmp_path):
 
         # the live feed: the scene first, then analysed frames with overlay data, commands
         with client.websocket_connect(WS, subprotocols=["orbitscan"]) as ws:
-            msg = ws.receive_json()
+            msg = receive_update(ws)
             assert msg["reset"] and len(msg["scene"]["markers_xy"]) == 8
             frame, commands = None, []
             for _ in range(2000):
-                msg = ws.receive_json()
+                msg = receive_update(ws)
                 commands += msg.get("commands", [])
                 frame = msg.get("frame", frame)
                 if frame is not None and commands:
                     break
         assert frame is not None and commands
-        jpeg = np.frombuffer(base64.b64decode(frame["jpeg_b64"]), np.uint8)
+        jpeg = np.frombuffer(frame["jpeg"], np.uint8)
         image = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
         assert image.shape == (120, 160, 3) == (frame["height"], frame["width"], 3)
         assert frame["cx"] == pytest.approx(79.5)

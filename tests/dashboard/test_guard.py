@@ -6,7 +6,13 @@ import logging
 import time
 
 import pytest
-from dashboard_helpers import fake_factory, guard_for_tests, operator_client, short_config
+from dashboard_helpers import (
+    fake_factory,
+    guard_for_tests,
+    operator_client,
+    receive_update,
+    short_config,
+)
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
@@ -137,13 +143,13 @@ def test_viewers_read_without_the_token_but_never_control(tmp_path):
         sockets = [viewer.websocket_connect(WS, subprotocols=["orbitscan"]) for _ in range(3)]
         feeds = [s.__enter__() for s in sockets]
         try:
-            firsts = [ws.receive_json() for ws in feeds]
+            firsts = [receive_update(ws) for ws in feeds]
             assert all(m["reset"] and m["scene"]["markers_xy"] for m in firsts)
             frames = [None] * len(feeds)
             end = time.monotonic() + 60
             while any(f is None for f in frames) and time.monotonic() < end:
                 for i, ws in enumerate(feeds):
-                    frames[i] = ws.receive_json().get("frame", frames[i])
+                    frames[i] = receive_update(ws).get("frame", frames[i])
             assert all(f is not None for f in frames), "a viewer got no frame"
         finally:
             for s in sockets:
@@ -155,7 +161,7 @@ def test_viewers_read_without_the_token_but_never_control(tmp_path):
             assert time.monotonic() < end, "no pause"
             time.sleep(0.02)
         with viewer.websocket_connect(WS, subprotocols=["orbitscan"]) as ws:
-            again = ws.receive_json()
+            again = receive_update(ws)
         assert again["reset"] and again["scene"] and again["path"]
         assert len(again["commands"]) == min(len(session.flight.commands), session.history)
         assert "frame" in again or session.flight.view is None

@@ -13,6 +13,7 @@ import json
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from orbitscan.app.config import FlyConfig
 from orbitscan.core.telemetry import Frame, Telemetry
 from orbitscan.dashboard.present import (
     command_entry,
-    encode_jpeg,
+    encode_jpeg_bytes,
     frame_overlay,
     num,
     telemetry_view,
@@ -40,13 +41,14 @@ class View:
     t_s: float
     image: np.ndarray
     overlay: dict[str, Any]
-    jpeg_b64: str | None = None
+    jpeg_data: bytes | None = None
+    captured_ms: float | None = None  # wall clock (epoch ms) when the vehicle handed it over
 
-    def jpeg(self) -> str:
-        """The image as base64 JPEG, encoded once however many clients get it."""
-        if self.jpeg_b64 is None:
-            self.jpeg_b64 = encode_jpeg(self.image)
-        return self.jpeg_b64
+    def jpeg(self) -> bytes:
+        """The image as JPEG bytes, encoded once however many clients get it."""
+        if self.jpeg_data is None:
+            self.jpeg_data = encode_jpeg_bytes(self.image)
+        return self.jpeg_data
 
 
 @dataclass(slots=True)
@@ -70,7 +72,8 @@ class LiveFlight:
     lost_frames: int = 0
     y_t0: float | None = None
     view: View | None = None
-    recent: deque[tuple[int, Frame]] = field(default_factory=lambda: deque(maxlen=12))
+    recent: deque[tuple[int, Frame, float]] = field(default_factory=lambda: deque(maxlen=12))
+    on_view: Callable[[], None] | None = None  # told when a new view is published
     frame_seq: int = 0
     summary: dict[str, Any] | None = None
     error: str | None = None
@@ -81,7 +84,7 @@ class LiveFlight:
     # --- from the vehicle wrapper and the runner ------------------------------------------
     def on_frame(self, frame: Frame) -> None:
         self.frame_seq += 1
-        self.recent.append((self.frame_seq, frame))
+        self.recent.append((self.frame_seq, frame, time.time() * 1000.0))
         self.on_telemetry(frame.telemetry)
 
     def on_telemetry(self, t: Telemetry) -> None:
@@ -157,6 +160,10 @@ class LiveFlight:
         match = next((sf for sf in reversed(self.recent) if abs(sf[1].t_s - t) < 2e-3), None)
         if match is None:
             return
-        seq, frame = match
+        seq, frame, captured_ms = match
         overlay = frame_overlay(rec, frame, self.y_t0)
-        self.view = View(seq=seq, t_s=round(t, 3), image=frame.image, overlay=overlay)
+        self.view = View(
+            seq=seq, t_s=round(t, 3), image=frame.image, overlay=overlay, captured_ms=captured_ms
+        )
+        if self.on_view is not None:
+            self.on_view()

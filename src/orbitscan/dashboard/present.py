@@ -16,6 +16,7 @@ from orbitscan.core.telemetry import Frame, Telemetry
 __all__ = [
     "command_entry",
     "encode_jpeg",
+    "encode_jpeg_bytes",
     "format_command",
     "frame_overlay",
     "num",
@@ -192,6 +193,11 @@ def scene_view(scene: Any) -> dict[str, Any]:
 
 def encode_jpeg(image: np.ndarray) -> str:
     """An RGB image as a base64 JPEG (quality 82: a live view, not a photo)."""
+    return base64.b64encode(encode_jpeg_bytes(image)).decode("ascii")
+
+
+def encode_jpeg_bytes(image: np.ndarray) -> bytes:
+    """An RGB image as JPEG bytes (quality 82)."""
     import cv2
 
     ok, buf = cv2.imencode(
@@ -199,4 +205,4 @@ def encode_jpeg(image: np.ndarray) -> str:
     )
     if not ok:
         raise RuntimeError("JPEG encoding of the live frame failed")
-    return base64.b64encode(buf.tobytes()).decode("ascii")
+    return bytes(buf.tobytes())

@@ -9,7 +9,8 @@ Routes
 ``POST /api/settings``          what the next flight uses (dashboard/settings.py); 422 when refused
 ``WS /ws``                      JSON messages at most ``fps`` a second: status, new command
                                 history entries, path points, photos, and the newest analysed
-                                frame (JPEG, base64) with its overlay data
+                                frame's overlay data, its JPEG in the binary message that
+                                follows (``frame.jpeg_bytes`` long)
 ``GET /runs/NAME/PATH``         files of the session's run folders and of the runs folder,
                                 read-only (report.html, images ...)
 ``GET /api/options``            the names the settings accept (scenes, controllers, detectors)
@@ -34,11 +35,11 @@ at any display scale, can be toggled, and cost the server (which also runs the s
 from __future__ import annotations
 
 import asyncio
-import base64
 import contextlib
 import html
 import json
 import logging
+import time
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
@@ -56,7 +57,7 @@ from orbitscan.dashboard.guard import (
     new_token,
     token_cookie,
 )
-from orbitscan.dashboard.present import encode_jpeg
+from orbitscan.dashboard.present import encode_jpeg_bytes
 from orbitscan.dashboard.replay import RUN_NAME, find_runs, load_replay
 from orbitscan.dashboard.session import ACTIVE, Cursor, FlightSession, SessionError
 from orbitscan.dashboard.settings import SettingsError, parse_settings, shipped_scenes
@@ -265,7 +266,7 @@ def _add_groundwork(app: FastAPI, session: FlightSession) -> None:
         photo = session.calibration.photo
         if photo is None:
             raise HTTPException(status_code=404, detail="no reference photo yet")
-        data = base64.b64decode(await asyncio.to_thread(encode_jpeg, photo))
+        data = await asyncio.to_thread(encode_jpeg_bytes, photo)
         return Response(data, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
 
     @app.post("/api/calibration")
@@ -339,7 +340,10 @@ def _add_run_files(app: FastAPI, session: FlightSession) -> None:
 
 
 def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
-    """``WS /ws``: the session's updates, at most ``fps`` messages a second."""
+    """``WS /ws``: the session's updates, at most ``fps`` messages a second: a new view is sent
+    as soon as it is published (and the last message is 1/fps old), the status at least every
+    1/fps seconds; each frame carries its capture and send times (epoch ms) for the latency
+    benchmark."""
 
     @app.websocket("/ws")
     async def feed(ws: WebSocket) -> None:
@@ -349,8 +353,17 @@ def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
         period = 1.0 / fps
         try:
             while True:
-                await ws.send_json(session.updates(cursor))
-                await asyncio.sleep(period)
+                msg = session.updates(cursor)
+                jpeg = msg["frame"].pop("jpeg") if "frame" in msg else None
+                if jpeg is not None:
+                    msg["frame"]["jpeg_bytes"] = len(jpeg)
+                    msg["frame"]["sent_ms"] = time.time() * 1000.0
+                await ws.send_text(json.dumps(msg, separators=(",", ":")))
+                if jpeg is not None:
+                    await ws.send_bytes(jpeg)
+                sent = time.monotonic()
+                await session.wait_change(period)
+                await asyncio.sleep(max(0.0, period - (time.monotonic() - sent)))
         except (WebSocketDisconnect, RuntimeError, OSError):
             return  # the page went away
         except Exception as exc:  # a closed socket surfaces as several types; log, don't crash

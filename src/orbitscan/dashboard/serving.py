@@ -52,7 +52,8 @@ def plan_serving(
     """
     if (tls_cert is None) != (tls_key is None):
         raise ValueError("--tls-cert and --tls-key go together")
-    options: dict[str, Any] = {}
+    # JPEG frames do not deflate: compressing them per viewer only cost the flight's CPU
+    options: dict[str, Any] = {"ws_per_message_deflate": False}
     scheme = "http"
     if tls_cert is not None and tls_key is not None:
         for flag, path in (("--tls-cert", tls_cert), ("--tls-key", tls_key)):
@@ -64,7 +65,7 @@ def plan_serving(
             raise ValueError(
                 f"--tls-cert/--tls-key: not a certificate and its key ({exc})"
             ) from exc
-        options = {"ssl_certfile": str(tls_cert), "ssl_keyfile": str(tls_key)}
+        options.update(ssl_certfile=str(tls_cert), ssl_keyfile=str(tls_key))
         scheme = "https"
     guard = Guard(
         token=token if token is not None else new_token(),

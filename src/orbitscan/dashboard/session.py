@@ -101,6 +101,7 @@ class FlightSession:
         self._pause_wanted = False
         self._count = 0
         self._jobs: set[asyncio.Task[None]] = set()
+        self._changed = asyncio.Event()
         self.options: dict[str, Any] = {"vehicle": "simulator", "video": None}
         self.calibration = CalibrationStep(folder=self.runs_dir / ".dashboard")
         self.reconstruction: ReconstructionJob | None = None
@@ -137,7 +138,7 @@ class FlightSession:
         self._abort = False
         self._pause_wanted = False
         self.vehicle = None
-        self.flight = LiveFlight(number=self._count, cfg=cfg, run_dir=out)
+        self.flight = LiveFlight(number=self._count, cfg=cfg, run_dir=out, on_view=self._notify)
         self._task = asyncio.get_running_loop().create_task(self._fly(self.flight))
         return self.snapshot()
 
@@ -194,6 +195,20 @@ class FlightSession:
                 self.options[key] = settings[key]
         log.info("settings for the next flight: %s", settings)
         return self.snapshot()
+
+    def _notify(self) -> None:
+        """A new view: wake every feed waiting in :meth:`wait_change`."""
+        event, self._changed = self._changed, asyncio.Event()
+        event.set()
+
+    async def wait_change(self, timeout_s: float) -> None:
+        """Until a new view is published, or ``timeout_s`` passed."""
+        try:
+            await asyncio.wait_for(self._changed.wait(), timeout_s)
+        except TimeoutError:
+            pass
+        except RuntimeError:  # a client served by another event loop (test clients): poll
+            await asyncio.sleep(timeout_s)
 
     async def wait(self, timeout_s: float | None = None) -> None:
         """Until the current flight task ends (for tests and shutdown)."""
@@ -382,7 +397,8 @@ class FlightSession:
 
     def updates(self, cursor: Cursor) -> dict[str, Any]:
         """What a client lacks since ``cursor`` (which is advanced): status, new history items,
-        new path points and photos, and the newest view if it is newer than the client's."""
+        new path points and photos, and the newest view if it is newer than the client's (its
+        JPEG as ``frame["jpeg"]`` bytes, which the feed sends as a binary message after it)."""
         f = self.flight
         msg: dict[str, Any] = {"type": "update", "status": self.snapshot(commands=0)}
         number = f.number if f is not None else 0
@@ -404,7 +420,8 @@ class FlightSession:
             msg["frame"] = {
                 "seq": view.seq,
                 "t_s": view.t_s,
-                "jpeg_b64": view.jpeg(),
+                "jpeg": view.jpeg(),
+                "captured_ms": view.captured_ms,
                 **view.overlay,
             }
         return msg

@@ -9,6 +9,7 @@ const STATE_TEXT = {
 };
 const ACTIVE = new Set(["flying", "pausing", "paused", "aborting"]);
 const MAX_ROWS = 300;
+const PAINTS = (window.orbitscanPaints = []);
 
 const S = {
   status: null, scene: null, path: [], photos: [], frame: null, img: null,
@@ -262,9 +263,13 @@ function label(g, text, x, y, color) {
   g.fillStyle = color; g.fillText(text, x, y);
 }
 
-function showFrame(f) {
-  const img = new Image();
-  img.onload = () => {
+// a frame's JPEG arrives as the binary message after its JSON; decoded off the main thread
+async function showFrame(f, jpeg) {
+  let img;
+  try { img = await createImageBitmap(new Blob([jpeg], { type: "image/jpeg" })); } catch (e) { return; }
+  if (S.mode !== "live") return;
+  {
+    if (S.img && S.img.close) S.img.close();
     S.frame = f; S.img = img; S.lastFrameWall = performance.now();
     $("video-empty").hidden = true;
     const cv = $("video");
@@ -273,8 +278,12 @@ function showFrame(f) {
     $("t-markers").classList.toggle("warn-text", f.markers_uv.length < 2);
     $("t-alpha").textContent = `${signed(f.alpha_deg, 1, "°")} / ${fmt(f.y_t, 0)}`;
     drawVideo();
-  };
-  img.src = "data:image/jpeg;base64," + f.jpeg_b64;
+    // frame-to-screen latency (benchmarks/dashboard.py): the next animation frame is the paint
+    requestAnimationFrame(() => {
+      PAINTS.push({ seq: f.seq, captured_ms: f.captured_ms, sent_ms: f.sent_ms, painted_ms: Date.now() });
+      if (PAINTS.length > 5000) PAINTS.splice(0, 1000);
+    });
+  }
 }
 
 // ---------------------------------------------------------------- top view
@@ -618,7 +627,7 @@ function onMessage(msg) {
   if (msg.path) S.path.push(...msg.path);
   if (msg.photos) S.photos.push(...msg.photos);
   if (msg.status) applyStatus(msg.status);
-  if (msg.frame) showFrame(msg.frame);
+  if (msg.frame) S.pendingFrame = msg.frame;  // its JPEG follows
   else if (S.frame && S.status && ACTIVE.has(S.status.state)) drawVideo();
   drawTop();
   const age = S.lastFrameWall ? (performance.now() - S.lastFrameWall) / 1000 : null;
@@ -632,7 +641,15 @@ function connect() {
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws", protocols);
   S.ws = ws;
   ws.onopen = () => { backoff = 500; const l = $("link"); l.textContent = "LIVE"; l.className = "link link-up"; };
-  ws.onmessage = (ev) => onMessage(JSON.parse(ev.data));
+  ws.binaryType = "arraybuffer";
+  ws.onmessage = (ev) => {
+    if (typeof ev.data !== "string") {
+      const f = S.pendingFrame; S.pendingFrame = null;
+      if (f && S.mode === "live") showFrame(f, ev.data);
+      return;
+    }
+    onMessage(JSON.parse(ev.data));
+  };
   ws.onclose = () => {
     const l = $("link"); l.textContent = "OFFLINE"; l.className = "link link-down";
     setTimeout(connect, S.mode === "live" && backoff === 500 ? 100 : backoff);
