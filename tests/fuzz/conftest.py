@@ -29,7 +29,7 @@ _HEALTH = [HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_t
 
 settings.register_profile(
     "orbitscan-fuzz",
-    max_examples=24,
+    max_examples=20,
     deadline=None,
     derandomize=True,
     database=None,

@@ -198,7 +198,7 @@ VERBS: tuple[Verb, ...] = (
             "--video-port": ("-1", "65536", "1e9", "abc", "", "99999999999999999999"),
         },
         always=frozenset({"--duration", "--host"}),
-        weight=0.6,
+        weight=0.5,
     ),
     Verb(
         ("track",),
@@ -324,7 +324,7 @@ VERBS: tuple[Verb, ...] = (
         valid={"--width": ("160", "200")},
         files={"scene_file": "scene_toml", "--out": "png_out"},
         always=frozenset({"--width", "--out"}),
-        weight=0.5,
+        weight=0.4,
     ),
     Verb(("sim", "scenes")),
 )

@@ -31,15 +31,9 @@ from hypothesis import given, settings
 
 WARM_UP_TIME_S = 300.0  # the first run of a verb compiles numba kernels and starts OpenGL
 
-# Verbs another change is making safe right now; their breaches are listed, not hidden.
-_PLAN_AVOID = "plan/avoid validation in progress"
-IN_PROGRESS: dict[str, str] = {
-    "plan height": _PLAN_AVOID,
-    "plan angle": _PLAN_AVOID,
-    "plan orbit": _PLAN_AVOID,
-    "plan survey": _PLAN_AVOID,
-    "avoid": _PLAN_AVOID,
-}
+# Verbs another change is making safe right now, with the reason: their breaches are listed
+# (xfail, not strict), not hidden. Empty: every verb keeps the promise.
+IN_PROGRESS: dict[str, str] = {}
 
 
 @contextlib.contextmanager
