@@ -7,6 +7,7 @@ an example fails, and written into the example's own folder by :class:`FileMaker
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -112,7 +113,7 @@ _ALL_NUMBERS_MATTER = {
 
 INPUT_VARIANTS = (
     "valid", "truncated", "random", "flipped", "number", "drop_line", "other_kind", "empty",
-    "missing", "directory", "wrong_suffix", "latin1",
+    "missing", "directory", "wrong_suffix", "latin1", "bomb",
 )  # fmt: skip
 RUN_VARIANTS = (
     "valid", "poses_truncated", "poses_random", "poses_number", "poses_drop_line", "no_poses",
@@ -247,6 +248,8 @@ class FileMaker:
             return self.samples[others[spec.pick % len(others)]]
         if v == "latin1":
             return b"\xff\xfe" + data
+        if v == "bomb":
+            return self.samples["png_bomb"]
         if spec.kind in _TEXT_KINDS and v in ("number", "drop_line"):
             text = data.decode("utf-8")
             if v == "number":
@@ -443,6 +446,31 @@ FLIGHT_JSONL = (
 )
 
 
+@functools.cache
+def png_bomb(width: int, height: int) -> bytes:
+    """A valid black RGB PNG of ``width`` x ``height`` in a few hundred KiB: a file that claims
+    (and decodes to) far more memory than its size suggests."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        crc = zlib.crc32(kind + body) & 0xFFFFFFFF
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", crc)
+
+    z = zlib.compressobj(9)
+    row = bytes(1 + 3 * width)  # filter byte 0, then black pixels
+    rows_per_step = max(1, (4 << 20) // len(row))
+    parts = []
+    for start in range(0, height, rows_per_step):
+        parts.append(z.compress(row * min(rows_per_step, height - start)))
+    parts.append(z.flush())
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", b"".join(parts))
+        + chunk(b"IEND", b"")
+    )  # fmt: skip
+
+
 def _frame_images(folder: Path) -> tuple[bytes, bytes, bytes]:
     """A small synthetic marker frame as PNG and JPEG, and the calibration measured from it."""
     import cv2
@@ -575,6 +603,7 @@ def make_samples(folder: Path) -> tuple[dict[str, bytes], Path]:
         "plan": json.dumps(PLAN_JSON, indent=2).encode(),
         "flight_jsonl": FLIGHT_JSONL.encode(),
         "route_toml": (data / "routes" / "short.toml").read_bytes(),
+        "png_bomb": png_bomb(16_000, 12_000),  # 192 MP: about 1.1 GB to detect markers in
         "points_csv": points.encode(),
         "lines_csv": lines.encode(),
     }

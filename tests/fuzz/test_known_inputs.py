@@ -70,6 +70,22 @@ def test_detect_overlay_naming_a_file(
     assert (tmp_path / "new" / "overlays" / "frame_markers.png").is_file()
 
 
+@pytest.mark.parametrize("verb", ["calibrate", "detect"])
+def test_a_decompression_bomb_is_refused_before_decoding(
+    verb: str, samples: tuple[dict[str, bytes], Path], tmp_path: Path
+) -> None:
+    data, _ = samples
+    bomb = tmp_path / "black.png"
+    bomb.write_bytes(data["png_bomb"])  # 546 KiB, 16000 x 12000 px
+    cal = tmp_path / "calibration.toml"
+    cal.write_bytes(data["calibration_toml"])
+    args = ["-o", str(tmp_path / "c.toml")] if verb == "calibrate" else ["--calibration", str(cal)]
+    o = run_cli([verb, str(bomb), *args])
+    assert o.rc == 2 and judge(o) is None, (judge(o), o.err)
+    assert "is 16000 x 12000 px (192 million pixels); accepted: at most 120 million" in o.err
+    assert o.peak_growth_b < 200 << 20
+
+
 @pytest.mark.parametrize("kind", ["png", "jpeg"])
 def test_a_truncated_image_is_one_line(
     kind: str, samples: tuple[dict[str, bytes], Path], tmp_path: Path
