@@ -34,7 +34,7 @@ class FollowParams:
     max_climb_m_s: float = 2.0
     # Velocity changes are spread at this acceleration: a hard acceleration tilts the
     # simulated body and shakes its yaw, which smears the target during the exposure.
-    max_accel_m_s2: float = 1.5
+    max_accel_m_s2: float = 2.0
 
     def __post_init__(self) -> None:
         if self.mode not in ("follow", "standoff"):
@@ -73,7 +73,8 @@ def follow_velocity(
 
     ``follow`` flies straight at the target at the fixed speed until it is
     ``follow_distance_frac x height`` away (ground distance), then keeps that distance riding
-    along (never faster than the fixed speed); ``standoff`` holds the point ``standoff_m`` from
+    along (never faster than the fixed speed, nor faster than it can brake at
+    ``max_accel_m_s2`` before that distance: it must not overfly a car that stops); ``standoff`` holds the point ``standoff_m`` from
     the target at ``standoff_bearing`` from its heading, with the target's velocity fed forward.
 
     >>> v, up = follow_velocity(np.zeros(3), 30.0, np.array([100.0, 0.0]), np.zeros(2),
@@ -91,7 +92,11 @@ def follow_velocity(
         if dist < 1e-6:
             return np.zeros(2), climb
         along = d / dist
-        v = along * float(vt @ along) + along * p.k_position * (dist - keep)
+        gap = dist - keep
+        closing = p.k_position * gap
+        if gap > 0:  # never faster than it can brake at max_accel before the follow distance
+            closing = min(closing, math.sqrt(2.0 * p.max_accel_m_s2 * gap))
+        v = along * (max(float(vt @ along), 0.0) + closing)
         return _clip_norm(v, p.speed_m_s), climb
     standoff = p.height_m if p.standoff_m is None else p.standoff_m
     speed = float(np.linalg.norm(vt))
