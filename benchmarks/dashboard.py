@@ -12,7 +12,9 @@ server, so the split into server (capture -> send, which includes the mission's 
 frame: the overlays are published with their analysis) and network + browser (send -> paint) is
 printed too. Server CPU is this process's CPU time (the simulator, the mission and the server;
 Chromium's processes are not counted): CPU per viewer is the rise over no viewers, divided by N.
-The flight wall time is compared between 0 and 10 viewers (floor: within 5 %).
+The flight wall time is compared between 0 and 10 viewers (floor: within 5 %), with 10 Chromium
+pages on this machine (their decoding and drawing compete with the flight for the same cores)
+and with 10 bare WebSocket clients in a process of their own (the server's own cost).
 
 The mission uses the ``truth`` detector so that the frame analysis (which the dashboard waits
 for) does not dominate the figure; ``--detector default`` measures with the colour detector.
@@ -75,8 +77,41 @@ def paced_fake_factory():
     return factory
 
 
-def fly_once(browser, viewers: int, args: argparse.Namespace, root: Path) -> dict:
-    """One flight with ``viewers`` pages watching; returns wall, CPU and the pages' paints."""
+LIGHT_VIEWERS = """
+import asyncio, json, signal, sys, time
+import websockets
+url, token, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+async def viewer(lat):
+    protos = ["orbitscan", "orbitscan.token." + token]
+    origin = url.replace("ws://", "http://").rsplit("/", 1)[0]
+    cap = None
+    async with websockets.connect(url, subprotocols=protos, max_size=None, origin=origin,
+                                  compression=None) as ws:
+        async for m in ws:
+            if isinstance(m, str):
+                f = json.loads(m).get("frame")
+                cap = f["captured_ms"] if f else None
+            elif cap:
+                lat.append(time.time() * 1000 - cap)
+async def main():
+    lat, stop = [], asyncio.Event()
+    asyncio.get_running_loop().add_signal_handler(signal.SIGINT, stop.set)
+    tasks = [asyncio.create_task(viewer(lat)) for _ in range(n)]
+    await stop.wait()
+    for t in tasks:
+        t.cancel()
+    lat.sort()
+    print(json.dumps({"frames": len(lat), "median_ms": round(lat[len(lat) // 2], 1) if lat else None}))
+asyncio.run(main())
+"""
+
+
+def fly_once(
+    browser, viewers: int, args: argparse.Namespace, root: Path, *, light: bool = False
+) -> dict:
+    """One flight with ``viewers`` pages watching (or ``light``: bare WebSocket clients in a
+    process of their own that receive everything and decode nothing); returns wall, CPU and
+    the pages' paints."""
     from dashboard_helpers import ServedApp, free_port, guard_for_tests
 
     from orbitscan.app.config import load_fly_config
@@ -100,8 +135,18 @@ def fly_once(browser, viewers: int, args: argparse.Namespace, root: Path) -> dic
     guard = guard_for_tests(port=port)
     served = ServedApp(create_app(session, guard=guard, fps=20.0), port)
     pages = []
+    light_proc = None
     try:
-        for _ in range(viewers):
+        if light:
+            import subprocess
+
+            light_proc = subprocess.Popen(
+                [sys.executable, "-c", LIGHT_VIEWERS, f"ws://127.0.0.1:{port}/ws", guard.token,
+                 str(viewers)],
+                stdout=subprocess.PIPE, text=True,
+            )  # fmt: skip
+            time.sleep(2.0)
+        for _ in range(viewers if not light else 0):
             # a context each: a page of its own, as on separate devices
             page = browser.new_context(viewport={"width": 1400, "height": 950}).new_page()
             page.goto(f"http://127.0.0.1:{port}/")
@@ -126,13 +171,19 @@ def fly_once(browser, viewers: int, args: argparse.Namespace, root: Path) -> dic
         if state["state"] != "landed":
             raise RuntimeError(f"the flight ended in {state['state']}: {state['error']}")
         paints = [page.evaluate("window.orbitscanPaints") for page in pages]
+        light_out = None
+        if light_proc is not None:
+            light_proc.send_signal(2)  # SIGINT: the clients stop and print what they received
+            out, _ = light_proc.communicate(timeout=30)
+            light_out = out.strip().splitlines()[-1] if out.strip() else None
         frames = state["counts"]["frames"]
         sim_s = state["telemetry"]["t_s"]
     finally:
         for page in pages:
             page.context.close()
         served.stop()
-    return {"wall_s": wall, "cpu_s": cpu, "paints": paints, "frames": frames, "sim_s": sim_s}
+    return {"wall_s": wall, "cpu_s": cpu, "paints": paints, "frames": frames, "sim_s": sim_s,
+            "light": light_out}  # fmt: skip
 
 
 def pct(values: list[float], q: float) -> float:
@@ -160,6 +211,10 @@ def main() -> None:
             print(f"# {n} viewer(s): flight {r['wall_s']:.1f} s wall for {r['sim_s']:.1f} s "
                   f"simulated, {r['frames']} frames analysed, server CPU {r['cpu_s']:.1f} s",
                   flush=True)  # fmt: skip
+        runs["light"] = fly_once(browser, args.viewers, args, root, light=True)
+        r = runs["light"]
+        print(f"# {args.viewers} bare WebSocket viewers: flight {r['wall_s']:.1f} s wall, "
+              f"server CPU {r['cpu_s']:.1f} s, received {r['light']}", flush=True)  # fmt: skip
         browser.close()
 
     one = runs[1]["paints"][0]
@@ -198,8 +253,15 @@ def main() -> None:
     print(f"dashboard.flight_wall_s_0_viewers: {runs[0]['wall_s']:.1f} s")
     print(f"dashboard.flight_wall_s_{args.viewers}_viewers: {runs[args.viewers]['wall_s']:.1f} s")
     print(f"dashboard.flight_slowdown_{args.viewers}_viewers: {100 * slow:+.1f} %")
-    ok = statistics.median(lat) <= 100 and pct(lat, 0.95) <= 200 and slow <= 0.05
-    print(f"dashboard.floors_met: {int(ok)} bool")
+    light = runs["light"]
+    slow_light = light["wall_s"] / runs[0]["wall_s"] - 1.0
+    per_light = (light["cpu_s"] - runs[0]["cpu_s"]) / args.viewers / light["wall_s"]
+    print(f"dashboard.server_cpu_per_bare_viewer_{args.viewers}: {100 * per_light:.1f} % of a core")
+    print(f"dashboard.flight_slowdown_{args.viewers}_bare_viewers: {100 * slow_light:+.1f} %")
+    latency_ok = statistics.median(lat) <= 100 and pct(lat, 0.95) <= 200
+    print(f"dashboard.floor_latency_met: {int(latency_ok)} bool")
+    print(f"dashboard.floor_10_bare_viewers_within_5pct_met: {int(slow_light <= 0.05)} bool")
+    print(f"dashboard.floor_10_chromium_viewers_within_5pct_met: {int(slow <= 0.05)} bool")
 
 
 if __name__ == "__main__":

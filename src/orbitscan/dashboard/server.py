@@ -339,31 +339,36 @@ def _add_run_files(app: FastAPI, session: FlightSession) -> None:
         return FileResponse(target)
 
 
+STATUS_PERIOD_S = 0.2  # a message (the status) at least this often, frames or not
+
+
 def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
-    """``WS /ws``: the session's updates, at most ``fps`` messages a second: a new view is sent
-    as soon as it is published (and the last message is 1/fps old), the status at least every
-    1/fps seconds; each frame carries its capture and send times (epoch ms) for the latency
-    benchmark."""
+    """``WS /ws``: the session's updates: a new view as soon as it is published (frames at most
+    ``fps`` a second), the status at least every 0.2 s; each frame carries its capture and send
+    times (epoch ms) for the latency benchmark, its JPEG (encoded in a worker thread, once for
+    all clients) in the binary message after it."""
 
     @app.websocket("/ws")
     async def feed(ws: WebSocket) -> None:
         offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",")]
         await ws.accept(subprotocol=WS_PROTOCOL if WS_PROTOCOL in offered else None)
         cursor = Cursor()
-        period = 1.0 / fps
+        frame_period = 1.0 / fps
+        last_frame = -1e9
         try:
             while True:
+                await session.encode_view()
                 msg = session.updates(cursor)
                 jpeg = msg["frame"].pop("jpeg") if "frame" in msg else None
                 if jpeg is not None:
                     msg["frame"]["jpeg_bytes"] = len(jpeg)
                     msg["frame"]["sent_ms"] = time.time() * 1000.0
+                    last_frame = time.monotonic()
                 await ws.send_text(json.dumps(msg, separators=(",", ":")))
                 if jpeg is not None:
                     await ws.send_bytes(jpeg)
-                sent = time.monotonic()
-                await session.wait_change(period)
-                await asyncio.sleep(max(0.0, period - (time.monotonic() - sent)))
+                await session.wait_change(STATUS_PERIOD_S)
+                await asyncio.sleep(max(0.0, frame_period - (time.monotonic() - last_frame)))
         except (WebSocketDisconnect, RuntimeError, OSError):
             return  # the page went away
         except Exception as exc:  # a closed socket surfaces as several types; log, don't crash

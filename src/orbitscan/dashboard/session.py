@@ -196,6 +196,13 @@ class FlightSession:
         log.info("settings for the next flight: %s", settings)
         return self.snapshot()
 
+    async def encode_view(self) -> None:
+        """JPEG-encode the newest view in a worker thread (not in the loop the flight runs in)."""
+        f = self.flight
+        view = f.view if f is not None else None
+        if view is not None and view.jpeg_data is None:
+            await asyncio.to_thread(view.jpeg)
+
     def _notify(self) -> None:
         """A new view: wake every feed waiting in :meth:`wait_change`."""
         event, self._changed = self._changed, asyncio.Event()

@@ -263,7 +263,18 @@ function label(g, text, x, y, color) {
   g.fillStyle = color; g.fillText(text, x, y);
 }
 
-// a frame's JPEG arrives as the binary message after its JSON; decoded off the main thread
+// a frame's JPEG arrives as the binary message after its JSON; decoded off the main thread. A
+// page that falls behind (a slow device) drops frames instead of queueing them: one decode at a
+// time, and of the frames that came meanwhile only the newest.
+function queueFrame(f, jpeg) {
+  if (S.decoding) { S.nextFrame = [f, jpeg]; return; }
+  S.decoding = true;
+  showFrame(f, jpeg).finally(() => {
+    S.decoding = false;
+    const next = S.nextFrame; S.nextFrame = null;
+    if (next && S.mode === "live") queueFrame(...next);
+  });
+}
 async function showFrame(f, jpeg) {
   let img;
   try { img = await createImageBitmap(new Blob([jpeg], { type: "image/jpeg" })); } catch (e) { return; }
@@ -645,7 +656,7 @@ function connect() {
   ws.onmessage = (ev) => {
     if (typeof ev.data !== "string") {
       const f = S.pendingFrame; S.pendingFrame = null;
-      if (f && S.mode === "live") showFrame(f, ev.data);
+      if (f && S.mode === "live") queueFrame(f, ev.data);
       return;
     }
     onMessage(JSON.parse(ev.data));
