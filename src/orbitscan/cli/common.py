@@ -120,7 +120,13 @@ def check_number(
         return v
     u = f" {unit}" if unit else ""
     if lo is not None and hi is not None:
-        rng = f"a number {'above' if lo_open else 'from'} {_fmt(lo)} {'and below' if hi_open else 'to'} {_fmt(hi)}{u}"
+        low = f"above {_fmt(lo)}" if lo_open else f"from {_fmt(lo)}"
+        joint = (
+            (" and below " if lo_open else ", below ")
+            if hi_open
+            else (", up to " if lo_open else " to ")
+        )
+        rng = f"a number {low}{joint}{_fmt(hi)}{u}"
     elif lo is not None:
         rng = f"a number {'above' if lo_open else 'of at least'} {_fmt(lo)}{u}"
     elif hi is not None:
