@@ -14,7 +14,7 @@ from rich.progress import (
     TimeElapsedColumn,
 )
 
-from orbitscan.cli.common import console, err_console, print_json
+from orbitscan.cli.common import check_count, check_number, console, err_console, print_json
 from orbitscan.io.reconstruct import ReconstructionReport, ReconstructParams, reconstruct_run
 
 _DEFAULTS = ReconstructParams()
@@ -72,6 +72,7 @@ def reconstruct(
     RUN/report.html when the flight wrote one. Every figure counts the points the filter keeps
     (--max-point-error, --min-tri-angle, --min-track-length). Exit code 1 when not every image
     registered in one model."""
+    _check_flags(max_features, max_image_size, overlap, max_point_error, min_track_length)
     params = ReconstructParams(
         matcher=matcher,
         max_image_size=max_image_size,
@@ -105,6 +106,24 @@ def reconstruct(
         _print_summary(report)
     if not report:
         raise typer.Exit(1)
+
+
+def _check_flags(
+    max_features: int,
+    max_image_size: int,
+    overlap: int,
+    max_point_error: float,
+    min_track_length: int,
+) -> None:
+    """Bounds COLMAP needs beyond ReconstructParams' own checks: its options are 32-bit (a
+    larger count was an internal error), and an infinite point error would keep every point."""
+    check_count(max_features, what="--max-features", lo=100, hi=1_000_000)
+    check_count(
+        max_image_size, what="--max-image-size", lo=0, hi=100_000, hint="0 = full resolution"
+    )
+    check_count(overlap, what="--overlap", lo=1, hi=10_000)
+    check_count(min_track_length, what="--min-track-length", lo=2, hi=10_000)
+    check_number(max_point_error, what="--max-point-error", lo=0, lo_open=True, hi=1000, unit="px")
 
 
 def _print_summary(r: ReconstructionReport) -> None:
