@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 from fuzz_helpers import fuzz_profile_name
-from fuzz_inputs import make_samples
+from fuzz_sample_files import make_samples
 from hypothesis import HealthCheck, Phase, settings
 
 # Not collected as a doctest module: another folder's conftest.py may hold the module name

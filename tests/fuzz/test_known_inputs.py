@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 from fuzz_helpers import judge, run_cli
-from fuzz_inputs import make_samples
+from fuzz_sample_files import make_samples
 
 
 @pytest.fixture(scope="module")
