@@ -87,6 +87,7 @@ class Outcome:
     err: str
     wall_s: float
     peak_growth_b: int = 0  # growth of the peak resident size during the call
+    time_budget_s: float = TIME_BUDGET_S
     escaped: str | None = None  # the exception that got out of main(), if any
 
     @property
@@ -225,6 +226,7 @@ def run_cli(
         err=err.getvalue() + fd_texts[1] + warn_text,
         wall_s=wall_s,
         peak_growth_b=peak_growth_b,
+        time_budget_s=time_s,
         escaped=escaped,
     )
 
@@ -274,8 +276,8 @@ def judge(
         return o.escaped
     if "Traceback (most recent call last)" in o.err or "Traceback (most recent" in o.out:
         return "a traceback was printed"
-    if o.wall_s > TIME_BUDGET_S:
-        return f"took {o.wall_s:.1f} s, over the {TIME_BUDGET_S:g} s budget"
+    if o.wall_s > o.time_budget_s:
+        return f"took {o.wall_s:.1f} s, over the {o.time_budget_s:g} s budget"
     if o.peak_growth_b > MEMORY_BUDGET_B:
         return f"used {o.peak_growth_b / 2**20:.0f} MiB more memory, over the 1 GiB budget"
     # A terminal breaks lines at \n (and \r returns the cursor); str.splitlines would also

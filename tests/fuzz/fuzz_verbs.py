@@ -29,6 +29,7 @@ from orbitscan.cli import app
 __all__ = [
     "BASELINES",
     "VERBS",
+    "WARM_UPS",
     "Drawn",
     "Verb",
     "all_verb_paths",
@@ -363,6 +364,13 @@ BASELINES: Mapping[str, tuple[Token, ...]] = {
     "plan survey": ("--camera", "phantom4", "--polygon", _f("polygon_geojson"), "--gsd", "2cm"),
     "sim preview": ("-o", _f("png_out"), "--width", "160", "--json"),
     "sim scenes": ("--json",),
+}
+
+
+# More valid command lines run before the fuzz, outside the time budget: code paths the baseline
+# does not take that compile on their first call (numba kernels of the paper detector).
+WARM_UPS: Mapping[str, tuple[tuple[Token, ...], ...]] = {
+    "detect": ((_f("png"), "--calibration", _f("calibration_toml"), "--method", "paper"),),
 }
 
 

@@ -20,6 +20,7 @@ from fuzz_inputs import FileMaker, FileSpec
 from fuzz_verbs import (
     BASELINES,
     VERBS,
+    WARM_UPS,
     Drawn,
     Verb,
     all_verb_paths,
@@ -91,8 +92,10 @@ def _params() -> list[object]:
 def test_fuzz_verb(
     verb: Verb, fuzz_root: Path, fuzz_samples: tuple[dict[str, bytes], Path]
 ) -> None:
-    baseline = Drawn((*verb.path, *BASELINES[verb.name]))
-    _run_example(verb, baseline, fuzz_root, fuzz_samples, time_s=WARM_UP_TIME_S)
+    for line in (BASELINES[verb.name], *WARM_UPS.get(verb.name, ())):
+        _run_example(
+            verb, Drawn((*verb.path, *line)), fuzz_root, fuzz_samples, time_s=WARM_UP_TIME_S
+        )
     profile = settings.get_profile(fuzz_profile_name())
 
     @settings(profile, max_examples=max(4, round(profile.max_examples * verb.weight)))
