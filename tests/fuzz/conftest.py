@@ -64,10 +64,15 @@ def fuzz_samples(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, by
     return make_samples(tmp_path_factory.mktemp("fuzz-samples"))
 
 
-@pytest.fixture
-def fuzz_root(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
-    """A folder for the examples' files; crash tracebacks of internal errors go under it too."""
+@pytest.fixture(autouse=True)
+def _crash_files_in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tracebacks of internal errors go under the test's folder, not ~/.cache."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+
+
+@pytest.fixture
+def fuzz_root(tmp_path: Path) -> Iterator[Path]:
+    """A folder for the examples' files (their crash tracebacks go under it too)."""
     yield tmp_path
 
 
