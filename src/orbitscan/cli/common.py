@@ -23,6 +23,7 @@ __all__ = [
     "CliError",
     "check_count",
     "check_file_numbers",
+    "check_image_size",
     "check_number",
     "check_work",
     "console",
@@ -275,6 +276,34 @@ def native_stderr_held() -> Iterator[list[str]]:
             os.close(saved)
             tmp.seek(0)
             held.append(tmp.read().decode("utf-8", "replace").strip())
+
+
+# Detection takes about 6 bytes a pixel: 120 MP (every drone camera, the largest aerial ones
+# are 100 MP) stays well inside 1 GB. A small PNG of zeros can claim far more.
+MAX_IMAGE_PIXELS = 120_000_000
+
+
+def check_image_size(path: Path) -> None:
+    """Refuse an image whose header claims more than MAX_IMAGE_PIXELS, before decoding it."""
+    import warnings
+
+    from PIL import Image
+
+    limit, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None  # the size is judged here
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # PIL's complaints about odd headers: OpenCV decides
+            with Image.open(path) as im:  # reads the header only
+                width, height = im.size
+    except Exception:  # any header PIL cannot read (crafted ones raise odd types): OpenCV decides
+        return
+    finally:
+        Image.MAX_IMAGE_PIXELS = limit
+    if width * height > MAX_IMAGE_PIXELS:
+        raise ValueError(
+            f"image {str(path)!r} is {width} x {height} px ({width * height / 1e6:.0f} million "
+            f"pixels); accepted: at most {MAX_IMAGE_PIXELS // 1_000_000} million (scale it down)"
+        )
 
 
 def print_json(obj: Any) -> None:

@@ -12,6 +12,7 @@ import typer
 from orbitscan.cli.common import (
     CliError,
     check_file_numbers,
+    check_image_size,
     console,
     err_console,
     native_stderr_held,
@@ -21,39 +22,12 @@ from orbitscan.cli.common import (
 from orbitscan.core.markers import DetectionParams, Marker, calibrate_markers, detect_markers
 from orbitscan.io.calibration import load_calibration, save_calibration
 
-# Detection takes about 6 bytes a pixel: 120 MP (every drone camera, the largest aerial ones
-# are 100 MP) stays well inside 1 GB. A small PNG of zeros can claim far more.
-MAX_IMAGE_PIXELS = 120_000_000
-
-
-def _check_image_size(path: Path) -> None:
-    """Refuse an image whose header claims more than MAX_IMAGE_PIXELS, before decoding it."""
-    import warnings
-
-    from PIL import Image
-
-    limit, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None  # the size is judged here
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # PIL's complaints about odd headers: OpenCV decides
-            with Image.open(path) as im:  # reads the header only
-                width, height = im.size
-    except Exception:  # any header PIL cannot read (crafted ones raise odd types): OpenCV decides
-        return
-    finally:
-        Image.MAX_IMAGE_PIXELS = limit
-    if width * height > MAX_IMAGE_PIXELS:
-        raise ValueError(
-            f"image {str(path)!r} is {width} x {height} px ({width * height / 1e6:.0f} million "
-            f"pixels); accepted: at most {MAX_IMAGE_PIXELS // 1_000_000} million (scale it down)"
-        )
-
 
 def _read_rgb(path: Path) -> np.ndarray:
     """An image file as RGB (uint8 or uint16); ValueError with a clear reason otherwise."""
     if not path.is_file():
         raise ValueError(f"image {str(path)!r} does not exist")
-    _check_image_size(path)
+    check_image_size(path)
     data = np.fromfile(str(path), dtype=np.uint8)
     with native_stderr_held() as decoder_said:  # libpng and libjpeg complain on fd 2
         img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None

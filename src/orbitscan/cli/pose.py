@@ -8,7 +8,7 @@ from typing import Any
 
 import typer
 
-from orbitscan.cli.common import CliError, console, print_json
+from orbitscan.cli.common import CliError, check_image_size, console, native_stderr_held, print_json
 from orbitscan.core.pose import (
     CameraPose,
     RelativePose,
@@ -115,6 +115,21 @@ def pose(
     )
 
 
+def _read_photo(path: Path) -> Any:
+    """A photo as RGB, its size checked from the header first and the decoder's own complaints
+    (libpng, libjpeg on file descriptor 2) folded into the one error line."""
+    if path.is_file():
+        check_image_size(path)
+    try:
+        with native_stderr_held() as decoder_said:
+            return read_image_rgb(path)
+    except ValueError as exc:
+        said = (
+            "; ".join(line for line in decoder_said[0].splitlines() if line) if decoder_said else ""
+        )
+        raise ValueError(f"{exc}{f' ({said})' if said else ''}") from None
+
+
 @pose_app.command("relative")
 def relative(
     image_a: Path = typer.Argument(..., help="The first photo (the reference)."),
@@ -127,8 +142,8 @@ def relative(
 ) -> None:
     """Pose of photo B relative to photo A (SIFT, essential matrix), translation up to scale."""
     spec = find_camera(camera, camera_file)
-    a = read_image_rgb(image_a)
-    b = read_image_rgb(image_b)
+    a = _read_photo(image_a)
+    b = _read_photo(image_b)
     if a.shape != b.shape:
         raise CliError(
             f"{image_a} is {a.shape[1]}x{a.shape[0]} px but {image_b} {b.shape[1]}x{b.shape[0]}; "
