@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ from orbitscan.app.record import FlightRecord
 from orbitscan.app.writer import make_writer
 from orbitscan.io.cameras import find_camera
 from orbitscan.io.flightlog import FlightLog
+from orbitscan.io.run_folder import clear_previous_run as clear_previous_run_files
 from orbitscan.vehicles.base import Vehicle
 
 __all__ = ["RUN_FOLDERS", "RUN_OUTPUTS", "open_sim_vehicle", "prepare_flight"]
@@ -82,11 +82,5 @@ def prepare_flight(
 
 
 def _clear_previous_run(run_dir: Path) -> None:
-    """Flying into the folder of an earlier flight replaces that flight (never other files)."""
-    if not (run_dir / "flight.jsonl").is_file():
-        return
-    for name in RUN_OUTPUTS:
-        (run_dir / name).unlink(missing_ok=True)
-    for name in RUN_FOLDERS:
-        if (run_dir / name).is_dir():
-            shutil.rmtree(run_dir / name)
+    """Flying into the folder of an earlier run replaces that run (never other files)."""
+    clear_previous_run_files(run_dir, files=RUN_OUTPUTS, folders=RUN_FOLDERS)

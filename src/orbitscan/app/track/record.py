@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from orbitscan.app.track.loop import Commands, TrackLoopState
 from orbitscan.core.camera import CameraSpec
 from orbitscan.core.telemetry import Frame, GroundTruth, Photo
 from orbitscan.io.flightlog import FlightLog
+from orbitscan.io.run_folder import clear_previous_run as clear_previous_run_files
 
 __all__ = ["FrameRow", "TrackRecord", "clear_previous_run"]
 
@@ -30,14 +30,8 @@ RUN_FOLDERS = ("images", "colmap_priors", "plots")
 
 
 def clear_previous_run(run_dir: Path) -> None:
-    """A run into the folder of an earlier run replaces it (never other files)."""
-    if not (run_dir / "flight.jsonl").is_file():
-        return
-    for name in RUN_OUTPUTS:
-        (run_dir / name).unlink(missing_ok=True)
-    for name in RUN_FOLDERS:
-        if (run_dir / name).is_dir():
-            shutil.rmtree(run_dir / name)
+    """Flying into the folder of an earlier run replaces that run (never other files)."""
+    clear_previous_run_files(run_dir, files=RUN_OUTPUTS, folders=RUN_FOLDERS)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
