@@ -142,3 +142,23 @@ def test_user_mesh_is_placed_on_the_ground_and_scaled(tmp_path) -> None:
     (tmp_path / "bad.toml").write_text("[object]\nkind = 'mesh'\nmesh = 'nope.obj'\n")
     with pytest.raises(ValueError, match="object.mesh"):
         object_mesh_in_world(load_scene(tmp_path / "bad.toml"))
+
+
+@pytest.mark.parametrize(
+    ("table", "key", "value"),
+    [
+        ("geodetic_origin", "alt_m", "1e9"),
+        ("geodetic_origin", "alt_m", "nan"),
+        ("markers", "jitter_m", "1e300"),
+        ("markers", "distance_m", "inf"),
+        ("start", "orbit_radius_m", "1e6"),
+        ("start", "bearing_deg", "nan"),
+        ("sun", "azimuth_deg", "1e9"),
+        ("object", "centre", "[1e300, 0.0]"),
+    ],
+)
+def test_out_of_range_scene_values_are_refused_by_name(tmp_path, table, key, value):
+    p = tmp_path / "s.toml"
+    p.write_text(f'name = "x"\ncamera = "phantom4"\n[{table}]\n{key} = {value}\n')
+    with pytest.raises(ValueError, match=rf"{table}\.{key}"):
+        load_scene(str(p))

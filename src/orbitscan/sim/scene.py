@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,8 +42,13 @@ __all__ = [
 ]
 
 
+# A position on the ground of the scene (m from its origin) and a positive extent (m).
+Coord = Annotated[float, Field(ge=-10_000, le=10_000)]
+Extent = Annotated[float, Field(gt=0.1, le=1000)]
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class GeodeticOriginConfig(_Model):
@@ -52,7 +57,7 @@ class GeodeticOriginConfig(_Model):
 
     lat_deg: float = Field(default=45.4781, ge=-90, le=90)
     lon_deg: float = Field(default=9.2270, ge=-180, le=180)
-    alt_m: float = 120.0
+    alt_m: float = Field(default=120.0, ge=-500, le=9000)
 
 
 class GroundConfig(_Model):
@@ -66,11 +71,11 @@ class ObjectConfig(_Model):
     """The object to capture, base centre at ``centre`` on the ground."""
 
     kind: Literal["sculpture", "tower", "building", "mesh"] = "sculpture"
-    centre: tuple[float, float] = (0.0, 0.0)
+    centre: tuple[Coord, Coord] = (0.0, 0.0)
     height_m: float = Field(default=3.5, gt=0.1, le=500)
     width_m: float = Field(default=1.2, gt=0.05, le=500)
     depth_m: float | None = Field(default=None, gt=0.05, le=500)  # building: extent along y
-    yaw_deg: float = 0.0
+    yaw_deg: float = Field(default=0.0, ge=-360, le=360)
     seed: int = 1
     style: Literal["stone", "bronze"] = "stone"
     mesh: str | None = None  # kind = "mesh": OBJ/STL/PLY path, relative to the scene file
@@ -98,11 +103,11 @@ class MarkersConfig(_Model):
     radius_m: float = Field(default=0.10, gt=0.01, le=2.0)
     rgb: tuple[int, int, int] = (200, 25, 30)
     layout: Literal["circle", "ellipse", "polygon"] = "circle"
-    distance_m: float = Field(default=2.5, gt=0.1)  # circle radius from the object centre
-    semi_axes_m: tuple[float, float] | None = None  # ellipse: (along x, along y)
-    polygon: list[tuple[float, float]] | None = None  # polygon: vertices in world x, y (m)
-    jitter_m: float = Field(default=0.05, ge=0.0)
-    min_spacing_m: float = Field(default=0.5, ge=0.0)
+    distance_m: float = Field(default=2.5, gt=0.1, le=1000)  # circle radius from the object centre
+    semi_axes_m: tuple[Extent, Extent] | None = None  # ellipse: (along x, along y)
+    polygon: list[tuple[Coord, Coord]] | None = None  # polygon: vertices in world x, y (m)
+    jitter_m: float = Field(default=0.05, ge=0.0, le=100)
+    min_spacing_m: float = Field(default=0.5, ge=0.0, le=100)
     seed: int = 2
 
     @model_validator(mode="after")
@@ -123,13 +128,13 @@ class DistractorConfig(_Model):
     """A red thing that is not a ball: the detector must reject it."""
 
     kind: Literal["car", "bench", "sign"]
-    position: tuple[float, float]
-    yaw_deg: float = 0.0
+    position: tuple[Coord, Coord]
+    yaw_deg: float = Field(default=0.0, ge=-360, le=360)
     rgb: tuple[int, int, int] = (190, 30, 30)
 
 
 class SunConfig(_Model):
-    azimuth_deg: float = 135.0  # compass bearing towards the sun
+    azimuth_deg: float = Field(default=135.0, ge=-360, le=360)  # compass bearing towards the sun
     elevation_deg: float = Field(default=50.0, gt=0, le=90)
     intensity: float = Field(default=0.75, ge=0, le=2)
     ambient: float = Field(default=0.35, ge=0, le=1)
@@ -148,7 +153,9 @@ class WindConfig(_Model):
     """Mean wind plus turbulence: first-order Gauss-Markov gusts per axis (Dryden-like)."""
 
     speed_m_s: float = Field(default=0.0, ge=0, le=30)
-    from_deg: float = 270.0  # compass direction the wind blows from (meteorological)
+    from_deg: float = Field(
+        default=270.0, ge=-360, le=360
+    )  # compass direction the wind blows from (meteorological)
     gust_std_m_s: float = Field(default=0.0, ge=0, le=15)  # turbulence intensity (std per axis)
     gust_time_s: float = Field(default=3.0, gt=0.05, le=600)  # correlation time of the gusts
     vertical_frac: float = Field(
@@ -165,8 +172,10 @@ class WindConfig(_Model):
 class StartConfig(_Model):
     """Where the drone starts: on a bearing from the object, facing it."""
 
-    bearing_deg: float = 180.0  # compass bearing from the object centre to the drone
-    orbit_radius_m: float = Field(default=4.5, gt=0.5)
+    bearing_deg: float = Field(
+        default=180.0, ge=-360, le=360
+    )  # compass bearing from the object centre to the drone
+    orbit_radius_m: float = Field(default=4.5, gt=0.5, le=2000)
     height_m: float = Field(default=4.0, gt=0.3, le=500)
     gimbal_pitch_deg: float = Field(default=-34.0, ge=-90, le=30)
 
