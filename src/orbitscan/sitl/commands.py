@@ -7,6 +7,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from orbitscan.sitl.checks import finite_or_none, in_range, refuse
 from orbitscan.sitl.mission import set_mission_current
 from orbitscan.sitl.modes import set_mode
 from orbitscan.sitl.px4 import DEFAULT_PERIODS_S, PX4_MODES, mav
@@ -24,8 +25,13 @@ def handle_command(st: Px4State, m: Any) -> None:
     if handler is None:
         _ack(st, m, mav.MAV_RESULT_UNSUPPORTED)
         return
-    p = [m.param1, m.param2, m.param3, m.param4]
+    p = [float(m.param1), float(m.param2), float(m.param3), float(m.param4)]
     p7 = float(m.z if m.get_type() == "COMMAND_INT" else m.param7)
+    bad = [i + 1 for i in _NEEDS_FINITE.get(handler, ()) if finite_or_none(p[i]) is None]
+    if bad:
+        refuse(f"command {int(m.command)}", f"param{bad[0]} = {p[bad[0] - 1]} is not finite")
+        _ack(st, m, mav.MAV_RESULT_DENIED)
+        return
     handler(st, m, p, p7)
 
 
@@ -41,7 +47,7 @@ def _arm_disarm(st: Px4State, m: Any, p: list[float], p7: float) -> None:
         if not q.armed:
             q.arm()
         return _ack(st, m, mav.MAV_RESULT_ACCEPTED)
-    if q.in_air and int(p[1]) != _FORCE_DISARM:
+    if q.in_air and p[1] != _FORCE_DISARM:  # a NaN param2 is no force
         return _ack(st, m, mav.MAV_RESULT_DENIED)
     q.s.armed = False
     q.s.landing = False
@@ -54,9 +60,13 @@ def _takeoff(st: Px4State, m: Any, p: list[float], p7: float) -> None:
     if not q.armed or q.s.forced_landing:
         return _ack(st, m, mav.MAV_RESULT_DENIED)
     h = st.params["MIS_TAKEOFF_ALT"]
-    if math.isfinite(p7):
+    if not math.isnan(p7):  # NaN: unset, the default height (the MAVLink convention)
         h = p7 - (st.origin.alt_m + st.home_in_world[2])
-    if not nav.min_takeoff_m <= h <= nav.max_takeoff_m:
+    if not in_range(h, nav.min_takeoff_m, nav.max_takeoff_m):
+        refuse(
+            "takeoff",
+            f"height {h} m is not within [{nav.min_takeoff_m:g}, {nav.max_takeoff_m:g}] m",
+        )
         return _ack(st, m, mav.MAV_RESULT_DENIED)
     q.command_takeoff(h)
     st.takeoff_target_m = h
@@ -88,7 +98,12 @@ def _gimbal(st: Px4State, m: Any, p: list[float], p7: float) -> None:
     """DO_GIMBAL_MANAGER_PITCHYAW (pitch, yaw in param1, 2) or DO_MOUNT_CONTROL (param1, 3)."""
     pitch_deg = p[0]
     yaw_deg = p[1] if int(m.command) == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW else p[2]
-    if not (math.isfinite(pitch_deg) and math.isfinite(yaw_deg)):
+    if not (in_range(pitch_deg, -180.0, 180.0) and in_range(yaw_deg, -360.0, 360.0)):
+        refuse(
+            "gimbal",
+            f"pitch {pitch_deg} / yaw {yaw_deg} deg is not finite within "
+            "[-180, 180] / [-360, 360] deg",
+        )
         return _ack(st, m, mav.MAV_RESULT_DENIED)
     st.point_gimbal(pitch_deg, yaw_deg)
     st.gimbal_cmd = (pitch_deg, yaw_deg)
@@ -153,4 +168,13 @@ _HANDLERS: dict[int, _Handler] = {
     mav.MAV_CMD_SET_MESSAGE_INTERVAL: _set_message_interval,
     mav.MAV_CMD_REQUEST_MESSAGE: _request_message,
     mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_capabilities,
+}
+
+# The params a handler turns into ints or compares: a NaN or an infinity there is denied.
+_NEEDS_FINITE: dict[_Handler, tuple[int, ...]] = {
+    _arm_disarm: (0,),
+    _do_set_mode: (1, 2),
+    _set_mission_current: (0,),
+    _set_message_interval: (0, 1),
+    _request_message: (0,),
 }

@@ -4,6 +4,7 @@ and sends the streams that are due (streams.py)."""
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from orbitscan.core.planning.route import GeodeticOrigin
@@ -17,6 +18,8 @@ from orbitscan.sitl.state import Px4State
 from orbitscan.sitl.streams import publish
 
 __all__ = ["Px4Endpoint"]
+
+log = logging.getLogger(__name__)
 
 
 class Px4Endpoint:
@@ -47,7 +50,11 @@ class Px4Endpoint:
                 break  # nobody listening yet (ICMP port unreachable on loopback)
             if m is None:
                 break
-            self._handle(m)
+            try:
+                self._handle(m)
+            except (ArithmeticError, ValueError, TypeError, AttributeError) as exc:
+                # a malformed message is dropped; the endpoint keeps serving
+                log.warning("SITL: %s dropped: %s", m.get_type(), exc)
         update_modes(st)
         publish(st)
 

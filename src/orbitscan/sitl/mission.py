@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.frames import wrap_angle
 from orbitscan.core.geodesy import enu_from_geodetic
+from orbitscan.sitl.checks import finite_or_none, in_range, refuse
 from orbitscan.sitl.px4 import GLOBAL_FRAMES, PX4_MODES, mav
 from orbitscan.sitl.state import Px4State, body_from_world_xy
 from orbitscan.sitl.streams import send
@@ -50,6 +51,12 @@ def handle_mission_message(st: Px4State, kind: str, m: Any) -> None:
 def _receive_item(st: Px4State, kind: str, m: Any, src: tuple[int, int], mtype: int) -> None:
     assert st.upload is not None
     seq = int(m.seq)
+    error = _item_error(kind, m)
+    if error is not None:  # the transfer ends, as PX4's does on a bad item
+        refuse(f"{kind} {seq}", error[1])
+        st.upload = None
+        st.conn.mav.mission_ack_send(*src, error[0], mtype)
+        return
     if kind == "MISSION_ITEM":  # float lat/lon: convert to the _INT form
         m.x, m.y = round(m.x * 1e7), round(m.y * 1e7)
     if 0 <= seq < len(st.upload):
@@ -59,6 +66,35 @@ def _receive_item(st: Px4State, kind: str, m: Any, src: tuple[int, int], mtype: 
         st.conn.mav.mission_request_int_send(*src, missing[0], mtype)
     else:
         _finish_upload(st, src, mtype)
+
+
+MAX_ALT_M = 10_000.0  # |z| of an item (AMSL or relative), metres
+MAX_ITEM_SPEED_M_S = 50.0
+
+
+def _item_error(kind: str, m: Any) -> tuple[int, str] | None:
+    """Why an uploaded item is refused (a MAV_MISSION_* code and a reason), or None."""
+    cmd = int(m.command)
+    params = (m.param1, m.param2, m.param3, m.param4)
+    for i, v in enumerate(params):
+        if math.isinf(float(v)):
+            return getattr(mav, f"MAV_MISSION_INVALID_PARAM{i + 1}"), f"param{i + 1} is {v}"
+    used = {mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: (0, 1), mav.MAV_CMD_DO_MOUNT_CONTROL: (0, 2)}
+    for i in used.get(cmd, ()):
+        if finite_or_none(params[i]) is None:
+            return getattr(mav, f"MAV_MISSION_INVALID_PARAM{i + 1}"), f"param{i + 1} is {params[i]}"
+    if cmd == mav.MAV_CMD_DO_CHANGE_SPEED and float(m.param2) > MAX_ITEM_SPEED_M_S:
+        return mav.MAV_MISSION_INVALID_PARAM2, f"speed {m.param2} m/s > {MAX_ITEM_SPEED_M_S:g}"
+    scale = 1.0 if kind == "MISSION_ITEM" else 1e-7
+    lat, lon = finite_or_none(m.x), finite_or_none(m.y)
+    if GLOBAL_FRAMES.get(int(m.frame)) is not None or kind == "MISSION_ITEM":
+        if lat is None or not in_range(lat * scale, -90.0, 90.0):
+            return mav.MAV_MISSION_INVALID_PARAM5_X, f"latitude {m.x} is not within +-90 deg"
+        if lon is None or not in_range(lon * scale, -180.0, 180.0):
+            return mav.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {m.y} is not within +-180 deg"
+    if not in_range(m.z, -MAX_ALT_M, MAX_ALT_M):
+        return mav.MAV_MISSION_INVALID_PARAM7, f"altitude {m.z} m is not within +-{MAX_ALT_M:g}"
+    return None
 
 
 def _send_item(st: Px4State, seq: int, src: tuple[int, int], mtype: int) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from orbitscan.sitl.checks import finite_or_none, refuse
 from orbitscan.sitl.px4 import mav
 from orbitscan.sitl.state import Px4State
 
@@ -14,7 +15,13 @@ __all__ = ["handle_param_message"]
 def handle_param_message(st: Px4State, kind: str, m: Any) -> None:
     if kind == "PARAM_SET":
         name = _param_name(m.param_id)
-        st.params[name] = float(m.param_value)
+        value = finite_or_none(m.param_value)
+        if value is None or not name:
+            refuse("PARAM_SET", f"{name!r} = {m.param_value} (a named, finite value is accepted)")
+            if name in st.params:
+                _send_param(st, name)  # echoes the value kept, as PX4 does
+            return
+        st.params[name] = value
         _send_param(st, name)
     elif kind == "PARAM_REQUEST_READ":
         names = list(st.params)

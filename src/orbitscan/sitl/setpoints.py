@@ -8,6 +8,7 @@ import logging
 import math
 from typing import Any
 
+from orbitscan.sitl.checks import in_range, refuse
 from orbitscan.sitl.px4 import IGNORE_VX, IGNORE_VY, IGNORE_VZ, IGNORE_YAW_RATE, mav
 from orbitscan.sitl.state import Px4State
 
@@ -16,6 +17,8 @@ __all__ = ["handle_position_target"]
 log = logging.getLogger(__name__)
 
 _IGNORE_VELOCITY = IGNORE_VX | IGNORE_VY | IGNORE_VZ
+MAX_SPEED_M_S = 50.0  # larger velocity setpoints are refused
+MAX_YAW_RATE = 2 * math.pi  # rad/s
 
 
 def handle_position_target(st: Px4State, m: Any) -> None:
@@ -25,6 +28,18 @@ def handle_position_target(st: Px4State, m: Any) -> None:
         return
     vx, vy, vz = (float(m.vx), float(m.vy), float(m.vz))
     yaw_rate = 0.0 if mask & IGNORE_YAW_RATE else float(m.yaw_rate)
+    if not all(in_range(v, -MAX_SPEED_M_S, MAX_SPEED_M_S) for v in (vx, vy, vz)):
+        refuse(
+            "SET_POSITION_TARGET_LOCAL_NED",
+            f"velocity ({vx}, {vy}, {vz}) m/s is not finite within +-{MAX_SPEED_M_S:g} m/s",
+        )
+        return
+    if not in_range(yaw_rate, -MAX_YAW_RATE, MAX_YAW_RATE):
+        refuse(
+            "SET_POSITION_TARGET_LOCAL_NED",
+            f"yaw rate {yaw_rate} rad/s is not finite within +-{MAX_YAW_RATE:.2f} rad/s",
+        )
+        return
     frame = int(m.coordinate_frame)
     if frame in (mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_BODY_OFFSET_NED):
         fwd, right = vx, vy  # PX4 rotates body velocities by the heading only
