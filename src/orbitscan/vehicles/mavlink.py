@@ -17,7 +17,7 @@ yaw; the rest of orbitscan speaks ENU/FLU, radians and counter-clockwise yaw.
   whose capture reports an http(s) or file URL; otherwise it raises :class:`VehicleError`.
 
 Every await on the autopilot has a timeout; failures raise ``VehicleError(action, params)``.
-A link counts as lost when no position telemetry arrived for ``link_timeout_s``.
+A link counts as lost when no finite position arrived for ``link_timeout_s`` (NaN/inf dropped).
 """
 
 from __future__ import annotations
@@ -86,6 +86,24 @@ class MavlinkParams:
             raise ValueError("takeoff_tolerance_m and settle_speed_m_s must be > 0")
         if self.gimbal_settle_s < 0:
             raise ValueError(f"gimbal_settle_s must be >= 0, got {self.gimbal_settle_s}")
+
+
+_NED = ("north_m", "east_m", "down_m")
+_NEEDS_FINITE = {  # per stream, the fields telemetry() reads
+    "pv": tuple(f"position.{f}" for f in _NED) + tuple(f"velocity.{f}_s" for f in _NED),
+    "attitude": ("roll_deg", "pitch_deg", "yaw_deg"),
+    "battery": ("remaining_percent",),
+}
+
+
+def _finite_fields(name: str, value: Any) -> bool:  # False: a field read is NaN/inf/missing
+    for path in _NEEDS_FINITE.get(name, ()):
+        x: Any = value
+        for part in path.split("."):
+            x = getattr(x, part, None)
+        if not isinstance(x, (int, float)) or not math.isfinite(x):
+            return False
+    return True
 
 
 def enu_from_ned(north: float, east: float, down: float) -> np.ndarray:
@@ -217,6 +235,8 @@ class MavlinkVehicle:
 
     async def _follow(self, name: str, subscribe: Callable[[], AsyncIterator[Any]]) -> None:
         async for value in subscribe():
+            if not _finite_fields(name, value):
+                continue  # the last good value stays; a NaN position never refreshes the link
             self._latest[name] = value
             if name == "pv":
                 self._last_position_wall = time.monotonic()
