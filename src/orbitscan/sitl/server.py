@@ -187,9 +187,11 @@ class Sitl:
     def _run(self) -> None:
         try:
             asyncio.run(self._main())
-        except BaseException as exc:  # reported to start() or logged
+        except BaseException as exc:  # reported to start() or logged, in one line either way
             self._error = exc
-            log.exception("SITL stopped with an error")
+            log.debug("SITL stopped with an error", exc_info=True)
+            if self._ready.is_set():  # start() has returned: nobody else will report it
+                log.error("SITL stopped with an error: %s: %s", type(exc).__name__, exc)
         finally:
             self._ready.set()
 
