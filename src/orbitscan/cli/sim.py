@@ -52,6 +52,7 @@ def preview(
     import numpy as np
     from PIL import Image
 
+    from orbitscan.io.cameras import find_camera
     from orbitscan.sim.preview import render_preview
     from orbitscan.sim.scene import load_scene
 
@@ -60,7 +61,7 @@ def preview(
     _check_out(out)
     check_file_numbers(scene_file, what="scene file")
     scene = load_scene(scene_file)
-    image, summary = render_preview(scene, width_px=width)
+    image, summary = render_preview(scene, find_camera(scene.camera), width_px=width)
     Image.fromarray(np.asarray(image)).save(out)
     if as_json:
         print_json({**summary, "out": str(out)})

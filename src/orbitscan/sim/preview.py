@@ -12,7 +12,6 @@ from numpy.typing import NDArray
 from orbitscan.core.camera import CameraIntrinsics, CameraSpec
 from orbitscan.core.frames import transform_points, world_from_camera
 from orbitscan.core.telemetry import GroundTruth
-from orbitscan.io.cameras import find_camera
 from orbitscan.sim.scene import Scene
 
 __all__ = ["render_preview"]
@@ -24,16 +23,16 @@ _GAP_PX = 10  # between the views
 
 
 def render_preview(
-    scene: Scene, *, width_px: int = 960
+    scene: Scene, spec: CameraSpec, *, width_px: int = 960
 ) -> tuple[NDArray[np.uint8], dict[str, Any]]:
     """Start view and top view side by side (RGB), and a summary of the scene.
 
-    The start view uses the scene camera's lens at ``width_px``; the top view looks straight down
-    from above the object, north up, with the balls, the start pose and its heading marked.
+    The start view uses the lens of ``spec`` (the scene's camera, looked up by the caller) at
+    ``width_px``; the top view looks straight down from above the object, north up, with the
+    balls, the start pose and its heading marked.
     """
     from orbitscan.sim.world import SimWorld  # heavy import
 
-    spec = find_camera(scene.camera)
     k = spec.intrinsics.scaled(width_px, round(width_px * spec.height_px / spec.width_px))
     start = scene.start
     cam = world_from_camera(start.position_in_world, start.yaw, start.gimbal_pitch)
