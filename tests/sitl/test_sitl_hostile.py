@@ -4,34 +4,17 @@ log line) and keeps serving; the MAVLink backend's telemetry keeps the last good
 from __future__ import annotations
 
 import math
-import socket
-import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 from pymavlink import mavutil
+from sitl_helpers import GCS_COMP, GCS_SYS, free_udp_port, wait_msg
 
 from orbitscan.sitl import Sitl, SitlParams
 
 mav = mavutil.mavlink
 NAN, INF = math.nan, math.inf
-GCS_SYS, GCS_COMP = 245, 190
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def wait_msg(conn: Any, kind: str, cond: Any = None, timeout_s: float = 5.0) -> Any:
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        m = conn.recv_match(type=kind, blocking=True, timeout=0.2)
-        if m is not None and (cond is None or cond(m)):
-            return m
-    raise AssertionError(f"no {kind} within {timeout_s} s")
 
 
 def command(conn: Any, cmd: int, *params: float) -> int:
