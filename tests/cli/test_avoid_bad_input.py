@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+from cli_helpers import refused as _refused
 
 from orbitscan.cli import main
 
@@ -21,18 +22,6 @@ def _world(tmp_path: Path, text: str, name: str = "w.toml") -> str:
     p = tmp_path / name
     p.write_text(text)
     return str(p)
-
-
-def _refused(capsys: pytest.CaptureFixture[str], args: list[str], *expected: str) -> str:
-    rc = main(args)
-    out, err = capsys.readouterr()
-    assert rc == 2, (rc, out, err)
-    line = err.strip()
-    assert len(line.splitlines()) == 1 and line.startswith("orbitscan: error: "), line
-    assert "Traceback" not in err and "out of memory" not in line
-    for text in expected:
-        assert text in line, (text, line)
-    return line
 
 
 def _avoid(world: str, start: str = "5,5,10", goal: str = "55,55,10", *more: str) -> list[str]:

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+from cli_helpers import refused as _refused
 
 from orbitscan.cli import main
 
@@ -36,19 +37,6 @@ def _survey(tmp_path: Path, area: dict = AREA) -> list[str]:
         "--polygon",
         _file(tmp_path, "a.geojson", area),
     ]
-
-
-def _refused(capsys: pytest.CaptureFixture[str], args: list[str], *expected: str) -> str:
-    """Run the CLI: exit 2, one line on stderr containing every ``expected`` text, no output."""
-    rc = main(args)
-    out, err = capsys.readouterr()
-    assert rc == 2, (rc, out, err)
-    line = err.strip()
-    assert len(line.splitlines()) == 1 and line.startswith("orbitscan: error: "), line
-    assert "Traceback" not in err and "out of memory" not in line
-    for text in expected:
-        assert text in line, (text, line)
-    return line
 
 
 def _json(capsys: pytest.CaptureFixture[str], args: list[str]) -> dict:
