@@ -235,6 +235,24 @@ class CameraIntrinsics:
             )
 
 
+_POSITIVE_FIELDS = (
+    "sensor_width_mm",
+    "sensor_height_mm",
+    "focal_mm",
+    "width_px",
+    "height_px",
+    "min_photo_interval_s",
+    "shutter_s",
+    "video_width_px",
+    "video_height_px",
+    "cruise_speed_m_s",
+    "max_speed_m_s",
+    "battery_min",
+    "hover_power_w",
+    "battery_wh",
+)
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class CameraSpec:
     """A drone camera as sold: sensor, lens, still resolution, and the limits planning needs."""
@@ -263,11 +281,15 @@ class CameraSpec:
     p2: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("sensor_width_mm", "sensor_height_mm", "focal_mm"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"camera {self.key!r}: {name} must be > 0")
-        if self.width_px <= 0 or self.height_px <= 0:
-            raise ValueError(f"camera {self.key!r}: width_px and height_px must be > 0")
+        for name in _POSITIVE_FIELDS:
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):  # NaN fails the first test
+                raise ValueError(
+                    f"camera {self.key!r}: {name} = {value} must be a finite number > 0"
+                )
+        for name in ("k1", "k2", "p1", "p2"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"camera {self.key!r}: {name} must be a finite number")
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
