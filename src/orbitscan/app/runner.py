@@ -5,17 +5,25 @@ the marker colour from a reference photo (app/detector.py), takes off to the sta
 (app/preflight.py), then loops: newest video frame -> (modelled analysis latency) -> marker
 detection -> :func:`orbitscan.core.mission.step` -> execute the commands (app/loop.py); every
 frame and command goes to flight.jsonl, every photo to the dataset writer (app/record.py). On
-any exception it holds, lands, and closes what it wrote so the run folder stays valid
-(app/summary.py writes the summary either way).
+any exception it holds, lands, and only then logs and closes what it wrote, so the run folder
+stays valid and a failing log (a full disk) never keeps the drone in the air (app/summary.py
+writes the summary either way).
+
+The operator's ``abort`` acts in every phase: the mission lands on it in the frame loop, and
+before the loop (take-off, the return above the take-off spot, the probes) it stops the
+pre-flight at the next vehicle call, or at once on a vehicle paced to the wall clock, then holds
+and lands.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from orbitscan.app.config import FlyConfig
 from orbitscan.app.detector import make_detector
@@ -26,10 +34,13 @@ from orbitscan.app.prepare import prepare_flight
 from orbitscan.app.record import FlightRecord
 from orbitscan.app.summary import finish_flight
 from orbitscan.vehicles.base import Vehicle
+from orbitscan.vehicles.guarded import AbortGuard, FlightAborted
 
 __all__ = ["FlightResult", "run_flight"]
 
 log = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -52,18 +63,21 @@ async def run_flight(
 
     ``vehicle`` defaults to the simulator on ``scene`` (default: ``cfg.scene`` or the shipped
     default scene). ``progress`` is called after each frame with a small status dict. ``abort``
-    is polled every frame; when it returns True the mission lands. ``calibration`` is a marker
-    calibration file (:func:`orbitscan.io.calibration.save_calibration`) used instead of a
-    reference photo: a MAVLink drone has none, so it needs one. ``runner`` tunes the runner
+    is polled in every phase; when it returns True the drone lands (in the frame loop the
+    mission lands; before it, the pre-flight stops, holds and lands). ``calibration`` is a
+    marker calibration file (:func:`orbitscan.io.calibration.save_calibration`) used instead of
+    a reference photo: a MAVLink drone has none, so it needs one. ``runner`` tunes the runner
     itself (default :class:`RunnerParams`).
     """
     runner = runner if runner is not None else RunnerParams()
     rec = prepare_flight(cfg, vehicle=vehicle, scene=scene, calibration=calibration)
     try:
         detector = await make_detector(rec, runner)
-        first = await preflight(rec, detector, runner)
+        first = await _abortable(rec, abort, runner, lambda: preflight(rec, detector, runner))
         await fly_loop(rec, first, detector, runner, progress=progress, abort=abort)
         rec.t_end = (await rec.vehicle.telemetry()).t_s
+    except FlightAborted as exc:
+        await _hold_and_land(rec, exc, message="operator abort: hold and land")
     except BaseException as exc:
         await _hold_and_land(rec, exc)
         raise
@@ -72,15 +86,74 @@ async def run_flight(
     return FlightResult(run_dir=rec.run_dir, summary=summary)
 
 
-async def _hold_and_land(rec: FlightRecord, exc: BaseException) -> None:
-    """A flight never ends in the air: on any exception hold, then land (errors here logged)."""
-    rec.error = error = f"{type(exc).__name__}: {exc}"
-    rec.log.write("event", float("nan"), message="error: hold and land", error=error)
+async def _abortable(
+    rec: FlightRecord,
+    abort: Callable[[], bool] | None,
+    runner: RunnerParams,
+    make: Callable[[], Coroutine[Any, Any, T]],
+) -> T:
+    """Run ``make()`` with ``rec.vehicle`` guarded by ``abort``; FlightAborted when it fires.
+
+    Every vehicle call checks ``abort`` first (a simulator that never yields is stopped between
+    calls), and a watcher polls it every ``runner.abort_poll_s`` of wall time and cancels a call
+    in progress (a real take-off waits tens of seconds in one call).
+    """
+    if abort is None:
+        return await make()
+    inner = rec.vehicle
+    rec.vehicle = AbortGuard(inner, abort)
+    task = asyncio.ensure_future(make())
+    fired = False
+
+    async def watch() -> None:
+        nonlocal fired
+        while not task.done():
+            if abort():
+                fired = True
+                task.cancel()
+                return
+            await asyncio.sleep(runner.abort_poll_s)
+
+    watcher = asyncio.ensure_future(watch())
     try:
-        await rec.vehicle.hold()
-        if not rec.landed:
-            await rec.vehicle.land()
-            rec.landed = True
-        rec.t_end = (await rec.vehicle.telemetry()).t_s
+        return await task
+    except asyncio.CancelledError:
+        if fired:
+            raise FlightAborted("operator abort before the orbit") from None
+        raise
+    finally:
+        watcher.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await watcher
+        rec.vehicle = inner
+
+
+async def _hold_and_land(
+    rec: FlightRecord, exc: BaseException, *, message: str = "error: hold and land"
+) -> None:
+    """A flight never ends in the air: on any exception hold, then land, then log.
+
+    Each step is tried whatever the one before did (a lost link fails the hold; the land is
+    still sent). Logging comes last and its own failure (a full disk) is only logged.
+    """
+    rec.error = error = f"{type(exc).__name__}: {exc}"
+    veh = rec.vehicle
+    failures: list[str] = []
+    try:
+        await veh.hold()
     except Exception as exc2:
-        log.error("could not land after %s: %s", error, exc2)
+        failures.append(f"hold: {exc2}")
+    if not rec.landed:
+        try:
+            await veh.land()
+            rec.landed = True
+        except Exception as exc2:
+            failures.append(f"land: {exc2}")
+    with contextlib.suppress(Exception):
+        rec.t_end = (await veh.telemetry()).t_s
+    for failure in failures:
+        log.error("after %s, %s", error, failure)
+    try:
+        rec.log.write("event", rec.t_end, message=message, error=error, failures=failures)
+    except Exception as exc2:
+        log.error("flight log not written after %s: %s", error, exc2)
