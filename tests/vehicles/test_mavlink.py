@@ -187,7 +187,8 @@ def test_dropped_link_raises_vehicle_error() -> None:
             await v.takeoff(2.0)
             await v.set_velocity(0.5, 0.0, 0.0, 0.0)
             s.stop()  # the autopilot dies mid-flight
-            await v.sleep(2.5)  # > link_timeout_s
+            with pytest.raises(VehicleError, match="link lost"):  # flying on it stops at once
+                await v.sleep(2.5)  # > link_timeout_s
             with pytest.raises(VehicleError, match="link lost") as err:
                 await v.telemetry()
             assert err.value.params["url"] == url(s)

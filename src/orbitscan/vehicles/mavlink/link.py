@@ -1,7 +1,15 @@
 """The MAVLink connection: MAVSDK setup, the telemetry streams, the link check, guarded calls.
 
-Every await on the autopilot has a timeout; failures raise ``VehicleError(action, params)``.
+Every await on the autopilot has a timeout; failures raise ``VehicleError(action, params)``,
+a refusal with the autopilot's own reason (its last STATUSTEXT) when it gave one.
 A link counts as lost when no finite position arrived for ``link_timeout_s`` (NaN/inf dropped).
+Recovery calls (hold, land, the zero setpoint) skip the link check: they are tried even on a
+link in doubt, with ``recovery_timeout_s``. No call at all once the flight mode says that the
+pilot or the autopilot took over (modes.py).
+
+``udpin://0.0.0.0`` hears any autopilot on the network: with ``MavlinkParams.system_id`` only
+the autopilot of that system id is taken. MAVLink message signing is not available: MAVSDK has
+no signing support (mavlink/MAVSDK#1060); a signed link needs a signing router in between.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from typing import Any, TypeVar
 from orbitscan.core.telemetry import Telemetry
 from orbitscan.vehicles.base import VehicleError
 from orbitscan.vehicles.mavlink.convert import finite_fields
+from orbitscan.vehicles.mavlink.modes import ModeWatch
 from orbitscan.vehicles.mavlink.params import MavlinkParams
 from orbitscan.vehicles.mavlink.telemetry import height_m, speed_m_s, telemetry_from_samples
 
@@ -55,6 +64,9 @@ class MavlinkLink:
         self._offboard_active = False
         self._gimbal = (0.0, 0.0)
         self._closed = False
+        self._modes = ModeWatch()
+        self._status_texts: list[tuple[float, str]] = []  # (wall time, text), the last few
+        self.system_id: int | None = None
 
     # --- connection ------------------------------------------------------------------------
     async def _connect(self) -> None:
@@ -76,13 +88,7 @@ class MavlinkLink:
             raise VehicleError(
                 f"cannot open the link: {exc}", action="connect", params=where
             ) from exc
-        system = await self._mavsdk.first_autopilot(timeout_s=p.connect_timeout_s)
-        if system is None:
-            raise VehicleError(
-                f"no autopilot heartbeat within {p.connect_timeout_s} s",
-                action="connect",
-                params=where,
-            )
+        system = await self._pick_autopilot()
         self._system = system
         self._action = ActionAsync(system)
         self._offboard = OffboardAsync(system)
@@ -98,6 +104,8 @@ class MavlinkLink:
             "battery": tel.subscribe_battery,
             "armed": tel.subscribe_armed,
             "in_air": tel.subscribe_in_air,
+            "mode": tel.subscribe_flight_mode,
+            "status_text": tel.subscribe_status_text,
         }
         for name, subscribe in streams.items():
             self._tasks.append(asyncio.create_task(self._follow(name, subscribe)))
@@ -111,13 +119,74 @@ class MavlinkLink:
                 )
             await asyncio.sleep(0.05)
 
+    async def _pick_autopilot(self) -> Any:
+        """The autopilot of ``params.system_id`` (or the first one heard when it is None)."""
+        p = self.params
+        where = {"url": self.url, "system_id": p.system_id}
+        if p.system_id is None:
+            system = await self._mavsdk.first_autopilot(timeout_s=p.connect_timeout_s)
+            if system is None:
+                raise VehicleError(
+                    f"no autopilot heartbeat within {p.connect_timeout_s} s",
+                    action="connect",
+                    params=where,
+                )
+            self.system_id = int(await system.get_system_id())
+            log.warning(
+                "took the first autopilot heard (system id %d); give its system id to check it",
+                self.system_id,
+            )
+            return system
+        heard: set[int] = set()
+        t_end = time.monotonic() + p.connect_timeout_s
+        while time.monotonic() < t_end:
+            for system in await self._mavsdk.get_systems():
+                if not await system.has_autopilot():
+                    continue
+                sysid = int(await system.get_system_id())
+                if sysid == p.system_id:
+                    self.system_id = sysid
+                    return system
+                heard.add(sysid)
+            await asyncio.sleep(0.1)
+        others = f"; heard system id(s) {sorted(heard)}" if heard else "; heard none"
+        raise VehicleError(
+            f"no autopilot with system id {p.system_id} within {p.connect_timeout_s} s{others}",
+            action="connect",
+            params=where,
+        )
+
     async def _follow(self, name: str, subscribe: Callable[[], AsyncIterator[Any]]) -> None:
         async for value in subscribe():
             if not finite_fields(name, value):
                 continue  # the last good value stays; a NaN position never refreshes the link
+            if name == "mode":
+                self._on_mode(str(getattr(value, "name", value)))
+            elif name == "status_text":
+                self._status_texts = [
+                    *self._status_texts[-9:],
+                    (time.monotonic(), str(getattr(value, "text", value))),
+                ]
             self._latest[name] = value
             if name == "pv":
                 self._last_position_wall = time.monotonic()
+
+    def _on_mode(self, mode: str) -> None:
+        if self._modes.observe(mode, armed=self._armed()) is not None:
+            log.error("%s", self._modes.message())
+            self._on_take_over()
+
+    def _on_take_over(self) -> None:
+        """Called once when someone else took over (the offboard part zeroes its setpoint)."""
+
+    def _autopilot_reason(self, since_wall: float) -> str:
+        """The autopilot's STATUSTEXTs since ``since_wall`` (its reason for a refusal), or ''."""
+        texts = [t for wall, t in self._status_texts if wall >= since_wall - 0.5]
+        return "; ".join(dict.fromkeys(texts))
+
+    def _check_mode(self, action: str, params: dict[str, Any] | None = None) -> None:
+        if self._modes.taken_over is not None:
+            raise VehicleError(self._modes.message(), action=action, params=params)
 
     def _check_link(self, action: str, params: dict[str, Any] | None = None) -> None:
         if self._closed or self._system is None:
@@ -136,12 +205,25 @@ class MavlinkLink:
         make: Callable[[], Awaitable[T]],
         params: dict[str, Any] | None = None,
         timeout_s: float | None = None,
+        *,
+        recovery: bool = False,
     ) -> T:
-        """Await one MAVSDK call with a timeout; every failure becomes a VehicleError."""
+        """Await one MAVSDK call with a timeout; every failure becomes a VehicleError.
+
+        ``recovery`` (hold, land, stopping offboard): tried on a stale link too, within
+        ``recovery_timeout_s``. Never once someone else took over the flight mode.
+        """
         from mavsdk.asyncio import MavsdkError
 
-        self._check_link(action, params)
-        timeout = self.params.command_timeout_s if timeout_s is None else timeout_s
+        if self._closed or self._system is None:
+            raise VehicleError("vehicle is closed", action=action, params=params)
+        self._check_mode(action, params)
+        if recovery:
+            timeout = self.params.recovery_timeout_s if timeout_s is None else timeout_s
+        else:
+            self._check_link(action, params)
+            timeout = self.params.command_timeout_s if timeout_s is None else timeout_s
+        wall0 = time.monotonic()
         try:
             return await asyncio.wait_for(make(), timeout=timeout)
         except TimeoutError:
@@ -149,7 +231,12 @@ class MavlinkLink:
                 f"no answer within {timeout} s", action=action, params=params
             ) from None
         except MavsdkError as exc:
-            raise VehicleError(str(exc), action=action, params=params) from exc
+            await asyncio.sleep(0.2)  # the autopilot's STATUSTEXT follows its refusal
+            reason = self._autopilot_reason(wall0)
+            said = f"; the autopilot says: {reason}" if reason else ""
+            raise VehicleError(
+                f"refused: {_one_line(str(exc))}{said}", action=action, params=params
+            ) from exc
 
     async def _wait_until(
         self, action: str, done: Callable[[], bool], timeout_s: float, what: str
@@ -157,6 +244,7 @@ class MavlinkLink:
         t_end = time.monotonic() + timeout_s
         while not done():
             self._check_link(action)
+            self._check_mode(action)
             if time.monotonic() > t_end:
                 raise VehicleError(f"{what} within {timeout_s:.0f} s", action=action)
             await asyncio.sleep(0.05)
@@ -196,3 +284,7 @@ class MavlinkLink:
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())

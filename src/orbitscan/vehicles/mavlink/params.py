@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from orbitscan.core.camera import CameraIntrinsics
+from orbitscan.core.geofence import Geofence
 
 __all__ = ["MavlinkParams"]
 
@@ -25,6 +26,15 @@ class MavlinkParams:
     video_intrinsics: CameraIntrinsics | None = None  # default: `camera` scaled to the video
     camera: str = "phantom4pro"  # camera database name for default intrinsics
     stills_from_video: bool = False  # capture_photo grabs the newest video frame instead
+    # --- safety (issue 16) ---
+    system_id: int | None = None  # the autopilot's MAVLink system id; None: the first that speaks
+    geofence: Geofence = field(default_factory=Geofence)  # checked on every velocity setpoint
+    setpoint_max_age_s: float = 1.0  # a setpoint older than this is replaced by zero (hover)
+    watchdog_period_s: float = 0.1  # how often the setpoint and link watchdog looks
+    recovery_timeout_s: float = 3.0  # per hold/land/stop attempt when the link is in doubt
+    camera_hosts: tuple[str, ...] = ()  # hosts a photo URL may name besides loopback
+    photo_max_bytes: int = 64 * 2**20  # a bigger photo download is refused
+    photo_timeout_s: float = 15.0  # whole photo download, thread included
 
     def __post_init__(self) -> None:
         for name in (
@@ -32,6 +42,10 @@ class MavlinkParams:
             "command_timeout_s",
             "link_timeout_s",
             "settle_timeout_s",
+            "setpoint_max_age_s",
+            "watchdog_period_s",
+            "recovery_timeout_s",
+            "photo_timeout_s",
         ):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
@@ -40,3 +54,7 @@ class MavlinkParams:
             raise ValueError("takeoff_tolerance_m and settle_speed_m_s must be > 0")
         if self.gimbal_settle_s < 0:
             raise ValueError(f"gimbal_settle_s must be >= 0, got {self.gimbal_settle_s}")
+        if self.system_id is not None and not 1 <= self.system_id <= 255:
+            raise ValueError(f"system_id must be in 1..255 (or None), got {self.system_id}")
+        if not self.photo_max_bytes >= 1024:
+            raise ValueError(f"photo_max_bytes must be >= 1024, got {self.photo_max_bytes}")

@@ -48,8 +48,8 @@ def telemetry_from_samples(
     battery = latest.get("battery")
     frac = 1.0
     if battery is not None and math.isfinite(battery.remaining_percent):
-        # MAVSDK >= 2 reports percent; older releases a fraction.
-        frac = battery.remaining_percent / (100.0 if battery.remaining_percent > 1.0 else 1.0)
+        # MAVSDK >= 2 reports 0..100 (MAVLink's battery_remaining, %); 1.0 is 1 %, not 100 %
+        frac = battery.remaining_percent / 100.0
     yaw_rate = 0.0
     if rates is not None and math.isfinite(rates.yaw_rad_s):
         yaw_rate = -float(rates.yaw_rad_s)  # FRD z down -> FLU z up
