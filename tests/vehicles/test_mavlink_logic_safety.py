@@ -51,13 +51,13 @@ def test_a_zero_setpoint_goes_out_on_a_lost_link_and_a_motion_does_not() -> None
         await v.set_velocity(1.0, 0.0, 0.0, 0.0)
         lose_link(v)
         await v.set_velocity(0.0, 0.0, 0.0, 0.0)
-        n = len(sent)
+        n = len(velocities(sent))
         with pytest.raises(VehicleError, match="link lost"):
             await v.set_velocity(1.0, 0.0, 0.0, 0.0)
-        assert len(sent) == n
+        assert set(velocities(sent)[n - 1 :]) == {ZERO}  # the motion never left
+        assert names(sent)[-1] == "offboard.stop"  # and the stream stopped
 
     asyncio.run(go())
-    assert velocities(sent)[-1] == ZERO
 
 
 def test_send_stick_sends_its_zero_before_it_raises() -> None:

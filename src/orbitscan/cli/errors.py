@@ -110,6 +110,8 @@ def describe_user_error(exc: BaseException) -> str | None:
         return f"image processing failed (OpenCV: {what}{where}); check the image files and sizes"
     if isinstance(exc, RuntimeError) and _COLMAP_MESSAGE.match(str(exc)):
         return f"COLMAP failed: {exc}; check the run folder's images and the reconstruct options"
+    if _is(exc, "orbitscan.vehicles.base", "VehicleError"):  # the autopilot refused or is gone
+        return f"the vehicle: {exc}; the run folder keeps what was written"
     if _is(exc, "pydantic", "ValidationError"):
         return f"invalid settings: {_validation_error(exc)}"
     if isinstance(exc, UnicodeDecodeError):

@@ -7,11 +7,12 @@ files hold them); convert at the edge when calling OpenCV functions that assume 
 from __future__ import annotations
 
 from collections.abc import AsyncIterator
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 from orbitscan.core.telemetry import Frame, Photo, Telemetry
 
-__all__ = ["Vehicle", "VehicleError"]
+__all__ = ["Readiness", "Vehicle", "VehicleError"]
 
 
 class VehicleError(RuntimeError):
@@ -23,6 +24,28 @@ class VehicleError(RuntimeError):
         self.params = dict(params or {})
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Readiness:
+    """What a real vehicle reports before arming, for the pre-flight checks (app/vehicle_checks).
+
+    A backend that flies real aircraft offers ``async def readiness() -> Readiness``; the
+    simulator does not (nothing to check). ``None`` means the vehicle did not report it.
+    """
+
+    link_age_s: float  # since the last position telemetry
+    autopilot: str  # "px4", "ardupilot" or "unknown"
+    system_id: int | None = None
+    gps_fix: str | None = None  # MAVSDK FixType name: NO_GPS, NO_FIX, FIX_2D, FIX_3D, ...
+    satellites: int | None = None
+    home_set: bool | None = None
+    battery_frac: float | None = None  # 0..1
+    failsafe_params: dict[str, float | None] = field(default_factory=dict)  # None: not readable
+    camera: bool | None = None  # stills can be taken (a camera component, or stills from video)
+    gimbal: bool | None = None
+    armed: bool = False
+    in_air: bool = False
+
+
 @runtime_checkable
 class Vehicle(Protocol):
     """What every backend offers (sim, mavlink, fake). All motion calls are async.
@@ -32,7 +55,9 @@ class Vehicle(Protocol):
     (DJI sign), ``throttle`` m/s up; held for ``duration_s``, then hover; returns when done.
 
     ``set_velocity`` is a continuous body-frame setpoint in FLU: forward, left, up (m/s), and
-    yaw rate counter-clockwise (rad/s); it holds until the next call.
+    yaw rate counter-clockwise (rad/s); it holds until the next call. (A real drone holds it
+    through ``sleep`` only: across any other slow await its watchdog zeroes it after
+    ``MavlinkParams.setpoint_max_age_s``.)
     """
 
     async def takeoff(self, height_m: float) -> None: ...

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import transform_points, world_from_camera, wrap_angle
 from orbitscan.core.telemetry import Frame, GroundTruth, Photo, Telemetry
-from orbitscan.vehicles.base import VehicleError
+from orbitscan.vehicles.base import Readiness, VehicleError
 
 __all__ = ["FakeScript", "FakeVehicle"]
 
@@ -32,6 +32,7 @@ class FakeScript:
     wind_m_s: Callable[[float], float] = lambda t: 0.0
     velocity_noise_m_s: float = 0.0  # random velocity disturbance (std, per axis)
     yaw_rate_bias: float = 0.0  # rad/s, an unmodelled drift
+    readiness: Readiness | None = None  # what readiness() reports; None: a ready PX4 drone
 
 
 class FakeVehicle:
@@ -212,6 +213,17 @@ class FakeVehicle:
 
     async def telemetry(self) -> Telemetry:
         return self._telemetry()
+
+    async def readiness(self) -> Readiness:
+        """The scripted pre-flight state, by default a PX4 drone ready to fly."""
+        if self.script.readiness is not None:
+            return self.script.readiness
+        return Readiness(
+            link_age_s=0.0, autopilot="px4", system_id=1, gps_fix="FIX_3D", satellites=12,
+            home_set=True, battery_frac=float(self.script.battery(self.t_s)),
+            failsafe_params={"NAV_RCL_ACT": 2.0, "NAV_DLL_ACT": 2.0, "COM_LOW_BAT_ACT": 3.0},
+            camera=True, gimbal=True, armed=self.armed, in_air=self.in_air,
+        )  # fmt: skip
 
     async def sleep(self, duration_s: float) -> None:
         if duration_s < 0:

@@ -106,6 +106,9 @@ class MavlinkLink:
             "in_air": tel.subscribe_in_air,
             "mode": tel.subscribe_flight_mode,
             "status_text": tel.subscribe_status_text,
+            "gps": tel.subscribe_gps_info,  # the pre-flight checks read these three
+            "health": tel.subscribe_health,
+            "home": tel.subscribe_home,
         }
         for name, subscribe in streams.items():
             self._tasks.append(asyncio.create_task(self._follow(name, subscribe)))

@@ -19,13 +19,14 @@ from orbitscan.vehicles.mavlink.convert import enu_from_ned
 from orbitscan.vehicles.mavlink.gimbal import MavlinkGimbal
 from orbitscan.vehicles.mavlink.offboard import MavlinkOffboard
 from orbitscan.vehicles.mavlink.params import MavlinkParams
+from orbitscan.vehicles.mavlink.readiness import MavlinkReadiness
 
 __all__ = ["MavlinkVehicle"]
 
 log = logging.getLogger(__name__)
 
 
-class MavlinkVehicle(MavlinkCamera, MavlinkGimbal, MavlinkOffboard):
+class MavlinkVehicle(MavlinkCamera, MavlinkGimbal, MavlinkOffboard, MavlinkReadiness):
     """A MAVLink autopilot (PX4 first, ArduPilot through the same MAVSDK calls) as a Vehicle.
 
     Build with :meth:`connect`::

@@ -1,0 +1,76 @@
+"""A flight on a real MAVLink drone: connect, pre-flight checks, fly with the landing signals
+watched, close the link.
+
+The checks (app/vehicle_checks.py) run before anything arms; a failed one refuses the flight in
+one line unless ``force`` names it. SIGTERM and SIGHUP land (app/signals.py).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from orbitscan.app.config import FlyConfig
+from orbitscan.app.loop import ProgressFn
+from orbitscan.app.runner import FlightResult, run_flight
+from orbitscan.app.signals import any_abort, landing_on_signals
+from orbitscan.app.vehicle_checks import (
+    CheckResult,
+    check_force_names,
+    refuse_unless_forced,
+    run_vehicle_checks,
+)
+from orbitscan.vehicles.base import VehicleError
+from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
+
+__all__ = ["fly_mavlink"]
+
+log = logging.getLogger(__name__)
+
+
+async def fly_mavlink(
+    cfg: FlyConfig,
+    url: str,
+    *,
+    params: MavlinkParams,
+    scene: Any = None,
+    calibration: str | Path | None = None,
+    progress: ProgressFn | None = None,
+    force: Iterable[str] = (),
+    report: Callable[[CheckResult], None] | None = None,
+    abort: Callable[[], bool] | None = None,
+) -> FlightResult:
+    """Connect to ``url``, check the vehicle, fly the mission on it, close the link.
+
+    ``report`` gets every pre-flight check (pass, fail or forced) before the decision.
+    Raises ValueError (one line) for a failed connection or failed checks: nothing armed.
+    """
+    forced = check_force_names(force)
+    try:
+        veh = await MavlinkVehicle.connect(url, params)
+    except VehicleError as exc:
+        raise ValueError(f"--connect {url}: {exc}") from exc
+    try:
+        results = await run_vehicle_checks(veh)
+        for r in results:
+            if report is not None:
+                report(r if r.ok or r.name not in forced else _forced(r))
+            log.info("pre-flight %s", r.line)
+        refuse_unless_forced(results, forced)
+        with landing_on_signals() as signalled:
+            return await run_flight(
+                cfg,
+                vehicle=veh,
+                scene=scene,
+                progress=progress,
+                calibration=calibration,
+                abort=any_abort(signalled, abort),
+            )
+    finally:
+        await veh.close()
+
+
+def _forced(r: CheckResult) -> CheckResult:
+    return CheckResult(name=r.name, ok=False, value=r.value, need=r.need, forced=True)
