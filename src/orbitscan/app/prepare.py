@@ -2,18 +2,33 @@
 
 from __future__ import annotations
 
+import logging
+import math
 from pathlib import Path
 from typing import Any
 
 from orbitscan.app.config import FlyConfig
 from orbitscan.app.record import FlightRecord
 from orbitscan.app.writer import make_writer
+from orbitscan.core.camera import CameraSpec
+from orbitscan.core.mission.params import MissionParams
+from orbitscan.core.planning.budget import BudgetParams, SortiePlan, plan_sorties
 from orbitscan.io.cameras import find_camera
-from orbitscan.io.flightlog import FlightLog
+from orbitscan.io.flightlog import FlightLog, last_time
 from orbitscan.io.run_folder import clear_previous_run as clear_previous_run_files
+from orbitscan.io.run_folder import describe_run, holds_run
 from orbitscan.vehicles.base import Vehicle
 
-__all__ = ["RUN_FOLDERS", "RUN_OUTPUTS", "open_sim_vehicle", "prepare_flight"]
+__all__ = [
+    "RUN_FOLDERS",
+    "RUN_OUTPUTS",
+    "battery_plan",
+    "open_run_folder",
+    "open_sim_vehicle",
+    "prepare_flight",
+]
+
+log = logging.getLogger(__name__)
 
 # what a flight writes into its run folder (replaced when a later flight uses the folder)
 RUN_OUTPUTS = (
@@ -24,21 +39,80 @@ RUN_OUTPUTS = (
     "report.html",
     "config.toml",
     "calibration.json",
+    "mission.json",
 )
-RUN_FOLDERS = ("images", "colmap_priors", "plots", "truth")
+# ... and its folders, with what was built from its photos (colmap/: the reconstruction)
+RUN_FOLDERS = ("images", "colmap_priors", "plots", "truth", "colmap", "orphans")
+# sorties of one job flown into the same folder: their logs are on one clock, this far apart
+SORTIE_GAP_S = 1.0
 
 
 def open_sim_vehicle(cfg: FlyConfig, scene: Any) -> Vehicle:
-    """The simulated drone a flight of ``cfg`` uses on ``scene`` when no vehicle is given."""
+    """The simulated drone a flight of ``cfg`` uses on ``scene`` when no vehicle is given;
+    with ``cfg.faults`` the simulator injects them (vehicles/sim_faults.py)."""
+    kwargs: dict[str, Any] = {
+        "seed": cfg.seed,
+        "realtime": cfg.realtime,
+        "video_size": cfg.video_size,
+        "still_size": cfg.still_size,
+    }
+    if cfg.faults:
+        from orbitscan.vehicles.sim_faults import FaultySimVehicle
+
+        return FaultySimVehicle(scene, faults=cfg.faults, **kwargs)
     from orbitscan.vehicles.sim import SimVehicle
 
-    return SimVehicle(
-        scene,
-        seed=cfg.seed,
-        realtime=cfg.realtime,
-        video_size=cfg.video_size,
-        still_size=cfg.still_size,
+    return SimVehicle(scene, **kwargs)
+
+
+def battery_plan(
+    cfg: FlyConfig, camera: CameraSpec, height_m: float, params: BudgetParams | None = None
+) -> SortiePlan:
+    """How many batteries the flight of ``cfg`` needs with ``camera``'s drone, and where each
+    sortie ends (core/planning/budget.py), before take-off; ``height_m`` is the orbit's first
+    height (take-off and landing)."""
+    p = params or BudgetParams()
+    defaults = MissionParams()
+    overlap = float(cfg.mission.get("overlap", defaults.overlap))
+    fraction = float(cfg.mission.get("round_fraction", defaults.round_fraction))
+    reserve = float(cfg.mission.get("battery_reserve", defaults.safety.battery_reserve))
+    margin = float(cfg.mission.get("interval_margin", defaults.servo.interval_margin))
+    round_rad = 2.0 * math.pi * fraction + overlap
+    photos = round(cfg.shots_per_round * round_rad / (2.0 * math.pi)) + 1
+    period = camera.min_photo_interval_s * (1.0 + margin)
+    if cfg.controller == "paper":  # stop and go: the drone stops and settles for each photo
+        period = camera.min_photo_interval_s + p.photo_stop_s
+    overhead = height_m / p.climb_m_s + height_m / p.descent_m_s + p.setup_s
+    return plan_sorties(
+        photos_per_level=photos,
+        levels=cfg.levels,
+        photo_period_s=period,
+        round_deg=math.degrees(round_rad),
+        spec=camera,
+        reserve=reserve,
+        overhead_s=overhead,
+        climb_s=p.setup_s,
+        params=p,
     )
+
+
+def open_run_folder(run_dir: Path, mode: str) -> None:
+    """Make ``run_dir`` ready for a flight: ``"replace"`` an earlier run in it (its photos, log,
+    side files and reconstruction), refuse one (``"new"``: ValueError naming the ways on), or
+    keep it to continue (``"resume"``)."""
+    run_dir = Path(run_dir)
+    if mode == "resume":
+        if not holds_run(run_dir):
+            raise ValueError(f"--resume {run_dir}: no run to resume there; accepted: a run folder")
+        return
+    if mode == "new" and holds_run(run_dir):
+        raise ValueError(
+            f"--out {run_dir} holds an earlier run ({describe_run(run_dir)}); accepted: a new "
+            "folder, --resume to continue that run, or --overwrite to replace it"
+        )
+    run_dir.mkdir(parents=True, exist_ok=True)
+    # flying into the folder of an earlier run replaces that run (never other files)
+    clear_previous_run_files(run_dir, files=RUN_OUTPUTS, folders=RUN_FOLDERS)
 
 
 def prepare_flight(
@@ -51,24 +125,32 @@ def prepare_flight(
     """Load what the flight needs and open its outputs; a bad input fails here, on the ground.
 
     ``scene`` None loads ``cfg.scene``; ``vehicle`` None opens the simulator on it (and the
-    record owns it); ``calibration`` is a marker calibration file read now.
+    record owns it); ``calibration`` is a marker calibration file read now. A resumed run
+    (``cfg.run_folder == "resume"``) keeps its folder and, given no file, flies with the
+    marker calibration it saved.
     """
     from orbitscan.sim.scene import load_scene
 
     scene = scene if scene is not None else load_scene(cfg.scene)
     camera = find_camera(scene.camera)
+    run_dir = Path(cfg.out)
+    resume = cfg.run_folder == "resume"
+    if resume and calibration is None and (run_dir / "calibration.json").is_file():
+        calibration = run_dir / "calibration.json"
     preloaded = None
     if calibration is not None:  # a bad file fails here, before anything flies
         from orbitscan.io.calibration import load_calibration
 
         preloaded = load_calibration(calibration)
-    run_dir = Path(cfg.out)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _clear_previous_run(run_dir)
+    open_run_folder(run_dir, cfg.run_folder)
+    t_offset = 0.0
+    if resume:
+        # the sorties of one job share the log's clock: this one starts after the last
+        t_offset = float(last_time(run_dir / "flight.jsonl") or 0.0) + SORTIE_GAP_S
     veh: Vehicle = vehicle if vehicle is not None else open_sim_vehicle(cfg, scene)
-    flog = FlightLog(run_dir / "flight.jsonl")
-    writer = make_writer(run_dir, camera, scene.geodetic_origin)
-    return FlightRecord(
+    flog = FlightLog(run_dir / "flight.jsonl", t_offset_s=t_offset)
+    writer = make_writer(run_dir, camera, scene.geodetic_origin, t_offset_s=t_offset)
+    rec = FlightRecord(
         cfg=cfg,
         scene=scene,
         camera=camera,
@@ -79,8 +161,30 @@ def prepare_flight(
         writer=writer,
         calibration=preloaded,
     )
+    rec.battery_plan = battery_plan(cfg, camera, float(scene.start.height_m))
+    if resume:
+        _continue_job(rec)
+    return rec
 
 
-def _clear_previous_run(run_dir: Path) -> None:
-    """Flying into the folder of an earlier run replaces that run (never other files)."""
-    clear_previous_run_files(run_dir, files=RUN_OUTPUTS, folders=RUN_FOLDERS)
+def _continue_job(rec: FlightRecord) -> None:
+    """A resumed sortie's place in the job: its number, the photos before it, its level."""
+    from orbitscan.io.dataset_repair import committed_images
+    from orbitscan.io.run_folder import read_mission_state
+
+    before = read_mission_state(rec.run_dir) or {}
+    rec.sortie = int(before.get("sortie", 1)) + 1
+    rec.images_before = len(committed_images(rec.run_dir))
+    rec.level_offset = max(0, int(before.get("level", 1)) - 1)
+    rec.level_first_image = int(before.get("level_first_image", 1))
+    rec.log.write(
+        "event",
+        0.0,
+        message="resume",
+        sortie=rec.sortie,
+        images_before=rec.images_before,
+        level=rec.level_offset + 1,
+        round_fraction=rec.cfg.mission.get("round_fraction"),
+        start_position=rec.scene.start.position_in_world,
+        start_yaw=rec.scene.start.yaw,
+    )

@@ -16,6 +16,7 @@ from orbitscan.core.camera import CameraSpec
 from orbitscan.core.mission import Command, MissionParams, MissionState, Observation, initial_state
 from orbitscan.core.telemetry import Frame, Photo
 from orbitscan.io.flightlog import FlightLog
+from orbitscan.io.run_folder import write_mission_state
 from orbitscan.vehicles.base import Vehicle
 
 __all__ = ["FlightRecord", "camera_yaw_pos"]
@@ -67,7 +68,15 @@ class FlightRecord:
     photos_level: list[int] = field(default_factory=list)
 
     def on_photo(self, photo: Photo) -> None:
-        """Write a photo taken to the dataset and the log; remember where it was taken."""
+    sortie: int = 1  # the job's sorties flown into this run folder (app/resume.py: > 1)
+    images_before: int = 0  # photos the earlier sorties left in the dataset
+    # a resumed sortie flies the job's level level_offset + 1 as its first, whose first photo
+    # was level_first_image (of the dataset)
+    level_offset: int = 0
+    level_first_image: int = 1
+    battery_plan: Any = None  # core/planning/budget.py's SortiePlan, made before take-off
+        """Write a photo taken to the dataset and the log; remember where it was taken; the
+        run's mission.json then says how far the job is."""
         path = self.writer.add(photo)
         pos, heading = camera_yaw_pos(photo)
         self.photos_xy.append(pos[:2])
@@ -78,7 +87,7 @@ class FlightRecord:
             "photo",
             photo.t_s,
             image=path.name,
-            index=len(self.photos_t),
+            index=self.images_before + len(self.photos_t),
             position_in_world=pos,
             heading=heading,
             telemetry_position=photo.telemetry.position_in_world,
@@ -86,6 +95,36 @@ class FlightRecord:
         )
 
     def log_frame(
+        self.save_state("flying")
+
+    def mission_state(self, status: str) -> dict[str, Any]:
+        """Where the job stands: what mission.json holds (app/resume.py reads it back)."""
+        state, params = self.state, self.params
+        levels = params.levels if params is not None else self.cfg.levels
+        first = self.level_first_image
+        if state.level > 1 and state.level in self.photos_level:
+            first = self.images_before + self.photos_level.index(state.level) + 1
+        return {
+            "status": status,
+            "sortie": self.sortie,
+            "images": self.images_before + len(self.photos_t),
+            "images_sortie": len(self.photos_t),
+            "last_image": getattr(self.writer, "count", None),
+            "phase": state.phase,
+            "level": state.level + self.level_offset,
+            "levels": levels + self.level_offset,
+            "level_first_image": first,
+            "heading_progress_deg": math.degrees(state.heading_total - state.level_start_heading),
+            "round_closed": state.rounds_done >= levels,
+            "land_reason": state.land_reason or (self.error or ""),
+            "battery": self.battery_last,
+            "t_s": self.photos_t[-1] + self.log.t_offset_s if self.photos_t else None,
+            "error": self.error,
+        }
+
+    def save_state(self, status: str) -> None:
+        """Write mission.json (atomically) with the job's state now."""
+        write_mission_state(self.run_dir, self.mission_state(status))
         self, frame: Frame, obs: Observation, markers_uv: NDArray[np.float64], wind: float
     ) -> None:
         """The analysed frame's record: what the mission saw and decided, and the truth."""

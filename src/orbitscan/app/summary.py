@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,17 +21,88 @@ log = logging.getLogger(__name__)
 
 
 async def finish_flight(rec: FlightRecord) -> dict[str, Any]:
-    """Close what the flight wrote and return its summary, whether it flew to the end or not."""
-    rec.writer.close()
+    """Close what the flight wrote and return its summary, whether it flew to the end or not.
+
+    Every step is tried whatever the one before did, and none raises while the flight's own
+    error is on its way (a full disk that stopped the flight must not be hidden by the same
+    full disk failing the clean-up): a step that fails is logged in one clear line and named
+    in the summary's ``not_written``. After a flight that went well, the first failure is
+    raised once everything else is done.
+    """
+    failures: list[tuple[str, Exception]] = []
+
+    def attempt(what: str, action: Callable[[], object]) -> None:
+        try:
+            action()
+        except Exception as exc:
+            failures.append((what, exc))
+
+    attempt("the dataset's last files", rec.writer.close)
     summary = summarise(rec, time.monotonic() - rec.wall0)
     battery_last = rec.battery_last
     summary["battery_last_frame"] = battery_last if math.isfinite(battery_last) else None
-    rec.log.write("event", rec.t_end, message="summary", **summary)
-    rec.log.close()
+    summary.update(_job_figures(rec))
+    status = "error" if rec.error is not None else ("landed" if rec.landed else "stopped")
+    attempt("mission.json", lambda: rec.save_state(status))
+    attempt(
+        "the summary in flight.jsonl",
+        lambda: rec.log.write("event", rec.t_end, message="summary", **summary),
+    )
+    attempt("flight.jsonl", rec.log.close)
     if rec.own_vehicle:
-        await rec.vehicle.close()
-    finish_outputs(rec.run_dir, rec.scene, summary)
+        try:
+            await rec.vehicle.close()
+        except Exception as exc:
+            failures.append(("the vehicle's close", exc))
+    if not failures:
+        finish_outputs(rec.run_dir, rec.scene, summary)
+    else:
+        # the disk refused part of the end: the report would fail the same way or be wrong
+        summary["not_written"] = [f"{what}: {err}" for what, err in failures]
+        for what, err in failures:
+            log.error(
+                "%s not written (%s); the photos and poses.csv before it are valid, "
+                "report.html is not written",
+                what,
+                err,
+            )
+        if rec.error is None:
+            raise failures[0][1]
     return summary
+
+
+def _job_figures(rec: FlightRecord) -> dict[str, Any]:
+    """What the summary says about the whole job: the battery plan made before take-off, the
+    sortie and the photos of earlier ones, the faults the simulator injected."""
+    out: dict[str, Any] = {}
+    plan = rec.battery_plan
+    if plan is not None:
+        out["battery_plan"] = {
+            "batteries": plan.batteries,
+            "photos": plan.photos,
+            "time_s": round(plan.time_s, 1),
+            "energy_wh": round(plan.energy_wh, 2),
+            "sorties": [
+                {
+                    "sortie": s.number,
+                    "photos": [s.first_photo, s.last_photo],
+                    "level": s.level,
+                    "ends_at_deg": round(s.ends_at_deg, 1),
+                    "battery_left": round(s.battery_left, 3),
+                }
+                for s in plan.sorties
+            ],
+            "text": plan.describe(),
+        }
+    if rec.sortie > 1:
+        out["sortie"] = rec.sortie
+        out["images_total"] = rec.images_before + len(rec.photos_t)
+        out["round_closed"] = rec.mission_state("landed")["round_closed"]
+    injected = getattr(rec.vehicle, "injected", None)
+    if rec.cfg.faults:
+        out["faults"] = [f.spec for f in rec.cfg.faults]
+        out["faults_injected"] = list(injected or [])
+    return out
 
 
 def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:

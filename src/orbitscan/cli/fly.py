@@ -65,11 +65,29 @@ def fly(
         "--calibration",
         help="Marker calibration file (from `orbitscan detect`); needed with --connect.",
     ),
+    resume: Path | None = typer.Option(
+        None,
+        "--resume",
+        help="Continue this run folder (after a landing on the battery reserve, an abort or a "
+        "killed process): fly the rest of its round into the same dataset.",
+    ),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="Replace an earlier run in --out (photos, log, model)."
+    ),
+    fault: list[str] | None = typer.Option(
+        None,
+        "--fault",
+        help="Simulator fault KIND@WHEN (repeatable): blur-photo@N, dark-photo@N, battery@PCT "
+        "or battery@PCT:T, markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time).",
+    ),
 ) -> None:
     """Calibrate the marker colour, take off to the start pose, fly the orbit, land."""
-    from orbitscan.app.config import load_fly_config
     from orbitscan.app.fly import fly as run
 
+    flags = dict(scene=scene, controller=controller, levels=levels, shots=shots,
+                 step_deg=step_deg, side_overlap=side_overlap, out=out,
+                 analysis_latency_s=analysis_latency, seed=seed, detector=detector)  # fmt: skip
+    _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})
     _check_flags(
         shots=shots,
         step_deg=step_deg,
@@ -82,24 +100,12 @@ def fly(
     )
     check_file_numbers(config, what="config file")
     check_file_numbers(calibration, what="calibration file")
-    cfg = load_fly_config(
-        config,
-        scene=scene,
-        controller=controller,
-        levels=levels,
-        shots=shots,
-        step_deg=step_deg,
-        side_overlap=side_overlap,
-        out=out,
-        realtime=realtime or None,
-        analysis_latency_s=analysis_latency,
-        seed=seed,
-        detector=detector,
+    cfg, the_scene = _job(
+        resume, overwrite, fault or [], config, {**flags, "realtime": realtime or None}
     )
-    check_file_numbers(cfg.scene, what="scene file")
     with _progress_bar(cfg.levels, transient=json_out) as progress:
         if connect is None:
-            result = run(cfg, progress=progress, calibration=calibration)
+            result = run(cfg, scene=the_scene, progress=progress, calibration=calibration)
         else:
             result = asyncio.run(
                 _fly_mavlink(
@@ -109,12 +115,85 @@ def fly(
                     stills_from_video=stills_from_video,
                     calibration=calibration,
                     progress=progress,
+                    scene=the_scene,
                 )
             )
     if json_out:
         print_json(result.summary)
     else:
         _print_summary(result.summary)
+
+
+def _check_run_flags(
+    resume: Path | None,
+    overwrite: bool,
+    faults: list[str],
+    connect: str | None,
+    given: dict[str, Any],
+) -> None:
+    """--resume, --overwrite and --fault against each other and the rest (one line each)."""
+    from orbitscan.app.faults import parse_faults
+
+    parse_faults(faults)  # a bad spec fails here, with its one line
+    if faults and connect is not None:
+        raise ValueError(
+            "--fault is injected by the simulator; accepted: --fault without --connect"
+        )
+    if resume is None:
+        return
+    if overwrite:
+        raise ValueError("--resume continues a run and --overwrite replaces it; give one of them")
+    names = {"analysis_latency_s": "analysis_latency"}
+    clash = [
+        "--" + names.get(k, k).replace("_", "-") for k, value in given.items() if value is not None
+    ]
+    if clash:
+        raise ValueError(
+            f"--resume flies the run's own configuration, not {', '.join(clash)}; accepted "
+            "with --resume: --fault, --json, --realtime, --calibration, --connect"
+        )
+
+
+def _job(
+    resume: Path | None,
+    overwrite: bool,
+    faults: list[str],
+    config: Path | None,
+    flags: dict[str, Any],
+) -> tuple[Any, Any]:
+    """The flight's configuration and scene: a new run (refused on an earlier run in --out
+    unless --overwrite), or the next sortie of --resume's; the battery plan is printed."""
+    from dataclasses import replace
+
+    from orbitscan.app.config import load_fly_config
+    from orbitscan.app.faults import parse_faults
+    from orbitscan.app.prepare import battery_plan, open_run_folder
+    from orbitscan.io.cameras import find_camera
+    from orbitscan.sim.scene import load_scene
+
+    if resume is not None:
+        from orbitscan.app.resume import plan_resume
+
+        plan = plan_resume(resume, faults=parse_faults(faults), realtime=flags["realtime"])
+        if plan.closed:
+            raise ValueError(
+                f"--resume {resume}: the round is already closed ({plan.images} photos, "
+                f"{plan.covered_deg:.0f} of {plan.round_deg:.0f} deg); nothing to fly"
+            )
+        err_console.print(f"resume: {plan.describe()}")
+        cfg, scene = plan.cfg, plan.scene
+    else:
+        cfg = load_fly_config(config, **flags)
+        check_file_numbers(cfg.scene, what="scene file")
+        cfg = replace(
+            cfg, faults=parse_faults(faults), run_folder="replace" if overwrite else "new"
+        )
+        if not overwrite:
+            open_run_folder(cfg.out, "new")  # refused on the ground, before the bar
+        scene = load_scene(cfg.scene)
+    plan_b = battery_plan(cfg, find_camera(scene.camera), float(scene.start.height_m))
+    err_console.print(f"battery plan: {plan_b.describe()}")
+    return cfg, scene
 
 
 def _check_flags(
@@ -212,6 +291,7 @@ async def _fly_mavlink(
     stills_from_video: bool,
     calibration: Path | None,
     progress: Any,
+    scene: Any = None,
 ) -> Any:
     """Connect to the MAVLink drone, fly the mission on it, close the link."""
     from orbitscan.app.runner import run_flight
@@ -219,7 +299,7 @@ async def _fly_mavlink(
     from orbitscan.vehicles.base import VehicleError
     from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
-    scene = load_scene(cfg.scene)
+    scene = scene if scene is not None else load_scene(cfg.scene)
     params = MavlinkParams(
         video_url=video, stills_from_video=stills_from_video, camera=scene.camera
     )

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from orbitscan.app.config import FlyConfig
-from orbitscan.app.prepare import open_sim_vehicle
+from orbitscan.app.prepare import open_run_folder, open_sim_vehicle
 from orbitscan.dashboard.groundwork import CalibrationStep, ReconstructionJob
 from orbitscan.dashboard.live import LiveFlight
 from orbitscan.dashboard.present import format_command, num, scene_view
@@ -130,10 +130,11 @@ class FlightSession:
             out = out.with_name(f"{out.name}-{self._count}")
         if out.name in self.runs and self.runs[out.name] != out:
             raise SessionError(f"run name {out.name!r} already used by {self.runs[out.name]}")
-        cfg = replace(self.cfg, out=out)
-        out.mkdir(parents=True, exist_ok=True)
-        with contextlib.suppress(FileNotFoundError):
-            (out / "flight.jsonl").unlink()  # the runner does too; we must not tail a stale one
+        cfg = replace(self.cfg, out=out, run_folder="replace")
+        # an earlier run there (a dashboard started again) is replaced whole, here, before the
+        # page tails the log: deleting only its flight.jsonl once made the runner keep its
+        # photos and poses.csv, and two flights mixed in one dataset
+        open_run_folder(out, "replace")
         self.runs[out.name] = out
         self._abort = False
         self._pause_wanted = False

@@ -9,9 +9,11 @@ Layout written under ``run_dir``::
     reference.csv             Metashape / RealityCapture camera reference (lon, lat, alt, angles)
     colmap_priors/            COLMAP text model of the known poses (cameras, images, no points)
 
-Every file is valid after each :meth:`DatasetWriter.add`: rows are appended and flushed, and
-files that must be rewritten are replaced atomically, so a crash mid-flight loses nothing that
-was already captured.
+Every file is valid after each :meth:`DatasetWriter.add`: the JPEG is written atomically and
+fsynced (io/atomic.py), the side files' rows are appended and fsynced, and poses.csv's row comes
+last: it commits the photo. A crash at any point leaves every committed photo whole; what a
+crash left half-written (a JPEG without its poses.csv row, rows of it in other side files, a
+``.tmp``) is set aside when the folder is opened again (io/dataset_repair.py).
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 import re
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -34,7 +35,8 @@ from orbitscan.core.frames import heading_deg_from_yaw, world_from_camera
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.core.telemetry import Photo, Telemetry
-from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.atomic import append_durable, open_atomic, write_text_atomic
+from orbitscan.io.dataset_repair import repair_dataset
 from orbitscan.io.exif import camera_exif, drone_xmp
 
 __all__ = [
@@ -119,13 +121,7 @@ def _quaternion_wxyz(r: NDArray[np.float64]) -> NDArray[np.float64]:
 
 # --- side files ----------------------------------------------------------------------------
 def _append_line(path: Path, line: str, header: str | None = None) -> None:
-    new = not path.exists() or path.stat().st_size == 0
-    with path.open("a", encoding="utf-8", newline="") as fh:
-        if new and header is not None:
-            fh.write(header)
-        fh.write(line)
-        fh.flush()
-        os.fsync(fh.fileno())
+    append_durable(path, line, header=header)
 
 
 def _csv_line(values: list[object]) -> str:
@@ -180,12 +176,13 @@ def _truth_columns(photo: Photo) -> list[object]:
     ]
 
 
-def _poses_row(name: str, photo: Photo, pose: _PhotoPose) -> list[object]:
+def _poses_row(name: str, photo: Photo, pose: _PhotoPose, t_offset_s: float) -> list[object]:
     """One row of poses.csv, in the order of :data:`POSES_COLUMNS`."""
     tel = photo.telemetry
+    t_s = photo.t_s + t_offset_s if t_offset_s else photo.t_s
     return [
         name,
-        f"{photo.t_s:.3f}",
+        f"{t_s:.3f}",
         *(f"{v:.6f}" for v in pose.p_est),
         f"{pose.lat_deg:.9f}",
         f"{pose.lon_deg:.9f}",
@@ -256,7 +253,9 @@ class DatasetWriter:
     ----------
     run_dir
         The run folder; ``images/`` and the side files are created in it. Existing images are
-        kept and numbering continues after the last one (a resumed run).
+        kept and numbering continues after the last one (a resumed run); what a crash left
+        half-written is set aside first (:func:`orbitscan.io.dataset_repair.repair_dataset`,
+        its result in :attr:`repair`).
     camera
         The camera as sold (make, model, focal and sensor size go into EXIF).
     origin
@@ -265,6 +264,9 @@ class DatasetWriter:
         Wall-clock time of vehicle time ``t_s = 0`` (EXIF DateTimeOriginal); default: now.
     quality
         JPEG quality (1-95).
+    t_offset_s
+        Added to every photo's ``t_s`` in poses.csv: a later sortie of the same job continues
+        the clock of the earlier ones (its vehicle clock starts again at 0).
 
     Examples
     --------
@@ -291,6 +293,7 @@ class DatasetWriter:
         origin: GeodeticOrigin,
         start_utc: datetime | None = None,
         quality: int = 95,
+        t_offset_s: float = 0.0,
     ) -> None:
         if not 1 <= quality <= 95:
             raise ValueError(f"quality must be in [1, 95], got {quality}")
@@ -299,6 +302,7 @@ class DatasetWriter:
         self.origin = origin
         self.start_utc = (start_utc or datetime.now(UTC)).astimezone(UTC)
         self.quality = quality
+        self.t_offset_s = float(t_offset_s)
         self.images_dir = self.run_dir / "images"
         self.priors_dir = self.run_dir / "colmap_priors"
         self.images_dir.mkdir(parents=True, exist_ok=True)
@@ -306,6 +310,7 @@ class DatasetWriter:
         self.poses_path = self.run_dir / "poses.csv"
         self.geo_path = self.run_dir / "geo.txt"
         self.reference_path = self.run_dir / "reference.csv"
+        self.repair = repair_dataset(self.run_dir)
         existing = [
             int(m.group(1)) for p in self.images_dir.iterdir() if (m := _IMG_RE.match(p.name))
         ]
@@ -338,11 +343,6 @@ class DatasetWriter:
         height_px, width_px = image.shape[:2]
         pose = _photo_pose(photo, self.origin, self.start_utc)
         self._write_jpeg(path, photo, image, pose)
-        _append_line(
-            self.poses_path,
-            _csv_line(_poses_row(name, photo, pose)),
-            header=_csv_line(list(POSES_COLUMNS)),
-        )
         # ODM: angles are optional there (used for radiometry); we give camera heading, pitch
         # with 0 = level as DJI reports it, and roll.
         _append_line(
@@ -357,6 +357,12 @@ class DatasetWriter:
             self.priors_dir / "images.txt",
             _prior_image_lines(self._count, name, cam_id, photo.telemetry, pose.p_est),
             header=_PRIOR_IMAGES_HEADER,
+        )
+        # the commit: a photo is in the dataset once its poses.csv row is on the disk
+        _append_line(
+            self.poses_path,
+            _csv_line(_poses_row(name, photo, pose, self.t_offset_s)),
+            header=_csv_line(list(POSES_COLUMNS)),
         )
         return path
 
@@ -401,15 +407,14 @@ class DatasetWriter:
             when=pose.when,
             exposure_s=photo.exposure_s,
         )
-        tmp = path.with_name(path.name + ".tmp")
-        if photo.jpeg is not None:
-            with Image.open(io.BytesIO(photo.jpeg)) as src:
-                src.save(tmp, "JPEG", quality="keep", exif=exif, xmp=xmp)
-        else:
-            Image.fromarray(image, "RGB").save(
-                tmp, "JPEG", quality=self.quality, exif=exif, xmp=xmp, subsampling=0
-            )
-        os.replace(tmp, path)
+        with open_atomic(path) as fh:
+            if photo.jpeg is not None:
+                with Image.open(io.BytesIO(photo.jpeg)) as src:
+                    src.save(fh, "JPEG", quality="keep", exif=exif, xmp=xmp)
+            else:
+                Image.fromarray(image, "RGB").save(
+                    fh, "JPEG", quality=self.quality, exif=exif, xmp=xmp, subsampling=0
+                )
 
     def _camera_id(self, intr: CameraIntrinsics, width_px: int, height_px: int) -> int:
         if (intr.width_px, intr.height_px) != (width_px, height_px):

@@ -15,8 +15,12 @@ __all__ = [
     "BudgetParams",
     "FlightBudget",
     "PhotoShot",
+    "Sortie",
+    "SortiePlan",
+    "battery_capacity_wh",
     "estimate_flight",
     "home_of",
+    "plan_sorties",
     "route_photos",
 ]
 
@@ -89,6 +93,9 @@ class BudgetParams:
     turn_s: float = 1.0  # per waypoint: decelerate and turn
     reserve: float = 0.2  # keep 20 % of the battery for the way home and surprises
     forward_power_factor: float = 1.1  # forward flight draws about hover power, slightly more
+    # per sortie of a marker orbit: back above the take-off spot, gimbal, markers found (the
+    # simulator's default scene: 12-16 s from take-off to the first photo)
+    setup_s: float = 15.0
 
     def __post_init__(self) -> None:
         # `not (x > 0)` / `not (x >= 0)` with isfinite: NaN and infinities are refused too
@@ -96,7 +103,7 @@ class BudgetParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v}")
-        for name in ("photo_stop_s", "turn_s"):
+        for name in ("photo_stop_s", "turn_s", "setup_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v}")
@@ -165,9 +172,7 @@ def estimate_flight(
     distance = float(sum(np.linalg.norm(pts[i] - pts[i - 1]) for i in range(1, len(pts))))
     power = spec.hover_power_w * p.forward_power_factor
     energy = power * t / 3600.0
-    capacity_wh = spec.hover_power_w * spec.battery_min * 60.0 / 3600.0
-    if spec.battery_wh > 0:
-        capacity_wh = min(capacity_wh, spec.battery_wh)
+    capacity_wh = battery_capacity_wh(spec)
     usable_wh = capacity_wh * (1.0 - p.reserve)
     fraction = energy / capacity_wh
     one = energy <= usable_wh
@@ -235,3 +240,147 @@ def _sorties(
         splits.append(i)
         start = i + 1
     return splits, None
+
+
+def battery_capacity_wh(spec: CameraSpec) -> float:
+    """One battery's energy (Wh): the rated flight time at hover power, or the battery's rating
+    when that is less."""
+    capacity_wh = spec.hover_power_w * spec.battery_min * 60.0 / 3600.0
+    if spec.battery_wh > 0:
+        capacity_wh = min(capacity_wh, spec.battery_wh)
+    return capacity_wh
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Sortie:
+    """One battery's part of a photo job: photos ``first_photo``..``last_photo`` (1-based, of
+    the job), ending at ``ends_at_deg`` of heading into its level's round."""
+
+    number: int
+    first_photo: int
+    last_photo: int
+    level: int
+    ends_at_deg: float
+    time_s: float
+    battery_left: float  # charge at the landing (fraction of a full battery)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SortiePlan:
+    """How many batteries a photo job takes and where each sortie ends."""
+
+    batteries: int
+    photos: int
+    time_s: float  # flight time of all sorties
+    energy_wh: float
+    usable_wh: float  # per battery, above the reserve
+    sorties: tuple[Sortie, ...]
+    warning: str = ""
+
+    def describe(self) -> str:
+        """One line: ``2 batteries for 150 photos: sortie 1 ends after photo 96 (level 2 at
+        216 deg), sortie 2 ...``."""
+        head = (
+            f"{self.batteries} batter{'y' if self.batteries == 1 else 'ies'} for "
+            f"{self.photos} photos ({self.time_s / 60.0:.1f} min of flight, "
+            f"{self.energy_wh:.1f} Wh, {self.usable_wh:.1f} Wh usable per battery)"
+        )
+        if self.batteries == 1 and self.sorties:
+            return f"{head}; lands with {self.sorties[0].battery_left:.0%} left"
+        parts = [
+            f"sortie {s.number} photos {s.first_photo}-{s.last_photo}, ends at level {s.level} "
+            f"{s.ends_at_deg:.0f} deg ({s.battery_left:.0%} left)"
+            for s in self.sorties
+        ]
+        return head + ": " + "; ".join(parts) + (f"; {self.warning}" if self.warning else "")
+
+
+def plan_sorties(
+    *,
+    photos_per_level: int,
+    levels: int,
+    photo_period_s: float,
+    round_deg: float,
+    spec: CameraSpec,
+    reserve: float,
+    overhead_s: float,
+    climb_s: float = 0.0,
+    charge: float = 1.0,
+    params: BudgetParams | None = None,
+) -> SortiePlan:
+    """Split a photo job (``levels`` rounds of ``photos_per_level`` photos, one every
+    ``photo_period_s``, each round ``round_deg`` of heading) into battery sorties, greedily.
+
+    Each sortie spends ``overhead_s`` (take-off, the way to the start of its part, finding the
+    markers, landing) and lands when the next photo would take it below ``reserve``; ``climb_s``
+    is spent between levels. The first battery starts at ``charge`` (1: full). Power is hover
+    power times ``params.forward_power_factor``; the battery is :func:`battery_capacity_wh`.
+
+    >>> from orbitscan.io.cameras import find_camera
+    >>> p = plan_sorties(photos_per_level=50, levels=1, photo_period_s=2.06, round_deg=370.0,
+    ...                  spec=find_camera("phantom4"), reserve=0.2, overhead_s=40.0)
+    >>> p.batteries, p.sorties[0].last_photo
+    (1, 50)
+    >>> p = plan_sorties(photos_per_level=50, levels=1, photo_period_s=2.06, round_deg=370.0,
+    ...                  spec=find_camera("phantom4"), reserve=0.2, overhead_s=40.0, charge=0.25)
+    >>> p.batteries, p.sorties[0].last_photo < 50
+    (2, True)
+    """
+    p = params or BudgetParams()
+    for name, v in (("photo_period_s", photo_period_s), ("overhead_s", overhead_s)):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0 s, got {v}")
+    if photos_per_level < 1 or levels < 1:
+        raise ValueError("photos_per_level and levels must be >= 1")
+    if not (0 <= reserve < 1 and 0 < charge <= 1):
+        raise ValueError(f"reserve must be in [0, 1) and charge in (0, 1], got {reserve}, {charge}")
+    capacity = battery_capacity_wh(spec)
+    power_w = spec.hover_power_w * p.forward_power_factor
+    usable_s = capacity * (1.0 - reserve) * 3600.0 / power_w  # a full battery, to the reserve
+    total = photos_per_level * levels
+    step_deg = round_deg / max(photos_per_level - 1, 1)
+    sorties: list[Sortie] = []
+    photo, charge_now, flown = 1, charge, 0.0
+    while photo <= total and len(sorties) < total:
+        budget = (charge_now - reserve) * capacity * 3600.0 / power_w
+        t = overhead_s
+        first = photo
+        while photo <= total:
+            new_level = photo > 1 and (photo - 1) % photos_per_level == 0
+            extra = photo_period_s + (climb_s if new_level else 0.0)
+            if t + extra > budget and photo > first:
+                break
+            if t + extra > budget and charge_now < 1.0:
+                break  # not even one photo on what is left: start on a fresh battery
+            t += extra
+            photo += 1
+        last = photo - 1
+        if last >= first:
+            level = (last - 1) // photos_per_level + 1
+            in_level = (last - 1) % photos_per_level
+            left = charge_now - t * power_w / 3600.0 / capacity
+            sorties.append(
+                Sortie(
+                    number=len(sorties) + 1,
+                    first_photo=first,
+                    last_photo=last,
+                    level=level,
+                    ends_at_deg=in_level * step_deg,
+                    time_s=t,
+                    battery_left=left,
+                )
+            )
+            flown += t
+        charge_now = 1.0
+    warning = ""
+    if usable_s < overhead_s + photo_period_s:
+        warning = f"one battery does not reach one photo ({usable_s:.0f} s usable)"
+    return SortiePlan(
+        batteries=len(sorties),
+        photos=total,
+        time_s=flown,
+        energy_wh=flown * power_w / 3600.0,
+        usable_wh=capacity * (1.0 - reserve),
+        sorties=tuple(sorties),
+        warning=warning,
+    )
