@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import math
 from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,9 +17,24 @@ from orbitscan.core.mission import Capture, Command, Hover, Land, SetGimbal, Sti
 from orbitscan.core.telemetry import Photo
 from orbitscan.vehicles.base import Vehicle
 
-__all__ = ["execute_command", "go_to", "measure_shift_lag"]
+__all__ = ["execute_command", "go_to", "measure_shift_lag", "run_cpu"]
 
 log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+
+async def run_cpu(veh: Vehicle, fn: Callable[..., T], *args: Any) -> T:
+    """``fn(*args)`` in the default executor when ``veh`` flies on the wall clock (a real drone,
+    a paced simulator), else inline.
+
+    CPU work (marker detection, encoding and writing a 20 MP photo: 0.57 s) inside the asyncio
+    loop stalls the MAVLink telemetry tasks and the setpoint watchdog; a simulator that is not
+    paced to the wall clock has no such tasks and stays inline (and byte-for-byte the same).
+    """
+    if not getattr(veh, "realtime", True):
+        return fn(*args)
+    return await asyncio.get_running_loop().run_in_executor(None, lambda: fn(*args))
 
 
 async def execute_command(veh: Vehicle, cmd: Command, on_photo: Callable[[Photo], None]) -> None:
@@ -31,7 +48,7 @@ async def execute_command(veh: Vehicle, cmd: Command, on_photo: Callable[[Photo]
     elif isinstance(cmd, Capture):
         if cmd.delay_s > 0:
             await veh.sleep(cmd.delay_s)
-        on_photo(await veh.capture_photo())
+        await run_cpu(veh, on_photo, await veh.capture_photo())
     elif isinstance(cmd, SetGimbal):
         await veh.set_gimbal(cmd.pitch)
     elif isinstance(cmd, Land):
