@@ -13,7 +13,6 @@ from pathlib import Path
 import pytest
 
 from orbitscan.app.config import load_fly_config
-from orbitscan.app.mavlink_flight import fly_mavlink
 from orbitscan.app.runner import run_flight
 from orbitscan.app.signals import landing_on_signals
 from orbitscan.app.vehicle_checks import (
@@ -28,7 +27,6 @@ from orbitscan.sim.scene import load_scene
 from orbitscan.sitl import Sitl, SitlParams
 from orbitscan.vehicles.base import Readiness
 from orbitscan.vehicles.fake import FakeVehicle
-from orbitscan.vehicles.mavlink import MavlinkParams
 
 
 def fake(scene, cls=FakeVehicle) -> FakeVehicle:
@@ -141,19 +139,42 @@ def free_udp_port() -> int:
 
 def test_the_px4_sitl_is_refused_before_arming(tmp_path: Path) -> None:
     # PX4's default NAV_DLL_ACT=0 disables the data-link failsafe: orbitscan will not arm
+    import subprocess
+    import sys
+
     with Sitl(params=SitlParams(port=free_udp_port(), camera=False)) as s:
-        lines: list[str] = []
-        cfg = load_fly_config(detector="truth", out=str(tmp_path / "run"), shots=12)
+        r = subprocess.run(
+            [sys.executable, "-m", "orbitscan", "fly", "--connect",
+             f"udpin://127.0.0.1:{s.params.port}", "--system-id", "1",
+             "--force", "camera,gimbal", "--out", str(tmp_path / "run")],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert not s.armed
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, r.stderr
+    assert "PASS   gps: FIX_3D, 14 satellites" in lines
+    assert any(x.startswith("FAIL   failsafe-link: NAV_DLL_ACT=0 (disabled) (need") for x in lines)
+    assert any(x.startswith("FORCED camera: no camera answers") for x in lines)
+    err = lines[-1]
+    assert err.startswith("orbitscan: error: pre-flight checks failed, not arming: ")
+    assert "failsafe-link: NAV_DLL_ACT=0" in err and "camera" not in err.split("--force")[0]
 
-        async def go() -> None:
-            await fly_mavlink(
-                cfg, f"udpin://127.0.0.1:{s.params.port}", params=MavlinkParams(system_id=1),
-                scene=load_scene(), report=lambda r: lines.append(r.line),
-            )  # fmt: skip
 
-        with pytest.raises(VehicleChecksFailed) as err:
-            asyncio.run(asyncio.wait_for(go(), 60.0))
-        assert "failsafe-link: NAV_DLL_ACT=0 (disabled)" in str(err.value), lines
-        assert any(line.startswith("PASS   gps: FIX_3D") for line in lines), lines
-        assert any(line.startswith("FAIL   failsafe-link") for line in lines)
-        assert not s.armed and not (tmp_path / "run").exists()
+def test_geofence_option_parses_and_refuses_in_one_line() -> None:
+    import math
+
+    from orbitscan.app.mavlink_flight import parse_geofence
+
+    fence = parse_geofence("max-distance=50,max-height=60,min-height=2,max-speed=3,max-yaw-rate=45")
+    assert (fence.max_distance_m, fence.max_height_m, fence.min_height_m) == (50, 60, 2)
+    assert fence.max_speed_m_s == 3 and fence.max_yaw_rate == pytest.approx(math.radians(45))
+    assert parse_geofence(None).max_height_m == 120.0
+    for bad, match in (
+        ("max-height=nan", "Geofence.max_height_m"),
+        ("ceiling=50", "accepted: KEY=NUMBER"),
+        ("max-speed=fast", "not a number"),
+        ("min-height=200", "min_height_m"),
+    ):
+        with pytest.raises(ValueError, match=match) as err:
+            parse_geofence(bad)
+        assert "\n" not in str(err.value)

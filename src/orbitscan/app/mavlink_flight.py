@@ -7,7 +7,9 @@ one line unless ``force`` names it. SIGTERM and SIGHUP land (app/signals.py).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import math
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -22,12 +24,49 @@ from orbitscan.app.vehicle_checks import (
     refuse_unless_forced,
     run_vehicle_checks,
 )
+from orbitscan.core.geofence import Geofence
 from orbitscan.vehicles.base import VehicleError
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
-__all__ = ["fly_mavlink"]
+__all__ = ["fly_mavlink", "parse_geofence"]
 
 log = logging.getLogger(__name__)
+
+_FENCE_KEYS = {  # --geofence KEY -> (Geofence field, factor to SI)
+    "max-distance": ("max_distance_m", 1.0),
+    "max-height": ("max_height_m", 1.0),
+    "min-height": ("min_height_m", 1.0),
+    "max-speed": ("max_speed_m_s", 1.0),
+    "max-yaw-rate": ("max_yaw_rate", math.pi / 180.0),
+}
+
+
+def parse_geofence(text: str | None, base: Geofence | None = None) -> Geofence:
+    """``max-distance=50,max-height=60,min-height=2,max-speed=3,max-yaw-rate=45`` (metres,
+    m/s, deg/s) over ``base`` (default :class:`Geofence`); ValueError in one line otherwise.
+
+    >>> parse_geofence("max-height=60,max-yaw-rate=45").max_height_m
+    60.0
+    """
+    fence = base if base is not None else Geofence()
+    if not text:
+        return fence
+    accepted = "accepted: KEY=NUMBER,... with KEY one of " + ", ".join(_FENCE_KEYS)
+    changes: dict[str, float] = {}
+    for item in text.split(","):
+        key, sep, value = item.strip().partition("=")
+        if not sep or key not in _FENCE_KEYS:
+            raise ValueError(f"--geofence {item.strip()!r} is not KEY=NUMBER; {accepted}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ValueError(f"--geofence {key}={value!r} is not a number; {accepted}") from None
+        name, factor = _FENCE_KEYS[key]
+        changes[name] = number * factor
+    try:
+        return dataclasses.replace(fence, **changes)
+    except ValueError as exc:
+        raise ValueError(f"--geofence {text}: {exc}") from None
 
 
 async def fly_mavlink(

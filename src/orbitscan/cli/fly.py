@@ -60,6 +60,18 @@ def fly(
     stills_from_video: bool = typer.Option(
         False, "--stills-from-video", help="MAVLink: photos are the newest video frame."
     ),
+    force: list[str] | None = typer.Option(
+        None, "--force", help="MAVLink: fly despite this failed pre-flight check (repeatable)."
+    ),
+    system_id: int | None = typer.Option(
+        None, "--system-id", help="MAVLink: only the autopilot of this system id (1-255)."
+    ),
+    geofence: str | None = typer.Option(
+        None,
+        "--geofence",
+        help="MAVLink limits: max-distance=M,max-height=M (120),min-height=M (1),max-speed=M/S "
+        "(5),max-yaw-rate=DEG/S (60).",
+    ),
     calibration: Path | None = typer.Option(
         None,
         "--calibration",
@@ -116,6 +128,7 @@ def fly(
                     calibration=calibration,
                     progress=progress,
                     scene=the_scene,
+                    safety=(force or [], system_id, geofence),
                 )
             )
     if json_out:
@@ -292,27 +305,23 @@ async def _fly_mavlink(
     calibration: Path | None,
     progress: Any,
     scene: Any = None,
+    safety: tuple[list[str], int | None, str | None] = ([], None, None),
 ) -> Any:
-    """Connect to the MAVLink drone, fly the mission on it, close the link."""
-    from orbitscan.app.runner import run_flight
+    """Connect to the MAVLink drone, check it, fly the mission on it, close the link."""
+    from orbitscan.app.mavlink_flight import fly_mavlink, parse_geofence
     from orbitscan.sim.scene import load_scene
-    from orbitscan.vehicles.base import VehicleError
-    from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
+    from orbitscan.vehicles.mavlink import MavlinkParams
 
+    force, system_id, geofence = safety
     scene = scene if scene is not None else load_scene(cfg.scene)
     params = MavlinkParams(
-        video_url=video, stills_from_video=stills_from_video, camera=scene.camera
-    )
-    try:
-        veh = await MavlinkVehicle.connect(url, params)
-    except VehicleError as exc:
-        raise ValueError(f"--connect {url}: {exc}") from exc
-    try:
-        return await run_flight(
-            cfg, vehicle=veh, scene=scene, progress=progress, calibration=calibration
-        )
-    finally:
-        await veh.close()
+        video_url=video, stills_from_video=stills_from_video, camera=scene.camera,
+        system_id=system_id, geofence=parse_geofence(geofence),
+    )  # fmt: skip
+    return await fly_mavlink(
+        cfg, url, params=params, scene=scene, calibration=calibration, progress=progress,
+        force=force, report=lambda r: err_console.print(r.line, markup=False, soft_wrap=True),
+    )  # fmt: skip
 
 
 def register(app: typer.Typer) -> None:

@@ -69,7 +69,9 @@ class MavlinkReadiness(MavlinkLink):
             system_id=self.system_id,
             gps_fix=str(gps.fix_type.name) if gps is not None else None,
             satellites=int(gps.num_satellites) if gps is not None else None,
-            home_set=bool(health.is_home_position_ok) if health is not None else None,
+            home_set=("home" in self._latest or bool(health.is_home_position_ok))
+            if health is not None or "home" in self._latest
+            else None,
             battery_frac=frac,
             failsafe_params={name: await self._read_param(name) for name in names},
             camera=camera,
