@@ -1,28 +1,49 @@
-"""The marker-orbit mission flown over MAVLink: MAVSDK -> UDP -> our SITL, video over HTTP MJPEG.
+"""The marker orbit flown over MAVLink against the same orbit flown in-process, side by side.
 
-Everything runs in real time (the SITL paces the simulator to the wall clock), so this is a
-short mission (few shots). It shows that `run_flight` drives a MavlinkVehicle end to end and how
-much the MAVLink path costs against the in-process simulator. The colour calibration photo is
-the simulator's hand-held reference photo (what the operator shoots before take-off).
+One run flies the default scene and seed twice with the servo controller:
 
-Prints ``name: value unit`` lines. Usage: ``python benchmarks/sitl_fly.py [--shots N]``.
+1. in-process (the simulator paused during the analysis, as ``orbitscan fly`` flies it);
+2. over MAVLink: MAVSDK -> UDP -> ``orbitscan``'s SITL in a child process (its own interpreter,
+   as an autopilot is its own computer), live video over HTTP MJPEG with capture times, stills
+   through the camera protocol v2 (``--stills camera``, the default) or grabbed from the video
+   (``--stills video``), the gimbal through the gimbal manager with its attitude read back.
+
+Both flights are judged on the TRUE camera poses of their photos (the in-process summary uses the
+simulator's truth; for the SITL flight the child records the true camera pose every tick and each
+photo's capture instant, on the autopilot's boot clock, picks it), so the ratio compares how
+well the two flew, not how good the drone's own position estimate is. The SITL photos' figures on
+the drone's telemetry (what ``orbitscan fly --connect``'s summary prints) follow for reference.
+
+The SITL flight runs in real time; the machine's load slows the SITL's simulated clock
+(``sitl_fly.sim_realtime_factor``). The marker calibration is the in-process run's (from the
+simulator's reference photo, what the operator shoots before take-off).
+
+Prints ``name: value unit`` lines. Usage::
+
+    python benchmarks/sitl_fly.py [--shots 48] [--stills camera|video] [--fps 15]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import math
+import multiprocessing
 import os
 import socket
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.fly import run_flight
-from orbitscan.sitl import Sitl, SitlParams
+from orbitscan.core.orbit_metrics import reference_curve, trajectory_metrics
+from orbitscan.sim.scene import load_scene
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
 
@@ -32,49 +53,201 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-class _OperatorVehicle(MavlinkVehicle):
-    """A MavlinkVehicle plus the operator's pre-flight photo of a ball."""
+# --- the SITL in a child process -------------------------------------------------------------
+def _sitl_child(conn: Any, params: dict[str, Any], truth_path: str) -> None:
+    """Run the SITL until told to stop; record the true camera pose every tick (benchmark
+    instrumentation: the endpoint's tick is wrapped in this process only)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import orbitscan.sitl.endpoint as endpoint
+    from orbitscan.sitl import Sitl, SitlParams
 
-    sitl: Sitl
+    t_ms: list[int] = []
+    poses: list[np.ndarray] = []
+    ticks: list[tuple[float, float]] = []
+    tick = endpoint.Px4Endpoint.tick
 
-    async def reference_photo(self) -> Any:
-        return await asyncio.get_running_loop().run_in_executor(None, self.sitl.reference_photo)
+    def recording_tick(self: Any) -> None:
+        tick(self)
+        st = self.state
+        t_ms.append(round(st.t * 1000))
+        poses.append(st.sim.camera_pose())
+        ticks.append((time.monotonic(), st.t))
+
+    endpoint.Px4Endpoint.tick = recording_tick  # type: ignore[method-assign]
+    with Sitl(params=SitlParams(**params)) as sitl:
+        conn.send({"video_url": sitl.video_url})
+        conn.recv()  # "stop"
+        final = {
+            "armed": sitl.armed,
+            "in_air": sitl.in_air,
+            "received": dict(sitl.received),
+            "video_frames": getattr(sitl, "video_frames", 0),
+        }
+    tk = np.array(ticks)
+    np.savez(truth_path, t_ms=np.array(t_ms), poses=np.array(poses), ticks=tk)
+    conn.send(final)
 
 
-async def fly(shots: int, out: str) -> dict[str, Any]:
-    params = SitlParams(port=free_udp_port(), video_port=0, video_size=(640, 480), video_fps=10)
-    with Sitl(params=params) as sitl:
-        assert sitl.video_url is not None
-        veh = await _OperatorVehicle.connect(
-            f"udpin://127.0.0.1:{params.port}",
-            MavlinkParams(video_url=sitl.video_url, stills_from_video=True),
+class _Timed(MavlinkVehicle):
+    """A MavlinkVehicle that times its setpoint calls (for the setpoint figures)."""
+
+    setpoint_calls: list[tuple[float, float]]
+
+    async def set_velocity(self, *args: float) -> None:
+        t0 = time.monotonic()
+        await super().set_velocity(*args)
+        self.setpoint_calls.append((t0, time.monotonic() - t0))
+
+
+async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> dict[str, Any]:
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    port = free_udp_port()
+    truth_path = str(out / "truth.npz")
+    cfg0 = load_fly_config(None, shots=args.shots, out=str(out / "x"))
+    sitl_params = {
+        "port": port,
+        "video_port": 0,
+        "video_size": tuple(cfg0.video_size),
+        "video_fps": args.fps,
+        "still_size": tuple(cfg0.still_size) if cfg0.still_size else None,
+        "seed": cfg0.seed,
+    }
+    proc = ctx.Process(target=_sitl_child, args=(child, sitl_params, truth_path), daemon=True)
+    proc.start()
+    try:
+        if not parent.poll(120):
+            raise RuntimeError("the SITL did not start within 120 s")
+        video_url = parent.recv()["video_url"]
+        camera = args.stills == "camera"
+        params = MavlinkParams(
+            video_url=None if camera else video_url,  # camera: found by VIDEO_STREAM_INFORMATION
+            stills_from_video=not camera,
         )
-        assert isinstance(veh, _OperatorVehicle)
-        veh.sitl = sitl
-        cfg = load_fly_config(None, shots=shots, out=out)
+        veh = await _Timed.connect(f"udpin://127.0.0.1:{port}", params)
+        assert isinstance(veh, _Timed)
+        veh.setpoint_calls = []
+        cfg = load_fly_config(None, shots=args.shots, out=str(out / "sitl"))
         t0 = time.monotonic()
         try:
-            result = await run_flight(cfg, vehicle=veh, scene=sitl.scene)
+            result = await run_flight(cfg, vehicle=veh, scene=load_scene(), calibration=calibration)
         finally:
             await veh.close()
-        summary = dict(result.summary)
-        summary["wall_s"] = time.monotonic() - t0
-        summary["sitl_landed"] = not sitl.armed and not sitl.in_air
-        return summary
+        wall = time.monotonic() - t0
+        parent.send("stop")
+        final = parent.recv() if parent.poll(60) else {}
+    finally:
+        proc.join(30)
+        if proc.is_alive():
+            proc.terminate()
+    truth = np.load(truth_path)
+    return {
+        "summary": dict(result.summary),
+        "wall_s": wall,
+        "final": final,
+        "truth": {k: truth[k] for k in truth.files},
+        "photo_boot_s": list(veh.photo_boot_s),
+        "frame_ages_s": list(veh.frame_ages_s),
+        "setpoint_calls": veh.setpoint_calls,
+        "gimbal_statuses": veh.gimbal_statuses,
+        "captures": len(veh.captures),
+        "video_frames_read": veh.video_frames_read,
+    }
+
+
+# --- figures ---------------------------------------------------------------------------------
+def _truth_at(truth: dict[str, np.ndarray], boot_s: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """True camera (x, y) and heading (rad) at each boot time, interpolated between ticks."""
+    t = truth["t_ms"] / 1000.0
+    poses = truth["poses"]
+    axis = poses[:, :3, :3] @ np.array([0.0, 0.0, 1.0])
+    heading = np.unwrap(np.arctan2(axis[:, 1], axis[:, 0]))
+    q = np.asarray(boot_s, float)
+    xy = np.stack([np.interp(q, t, poses[:, 0, 3]), np.interp(q, t, poses[:, 1, 3])], axis=1)
+    return xy, np.interp(q, t, heading)
+
+
+def _metrics(xy: np.ndarray, heading: np.ndarray) -> dict[str, float]:
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    markers = np.asarray(scene.markers_in_world(), float)
+    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
+    standoff = float(np.linalg.norm(start_xy - centre))
+    curve = reference_curve(markers[:, :2], centre)
+    return trajectory_metrics(curve, xy.reshape(-1, 2), heading, start_xy, standoff)
+
+
+def _line(name: str, value: Any, unit: str = "") -> None:
+    if isinstance(value, float):
+        value = f"{value:.3f}" if math.isfinite(value) else "nan"
+    print(f"sitl_fly.{name}: {value}{' ' + unit if unit else ''}")
+
+
+def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
+    s = sitl["summary"]
+    xy, heading = _truth_at(sitl["truth"], sitl["photo_boot_s"])
+    m = _metrics(xy, heading) if len(xy) >= 2 else {}
+    r_in, h_in = inproc["radial_error_rms_pct"], inproc["heading_error_rms_deg"]
+    r_sitl = m.get("radial_error_rms_pct", math.nan)
+    h_sitl = m.get("heading_error_rms_deg", math.nan)
+    final = sitl["final"]
+    landed = bool(s.get("landed")) and not final.get("armed", True)
+    ok = r_sitl <= 1.5 * r_in and h_sitl <= 1.5 * h_in and s.get("rounds", 0) >= 1 and landed
+    _line("verdict", "floor met" if ok else "floor NOT met")
+    _line("inprocess_images", inproc["images"])
+    _line("sitl_images", s.get("images"))
+    _line("sitl_rounds", s.get("rounds"))
+    _line("sitl_landed", landed)
+    _line("inprocess_radial_rms", float(r_in), "%")
+    _line("sitl_radial_rms", float(r_sitl), "%")
+    _line("radial_rms_ratio", float(r_sitl / r_in), "x")
+    _line("inprocess_heading_rms", float(h_in), "deg")
+    _line("sitl_heading_rms", float(h_sitl), "deg")
+    _line("heading_rms_ratio", float(h_sitl / h_in), "x")
+    _line("sitl_radial_rms_on_telemetry", float(s.get("radial_error_rms_pct", math.nan)), "%")
+    _line("sitl_heading_rms_on_telemetry", float(s.get("heading_error_rms_deg", math.nan)), "deg")
+    _line("inprocess_duration", float(inproc["duration_s"]), "s")
+    _line("sitl_duration", float(s.get("duration_s", math.nan)), "s")
+    _line("sitl_wall", float(sitl["wall_s"]), "s")
+    ticks = sitl["truth"]["ticks"]
+    if len(ticks) > 2:
+        span_wall = ticks[-1, 0] - ticks[0, 0]
+        _line("sim_realtime_factor", float((ticks[-1, 1] - ticks[0, 1]) / span_wall), "x")
+        _line("sitl_tick_gap_p95", float(np.percentile(np.diff(ticks[:, 0]), 95)), "s")
+    ages = np.asarray(sitl["frame_ages_s"], float).reshape(-1, 2)
+    if len(ages):  # on the vehicle's clock
+        _line("frame_arrival_age_median", float(np.median(ages[:, 0])), "s")
+        _line("frame_age_at_analysis_median", float(np.median(ages[:, 1])), "s")
+        _line("frame_age_at_analysis_p95", float(np.percentile(ages[:, 1], 95)), "s")
+    _line("video_frames_read", sitl["video_frames_read"])
+    _line("video_fps_read", float(sitl["video_frames_read"] / max(sitl["wall_s"], 1e-9)), "fps")
+    calls = np.asarray(sitl["setpoint_calls"], float)
+    if len(calls) > 2:
+        gaps = np.diff(calls[:, 0])
+        _line("setpoint_calls_per_s", float(len(calls) / (calls[-1, 0] - calls[0, 0])), "Hz")
+        _line("setpoint_gap_median", float(np.median(gaps)), "s")
+        _line("setpoint_gap_p95", float(np.percentile(gaps, 95)), "s")
+        _line("setpoint_await_p95", float(np.percentile(calls[:, 1], 95)), "s")
+    received = final.get("received", {})
+    _line("sitl_setpoints_received", received.get("SET_POSITION_TARGET_LOCAL_NED", 0))
+    _line("gimbal_statuses_read", sitl["gimbal_statuses"])
+    _line("camera_captures", sitl["captures"])
+    if s.get("error"):
+        _line("sitl_error", str(s["error"]))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--shots", type=int, default=12)
+    ap.add_argument("--shots", type=int, default=48)
+    ap.add_argument("--stills", choices=("camera", "video"), default="camera")
+    ap.add_argument("--fps", type=float, default=15.0, help="SITL video rate")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        s = asyncio.run(fly(args.shots, os.path.join(tmp, "run")))
-    for key in ("images", "rounds", "duration_s", "wall_s", "landed", "sitl_landed", "error"):
-        if key in s:
-            print(f"sitl_fly_{key}: {s[key]}")
-    for key in ("radial_error_rms_pct", "heading_error_rms_deg"):
-        if key in s:
-            print(f"sitl_fly_{key}: {s[key]:.2f} {'%' if key.endswith('pct') else 'deg'}")
+        out = Path(tmp)
+        cfg = load_fly_config(None, shots=args.shots, out=str(out / "inprocess"))
+        inproc = dict(asyncio.run(run_flight(cfg)).summary)
+        sitl = asyncio.run(_fly_sitl(args, out, out / "inprocess" / "calibration.json"))
+    _report(inproc, sitl)
 
 
 if __name__ == "__main__":
