@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -13,17 +14,19 @@ from orbitscan.cli.common import (
     CliError,
     check_file_numbers,
     check_image_size,
+    check_number,
     console,
     err_console,
     native_stderr_held,
     parse_xy,
     print_json,
 )
-from orbitscan.core.markers import DetectionParams, Marker, calibrate_markers, detect_markers
+from orbitscan.core.markers import Marker, calibrate_markers, detect_markers, params_for_image
 from orbitscan.io.calibration import load_calibration, save_calibration
+from orbitscan.io.jsonable import to_jsonable
 
 
-def _read_rgb(path: Path) -> np.ndarray:
+def read_rgb(path: Path) -> np.ndarray:
     """An image file as RGB (uint8 or uint16); ValueError with a clear reason otherwise."""
     if not path.is_file():
         raise ValueError(f"image {str(path)!r} does not exist")
@@ -55,7 +58,7 @@ def calibrate(
     """Measure the marker colour from one photo (automatic when no point or box is given)."""
     if point is not None and box is not None:
         raise CliError("give either --point or --box, not both")
-    image = _read_rgb(reference)
+    image = read_rgb(reference)
     pt = parse_xy(point, what="--point") if point is not None else None
     bx = parse_xy(box, what="--box", n=4) if box is not None else None
     cal = calibrate_markers(
@@ -111,9 +114,17 @@ def detect(
     images: list[Path] = typer.Argument(..., help="Images to search for markers."),
     calibration: Path = typer.Option(..., "--calibration", help="Calibration TOML file."),
     method: str = typer.Option("default", "--method", help="default or paper."),
-    min_radius: float = typer.Option(4.0, "--min-radius", help="Smallest marker radius (px)."),
-    max_radius: float = typer.Option(400.0, "--max-radius", help="Largest marker radius (px)."),
-    json_out: bool = typer.Option(False, "--json", help="One JSON object per image."),
+    min_radius: float | None = typer.Option(
+        None,
+        "--min-radius",
+        help="Smallest marker radius (px); default: half the calibrated ball's, at least 3.",
+    ),
+    max_radius: float | None = typer.Option(
+        None, "--max-radius", help="Largest marker radius (px); default: twice the calibrated."
+    ),
+    json_out: bool = typer.Option(
+        False, "--json", help="JSON Lines: one compact object per image."
+    ),
     overlay: Path | None = typer.Option(None, "--overlay", help="Write annotated PNGs here."),
 ) -> None:
     """Detect ball markers; a bad image is reported in one line and the others still run."""
@@ -123,11 +134,17 @@ def detect(
     cal = load_calibration(calibration)
     if overlay is not None:
         _make_overlay_dir(overlay)
-    params = DetectionParams(min_radius_px=min_radius, max_radius_px=max_radius)
+    for name, value in (("--min-radius", min_radius), ("--max-radius", max_radius)):
+        if value is not None:
+            check_number(value, what=name, lo=1.0, hi=10000.0, unit="px")
     failures = 0
     for path in images:
         try:
-            image = _read_rgb(path)
+            image = read_rgb(path)
+            # the size limits follow from the calibrated ball, scaled to this image's width
+            params = params_for_image(
+                cal, image.shape[1], min_radius_px=min_radius, max_radius_px=max_radius
+            )
             markers = detect_markers(image, cal, method=method, params=params)  # type: ignore[arg-type]
         except ValueError as exc:
             err_console.print(
@@ -149,7 +166,13 @@ def detect(
                 }
                 for m in markers
             ]
-            print_json({"image": str(path), "markers": rows})
+            doc = {
+                "image": str(path),
+                "min_radius_px": round(params.min_radius_px, 3),
+                "max_radius_px": round(params.max_radius_px, 3),
+                "markers": rows,
+            }
+            print(json.dumps(to_jsonable(doc), separators=(",", ":")), flush=True)
         else:
             console.print(
                 f"{path}: {len(markers)} marker(s)", markup=False, highlight=False, soft_wrap=True

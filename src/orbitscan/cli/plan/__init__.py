@@ -10,6 +10,7 @@ import typer
 
 from orbitscan.cli.plan.angle import angle
 from orbitscan.cli.plan.height import height
+from orbitscan.cli.plan.markers import markers
 from orbitscan.cli.plan.orbit import orbit
 from orbitscan.cli.plan.survey import survey
 
@@ -21,6 +22,7 @@ plan_app.command("height")(height)
 plan_app.command("angle")(angle)
 plan_app.command("orbit")(orbit)
 plan_app.command("survey")(survey)
+plan_app.command("markers")(markers)
 
 
 def register(app: typer.Typer) -> None:

@@ -29,9 +29,14 @@ files are read and written by :mod:`orbitscan.io.calibration`.
 from orbitscan.core.markers.calibrate import CalibrationTuning, calibrate_markers
 from orbitscan.core.markers.circle import CircleFit, fit_circle_robust
 from orbitscan.core.markers.colour import MarkerCalibration
-from orbitscan.core.markers.detect import detect_markers
+from orbitscan.core.markers.detect import detect_markers, params_for_image
 from orbitscan.core.markers.geometry import radius_limits_from_geometry
-from orbitscan.core.markers.params import DetectionParams, DetectorTuning, RadiusLimits
+from orbitscan.core.markers.params import (
+    DetectionParams,
+    DetectorTuning,
+    RadiusLimits,
+    ReferenceSizing,
+)
 from orbitscan.core.markers.results import Marker
 
 __all__ = [
@@ -42,8 +47,10 @@ __all__ = [
     "Marker",
     "MarkerCalibration",
     "RadiusLimits",
+    "ReferenceSizing",
     "calibrate_markers",
     "detect_markers",
     "fit_circle_robust",
+    "params_for_image",
     "radius_limits_from_geometry",
 ]

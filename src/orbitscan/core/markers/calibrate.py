@@ -8,6 +8,7 @@ thresholds of a :class:`MarkerCalibration`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -132,12 +133,17 @@ def calibrate_markers(
         seed, region, seed_uv = _seed_in_box(view, box, t)
     else:
         seed, region, seed_uv = _seed_found(view, t)
-    pixels = _grow_marker_pixels(view, seed, region, seed_uv, t)
+    pixels, radius_px = _grow_marker_pixels(view, seed, region, seed_uv, t)
     if len(pixels) < t.min_pixels:
         raise ValueError(
             f"the marker region in the reference photo is too small (< {t.min_pixels} pixels)"
         )
-    return _calibration_of(pixels, t)
+    return dataclasses.replace(
+        _calibration_of(pixels, t),
+        ball_radius_px=round(radius_px, 3),
+        image_width_px=view.width,
+        image_height_px=view.height,
+    )
 
 
 def _seed_at_point(
@@ -219,8 +225,9 @@ def _grow_marker_pixels(
     region: Region,
     seed_uv: tuple[int, int] | None,
     t: CalibrationTuning,
-) -> NDArray[np.float64]:
-    """Pixels (N, 3) of the marker region connected to the seed, with the rim eroded away."""
+) -> tuple[NDArray[np.float64], float]:
+    """Pixels (N, 3) of the marker region connected to the seed, with the rim eroded away,
+    and the region's radius (px, of the disc of its area, holes filled)."""
     hue, sat, val = hsv_of_rgb(seed)
     if sat < t.min_saturation or val < t.min_seed_value:
         raise ValueError(
@@ -240,7 +247,7 @@ def _grow_marker_pixels(
     mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
-        return np.empty((0, 3))
+        return np.empty((0, 3)), 0.0
     if seed_uv is not None:
         su, sv = seed_uv[0] - x0, seed_uv[1] - y0
         lab = int(labels[min(max(sv, 0), h - 1), min(max(su, 0), w - 1)])
@@ -252,13 +259,18 @@ def _grow_marker_pixels(
         lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     region_mask = (labels == lab).astype(np.uint8)
     area = int(region_mask.sum())
+    # a highlight inside the ball is a hole of the region, not outside the ball
+    outline, _ = cv2.findContours(region_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(region_mask)
+    cv2.drawContours(filled, outline, -1, 1, -1)
+    radius_px = math.sqrt(float(filled.sum()) / math.pi)
     erode = max(1, round(t.erode_rel * math.sqrt(area / math.pi)))
     inner = cv2.erode(
         region_mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode + 1,) * 2)
     )
     if inner.sum() < t.min_pixels:
         inner = region_mask
-    return crop[inner.astype(bool)].astype(float)
+    return crop[inner.astype(bool)].astype(float), radius_px
 
 
 def _calibration_of(pixels: NDArray[np.float64], t: CalibrationTuning) -> MarkerCalibration:

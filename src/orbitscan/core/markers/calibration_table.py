@@ -19,6 +19,9 @@ CALIBRATION_FIELDS = (
     "value_min",
     "delta_min",
     "delta_max",
+    "ball_radius_px",
+    "image_width_px",
+    "image_height_px",
 )
 _COLOURS = ("mean_rgb", "std_rgb")  # required, three numbers each
 

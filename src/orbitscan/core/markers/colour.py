@@ -29,7 +29,9 @@ class MarkerCalibration:
     turn) of the mean colour, ``hue_tol`` the accepted hue deviation in the same units,
     ``saturation_min`` the minimum HSV saturation (0..255), ``value_min`` the minimum HSV value.
     ``delta_min``/``delta_max`` are the paper's ratio-box factors (the paper gives no numbers; ours
-    cover sunlit shading of a ball).
+    cover sunlit shading of a ball). ``ball_radius_px`` is the reference ball's radius in the
+    reference photo of ``image_width_px`` x ``image_height_px`` (0: not recorded, an older file);
+    the detector's default size limits follow from it (:func:`size_limits_px`).
     """
 
     mean_rgb: tuple[float, float, float]
@@ -41,6 +43,9 @@ class MarkerCalibration:
     value_min: float = 24.0  # darker pixels have no reliable hue (8-bit noise)
     delta_min: float = 0.5  # paper eq. (1); not given in the paper
     delta_max: float = 1.5  # paper eq. (1); not given in the paper
+    ball_radius_px: float = 0.0
+    image_width_px: int = 0
+    image_height_px: int = 0
 
     def __post_init__(self) -> None:
         for name in ("mean_rgb", "std_rgb"):
@@ -62,6 +67,13 @@ class MarkerCalibration:
         check_range("value_min", self.value_min, 0.0, 254.0)
         check_range("delta_min", self.delta_min, 0.0, 1.0)
         check_range("delta_max", self.delta_max, 1.0, 10.0)
+        check_range("ball_radius_px", self.ball_radius_px, 0.0, 1e5)
+        for name in ("image_width_px", "image_height_px"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 10**6:
+                raise ValueError(f"{name} must be an integer in [0, 1000000], got {value!r}")
+        if self.ball_radius_px > 0 and min(self.image_width_px, self.image_height_px) <= 0:
+            raise ValueError("ball_radius_px needs the reference image size (image_width_px, ...)")
 
     @property
     def chroma_direction(self) -> NDArray[np.float64]:

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 from orbitscan.core.markers.colour import MarkerCalibration
 from orbitscan.core.markers.default import detect_default
 from orbitscan.core.markers.paper import detect_paper
-from orbitscan.core.markers.params import DetectionParams
+from orbitscan.core.markers.params import DetectionParams, ReferenceSizing
 from orbitscan.core.markers.results import Marker
 from orbitscan.core.markers.view import ChannelOrder, ImageView, as_view
 
@@ -64,3 +64,35 @@ def detect_markers(
         raise ValueError(f"method must be {names}, got {method!r}")
     markers = _DETECTORS[method](view, calibration, p)
     return tuple(sorted(markers, key=lambda m: (m.v, m.u)))
+
+
+def params_for_image(
+    calibration: MarkerCalibration,
+    width_px: int,
+    *,
+    sizing: ReferenceSizing | None = None,
+    min_radius_px: float | None = None,
+    max_radius_px: float | None = None,
+) -> DetectionParams:
+    """Detection parameters for a frame ``width_px`` wide, sized from the calibration.
+
+    The size limits follow from the reference ball's radius the calibration recorded
+    (:class:`ReferenceSizing`); a calibration without it (an older file) keeps the fixed
+    defaults of :class:`DetectionParams`. ``min_radius_px``/``max_radius_px`` override either.
+
+    >>> cal = MarkerCalibration(mean_rgb=(200.0, 30.0, 30.0), std_rgb=(1.0, 1.0, 1.0),
+    ...     ball_radius_px=20.0, image_width_px=4000, image_height_px=3000)
+    >>> p = params_for_image(cal, 1920)
+    >>> round(p.min_radius_px, 2), round(p.max_radius_px, 2)
+    (4.8, 19.2)
+    """
+    base = DetectionParams()
+    lo, hi = base.min_radius_px, base.max_radius_px
+    if calibration.ball_radius_px > 0:
+        s = sizing if sizing is not None else ReferenceSizing()
+        lo, hi = s.limits_px(calibration.ball_radius_px, calibration.image_width_px, width_px)
+    lo = lo if min_radius_px is None else min_radius_px
+    hi = hi if max_radius_px is None else max_radius_px
+    return DetectionParams(
+        min_radius_px=lo, max_radius_px=hi if max_radius_px is not None else max(hi, lo)
+    )

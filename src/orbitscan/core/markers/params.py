@@ -138,6 +138,12 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("rim_shade_min", 0.0, 1.0),
     ("min_mix", 0.0, 1.0),
     ("dedupe_rel", 0.0, 10.0),
+    ("continuation_rays", 8, 1024),
+    ("continuation_near", 1.0, 4.0),
+    ("continuation_far", 1.0, 4.0),
+    ("continuation_px", 0.0, 100.0),
+    ("max_continuation", 0.0, 1.0),
+    ("continuation_chroma", 0.0, 2.0),
 )
 
 
@@ -229,6 +235,14 @@ class DetectorTuning:
     min_mix: float = 0.05  # ring pixels below 5 % of their B/G mix are not unmixed
     # results
     dedupe_rel: float = 0.5  # markers nearer than half the larger radius are one
+    # the marker colour going on past the fitted circle (refine._continuation): the rounded end
+    # of an elongated region, a piece of a blob
+    continuation_rays: int = 48
+    continuation_near: float = 1.0  # times r, plus continuation_px: just outside the edge
+    continuation_far: float = 1.0
+    continuation_px: float = 2.5
+    continuation_chroma: float = 0.6  # of the candidate's own chroma: marker, not ground
+    max_continuation: float = 0.2  # longest arc, fraction of the turn (measured below)
 
     def __post_init__(self) -> None:
         for name, lo, hi in _TUNING_RANGES:
@@ -252,6 +266,36 @@ class DetectorTuning:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class ReferenceSizing:
+    """How the detector's default size limits follow from the calibrated reference ball.
+
+    The reference photo is taken with the flight's camera from about the flight's distance, so
+    a ball in a frame of the same lens is ``smallest_rel`` to ``largest_rel`` times the reference
+    radius (scaled by the frames' width over the reference photo's): a distance ratio of 2 either
+    way, which covers an oblique view's near and far rows. Never below ``reliable_min_px``, the
+    smallest radius the detector finds reliably (the simulator benchmark counts balls of
+    radius >= 3 px as required and finds all of them at 640x480).
+    """
+
+    smallest_rel: float = 0.5
+    largest_rel: float = 2.0
+    reliable_min_px: float = 3.0
+
+    def __post_init__(self) -> None:
+        check_range("smallest_rel", self.smallest_rel, 0.01, 1.0)
+        check_range("largest_rel", self.largest_rel, 1.0, 100.0)
+        check_range("reliable_min_px", self.reliable_min_px, 1.0, 100.0)
+
+    def limits_px(
+        self, ball_radius_px: float, reference_width_px: int, width_px: int
+    ) -> tuple[float, float]:
+        """(min, max) marker radius (px) in a frame ``width_px`` wide."""
+        r = ball_radius_px * width_px / reference_width_px
+        lo = max(self.reliable_min_px, self.smallest_rel * r)
+        return lo, max(lo, self.largest_rel * r)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class DetectionParams:
     """Parameters of :func:`detect_markers`.
 
@@ -269,6 +313,11 @@ class DetectionParams:
     stride: int | None = None
     n_rays: int = 48  # fewer lose accuracy on the benchmark frames, more gain nothing (measured)
     min_circularity: float = 0.86  # p10/p90 edge radius: a square gives 0.71
+    # The least score a marker may have. Measured: the synthetic and distractor frames' balls
+    # score >= 0.185 (the rounded capsule ends of issue 14 scored <= 0.15), but the simulator's
+    # 5-6 px balls at 640x480 score 0.0-0.07 (their noisy edge reads circularity < 0.7), so any
+    # floor above 0 loses balls there (3 of 22 at 0.16): none by default.
+    min_score: float = 0.0
     max_fit_rms_px: float = 0.45  # plus 2 % of the radius; a square of radius 12 gives ~1.4 px
     min_inlier_fraction: float = 0.7  # of the valid rays; shading biases push some off the fit
     min_visible_fraction: float = 0.55  # fewer in-image edge rays: a cut ball is dropped
@@ -293,6 +342,7 @@ class DetectionParams:
         ):
             raise ValueError(f"n_rays must be an integer in [12, 1024], got {self.n_rays!r}")
         check_range("min_circularity", self.min_circularity, 0.0, 1.0)
+        check_range("min_score", self.min_score, 0.0, 1.0)
         check_range("max_fit_rms_px", self.max_fit_rms_px, 0.0, 100.0)
         check_range("min_inlier_fraction", self.min_inlier_fraction, 0.0, 1.0)
         check_range("min_visible_fraction", self.min_visible_fraction, 0.0, 1.0)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.markers.circle import robust_fit_batch
-from orbitscan.core.markers.colour import MarkerCalibration
+from orbitscan.core.markers.colour import MarkerCalibration, marker_mask
 from orbitscan.core.markers.kernels.edge import edge_circularity, edge_points
 from orbitscan.core.markers.kernels.fit import roundness
 from orbitscan.core.markers.kernels.moment import moment_refine
@@ -62,6 +62,7 @@ class _Fit:
     elong: F64
     a4: F64
     partial: NDArray[np.bool_]
+    reach: F64
 
 
 def refine_candidates(
@@ -92,7 +93,7 @@ def refine_candidates(
             score=float(score[i]),
             partial=bool(fit.partial[i]),
         )
-        for i in np.nonzero(accept)[0]
+        for i in np.nonzero(accept & (score >= p.min_score))[0]
     ]
     return dedupe(markers, p.tuning.dedupe_rel)
 
@@ -159,6 +160,7 @@ def _second_pass(view: ImageView, cal: MarkerCalibration, p: DetectionParams, s:
     # ~1.25 in its corners). Judge roundness and fit quality after removing that second harmonic
     # of the edge radius; squares (4th harmonic) and elongated blobs (large 2nd) still fail.
     rms_h, n_inl_h, circ, elong, a4 = _roundness(ex, ey, valid, fu, fv, fr, w_img, h_img, t)
+    reach = _continuation(view, cal, t, fu, fv, fr)
     return _Fit(
         fu=fu,
         fv=fv,
@@ -171,6 +173,7 @@ def _second_pass(view: ImageView, cal: MarkerCalibration, p: DetectionParams, s:
         elong=elong,
         a4=a4,
         partial=partial,
+        reach=reach,
     )
 
 
@@ -194,6 +197,7 @@ def _accepted(p: DetectionParams, s: _Start, f: _Fit) -> tuple[NDArray[np.bool_]
         & (f.rms <= rms_ceiling)
         & (f.circ >= circ_floor)
         & (f.a4 <= t.square_a4_rel * fr + t.square_a4_px * small)
+        & (f.reach <= t.max_continuation)
         & radius_ok(p, f.fv, fr)
         & (
             np.hypot(f.fu - s.cu, f.fv - s.cv)
@@ -249,6 +253,54 @@ def _final_centres(
     fu = fu - shift * (fu - cx0) / np.maximum(rho, 1.0)
     fv = fv - shift * (fv - cy0) / np.maximum(rho, 1.0)
     return fu, fv, fr
+
+
+def _continuation(
+    view: ImageView, cal: MarkerCalibration, t: DetectorTuning, fu: F64, fv: F64, fr: F64
+) -> F64:
+    """The longest arc (fraction of the turn) over which the marker colour goes on past the
+    fitted circle, per candidate.
+
+    On ``t.continuation_rays`` rays the pixels at ``continuation_near`` and ``continuation_far``
+    times the radius (plus ``continuation_px``) count as marker where they pass the marker's
+    hue/saturation test and their chroma along the marker's chroma direction is at least
+    ``continuation_chroma`` times the candidate's own (the median at 0.6 r inside): a ground
+    near the marker hue (yellow balls on dry grass) passes the hue test alone. A ray counts where both pixels are marker. A ball alone
+    reads ~0, a ball touching a neighbour its size ~0.1 per neighbour, the rounded end of a
+    capsule (its body as wide as the end) >= ~0.25, a piece of a capsule's middle more.
+    """
+    n = fr.size
+    if n == 0:
+        return np.zeros(0)
+    k = t.continuation_rays
+    theta = np.arange(k) * (2.0 * math.pi / k)
+    u0, v0, r0 = np.nan_to_num(fu)[:, None], np.nan_to_num(fv)[:, None], np.nan_to_num(fr)[:, None]
+    w = cal.chroma_direction
+
+    def chroma_at(rho: F64) -> tuple[F64, NDArray[np.bool_]]:
+        x = np.rint(u0 + rho * np.cos(theta)).astype(np.intp)
+        y = np.rint(v0 + rho * np.sin(theta)).astype(np.intp)
+        inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
+        px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
+        c: F64 = px.astype(np.float64) @ w  # the grey part drops out: w sums to 0
+        return c, inside & (marker_mask(px, cal) > 0)
+
+    own, _ = chroma_at(0.6 * r0)
+    floor = t.continuation_chroma * np.maximum(np.median(own, axis=1), 1.0)[:, None]
+    hits = np.ones((n, k), bool)
+    for rel in (t.continuation_near, t.continuation_far):
+        c, inside = chroma_at(rel * r0 + t.continuation_px)
+        hits &= inside & (c >= floor)
+    # the longest circular run of hits: runs in the ring written twice, capped at the turn
+    twice = np.concatenate([hits, hits], axis=1).astype(np.int8)
+    d = np.diff(np.pad(twice, ((0, 0), (1, 1))), axis=1)
+    longest = np.zeros(n)
+    for i in range(n):
+        starts = np.nonzero(d[i] == 1)[0]
+        if starts.size:
+            ends = np.nonzero(d[i] == -1)[0]
+            longest[i] = min(k, int((ends - starts).max()))
+    return longest / k
 
 
 def _edge_points(
