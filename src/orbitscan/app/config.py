@@ -138,10 +138,10 @@ class FlyConfig:
     max_duration_s: float = 3600.0
     mission: dict[str, Any] = field(default_factory=dict)  # MissionParams fields, SI/radians
     source: dict[str, Any] = field(default_factory=dict)  # the validated file + flags, as given
-
     faults: tuple[Any, ...] = ()  # vehicles/faults.py Faults the simulator injects (--fault)
     # an earlier run in `out`: "replace" it, refuse ("new"), continue it ("resume", app/resume.py)
     run_folder: Literal["replace", "new", "resume"] = "replace"
+
 
 def _mission_fields(m: MissionModel) -> dict[str, Any]:
     rad = math.radians

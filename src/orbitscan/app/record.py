@@ -66,8 +66,6 @@ class FlightRecord:
     photos_heading: list[float] = field(default_factory=list)
     photos_t: list[float] = field(default_factory=list)
     photos_level: list[int] = field(default_factory=list)
-
-    def on_photo(self, photo: Photo) -> None:
     sortie: int = 1  # the job's sorties flown into this run folder (app/resume.py: > 1)
     images_before: int = 0  # photos the earlier sorties left in the dataset
     # a resumed sortie flies the job's level level_offset + 1 as its first, whose first photo
@@ -75,6 +73,8 @@ class FlightRecord:
     level_offset: int = 0
     level_first_image: int = 1
     battery_plan: Any = None  # core/planning/budget.py's SortiePlan, made before take-off
+
+    def on_photo(self, photo: Photo) -> None:
         """Write a photo taken to the dataset and the log; remember where it was taken; the
         run's mission.json then says how far the job is."""
         path = self.writer.add(photo)
@@ -93,8 +93,6 @@ class FlightRecord:
             telemetry_position=photo.telemetry.position_in_world,
             telemetry_yaw=photo.telemetry.yaw,
         )
-
-    def log_frame(
         self.save_state("flying")
 
     def mission_state(self, status: str) -> dict[str, Any]:
@@ -125,6 +123,8 @@ class FlightRecord:
     def save_state(self, status: str) -> None:
         """Write mission.json (atomically) with the job's state now."""
         write_mission_state(self.run_dir, self.mission_state(status))
+
+    def log_frame(
         self, frame: Frame, obs: Observation, markers_uv: NDArray[np.float64], wind: float
     ) -> None:
         """The analysed frame's record: what the mission saw and decided, and the truth."""

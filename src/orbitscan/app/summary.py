@@ -44,9 +44,9 @@ async def finish_flight(rec: FlightRecord) -> dict[str, Any]:
     summary.update(_job_figures(rec))
     status = "error" if rec.error is not None else ("landed" if rec.landed else "stopped")
     attempt("mission.json", lambda: rec.save_state(status))
-    attempt(
     if failures:  # what the summary record itself can still say
         summary["not_written"] = [f"{what}: {err}" for what, err in failures]
+    attempt(
         "the summary in flight.jsonl",
         lambda: rec.log.write("event", rec.t_end, message="summary", **summary),
     )
