@@ -15,10 +15,16 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def wait_msg(conn: Any, kind: str, cond: Any = None, timeout_s: float = 5.0) -> Any:
+def wait_msg(
+    conn: Any, kind: str, cond: Any = None, timeout_s: float = 5.0, component: int | None = 1
+) -> Any:
+    """The first ``kind`` message from ``component`` (the autopilot by default; None: any)
+    for which ``cond`` holds."""
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:
         m = conn.recv_match(type=kind, blocking=True, timeout=0.2)
-        if m is not None and (cond is None or cond(m)):
+        if m is None or (component is not None and m.get_srcComponent() != component):
+            continue
+        if cond is None or cond(m):
             return m
     raise AssertionError(f"no {kind} within {timeout_s} s")

@@ -83,7 +83,7 @@ def test_params_unsupported_and_offboard_refusal(link: tuple[Sitl, Any]) -> None
     conn.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 4.0, mav.MAV_PARAM_TYPE_REAL32)
     echo = wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT")
     assert echo.param_value == pytest.approx(4.0)
-    assert command(conn, mav.MAV_CMD_DO_SET_ROI_LOCATION) == mav.MAV_RESULT_UNSUPPORTED
+    assert command(conn, mav.MAV_CMD_DO_PARACHUTE) == mav.MAV_RESULT_UNSUPPORTED
     assert command(conn, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, math.nan) == (
         mav.MAV_RESULT_DENIED  # not armed
     )

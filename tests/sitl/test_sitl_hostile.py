@@ -65,7 +65,7 @@ def test_hostile_setpoint_is_ignored(hostile: tuple[Sitl, Any], v: tuple[float, 
         (mav.MAV_CMD_COMPONENT_ARM_DISARM, (NAN,)),
         (mav.MAV_CMD_COMPONENT_ARM_DISARM, (INF,)),
         (mav.MAV_CMD_DO_SET_MODE, (1, NAN, 0)),
-        (mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, (NAN, 0)),
+        (mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, (INF, 0)),  # NaN = keep the axis (spec)
         (mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, (-1e9, 0)),
         (mav.MAV_CMD_SET_MESSAGE_INTERVAL, (NAN, 1e5)),
         (mav.MAV_CMD_REQUEST_MESSAGE, (INF,)),
@@ -103,7 +103,7 @@ def upload_one(conn: Any, x: int, y: int, z: float, cmd: int, *p: float) -> int:
         ((int(95e7), 85455940, 10.0, mav.MAV_CMD_NAV_WAYPOINT), "PARAM5_X"),
         ((473977420, int(-19e8), 10.0, mav.MAV_CMD_NAV_WAYPOINT), "PARAM6_Y"),
         ((473977420, 85455940, 10.0, mav.MAV_CMD_NAV_WAYPOINT, INF), "PARAM1"),
-        ((0, 0, 0.0, mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, NAN, 0), "PARAM1"),
+        ((0, 0, 0.0, mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, INF, 0), "PARAM1"),
         ((0, 0, 0.0, mav.MAV_CMD_DO_CHANGE_SPEED, 1, 1e6), "PARAM2"),
     ],
 )

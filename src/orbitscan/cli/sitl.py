@@ -1,4 +1,5 @@
-"""`orbitscan sitl`: a simulated drone that speaks MAVLink (PX4 style) over UDP."""
+"""`orbitscan sitl`: a simulated drone that speaks MAVLink (PX4 or ArduPilot Copter) over UDP,
+with a MAVLink camera and gimbal, photos and video over HTTP, and faults for tests."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import typer
 
 from orbitscan.cli.common import (
     MAX_SEED,
+    CliError,
     check_count,
     check_file_numbers,
     check_number,
@@ -29,10 +31,26 @@ def sitl(
     ),
     host: str = typer.Option("127.0.0.1", "--host", help="Ground station address."),
     seed: int = typer.Option(0, "--seed", help="Random seed of the simulator."),
-    video_port: int | None = typer.Option(
-        None,
+    video_port: int = typer.Option(
+        0,
         "--video-port",
-        help="Also serve the camera as HTTP MJPEG on this port (0 = any free port).",
+        help="HTTP port of the camera's MJPEG video and photos (0 = any free port).",
+    ),
+    autopilot: str = typer.Option(
+        "px4", "--autopilot", help="Dialect to speak: px4 or ardupilot (Copter)."
+    ),
+    fault: list[str] = typer.Option(
+        [],
+        "--fault",
+        help="Inject a fault (repeatable): drop-link@T[+D] (T s after arming, D s long, "
+        "default 5), arm-denied, offboard-rejected.",
+    ),
+    still_size: str | None = typer.Option(
+        None, "--still-size", help="Photo size WxH (default: the camera's full resolution)."
+    ),
+    video_fps: float = typer.Option(15.0, "--video-fps", help="Video frame rate (fps)."),
+    no_camera: bool = typer.Option(
+        False, "--no-camera", help="No MAVLink camera or gimbal component."
     ),
     duration: float = typer.Option(
         0.0, "--duration", help="Stop after this many seconds (0 = run until Ctrl-C)."
@@ -41,6 +59,8 @@ def sitl(
     """Run the simulator as a MAVLink vehicle; connect with `udpin://0.0.0.0:PORT`."""
     from orbitscan.sim.scene import load_scene
     from orbitscan.sitl import Sitl, SitlParams
+    from orbitscan.sitl.dialect import AUTOPILOTS
+    from orbitscan.sitl.params import parse_fault
 
     host = parse_host(host, ipv6=False)  # pymavlink's UDP is IPv4 only
     check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
@@ -48,7 +68,17 @@ def sitl(
         duration, what="--duration", lo=0, hi=MAX_DURATION_S, unit="s", hint="0 = until Ctrl-C"
     )
     check_file_numbers(scene, what="scene file")
-    params = SitlParams(host=host, port=port, seed=seed, video_port=video_port)  # checks ports
+    check_number(video_fps, what="--video-fps", lo=0.5, hi=60, unit="fps")
+    if autopilot not in AUTOPILOTS:
+        raise CliError(f"--autopilot {autopilot!r} is not accepted; accepted: px4, ardupilot")
+    try:
+        faults = tuple(parse_fault(f) for f in fault)
+    except ValueError as exc:
+        raise CliError(f"--fault: {exc}") from None
+    params = SitlParams(  # checks the ports and sizes
+        host=host, port=port, seed=seed, video_port=video_port, autopilot=autopilot,
+        faults=faults, still_size=_size(still_size), video_fps=video_fps, camera=not no_camera,
+    )  # fmt: skip
     sim = Sitl(load_scene(scene), params)
     try:
         sim.start()
@@ -56,10 +86,13 @@ def sitl(
         if isinstance(exc.__cause__, (ValueError, OSError)):
             raise exc.__cause__ from None
         raise
+    name = {"px4": "PX4", "ardupilot": "ArduPilot Copter"}[autopilot]
     err_console.print(
-        f"sitl: {sim.scene.name} as PX4 system {params.system_id} sending to "
+        f"sitl: {sim.scene.name} as {name} system {params.system_id} sending to "
         f"{host}:{port}; connect a ground station to udpin://0.0.0.0:{port}"
         + (f"; video at {sim.video_url}" if sim.video_url else "")
+        + (f"; camera component {params.camera_component_id}" if params.camera else "")
+        + "".join(f"; fault {f}" for f in fault)
         + ("" if duration else "; Ctrl-C stops"),
         markup=False,
         highlight=False,
@@ -74,6 +107,16 @@ def sitl(
     finally:
         sim.stop()
     err_console.print(f"sitl: stopped after {sim.sim_time_s:.1f} s simulated", highlight=False)
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    """'WxH' as (W, H); None passes."""
+    if text is None:
+        return None
+    w, sep, h = text.lower().partition("x")
+    if not (sep and w.isdigit() and h.isdigit()):
+        raise CliError(f"--still-size {text!r} is not accepted; accepted: WxH, e.g. 1600x1200")
+    return int(w), int(h)
 
 
 def register(app: typer.Typer) -> None:

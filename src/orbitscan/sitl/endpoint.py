@@ -1,6 +1,7 @@
-"""The PX4-like MAVLink endpoint: each tick reads what arrived, hands every message to its
-handler (commands.py, setpoints.py, parameters.py, mission.py, modes.py), runs the current mode
-and sends the streams that are due (streams.py)."""
+"""The MAVLink endpoint (PX4 or ArduPilot dialect): each tick reads what arrived, hands every
+message to its handler (commands.py, setpoints.py, parameters.py, mission.py, modes.py, and
+camera.py for the camera and gimbal), runs the current mode and sends the streams that are due
+(streams.py). A ``drop-link`` fault silences the link both ways for its duration."""
 
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ log = logging.getLogger(__name__)
 
 
 class Px4Endpoint:
-    """The state machine between MAVLink messages and the simulated quadrotor.
+    """The state machine between MAVLink messages and the simulated quadrotor (either
+    dialect; the name is historical).
 
     ``received`` counts the messages that arrived by type.
     """
@@ -40,9 +42,27 @@ class Px4Endpoint:
         self.q = sim.quad
         self.received = {} if received is None else received
 
+    def link_down(self) -> bool:
+        """True while a ``drop-link`` fault holds the link down (nothing read or sent)."""
+        st = self.state
+        since_arm = st.t - st.armed_t
+        return any(
+            f.kind == "drop-link" and f.at_s <= since_arm < f.at_s + f.duration_s
+            for f in st.p.faults
+        )
+
     def tick(self) -> None:
         """Handle what arrived, run the mode, send what is due."""
         st = self.state
+        if self.link_down():
+            while True:  # what arrives is lost, as on a radio link out of range
+                try:
+                    if st.conn.recv_match(blocking=False) is None:
+                        break
+                except (ConnectionError, OSError):
+                    break
+            update_modes(st)
+            return
         while True:
             try:
                 m = st.conn.recv_match(blocking=False)
@@ -52,11 +72,13 @@ class Px4Endpoint:
                 break
             try:
                 self._handle(m)
-            except (ArithmeticError, ValueError, TypeError, AttributeError) as exc:
+            except (ArithmeticError, LookupError, ValueError, TypeError, AttributeError) as exc:
                 # a malformed message is dropped; the endpoint keeps serving
                 log.warning("SITL: %s dropped: %s", m.get_type(), exc)
         update_modes(st)
         publish(st)
+        if st.camera is not None:
+            st.camera.tick(st)
 
     def publish(self, force: bool = False) -> None:
         publish(self.state, force)
@@ -67,6 +89,10 @@ class Px4Endpoint:
         self.received[kind] = self.received.get(kind, 0) + 1
         if kind == "BAD_DATA" or getattr(m, "target_system", 0) not in (0, st.p.system_id):
             return
+        if m.get_srcSystem() != st.p.system_id:
+            st.gcs_t = st.t  # the data link is alive
+        if st.camera is not None and st.camera.handle(st, m):
+            return
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             handle_command(st, m)
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
@@ -76,4 +102,9 @@ class Px4Endpoint:
         elif kind.startswith("MISSION_"):
             handle_mission_message(st, kind, m)
         elif kind == "SET_MODE":
-            set_mode(st, m.custom_mode >> 16 & 0xFF, m.custom_mode >> 24 & 0xFF)
+            if st.ardupilot:
+                set_mode(st, m.base_mode, m.custom_mode)
+            else:
+                set_mode(st, m.base_mode, m.custom_mode >> 16 & 0xFF, m.custom_mode >> 24 & 0xFF)
+        elif kind == "GIMBAL_MANAGER_SET_PITCHYAW" and st.camera is not None:
+            st.camera.gimbal_message(st, m)

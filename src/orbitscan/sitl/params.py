@@ -2,9 +2,61 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
-__all__ = ["NavParams", "SitlParams"]
+from orbitscan.sitl.dialect import AUTOPILOTS
+
+__all__ = ["FAULT_KINDS", "Fault", "NavParams", "SitlParams", "parse_fault"]
+
+FAULT_KINDS = ("drop-link", "arm-denied", "offboard-rejected")
+DEFAULT_DROP_S = 5.0
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Fault:
+    """A fault the SITL injects, for tests of the ground station's error paths.
+
+    ``drop-link``: from ``at_s`` seconds after the first arming, for ``duration_s`` seconds,
+    nothing is sent or read (both directions of the link down). ``arm-denied``: every arm
+    command is denied with a STATUSTEXT reason. ``offboard-rejected``: every switch to
+    offboard (PX4) or GUIDED (ArduPilot) is denied with a reason.
+    """
+
+    kind: str
+    at_s: float = 0.0
+    duration_s: float = DEFAULT_DROP_S
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"fault must be one of {', '.join(FAULT_KINDS)}, got {self.kind!r}")
+        if not (math.isfinite(self.at_s) and 0 <= self.at_s <= 86400):
+            raise ValueError(f"fault time must be within [0, 86400] s, got {self.at_s}")
+        if not (0 < self.duration_s <= math.inf):  # inf: the link never comes back
+            raise ValueError(f"fault duration must be > 0 s, got {self.duration_s}")
+
+
+def parse_fault(text: str) -> Fault:
+    """``drop-link@T`` or ``drop-link@T+D`` (seconds after arming, D seconds long, default 5;
+    D = ``inf`` for ever), ``arm-denied``, ``offboard-rejected``.
+
+    >>> parse_fault("drop-link@3+2")
+    Fault(kind='drop-link', at_s=3.0, duration_s=2.0)
+    """
+    kind, _, when = text.strip().partition("@")
+    if kind != "drop-link":
+        if when:
+            raise ValueError(f"fault {kind!r} takes no time; got {text!r}")
+        return Fault(kind=kind)
+    if not when:
+        raise ValueError(f"drop-link needs a time: drop-link@T or drop-link@T+D, got {text!r}")
+    at, _, dur = when.partition("+")
+    try:
+        at_s = float(at)
+        duration_s = float(dur) if dur else DEFAULT_DROP_S
+    except ValueError:
+        raise ValueError(f"drop-link@T+D needs numbers of seconds, got {text!r}") from None
+    return Fault(kind=kind, at_s=at_s, duration_s=duration_s)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -54,7 +106,14 @@ class SitlParams:
     video_port: int | None = None  # HTTP MJPEG stream of the camera; 0 = any free port
     video_host: str = "127.0.0.1"
     video_size: tuple[int, int] = (640, 480)
-    video_fps: float = 10.0
+    video_fps: float = 15.0
+    autopilot: str = "px4"  # the dialect: "px4" or "ardupilot" (Copter)
+    camera: bool = True  # a MAVLink camera component (camera protocol v2) and a gimbal
+    camera_component_id: int = 100  # MAV_COMP_ID_CAMERA
+    still_size: tuple[int, int] | None = None  # photos; None = the camera's full resolution
+    http_port: int = 0  # stills (and video) over HTTP; 0 = any free port
+    gimbal_rate_deg_s: float | None = None  # None: the simulated gimbal's own rate
+    faults: tuple[Fault, ...] = ()
     nav: NavParams = field(default_factory=NavParams)
 
     def __post_init__(self) -> None:
@@ -75,3 +134,19 @@ class SitlParams:
             raise ValueError(f"video_size must be within 16x16..4000x3000, got {self.video_size}")
         if not 0.5 <= self.video_fps <= 60:
             raise ValueError(f"video_fps must be in [0.5, 60], got {self.video_fps}")
+        if self.autopilot not in AUTOPILOTS:
+            raise ValueError(
+                f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}"
+            )
+        if not 1 <= self.camera_component_id <= 255 or self.camera_component_id == 1:
+            raise ValueError(
+                f"camera_component_id must be in 2..255, got {self.camera_component_id}"
+            )
+        if self.still_size is not None:
+            w, h = self.still_size
+            if not (16 <= w <= 8192 and 16 <= h <= 8192):
+                raise ValueError(
+                    f"still_size must be within 16x16..8192x8192, got {self.still_size}"
+                )
+        if not 0 <= self.http_port < 65536:
+            raise ValueError(f"http_port must be in 0..65535, got {self.http_port}")

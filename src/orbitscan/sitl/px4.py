@@ -74,6 +74,7 @@ DEFAULT_PERIODS_S: dict[int, float] = {
     mav.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
     mav.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    mav.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
 }
 
 # Mission item frames with a latitude/longitude: altitude above sea level or above home.

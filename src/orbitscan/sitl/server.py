@@ -1,49 +1,52 @@
-"""A simulated drone that speaks MAVLink over UDP, as a PX4 quadrotor would (software in the loop).
+"""A simulated drone that speaks MAVLink over UDP, as a PX4 or ArduPilot Copter quadrotor would
+(software in the loop).
 
 :class:`Sitl` drives a :class:`~orbitscan.vehicles.sim.SimVehicle`'s physics on the simulated
 clock, paced to the wall clock, in a background thread, and talks MAVLink 2 with pymavlink the
 way PX4 SITL does: it sends to the ground station's port (``udpin://0.0.0.0:14540`` on the
-ground-station side) and answers whoever talks back.
+ground-station side) and answers whoever talks back. ``SitlParams.autopilot`` picks the
+dialect (dialect.py): PX4 (custom_mode = main << 16 | sub << 24, OFFBOARD, its parameter names,
+integer parameters bytewise) or ArduPilot Copter (MAV_AUTOPILOT_ARDUPILOTMEGA, Copter mode
+numbers, GUIDED, take-off only in GUIDED, home as mission item 0, its parameter names, values
+cast to float).
 
-What it implements (enough for MAVSDK's Action, Telemetry, Offboard, Param and MissionRaw
-plugins), and where:
+What it implements (enough for MAVSDK's Action, Telemetry, Offboard, Param, Mission, MissionRaw,
+Camera and Gimbal plugins), and where:
 
-- streams (streams.py): HEARTBEAT (PX4 ``custom_mode`` = main << 16 | sub << 24,
-  CUSTOM_MODE_ENABLED and SAFETY_ARMED in ``base_mode``), SYS_STATUS (sensor and pre-arm health
-  bits), EXTENDED_SYS_STATE (landed state), ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
-  GPS_RAW_INT, HOME_POSITION, BATTERY_STATUS, MISSION_CURRENT;
-- commands (commands.py; COMMAND_LONG or COMMAND_INT, acked to the sender): arm/disarm, takeoff
-  (to ``MIS_TAKEOFF_ALT`` or the command's AMSL altitude), land, return to launch, DO_SET_MODE
-  (hold/loiter, takeoff, land, RTL, offboard, mission), gimbal pitch/yaw
-  (DO_GIMBAL_MANAGER_PITCHYAW and the older DO_MOUNT_CONTROL), SET_MESSAGE_INTERVAL and
+- streams (streams.py): HEARTBEAT, SYS_STATUS (sensor and pre-arm health bits),
+  EXTENDED_SYS_STATE (landed state), ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
+  GPS_RAW_INT, HOME_POSITION, BATTERY_STATUS, MISSION_CURRENT, SYSTEM_TIME; STATUSTEXT with the
+  reason of every refusal;
+- commands (commands.py; COMMAND_LONG or COMMAND_INT, acked to the sender): arm/disarm, takeoff,
+  land, return to launch, DO_SET_MODE, MISSION_START, gimbal pitch/yaw
+  (DO_GIMBAL_MANAGER_PITCHYAW, DO_MOUNT_CONTROL), region of interest, SET_MESSAGE_INTERVAL and
   REQUEST_MESSAGE; anything else is acked UNSUPPORTED;
-- flight modes (modes.py): what each mode does every tick, and SET_MODE;
-- parameters (parameters.py): PARAM_SET is stored and echoed with PARAM_VALUE;
-  PARAM_REQUEST_READ/LIST;
-- offboard (setpoints.py, modes.py): SET_POSITION_TARGET_LOCAL_NED velocity setpoints in a body
-  frame (BODY_NED, BODY_OFFSET_NED: forward, right, down, clockwise yaw rate) or LOCAL_NED;
-  offboard mode is refused without a recent setpoint and falls back to hold when setpoints stop
-  (as PX4 does after ``COM_OF_LOSS_T``);
-- missions (mission.py): upload and download (MISSION_COUNT / REQUEST_INT / ITEM_INT / ACK,
-  CLEAR_ALL, SET_CURRENT), flown in AUTO.MISSION: NAV_TAKEOFF, NAV_WAYPOINT (hold time,
-  acceptance radius), NAV_LOITER_TIME, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and the
-  gimbal commands; other DO_* items pass; MISSION_CURRENT and MISSION_ITEM_REACHED for every
-  item. The nose points along the leg, as PX4's default yaw mode does.
+- flight modes and failsafes (modes.py): what each mode does every tick, SET_MODE, setpoint loss
+  (PX4 holds, ArduPilot GUIDED stops), data-link loss (NAV_DLL_ACT, FS_GCS_ENABLE), low battery;
+- parameters (parameters.py): PARAM_SET stored and echoed, PARAM_REQUEST_READ/LIST;
+- offboard (setpoints.py): SET_POSITION_TARGET_LOCAL_NED velocity setpoints in a body frame
+  (BODY_NED, BODY_OFFSET_NED: forward, right, down, clockwise yaw rate) or LOCAL_NED;
+- missions (mission.py): the mission protocol, flown in the mission mode (see there);
+- camera and gimbal (camera.py): a camera component (camera protocol v2) whose stills, rendered
+  at the camera's resolution, are served over HTTP, and a gimbal manager (gimbal protocol v2).
 
-Video (optional, ``video_port``; video.py): the simulated camera as an HTTP MJPEG stream at
-:attr:`Sitl.video_url`; frames are rendered only while a client is connected.
+HTTP (video.py, on loopback): the camera as an MJPEG stream at :attr:`Sitl.video_url` with each
+frame's capture time in its part headers, and the stills at /images/.
 
-Not implemented: position setpoints, the MAVLink camera protocol (no stills), geofence and
-rally points (accepted and ignored).
-NED/FRD appear here only at the MAVLink boundary; the simulator underneath is ENU/FLU.
+Faults for tests (``SitlParams.faults``): a dropped link, arming denied, offboard rejected.
+Not implemented: position setpoints, geofence and rally point missions (accepted, not flown),
+MAVLink FTP. NED/FRD appear here only at the MAVLink boundary; the simulator is ENU/FLU.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import shutil
+import tempfile
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,10 +54,12 @@ from numpy.typing import NDArray
 from pymavlink import mavutil
 
 from orbitscan.sim.scene import Scene, load_scene
+from orbitscan.sitl.camera import CameraComponent
+from orbitscan.sitl.dialect import COPTER_MODE_NAMES
 from orbitscan.sitl.endpoint import Px4Endpoint
 from orbitscan.sitl.params import SitlParams
 from orbitscan.sitl.px4 import MODE_NAMES, mav
-from orbitscan.sitl.video import JpegFrames, MjpegServer
+from orbitscan.sitl.video import JpegFrames, MediaServer
 
 __all__ = ["Sitl"]
 
@@ -62,7 +67,7 @@ log = logging.getLogger(__name__)
 
 
 class Sitl:
-    """A MuJoCo drone behind a PX4-like MAVLink endpoint, run in a background thread.
+    """A MuJoCo drone behind a PX4 or ArduPilot MAVLink endpoint, run in a background thread.
 
     Use as a context manager (``with Sitl(scene, SitlParams(port=p)) as sitl: ...``) or call
     :meth:`start` and :meth:`stop`. :attr:`true_position_in_world` and :attr:`true_yaw` give the
@@ -87,7 +92,10 @@ class Sitl:
         self.mode: str = "HOLD"
         self.sim_time_s = 0.0
         self.received: dict[str, int] = {}
-        self._video: MjpegServer | None = None
+        self._video: MediaServer | None = None
+        self._media_dir: Path | None = None
+        self.photos_taken = 0
+        self.video_frames = 0
         self._frames = JpegFrames(self._stop)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._sim: Any = None
@@ -95,8 +103,13 @@ class Sitl:
 
     @property
     def video_url(self) -> str | None:
-        """Where the camera stream is served (None without ``video_port``)."""
+        """Where the camera stream is served (None before start)."""
         return None if self._video is None else self._video.url
+
+    @property
+    def http_url(self) -> str | None:
+        """The HTTP server's base URL (stills at /images/, video at /video.mjpg)."""
+        return None if self._video is None else self._video.base_url
 
     @property
     def video_clients(self) -> int:
@@ -126,6 +139,8 @@ class Sitl:
         if self._video is not None:
             self._video.shutdown()
             self._video.server_close()
+        if self._media_dir is not None:
+            shutil.rmtree(self._media_dir, ignore_errors=True)
 
     @property
     def running(self) -> bool:
@@ -204,44 +219,88 @@ class Sitl:
             seed=p.seed,
             realtime=True,
             video_size=p.video_size,
-            still_size=(160, 120),
+            still_size=p.still_size,
             shadow_size=2048,
             video_fps=p.video_fps,
         )
+        if p.gimbal_rate_deg_s is not None:
+            import dataclasses
+            import math
+
+            sim.quad.g = dataclasses.replace(
+                sim.quad.g, pitch_rate=math.radians(p.gimbal_rate_deg_s)
+            )
+        self._media_dir = Path(tempfile.mkdtemp(prefix="orbitscan-sitl-"))
+        port = p.video_port if p.video_port is not None else p.http_port
+        self._video = MediaServer((p.video_host, port), self._frames, self._media_dir)
+        threading.Thread(
+            target=self._video.serve_forever, name="orbitscan-sitl-http", daemon=True
+        ).start()
         conn: Any = None
-        if p.video_port is not None:
-            self._video = MjpegServer((p.video_host, p.video_port), self._frames)
-            threading.Thread(
-                target=self._video.serve_forever, name="orbitscan-sitl-video", daemon=True
-            ).start()
-        next_frame_t = 0.0
         self._loop = asyncio.get_running_loop()
         self._sim = sim
         try:
             conn = _connect(p)
             endpoint = Px4Endpoint(sim, conn, p, self.scene.geodetic_origin, received=self.received)
+            st = endpoint.state
+            st.boot_unix_s = time.time() - sim.t_s
+            if p.camera:
+                st.camera = CameraComponent(
+                    st, self._media_dir, self._video.base_url, self._video.url
+                )
             self._endpoint = endpoint
             endpoint.publish(force=True)
             self._ready.set()
-            while not self._stop.is_set():
-                endpoint.tick()
-                self._report(endpoint)
-                if self._frames.clients > 0 and sim.t_s >= next_frame_t:
-                    next_frame_t = sim.t_s + 1.0 / p.video_fps
-                    self._frames.publish((await sim.frame()).image)
-                await sim.sleep(p.tick_s)
+            await self._loop_forever(sim, endpoint)
         finally:
             if conn is not None:
                 conn.close()
             await sim.close()
+
+    async def _loop_forever(self, sim: Any, endpoint: Px4Endpoint) -> None:
+        """Tick the endpoint, take the photos that are due, render video while watched."""
+        p, st = self.params, endpoint.state
+        next_frame_t = 0.0
+        while not self._stop.is_set():
+            endpoint.tick()
+            self._report(endpoint)
+            cam = st.camera
+            if cam is not None and cam.due(st):
+                cam.finish(st, await sim.capture_photo())
+                self.photos_taken += 1
+            if self._frames.clients > 0 and sim.t_s >= next_frame_t:
+                next_frame_t = max(next_frame_t + 1.0 / p.video_fps, sim.t_s - 0.5 / p.video_fps)
+                frame = await _video_frame(sim, first=self.video_frames == 0)
+                self._frames.publish(frame.image, st.unix_us(frame.t_s), round(frame.t_s * 1000))
+                self.video_frames += 1
+            await sim.sleep(p.tick_s)
 
     def _report(self, endpoint: Px4Endpoint) -> None:
         """The ground truth and mode, for the other threads to read."""
         q = endpoint.q
         with self._lock:
             self._truth = (q.position, q.yaw, q.armed, q.in_air)
-        self.mode = MODE_NAMES.get(endpoint.state.mode, "?")
+        st = endpoint.state
+        if st.ardupilot:
+            self.mode = COPTER_MODE_NAMES.get(st.copter_mode, "?")
+        else:
+            self.mode = MODE_NAMES.get(st.mode, "?")
         self.sim_time_s = endpoint.state.t
+
+
+async def _video_frame(sim: Any, first: bool) -> Any:
+    """A live frame. The video renderer is made at the first frame without anti-aliasing and
+    with a 1024 shadow map (about 2x faster at 640x480, for the frame rate); stills keep the
+    scene's quality (the renderer of each size is created once, with the settings it finds)."""
+    if not first:
+        return await sim.frame()
+    quality = sim.world.model.vis.quality
+    saved = (int(quality.offsamples), int(quality.shadowsize))
+    quality.offsamples, quality.shadowsize = 0, 1024
+    try:
+        return await sim.frame()
+    finally:
+        quality.offsamples, quality.shadowsize = saved
 
 
 def _connect(p: SitlParams) -> Any:

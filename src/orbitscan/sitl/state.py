@@ -1,8 +1,10 @@
-"""What the PX4-like endpoint knows between two ticks: mode, setpoints, parameters, mission
-progress, message periods, and the links to the simulated drone and the MAVLink connection."""
+"""What the endpoint knows between two ticks: mode (and, for ArduPilot, the Copter mode shown),
+setpoints, parameters, mission progress, message periods, and the links to the simulated drone
+and the MAVLink connection."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,15 +13,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.planning.route import GeodeticOrigin
+from orbitscan.sitl.dialect import COPTER_MODES, default_params
 from orbitscan.sitl.params import SitlParams
-from orbitscan.sitl.px4 import DEFAULT_PERIODS_S, PX4_MODES
+from orbitscan.sitl.px4 import DEFAULT_PERIODS_S, PX4_MODES, mav
 
 __all__ = ["Px4State", "body_from_world_xy"]
 
 
 @dataclass(kw_only=True, slots=True)
 class Px4State:
-    """The endpoint's mutable state; handlers in the sibling modules read and change it."""
+    """The endpoint's mutable state; handlers in the sibling modules read and change it.
+
+    ``mode`` is the behaviour (a ``PX4_MODES`` value) for either dialect; ArduPilot shows
+    ``copter_mode`` in its HEARTBEAT, which changes only on request or by a failsafe.
+    """
 
     sim: Any  # the SimVehicle: its clock, ``sim.quad`` the drone
     conn: Any  # the pymavlink connection (``conn.mav`` sends)
@@ -31,7 +38,19 @@ class Px4State:
     next_due: dict[int, float] = field(
         default_factory=lambda: dict.fromkeys(DEFAULT_PERIODS_S, 0.0)
     )
-    params: dict[str, float] = field(default_factory=dict)  # PX4 parameters (PARAM_*)
+    params: dict[str, float] = field(default_factory=dict)  # autopilot parameters (PARAM_*)
+    param_types: dict[str, int] = field(default_factory=dict)  # MAV_PARAM_TYPE of each
+    copter_mode: int = COPTER_MODES["LOITER"]  # ArduPilot: the mode the HEARTBEAT shows
+    boot_unix_s: float = 0.0  # wall-clock time of simulated t = 0 (SYSTEM_TIME, stills, video)
+    gcs_t: float = -math.inf  # simulated time of the last message from a ground station
+    armed_t: float = math.inf  # simulated time of the first arming
+    gcs_lost: bool = False  # the data-link-loss failsafe acted
+    # heading in missions: a waypoint's or CONDITION_YAW's yaw (ENU rad), or a region of interest
+    yaw_target: float | None = None
+    roi_in_world: NDArray[np.float64] | None = None
+    trigger_dist_m: float = 0.0  # DO_SET_CAM_TRIGG_DIST: a photo every this many metres
+    trigger_from: NDArray[np.float64] | None = None
+    camera: Any = None  # the camera and gimbal components (camera.py), None without
     takeoff_target_m: float | None = None
     setpoint: tuple[float, float, float, float] | None = None  # FLU + CCW, heading frame
     setpoint_t: float = -math.inf
@@ -50,22 +69,55 @@ class Px4State:
 
     @classmethod
     def start(cls, sim: Any, conn: Any, p: SitlParams, origin: GeodeticOrigin) -> Px4State:
-        """The state at power-up: landed where the drone stands, holding, PX4 defaults."""
-        params = {
-            "MIS_TAKEOFF_ALT": p.takeoff_alt_m,
-            "RTL_RETURN_ALT": p.nav.return_alt_m,
-            "COM_OF_LOSS_T": p.offboard_loss_s,
-            "MPC_XY_CRUISE": p.nav.cruise_m_s,
-        }
+        """The state at power-up: landed where the drone stands, holding, the autopilot's
+        defaults."""
+        specs = default_params(
+            p.autopilot,
+            takeoff_alt_m=p.takeoff_alt_m,
+            return_alt_m=p.nav.return_alt_m,
+            loss_s=p.offboard_loss_s,
+            cruise_m_s=p.nav.cruise_m_s,
+        )
         return cls(
             sim=sim,
             conn=conn,
             p=p,
             origin=origin,
             home_in_world=sim.quad.position_estimate.copy(),
-            params=params,
-            cruise_m_s=params["MPC_XY_CRUISE"],
+            params={k: float(v.default) for k, v in specs.items()},
+            param_types={k: v.type for k, v in specs.items()},
+            cruise_m_s=p.nav.cruise_m_s,
         )
+
+    @property
+    def ardupilot(self) -> bool:
+        return self.p.autopilot == "ardupilot"
+
+    def takeoff_default_m(self) -> float:
+        """The take-off height when a command gives none (MIS_TAKEOFF_ALT, PILOT_TKOFF_ALT)."""
+        if self.ardupilot:
+            h = self.params["PILOT_TKOFF_ALT"] / 100.0
+            return h if h > 0 else self.p.takeoff_alt_m
+        return self.params["MIS_TAKEOFF_ALT"]
+
+    def setpoint_timeout_s(self) -> float:
+        """How long a velocity setpoint lasts (COM_OF_LOSS_T, GUID_TIMEOUT)."""
+        return self.params["GUID_TIMEOUT" if self.ardupilot else "COM_OF_LOSS_T"]
+
+    def mission_cruise_m_s(self) -> float:
+        """The default mission speed (MPC_XY_CRUISE, WPNAV_SPEED in cm/s)."""
+        if self.ardupilot:
+            return self.params["WPNAV_SPEED"] / 100.0
+        return self.params["MPC_XY_CRUISE"]
+
+    def unix_us(self, t_s: float | None = None) -> int:
+        """A simulated time (now by default) on the vehicle's wall clock (us since the epoch)."""
+        return round((self.boot_unix_s + (self.t if t_s is None else t_s)) * 1e6)
+
+    def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_WARNING) -> None:
+        """Tell the ground station why (STATUSTEXT, at most 50 characters)."""
+        with contextlib.suppress(OSError):
+            self.conn.mav.statustext_send(severity, text.encode()[:50])
 
     @property
     def q(self) -> Any:

@@ -39,13 +39,21 @@ def _send_unchecked(st: Px4State, msg_id: int) -> None:
         if q.armed:
             base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
         state = mav.MAV_STATE_ACTIVE if q.armed else mav.MAV_STATE_STANDBY
-        mv.heartbeat_send(
-            mav.MAV_TYPE_QUADROTOR,
-            mav.MAV_AUTOPILOT_PX4,
-            base,
-            px4_custom_mode(*st.mode),
-            state,
-        )
+        if st.ardupilot:  # ArduCopter also sets STABILIZE, MANUAL_INPUT and GUIDED flags
+            base |= mav.MAV_MODE_FLAG_STABILIZE_ENABLED | mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            if st.copter_mode in (3, 4, 5, 6, 9, 16, 17):  # position-controlled modes
+                base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
+            mv.heartbeat_send(
+                mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base, st.copter_mode,
+                state,
+            )  # fmt: skip
+        else:
+            mv.heartbeat_send(
+                mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, px4_custom_mode(*st.mode),
+                state,
+            )  # fmt: skip
+    elif msg_id == mav.MAVLINK_MSG_ID_SYSTEM_TIME:
+        mv.system_time_send(st.unix_us(), st.ms())
     elif msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
         frac = float(q.s.battery_frac)
         mv.sys_status_send(
@@ -150,6 +158,11 @@ def send_version(st: Px4State) -> None:
         | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
         | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
         | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    )
+    caps |= (
+        mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        if st.ardupilot
+        else mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     )
     st.conn.mav.autopilot_version_send(
         caps, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
