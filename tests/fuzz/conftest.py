@@ -77,7 +77,7 @@ def fuzz_root(tmp_path: Path) -> Iterator[Path]:
 
 
 def stub_flight_runner_validates_config_only(
-    cfg: Any, *, progress: Any = None, calibration: Any = None
+    cfg: Any, *, progress: Any = None, calibration: Any = None, scene: Any = None
 ) -> Any:
     """Stands in for app.fly.fly in the fuzz of `fly`'s flags: reads the scene and the
     calibration the flight would read first, reports one progress step, flies nothing."""
