@@ -169,3 +169,31 @@ def test_take_off_above_the_ceiling_is_refused() -> None:
     with pytest.raises(VehicleError, match="ceiling of 120 m"):
         asyncio.run(v.takeoff(150.0))
     assert sent == []
+
+
+def test_a_slow_offboard_start_does_not_age_the_new_setpoint() -> None:
+    v, sent = flying(MavlinkParams(setpoint_max_age_s=0.2, watchdog_period_s=0.02))
+
+    async def slow_start() -> None:
+        await asyncio.sleep(0.3)  # ArduPilot's GUIDED switch, acknowledged late
+
+    async def go() -> None:
+        v._offboard.start = slow_start
+        watchdog = asyncio.ensure_future(v._watch_setpoints())
+        await v.set_velocity(0.5, 0.0, 0.0, 0.0)
+        watchdog.cancel()
+
+    asyncio.run(go())
+    assert velocities(sent) == [(0.5, 0.0, 0.0, 0.0)] and v.stale_setpoints == 0
+
+
+def test_ardupilot_takes_off_in_guided_without_a_false_take_over() -> None:
+    v, _ = flying()
+    v._modes.autopilot = "ardupilot"
+    v._on_mode("STABILIZED")  # on the ground, the pilot's mode
+    v._modes.commanding("TAKEOFF")
+    for mode in ("STABILIZED", "OFFBOARD", "HOLD"):  # MAVSDK: GUIDED = OFFBOARD, LOITER = HOLD
+        v._on_mode(mode)
+    assert v._modes.taken_over is None
+    v._on_mode("ALTCTL")  # AltHold from the remote
+    assert v._modes.taken_over == "ALTCTL"

@@ -187,6 +187,15 @@ class MavlinkLink:
         texts = [t for wall, t in self._status_texts if wall >= since_wall - 0.5]
         return "; ".join(dict.fromkeys(texts))
 
+    async def _learn_autopilot(self) -> None:
+        """Tell the mode watch which autopilot flies (known some time after the connection)."""
+        if self._system is None:
+            return
+        with contextlib.suppress(Exception):
+            kind = str((await self._system.autopilot_type()).name).lower()
+            if kind in ("px4", "ardupilot"):
+                self._modes.autopilot = kind
+
     def _check_mode(self, action: str, params: dict[str, Any] | None = None) -> None:
         if self._modes.taken_over is not None:
             raise VehicleError(self._modes.message(), action=action, params=params)

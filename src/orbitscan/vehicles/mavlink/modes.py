@@ -13,8 +13,17 @@ from dataclasses import dataclass
 
 __all__ = ["ModeWatch"]
 
-# after orbitscan commands the key, the autopilot may go on to these by itself
-_FOLLOW_ONS = {"TAKEOFF": ("HOLD",), "LAND": ("READY",)}
+# after orbitscan commands the key, the autopilot may report these by itself: PX4 goes from
+# TAKEOFF to HOLD (loiter); ArduPilot takes off in GUIDED (MAVSDK: OFFBOARD) and holds in
+# LOITER or BRAKE (MAVSDK: HOLD), and stays in GUIDED while orbitscan flies
+_FOLLOW_ONS = {
+    "px4": {"TAKEOFF": ("HOLD",), "LAND": ("READY",)},
+    "ardupilot": {
+        "TAKEOFF": ("OFFBOARD", "HOLD"),
+        "HOLD": ("OFFBOARD",),
+        "LAND": ("READY",),
+    },
+}
 _NO_NEWS = ("UNKNOWN", "READY")  # reported around arming and disarming; says nothing
 
 
@@ -35,6 +44,7 @@ class ModeWatch:
     'POSCTL'
     """
 
+    autopilot: str = "px4"  # "px4" or "ardupilot": which modes follow a command by themselves
     commanded: str | None = None  # None: orbitscan has not flown yet (any mode is the pilot's)
     previous: str | None = None  # the mode before the command, reported until the switch
     current: str | None = None
@@ -54,10 +64,11 @@ class ModeWatch:
         if mode == self.commanded:
             self.confirmed = True
             return None
-        if mode in _FOLLOW_ONS.get(self.commanded, ()):
-            self.previous, self.commanded, self.confirmed = self.commanded, mode, True
+        follow_ons = _FOLLOW_ONS.get(self.autopilot, _FOLLOW_ONS["px4"])
+        if mode in follow_ons.get(self.commanded, ()):
+            self.confirmed = True
             return None
-        if mode in _NO_NEWS or (not self.confirmed and mode == self.previous):
+        if mode in _NO_NEWS or (not self.confirmed and mode in (self.previous, None)):
             return None
         self.taken_over = mode
         return mode

@@ -135,6 +135,7 @@ class MavlinkOffboard(MavlinkLink):
             await self._call(action, lambda: off.set_velocity_body(setpoint), params)
             self._streaming = True
             self._setpoint = flu
+            self._setpoint_expires = math.inf  # its age counts once set_velocity returns
             if not self._offboard_active:
                 self._modes.commanding("OFFBOARD")
                 await self._call(action, off.start, params)

@@ -70,6 +70,7 @@ class MavlinkVehicle(MavlinkCamera, MavlinkGimbal, MavlinkOffboard, MavlinkReadi
             )
         if not self._armed():
             await self._call("arm", act.arm, params)
+        await self._learn_autopilot()
         self._modes.commanding("TAKEOFF")
         await self._call("takeoff", act.takeoff, params)
         self._offboard_active = False
