@@ -16,7 +16,7 @@ __all__ = ["ModeWatch"]
 # after orbitscan commands the key, the autopilot may report these by itself: PX4 goes from
 # TAKEOFF to HOLD (loiter); ArduPilot takes off in GUIDED (MAVSDK: OFFBOARD) and holds in
 # LOITER or BRAKE (MAVSDK: HOLD), and stays in GUIDED while orbitscan flies
-_FOLLOW_ONS = {
+_FOLLOW_ONS: dict[str, dict[str, tuple[str, ...]]] = {
     "px4": {"TAKEOFF": ("HOLD",), "LAND": ("READY",)},
     "ardupilot": {
         "TAKEOFF": ("OFFBOARD", "HOLD"),
