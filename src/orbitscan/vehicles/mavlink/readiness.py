@@ -63,15 +63,18 @@ class MavlinkReadiness(MavlinkLink):
         if battery is not None and math.isfinite(battery.remaining_percent):
             frac = float(battery.remaining_percent) / 100.0
         names = FAILSAFE_PARAMS.get(autopilot, FAILSAFE_PARAMS["px4"])
+        home_set: bool | None = None  # a HOME_POSITION heard, or the health flag
+        if "home" in self._latest:
+            home_set = True
+        elif health is not None:
+            home_set = bool(health.is_home_position_ok)
         return Readiness(
             link_age_s=time.monotonic() - self._last_position_wall,
             autopilot=autopilot,
             system_id=self.system_id,
             gps_fix=str(gps.fix_type.name) if gps is not None else None,
             satellites=int(gps.num_satellites) if gps is not None else None,
-            home_set=("home" in self._latest or bool(health.is_home_position_ok))
-            if health is not None or "home" in self._latest
-            else None,
+            home_set=home_set,
             battery_frac=frac,
             failsafe_params={name: await self._read_param(name) for name in names},
             camera=camera,
