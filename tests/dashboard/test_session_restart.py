@@ -26,7 +26,8 @@ def _fly_once(run) -> dict:
 def test_a_restarted_dashboard_replaces_the_earlier_run_whole(tmp_path):
     run = tmp_path / "run"
     first = _fly_once(run)
-    (run / "colmap" / "sparse").mkdir(parents=True)  # a model of the first flight's photos
+    (run / "colmap" / "sparse").mkdir(parents=True)  # models of the first flight's photos
+    (run / "model").mkdir()
     (run / "notes.txt").write_text("mine")
     # a new dashboard process: its first flight goes to the same folder
     second = _fly_once(run)
@@ -39,5 +40,5 @@ def test_a_restarted_dashboard_replaces_the_earlier_run_whole(tmp_path):
     times = [float(r["t_s"]) for r in rows]
     assert times == sorted(times)  # one flight's clock, not two interleaved
     assert len(summaries) == 1  # one flight in the log
-    assert not (run / "colmap").exists()  # the stale model went with the photos it was of
+    assert not (run / "colmap").exists() and not (run / "model").exists()  # stale models
     assert (run / "notes.txt").read_text() == "mine"

@@ -41,8 +41,8 @@ RUN_OUTPUTS = (
     "calibration.json",
     "mission.json",
 )
-# ... and its folders, with what was built from its photos (colmap/: the reconstruction)
-RUN_FOLDERS = ("images", "colmap_priors", "plots", "truth", "colmap", "orphans")
+# ... and its folders, with what was built from its photos (colmap/, model/: the models)
+RUN_FOLDERS = ("images", "colmap_priors", "plots", "truth", "colmap", "model", "orphans")
 # sorties of one job flown into the same folder: their logs are on one clock, this far apart
 SORTIE_GAP_S = 1.0
 

@@ -44,8 +44,9 @@ def describe_run(run_dir: Path) -> str:
     parts = [f"{n} photo{'s' if n != 1 else ''}"]
     if (run_dir / "flight.jsonl").is_file():
         parts.append("a flight log")
-    if (run_dir / "colmap").is_dir():
-        parts.append("a reconstruction (colmap/)")
+    models = [m for m in ("colmap", "model") if (run_dir / m).is_dir()]
+    if models:
+        parts.append("a reconstruction (" + ", ".join(f"{m}/" for m in models) + ")")
     return ", ".join(parts)
 
 
