@@ -46,6 +46,8 @@ class GuidanceParams:
     anchor_near_pair: bool = True  # local arc through the two balls straddling the axis
     # leave-one-out never drops a ball the fit without it would enclose (see _inside)
     keep_inside: bool = True
+    # the servo steers on the marker map's curve (core/markermap), not on one frame's balls
+    marker_map: bool = True
 
     def __post_init__(self) -> None:
         if not self.pixel_sigma_px > 0:

@@ -1,0 +1,316 @@
+"""Marker-guided orbits on a spread of scenes (issue 14): radial and heading error, the distance
+bias, and the round count with a drifting compass.
+
+Flies every scene of ``benchmarks/scenes/`` whose name is a layout (circle*, ellipse*,
+irregular*): 8-14 balls, five colours, sun 10-65 deg, wind 0-6 m/s; servo, 48 shots, the round
+closed and landed. Per scene it prints ``name: value unit`` lines:
+
+- ``radial_rms_pct`` / ``heading_rms_deg``: the summary's radial error RMS (% of the standoff)
+  and heading error RMS against the true normal of the spline through the true balls;
+- ``distance_bias_m``: the median over the orbit's frames of (estimated distance - true
+  distance) along the camera axis to that true curve (what the guidance believes minus truth);
+- ``radial_mean_m``: the mean signed radial error of the photos (< 0: inside the orbit);
+- ``swept_deg``: the camera's true heading swept from the first photo to the last (the plan is
+  one round plus the overlap);
+
+and, flown again with the compass drifting by ``--drift-deg`` over the round (the mission reads
+a yaw that runs ahead of the truth), ``drift.swept_deg`` and ``drift.rounds_ok`` (one round
+landed and the true sweep within half the overlap of the plan).
+
+Then the spread: median and worst radial/heading RMS, and the floors of issue 14 (radial <= 2 %
+and heading <= 1.5 deg on every scene, medians <= 1 % and <= 1 deg, the 8-ball ellipse's heading
+<= 1.0 deg, rounds right with the drifting compass).
+
+Usage: ``python benchmarks/marker_scenes.py [--only NAME ...] [--drift-only NAME ...]
+[--no-drift] [--no-map] [--bias] [--video 640x480] [--keep DIR] [--set KEY=VALUE ...]``;
+``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
+the compass), ``--bias`` only renders start-orbit frames and prints where the one-frame
+estimate's distance error comes from (its model on the true centres, the detector's centres).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+
+import orbitscan.core.mission.step  # noqa: F401  (the module --no-map patches)
+from orbitscan.app.config import load_fly_config
+from orbitscan.app.runner import run_flight
+from orbitscan.core.mission import MissionParams
+from orbitscan.core.orbit_metrics import ReferenceCurve, reference_curve
+from orbitscan.sim.scene import Scene, load_scene
+from orbitscan.vehicles.sim import SimVehicle
+
+SCENES = Path(__file__).resolve().parent / "scenes"
+LAYOUTS = ("circle", "ellipse", "irregular")
+# the drifting-compass runs, by default: a calm circle, the 8-ball ellipse, an irregular ring
+DRIFT_DEFAULT = ("circle8-red-calm", "ellipse8-orange", "irregular10-magenta")
+STILL = (800, 600)  # the photos are judged (photo checks): not smaller than benchmarks/mission.py's
+
+
+class DriftingCompass:
+    """A vehicle whose reported yaw runs ``rate`` rad/s ahead of the truth from its first
+    report on: what the mission reads (telemetry, frames, photos) drifts, the flight does not."""
+
+    def __init__(self, vehicle: Any, rate: float) -> None:
+        self._v = vehicle
+        self._rate = rate
+        self._t0: float | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._v, name)
+
+    def _tel(self, tel: Any) -> Any:
+        if self._t0 is None:
+            self._t0 = tel.t_s
+        return dataclasses.replace(tel, yaw=tel.yaw + self._rate * (tel.t_s - self._t0))
+
+    async def telemetry(self) -> Any:
+        return self._tel(await self._v.telemetry())
+
+    async def frame(self) -> Any:
+        f = await self._v.frame()
+        return dataclasses.replace(f, telemetry=self._tel(f.telemetry))
+
+    async def capture_photo(self) -> Any:
+        p = await self._v.capture_photo()
+        return dataclasses.replace(p, telemetry=self._tel(p.telemetry))
+
+
+def axis_distance(curve: ReferenceCurve, xy: np.ndarray, yaw: float) -> float:
+    """Horizontal distance from ``xy`` along the heading ``yaw`` to the first crossing of the
+    curve (m); NaN when the ray misses it."""
+    d = np.array([math.cos(yaw), math.sin(yaw)])
+    n = np.array([-d[1], d[0]])
+    rel = curve.points - xy
+    side = rel @ n
+    along = rel @ d
+    k = np.flatnonzero(np.sign(side) != np.sign(np.roll(side, -1)))
+    best = math.inf
+    for i in k:
+        j = (i + 1) % len(side)
+        t = side[i] / (side[i] - side[j])
+        x = along[i] + t * (along[j] - along[i])
+        if 0 < x < best:
+            best = x
+    return best if math.isfinite(best) else float("nan")
+
+
+def frame_bias(run_dir: Path, scene: Scene) -> tuple[float, float]:
+    """Median (estimated - true) distance along the camera axis over the orbit's frames, and
+    the median true distance (m)."""
+    markers = scene.markers_in_world()[:, :2]
+    curve = reference_curve(markers, scene.object_centre_in_world[:2])
+    diffs, truths = [], []
+    for line in (run_dir / "flight.jsonl").read_text(encoding="utf-8").splitlines():
+        r = json.loads(line)
+        if r.get("kind") != "frame" or r.get("phase") != "orbit":
+            continue
+        est = r.get("distance_m")
+        if est is None or not math.isfinite(est) or r.get("true_position") is None:
+            continue
+        true = axis_distance(curve, np.asarray(r["true_position"][:2]), r["true_heading"])
+        if math.isfinite(true):
+            diffs.append(est - true)
+            truths.append(true)
+    if not diffs:
+        return float("nan"), float("nan")
+    return float(np.median(diffs)), float(np.median(truths))
+
+
+def swept_deg(run_dir: Path) -> float:
+    """The camera's true heading swept from the first photo to the last (deg)."""
+    import csv
+
+    if not (run_dir / "poses.csv").is_file():
+        return 0.0
+    with (run_dir / "poses.csv").open(encoding="utf-8") as f:
+        h = np.radians([float(r["true_heading_deg"]) for r in csv.DictReader(f)])
+    if len(h) < 2:
+        return 0.0
+    # compass headings turn clockwise; the orbit turns the ENU yaw counter-clockwise
+    step = -np.angle(np.exp(1j * np.diff(h)))
+    return math.degrees(float(np.sum(step)))
+
+
+def bias_sources(scene: Scene, video: tuple[int, int]) -> dict[str, float]:
+    """Where the distance estimate's error comes from, on frames of the start orbit (exact
+    poses, 15 deg apart): median and worst (estimate - truth) along the axis of the one-frame
+    estimator on the true ball centres (its model: the local circle, the cast), and what the
+    detected centres add to it (the detector, shadows and low sun); metres."""
+    from orbitscan.core.guidance import ViewGeometry, estimate_trajectory
+    from orbitscan.core.markers import calibrate_markers, detect_markers
+    from orbitscan.vehicles.sim_frames import render_orbit_frames
+
+    bearings = tuple(float(b) for b in np.arange(0.0, 360.0, 15.0))
+    ref, frames = render_orbit_frames(scene, video, bearings, still_size=(800, 600))
+    h, w = ref.shape[:2]
+    cal = calibrate_markers(ref, point=((w - 1) / 2, (h - 1) / 2))
+    curve = reference_curve(scene.markers_in_world()[:, :2], scene.object_centre_in_world[:2])
+    c = scene.object_centre_in_world[:2]
+    model, detector = [], []
+    for f in frames:
+        b = math.radians(90.0 - f.bearing_deg)
+        xy = c + scene.orbit_radius_m * np.array([math.cos(b), math.sin(b)])
+        yaw = math.atan2(c[1] - xy[1], c[0] - xy[0])
+        truth = axis_distance(curve, xy, yaw)
+        geom = ViewGeometry(
+            intrinsics=f.intrinsics,
+            height_m=f.height_m,
+            gimbal_pitch=f.gimbal_pitch,
+            marker_radius_m=scene.marker_radius_m,
+        )
+        seen = f.visible_frac >= 0.9
+        est_true = estimate_trajectory(f.markers_uv[seen], geom)
+        found = detect_markers(f.image, cal)
+        found = found if isinstance(found, tuple) else ()
+        uv = np.array([[m.u, m.v] for m in found], float).reshape(-1, 2)
+        est_det = estimate_trajectory(uv, geom)
+        if est_true and math.isfinite(truth):
+            model.append(est_true.distance_m - truth)
+            if est_det:
+                detector.append(est_det.distance_m - est_true.distance_m)
+    out = {}
+    for name, v in (("model", model), ("detector", detector)):
+        a = np.array(v) if v else np.array([float("nan")])
+        out[f"{name}_median_m"] = float(np.median(a))
+        out[f"{name}_worst_m"] = float(a[np.argmax(np.abs(a))])
+    return out
+
+
+def fly(
+    scene: Scene, out: Path, video: tuple[int, int], mission: dict[str, Any], drift: float
+) -> dict[str, Any]:
+    cfg = load_fly_config(
+        controller="servo",
+        shots=48,
+        out=str(out),
+        video_size=video,
+        still_size=STILL,
+        seed=0,
+        mission=mission or None,
+    )
+    veh: Any = SimVehicle(scene, seed=0, video_size=video, still_size=STILL)
+    if drift:
+        veh = DriftingCompass(veh, drift)
+    try:
+        result = asyncio.run(run_flight(cfg, scene=scene, vehicle=veh))
+    finally:
+        asyncio.run(veh.close())
+    return result.summary
+
+
+def scene_files(only: list[str] | None) -> list[Path]:
+    files = sorted(p for p in SCENES.glob("*.toml") if p.stem.startswith(LAYOUTS))
+    return [p for p in files if not only or any(o in p.stem for o in only)]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--only", nargs="*", default=None, help="scene names to fly (substring)")
+    ap.add_argument("--drift-only", nargs="*", default=None, help="scenes flown with the drift")
+    ap.add_argument("--no-drift", action="store_true", help="skip the drifting-compass runs")
+    ap.add_argument("--drift-deg", type=float, default=10.0, help="compass drift over a round")
+    ap.add_argument("--video", default="640x480", help="video (analysis) size")
+    ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--bias", action="store_true", help="only the distance bias's sources")
+    ap.add_argument(
+        "--no-map", action="store_true", help="steer on one frame's balls (the code before the map)"
+    )
+    args = ap.parse_args()
+    if args.no_map:
+        # the frame's own estimate and the compass's heading, as before the marker map (the
+        # package's ``step`` attribute is the function: take the module itself)
+        mission_step = sys.modules["orbitscan.core.mission.step"]
+        mission_step.map_frame = lambda s, obs, params, geom, est, motion: (s, est)  # type: ignore[attr-defined]
+    mission: dict[str, Any] = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        mission[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+    video = tuple(int(x) for x in args.video.split("x"))
+    assert len(video) == 2
+    root = args.keep or Path(tempfile.mkdtemp(prefix="orbitscan-markerscenes-"))
+    radial: dict[str, float] = {}
+    heading: dict[str, float] = {}
+    rounds_ok: dict[str, bool] = {}
+    drift_names = args.drift_only if args.drift_only is not None else DRIFT_DEFAULT
+    if args.bias:
+        for path in scene_files(args.only):
+            for k, v in bias_sources(load_scene(path), video).items():
+                print(f"{path.stem}.bias.{k}: {v:+.3f} m")
+            sys.stdout.flush()
+        return 0
+    for path in scene_files(args.only):
+        scene = load_scene(path)
+        name = path.stem
+        wall = time.monotonic()
+        s = fly(scene, root / name, video, mission, 0.0)
+        bias, true_d = frame_bias(root / name, scene)
+        if not s["images"]:
+            print(f"{name}.failed: {s['land_reason']}")
+        radial[name] = s["radial_error_rms_pct"]
+        heading[name] = s["heading_error_rms_deg"]
+        print(f"{name}.radial_rms_pct: {s['radial_error_rms_pct']:.2f} %")
+        print(f"{name}.heading_rms_deg: {s['heading_error_rms_deg']:.2f} deg")
+        print(f"{name}.radial_from_first_pct: {s.get('radial_error_rms_from_first_pct', 0):.2f} %")
+        print(f"{name}.distance_bias_m: {bias:+.3f} m (true distance {true_d:.2f} m)")
+        print(f"{name}.images: {s['images']} images")
+        print(f"{name}.rounds: {s['rounds']} rounds, landed {int(s['landed'])}")
+        print(f"{name}.swept_deg: {swept_deg(root / name):.1f} deg")
+        print(f"{name}.lost_events: {s['markers_lost_events']} events")
+        print(f"{name}.wall_s: {time.monotonic() - wall:.0f} s")
+        sys.stdout.flush()
+        if not args.no_drift and any(d in name for d in drift_names):
+            rate = math.radians(args.drift_deg) / s["capture_s"] if s["capture_s"] > 0 else 0.0
+            sd = fly(scene, root / f"{name}-drift", video, mission, rate)
+            swept = swept_deg(root / f"{name}-drift")
+            plan = 360.0 + math.degrees(MissionParams().overlap)
+            ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)
+            rounds_ok[name] = ok
+            print(f"{name}.drift.swept_deg: {swept:.1f} deg (plan {plan:.0f})")
+            print(f"{name}.drift.radial_rms_pct: {sd['radial_error_rms_pct']:.2f} %")
+            print(f"{name}.drift.heading_rms_deg: {sd['heading_error_rms_deg']:.2f} deg")
+            print(f"{name}.drift.rounds_ok: {int(ok)} bool")
+            sys.stdout.flush()
+    if not radial:
+        print("marker_scenes: no scene matched", file=sys.stderr)
+        return 2
+    med_r = statistics.median(radial.values())
+    med_h = statistics.median(heading.values())
+    print(f"spread.radial_rms_median_pct: {med_r:.2f} %")
+    print(f"spread.radial_rms_max_pct: {max(radial.values()):.2f} %")
+    print(f"spread.heading_rms_median_deg: {med_h:.2f} deg")
+    print(f"spread.heading_rms_max_deg: {max(heading.values()):.2f} deg")
+    floors = {
+        "radial <= 2 % every scene": max(radial.values()) <= 2.0,
+        "heading <= 1.5 deg every scene": max(heading.values()) <= 1.5,
+        "radial median <= 1 %": med_r <= 1.0,
+        "heading median <= 1 deg": med_h <= 1.0,
+    }
+    if "ellipse8-orange" in heading:
+        floors["8-ball ellipse heading <= 1.0 deg"] = heading["ellipse8-orange"] <= 1.0
+    if rounds_ok:
+        floors["rounds right, drifting compass"] = all(rounds_ok.values())
+    for k, v in floors.items():
+        print(f"floor: {k}: {'met' if v else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,55 @@
+"""Tuning of the marker map: association gates, the drone's bias process, the curve."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["MarkerMapParams"]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class MarkerMapParams:
+    """How detections become balls and the frame's pose is corrected against them.
+
+    The drone's bias is the rigid correction (east, north, yaw about the camera) that takes a
+    frame's cast, from its own position estimate and compass, onto the map; it wanders slowly
+    (GNSS bias ~0.15 m over ~40 s, a compass that drifts), so each frame's correction has the
+    previous one as a prior.
+    """
+
+    pixel_sigma_px: float = 0.5  # centroid noise of the detector (notes/markers.md)
+    point_floor_m: float = 0.01  # a cast ball centre is never trusted closer than this
+    gate_m: float = 0.35  # a detection within this of a mapped ball is that ball
+    gate_sigmas: float = 4.0  # ... or within this many sigmas of it
+    confirm_sightings: int = 3  # a ball is in the map once seen this many times
+    stale_frames: int = 12  # a candidate not seen again within this many frames is dropped
+    max_range_m: float = 40.0  # casts farther than this are not balls of ours
+    bias_step_m: float = 0.03  # one-sigma change of the position correction per frame
+    bias_step_yaw: float = math.radians(0.4)  # ... of the yaw correction per frame
+    closure_frames: int = 40  # a ball unseen this long and seen again closes the loop
+    refine_every: int = 40  # frames between batch least-squares refinements
+    refine_window: int = 800  # frames the batch refinement keeps (the latest)
+    # a gap between neighbouring mapped balls wider than this many times the two beside it
+    # is open (a ball not yet mapped makes about 2)
+    open_gap: float = 1.6
+
+    def __post_init__(self) -> None:
+        for name in (
+            "pixel_sigma_px",
+            "point_floor_m",
+            "gate_m",
+            "gate_sigmas",
+            "max_range_m",
+            "bias_step_m",
+            "bias_step_yaw",
+        ):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("confirm_sightings", "stale_frames", "closure_frames", "refine_every"):
+            if not getattr(self, name) >= 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.refine_window >= 10:
+            raise ValueError(f"refine_window must be >= 10 frames, got {self.refine_window}")
+        if not 1 < self.open_gap < 10:
+            raise ValueError(f"open_gap must be in (1, 10) median gaps, got {self.open_gap}")
