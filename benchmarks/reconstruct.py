@@ -172,16 +172,25 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 
 def bench_run(
-    run: Path, label: str, matcher: str, max_features: int, extra: dict[str, Any] | None = None
+    run: Path,
+    label: str,
+    matcher: str,
+    max_features: int,
+    extra: dict[str, Any] | None = None,
+    quality: str | None = "normal",
+    floors: bool = True,
 ) -> bool:
     from orbitscan.io.reconstruct import ReconstructParams, reconstruct_run
+    from orbitscan.io.reconstruct.dense import dense_params_for
 
     params = ReconstructParams(matcher=matcher, max_num_features=max_features, **(extra or {}))
     for key, value in (extra or {}).items():
         print(f"reconstruct.{label}.set.{key}: {value}")
     t0 = time.perf_counter()
-    r = reconstruct_run(run, params)
+    c0 = time.process_time()
+    r = reconstruct_run(run, params, dense=dense_params_for(quality) if quality else None)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     p = f"reconstruct.{label}"
     _line(f"{p}.images_total", r.images_total)
     _line(f"{p}.images_registered", r.images_registered)
@@ -209,8 +218,8 @@ def bench_run(
     _line(f"{p}.accuracy_frac_within_1cm_mapped", r.accuracy_frac_within_1cm_mapped)
     _line(f"{p}.completeness_frac", r.completeness_frac)
     _line(f"{p}.median_point_error", r.median_point_error_m, "m")
-    floors = [
-        ("one model, all registered", bool(r)),
+    floors_list = [
+        ("one model, all registered", r.sparse_complete),
         ("reprojection <= 0.8 px", r.reprojection_error_px <= 0.8),
         (
             "camera RMSE <= 0.5 % radius",
@@ -222,11 +231,72 @@ def bench_run(
         ),
         ("whole reconstruction <= 300 s", wall <= 300.0),
     ]
-    for what, ok in floors:
-        print(f"{p}.floor: {'PASS' if ok else 'FAIL'} {what}")
+    checks = floors_list
+    if r.dense is not None:
+        checks = [(w, ok) for w, ok in floors_list if "300 s" not in w]
+        checks += _dense_lines(p, r.dense, wall, cpu)
+    ok_all = True
+    for what, ok in checks:
+        if floors:
+            print(f"{p}.floor: {'PASS' if ok else 'FAIL'} {what}")
+        ok_all &= ok
     for problem in r.problems:
         print(f"{p}.problem: {problem}")
-    return all(ok for _, ok in floors)
+    return ok_all or not floors
+
+
+def _dense_lines(p: str, d: dict[str, Any], wall: float, cpu: float) -> list[tuple[str, bool]]:
+    """The dense model's figures (issue 19) and its floors."""
+    _line(f"{p}.dense.made", int(d.get("failed_stage") is None and d.get("faces", 0) > 0))
+    _line(f"{p}.dense.quality", 0 if d["quality"] == "normal" else 1, d["quality"])
+    for key in (
+        "views",
+        "pairs",
+        "depth_pixels",
+        "confirmed_pixels",
+        "points",
+        "faces",
+        "vertices",
+        "faces_cut_ground_or_outside",
+        "faces_cut_floating",
+        "uncoloured_vertices",
+        "glb_bytes",
+    ):
+        _line(f"{p}.dense.{key}", int(d.get(key) or 0))
+    _line(f"{p}.dense.scale_residual_rmse", d.get("scale_residual_rmse_m"), "m")
+    _line(f"{p}.dense.scale_std", d.get("scale_std_pct"), "%")
+    _line(f"{p}.dense.scale_error", d.get("scale_error_pct"), "%")
+    for stage, s in d.get("stage_wall_s", {}).items():
+        _line(f"{p}.dense.wall.{stage}", s, "s")
+    for stage, s in d.get("stage_cpu_s", {}).items():
+        _line(f"{p}.dense.cpu.{stage}", s, "s")
+    for stage, s in d.get("stage_peak_rss_mb", {}).items():
+        _line(f"{p}.dense.peak_rss.{stage}", s, "MB")
+    t = d.get("truth") or {}
+    for key in (
+        "accuracy_1cm",
+        "accuracy_2cm",
+        "completeness_1cm",
+        "completeness_2cm",
+        "fscore_1cm",
+        "fscore_2cm",
+        "visible_truth_frac",
+    ):
+        _line(f"{p}.dense.{key}", t.get(key))
+    _line(f"{p}.dense.median_error", t.get("median_error_m"), "m")
+    # the whole reconstruction without the truth comparison (not part of a user's run)
+    eval_wall = d.get("stage_wall_s", {}).get("evaluation", 0.0)
+    eval_cpu = d.get("stage_cpu_s", {}).get("evaluation", 0.0)
+    _line(f"{p}.whole.wall", wall - eval_wall, "s")
+    _line(f"{p}.whole.cpu", cpu - eval_cpu, "s")
+    return [
+        ("dense accuracy >= 90 % within 1 cm", (t.get("accuracy_1cm") or 0) >= 0.9),
+        ("dense completeness >= 80 % within 1 cm", (t.get("completeness_1cm") or 0) >= 0.8),
+        (
+            "sparse + dense + mesh + colour <= 600 s wall (shared machine: see cpu)",
+            wall - eval_wall <= 600,
+        ),
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -246,6 +316,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--images", type=int, default=48)
     ap.add_argument("--size", default="1600x1200")
     ap.add_argument("--matcher", default="sequential")
+    ap.add_argument("--quality", default="normal", help="dense quality, or 'none' (sparse only)")
+    ap.add_argument("--report-only", action="store_true", help="print no floors (harder runs)")
     ap.add_argument("--max-features", type=int, default=ReconstructParams().max_num_features)
     ap.add_argument(
         "--set",
@@ -256,6 +328,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     extra = _overrides(args.set)
+    quality = None if args.quality == "none" else args.quality
     w, h = (int(v) for v in args.size.lower().split("x"))
     ok = True
     if args.runs or args.fly:
@@ -263,16 +336,34 @@ def main(argv: list[str] | None = None) -> int:
             root = args.fly_to or Path(tmp)
             for name in args.fly:
                 run = fly_run(name, root / Path(name).stem, shots=args.images, still=(w, h))
-                ok &= bench_run(run, Path(name).stem, args.matcher, args.max_features, extra)
+                ok &= bench_run(
+                    run,
+                    Path(name).stem,
+                    args.matcher,
+                    args.max_features,
+                    extra,
+                    quality,
+                    not args.report_only,
+                )
             for run in args.runs:
-                ok &= bench_run(run, run.name, args.matcher, args.max_features, extra)
+                ok &= bench_run(
+                    run,
+                    run.name,
+                    args.matcher,
+                    args.max_features,
+                    extra,
+                    quality,
+                    not args.report_only,
+                )
         return 0 if ok else 1
     with tempfile.TemporaryDirectory() as tmp:
         run = args.render_to or Path(tmp) / "rendered"
         t0 = time.perf_counter()
         render_orbit_run(run, n_images=args.images, size=(w, h))
         _line("reconstruct.rendered.render_wall", time.perf_counter() - t0, "s")
-        ok = bench_run(run, "rendered", args.matcher, args.max_features, extra)
+        ok = bench_run(
+            run, "rendered", args.matcher, args.max_features, extra, quality, not args.report_only
+        )
     return 0 if ok else 1
 
 

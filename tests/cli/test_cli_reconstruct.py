@@ -64,6 +64,11 @@ def test_bad_point_filter(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     _one_line_error(capsys, "min_tri_angle_deg must be in [0, 90), got 95.0")
 
 
+def test_bad_quality(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reconstruct", str(tmp_path), "--quality", "ultra"]) == 2
+    _one_line_error(capsys, "--quality must be one of draft, normal, high, got 'ultra'")
+
+
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _make_orbit_run()(tmp_path_factory.mktemp("cli") / "run", n_images=16)
@@ -71,7 +76,9 @@ def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_json_report_on_small_orbit(small_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
     run = small_run
-    code = main(["reconstruct", str(run), "--json", "--max-features", "1500", "--overlap", "4"])
+    code = main(
+        ["reconstruct", str(run), "--json", "--no-dense", "--max-features", "1500", "--overlap", "4"]
+    )
     out = capsys.readouterr().out
     report = json.loads(out)
     assert code == 0, report["problems"]
@@ -98,7 +105,7 @@ def test_summary_text(small_run: Path, capsys: pytest.CaptureFixture[str]) -> No
     flight_page = "<!doctype html><html><body><h1>Flight report: run</h1><p>flown</p>"
     (small_run / "report.html").write_text(flight_page + "</body></html>", encoding="utf-8")
     code = main(
-        ["reconstruct", str(small_run), "--matcher", "exhaustive", "--max-features", "1200"]
+        ["reconstruct", str(small_run), "--no-dense", "--matcher", "exhaustive", "--max-features", "1200"]
     )
     out = capsys.readouterr().out
     assert code == 0, out

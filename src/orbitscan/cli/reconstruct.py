@@ -1,4 +1,5 @@
-"""`orbitscan reconstruct RUN`: COLMAP Structure-from-Motion of a run folder, with a report."""
+"""`orbitscan reconstruct RUN`: COLMAP Structure-from-Motion of a run folder, then its dense 3D
+model (mesh.ply, mesh.glb, points.ply), with a report."""
 
 from __future__ import annotations
 
@@ -14,8 +15,16 @@ from rich.progress import (
     TimeElapsedColumn,
 )
 
-from orbitscan.cli.common import check_count, check_number, console, err_console, print_json
+from orbitscan.cli.common import (
+    CliError,
+    check_count,
+    check_number,
+    console,
+    err_console,
+    print_json,
+)
 from orbitscan.io.reconstruct import ReconstructionReport, ReconstructParams, reconstruct_run
+from orbitscan.io.reconstruct.dense import QUALITIES, dense_params_for
 
 _DEFAULTS = ReconstructParams()
 
@@ -25,6 +34,12 @@ _STAGES = {
     "mapping": "mapping (images tried)",
     "refinement": "point filter + final BA",
     "evaluation": "comparing with truth",
+    "undistort": "dense: undistort",
+    "depth": "dense: depth maps",
+    "filter": "dense: consistency",
+    "fusion": "dense: TSDF fusion",
+    "mesh": "dense: mesh + clean",
+    "colour": "dense: colours",
 }
 
 
@@ -65,14 +80,26 @@ def reconstruct(
         "--min-track-length",
         help="Keep points seen in at least this many images.",
     ),
+    dense: bool = typer.Option(
+        True, "--dense/--no-dense", help="Make the dense 3D model after the sparse one."
+    ),
+    quality: str = typer.Option(
+        "normal",
+        "--quality",
+        help="Dense model quality: draft (800 px, 1 cm voxels), normal (1200 px, 6 mm), "
+        "high (full size, 4 mm; slower).",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the report as one JSON object."),
 ) -> None:
     """Reconstruct RUN with COLMAP (CPU) and write RUN/colmap/: binary model, cloud.ply,
     preview.png, report.json, report.html; the reconstruction section also goes into
     RUN/report.html when the flight wrote one. Every figure counts the points the filter keeps
     (--max-point-error, --min-tri-angle, --min-track-length). Exit code 1 when not every image
-    registered in one model."""
+    registered in one model, or the dense model (RUN/model/) was asked for and not made; the
+    sparse result is kept either way."""
     _check_flags(max_features, max_image_size, overlap, max_point_error, min_track_length)
+    if quality not in QUALITIES:
+        raise CliError(f"--quality must be one of {', '.join(QUALITIES)}, got {quality!r}")
     params = ReconstructParams(
         matcher=matcher,
         max_image_size=max_image_size,
@@ -99,7 +126,9 @@ def reconstruct(
                 tasks[stage] = bar.add_task(_STAGES.get(stage, stage), total=total)
             bar.update(tasks[stage], completed=done, total=total)
 
-        report = reconstruct_run(run, params, progress=progress)
+        report = reconstruct_run(
+            run, params, progress=progress, dense=dense_params_for(quality) if dense else None
+        )
     if json_out:
         print_json(report.to_dict())
     else:
@@ -161,6 +190,38 @@ def _print_summary(r: ReconstructionReport) -> None:
     for s in r.suggestions:
         console.print(f"  try: {s}", highlight=False)
     console.print(f"  wrote {', '.join(r.outputs.values())}", highlight=False)
+    if r.dense is not None:
+        _print_dense(r.dense)
+
+
+def _print_dense(d: dict) -> None:
+    ok = d.get("failed_stage") is None and d.get("faces", 0) > 0
+    if not ok:
+        for p in d.get("problems", []):
+            err_console.print(f"orbitscan: error: {p}", highlight=False)
+        return
+    console.print(
+        f"3D model [green]made[/]: {d['faces']} triangles, {d['points']} dense points, "
+        f"{d['views']} views, {d['backend']}, {d['wall_s']:.1f} s "
+        f"({', '.join(f'{k} {v:.1f} s' for k, v in d['stage_wall_s'].items())})"
+    )
+    scale = f"  scale and up: {d['scale_source']}"
+    if d.get("scale_residual_rmse_m") is not None:
+        scale += f", fit residual {d['scale_residual_rmse_m']:.3f} m, ± {d['scale_std_pct']:.3f} %"
+    if d.get("scale_error_pct") is not None:
+        scale += f", error against the truth {d['scale_error_pct']:+.3f} %"
+    console.print(scale, highlight=False)
+    t = d.get("truth") or {}
+    if "accuracy_1cm" in t:
+        console.print(
+            f"  against the truth: accuracy {100 * t['accuracy_1cm']:.1f} % within 1 cm "
+            f"({100 * t['accuracy_2cm']:.1f} % within 2 cm), completeness "
+            f"{100 * t['completeness_1cm']:.1f} % ({100 * t['completeness_2cm']:.1f} %), "
+            f"F-score {t['fscore_1cm']:.3f}"
+        )
+    for p in d.get("problems", []):
+        console.print(f"  [yellow]problem:[/] {p}", highlight=False)
+    console.print(f"  wrote {', '.join(d.get('outputs', {}).values())}", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

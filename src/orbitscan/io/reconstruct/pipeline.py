@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
 from orbitscan.io.jsonable import to_jsonable
+from orbitscan.io.reconstruct.clock import StageClock
+from orbitscan.io.reconstruct.dense.evaluate import evaluate_run
+from orbitscan.io.reconstruct.dense.params import DenseParams
+from orbitscan.io.reconstruct.dense.pipeline import run_dense
+from orbitscan.io.reconstruct.dense.report import DenseReport
 from orbitscan.io.reconstruct.evaluate import evaluate_models
 from orbitscan.io.reconstruct.features import colmap_camera, extract_features, match_pairs
 from orbitscan.io.reconstruct.inputs import find_images, read_focal_prior, read_positions
@@ -24,32 +26,15 @@ from orbitscan.io.reconstruct.section import embed_in_run_report, write_html_fra
 __all__ = ["reconstruct_run"]
 
 
-class _StageClock:
-    """Wall and process CPU time (all threads) of each stage and of the whole run."""
-
-    def __init__(self) -> None:
-        self.wall_s: dict[str, float] = {}
-        self.cpu_s: dict[str, float] = {}
-        self._t_all = time.perf_counter()
-        self._cpu_all = time.process_time()
-
-    @contextmanager
-    def stage(self, name: str) -> Iterator[None]:
-        t0, c0 = time.perf_counter(), time.process_time()
-        yield
-        self.wall_s[name] = time.perf_counter() - t0
-        self.cpu_s[name] = time.process_time() - c0
-
-    def stamp(self, report: ReconstructionReport) -> ReconstructionReport:
-        """``report`` with the times so far."""
-        wall = time.perf_counter() - self._t_all
-        return replace(
-            report,
-            stage_wall_s={k: round(v, 3) for k, v in self.wall_s.items()},
-            wall_s=wall,
-            cpu_s=time.process_time() - self._cpu_all,
-            stage_cpu_s={k: round(v, 3) for k, v in self.cpu_s.items()},
-        )
+def _stamp(clock: StageClock, report: ReconstructionReport) -> ReconstructionReport:
+    """``report`` with the times so far."""
+    return replace(
+        report,
+        stage_wall_s={k: round(v, 3) for k, v in clock.wall_s.items()},
+        wall_s=clock.total_wall_s(),
+        cpu_s=clock.total_cpu_s(),
+        stage_cpu_s={k: round(v, 3) for k, v in clock.cpu_s.items()},
+    )
 
 
 def _quiet_colmap() -> None:
@@ -76,9 +61,11 @@ def reconstruct_run(
     params: ReconstructParams | None = None,
     *,
     progress: ProgressFn | None = None,
+    dense: DenseParams | None = None,
 ) -> ReconstructionReport:
     """Reconstruct ``run_dir`` and write ``run_dir/colmap/``; returns the report (also written as
-    ``colmap/report.json``). Raises ValueError for a folder without usable images."""
+    ``colmap/report.json``). With ``dense``, the dense model follows (``run_dir/model/``, its
+    report in ``report.dense``). Raises ValueError for a folder without usable images."""
     params = params or ReconstructParams()
     run_dir = Path(run_dir)
     prog: ProgressFn = progress or (lambda stage, done, total: None)
@@ -88,7 +75,7 @@ def reconstruct_run(
     out = run_dir / "colmap"
     db_path = _clear_stale(out)
     _quiet_colmap()
-    clock = _StageClock()
+    clock = StageClock()
     with clock.stage("features"):
         extract_features(db_path, run_dir / "images", names, camera, params, prog)
     with clock.stage("matching"):
@@ -113,9 +100,55 @@ def reconstruct_run(
             run_dir, names, models, params, camera.focal_px, len(pairs), prog, unfiltered
         )
         report = replace(report, camera_model=camera.model, sift_upright=params.sift_upright)
-    final = clock.stamp(report)
+    final = _stamp(clock, report)
+    if dense is not None:
+        final = replace(final, dense=_dense_model(run_dir, final, dense, prog).to_dict())
     _write_report_files(run_dir, final)
     return final
+
+
+def _dense_model(
+    run_dir: Path, sparse: ReconstructionReport, params: DenseParams, prog: ProgressFn
+) -> DenseReport:
+    """The dense stage on a complete sparse model (else a report saying why not), measured
+    against the truth when the run has it; writes ``model/report.json``."""
+    if not sparse.sparse_complete:
+        why = sparse.problems[0] if sparse.problems else "not every image registered"
+        report = DenseReport(
+            quality=params.quality,
+            backend="none",
+            failed_stage="sparse",
+            problems=[
+                f"dense model not made: the sparse model is incomplete ({why}); the "
+                "sparse result is kept in colmap/"
+            ],
+        )
+    else:
+        report = run_dense(run_dir, run_dir / sparse.outputs["model"], params, progress=prog)
+        if report and (run_dir / "truth").is_dir():
+            clock = StageClock()
+            with clock.stage("evaluation"):
+                prog("evaluation", 0, 1)
+                truth = evaluate_run(run_dir)
+                prog("evaluation", 1, 1)
+            report = replace(
+                report,
+                truth=truth,
+                scale_error_pct=truth.get("scale_error_pct"),
+                stage_wall_s={
+                    **report.stage_wall_s,
+                    "evaluation": round(clock.wall_s["evaluation"], 3),
+                },
+                stage_cpu_s={
+                    **report.stage_cpu_s,
+                    "evaluation": round(clock.cpu_s["evaluation"], 3),
+                },
+            )
+    out = run_dir / "model"
+    out.mkdir(exist_ok=True)
+    report.outputs["report_json"] = "model/report.json"
+    (out / "report.json").write_text(json.dumps(to_jsonable(report.to_dict()), indent=2) + "\n")
+    return report
 
 
 def _write_report_files(run_dir: Path, report: ReconstructionReport) -> None:

@@ -11,7 +11,7 @@ __all__ = ["ReconstructionReport"]
 @dataclass(frozen=True, kw_only=True, slots=True)
 class ReconstructionReport:
     """What a reconstruction gave and how good it is; ``bool(report)`` is True when every image
-    registered in a single model."""
+    registered in a single model and, when the dense model was asked for, it was made."""
 
     images_total: int
     images_registered: int
@@ -54,8 +54,18 @@ class ReconstructionReport:
     object_points_mapped: int | None = None
     tolerance_m: float = 0.01
     outputs: dict[str, str] = field(default_factory=dict)
+    dense: dict[str, Any] | None = None  # the dense model's report (DenseReport.to_dict())
 
     def __bool__(self) -> bool:
+        sparse_ok = self.models == 1 and self.images_registered == self.images_total
+        dense_ok = self.dense is None or (
+            self.dense.get("failed_stage") is None and self.dense.get("faces", 0) > 0
+        )
+        return sparse_ok and dense_ok
+
+    @property
+    def sparse_complete(self) -> bool:
+        """Every image registered in one model (whatever the dense stage did)."""
         return self.models == 1 and self.images_registered == self.images_total
 
     def to_dict(self) -> dict[str, Any]:

@@ -9,7 +9,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SurfaceSampling", "SurfaceScore", "load_mesh", "score_against_mesh"]
+__all__ = [
+    "SurfaceSampling",
+    "SurfaceScore",
+    "distances_to_mesh",
+    "load_mesh",
+    "score_against_mesh",
+]
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -57,6 +63,38 @@ def _surface_samples(mesh: Any, sampling: SurfaceSampling, seed: int) -> Any:
     return np.asarray(pts), np.asarray(faces)
 
 
+def _exact_distances(
+    points: NDArray[np.float64], mesh: Any, tree: Any, sample_faces: NDArray[np.int64], k: int
+) -> NDArray[np.float64]:
+    """Point-to-surface distances: exact to the faces of the ``k`` nearest surface samples."""
+    import trimesh
+
+    _, idx = tree.query(points, k=k)
+    faces = sample_faces[idx.reshape(len(points), k)]
+    tris = np.asarray(mesh.triangles)[faces.reshape(-1)]
+    rep = np.repeat(points, k, axis=0)
+    closest = trimesh.triangles.closest_point(tris, rep)
+    return np.linalg.norm(closest - rep, axis=1).reshape(-1, k).min(axis=1)
+
+
+def distances_to_mesh(
+    points: NDArray[np.float64],
+    mesh: Any,
+    *,
+    sampling: SurfaceSampling | None = None,
+    seed: int = 0,
+) -> NDArray[np.float64]:
+    """Distance (m) of each point (N, 3) to the surface of a ``trimesh.Trimesh``."""
+    from scipy.spatial import cKDTree
+
+    sampling = sampling or SurfaceSampling()
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if not len(pts):
+        return np.empty(0)
+    samples, sample_faces = _surface_samples(mesh, sampling, seed)
+    return _exact_distances(pts, mesh, cKDTree(samples), sample_faces, sampling.candidate_faces)
+
+
 def score_against_mesh(
     points_in_world: NDArray[np.float64],
     mesh: Any,
@@ -73,7 +111,6 @@ def score_against_mesh(
     found through a KD-tree over a dense area-uniform surface sampling (no rtree needed).
     """
     sampling = sampling or SurfaceSampling()
-    import trimesh
     from scipy.spatial import cKDTree
 
     pts = np.asarray(points_in_world, dtype=float).reshape(-1, 3)
@@ -86,12 +123,7 @@ def score_against_mesh(
     samples, sample_faces = _surface_samples(mesh, sampling, seed)
     tree = cKDTree(samples)
     if len(obj):
-        k = sampling.candidate_faces
-        _, idx = tree.query(obj, k=k)
-        faces = sample_faces[idx]  # (M, k) candidate faces
-        tris = np.asarray(mesh.triangles)[faces.reshape(-1)]
-        closest = trimesh.triangles.closest_point(tris, np.repeat(obj, k, axis=0))
-        d = np.linalg.norm(closest - np.repeat(obj, k, axis=0), axis=1).reshape(-1, k).min(axis=1)
+        d = _exact_distances(obj, mesh, tree, sample_faces, sampling.candidate_faces)
         accuracy = float(np.mean(d <= tolerance_m))
         median = float(np.median(d))
     else:

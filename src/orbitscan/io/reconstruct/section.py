@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.reconstruct.dense.viewer import model_section_html
 from orbitscan.io.reconstruct.result import ReconstructionReport
 
 __all__ = [
@@ -162,6 +163,8 @@ def section_html(report: ReconstructionReport) -> str:
             f'  <img src="{html.escape(r.outputs["preview"])}" alt="sparse cloud and cameras, '
             'oblique and top views" style="max-width:100%">'
         )
+    if r.dense is not None:
+        parts.append(model_section_html(r.dense))
     parts.append(
         "  <p>Files: "
         + ", ".join(
