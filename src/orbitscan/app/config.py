@@ -81,6 +81,7 @@ class MissionModel(_Model):
     battery_reserve: float = Field(0.2, ge=0, lt=1)
     wind_limit_m_s: float = Field(10.0, gt=0, le=40)
     wind_hold_timeout_s: float = Field(30.0, gt=0, le=3600)
+    top_cap: bool = False  # multi-level: one more level over the top (core/mission/shoot.py)
 
 
 class FlyModel(_Model):
@@ -183,6 +184,7 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "battery_reserve": m.battery_reserve,
         "wind_limit_m_s": m.wind_limit_m_s,
         "wind_hold_timeout_s": m.wind_hold_timeout_s,
+        "top_cap": m.top_cap,
     }
 
 

@@ -1,4 +1,5 @@
-"""The frame loop: newest frame -> (analysis latency) -> detection -> mission step -> commands."""
+"""The frame loop: newest frame -> (analysis latency) -> detection -> mission step -> commands;
+every photo judged as it comes, and shot again at once when it fails (app/shoot.py)."""
 
 from __future__ import annotations
 
@@ -10,11 +11,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.app.detector import Detector
-from orbitscan.app.execute import execute_command
+from orbitscan.app.execute import execute_command, run_cpu
 from orbitscan.app.odometry import odometry_since, travel_during
 from orbitscan.app.params import RunnerParams
 from orbitscan.app.record import FlightRecord
-from orbitscan.core.mission import Capture, Command, Land, MissionParams, Observation, Stick, step
+from orbitscan.app.shoot import PhotoShooter
+from orbitscan.core.coverage import coverage_map
+from orbitscan.core.mission import (
+    Capture,
+    Command,
+    Land,
+    MissionParams,
+    Observation,
+    SetGimbal,
+    Stick,
+    step,
+)
 from orbitscan.core.telemetry import Frame
 
 __all__ = ["ProgressFn", "fly_loop"]
@@ -32,10 +44,11 @@ async def fly_loop(
     abort: Callable[[], bool] | None,
 ) -> None:
     """Analyse frames and execute the mission's commands until the mission is done."""
-    params = rec.params
+    params = rec.params = _framed(rec)
     assert params is not None, "the pre-flight sets the mission's parameters"
     veh = rec.vehicle
     period = 1.0 / rec.cfg.video_rate_hz
+    shooter = PhotoShooter(rec=rec, guidance_pitch=float(rec.scene.start.gimbal_pitch))
     frame = first
     while True:
         obs, markers_uv, wind = await _observe(rec, frame, detector, runner, params, abort)
@@ -44,9 +57,15 @@ async def fly_loop(
             obs = replace(obs, abort=True)
         rec.state, cmds = step(rec.state, obs, params)
         rec.log_frame(frame, obs, markers_uv, wind)
+        shooter.markers_last = len(markers_uv)
         for cmd in cmds:
             rec.log_command(obs.t_s, cmd)
-            await execute_command(veh, cmd, rec.on_photo)
+            if isinstance(cmd, Capture):
+                await shooter.capture(cmd)
+            else:
+                await execute_command(veh, cmd, rec.on_photo)
+            if isinstance(cmd, SetGimbal):
+                shooter.guidance_pitch = cmd.pitch
             if isinstance(cmd, Land):
                 rec.landed = True
         if progress is not None:
@@ -55,6 +74,61 @@ async def fly_loop(
             break
         await _pace(rec, cmds, params, period)
         frame = await veh.frame()
+    _log_coverage(rec, shooter)
+
+
+def _log_coverage(rec: FlightRecord, shooter: PhotoShooter) -> None:
+    """The photo checks' counts and the coverage map of the photos kept, as one event."""
+    params = rec.params
+    assert params is not None
+    rows = shooter.verdicts
+    kept = [r["action"] == "keep" for r in rows]
+    levels = params.levels + (1 if params.framing.top_cap else 0)
+    cover = coverage_map(
+        [float(r["yaw"]) for r in rows],  # type: ignore[arg-type]
+        [int(r["level"]) for r in rows],  # type: ignore[call-overload]
+        sectors=params.shots_per_round,
+        levels_total=max([levels, *[int(r["level"]) for r in rows]]),  # type: ignore[call-overload]
+        kept=kept,
+        tolerance=params.coverage.sector_tolerance,
+    )
+    rec.log.write(
+        "event",
+        float("nan"),
+        message="coverage",
+        photos_judged=len(rows),
+        photos_kept=sum(kept),
+        reshots=shooter.reshots,
+        marked=shooter.marked,
+        put_aside=shooter.put_aside_count,
+        sectors=params.shots_per_round,
+        levels=levels,
+        tolerance=params.coverage.sector_tolerance,
+        covered_fraction=cover.covered_fraction,
+        missing=[list(m) for m in cover.missing],
+        reshot_sectors=[[int(a) + 1, int(b)] for a, b in np.argwhere(cover.reshot)],
+        origin_yaw=cover.origin_yaw,
+    )
+
+
+def _framed(rec: FlightRecord) -> MissionParams | None:
+    """The mission's parameters with the object's height from the scene, so that the photos of
+    a multi-level orbit frame its bands (core/mission/shoot.py); logged as an event."""
+    params = rec.params
+    obj = getattr(rec.scene, "object", None)
+    if params is None or params.framing.object_height_m is not None or obj is None:
+        return params
+    height = float(getattr(obj, "height_m", float("nan")))
+    if not (params.levels > 1 or params.framing.top_cap) or not height > 0:
+        return params
+    framing = replace(
+        params.framing,
+        object_height_m=height,
+        object_half_width_m=0.5 * float(getattr(obj, "width_m", 0.0)),
+    )
+    rec.log.write("event", float("nan"), message="framing", object_height_m=height,
+                  top_cap=framing.top_cap, photo_pitch=framing.photo_pitch)  # fmt: skip
+    return replace(params, framing=framing)
 
 
 async def _observe(
@@ -73,7 +147,7 @@ async def _observe(
         # the tablet's analysis time (paper §4.2), during which the vehicle's velocity
         # is integrated: its position estimate drifts by centimetres in seconds
         travelled = await travel_during(veh, tel, cfg.analysis_latency_s, runner.travel_step_s)
-    markers_uv = detector(frame)
+    markers_uv = await run_cpu(veh, detector, frame)  # off the loop on a real drone (S1)
     now = await veh.telemetry()
     wind = float(np.linalg.norm(np.asarray(tel.wind_in_world, float)[:2]))
     motion = odometry_since(
@@ -96,6 +170,7 @@ async def _observe(
         battery_frac=float(tel.battery_frac),
         wind_m_s=wind,
         abort=bool(abort()) if abort is not None else False,
+        position_m=(float(tel.position_in_world[0]), float(tel.position_in_world[1])),  # M2 map
     )
     return obs, markers_uv, wind
 

@@ -34,7 +34,9 @@ def camera_yaw_pos(frame_or_photo: Frame | Photo) -> tuple[NDArray[np.float64], 
 
 
 def _fields(cmd: Command) -> dict[str, Any]:
-    return {k: getattr(cmd, k) for k in getattr(cmd, "__slots__", ())}
+    # an option left unset (None, e.g. Capture.gimbal_pitch) is not logged
+    slots = getattr(cmd, "__slots__", ())
+    return {k: getattr(cmd, k) for k in slots if getattr(cmd, k) is not None}
 
 
 @dataclass(slots=True)

@@ -10,6 +10,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from orbitscan.io.coverage_report import (
+    coverage_from_log,
+    coverage_section_html,
+    plot_coverage_ring,
+)
 from orbitscan.io.flight_plots import (
     FlightRecords,
     MarkerReference,
@@ -78,14 +83,23 @@ def write_report(
     ref = marker_reference(scene, summary)
     for name, _, plot in FIGURES:
         plot(plots / name, recs, ref)
+    cover = coverage_from_log(records)
+    coverage_html = ""
+    if cover is not None:
+        plot_coverage_ring(plots / _COVERAGE_PLOT, cover)
+        coverage_html = coverage_section_html(records, _COVERAGE_PLOT)
     out = run_dir / "report.html"
-    out.write_text(page_html(run_dir.name, summary), encoding="utf-8")
+    out.write_text(page_html(run_dir.name, summary, coverage_html), encoding="utf-8")
     return out
 
 
-def page_html(title: str, summary: dict[str, Any]) -> str:
-    """The flight report page: the summary as a table, then every figure of :data:`FIGURES`
-    (linked as ``plots/<name>``) with its caption."""
+_COVERAGE_PLOT = "coverage.png"
+
+
+def page_html(title: str, summary: dict[str, Any], coverage_html: str = "") -> str:
+    """The flight report page: the summary as a table, the coverage section (ring and photo
+    checks, io/coverage_report.py), then every figure of :data:`FIGURES` (linked as
+    ``plots/<name>``) with its caption."""
     rows = "".join(
         f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(_fmt(v))}</td></tr>"
         for k, v in summary.items()
@@ -99,7 +113,7 @@ def page_html(title: str, summary: dict[str, Any]) -> str:
         "<!doctype html><html><head><meta charset='utf-8'><title>orbitscan flight report</title>"
         f"<style>{_STYLE}</style></head><body>"
         f"<h1>Flight report: {html.escape(title)}</h1>"
-        f"<table>{rows}</table>{imgs}"
+        f"<table>{rows}</table>{coverage_html}{imgs}"
         f"{_METHOD_NOTE}</body></html>"
     )
 

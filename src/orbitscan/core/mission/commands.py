@@ -37,9 +37,11 @@ class Hover:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Capture:
-    """Take a full-resolution still ``delay_s`` from now (the vehicle flies on meanwhile)."""
+    """Take a full-resolution still ``delay_s`` from now (the vehicle flies on meanwhile);
+    with ``gimbal_pitch`` (rad) the gimbal is tilted there for the shot and back after it."""
 
     delay_s: float = 0.0
+    gimbal_pitch: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -28,3 +28,6 @@ class Observation:
     # how the vehicle moved between the frame and t_s by its own odometry (metres forward and
     # left in the frame's heading frame, yaw rad counter-clockwise); None = unknown or nil
     motion: tuple[float, float, float] | None = None
+    # the vehicle's own position estimate at the frame (east, north m, world; its bias
+    # included): where the marker map casts the frame's balls from; None = unknown
+    position_m: tuple[float, float] | None = None

@@ -16,11 +16,14 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from orbitscan.core.guidance.trajectory import GuidanceParams
+from orbitscan.core.photo_checks import PhotoCheckParams
 
 __all__ = [
     "CameraParams",
     "ClimbParams",
     "Controller",
+    "CoverageParams",
+    "FramingParams",
     "MissionParams",
     "OdometryParams",
     "PaperParams",
@@ -238,6 +241,79 @@ class ClimbParams:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class CoverageParams:
+    """The coverage map the round ends on (core/coverage.py): one sector per planned shot."""
+
+    # a good photo covers the sectors whose centre is within this many steps of its heading:
+    # photos about one step apart cover every sector, a gap of two steps leaves one missing
+    sector_tolerance: float = 0.75
+    # the round goes on at most this far (rad of heading past the round) to fly the missing
+    # sectors again, then the level closes with them listed as missing
+    max_fill: float = 2.0 * math.pi
+    fill_coverage: bool = True  # False: the round ends on the heading alone (before issue 15)
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.sector_tolerance <= 2.0:
+            raise ValueError(
+                f"sector_tolerance must be in [0.5, 2] steps, got {self.sector_tolerance}"
+            )
+        if not 0 <= self.max_fill <= 4.0 * math.pi:
+            raise ValueError(f"max_fill must be in [0, 4 pi] rad, got {self.max_fill}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FramingParams:
+    """Where the photos look on a multi-level orbit: each level's band of the object."""
+
+    # the object's height and half width (m); None: photos at the guidance pitch (one level,
+    # or an object of unknown height)
+    object_height_m: float | None = None
+    object_half_width_m: float = 0.0
+    # "band": from the second level on (and on every level of a multi-level orbit) each photo
+    # is taken at the pitch that centres the level's band of the object, the gimbal tilted
+    # there just before the shot and back to the guidance pitch after it (the runner does it
+    # within the photo interval); "guidance": every photo at the guidance pitch
+    photo_pitch: Literal["band", "guidance"] = "band"
+    top_cap: bool = False  # one more level above the top, the photos pitched down at the roof
+    # how levels above the first keep the orbit: "odometry" flies the first level's circle
+    # (fitted to its photo positions) again on the vehicle's position estimate, the gimbal at
+    # the photo pitch; "markers" flies on the balls, tilting for each photo (docs/mission.md:
+    # the balls are ~3 px in the video at 18 m and the guidance lost them there)
+    upper_guidance: Literal["odometry", "markers"] = "odometry"
+    # on odometry a photo waits until the camera faces the circle's centre within this (the
+    # first photo of a level, 1.3 s after the hover, was 11.7 deg off while the yaw caught up)
+    odometry_shot_heading: float = math.radians(2.0)
+    # the cap level flies this far above the top, on a circle of cap_radius_m round the
+    # object's axis (None: the object's half width plus half the clearance: the roof seen
+    # about 37 deg off its normal from 10 m, a GSD like the rings'), on odometry only (the
+    # marker-guided cap keeps the rings' radius and sees the roof at a grazing angle)
+    cap_clearance_m: float = 8.0
+    cap_radius_m: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.object_height_m is not None and not 0 < self.object_height_m <= 500:
+            raise ValueError(f"object_height_m must be in (0, 500] m, got {self.object_height_m}")
+        if not 0 <= self.object_half_width_m <= 500:
+            raise ValueError(
+                f"object_half_width_m must be in [0, 500] m, got {self.object_half_width_m}"
+            )
+        if self.upper_guidance not in ("odometry", "markers"):
+            raise ValueError(
+                f"upper_guidance must be 'odometry' or 'markers', got {self.upper_guidance!r}"
+            )
+        if self.photo_pitch not in ("band", "guidance"):
+            raise ValueError(f"photo_pitch must be 'band' or 'guidance', got {self.photo_pitch!r}")
+        if not 0 < self.odometry_shot_heading <= math.pi:
+            raise ValueError(
+                f"odometry_shot_heading must be in (0, pi] rad, got {self.odometry_shot_heading}"
+            )
+        if self.cap_radius_m is not None and not 0 < self.cap_radius_m <= 500:
+            raise ValueError(f"cap_radius_m must be in (0, 500] m, got {self.cap_radius_m}")
+        if not 0 < self.cap_clearance_m <= 100:
+            raise ValueError(f"cap_clearance_m must be in (0, 100] m, got {self.cap_clearance_m}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class SafetyParams:
     """Markers lost (coast, hover, search sweep, land), battery reserve, wind limit."""
 
@@ -286,6 +362,9 @@ class MissionParams:
     odometry: OdometryParams = field(default_factory=OdometryParams)
     climb: ClimbParams = field(default_factory=ClimbParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    photo: PhotoCheckParams = field(default_factory=PhotoCheckParams)
+    coverage: CoverageParams = field(default_factory=CoverageParams)
+    framing: FramingParams = field(default_factory=FramingParams)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
 
     def __post_init__(self) -> None:

@@ -11,10 +11,11 @@ from orbitscan.core.mission.commands import Capture, Command, Velocity
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.rounds import take_photo
+from orbitscan.core.mission.shoot import fill_shot
 from orbitscan.core.mission.state import MissionState
 from orbitscan.core.photogrammetry import max_speed_for_blur
 
-__all__ = ["feedforward_velocity", "fly_servo", "servo_speed_m_s"]
+__all__ = ["feedforward_velocity", "fly_servo", "hold_height", "servo_speed_m_s", "shot_due"]
 
 
 def _clip(x: float, lim: float) -> float:
@@ -49,7 +50,7 @@ def _servo_step(params: MissionParams, s: MissionState) -> float:
     return params.step_angle
 
 
-def _hold_height(s: MissionState, obs: Observation, params: MissionParams) -> float:
+def hold_height(s: MissionState, obs: Observation, params: MissionParams) -> float:
     """Climb rate (m/s) that keeps the level's height."""
     target = s.baseline.level_height_m
     if not math.isfinite(target):
@@ -67,7 +68,7 @@ def feedforward_velocity(s: MissionState, obs: Observation, params: MissionParam
     )
     radius = b.orbit_radius_m
     yaw_rate = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
-    return Velocity(left_m_s=-v_t, up_m_s=_hold_height(s, obs, params), yaw_rate_rad_s=yaw_rate)
+    return Velocity(left_m_s=-v_t, up_m_s=hold_height(s, obs, params), yaw_rate_rad_s=yaw_rate)
 
 
 def fly_servo(
@@ -93,19 +94,19 @@ def fly_servo(
     yaw_rate = _clip(feedforward + correction, servo.max_yaw_rate)
     err = est.distance_error_m if math.isfinite(est.distance_error_m) else 0.0
     forward = _clip(k * err, min(servo.max_correction_m_s, params.max_speed_m_s))
-    up = _hold_height(s, obs, params)
+    up = hold_height(s, obs, params)
     cmds: list[Command] = [
         Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)
     ]
     decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
-    s, wait = _shot_due(s, obs, params, yaw_rate)
+    s, wait = shot_due(s, obs, params, yaw_rate)
     if wait is not None:
         cmds.append(Capture(delay_s=wait))
         decision += f"; capture #{s.images}" + (f" in {wait:.2f} s" if wait > 0 else "")
     return replace(s, decision=decision), cmds
 
 
-def _shot_due(
+def shot_due(
     s: MissionState, obs: Observation, params: MissionParams, yaw_rate: float
 ) -> tuple[MissionState, float | None]:
     """The photo due before the next frame, counted, and its delay (s); None when none is.
@@ -117,6 +118,13 @@ def _shot_due(
     rate just commanded, to the moment it is due.
     """
     step_angle = _servo_step(params, s)
+    if s.shoot.filling and s.shoot.level == s.level:
+        # the round is over: shoot only at the sectors still without a good photo
+        fill = fill_shot(s.shoot, obs.yaw, yaw_rate, obs.t_s - s.t_last_photo_s, params)
+        if fill is None:
+            return s, None
+        s = replace(s, shoot=replace(s.shoot, fill_shots=s.shoot.fill_shots + 1))
+        return take_photo(s, None, delay_s=fill), fill
     if s.images == 0:
         wait = 0.0
     else:

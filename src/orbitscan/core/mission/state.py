@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from orbitscan.core.mission.shoot import ShootState
+
 __all__ = [
     "BaselineState",
     "CrossingState",
@@ -148,6 +150,7 @@ class MissionState:
     recovery: RecoveryState = field(default_factory=RecoveryState)
     wind: WindState = field(default_factory=WindState)
     crossing: CrossingState = field(default_factory=CrossingState)
+    shoot: ShootState = field(default_factory=ShootState)  # photo checks' coverage (shoot.py)
 
     @property
     def done(self) -> bool:

@@ -21,8 +21,14 @@ from orbitscan.core.guidance.results import (
 from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt
 from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha, tangent_yt
 from orbitscan.core.guidance.trajectory import estimate_trajectory
-from orbitscan.core.mission.commands import Command
+from orbitscan.core.mission.commands import Capture, Command
 from orbitscan.core.mission.observation import Observation
+from orbitscan.core.mission.odometry_orbit import (
+    fly_odometry,
+    level_radius,
+    odometry_level_start,
+    record_orbit_point,
+)
 from orbitscan.core.mission.paper import fly_paper, view_alpha_gain
 from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.recovery import (
@@ -33,6 +39,7 @@ from orbitscan.core.mission.recovery import (
 )
 from orbitscan.core.mission.rounds import climb, count_crossings, finish_round
 from orbitscan.core.mission.servo import fly_servo
+from orbitscan.core.mission.shoot import coverage_pending, level_params, photo_pitch
 from orbitscan.core.mission.state import MissionState
 
 __all__ = ["step"]
@@ -65,6 +72,10 @@ def step(
         return s, cmds
     if s.phase == "climb":
         return climb(s, obs, params)
+    if s.level >= 2 and s.phase in ("start", "orbit"):
+        odometry = _odometry_level(s, obs, params)
+        if odometry is not None:
+            return odometry
 
     geom = _geometry(obs, params)
     if isinstance(geom, EstimationFailure):
@@ -83,14 +94,65 @@ def step(
 
     if s.phase == "start":
         assert isinstance(est, TrajectoryEstimate)
-        return _baseline(s, obs, params, est, geom, s.y_t)
-    finished = finish_round(s, obs, params)
+        return _framed(*_baseline(s, obs, params, est, geom, s.y_t), obs, params)
+    s, finished = _round_end(s, obs, params)
     if finished is not None:
         return finished
     if params.controller == "servo":
         assert isinstance(est, TrajectoryEstimate)
-        return fly_servo(s, obs, params, est)
-    return fly_paper(s, obs, params, geom)
+        return _framed(*fly_servo(s, obs, params, est), obs, params)
+    return _framed(*fly_paper(s, obs, params, geom), obs, params)
+
+
+def _round_end(
+    s: MissionState, obs: Observation, params: MissionParams
+) -> tuple[MissionState, tuple[MissionState, list[Command]] | None]:
+    """The level's end: climb or land once its round is flown and every sector has a good
+    photo; while one is missing after the round's heading, the round goes on (filling)."""
+    if coverage_pending(s.shoot, s.level, s.heading_total - s.level_start_heading, params):
+        # the round's heading is done but a sector has no good photo: fly on to it
+        if not s.shoot.filling:
+            s = replace(s, shoot=replace(s.shoot, filling=True))
+        return s, None
+    return s, finish_round(s, obs, level_params(s.shoot, params))
+
+
+def _odometry_level(
+    s: MissionState, obs: Observation, params: MissionParams
+) -> tuple[MissionState, list[Command]] | None:
+    """An upper level on the vehicle's odometry (odometry_orbit.py), or None: on the markers."""
+    if s.phase == "start":
+        return odometry_level_start(s, obs, params, _photo_pitch(s, obs, params))
+    if s.shoot.odometry_level != s.level:
+        return None
+    s, finished = _round_end(s, obs, params)
+    if finished is not None:
+        return finished
+    return fly_odometry(s, obs, params)
+
+
+def _photo_pitch(s: MissionState, obs: Observation, params: MissionParams) -> float | None:
+    # the level's height measured at its start, not this frame's noisy telemetry
+    height = s.baseline.level_height_m if s.phase != "start" else obs.height_m
+    height = height if math.isfinite(height) else obs.height_m
+    distance = s.baseline.orbit_radius_m
+    if params.framing.upper_guidance == "odometry" and s.level >= 2:
+        distance = level_radius(s, params, distance)  # the cap's own circle
+    return photo_pitch(s.level, height, distance, params)
+
+
+def _framed(
+    s: MissionState, cmds: list[Command], obs: Observation, params: MissionParams
+) -> tuple[MissionState, list[Command]]:
+    """The photos of a multi-level orbit at their level's band pitch (shoot.photo_pitch), and
+    where the first level's were taken (the circle upper levels may fly on odometry)."""
+    if not any(isinstance(c, Capture) for c in cmds):
+        return s, cmds
+    s = record_orbit_point(s, obs, params)
+    pitch = _photo_pitch(s, obs, params)
+    if pitch is None:
+        return s, cmds
+    return s, [replace(c, gimbal_pitch=pitch) if isinstance(c, Capture) else c for c in cmds]
 
 
 def _advance(state: MissionState, obs: Observation) -> MissionState:
@@ -224,6 +286,8 @@ def _baseline(
         phi=depression + obs.gimbal_pitch if s.level == 1 else b.phi,
         level_height_m=obs.height_m,
     )
+    if s.level == 1:
+        s = replace(s, shoot=replace(s.shoot, first_height_m=obs.height_m))
     paper = replace(
         s.paper,
         yaw_fit_num=pp.yaw_prior_weight * gain**2,
