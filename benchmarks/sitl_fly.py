@@ -21,6 +21,7 @@ simulator's reference photo, what the operator shoots before take-off).
 Prints ``name: value unit`` lines. Usage::
 
     python benchmarks/sitl_fly.py [--shots 48] [--stills camera|video] [--fps 15]
+        [--still-size 640 480] [--link-timeout 5]
 """
 
 from __future__ import annotations
@@ -92,6 +93,21 @@ class _Timed(MavlinkVehicle):
     """A MavlinkVehicle that times its setpoint calls (for the setpoint figures)."""
 
     setpoint_calls: list[tuple[float, float]]
+    photo_calls: list[float]
+    frame_states: list[tuple[float, float, float, float]]  # capture boot s, x, y, yaw
+
+    async def _frame_from(self, vf: Any) -> Any:
+        frame = await super()._frame_from(vf)
+        tel = frame.telemetry
+        p = tel.position_in_world
+        self.frame_states.append((self._capture_boot_s(vf), float(p[0]), float(p[1]), tel.yaw))
+        return frame
+
+    async def capture_photo(self) -> Any:
+        t0 = time.monotonic()
+        photo = await super().capture_photo()
+        self.photo_calls.append(time.monotonic() - t0)
+        return photo
 
     async def set_velocity(self, *args: float) -> None:
         t0 = time.monotonic()
@@ -110,7 +126,9 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         "video_port": 0,
         "video_size": tuple(cfg0.video_size),
         "video_fps": args.fps,
-        "still_size": tuple(cfg0.still_size) if cfg0.still_size else None,
+        # the SITL renders a still inside its own loop (no telemetry meanwhile): a small still
+        # keeps that stall short on a loaded machine; the figures use true poses, not pixels
+        "still_size": tuple(args.still_size),
         "seed": cfg0.seed,
     }
     proc = ctx.Process(target=_sitl_child, args=(child, sitl_params, truth_path), daemon=True)
@@ -123,10 +141,13 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         params = MavlinkParams(
             video_url=None if camera else video_url,  # camera: found by VIDEO_STREAM_INFORMATION
             stills_from_video=not camera,
+            link_timeout_s=args.link_timeout,
         )
         veh = await _Timed.connect(f"udpin://127.0.0.1:{port}", params)
         assert isinstance(veh, _Timed)
         veh.setpoint_calls = []
+        veh.photo_calls = []
+        veh.frame_states = []
         cfg = load_fly_config(None, shots=args.shots, out=str(out / "sitl"))
         t0 = time.monotonic()
         try:
@@ -151,6 +172,9 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         "setpoint_calls": veh.setpoint_calls,
         "gimbal_statuses": veh.gimbal_statuses,
         "captures": len(veh.captures),
+        "exposure_delays_s": [c["time_boot_ms"] / 1000.0 - c["asked_boot_s"] for c in veh.captures],
+        "photo_calls": veh.photo_calls,
+        "frame_states": veh.frame_states,
         "video_frames_read": veh.video_frames_read,
     }
 
@@ -214,6 +238,12 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
         span_wall = ticks[-1, 0] - ticks[0, 0]
         _line("sim_realtime_factor", float((ticks[-1, 1] - ticks[0, 1]) / span_wall), "x")
         _line("sitl_tick_gap_p95", float(np.percentile(np.diff(ticks[:, 0]), 95)), "s")
+    fs = np.asarray(sitl["frame_states"], float).reshape(-1, 4)
+    if len(fs):  # the frames' telemetry against the true camera at their capture instants
+        txy, th = _truth_at(sitl["truth"], list(fs[:, 0]))
+        dyaw = np.degrees(np.abs(np.remainder(fs[:, 3] - th + np.pi, 2 * np.pi) - np.pi))
+        _line("frame_yaw_error_median", float(np.median(dyaw)), "deg")
+        _line("frame_position_error_median", float(np.median(np.hypot(*(fs[:, 1:3] - txy).T))), "m")
     ages = np.asarray(sitl["frame_ages_s"], float).reshape(-1, 2)
     if len(ages):  # on the vehicle's clock
         _line("frame_arrival_age_median", float(np.median(ages[:, 0])), "s")
@@ -232,6 +262,13 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
     _line("sitl_setpoints_received", received.get("SET_POSITION_TARGET_LOCAL_NED", 0))
     _line("gimbal_statuses_read", sitl["gimbal_statuses"])
     _line("camera_captures", sitl["captures"])
+    delays = np.asarray(sitl["exposure_delays_s"], float)
+    if len(delays):  # request -> exposure, on the vehicle clock
+        _line("capture_exposure_delay_median", float(np.median(delays)), "s")
+    calls = np.asarray(sitl["photo_calls"], float)
+    if len(calls):  # capture_photo() whole: command, exposure, report, fetch, decode
+        _line("capture_photo_median", float(np.median(calls)), "s")
+        _line("capture_photo_p95", float(np.percentile(calls, 95)), "s")
     if s.get("error"):
         _line("sitl_error", str(s["error"]))
 
@@ -241,6 +278,13 @@ def main() -> None:
     ap.add_argument("--shots", type=int, default=48)
     ap.add_argument("--stills", choices=("camera", "video"), default="camera")
     ap.add_argument("--fps", type=float, default=15.0, help="SITL video rate")
+    ap.add_argument("--still-size", type=int, nargs=2, default=(640, 480), help="SITL stills (W H)")
+    ap.add_argument(
+        "--link-timeout",
+        type=float,
+        default=5.0,
+        help="s without telemetry = link lost (the SITL stalls while it renders on a busy machine)",
+    )
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
