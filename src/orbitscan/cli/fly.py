@@ -78,10 +78,7 @@ def fly(
         help="Marker calibration file (from `orbitscan detect`); needed with --connect.",
     ),
     resume: Path | None = typer.Option(
-        None,
-        "--resume",
-        help="Continue this run folder (after a landing on the battery reserve, an abort or a "
-        "killed process): fly the rest of its round into the same dataset.",
+        None, "--resume", help="Continue this run (after a battery landing, abort, kill)."
     ),
     overwrite: bool = typer.Option(
         False, "--overwrite", help="Replace an earlier run in --out (photos, log, model)."
@@ -100,16 +97,9 @@ def fly(
                  step_deg=step_deg, side_overlap=side_overlap, out=out,
                  analysis_latency_s=analysis_latency, seed=seed, detector=detector)  # fmt: skip
     _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})
-    _check_flags(
-        shots=shots,
-        step_deg=step_deg,
-        side_overlap=side_overlap,
-        connect=connect,
-        video=video,
-        stills_from_video=stills_from_video,
-        calibration=calibration,
-        seed=seed,
-    )
+    _check_flags(shots=shots, step_deg=step_deg, side_overlap=side_overlap, connect=connect,
+                 video=video, stills_from_video=stills_from_video, calibration=calibration,
+                 seed=seed)  # fmt: skip
     check_file_numbers(config, what="config file")
     check_file_numbers(calibration, what="calibration file")
     cfg, the_scene = _job(
@@ -119,18 +109,10 @@ def fly(
         if connect is None:
             result = run(cfg, scene=the_scene, progress=progress, calibration=calibration)
         else:
-            result = asyncio.run(
-                _fly_mavlink(
-                    cfg,
-                    connect,
-                    video=video,
-                    stills_from_video=stills_from_video,
-                    calibration=calibration,
-                    progress=progress,
-                    scene=the_scene,
-                    safety=(force or [], system_id, geofence),
-                )
-            )
+            result = asyncio.run(_fly_mavlink(
+                cfg, connect, video=video, stills_from_video=stills_from_video,
+                calibration=calibration, progress=progress, scene=the_scene,
+                safety=(force or [], system_id, geofence)))  # fmt: skip
     if json_out:
         print_json(result.summary)
     else:
