@@ -14,8 +14,15 @@ distractors, and the default with orange balls) at 640x480 and 1600x1200 from 8 
 simulated reference photo as the mission does; required balls are those of radius >= 3 px with
 >= 90 % of their disc showing.
 
+Then (``distractors_`` lines) frames of :mod:`orbitscan.sim.distractors`: balls among capsules
+(round ends of a ball's size), squares, irregular blobs and specks of the marker colour, in sun
+and shade, at 4000x3000 and 1920x1080, for red, orange, yellow, blue and magenta, detected with
+the size limits `orbitscan detect` takes from the calibration (a reference photo of one ball at
+the frames' scale). Seeds 0-2 were used to tune the detector; the ``heldout`` lines are seeds
+it never saw. False positives are counted by the kind of distractor they sit on.
+
 Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
-[--no-compile]``
+[--no-compile] [--no-distractors] [--distractor-seeds N]``
 """
 
 from __future__ import annotations
@@ -40,9 +47,16 @@ from orbitscan.core.markers import (
     MarkerCalibration,
     calibrate_markers,
     detect_markers,
+    params_for_image,
     radius_limits_from_geometry,
 )
-from orbitscan.sim.synthetic import SyntheticFrame, SyntheticParams, make_synthetic_frame
+from orbitscan.sim.distractors import DistractorParams, make_distractor_frame
+from orbitscan.sim.synthetic import (
+    MARKER_COLOURS,
+    SyntheticFrame,
+    SyntheticParams,
+    make_synthetic_frame,
+)
 
 
 @dataclass(frozen=True)
@@ -74,21 +88,25 @@ def _median_ms(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
     return 1e3 * float(np.median(times)), out
 
 
-def _score(
-    frame: SyntheticFrame, centres: list[tuple[float, float]]
-) -> tuple[int, int, list[float]]:
-    """(matched balls, detections, centre errors of the matched balls)."""
-    errors: list[float] = []
-    used: set[int] = set()
+def _match(frame: SyntheticFrame, centres: list[tuple[float, float]]) -> dict[int, float]:
+    """Detection index -> centre error of the ball it is matched to (nearest, greedy)."""
+    matched: dict[int, float] = {}
     for b in frame.balls:
         best, best_d = -1, max(3.0, 0.3 * b.radius_px)
         for i, (u, v) in enumerate(centres):
             d = math.hypot(u - b.u, v - b.v)
-            if i not in used and d < best_d:
+            if i not in matched and d < best_d:
                 best, best_d = i, d
         if best >= 0:
-            used.add(best)
-            errors.append(best_d)
+            matched[best] = best_d
+    return matched
+
+
+def _score(
+    frame: SyntheticFrame, centres: list[tuple[float, float]]
+) -> tuple[int, int, list[float]]:
+    """(matched balls, detections, centre errors of the matched balls)."""
+    errors = list(_match(frame, centres).values())
     return len(errors), len(centres), errors
 
 
@@ -161,6 +179,10 @@ def main() -> None:
     ap.add_argument(
         "--no-compile", action="store_true", help="skip jit_compile_s (a fresh compile, ~30 s)"
     )
+    ap.add_argument("--no-distractors", action="store_true", help="skip the distractor frames")
+    ap.add_argument(
+        "--distractor-seeds", type=int, default=4, help="held-out seeds per colour and size"
+    )
     ap.add_argument("--warm-up-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     cv2.setNumThreads(1)
@@ -174,6 +196,8 @@ def main() -> None:
         print(f"jit_compile_s: {_compile_seconds():.2f} s")
     if not args.sim_only:
         _synthetic(args.frames)
+        if not args.no_distractors:
+            _distractors(args.distractor_seeds)
     if not args.no_sim:
         _sim()
 
@@ -356,6 +380,69 @@ def _synthetic(n_frames: int) -> None:
                 f"{name}_{tag}_max_centre_error_px: {np.max(errors) if errors else float('nan'):.3f} px"
             )
             print(f"{name}_{tag}_ratio_to_memory_floor: {med / floor_ms:.1f} x")
+
+
+TUNING_SEEDS = (0, 1, 2)  # the detector's continuation test was tuned on these
+HELDOUT_SEED0 = 100
+
+
+def _distractors(n_heldout: int) -> None:
+    """Recall, precision, centre error and time on the distractor frames, tuning and held-out
+    seeds apart; false positives by kind."""
+    sizes = {"4000x3000": ((4000, 3000), (12.0, 30.0)), "1920x1080": ((1920, 1080), (7.0, 15.0))}
+    splits = {
+        "tuning": TUNING_SEEDS,
+        "heldout": tuple(range(HELDOUT_SEED0, HELDOUT_SEED0 + n_heldout)),
+    }
+    for tag, ((w, h), rr) in sizes.items():
+        r_ref = math.sqrt(rr[0] * rr[1])  # the reference photo's ball, at the frames' scale
+        for split, seeds in splits.items():
+            found = total = dets = 0
+            errors: list[float] = []
+            times: list[float] = []
+            kinds: dict[str, int] = {}
+            for colour in MARKER_COLOURS.values():
+                ref = make_synthetic_frame(
+                    SyntheticParams(
+                        width_px=w, height_px=h, colour_rgb=colour, n_balls=1, n_shadowed=0,
+                        radius_px=(r_ref, r_ref), n_distractors=0, n_specks=0,
+                    ),
+                    seed=999,
+                )  # fmt: skip
+                cal = calibrate_markers(ref.image, point=(ref.balls[0].u, ref.balls[0].v))
+                params = params_for_image(cal, w)
+                for seed in seeds:
+                    f = make_distractor_frame(
+                        DistractorParams(width_px=w, height_px=h, colour_rgb=colour, radius_px=rr),
+                        seed=seed,
+                    )
+                    ms, out = _median_ms(partial(detect_markers, f.image, cal, params=params), 3)
+                    markers = out if isinstance(out, tuple) else ()
+                    centres = [(m.u, m.v) for m in markers]
+                    k, n_det, errs = _score(f, centres)
+                    for u, v in _unmatched(f, centres):
+                        kind = min(f.distractors, key=lambda d: math.hypot(d[0] - u, d[1] - v))[2]
+                        kinds[kind] = kinds.get(kind, 0) + 1
+                    times.append(ms)
+                    found, total, dets = found + k, total + len(f.balls), dets + n_det
+                    errors += errs
+            name = f"distractors_{split}_{tag}"
+            print(f"{name}_frames: {len(seeds) * len(MARKER_COLOURS)}")
+            print(f"{name}_median_ms: {float(np.median(times)):.2f} ms")
+            print(f"{name}_recall: {found / max(total, 1):.3f} ({found}/{total})")
+            print(f"{name}_precision: {found / max(dets, 1):.3f} ({found}/{dets})")
+            print(f"{name}_mean_centre_error_px: {np.mean(errors):.3f} px")
+            print(f"{name}_max_centre_error_px: {np.max(errors):.3f} px")
+            fp = ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())) or "none"
+            print(f"{name}_false_positives_by_kind: {fp}")
+
+
+def _unmatched(
+    frame: SyntheticFrame, centres: list[tuple[float, float]]
+) -> list[tuple[float, float]]:
+    """The detections that are no ball."""
+    matched = _match(frame, centres)
+    return [c for i, c in enumerate(centres) if i not in matched]
 
 
 if __name__ == "__main__":

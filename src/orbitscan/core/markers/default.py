@@ -150,11 +150,37 @@ def split_regions(
                 for fx, fy, fr in found
             ):
                 found.append((float(cx), float(cy), rr))
-        for cx, cy, rr in found:
+        for cx, cy, rr in _separate_pieces(found, t.split_overlap, t.split_dominant):
             us.append(cx + x0)
             vs.append(cy + y0)
             rs.append(rr)
     return Candidates(u=np.asarray(us, float), v=np.asarray(vs, float), r=np.asarray(rs, float))
+
+
+def _separate_pieces(
+    found: list[tuple[float, float, float]], overlap: float, dominant: float
+) -> list[tuple[float, float, float]]:
+    """The pieces (centre, inscribed radius) of one region that can be balls on their own.
+
+    Touching balls are discs that barely overlap: their centres are ~r1 + r2 apart (measured on
+    touching pairs: >= 0.93 (r1 + r2)). Pieces nearer than ``overlap`` (r1 + r2) are parts of one
+    elongated or lobed shape (a capsule's distance transform is a ridge of peaks along its axis,
+    ~0.4 (r1 + r2) apart): both go, unless one is ``dominant`` times the other's radius (a ball
+    with a small blob against it), when only the smaller goes.
+    """
+    drop = [False] * len(found)
+    for i, (xi, yi, ri) in enumerate(found):
+        for j in range(i + 1, len(found)):
+            xj, yj, rj = found[j]
+            if math.hypot(xi - xj, yi - yj) >= overlap * (ri + rj):
+                continue
+            if ri >= dominant * rj:
+                drop[j] = True
+            elif rj >= dominant * ri:
+                drop[i] = True
+            else:
+                drop[i] = drop[j] = True
+    return [piece for piece, gone in zip(found, drop, strict=True) if not gone]
 
 
 def fill_holes(mask: NDArray[Any]) -> NDArray[Any]:

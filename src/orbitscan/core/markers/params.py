@@ -88,6 +88,8 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("split_peak_r", 0.0, 1.0),
     ("split_window_r", 0.0, 4.0),
     ("split_separation", 0.0, 4.0),
+    ("split_overlap", 0.0, 2.0),
+    ("split_dominant", 1.0, 100.0),
     ("chroma_weight", 0.0, 10.0),
     ("centroid_half_px", 0.1, 20.0),
     ("centroid_floor", 0.0, 1.0),
@@ -170,6 +172,11 @@ class DetectorTuning:
     split_peak_r: float = 0.6  # ... and this fraction of the smallest radius
     split_window_r: float = 0.8  # local-maximum window half width, times the smallest radius
     split_separation: float = 0.8  # peaks nearer than this times the larger radius are one ball
+    # pieces nearer than split_overlap (r1 + r2) are one elongated shape, not balls (touching
+    # balls measured >= 0.93, a capsule's ridge peaks ~0.4); unless one is split_dominant times
+    # the other's radius, when the smaller is dropped
+    split_overlap: float = 0.5
+    split_dominant: float = 1.5
     # edge points along rays
     chroma_weight: float = 0.3  # chroma against luma in the adaptive (pass 2) edge profile
     centroid_half_px: float = 1.5  # half width of the falling-gradient centroid
@@ -210,9 +217,12 @@ class DetectorTuning:
     # Small squares (r ~ 8 px) pass the p10/p90 test once blur rounds their corners, but keep a
     # 4th radius harmonic of ~0.09 r (0.72-0.76 px); balls on the benchmark frames reach 0.06 r
     # (0.49 px at r = 8) from JPEG and texture, and balls of r < 6 in simulator frames more: the
-    # ceiling is 0.07 r plus up to square_a4_px with the same small-ball fade as the slacks.
+    # ceiling is square_a4_rel r plus up to square_a4_px with the same small-ball fade as the
+    # slacks. Measured on the synthetic, test and distractor frames (seeds 0-3): balls of r 8-13
+    # px reach 0.054 r, squares with corners rounded by up to 20 % that pass every other test
+    # 0.060-0.071 r (1920x1080, r 9-11 px): 0.058 (was 0.07).
     square_a4_px: float = 0.6
-    square_a4_rel: float = 0.07
+    square_a4_rel: float = 0.058
     f_min_diag: float = 0.45  # shortest focal length / image diagonal (~96 deg diagonal FOV)
     elong_slack: float = 0.01  # perspective stretch allowed beyond that lens's
     min_inliers: int = 8  # edge points on the fitted circle
@@ -235,14 +245,17 @@ class DetectorTuning:
     min_mix: float = 0.05  # ring pixels below 5 % of their B/G mix are not unmixed
     # results
     dedupe_rel: float = 0.5  # markers nearer than half the larger radius are one
-    # the marker colour going on past the fitted circle (refine._continuation): the rounded end
-    # of an elongated region, a piece of a blob
+    # The marker colour going on past the fitted circle (refine._continuation): the rounded end
+    # of an elongated region. Measured on the synthetic, test (touching pairs) and distractor
+    # frames, seeds 0-3: balls read a longest arc <= 0.146 of the turn, the capsule ends that
+    # passed every other test >= 0.229 (a shaded capsule's darker body reads 0.19 with a chroma
+    # floor of 0.6, hence 0.5; yellow balls on yellowish grass need the floor, 0.3 reads 0.29).
     continuation_rays: int = 48
     continuation_near: float = 1.0  # times r, plus continuation_px: just outside the edge
     continuation_far: float = 1.0
     continuation_px: float = 2.5
-    continuation_chroma: float = 0.6  # of the candidate's own chroma: marker, not ground
-    max_continuation: float = 0.2  # longest arc, fraction of the turn (measured below)
+    continuation_chroma: float = 0.5  # of the candidate's own chroma: marker, not ground
+    max_continuation: float = 0.2  # longest arc, fraction of the turn (measured above)
 
     def __post_init__(self) -> None:
         for name, lo, hi in _TUNING_RANGES:

@@ -62,7 +62,6 @@ class _Fit:
     elong: F64
     a4: F64
     partial: NDArray[np.bool_]
-    reach: F64
 
 
 def refine_candidates(
@@ -76,6 +75,12 @@ def refine_candidates(
         return []
     fit = _second_pass(view, cal, p, start)
     accept, inlier_frac = _accepted(p, start, fit)
+    # The rounded end of an elongated region passes the roundness tests: the marker colour goes
+    # on past its circle (tested on the survivors only; it is the costlier test).
+    todo = np.nonzero(accept)[0]
+    if todo.size:
+        reach = _continuation(view, cal, p.tuning, fit.fu[todo], fit.fv[todo], fit.fr[todo])
+        accept[todo] = reach <= p.tuning.max_continuation
     fu, fv, fr = _final_centres(view, p.tuning, fit, accept)
     score = (
         np.clip(inlier_frac, 0, 1)
@@ -160,7 +165,6 @@ def _second_pass(view: ImageView, cal: MarkerCalibration, p: DetectionParams, s:
     # ~1.25 in its corners). Judge roundness and fit quality after removing that second harmonic
     # of the edge radius; squares (4th harmonic) and elongated blobs (large 2nd) still fail.
     rms_h, n_inl_h, circ, elong, a4 = _roundness(ex, ey, valid, fu, fv, fr, w_img, h_img, t)
-    reach = _continuation(view, cal, t, fu, fv, fr)
     return _Fit(
         fu=fu,
         fv=fv,
@@ -173,7 +177,6 @@ def _second_pass(view: ImageView, cal: MarkerCalibration, p: DetectionParams, s:
         elong=elong,
         a4=a4,
         partial=partial,
-        reach=reach,
     )
 
 
@@ -197,7 +200,6 @@ def _accepted(p: DetectionParams, s: _Start, f: _Fit) -> tuple[NDArray[np.bool_]
         & (f.rms <= rms_ceiling)
         & (f.circ >= circ_floor)
         & (f.a4 <= t.square_a4_rel * fr + t.square_a4_px * small)
-        & (f.reach <= t.max_continuation)
         & radius_ok(p, f.fv, fr)
         & (
             np.hypot(f.fu - s.cu, f.fv - s.cv)
@@ -258,49 +260,45 @@ def _final_centres(
 def _continuation(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, fu: F64, fv: F64, fr: F64
 ) -> F64:
-    """The longest arc (fraction of the turn) over which the marker colour goes on past the
-    fitted circle, per candidate.
+    """The longest arc (fraction of the turn) over which the marker colour goes on past each
+    fitted circle.
 
     On ``t.continuation_rays`` rays the pixels at ``continuation_near`` and ``continuation_far``
     times the radius (plus ``continuation_px``) count as marker where they pass the marker's
     hue/saturation test and their chroma along the marker's chroma direction is at least
     ``continuation_chroma`` times the candidate's own (the median at 0.6 r inside): a ground
-    near the marker hue (yellow balls on dry grass) passes the hue test alone. A ray counts where both pixels are marker. A ball alone
-    reads ~0, a ball touching a neighbour its size ~0.1 per neighbour, the rounded end of a
-    capsule (its body as wide as the end) >= ~0.25, a piece of a capsule's middle more.
+    near the marker hue (yellow balls on dry grass) passes the hue test alone. A ray counts where
+    both pixels are marker. A ball alone reads ~0, a ball touching a neighbour its size ~0.1 per
+    neighbour, the rounded end of a capsule (its body as wide as the end) >= ~0.2.
     """
     n = fr.size
     if n == 0:
         return np.zeros(0)
     k = t.continuation_rays
     theta = np.arange(k) * (2.0 * math.pi / k)
-    u0, v0, r0 = np.nan_to_num(fu)[:, None], np.nan_to_num(fv)[:, None], np.nan_to_num(fr)[:, None]
-    w = cal.chroma_direction
-
-    def chroma_at(rho: F64) -> tuple[F64, NDArray[np.bool_]]:
-        x = np.rint(u0 + rho * np.cos(theta)).astype(np.intp)
-        y = np.rint(v0 + rho * np.sin(theta)).astype(np.intp)
-        inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
-        px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
-        c: F64 = px.astype(np.float64) @ w  # the grey part drops out: w sums to 0
-        return c, inside & (marker_mask(px, cal) > 0)
-
-    own, _ = chroma_at(0.6 * r0)
-    floor = t.continuation_chroma * np.maximum(np.median(own, axis=1), 1.0)[:, None]
+    rels = sorted({0.6, t.continuation_near, t.continuation_far})
+    # every sample of every candidate in one gather and one colour test: (n, rings, rays)
+    rho = np.stack([rel * fr + (0.0 if rel == 0.6 else t.continuation_px) for rel in rels], 1)
+    x = np.rint(fu[:, None, None] + rho[:, :, None] * np.cos(theta)).astype(np.intp)
+    y = np.rint(fv[:, None, None] + rho[:, :, None] * np.sin(theta)).astype(np.intp)
+    inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
+    px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
+    chroma = px.astype(np.float64) @ cal.chroma_direction  # the grey part drops out
+    marker = inside & (marker_mask(px.reshape(n, -1, 3), cal).reshape(inside.shape) > 0)
+    own = np.median(chroma[:, rels.index(0.6)], axis=1)
+    floor = t.continuation_chroma * np.maximum(own, 1.0)[:, None]
     hits = np.ones((n, k), bool)
-    for rel in (t.continuation_near, t.continuation_far):
-        c, inside = chroma_at(rel * r0 + t.continuation_px)
-        hits &= inside & (c >= floor)
+    for rel in {t.continuation_near, t.continuation_far}:
+        j = rels.index(rel)
+        hits &= marker[:, j] & (chroma[:, j] >= floor)
     # the longest circular run of hits: runs in the ring written twice, capped at the turn
-    twice = np.concatenate([hits, hits], axis=1).astype(np.int8)
-    d = np.diff(np.pad(twice, ((0, 0), (1, 1))), axis=1)
+    twice = np.concatenate([hits, hits], axis=1)
+    run = np.zeros(n)
     longest = np.zeros(n)
-    for i in range(n):
-        starts = np.nonzero(d[i] == 1)[0]
-        if starts.size:
-            ends = np.nonzero(d[i] == -1)[0]
-            longest[i] = min(k, int((ends - starts).max()))
-    return longest / k
+    for i in range(2 * k):
+        run = np.where(twice[:, i], run + 1, 0)
+        longest = np.maximum(longest, run)
+    return np.minimum(longest, k) / k  # type: ignore[no-any-return]
 
 
 def _edge_points(
