@@ -182,12 +182,13 @@ def test_mission_upload_download_and_flight_with_mavsdk() -> None:
         wps = p0 + np.array([[0.0, -5.0, 0.0], [-4.0, -5.0, 0.0]])
         ll = (geodetic_from_enu(wps, origin)[:, :2] * 1e7).round().astype(int)
         rel, mission_frame, nan = 6, 2, math.nan  # GLOBAL_RELATIVE_ALT_INT, MISSION
+        # No take-off item: PX4 climbs to the first waypoint's height, then flies it (the
+        # case that stayed at item 0 before).
         items = [
-            MissionItem(0, rel, mav.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0, nan, 0, 0, 3.0, 0),
-            MissionItem(1, rel, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0.5, 0, nan, *ll[0], 3.0, 0),
-            MissionItem(2, mission_frame, mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 1, -30),
-            MissionItem(3, rel, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0.5, 0, nan, *ll[1], 3.0, 0),
-            MissionItem(4, rel, mav.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, nan, *ll[1], 0.0, 0),
+            MissionItem(0, rel, mav.MAV_CMD_NAV_WAYPOINT, 1, 1, 0, 0.5, 0, nan, *ll[0], 3.0, 0),
+            MissionItem(1, mission_frame, mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0, 1, -30),
+            MissionItem(2, rel, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0.5, 0, nan, *ll[1], 3.0, 0),
+            MissionItem(3, rel, mav.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, nan, *ll[1], 0.0, 0),
         ]
 
         async def fly() -> list[int]:
@@ -207,6 +208,7 @@ def test_mission_upload_download_and_flight_with_mavsdk() -> None:
                 seen = []
                 async for progress in mission.subscribe_mission_progress():
                     seen.append(progress.current)
+                    heights.append(float(sitl.true_position_in_world[2] - p0[2]))
                     if progress.current == progress.total == len(items):
                         break
                 for _ in range(30):  # the flag follows the last MISSION_CURRENT
@@ -216,7 +218,9 @@ def test_mission_upload_download_and_flight_with_mavsdk() -> None:
                 assert await mission.is_mission_finished()
                 return seen
 
+        heights: list[float] = []
         seen = asyncio.run(asyncio.wait_for(fly(), 60.0))
+        assert max(heights) > 2.5  # the first waypoint flown at its height
         assert seen[-1] == len(items) and sorted(set(seen)) == seen[:1] + sorted(set(seen))[1:]
         t_end = time.monotonic() + 10.0
         while sitl.armed and time.monotonic() < t_end:

@@ -3,6 +3,7 @@ with a MAVLink camera and gimbal, photos and video over HTTP, and faults for tes
 
 from __future__ import annotations
 
+import signal
 import time
 
 import typer
@@ -42,8 +43,9 @@ def sitl(
     fault: list[str] = typer.Option(
         [],
         "--fault",
-        help="Inject a fault (repeatable): drop-link@T[+D] (T s after arming, D s long, "
-        "default 5), arm-denied, offboard-rejected.",
+        help="Inject a fault (repeatable): drop-link@T[+D] or drop-downlink@T[+D] (T s after "
+        "arming, D s long, default 5), mode-change@T:MODE (RTL, LAND, HOLD, POSCTL, LOITER), "
+        "arm-denied, offboard-rejected.",
     ),
     still_size: str | None = typer.Option(
         None, "--still-size", help="Photo size WxH (default: the camera's full resolution)."
@@ -97,6 +99,7 @@ def sitl(
         markup=False,
         highlight=False,
     )
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)  # stop() cleans up on `kill` too
     try:
         if duration:
             t_end = time.monotonic() + duration
@@ -107,6 +110,10 @@ def sitl(
     finally:
         sim.stop()
     err_console.print(f"sitl: stopped after {sim.sim_time_s:.1f} s simulated", highlight=False)
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(0)
 
 
 def _size(text: str | None) -> tuple[int, int] | None:

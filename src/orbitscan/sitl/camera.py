@@ -1,7 +1,7 @@
 """The SITL's camera and gimbal, as MAVLink components: a camera (camera protocol v2, its own
 component id, MAV_COMP_ID_CAMERA by default) whose stills are served over HTTP, and a gimbal
-manager in the autopilot (gimbal protocol v2) for a non-MAVLink gimbal device (device id 1),
-as PX4 runs one.
+(gimbal protocol v2): the gimbal manager in the autopilot, as PX4 runs it, for a MAVLink gimbal
+device of its own (MAV_COMP_ID_GIMBAL, 154).
 
 Camera: HEARTBEAT (MAV_TYPE_CAMERA) at 1 Hz; CAMERA_INFORMATION, CAMERA_SETTINGS,
 STORAGE_INFORMATION, CAMERA_CAPTURE_STATUS, VIDEO_STREAM_INFORMATION and CAMERA_IMAGE_CAPTURED
@@ -12,8 +12,9 @@ IMAGE_STOP_CAPTURE; SET_CAMERA_MODE (image only) and STORAGE_FORMAT. Photos are 
 than the camera's minimum interval; each is announced with CAMERA_IMAGE_CAPTURED (index from 0,
 UTC time, position, camera attitude, an http:// file_url).
 
-Gimbal: GIMBAL_MANAGER_INFORMATION on request, GIMBAL_MANAGER_STATUS at 1 Hz,
-GIMBAL_DEVICE_ATTITUDE_STATUS at 10 Hz with the simulated (rate-limited) attitude;
+Gimbal: from the autopilot GIMBAL_MANAGER_INFORMATION on request and GIMBAL_MANAGER_STATUS at
+1 Hz; from the device HEARTBEAT (MAV_TYPE_GIMBAL) at 1 Hz, GIMBAL_DEVICE_INFORMATION on request
+and GIMBAL_DEVICE_ATTITUDE_STATUS at 10 Hz with the simulated (rate-limited) attitude;
 MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, GIMBAL_MANAGER_SET_PITCHYAW, DO_MOUNT_CONTROL and
 DO_GIMBAL_MANAGER_CONFIGURE.
 
@@ -41,7 +42,7 @@ __all__ = ["GIMBAL_DEVICE_ID", "IMAGE_NAME", "CameraComponent", "quat_ned_from_e
 
 log = logging.getLogger(__name__)
 
-GIMBAL_DEVICE_ID = 1  # a gimbal that is not a MAVLink component of its own (spec: 1..6)
+GIMBAL_DEVICE_ID = 154  # MAV_COMP_ID_GIMBAL: the gimbal device is a component of its own
 IMAGE_NAME = re.compile(r"IMG_\d{4,6}\.jpg")
 _MiB = 1024 * 1024
 _CAMERA_MSGS = {
@@ -67,9 +68,12 @@ _CAMERA_CMDS = {
     mav.MAV_CMD_STORAGE_FORMAT,
     *_LEGACY_REQUESTS,
 }
-GIMBAL_MSGS = {
+GIMBAL_MSGS = {  # the gimbal manager's, sent by the autopilot
     mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION,
     mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS,
+}
+_DEVICE_MSGS = {
+    mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION,
     mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS,
 }
 
@@ -99,7 +103,9 @@ class CameraComponent:
     def __init__(self, st: Px4State, media_dir: Path, url_base: str, video_url: str) -> None:
         p = st.p
         self.comp = p.camera_component_id
-        self.mav = mav.MAVLink(st.conn, srcSystem=p.system_id, srcComponent=self.comp)
+        link = st.conn.mav.file  # the endpoint's gate to the UDP link
+        self.mav = mav.MAVLink(link, srcSystem=p.system_id, srcComponent=self.comp)
+        self.gimbal_mav = mav.MAVLink(link, srcSystem=p.system_id, srcComponent=GIMBAL_DEVICE_ID)
         self.media_dir = media_dir
         self.url_base = url_base.rstrip("/")
         self.video_url = video_url
@@ -134,6 +140,9 @@ class CameraComponent:
         if target == self.comp:
             self._command(st, m)
             return True
+        if target == GIMBAL_DEVICE_ID:
+            self._device_command(st, m)
+            return True
         if target == 0 and (cmd in _CAMERA_CMDS or asks_camera_msg):
             self._command(st, m)
             return True
@@ -141,6 +150,17 @@ class CameraComponent:
 
     def _ack(self, m: Any, result: int) -> None:
         self.mav.command_ack_send(m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
+
+    def _device_command(self, st: Px4State, m: Any) -> None:
+        """A command to the gimbal device: only REQUEST_MESSAGE of its own messages."""
+        msg_id = finite_or_none(m.param1)
+        ok = int(m.command) == mav.MAV_CMD_REQUEST_MESSAGE and msg_id in _DEVICE_MSGS
+        self.gimbal_mav.command_ack_send(
+            m.command, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_UNSUPPORTED, 0, 0,
+            m.get_srcSystem(), m.get_srcComponent(),
+        )  # fmt: skip
+        if ok:
+            self.send(st, int(msg_id or 0))
 
     def _command(self, st: Px4State, m: Any) -> None:  # long: one branch per command
         cmd = int(m.command)
@@ -312,6 +332,9 @@ class CameraComponent:
                 self.mav.heartbeat_send(
                     mav.MAV_TYPE_CAMERA, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE
                 )
+                self.gimbal_mav.heartbeat_send(
+                    mav.MAV_TYPE_GIMBAL, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE
+                )
             if st.t - self.gimbal_t >= 0.1:
                 self.gimbal_t = st.t
                 self.send(st, mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS)
@@ -369,10 +392,13 @@ class CameraComponent:
         )  # fmt: skip
 
     def _send_gimbal(self, st: Px4State, msg_id: int) -> None:
-        """Gimbal messages come from the autopilot (the gimbal manager runs there)."""
+        """The manager's messages come from the autopilot, the device's from the device."""
         q, mv = st.q, st.conn.mav
         ms = st.ms()
-        if msg_id == mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
+        if msg_id in (
+            mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION,
+            mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION,
+        ):
             caps = (
                 mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_AXIS
                 | mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_AXIS
@@ -381,10 +407,13 @@ class CameraComponent:
                 | mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_LOCK
                 | mav.GIMBAL_MANAGER_CAP_FLAGS_SUPPORTS_INFINITE_YAW
             )
-            mv.gimbal_manager_information_send(
-                ms, caps, GIMBAL_DEVICE_ID, 0.0, 0.0, q.g.min_pitch, q.g.max_pitch,
-                -math.pi, math.pi,
-            )  # fmt: skip
+            limits = (0.0, 0.0, q.g.min_pitch, q.g.max_pitch, -math.pi, math.pi)
+            if msg_id == mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
+                mv.gimbal_manager_information_send(ms, caps, GIMBAL_DEVICE_ID, *limits)
+            else:  # the GIMBAL_DEVICE_CAP_FLAGS bits are the same as the manager's low bits
+                self.gimbal_mav.gimbal_device_information_send(
+                    ms, b"orbitscan", b"SITL gimbal", b"", 0, 0, 0, caps & 0xFFFF, 0, *limits, 0
+                )
         elif msg_id == mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS:
             flags = mav.GIMBAL_MANAGER_FLAGS_PITCH_LOCK | (
                 mav.GIMBAL_MANAGER_FLAGS_YAW_LOCK if self.yaw_lock else 0
@@ -403,8 +432,8 @@ class CameraComponent:
             rate = float(np.sign(q.s.gimbal_pitch_target - q.s.gimbal_pitch) * q.g.pitch_rate)
             if q.gimbal_settled:
                 rate = 0.0
-            mv.gimbal_device_attitude_status_send(
-                0, 0, ms, flags, quat, 0.0, rate, 0.0, 0, heading, math.nan, GIMBAL_DEVICE_ID
+            self.gimbal_mav.gimbal_device_attitude_status_send(
+                0, 0, ms, flags, quat, 0.0, rate, 0.0, 0, heading, math.nan, 0
             )
 
 

@@ -10,17 +10,31 @@ from typing import Any
 
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.sitl.commands import handle_command
+from orbitscan.sitl.dialect import COPTER_MODES
 from orbitscan.sitl.mission import handle_mission_message
-from orbitscan.sitl.modes import set_mode, update_modes
+from orbitscan.sitl.modes import request_mode, set_mode, update_modes
 from orbitscan.sitl.parameters import handle_param_message
 from orbitscan.sitl.params import SitlParams
 from orbitscan.sitl.setpoints import handle_position_target
 from orbitscan.sitl.state import Px4State
 from orbitscan.sitl.streams import publish
 
-__all__ = ["Px4Endpoint"]
+__all__ = ["LinkGate", "Px4Endpoint"]
 
 log = logging.getLogger(__name__)
+
+
+class LinkGate:
+    """What every MAVLink encoder of the SITL writes to: the UDP link, or nothing while a
+    fault holds the downlink down."""
+
+    def __init__(self, conn: Any) -> None:
+        self.conn = conn
+        self.open = True
+
+    def write(self, buf: bytes) -> None:
+        if self.open:
+            self.conn.write(buf)
 
 
 class Px4Endpoint:
@@ -39,21 +53,40 @@ class Px4Endpoint:
         received: dict[str, int] | None = None,
     ) -> None:
         self.state = Px4State.start(sim, conn, params, origin)
+        self._done: set[Any] = set()  # mode-change faults that acted
+        self.gate = LinkGate(conn)
+        conn.mav.file = self.gate  # every message the endpoint sends passes the gate
         self.q = sim.quad
         self.received = {} if received is None else received
 
-    def link_down(self) -> bool:
-        """True while a ``drop-link`` fault holds the link down (nothing read or sent)."""
+    def link_down(self, kind: str = "drop-link") -> bool:
+        """True while a ``drop-link`` (or ``kind``) fault holds the link down."""
         st = self.state
         since_arm = st.t - st.armed_t
         return any(
-            f.kind == "drop-link" and f.at_s <= since_arm < f.at_s + f.duration_s
-            for f in st.p.faults
+            f.kind == kind and f.at_s <= since_arm < f.at_s + f.duration_s for f in st.p.faults
         )
+
+    def _mode_faults(self) -> None:
+        """``mode-change`` faults: the autopilot switches mode by itself, once, at their time."""
+        st = self.state
+        for f in st.p.faults:
+            if f.kind == "mode-change" and f not in self._done and st.t - st.armed_t >= f.at_s:
+                self._done.add(f)
+                name = {"POSCTL": "POSCTL", "LOITER": "HOLD"}.get(f.mode, f.mode)
+                if st.ardupilot and name == "POSCTL":
+                    name = "HOLD"
+                log.warning("SITL fault: mode change to %s", f.mode)
+                request_mode(st, name)
+                if st.ardupilot:
+                    st.copter_mode = COPTER_MODES[{"HOLD": "LOITER", "POSCTL": "LOITER"}.get(
+                        name, name)]  # fmt: skip
 
     def tick(self) -> None:
         """Handle what arrived, run the mode, send what is due."""
         st = self.state
+        self._mode_faults()
+        self.gate.open = not self.link_down("drop-downlink")  # commands still read and done
         if self.link_down():
             while True:  # what arrives is lost, as on a radio link out of range
                 try:

@@ -191,7 +191,7 @@ def fly_mission(st: Px4State) -> None:
     if cmd == mav.MAV_CMD_NAV_TAKEOFF:
         _fly_takeoff(st, item, first)
     elif cmd in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_TIME):
-        if st.takeoff_target_m is not None or not st.q.in_air:
+        if st.climb_m is not None or not st.q.in_air:
             _implicit_takeoff(st, item)  # PX4 climbs to the item's height first
         else:
             _fly_waypoint(st, item, first)
@@ -237,15 +237,15 @@ def _implicit_takeoff(st: Px4State, item: Any) -> None:
     """A mission that starts on the ground without a take-off item: PX4 climbs straight up
     to the first waypoint's height (at least MIS_TAKEOFF_ALT), then flies to it."""
     q = st.q
-    if st.takeoff_target_m is None:
+    if st.climb_m is None:
         h = _relative_height(st, item)
         h = max(h if h is not None else 0.0, st.takeoff_default_m(), st.p.nav.min_takeoff_m)
         q.command_takeoff(h)
-        st.takeoff_target_m = h
+        st.climb_m = h
         st.statustext("Takeoff to first waypoint's altitude", mav.MAV_SEVERITY_INFO)
     h_now = q.position_estimate[2] - st.home_in_world[2]
-    if abs(h_now - st.takeoff_target_m) < st.p.nav.mission_takeoff_done_m:
-        st.takeoff_target_m = None
+    if abs(h_now - st.climb_m) < st.p.nav.mission_takeoff_done_m:
+        st.climb_m = None
         st.item_started = False  # now fly the item itself
 
 

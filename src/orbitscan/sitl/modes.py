@@ -38,6 +38,7 @@ def update_modes(st: Px4State) -> None:
         fly_mission(st)
     if st.mode == PX4_MODES["LAND"] and not q.armed:
         st.mode = PX4_MODES["HOLD"]
+        st.rtl_landing = False
     if q.s.forced_landing and q.armed and st.mode != PX4_MODES["LAND"]:
         st.statustext("Battery critical: landing", mav.MAV_SEVERITY_CRITICAL)
         st.mode = PX4_MODES["LAND"]
@@ -94,6 +95,7 @@ def _steer_home(st: Px4State) -> None:
     if dist < nav.rtl_arrive_m:
         q.command_land()
         st.mode = PX4_MODES["LAND"]
+        st.rtl_landing = True  # the HEARTBEAT still shows RTL, as PX4's does while it lands
         return
     speed = min(st.p.rtl_speed_m_s, nav.approach_gain * dist)
     v = d / dist * speed
@@ -135,6 +137,10 @@ def set_mode(st: Px4State, base_or_main: int, custom: int, sub: int = 0) -> int:
 def request_mode(st: Px4State, name: str) -> int:  # long: one branch per behaviour
     """Switch to behaviour ``name`` (a ``PX4_MODES`` key) if the vehicle allows it."""
     q = st.q
+    if name != "TAKEOFF":  # a take-off left for another mode is over
+        st.takeoff_target_m = None
+    st.climb_m = None
+    st.rtl_landing = False
     if name == "OFFBOARD":
         if not st.ardupilot and st.t - st.setpoint_t > st.setpoint_timeout_s():
             st.statustext("Offboard rejected: no setpoints")

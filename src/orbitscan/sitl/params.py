@@ -9,7 +9,8 @@ from orbitscan.sitl.dialect import AUTOPILOTS
 
 __all__ = ["FAULT_KINDS", "Fault", "NavParams", "SitlParams", "parse_fault"]
 
-FAULT_KINDS = ("drop-link", "arm-denied", "offboard-rejected")
+FAULT_KINDS = ("drop-link", "drop-downlink", "arm-denied", "offboard-rejected", "mode-change")
+_TIMED = ("drop-link", "drop-downlink", "mode-change")
 DEFAULT_DROP_S = 5.0
 
 
@@ -18,14 +19,19 @@ class Fault:
     """A fault the SITL injects, for tests of the ground station's error paths.
 
     ``drop-link``: from ``at_s`` seconds after the first arming, for ``duration_s`` seconds,
-    nothing is sent or read (both directions of the link down). ``arm-denied``: every arm
-    command is denied with a STATUSTEXT reason. ``offboard-rejected``: every switch to
-    offboard (PX4) or GUIDED (ArduPilot) is denied with a reason.
+    nothing is sent or read (both directions of the link down). ``drop-downlink``: the same,
+    but commands are still read and acted on (only telemetry is lost). ``mode-change``: at
+    ``at_s`` after the first arming the autopilot switches itself to ``mode`` (a pilot's mode
+    switch or the autopilot's own RTL: PX4 POSCTL, RTL, LAND, HOLD; ArduPilot LOITER, RTL,
+    LAND). ``arm-denied``: every arm command is denied with a STATUSTEXT reason.
+    ``offboard-rejected``: every switch to offboard (PX4) or GUIDED (ArduPilot) is denied with
+    a reason.
     """
 
     kind: str
     at_s: float = 0.0
     duration_s: float = DEFAULT_DROP_S
+    mode: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:
@@ -34,29 +40,43 @@ class Fault:
             raise ValueError(f"fault time must be within [0, 86400] s, got {self.at_s}")
         if not (0 < self.duration_s <= math.inf):  # inf: the link never comes back
             raise ValueError(f"fault duration must be > 0 s, got {self.duration_s}")
+        modes = ("POSCTL", "RTL", "LAND", "HOLD", "LOITER")
+        if self.kind == "mode-change" and self.mode not in modes:
+            raise ValueError(f"mode-change needs a mode of {', '.join(modes)}, got {self.mode!r}")
+
+    def __str__(self) -> str:
+        if self.kind == "mode-change":
+            return f"{self.kind}@{self.at_s:g}:{self.mode}"
+        if self.kind in _TIMED:
+            return f"{self.kind}@{self.at_s:g}+{self.duration_s:g}"
+        return self.kind
 
 
 def parse_fault(text: str) -> Fault:
-    """``drop-link@T`` or ``drop-link@T+D`` (seconds after arming, D seconds long, default 5;
-    D = ``inf`` for ever), ``arm-denied``, ``offboard-rejected``.
+    """``drop-link@T[+D]`` / ``drop-downlink@T[+D]`` (T seconds after arming, D seconds long,
+    default 5, ``inf`` for ever), ``mode-change@T:MODE``, ``arm-denied``, ``offboard-rejected``.
 
-    >>> parse_fault("drop-link@3+2")
-    Fault(kind='drop-link', at_s=3.0, duration_s=2.0)
+    >>> str(parse_fault("drop-link@3+2")), str(parse_fault("mode-change@4:RTL"))
+    ('drop-link@3+2', 'mode-change@4:RTL')
     """
     kind, _, when = text.strip().partition("@")
-    if kind != "drop-link":
+    if kind not in _TIMED:
         if when:
             raise ValueError(f"fault {kind!r} takes no time; got {text!r}")
         return Fault(kind=kind)
     if not when:
-        raise ValueError(f"drop-link needs a time: drop-link@T or drop-link@T+D, got {text!r}")
+        raise ValueError(f"{kind} needs a time: {kind}@T..., got {text!r}")
+    mode = ""
+    if kind == "mode-change":
+        when, _, mode = when.partition(":")
+        mode = mode.upper()
     at, _, dur = when.partition("+")
     try:
         at_s = float(at)
         duration_s = float(dur) if dur else DEFAULT_DROP_S
     except ValueError:
-        raise ValueError(f"drop-link@T+D needs numbers of seconds, got {text!r}") from None
-    return Fault(kind=kind, at_s=at_s, duration_s=duration_s)
+        raise ValueError(f"{kind}@T+D needs numbers of seconds, got {text!r}") from None
+    return Fault(kind=kind, at_s=at_s, duration_s=duration_s, mode=mode)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -51,7 +51,9 @@ class Px4State:
     trigger_dist_m: float = 0.0  # DO_SET_CAM_TRIGG_DIST: a photo every this many metres
     trigger_from: NDArray[np.float64] | None = None
     camera: Any = None  # the camera and gimbal components (camera.py), None without
-    takeoff_target_m: float | None = None
+    takeoff_target_m: float | None = None  # TAKEOFF mode's height above home
+    climb_m: float | None = None
+    rtl_landing: bool = False  # landing at the end of a return to launch  # a mission's implicit take-off: its height above home
     setpoint: tuple[float, float, float, float] | None = None  # FLU + CCW, heading frame
     setpoint_t: float = -math.inf
     applied: tuple[float, float, float, float] | None = None  # last setpoint given the drone

@@ -48,8 +48,9 @@ def _send_unchecked(st: Px4State, msg_id: int) -> None:
                 state,
             )  # fmt: skip
         else:
+            shown = PX4_MODES["RTL"] if st.rtl_landing else st.mode
             mv.heartbeat_send(
-                mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, px4_custom_mode(*st.mode),
+                mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, px4_custom_mode(*shown),
                 state,
             )  # fmt: skip
     elif msg_id == mav.MAVLINK_MSG_ID_SYSTEM_TIME:
