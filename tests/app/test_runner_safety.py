@@ -39,7 +39,7 @@ def test_a_full_disk_still_holds_and_lands(tmp_path: Path, monkeypatch: pytest.M
     original = FlightLog.write
 
     def write(self: FlightLog, kind: str, t_s: float, **fields: object) -> None:
-        if self.records >= 150:
+        if self.records >= 60:  # mid-orbit
             raise OSError(errno.ENOSPC, "No space left on device")
         original(self, kind, t_s, **fields)
 

@@ -76,9 +76,9 @@ def test_a_setpoint_is_zeroed_across_a_slow_await_and_the_fence_holds(plain: Sit
             await v.takeoff(2.0)
             p0 = plain.true_position_in_world
             await v.set_velocity(1.0, 0.0, 0.0, 0.0)
-            await asyncio.sleep(4.0)  # a photo or a frame wait, not the vehicle's sleep
+            await asyncio.sleep(3.0)  # a photo or a frame wait, not the vehicle's sleep
             moved = float(np.linalg.norm((plain.true_position_in_world - p0)[:2]))
-            assert moved < 2.0, moved  # ~1 s of flight, not 4 s
+            assert moved < 2.0, moved  # ~1 s of flight (1.2 m measured), not 3 s
             assert np.linalg.norm((await v.telemetry()).velocity_in_world) < 0.3
             assert v.stale_setpoints == 1
             # flying on: the fence (3 m from the take-off point) stops it
@@ -87,7 +87,7 @@ def test_a_setpoint_is_zeroed_across_a_slow_await_and_the_fence_holds(plain: Sit
                     await v.set_velocity(1.0, 0.0, 0.0, 0.0)
                     await v.sleep(0.2)
             assert err.value.action == "geofence"
-            await asyncio.sleep(2.0)
+            await asyncio.sleep(1.5)
             tel = await v.telemetry()
             assert np.linalg.norm(tel.velocity_in_world) < 0.3
             assert np.linalg.norm(tel.position_in_world[:2] - v._home_in_world[:2]) < 3.6
@@ -132,7 +132,7 @@ def test_arm_denied_and_offboard_rejected_carry_the_autopilot_reason() -> None:
 
 
 def test_a_dropped_link_stops_the_stream_and_the_vehicle_stops() -> None:
-    with sitl(faults=(Fault(kind="drop-link", at_s=6.0, duration_s=4.0),)) as s:
+    with sitl(faults=(Fault(kind="drop-link", at_s=6.0, duration_s=3.0),)) as s:
 
         async def go() -> None:
             v = await MavlinkVehicle.connect(url(s))
@@ -143,7 +143,10 @@ def test_a_dropped_link_stops_the_stream_and_the_vehicle_stops() -> None:
                         await v.set_velocity(0.8, 0.0, 0.0, 0.0)
                         await v.sleep(0.1)
                 assert not v._streaming
-                await asyncio.sleep(5.0)  # the link comes back
+                for _ in range(50):  # the link comes back
+                    await asyncio.sleep(0.1)
+                    if not v._link_lost:
+                        break
                 tel = await v.telemetry()
                 assert np.linalg.norm(tel.velocity_in_world) < 0.3  # not flying its last setpoint
                 await v.hold()
