@@ -137,6 +137,11 @@ def detect(
     for name, value in (("--min-radius", min_radius), ("--max-radius", max_radius)):
         if value is not None:
             check_number(value, what=name, lo=1.0, hi=10000.0, unit="px")
+    if min_radius is not None and max_radius is not None and max_radius < min_radius:
+        raise CliError(
+            f"--max-radius {max_radius:g} is below --min-radius {min_radius:g}; accepted: "
+            "a largest radius at least the smallest"
+        )
     failures = 0
     for path in images:
         try:

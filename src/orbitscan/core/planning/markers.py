@@ -15,7 +15,7 @@ checked by projecting every ball into every view with the camera model.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -133,6 +133,7 @@ def plan_marker_layout(
         if abs(new_r - radius_m) < 1e-9:
             break
         radius_m = new_r
+    visible, dist = _visibility(camera, poses, balls, radius_m, obstacle)  # at the final size
     if dist.size:
         d_far, d_near = float(dist.max()), float(dist.min())
         r_lo = _ball_radius_for_px(params.reliable_min_px, d_far, f)
@@ -199,8 +200,6 @@ def visible_balls(
 
 def _one_level(orbit: OrbitParams, height_m: float) -> OrbitParams:
     """The orbit at one height (the markers' ring is flown once, level)."""
-    from dataclasses import replace
-
     return replace(orbit, altitude_m=height_m, levels=1, top_cap=False, min_altitude_m=0.1)
 
 
@@ -266,19 +265,30 @@ def _fewest_balls(
     best: tuple[int, F64, NDArray[np.int64], F64] | None = None
     for n in range(3, params.max_balls + 1):
         balls = _along(curve, n)
-        visible = np.zeros(len(poses), np.int64)
-        dists: list[F64] = []
-        for k, pose in enumerate(poses):
-            inside, dist = visible_balls(camera, pose, balls, radius_m, obstacle)
-            visible[k] = int(inside.sum())
-            dists.append(dist[inside])
-        d = np.concatenate(dists) if dists else np.zeros(0)
+        visible, d = _visibility(camera, poses, balls, radius_m, obstacle)
         if best is None or visible.min() > best[2].min():
             best = (n, balls, visible, d)
         if visible.min() >= required:
             return n, balls, visible, d
     assert best is not None
     return best
+
+
+def _visibility(
+    camera: CameraIntrinsics,
+    poses: list[F64],
+    balls: F64,
+    radius_m: float,
+    obstacle: Polygon | None,
+) -> tuple[NDArray[np.int64], F64]:
+    """Whole balls in each view (K,) and the distances of every ball in view (all views)."""
+    visible = np.zeros(len(poses), np.int64)
+    dists: list[F64] = []
+    for k, pose in enumerate(poses):
+        inside, dist = visible_balls(camera, pose, balls, radius_m, obstacle)
+        visible[k] = int(inside.sum())
+        dists.append(dist[inside])
+    return visible, np.concatenate(dists) if dists else np.zeros(0)
 
 
 def _along(curve: F64, n: int) -> F64:
