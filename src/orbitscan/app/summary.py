@@ -13,6 +13,7 @@ import numpy as np
 
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.orbit_metrics import reference_curve, spacing_cv, trajectory_metrics
+from orbitscan.io.markermap_io import save_mission_map
 from orbitscan.io.ply import write_ply
 
 __all__ = ["finish_flight", "finish_outputs", "summarise"]
@@ -51,6 +52,8 @@ async def finish_flight(rec: FlightRecord) -> dict[str, Any]:
         lambda: rec.log.write("event", rec.t_end, message="summary", **summary),
     )
     attempt("flight.jsonl", rec.log.close)
+    marker_map = getattr(rec.state, "marker_map", None)  # M2: the mission's marker map
+    attempt("markers.csv", lambda: save_mission_map(marker_map, rec.run_dir))
     if rec.own_vehicle:
         try:
             await rec.vehicle.close()

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.frames import wrap_angles
 from orbitscan.core.orbit_metrics import ReferenceCurve, reference_curve
+from orbitscan.io.markermap_io import MARKERS_CSV, marker_positions
 
 __all__ = [
     "FlightRecords",
@@ -123,6 +124,9 @@ def plot_top_view(path: Path, recs: FlightRecords, ref: MarkerReference | None) 
                 orbit = curve.points + d0 * curve.normals_out
                 orbit = np.vstack([orbit, orbit[:1]])
                 ax.plot(orbit[:, 0], orbit[:, 1], "--", color="gray", lw=1, label="intended orbit")
+    mapped = marker_positions(path.parent.parent / MARKERS_CSV)  # M2: the flight's marker map
+    if len(mapped):
+        ax.plot(mapped[:, 0], mapped[:, 1], "x", color="k", ms=6, label="mapped balls")
     ax.set_aspect("equal")
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from orbitscan.core.markermap.model import MarkerMap
 from orbitscan.core.mission.shoot import ShootState
 
 __all__ = [
@@ -151,11 +152,14 @@ class MissionState:
     wind: WindState = field(default_factory=WindState)
     crossing: CrossingState = field(default_factory=CrossingState)
     shoot: ShootState = field(default_factory=ShootState)  # photo checks' coverage (shoot.py)
+    marker_map: MarkerMap | None = None  # the balls mapped so far (core/markermap, mapped.py)
 
     @property
     def done(self) -> bool:
         return self.phase in ("landing", "done")
 
 
-def initial_state() -> MissionState:
-    return MissionState()
+def initial_state(marker_map: MarkerMap | None = None) -> MissionState:
+    """The state before the first frame; ``marker_map`` a saved map to go on from (resume:
+    io/markermap_io.load_marker_map)."""
+    return MissionState(marker_map=marker_map)

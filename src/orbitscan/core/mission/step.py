@@ -22,6 +22,7 @@ from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt
 from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha, tangent_yt
 from orbitscan.core.guidance.trajectory import estimate_trajectory
 from orbitscan.core.mission.commands import Capture, Command
+from orbitscan.core.mission.mapped import map_frame
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.odometry_orbit import (
     fly_odometry,
@@ -221,6 +222,7 @@ def _read_frame(
         params=params.guidance,
         motion=_odometry(obs, params),
     )
+    s, est = map_frame(s, obs, params, geom, est, _odometry(obs, params))  # M2: marker map
     alpha = estimate_alpha(obs.markers_uv, obs.intrinsics)
     yt = estimate_yt(obs.markers_uv, obs.intrinsics)
     alpha_value = alpha.alpha if isinstance(alpha, AlphaEstimate) else float("nan")
