@@ -160,6 +160,33 @@ def test_the_px4_sitl_is_refused_before_arming(tmp_path: Path) -> None:
     assert "failsafe-link: NAV_DLL_ACT=0" in err and "camera" not in err.split("--force")[0]
 
 
+def test_arm_denied_is_one_line_with_the_reason_and_the_run_folder_stays_valid(
+    tmp_path: Path,
+) -> None:
+    import subprocess
+    import sys
+
+    from orbitscan.io.flightlog import read_flight_log
+    from orbitscan.sitl.params import Fault
+
+    faults = (Fault(kind="arm-denied"),)
+    with Sitl(params=SitlParams(port=free_udp_port(), camera=False, faults=faults)) as s:
+        r = subprocess.run(
+            [sys.executable, "-m", "orbitscan", "fly", "--connect",
+             f"udpin://127.0.0.1:{s.params.port}", "--detector", "truth",
+             "--force", "failsafe-link,failsafe-battery,camera,gimbal,home",
+             "--out", str(tmp_path / "run")],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert not s.armed
+    err = r.stderr.strip().splitlines()[-1]
+    assert r.returncode == 2, r.stderr
+    assert err.startswith("orbitscan: error: the vehicle: arm: refused: COMMAND_DENIED")
+    assert "the autopilot says: Arming denied" in err
+    records = read_flight_log(tmp_path / "run" / "flight.jsonl")
+    assert records[-1]["message"] == "summary" and records[-1]["images"] == 0
+
+
 def test_geofence_option_parses_and_refuses_in_one_line() -> None:
     import math
 

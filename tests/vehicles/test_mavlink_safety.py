@@ -99,21 +99,8 @@ def test_a_setpoint_is_zeroed_across_a_slow_await_and_the_fence_holds(plain: Sit
     run(go())
 
 
-def test_arm_denied_and_offboard_rejected_carry_the_autopilot_reason() -> None:
-    with sitl(faults=(Fault(kind="arm-denied"),)) as s:
-
-        async def arm() -> None:
-            v = await MavlinkVehicle.connect(url(s))
-            try:
-                with pytest.raises(VehicleError) as err:
-                    await v.takeoff(2.0)
-                msg = str(err.value)
-                assert err.value.action == "arm" and "\n" not in msg
-                assert "refused" in msg and "the autopilot says" in msg, msg
-            finally:
-                await v.close()
-
-        run(arm())
+def test_offboard_rejected_carries_the_autopilot_reason_and_stops_the_stream() -> None:
+    # (arm denied: over the CLI, tests/app/test_runner_vehicle_checks.py)
     with sitl(faults=(Fault(kind="offboard-rejected"),)) as s:
 
         async def offboard() -> None:
@@ -122,7 +109,8 @@ def test_arm_denied_and_offboard_rejected_carry_the_autopilot_reason() -> None:
                 await v.takeoff(2.0)
                 with pytest.raises(VehicleError, match="refused") as err:
                     await v.set_velocity(0.5, 0.0, 0.0, 0.0)
-                assert "\n" not in str(err.value)
+                msg = str(err.value)
+                assert "\n" not in msg and "the autopilot says: Offboard rejected" in msg, msg
                 assert not v._streaming  # MAVSDK re-sends nothing
                 await v.land()
             finally:
