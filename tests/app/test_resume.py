@@ -90,6 +90,9 @@ def test_battery_reserve_landing_then_resume_closes_the_round(tmp_path: Path) ->
         "resume",
         "summary",
     ]
+    # the resumed sortie holds the orbit the first flew, not the distance where it took off
+    resumed = next(r for r in log if r.get("message") == "resume")
+    assert resumed["target_distance_m"] == pytest.approx(state["target_distance_m"])
     photos = [r["index"] for r in log if r["kind"] == "photo"]
     assert photos == list(range(1, len(photos) + 1))
     # nothing is left to fly: a third resume is refused in one line

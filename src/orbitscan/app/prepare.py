@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -177,6 +178,12 @@ def _continue_job(rec: FlightRecord) -> None:
     rec.images_before = len(committed_images(rec.run_dir))
     rec.level_offset = max(0, int(before.get("level", 1)) - 1)
     rec.level_first_image = int(before.get("level_first_image", 1))
+    target = before.get("target_distance_m")
+    if isinstance(target, int | float) and math.isfinite(target) and target > 0:
+        # hold the orbit the earlier sortie flew, not the distance at the resume point (the
+        # drone put down there is centimetres off it, and the photos' scale would change)
+        b = replace(rec.state.baseline, target_distance_m=float(target))
+        rec.state = replace(rec.state, baseline=b)
     rec.log.write(
         "event",
         0.0,
@@ -187,4 +194,5 @@ def _continue_job(rec: FlightRecord) -> None:
         round_fraction=rec.cfg.mission.get("round_fraction"),
         start_position=rec.scene.start.position_in_world,
         start_yaw=rec.scene.start.yaw,
+        target_distance_m=rec.state.baseline.target_distance_m,
     )

@@ -116,6 +116,8 @@ class FlightRecord:
             "level_first_image": first,
             "heading_progress_deg": math.degrees(state.heading_total - state.level_start_heading),
             "round_closed": state.rounds_done >= levels,
+            # the distance to the markers' trajectory the orbit holds: a resumed sortie too
+            "target_distance_m": state.baseline.target_distance_m,
             "land_reason": state.land_reason or (self.error or ""),
             "battery": self.battery_last,
             "t_s": self.photos_t[-1] + self.log.t_offset_s if self.photos_t else None,
