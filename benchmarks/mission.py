@@ -14,9 +14,15 @@ appears and both controllers fly the same scenes; the default is a representativ
 fits a loaded 2-core machine.
 ``--l9`` is an orthogonal array of nine scenes (every wind x sun pair once), both controllers,
 the paper loop with the 3 s analysis.
-Usage: ``python benchmarks/mission.py [--full | --cover | --l9] [--only NAME ...] [--keep DIR]
-[--set KEY=VALUE ...]``; ``--set`` overrides a ``[mission]`` key of the fly config (as written
-in a config file, e.g. ``--set shift_yaw=none``), values parsed as TOML.
+Usage: ``python benchmarks/mission.py [--full | --cover | --l9 | --faults] [--only NAME ...]
+[--keep DIR] [--set KEY=VALUE ...]``; ``--set`` overrides a ``[mission]`` key of the fly config
+(as written in a config file, e.g. ``--set shift_yaw=none``), values parsed as TOML.
+
+``--faults`` (issue 15, benchmarks/mission_faults.py): the default scene at 48 shots with
+``--fault blur-photo@10 --fault dark-photo@20`` against the same flight without faults (both
+re-shot, 0 bad photos left, capture time <= 1.1x), and the tower at 3 levels plus the top cap
+(every level closes, >= 95 % of the tower's surface seen by >= 3 sharp photos at the planned
+GSD, heading RMS <= 1.5 deg).
 """
 
 from __future__ import annotations
@@ -187,7 +193,12 @@ def main() -> int:
         metavar="KEY=VALUE",
         help="override a [mission] key of the fly config (TOML value)",
     )
+    ap.add_argument("--faults", action="store_true", help="photo checks, re-shoot, coverage")
     args = ap.parse_args()
+    if args.faults:
+        from mission_faults import run_faults
+
+        return run_faults(args.keep, tuple(int(x) for x in args.still.split("x")))
     mission: dict[str, Any] = {}
     for item in args.set:
         key, sep, value = item.partition("=")

@@ -178,11 +178,12 @@ async def _observe(
 def _status(rec: FlightRecord, obs: Observation, params: MissionParams) -> dict[str, Any]:
     """The small status dict ``progress`` gets after each frame."""
     state = rec.state
+    levels = params.levels + (1 if params.framing.top_cap else 0)  # the cap is a level too
     return {
         "images": state.images,
         # rounds done plus the fraction of the current one, never past the plan
         "rounds": min(
-            float(params.levels),
+            float(levels),
             state.rounds_done
             + min(
                 1.0,
@@ -192,7 +193,7 @@ def _status(rec: FlightRecord, obs: Observation, params: MissionParams) -> dict[
                 ),
             ),
         ),
-        "levels": params.levels,
+        "levels": levels,
         "battery": obs.battery_frac,
         "phase": state.phase,
     }

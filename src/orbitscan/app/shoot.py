@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from orbitscan.app.execute import run_cpu
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.frames import world_from_camera
 from orbitscan.core.mission import Capture
@@ -70,21 +71,16 @@ class PhotoShooter:
         while True:
             photo = await veh.capture_photo()
             wall0 = time.perf_counter()
-            verdict = self._judge(photo, attempt)
+            # CPU work off the event loop on a vehicle paced to the wall clock (app/execute.py)
+            verdict = await run_cpu(veh, self._judge, photo, attempt)
             # wall time, kept out of flight.jsonl (a seeded flight logs the same bytes)
             self.judge_s_max = max(self.judge_s_max, time.perf_counter() - wall0)
             self._log(photo, verdict, attempt)
             if verdict.action == "keep":
-                self._keep(photo, verdict)
+                await run_cpu(veh, self._keep, photo, verdict)
                 return
             self.put_aside_count += 1
-            put_aside(
-                self.rec.run_dir,
-                photo,
-                index=self.put_aside_count,
-                action=verdict.action,
-                reasons="; ".join(verdict.reasons),
-            )
+            await run_cpu(veh, self._put_aside, photo, verdict)
             if verdict.action == "mark":
                 self.marked += 1
                 return
@@ -93,6 +89,15 @@ class PhotoShooter:
             self.reshots += 1
             attempt += 1
             await veh.set_velocity(0.0, 0.0, 0.0, 0.0)
+
+    def _put_aside(self, photo: Photo, verdict: PhotoVerdict) -> None:
+        put_aside(
+            self.rec.run_dir,
+            photo,
+            index=self.put_aside_count,
+            action=verdict.action,
+            reasons="; ".join(verdict.reasons),
+        )
 
     def _judge(self, photo: Photo, attempt: int) -> PhotoVerdict:
         rec = self.rec
