@@ -106,7 +106,8 @@ def test_fly_forward_yaw_and_land(sitl: Sitl) -> None:
 
             await v.set_gimbal(math.radians(-60.0))
             assert sitl.gimbal_pitch_target == pytest.approx(math.radians(-60.0))
-            assert (await v.telemetry()).gimbal_pitch == pytest.approx(math.radians(-60.0))
+            measured = (await v.telemetry()).gimbal_pitch  # GIMBAL_DEVICE_ATTITUDE_STATUS
+            assert measured == pytest.approx(math.radians(-60.0), abs=0.01)
 
             await v.hold()
             await v.land()
@@ -127,8 +128,8 @@ def test_camera_paths(sitl: Sitl, tmp_path: Path) -> None:
         writer.write(bgr)
     writer.release()
 
-    async def camera() -> None:
-        v = await MavlinkVehicle.connect(url(sitl))
+    async def no_camera(bare: Sitl) -> None:
+        v = await MavlinkVehicle.connect(url(bare))
         try:
             with pytest.raises(VehicleError, match="no video URL") as err:
                 await v.frame()
@@ -137,6 +138,12 @@ def test_camera_paths(sitl: Sitl, tmp_path: Path) -> None:
                 await v.capture_photo()
         finally:
             await v.close()
+
+    # a SITL without a camera component: neither video nor stills (camera protocol: S3's tests)
+    with Sitl(params=SitlParams(port=free_udp_port(), camera=False)) as bare:
+        run(no_camera(bare))
+
+    async def camera() -> None:
         v = await MavlinkVehicle.connect(url(sitl), MavlinkParams(video_url=str(video)))
         try:
             frames = [f async for f in _take(v, 3)]
