@@ -210,6 +210,8 @@ def bench_run(
     for stage, s in r.stage_cpu_s.items():
         _line(f"{p}.cpu.{stage}", s, "s")
     _line(f"{p}.cpu.total", r.cpu_s, "s")
+    for stage, mb in r.stage_peak_rss_mb.items():
+        _line(f"{p}.peak_rss.{stage}", mb, "MB")
     _line(f"{p}.camera_rmse", r.camera_rmse_m, "m")
     _line(f"{p}.camera_rmse_pct_radius", r.camera_rmse_pct_radius, "%")
     _line(f"{p}.object_points", r.object_points)

@@ -220,3 +220,30 @@ def test_dense_params_validated() -> None:
     with pytest.raises(ValueError, match="sgbm_block_px"):
         DenseParams(sgbm_block_px=4)
     assert dense_params_for("draft").voxel_m > dense_params_for("high").voxel_m
+
+
+def test_colmap_array_reader(tmp_path: Path) -> None:
+    """The reader of COLMAP's depth-map files (used on CUDA machines) on a file written the
+    way COLMAP writes them: a text header, then float32 rows of each channel."""
+    from orbitscan.io.reconstruct.dense.pipeline import read_colmap_array
+
+    depth = np.arange(12, dtype="<f4").reshape(3, 4)
+    path = tmp_path / "IMG.jpg.geometric.bin"
+    path.write_bytes(b"4&3&1&" + depth.tobytes())
+    assert np.array_equal(read_colmap_array(path), depth)
+
+
+def test_rewritten_flight_report_keeps_the_model(dense_run: Path, tmp_path: Path) -> None:
+    """A flight report written again after the reconstruction (io/report.py calls this) gets
+    the saved section with the 3D view back, once."""
+    from orbitscan.io.reconstruct.section import SECTION_BEGIN, embed_saved_section
+
+    run = tmp_path / "run"
+    (run / "colmap").mkdir(parents=True)
+    shutil.copy(dense_run / "colmap" / "report.html", run / "colmap" / "report.html")
+    assert not embed_saved_section(run)  # no flight page yet
+    (run / "report.html").write_text("<html><body><h1>flight</h1></body></html>")
+    assert embed_saved_section(run) and embed_saved_section(run)
+    page = (run / "report.html").read_text()
+    assert page.count(SECTION_BEGIN) == 1 and 'id="orbitscan-model"' in page
+    assert page.startswith("<html><body><h1>flight</h1>") and page.endswith("</body></html>")

@@ -90,6 +90,9 @@ def write_report(
         coverage_html = coverage_section_html(records, _COVERAGE_PLOT)
     out = run_dir / "report.html"
     out.write_text(page_html(run_dir.name, summary, coverage_html), encoding="utf-8")
+    from orbitscan.io.reconstruct.section import embed_saved_section
+
+    embed_saved_section(run_dir)  # a reconstruction made before keeps its section (issue 19)
     return out
 
 

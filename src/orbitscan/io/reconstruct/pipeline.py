@@ -34,6 +34,7 @@ def _stamp(clock: StageClock, report: ReconstructionReport) -> ReconstructionRep
         wall_s=clock.total_wall_s(),
         cpu_s=clock.total_cpu_s(),
         stage_cpu_s={k: round(v, 3) for k, v in clock.cpu_s.items()},
+        stage_peak_rss_mb={k: round(v, 1) for k, v in clock.peak_rss_mb.items()},
     )
 
 

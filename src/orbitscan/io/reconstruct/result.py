@@ -41,6 +41,7 @@ class ReconstructionReport:
     min_tri_angle_deg: float = 0.0
     cpu_s: float = 0.0  # process CPU time, all threads: comparable on a shared machine
     stage_cpu_s: dict[str, float] = field(default_factory=dict)
+    stage_peak_rss_mb: dict[str, float] = field(default_factory=dict)  # sampled, per stage
     camera_rmse_m: float | None = None
     camera_rmse_pct_radius: float | None = None
     orbit_radius_m: float | None = None

@@ -16,6 +16,7 @@ __all__ = [
     "SECTION_BEGIN",
     "SECTION_END",
     "embed_in_run_report",
+    "embed_saved_section",
     "section_html",
     "write_html_fragment",
 ]
@@ -58,8 +59,12 @@ def embed_in_run_report(path: Path, report: ReconstructionReport) -> bool:
     path = Path(path)
     if not path.is_file():
         return False
+    return _embed_block(path, section_html(report))
+
+
+def _embed_block(path: Path, section: str) -> bool:
     page = path.read_text(encoding="utf-8")
-    block = f"{SECTION_BEGIN}\n{section_html(report)}{SECTION_END}"
+    block = f"{SECTION_BEGIN}\n{section}{SECTION_END}"
     begin = page.find(SECTION_BEGIN)
     end = page.find(SECTION_END, begin + len(SECTION_BEGIN)) if begin >= 0 else -1
     if begin >= 0 and end >= 0:
@@ -72,6 +77,17 @@ def embed_in_run_report(path: Path, report: ReconstructionReport) -> bool:
             page = page + ("" if page.endswith("\n") or not page else "\n") + block + "\n"
     write_text_atomic(path, page)
     return True
+
+
+def embed_saved_section(run_dir: Path) -> bool:
+    """Put the saved ``colmap/report.html`` section (a reconstruction made earlier) into the
+    run's ``report.html``, as :func:`embed_in_run_report` does; False when either is missing.
+    The flight report calls this each time it rewrites the page."""
+    run_dir = Path(run_dir)
+    fragment, page_path = run_dir / "colmap" / "report.html", run_dir / "report.html"
+    if not (fragment.is_file() and page_path.is_file()):
+        return False
+    return _embed_block(page_path, fragment.read_text(encoding="utf-8"))
 
 
 def _model_rows(r: ReconstructionReport) -> list[tuple[str, str]]:

@@ -73,7 +73,7 @@ def fit_ground_plane(
     if near.sum() >= 3:  # least squares on the inliers
         q = points[near]
         mu = q.mean(axis=0)
-        _, _, vt = np.linalg.svd(q - mu)
+        _, _, vt = np.linalg.svd(q - mu, full_matrices=False)  # (not the N x N U)
         n2 = vt[2] if vt[2] @ up > 0 else -vt[2]
         n, d = n2, float(n2 @ mu)
     return n, d, int(near.sum())

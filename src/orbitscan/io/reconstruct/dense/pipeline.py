@@ -186,6 +186,45 @@ def _depth_maps(
     return depths, n_pairs
 
 
+def read_colmap_array(path: Path) -> NDArray[np.float32]:
+    """A COLMAP dense array file (``width&height&channels&`` then float32 rows), first channel."""
+    raw = path.read_bytes()
+    fields, pos = [], 0
+    for _ in range(3):
+        end = raw.index(b"&", pos)
+        fields.append(int(raw[pos:end]))
+        pos = end + 1
+    w, h, c = fields
+    data = np.frombuffer(raw, dtype="<f4", count=w * h * c, offset=pos)
+    return data.reshape(c, h, w)[0].copy()
+
+
+def _patch_match_depths(
+    scene: _Scene, work: Path, params: DenseParams, prog: Progress
+) -> tuple[list[NDArray[np.float32]], int]:
+    """COLMAP's patch-match stereo (CUDA builds only) in the undistorted workspace: its
+    geometric depth maps, rescaled to metres and cut to the object region. Not exercised on
+    CPU machines (no test here can run it)."""
+    import pycolmap
+
+    opts = pycolmap.PatchMatchOptions()
+    opts.geom_consistency = True
+    prog("depth", 0, len(scene.views))
+    pycolmap.patch_match_stereo(work, options=opts)
+    depths = []
+    for i, view in enumerate(scene.views):
+        path = work / "stereo" / "depth_maps" / f"{view.name}.geometric.bin"
+        if not path.is_file():
+            raise DenseStageError(
+                "depth", view.name, f"patch-match wrote no depth map ({path.name})"
+            )
+        # COLMAP's depths are in model units: the georeference scales them to metres
+        d = read_colmap_array(path) * np.float32(scene.georef.sim.scale)
+        depths.append(_mask_region(view, np.where(d > 0, d, 0).astype(np.float32), scene.region))
+        prog("depth", i + 1, len(scene.views))
+    return depths, 0
+
+
 def _filter(
     scene: _Scene, depths: list[NDArray[np.float32]], params: DenseParams, prog: Progress
 ) -> list[NDArray[np.float32]]:
@@ -342,9 +381,6 @@ def run_dense(
     # pycolmap's patch-match needs CUDA; this build path is chosen when pycolmap has it but is
     # not exercised on CPU machines (the CPU matcher below is what the tests and benchmarks run).
     backend = CUDA_BACKEND if _has_cuda() else CPU_BACKEND
-    if backend == CUDA_BACKEND:
-        log.warning("CUDA present, but only the CPU depth stage is implemented; using it")
-        backend = CPU_BACKEND
     out = run_dir / "model"
     for stale in ("mesh.ply", "mesh.glb", "points.ply", "report.json", "viewer.js", "mesh_glb.js"):
         (out / stale).unlink(missing_ok=True)  # a failed run must not leave an older model
@@ -363,7 +399,12 @@ def run_dense(
         fields.update(_scene_fields(scene))
         stage = "depth"
         with clock.stage("depth"):
-            depths, fields["pairs"] = _depth_maps(scene, params, prog)
+            if backend == CUDA_BACKEND:
+                depths, fields["pairs"] = _patch_match_depths(
+                    scene, run_dir / "colmap" / "dense", params, prog
+                )
+            else:
+                depths, fields["pairs"] = _depth_maps(scene, params, prog)
         fields["depth_pixels"] = int(sum(int((d > 0).sum()) for d in depths))
         stage = "filter"
         with clock.stage("filter"):
