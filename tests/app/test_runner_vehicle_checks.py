@@ -73,6 +73,14 @@ def test_each_failure_names_the_value_and_what_it_needs() -> None:
     assert not (r["home"].ok or r["gimbal"].ok or r["link"].ok)
 
 
+def test_two_autopilots_on_the_link_need_the_system_id() -> None:
+    r = by_name(judge_readiness(ready(autopilots_heard=(1, 7))))["link"]
+    assert not r.ok and "autopilots heard [1, 7]" in r.value and "--system-id" in r.need
+    assert by_name(judge_readiness(ready(autopilots_heard=(1, 7), system_id_checked=True)))[
+        "link"
+    ].ok
+
+
 def test_ardupilot_failsafe_names() -> None:
     params = {"FS_THR_ENABLE": 1.0, "FS_GCS_ENABLE": 0.0, "BATT_FS_LOW_ACT": 2.0}
     r = by_name(judge_readiness(ready(autopilot="ardupilot", failsafe_params=params)))

@@ -8,7 +8,8 @@ naming every failed check that ``--force NAME`` did not accept. The dashboard ca
 =================  =========================================================================
 name               passes when
 =================  =========================================================================
-link               position telemetry younger than ``max_link_age_s`` (1 s)
+link               position telemetry younger than ``max_link_age_s`` (1 s); with more than
+                   one autopilot on the link, the expected system id given
 gps                a 3D fix (or DGPS/RTK) with at least ``min_satellites`` (6, PX4's
                    EKF2_REQ_NSATS default)
 home               the autopilot has set its home position
@@ -150,12 +151,16 @@ def judge_readiness(
     r: Readiness, p: VehicleCheckParams = VehicleCheckParams()
 ) -> list[CheckResult]:
     """Every check of :data:`CHECK_NAMES` on one reading, in that order (pure)."""
+    crowded = len(r.autopilots_heard) > 1 and not r.system_id_checked
+    heard = f", autopilots heard {list(r.autopilots_heard)}" if crowded else ""
     out = [
         CheckResult(
             name="link",
-            ok=r.link_age_s <= p.max_link_age_s,
-            value=f"telemetry {r.link_age_s:.1f} s old, {r.autopilot}, system id {r.system_id}",
-            need=f"telemetry younger than {p.max_link_age_s:g} s",
+            ok=r.link_age_s <= p.max_link_age_s and not crowded,
+            value=f"telemetry {r.link_age_s:.1f} s old, {r.autopilot}, system id "
+            f"{r.system_id}{heard}",
+            need=f"telemetry younger than {p.max_link_age_s:g} s, and --system-id when more "
+            "than one autopilot is heard",
         ),
         CheckResult(
             name="gps",

@@ -35,6 +35,8 @@ class Readiness:
     link_age_s: float  # since the last position telemetry
     autopilot: str  # "px4", "ardupilot" or "unknown"
     system_id: int | None = None
+    system_id_checked: bool = False  # the autopilot was picked by its expected system id
+    autopilots_heard: tuple[int, ...] = ()  # system ids of every autopilot on the link
     gps_fix: str | None = None  # MAVSDK FixType name: NO_GPS, NO_FIX, FIX_2D, FIX_3D, ...
     satellites: int | None = None
     home_set: bool | None = None

@@ -54,6 +54,14 @@ class MavlinkReadiness(MavlinkLink):
                 camera = bool(await self._system.has_camera())
             with contextlib.suppress(Exception):
                 gimbal = bool(await self._system.has_gimbal())
+        # stronger than a heartbeat: the camera answers CAMERA_INFORMATION, the gimbal has sent
+        # its attitude (camera.py and gimbal.py, when this vehicle has them)
+        camera_info = getattr(self, "camera_info", None)
+        if camera and camera_info is not None:
+            with contextlib.suppress(Exception):
+                camera = await camera_info() is not None
+        if getattr(self, "gimbal_statuses", 0) > 0:
+            gimbal = True
         if self.params.stills_from_video and self.params.video_url is not None:
             camera = True
         gps = self._latest.get("gps")
@@ -68,10 +76,18 @@ class MavlinkReadiness(MavlinkLink):
             home_set = True
         elif health is not None:
             home_set = bool(health.is_home_position_ok)
+        heard: list[int] = []
+        if self._mavsdk is not None:
+            with contextlib.suppress(Exception):
+                for system in await self._mavsdk.get_systems():
+                    if await system.has_autopilot():
+                        heard.append(int(await system.get_system_id()))
         return Readiness(
             link_age_s=time.monotonic() - self._last_position_wall,
             autopilot=autopilot,
             system_id=self.system_id,
+            system_id_checked=self.params.system_id is not None,
+            autopilots_heard=tuple(sorted(heard)),
             gps_fix=str(gps.fix_type.name) if gps is not None else None,
             satellites=int(gps.num_satellites) if gps is not None else None,
             home_set=home_set,
