@@ -134,8 +134,8 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
     proc = ctx.Process(target=_sitl_child, args=(child, sitl_params, truth_path), daemon=True)
     proc.start()
     try:
-        if not parent.poll(120):
-            raise RuntimeError("the SITL did not start within 120 s")
+        if not parent.poll(600):  # a loaded machine builds the scene slowly
+            raise RuntimeError("the SITL did not start within 600 s")
         video_url = parent.recv()["video_url"]
         camera = args.stills == "camera"
         params = MavlinkParams(
