@@ -89,3 +89,41 @@ def test_abort_cancels_a_call_in_progress(tmp_path: Path) -> None:
     )
     assert names(veh) == ["takeoff", "hold", "land"]
     assert result.summary["landed"] and not veh.in_air
+
+
+class SlowCamera(FakeVehicle):
+    """A camera that keeps the orbit waiting on the wall clock (a real one can take 30 s)."""
+
+    stuck = False
+
+    async def capture_photo(self):
+        if self.in_air and self._last_photo_s > 0:  # the second photo of the orbit
+            self.stuck = True
+            await asyncio.sleep(30.0)
+        return await super().capture_photo()
+
+
+def test_abort_during_a_slow_photo_in_the_orbit_lands(tmp_path: Path) -> None:
+    from orbitscan.app.params import RunnerParams
+
+    scene = load_scene()
+    base = fake(scene)
+    veh = SlowCamera(
+        markers_in_world=base.markers,
+        start_position_in_world=scene.start.position_in_world,
+        start_yaw=scene.start.yaw,
+        video=base.video,
+        still=base.still,
+    )
+    cfg = load_fly_config(detector="truth", out=str(tmp_path / "run"), shots=24)
+
+    def abort() -> bool:  # pressed while the camera keeps the orbit waiting
+        return veh.stuck
+
+    result = asyncio.run(
+        run_flight(
+            cfg, vehicle=veh, scene=scene, abort=abort, runner=RunnerParams(abort_grace_s=0.3)
+        )
+    )
+    assert names(veh)[-2:] == ["hold", "land"] and not veh.in_air
+    assert result.summary["landed"] and "did not answer" in result.summary["land_reason"]

@@ -75,7 +75,8 @@ class RunnerParams:
     odometry_slack_m: float = 0.1
     travel_step_s: float = 0.1  # trapezoid step of the velocity integrated over the analysis
     gimbal_settle_s: float = 1.0  # after take-off and the start gimbal pitch
-    abort_poll_s: float = 0.1  # wall seconds between abort polls before the loop (a call waits)
+    abort_poll_s: float = 0.1  # wall seconds between abort polls (a call may wait long)
+    abort_grace_s: float = 3.0  # in the loop: the mission's own landing gets this long to start
     # --side-overlap: the photos per round are clamped to this range; the depth of the view
     # is D / cos(pitch) with the cosine not below this (a steep gimbal)
     min_shots: int = 4
@@ -87,7 +88,7 @@ class RunnerParams:
     def __post_init__(self) -> None:
         _positive(
             self, "detector_size_tolerance", "odometry_speed_factor", "travel_step_s",
-            "min_cos_pitch", "abort_poll_s",
+            "min_cos_pitch", "abort_poll_s", "abort_grace_s",
         )  # fmt: skip
         for name in ("detector_height_tolerance_m", "odometry_slack_m", "gimbal_settle_s"):
             if not getattr(self, name) >= 0:

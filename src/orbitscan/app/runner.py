@@ -9,10 +9,11 @@ any exception it holds, lands, and only then logs and closes what it wrote, so t
 stays valid and a failing log (a full disk) never keeps the drone in the air (app/summary.py
 writes the summary either way).
 
-The operator's ``abort`` acts in every phase: the mission lands on it in the frame loop, and
-before the loop (take-off, the return above the take-off spot, the probes) it stops the
-pre-flight at the next vehicle call, or at once on a vehicle paced to the wall clock, then holds
-and lands.
+The operator's ``abort`` acts in every phase: before the loop (take-off, the return above the
+take-off spot, the probes) it stops the pre-flight at the next vehicle call, or at once on a
+vehicle paced to the wall clock, then holds and lands; in the frame loop the mission lands on it
+at its next frame, and a call that keeps the loop waiting longer than ``abort_grace_s`` (a slow
+camera) is cancelled, then hold and land.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,7 +76,15 @@ async def run_flight(
     try:
         detector = await make_detector(rec, runner)
         first = await _abortable(rec, abort, runner, lambda: preflight(rec, detector, runner))
-        await fly_loop(rec, first, detector, runner, progress=progress, abort=abort)
+        await _abortable(
+            rec,
+            abort,
+            runner,
+            lambda: fly_loop(rec, first, detector, runner, progress=progress, abort=abort),
+            guard=False,  # the mission sees the abort at its next frame and lands ...
+            grace_s=runner.abort_grace_s,  # ... unless a call keeps it waiting longer
+            landing=lambda: rec.landed or rec.state.phase in ("landing", "done"),
+        )
         rec.t_end = (await rec.vehicle.telemetry()).t_s
     except FlightAborted as exc:
         await _hold_and_land(rec, exc, message="operator abort: hold and land")
@@ -91,27 +101,38 @@ async def _abortable(
     abort: Callable[[], bool] | None,
     runner: RunnerParams,
     make: Callable[[], Coroutine[Any, Any, T]],
+    *,
+    guard: bool = True,
+    grace_s: float = 0.0,
+    landing: Callable[[], bool] = lambda: False,
 ) -> T:
-    """Run ``make()`` with ``rec.vehicle`` guarded by ``abort``; FlightAborted when it fires.
+    """Run ``make()`` so that ``abort`` stops it; FlightAborted when it does.
 
-    Every vehicle call checks ``abort`` first (a simulator that never yields is stopped between
-    calls), and a watcher polls it every ``runner.abort_poll_s`` of wall time and cancels a call
-    in progress (a real take-off waits tens of seconds in one call).
+    With ``guard`` every vehicle call checks ``abort`` first (a simulator that never yields is
+    stopped between calls). A watcher polls ``abort`` every ``runner.abort_poll_s`` of wall
+    time and cancels a call in progress (a real take-off waits tens of seconds in one call)
+    once the abort has stood for ``grace_s`` and the drone is not ``landing()`` already.
     """
     if abort is None:
         return await make()
     inner = rec.vehicle
-    rec.vehicle = AbortGuard(inner, abort)
+    if guard:
+        rec.vehicle = AbortGuard(inner, abort)
     task = asyncio.ensure_future(make())
     fired = False
 
     async def watch() -> None:
         nonlocal fired
+        since: float | None = None
         while not task.done():
-            if abort():
-                fired = True
-                task.cancel()
-                return
+            if not abort():
+                since = None
+            else:
+                since = time.monotonic() if since is None else since
+                if time.monotonic() - since >= grace_s and not landing():
+                    fired = True
+                    task.cancel()
+                    return
             await asyncio.sleep(runner.abort_poll_s)
 
     watcher = asyncio.ensure_future(watch())
@@ -119,7 +140,7 @@ async def _abortable(
         return await task
     except asyncio.CancelledError:
         if fired:
-            raise FlightAborted("operator abort before the orbit") from None
+            raise FlightAborted("operator abort: the flight did not answer it in time") from None
         raise
     finally:
         watcher.cancel()
