@@ -21,7 +21,7 @@ simulator's reference photo, what the operator shoots before take-off).
 Prints ``name: value unit`` lines. Usage::
 
     python benchmarks/sitl_fly.py [--shots 48] [--stills camera|video] [--fps 15]
-        [--still-size 640 480] [--link-timeout 5]
+        [--still-size 640 480] [--link-timeout 10]
 """
 
 from __future__ import annotations
@@ -282,7 +282,7 @@ def main() -> None:
     ap.add_argument(
         "--link-timeout",
         type=float,
-        default=5.0,
+        default=10.0,
         help="s without telemetry = link lost (the SITL stalls while it renders on a busy machine)",
     )
     args = ap.parse_args()

@@ -47,9 +47,10 @@ class VideoTiming:
     """How frames and telemetry are put on one time line."""
 
     # rates asked of the autopilot (SET_MESSAGE_INTERVAL through MAVSDK): the history
-    # interpolates between samples, so denser samples follow turns closer
-    position_rate_hz: float = 30.0
-    attitude_rate_hz: float = 50.0
+    # interpolates between samples (a smooth orbit needs few); every sample also costs the
+    # telemetry plugin a callback, and at 30/50 Hz on a loaded machine MAVSDK dropped them
+    position_rate_hz: float = 20.0
+    attitude_rate_hz: float = 25.0
     # a source without capture times: the frame was taken this long before it arrived
     assumed_latency_s: float = 0.1
     history_s: float = 30.0  # states kept (a still's capture report can come seconds later)
