@@ -66,7 +66,9 @@ def _camera_yaw(q: list[float], gimbal_yaw: float) -> float:
 
 
 async def _orbit(port: int) -> dict[str, Any]:
-    params = MavlinkParams(connect_timeout_s=60.0)
+    # generous waits: the SITL renders (its first still builds a renderer) in its own loop,
+    # sending nothing meanwhile, and a loaded machine stretches that to seconds
+    params = MavlinkParams(connect_timeout_s=60.0, command_timeout_s=30.0, link_timeout_s=30.0)
     v = await MavlinkVehicle.connect(f"udpin://127.0.0.1:{port}", params)
     out: dict[str, Any] = {}
     try:

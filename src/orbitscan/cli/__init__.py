@@ -41,6 +41,7 @@ _MODULES = [
     "pose",
     "dashboard",
     "sitl",
+    "mission",
 ]
 
 

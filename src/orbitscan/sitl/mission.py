@@ -92,7 +92,10 @@ def _item_error(kind: str, m: Any) -> tuple[int, str] | None:
             return mav.MAV_MISSION_INVALID_PARAM5_X, f"latitude {m.x} is not within +-90 deg"
         if lon is None or not in_range(lon * scale, -180.0, 180.0):
             return mav.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {m.y} is not within +-180 deg"
-    if not in_range(m.z, -MAX_ALT_M, MAX_ALT_M):
+    # param7 is an altitude only for an item with a position; a MISSION-frame item's NaN is
+    # "unset" (IMAGE_START_CAPTURE as QGroundControl writes it)
+    positional = int(m.frame) != mav.MAV_FRAME_MISSION or cmd < mav.MAV_CMD_NAV_LAST
+    if math.isinf(float(m.z)) or (positional and not in_range(m.z, -MAX_ALT_M, MAX_ALT_M)):
         return mav.MAV_MISSION_INVALID_PARAM7, f"altitude {m.z} m is not within +-{MAX_ALT_M:g}"
     return None
 
@@ -207,6 +210,8 @@ def fly_mission(st: Px4State) -> None:
         st.applied = None
     elif cmd == mav.MAV_CMD_CONDITION_YAW:
         _turn(st, item, first)
+    elif cmd == mav.MAV_CMD_IMAGE_START_CAPTURE and st.camera is not None and item.param3 == 1:
+        _photo(st, item, first)
     else:
         _do_item(st, item)
         _item_done(st)
@@ -286,6 +291,19 @@ def _turn(st: Px4State, item: Any, first: bool) -> None:
             st.yaw_target = math.radians(90.0 - angle)
     _, yaw_err = _goto(st, st.q.position_estimate.copy(), hold_xy=True)
     if abs(yaw_err) < YAW_DONE_RAD:
+        _item_done(st)
+
+
+def _photo(st: Px4State, item: Any, first: bool) -> None:
+    """A single photo: the SITL waits, hovering, until the camera has taken it (it is not
+    ready faster than its minimum interval). PX4 and ArduPilot go on at once: on a real
+    vehicle, give the waypoints a hold time for the camera."""
+    cam = st.camera
+    if first:
+        st.photo_target = len(cam.captured) + cam.pending + 1
+        cam.start_capture(st, interval_s=0.0, count=1)
+    _goto(st, st.q.position_estimate.copy(), hold_xy=True)
+    if len(cam.captured) >= st.photo_target:
         _item_done(st)
 
 

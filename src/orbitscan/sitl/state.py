@@ -51,6 +51,7 @@ class Px4State:
     trigger_dist_m: float = 0.0  # DO_SET_CAM_TRIGG_DIST: a photo every this many metres
     trigger_from: NDArray[np.float64] | None = None
     camera: Any = None  # the camera and gimbal components (camera.py), None without
+    photo_target: int = 0  # a mission's photo item is done once this many photos exist
     takeoff_target_m: float | None = None  # TAKEOFF mode's height above home
     climb_m: float | None = None
     rtl_landing: bool = False  # landing at the end of a return to launch  # a mission's implicit take-off: its height above home
