@@ -247,3 +247,21 @@ def test_rewritten_flight_report_keeps_the_model(dense_run: Path, tmp_path: Path
     page = (run / "report.html").read_text()
     assert page.count(SECTION_BEGIN) == 1 and 'id="orbitscan-model"' in page
     assert page.startswith("<html><body><h1>flight</h1>") and page.endswith("</body></html>")
+
+
+def test_without_positions_the_model_says_it_has_no_scale(dense_run: Path, tmp_path: Path) -> None:
+    """No poses.csv: the mesh is still made (up from the cameras' roll, the cameras put 5 m
+    away), and the report says the model has no real scale."""
+    import trimesh
+
+    run = tmp_path / "run"
+    shutil.copytree(dense_run, run, ignore=shutil.ignore_patterns("dense", "model", "poses.csv"))
+    params = DenseParams(quality="draft", **{**SMALL, "voxel_m": 0.025})
+    r = run_dense(run, run / "colmap" / "sparse" / "0", params)
+    assert r, r.problems
+    assert r.scale_source.startswith("none") and r.scale_residual_rmse_m is None
+    assert any("no real scale" in p for p in r.problems)
+    mesh = trimesh.load(run / "model" / "mesh.ply", force="mesh")
+    # 3 m ring shown as 5 m: the 1.2 m tall box is ~2 m tall, and up is up
+    height = mesh.extents[2] * 3.0 / 5.0
+    assert 0.9 < height < 1.4, mesh.extents

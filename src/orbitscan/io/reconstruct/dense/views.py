@@ -128,11 +128,7 @@ def load_views(
     for i in sorted(rec.reg_image_ids(), key=lambda j: rec.image(j).name):
         im = rec.image(i)
         cam = im.camera
-        m = (
-            np.asarray(im.cam_from_world().matrix())
-            if callable(im.cam_from_world)
-            else np.asarray(im.cam_from_world.matrix())
-        )
+        m = np.asarray(im.cam_from_world().matrix())
         r_m, t_m = m[:, :3], m[:, 3]
         # x_cam (scaled by s) = R_m R^T (p_w - T) + s t_m
         rot = r_m @ sim.rotation.T
