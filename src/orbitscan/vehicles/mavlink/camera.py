@@ -286,10 +286,14 @@ class MavlinkCamera(MavlinkVideo):
         )
         timing = self.camera_timing
         f = await self._wait_message("CAMERA_IMAGE_CAPTURED", comp, ours, timing.capture_s)
-        if f is None:  # lost on the way: ask for the next index again
-            await self._command(
-                "capture_photo", comp, _REQUEST_MESSAGE, _CAMERA_IMAGE_CAPTURED, after + 1
-            )
+        if f is None:  # lost on the way: ask for the next index again (best effort: a
+            # camera that has not shot it yet denies the request, and the wait goes on)
+            try:
+                await self._command(
+                    "capture_photo", comp, _REQUEST_MESSAGE, _CAMERA_IMAGE_CAPTURED, after + 1
+                )
+            except VehicleError as exc:
+                log.info("camera %d: CAMERA_IMAGE_CAPTURED %d re-request: %s", comp, after + 1, exc)
             f = await self._wait_message("CAMERA_IMAGE_CAPTURED", comp, ours, timing.capture_s)
         if f is None:
             seen = [
