@@ -145,50 +145,39 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def test_the_px4_sitl_is_refused_before_arming(tmp_path: Path) -> None:
-    # PX4's default NAV_DLL_ACT=0 disables the data-link failsafe: orbitscan will not arm
-    import subprocess
-    import sys
-
-    with Sitl(params=SitlParams(port=free_udp_port(), camera=False)) as s:
-        r = subprocess.run(
-            [sys.executable, "-m", "orbitscan", "fly", "--connect",
-             f"udpin://127.0.0.1:{s.params.port}", "--system-id", "1",
-             "--force", "camera,gimbal", "--out", str(tmp_path / "run")],
-            capture_output=True, text=True, timeout=120,
-        )  # fmt: skip
-        assert not s.armed
-    lines = r.stderr.strip().splitlines()
-    assert r.returncode == 2, r.stderr
-    assert "PASS   gps: FIX_3D, 14 satellites" in lines
-    assert any(x.startswith("FAIL   failsafe-link: NAV_DLL_ACT=0 (disabled) (need") for x in lines)
-    assert any(x.startswith("FORCED camera: no camera answers") for x in lines)
-    err = lines[-1]
-    assert err.startswith("orbitscan: error: pre-flight checks failed, not arming: ")
-    assert "failsafe-link: NAV_DLL_ACT=0" in err and "camera" not in err.split("--force")[0]
-
-
-def test_arm_denied_is_one_line_with_the_reason_and_the_run_folder_stays_valid(
-    tmp_path: Path,
-) -> None:
+def test_over_the_cli_failed_checks_refuse_and_a_denied_arm_is_one_line(tmp_path: Path) -> None:
     import subprocess
     import sys
 
     from orbitscan.io.flightlog import read_flight_log
     from orbitscan.sitl.params import Fault
 
-    faults = (Fault(kind="arm-denied"),)
-    with Sitl(params=SitlParams(port=free_udp_port(), camera=False, faults=faults)) as s:
-        r = subprocess.run(
+    def fly(s: Sitl, *extra: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
             [sys.executable, "-m", "orbitscan", "fly", "--connect",
-             f"udpin://127.0.0.1:{s.params.port}", "--detector", "truth",
-             "--force", "failsafe-link,failsafe-battery,camera,gimbal,home",
-             "--out", str(tmp_path / "run")],
+             f"udpin://127.0.0.1:{s.params.port}", "--system-id", "1", "--detector", "truth",
+             "--out", str(tmp_path / "run"), "--overwrite", *extra],
             capture_output=True, text=True, timeout=120,
         )  # fmt: skip
+
+    faults = (Fault(kind="arm-denied"),)
+    with Sitl(params=SitlParams(port=free_udp_port(), camera=False, faults=faults)) as s:
+        # PX4's default NAV_DLL_ACT=0 disables the data-link failsafe: orbitscan will not arm
+        refused = fly(s, "--force", "camera,gimbal")
         assert not s.armed
-    err = r.stderr.strip().splitlines()[-1]
-    assert r.returncode == 2, r.stderr
+        denied = fly(s, "--force", "failsafe-link,failsafe-battery,camera,gimbal")
+        assert not s.armed
+    lines = refused.stderr.strip().splitlines()
+    assert refused.returncode == 2, refused.stderr
+    assert "PASS   gps: FIX_3D, 14 satellites" in lines
+    assert any(x.startswith("FAIL   failsafe-link: NAV_DLL_ACT=0 (disabled) (need") for x in lines)
+    assert any(x.startswith("FORCED camera: no camera answers") for x in lines)
+    err = lines[-1]
+    assert err.startswith("orbitscan: error: pre-flight checks failed, not arming: ")
+    assert "failsafe-link: NAV_DLL_ACT=0" in err and "camera" not in err.split("--force")[0]
+    # the checks forced, the autopilot denies the arming: its reason, and a valid run folder
+    err = denied.stderr.strip().splitlines()[-1]
+    assert denied.returncode == 2, denied.stderr
     assert err.startswith("orbitscan: error: the vehicle: arm: refused: COMMAND_DENIED")
     assert "the autopilot says: Arming denied" in err
     records = read_flight_log(tmp_path / "run" / "flight.jsonl")

@@ -49,30 +49,18 @@ def url(s: Sitl) -> str:
     return f"udpin://127.0.0.1:{s.params.port}"
 
 
-def test_battery_percent_and_system_id(plain: Sitl) -> None:
+def test_system_id_battery_stale_setpoint_and_fence(plain: Sitl) -> None:
+    fence = Geofence(max_distance_m=3.0)
+
     async def go() -> None:
         with pytest.raises(VehicleError, match=r"system id 42 .*heard system id\(s\) \[1\]"):
             await MavlinkVehicle.connect(
                 url(plain), MavlinkParams(system_id=42, connect_timeout_s=3.0)
             )
-        v = await MavlinkVehicle.connect(url(plain), MavlinkParams(system_id=1))
+        v = await MavlinkVehicle.connect(url(plain), MavlinkParams(geofence=fence, system_id=1))
         try:
-            tel = await v.telemetry()
             # a full SITL battery: MAVSDK 4 reports 0..100, never read as 1 % = 100 %
-            assert tel.battery_frac > 0.9
-            assert v.system_id == 1
-        finally:
-            await v.close()
-
-    run(go())
-
-
-def test_a_setpoint_is_zeroed_across_a_slow_await_and_the_fence_holds(plain: Sitl) -> None:
-    fence = Geofence(max_distance_m=3.0)
-
-    async def go() -> None:
-        v = await MavlinkVehicle.connect(url(plain), MavlinkParams(geofence=fence))
-        try:
+            assert (await v.telemetry()).battery_frac > 0.9 and v.system_id == 1
             await v.takeoff(2.0)
             p0 = plain.true_position_in_world
             await v.set_velocity(1.0, 0.0, 0.0, 0.0)
@@ -119,8 +107,9 @@ def test_offboard_rejected_carries_the_autopilot_reason_and_stops_the_stream() -
         run(offboard())
 
 
-def test_a_dropped_link_stops_the_stream_and_the_vehicle_stops() -> None:
-    with sitl(faults=(Fault(kind="drop-link", at_s=6.0, duration_s=3.0),)) as s:
+def test_a_downlink_dropout_stops_the_stream_and_the_drone_holds() -> None:
+    # telemetry lost, commands still heard: orbitscan stops its setpoints and asks for Hold
+    with sitl(faults=(Fault(kind="drop-downlink", at_s=6.0, duration_s=3.0),)) as s:
 
         async def go() -> None:
             v = await MavlinkVehicle.connect(url(s))
@@ -131,15 +120,42 @@ def test_a_dropped_link_stops_the_stream_and_the_vehicle_stops() -> None:
                         await v.set_velocity(0.8, 0.0, 0.0, 0.0)
                         await v.sleep(0.1)
                 assert not v._streaming
+                p_lost = s.true_position_in_world
                 for _ in range(50):  # the link comes back
                     await asyncio.sleep(0.1)
                     if not v._link_lost:
                         break
+                assert s.mode == "HOLD"  # the Hold asked for blind arrived
                 tel = await v.telemetry()
                 assert np.linalg.norm(tel.velocity_in_world) < 0.3  # not flying its last setpoint
-                await v.hold()
+                assert np.linalg.norm((s.true_position_in_world - p_lost)[:2]) < 1.0
                 await v.land()
                 assert not (await v.telemetry()).armed
+            finally:
+                await v.close()
+
+        run(go())
+
+
+def test_a_pilot_mode_switch_stops_all_commands() -> None:
+    # PX4 POSCTL from the remote; ArduPilot's GUIDED/LOITER as orbitscan's own modes are on
+    # the recording fakes (test_mavlink_logic_safety.py), an autopilot RTL there too
+    mode = seen = "POSCTL"  # MAVSDK names it as PX4 does
+    with sitl(faults=(Fault(kind="mode-change", at_s=6.0, mode=mode),)) as s:
+
+        async def go() -> None:
+            v = await MavlinkVehicle.connect(url(s))
+            try:
+                await v.takeoff(2.0)
+                with pytest.raises(VehicleError, match=f"took over \\(flight mode {seen}"):
+                    for _ in range(200):
+                        await v.set_velocity(0.5, 0.0, 0.0, 0.0)
+                        await v.sleep(0.1)
+                for call in (v.hold(), v.land()):  # never a mode switch over the pilot
+                    with pytest.raises(VehicleError, match="took over"):
+                        await call
+                await asyncio.sleep(1.0)
+                assert s.mode == mode  # still the mode the pilot (autopilot) chose
             finally:
                 await v.close()
 

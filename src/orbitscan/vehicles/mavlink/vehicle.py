@@ -61,6 +61,14 @@ class MavlinkVehicle(MavlinkCamera, MavlinkGimbal, MavlinkOffboard, MavlinkReadi
                 action="takeoff",
                 params=params,
             )
+        # MAVSDK sends the take-off height above sea level from the home position it heard:
+        # without one PX4 gets a height ~the home's altitude too low and denies it
+        await self._wait_until(
+            "takeoff",
+            lambda: "home" in self._latest,
+            self.params.command_timeout_s,
+            "no home position from the autopilot",
+        )
         act = self._action
         await self._call("takeoff", lambda: act.set_takeoff_altitude(float(height_m)), params)
         if not self._in_air():
