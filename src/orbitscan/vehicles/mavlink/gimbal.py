@@ -78,7 +78,7 @@ def gimbal_angles_from_quaternion(
     )
     if not in_vehicle:
         yaw_cw -= vehicle_heading_rad
-    return pitch, -math.remainder(yaw_cw, 2.0 * math.pi)
+    return pitch, 0.0 - math.remainder(yaw_cw, 2.0 * math.pi)  # 0.0 - : never -0.0
 
 
 class MavlinkGimbal(MavlinkLink):

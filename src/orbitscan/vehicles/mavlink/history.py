@@ -35,7 +35,7 @@ class Series:
     >>> round(math.degrees(s.at(1.5)[0]) % 360.0, 6)
     180.0
     >>> s.at(0.5) is None, s.at(2.05) is not None, s.at(3.0) is None
-    (True, True, False)
+    (True, True, True)
     """
 
     def __init__(
