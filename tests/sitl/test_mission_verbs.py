@@ -37,7 +37,7 @@ def _short_orbit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Path:
     return short
 
 
-@pytest.mark.parametrize("autopilot", ["px4"])
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_planned_orbit_flies_and_its_photos_land_in_a_run_folder(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], autopilot: str
 ) -> None:
@@ -70,6 +70,9 @@ def test_planned_orbit_flies_and_its_photos_land_in_a_run_folder(
     assert status["finished"] and not status["armed"], status
     sent = json.loads(plan.read_text())["mission"]["items"]
     got = json.loads(back.read_text())["mission"]["items"]
+    if autopilot == "ardupilot":  # MAVSDK's import put home first; ArduPilot keeps it as item 0
+        assert got[0]["command"] == 16
+        got = got[1:]
     assert [i["command"] for i in got] == [i["command"] for i in sent]
 
 

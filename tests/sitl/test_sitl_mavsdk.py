@@ -84,8 +84,8 @@ async def _fly(sitl: SitlProcess, autopilot: str) -> dict[str, Any]:  # long: on
         home = await _until(tel.subscribe_home(), lambda h: math.isfinite(h.latitude_deg))
         # the failsafe parameters a pre-flight check reads, in this dialect's names
         param = ParamAsync(system)
-        names = ("FS_GCS_ENABLE", "BATT_FS_LOW_ACT") if autopilot == "ardupilot" else (
-            "NAV_DLL_ACT", "COM_LOW_BAT_ACT"
+        names = ("FS_GCS_ENABLE", "BATT_FS_LOW_ACT", "FS_THR_ENABLE") if autopilot == "ardupilot" else (
+            "NAV_DLL_ACT", "COM_LOW_BAT_ACT", "NAV_RCL_ACT"
         )  # fmt: skip
         out["params"] = [await param.get_param_int(n) for n in names]
 
@@ -135,8 +135,9 @@ def test_mavsdk_flies_offboard_and_a_mission(autopilot: str) -> None:
     with sitl_process("--autopilot", autopilot) as sitl:
         assert ("ArduPilot Copter" if autopilot == "ardupilot" else "as PX4") in sitl.banner
         out = asyncio.run(asyncio.wait_for(_fly(sitl, autopilot), 120.0))
-    # the real autopilots' defaults: data link loss / low battery failsafes off
-    assert out["params"] == [0, 0]
+    # the real autopilots' defaults: data link loss / low battery failsafes off, RC loss on
+    # (PX4 NAV_RCL_ACT 2 = Return, sent bytewise; ArduPilot FS_THR_ENABLE 1, cast to float)
+    assert out["params"] == [0, 0, 1 if autopilot == "ardupilot" else 2]
     assert out["offboard_mode"] == FlightMode.OFFBOARD
     north, east = out["offboard_moved_ne"]  # the default scene starts facing north
     assert 1.0 < north < 2.5 and abs(east) < 0.4
