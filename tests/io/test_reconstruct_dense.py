@@ -157,6 +157,7 @@ def test_report_page_draws_the_model(dense_run: Path, tmp_path: Path) -> None:
             page.mouse.up()
             canvas.screenshot(path=str(tmp_path / "model_view_turned.png"))
             assert not errors, errors
+            _served_page_fetches_the_glb(browser, dense_run)
         finally:
             browser.close()
     from PIL import Image
@@ -168,6 +169,38 @@ def test_report_page_draws_the_model(dense_run: Path, tmp_path: Path) -> None:
     orange = (img[..., 0] > 200) & (img[..., 1] > 80) & (img[..., 1] < 150) & (img[..., 2] < 80)
     assert orange.sum() > 20  # the camera ring
     shutil.copy(shot, dense_run / "model_view.png")
+
+
+def _served_page_fetches_the_glb(browser, run: Path) -> None:
+    """Over http (a loopback server on a free port) the page fetches model/mesh.glb itself."""
+    import functools
+    import threading
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(run)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        page = browser.new_page()
+        fetched: list[str] = []
+        page.on("request", lambda req: fetched.append(req.url))
+        page.goto(f"http://127.0.0.1:{server.server_address[1]}/report.html")
+        page.wait_for_function(
+            "['drawn', 'error'].includes(document.getElementById('orbitscan-model').dataset.state)",
+            timeout=30_000,
+        )
+        state = page.locator("#orbitscan-model").get_attribute("data-state")
+        assert state == "drawn", page.locator("#orbitscan-model").get_attribute("data-error")
+        assert any(u.endswith("/model/mesh.glb") for u in fetched), fetched
+        page.close()
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join()
 
 
 def test_failed_depth_stage_names_stage_and_images(dense_run: Path, tmp_path: Path) -> None:
