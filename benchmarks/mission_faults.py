@@ -128,9 +128,16 @@ def judge_time_ms(run: Path) -> tuple[float, float]:
 
 
 def _default_runs(root: Path, still: tuple[int, int]) -> list[str]:
-    fails = []
     clean, wall0 = _fly(root / "default-clean", still, shots=48)
     faulty, wall1 = _fly(root / "default-faults", still, shots=48, faults=DEFAULT_FAULTS)
+    return report_default(root, clean, faulty, wall0 + wall1)
+
+
+def report_default(
+    root: Path, clean: dict[str, Any], faulty: dict[str, Any], wall_s: float
+) -> list[str]:
+    """The default-scene lines and floors from the two flights' folders and summaries."""
+    fails = []
     run = root / "default-faults"
     checks = [r for r in _log(run) if r["kind"] == "photo_check"]
     reshot = [r for r in checks if r["action"] == "reshoot"]
@@ -166,7 +173,7 @@ def _default_runs(root: Path, still: tuple[int, int]) -> list[str]:
     med, worst = judge_time_ms(run)
     print(f"faults.default.judge_ms_median: {med:.1f} ms")
     print(f"faults.default.judge_ms_max: {worst:.1f} ms")
-    print(f"faults.default.wall_s: {wall0 + wall1:.1f} s")
+    print(f"faults.default.wall_s: {wall_s:.1f} s")
     if len(fault_t) != 2 or caught != 2 or leaked or len(reshot) < 2:
         fails.append(f"faulted photos: {len(fault_t)} injected, {caught} put aside, {leaked} kept")
     if bad:

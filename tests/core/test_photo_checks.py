@@ -112,6 +112,14 @@ def test_predicted_blur_and_what_a_reshoot_cannot_fix():
     # markers out of frame or a low overlap: noted, but a sharp photo is kept
     v = judge_photo(figures(img, markers=1, overlap=0.1), history, camera=K)
     assert v.action == "keep" and len(v.reasons) == 2
+    # a view whose texture scores low: the re-shot photo (vehicle stopped) scores the same,
+    # so it is the view, not blur: kept with the reason noted; a sharper re-shot is kept too
+    low = figures(motion_blur(img, 6))
+    assert judge_photo(low, history, camera=K).action == "reshoot"
+    same = judge_photo(low, history, camera=K, reshoots=1, failed=low)
+    assert same.action == "keep" and any("as re-shot" in r for r in same.reasons)
+    worse = figures(motion_blur(img, 12))
+    assert judge_photo(worse, history, camera=K, reshoots=1, failed=low).action == "reshoot"
     # the first photo has no neighbours: judged on the absolute figures only
     assert judge_photo(figures(img), CheckHistory(), camera=K).action == "keep"
 

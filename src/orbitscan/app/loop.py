@@ -125,6 +125,7 @@ def _framed(rec: FlightRecord) -> MissionParams | None:
         params.framing,
         object_height_m=height,
         object_half_width_m=0.5 * float(getattr(obj, "width_m", 0.0)),
+        photo_vfov=float(rec.camera.intrinsics.vfov),
     )
     rec.log.write("event", float("nan"), message="framing", object_height_m=height,
                   top_cap=framing.top_cap, photo_pitch=framing.photo_pitch)  # fmt: skip

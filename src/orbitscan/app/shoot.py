@@ -22,6 +22,7 @@ from orbitscan.core.mission import Capture
 from orbitscan.core.mission.shoot import photo_kept
 from orbitscan.core.photo_checks import (
     CheckHistory,
+    PhotoFigures,
     PhotoVerdict,
     judge_photo,
     measure_photo,
@@ -68,11 +69,12 @@ class PhotoShooter:
         veh, params = self.rec.vehicle, self.rec.params
         assert params is not None
         attempt = 0
+        failed: PhotoFigures | None = None
         while True:
             photo = await veh.capture_photo()
             wall0 = time.perf_counter()
             # CPU work off the event loop on a vehicle paced to the wall clock (app/execute.py)
-            verdict = await run_cpu(veh, self._judge, photo, attempt)
+            verdict = await run_cpu(veh, self._judge, photo, attempt, failed)
             # wall time, kept out of flight.jsonl (a seeded flight logs the same bytes)
             self.judge_s_max = max(self.judge_s_max, time.perf_counter() - wall0)
             self._log(photo, verdict, attempt)
@@ -88,6 +90,7 @@ class PhotoShooter:
             # once the camera's interval allows; the paper loop is hovering already
             self.reshots += 1
             attempt += 1
+            failed = verdict.figures
             await veh.set_velocity(0.0, 0.0, 0.0, 0.0)
 
     def _put_aside(self, photo: Photo, verdict: PhotoVerdict) -> None:
@@ -99,7 +102,7 @@ class PhotoShooter:
             reasons="; ".join(verdict.reasons),
         )
 
-    def _judge(self, photo: Photo, attempt: int) -> PhotoVerdict:
+    def _judge(self, photo: Photo, attempt: int, failed: PhotoFigures | None) -> PhotoVerdict:
         rec = self.rec
         params = rec.params
         assert params is not None
@@ -142,7 +145,12 @@ class PhotoShooter:
             params=params.photo,
         )
         return judge_photo(
-            figures, self.history, camera=photo.intrinsics, reshoots=attempt, params=params.photo
+            figures,
+            self.history,
+            camera=photo.intrinsics,
+            reshoots=attempt,
+            failed=failed,
+            params=params.photo,
         )
 
     def _keep(self, photo: Photo, verdict: PhotoVerdict) -> None:

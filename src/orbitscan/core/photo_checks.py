@@ -62,6 +62,10 @@ class PhotoCheckParams:
     object_fov_frac: float = 0.5
     min_overlap: float = 0.3  # with the previous good photo, from the poses
     max_reshoots: int = 2  # per shot, then the photo is marked and the sector stays missing
+    # a re-shot photo (the vehicle stopped) whose sharpness is within this fraction of the
+    # failed one's is sharp: the view's texture, not blur, made it score low (the tower's cap
+    # level: one view scored 0.57 three times running)
+    same_view_sharpness: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("min_sharpness_ratio", "max_clipped_dark", "max_clipped_bright",
@@ -77,6 +81,10 @@ class PhotoCheckParams:
             raise ValueError("need 0 <= dark_level < bright_level <= 255")
         if not 1 <= self.reference_photos <= 100:
             raise ValueError(f"reference_photos must be in 1..100, got {self.reference_photos}")
+        if not 0 <= self.same_view_sharpness < 1:
+            raise ValueError(
+                f"same_view_sharpness must be in [0, 1), got {self.same_view_sharpness}"
+            )
         if not 0 <= self.min_markers <= 100 or not 0 <= self.max_reshoots <= 10:
             raise ValueError("min_markers must be in 0..100 and max_reshoots in 0..10")
 
@@ -278,6 +286,7 @@ def judge_photo(
     *,
     camera: CameraIntrinsics,
     reshoots: int = 0,
+    failed: PhotoFigures | None = None,
     params: PhotoCheckParams = PhotoCheckParams(),
 ) -> PhotoVerdict:
     """The verdict on a photo: ``keep``, ``reshoot`` (a shot again at once can fix it: blur,
@@ -286,6 +295,9 @@ def judge_photo(
 
     A low overlap or the object or markers out of frame are recorded but a new shot from the
     same place cannot help: a sharp photo with only those is kept with the reason noted.
+    ``failed`` is the figures of the photo this one re-shoots: when the sharpness is the same
+    (within ``same_view_sharpness``) after the vehicle stopped, the view's texture explains it
+    and the sharpness does not fail again.
 
     >>> from orbitscan.core.camera import CameraIntrinsics
     >>> k = CameraIntrinsics(width_px=400, height_px=300, fx=200.0, fy=200.0, cx=200.0, cy=150.0)
@@ -300,8 +312,15 @@ def judge_photo(
     sharp_ratio = _ratio(figures.sharpness, history.sharpness[-p.reference_photos :])
     bright_ratio = _ratio(figures.brightness, history.brightness[-p.reference_photos :])
     fixable: list[str] = []
+    same_view = failed is not None and abs(figures.sharpness - failed.sharpness) <= (
+        p.same_view_sharpness * max(failed.sharpness, 1e-12)
+    )
+    noted: list[str] = []
     if math.isfinite(sharp_ratio) and sharp_ratio < p.min_sharpness_ratio:
-        fixable.append(f"sharpness {sharp_ratio:.2f} of the previous photos")
+        if same_view:
+            noted.append(f"sharpness {sharp_ratio:.2f} of the previous photos, as re-shot")
+        else:
+            fixable.append(f"sharpness {sharp_ratio:.2f} of the previous photos")
     if math.isfinite(figures.blur_px) and figures.blur_px > p.max_blur_px:
         fixable.append(f"predicted blur {figures.blur_px:.2f} px")
     if figures.clipped_dark > p.max_clipped_dark:
@@ -312,7 +331,6 @@ def judge_photo(
         p.min_brightness_ratio <= bright_ratio <= p.max_brightness_ratio
     ):
         fixable.append(f"brightness {bright_ratio:.2f} of the previous photos")
-    noted: list[str] = []
     if figures.markers < p.min_markers:
         noted.append(f"{figures.markers} markers in the last frame")
     if math.isfinite(figures.object_offset) and figures.object_offset > (

@@ -183,7 +183,10 @@ class FakeVehicle:
             self._advance(wait)
         self._log("capture_photo")
         self._last_photo_s = self.t_s
-        img: NDArray[np.uint8] = np.zeros((self.still.height_px, self.still.width_px, 3), np.uint8)
+        # mid grey, not black: the runner's photo checks put an all-dark photo aside (T2)
+        img: NDArray[np.uint8] = np.full(
+            (self.still.height_px, self.still.width_px, 3), 128, np.uint8
+        )
         return Photo(
             image=img,
             t_s=self.t_s,

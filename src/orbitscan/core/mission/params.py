@@ -269,6 +269,7 @@ class FramingParams:
     # or an object of unknown height)
     object_height_m: float | None = None
     object_half_width_m: float = 0.0
+    photo_vfov: float | None = None  # the still's vertical field of view (rad; None: the video's)
     # "band": from the second level on (and on every level of a multi-level orbit) each photo
     # is taken at the pitch that centres the level's band of the object, the gimbal tilted
     # there just before the shot and back to the guidance pitch after it (the runner does it
@@ -303,6 +304,8 @@ class FramingParams:
             )
         if self.photo_pitch not in ("band", "guidance"):
             raise ValueError(f"photo_pitch must be 'band' or 'guidance', got {self.photo_pitch!r}")
+        if self.photo_vfov is not None and not 0 < self.photo_vfov < math.pi:
+            raise ValueError(f"photo_vfov must be in (0, pi) rad, got {self.photo_vfov}")
         if not 0 < self.odometry_shot_heading <= math.pi:
             raise ValueError(
                 f"odometry_shot_heading must be in (0, pi] rad, got {self.odometry_shot_heading}"

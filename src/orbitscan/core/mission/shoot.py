@@ -17,6 +17,7 @@ from orbitscan.core.mission.params import MissionParams
 
 __all__ = [
     "ShootState",
+    "band_in_view",
     "coverage_pending",
     "fill_shot",
     "level_params",
@@ -144,3 +145,37 @@ def photo_pitch(
     h, n = fr.object_height_m, _ring_levels(params)
     aim = h if level > n else h * (level - 0.5) / n
     return -math.atan2(height_m - aim, axis_distance_m)
+
+
+def band_in_view(
+    level: int,
+    height_m: float,
+    axis_distance_m: float,
+    pitch: float,
+    vfov: float,
+    params: MissionParams,
+    margin: float = math.radians(2.0),
+) -> bool:
+    """True when ``level``'s band of the object (seen on its near face) already lies within
+    the vertical field of view ``vfov`` (rad) at gimbal ``pitch``, less ``margin`` each side:
+    a photo at the guidance pitch frames it and the gimbal need not tilt.
+
+    >>> from orbitscan.core.mission.params import FramingParams
+    >>> p = MissionParams(levels=3, framing=FramingParams(object_height_m=20.0,
+    ...                                                     object_half_width_m=2.0))
+    >>> band_in_view(1, 6.0, 15.0, math.radians(-22), math.radians(64), p)  # the still's
+    True
+    >>> band_in_view(3, 17.0, 15.0, math.radians(-50), math.radians(51), p)
+    False
+    """
+    fr = params.framing
+    if fr.object_height_m is None:
+        return True
+    h, n = fr.object_height_m, _ring_levels(params)
+    if level > n:
+        return False  # the cap looks at the roof
+    near = max(axis_distance_m - fr.object_half_width_m, 0.1)
+    low = math.atan2(h * (level - 1) / n - height_m, near)
+    high = math.atan2(h * level / n - height_m, near)
+    half = 0.5 * vfov - margin
+    return pitch - half <= low and high <= pitch + half

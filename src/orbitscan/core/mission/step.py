@@ -40,7 +40,12 @@ from orbitscan.core.mission.recovery import (
 )
 from orbitscan.core.mission.rounds import climb, count_crossings, finish_round
 from orbitscan.core.mission.servo import fly_servo
-from orbitscan.core.mission.shoot import coverage_pending, level_params, photo_pitch
+from orbitscan.core.mission.shoot import (
+    band_in_view,
+    coverage_pending,
+    level_params,
+    photo_pitch,
+)
 from orbitscan.core.mission.state import MissionState
 
 __all__ = ["step"]
@@ -153,6 +158,13 @@ def _framed(
     pitch = _photo_pitch(s, obs, params)
     if pitch is None:
         return s, cmds
+    # without the still's field of view, the video's (a crop of the still: what is in its
+    # view is in the photo's too)
+    height = s.baseline.level_height_m if math.isfinite(s.baseline.level_height_m) else obs.height_m
+    radius = s.baseline.orbit_radius_m
+    vfov = params.framing.photo_vfov or obs.intrinsics.vfov
+    if band_in_view(s.level, height, radius, obs.gimbal_pitch, vfov, params):
+        return s, cmds  # no tilt needed
     return s, [replace(c, gimbal_pitch=pitch) if isinstance(c, Capture) else c for c in cmds]
 
 
