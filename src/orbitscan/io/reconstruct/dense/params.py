@@ -13,9 +13,9 @@ QUALITIES = ("draft", "normal", "high")
 class DenseParams:
     """Settings of the dense model: depth maps, their filter, the TSDF, the mesh and its cleaning.
 
-    Lengths are metres in the georeferenced world frame (ENU, z up); when the run has no
-    recorded positions the model keeps COLMAP's units and the lengths are scaled by the median
-    camera distance over ``reference_distance_m``.
+    Lengths are metres in the georeferenced world frame (ENU, z up). A run without recorded
+    positions is scaled so that its cameras lie ``reference_distance_m`` from their centroid
+    (the report then says the model has no real scale).
     """
 
     quality: str = "normal"
@@ -88,7 +88,9 @@ class DenseParams:
             raise ValueError(f"reference_distance_m must be > 0, got {self.reference_distance_m}")
 
 
-# Presets (measured on the default 48-image 1600x1200 sculpture orbit, see benchmarks/).
+# Presets. Measured on the default 48-image 1600x1200 sculpture orbit (benchmarks/reconstruct.py,
+# mesh against the truth within 1 cm): draft 99.0 % accurate / 92.6 % complete, dense CPU 30 s;
+# normal 99.7 % / 93.4 %, dense CPU 79-99 s, peak 1.2 GB (fusion). high: not measured yet.
 _PRESETS: dict[str, dict[str, object]] = {
     "draft": dict(max_image_size=800, voxel_m=0.010, target_faces=80_000),
     "normal": {},
