@@ -99,7 +99,7 @@ def sitl(
         markup=False,
         highlight=False,
     )
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)  # stop() cleans up on `kill` too
+    old = signal.signal(signal.SIGTERM, _exit_on_sigterm)  # stop() cleans up on `kill` too
     try:
         if duration:
             t_end = time.monotonic() + duration
@@ -109,6 +109,7 @@ def sitl(
             sim.wait()
     finally:
         sim.stop()
+        signal.signal(signal.SIGTERM, old)
     err_console.print(f"sitl: stopped after {sim.sim_time_s:.1f} s simulated", highlight=False)
 
 

@@ -1,8 +1,11 @@
-"""A simulated drone served as a MAVLink vehicle (PX4 dialect) on UDP, with an MJPEG video stream.
+"""A simulated drone served as a MAVLink vehicle (PX4 or ArduPilot Copter dialect) on UDP, with
+a MAVLink camera and gimbal, and its video and photos over HTTP.
 
-Modules: ``server`` (the :class:`Sitl` thread), ``endpoint`` (message dispatch per tick),
-``state`` (what the endpoint knows), ``px4`` (modes and MAVLink constants), ``params``,
-``commands``, ``modes``, ``setpoints``, ``parameters``, ``mission``, ``streams``, ``video``.
+Modules: ``server`` (the :class:`Sitl` thread), ``endpoint`` (message dispatch per tick, link
+faults), ``state`` (what the endpoint knows), ``px4`` (PX4 modes and MAVLink constants),
+``dialect`` (PX4 vs ArduPilot on the wire), ``params`` (settings, faults), ``commands``,
+``modes``, ``setpoints``, ``parameters``, ``mission``, ``streams``, ``camera`` (camera and
+gimbal components), ``video`` (the HTTP server).
 """
 
 from orbitscan.sitl.params import NavParams, SitlParams
