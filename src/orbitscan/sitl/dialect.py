@@ -114,7 +114,7 @@ def default_params(
             "BATT_FS_CRT_ACT": ParamSpec(type=_I8, default=0),
             "RTL_ALT": ParamSpec(type=_F, default=round(return_alt_m * 100)),  # cm
             "WPNAV_SPEED": ParamSpec(type=_F, default=round(cruise_m_s * 100)),  # cm/s
-            "GUID_TIMEOUT": ParamSpec(type=_F, default=loss_s),  # s without a setpoint: stop
+            "GUID_TIMEOUT": ParamSpec(type=_F, default=3.0),  # s without a setpoint: stop
             "FENCE_ENABLE": ParamSpec(type=_I8, default=0),
             "FENCE_ALT_MAX": ParamSpec(type=_F, default=100.0),  # m
             "FENCE_RADIUS": ParamSpec(type=_F, default=300.0),  # m
