@@ -59,7 +59,8 @@ def record_orbit_point(s: MissionState, obs: Observation, params: MissionParams)
     if s.level != 1 or obs.position_m is None or params.framing.upper_guidance != "odometry":
         return s
     sh = s.shoot
-    return replace(s, shoot=replace(sh, orbit_xy=(*sh.orbit_xy, tuple(obs.position_m))))
+    east, north = obs.position_m
+    return replace(s, shoot=replace(sh, orbit_xy=(*sh.orbit_xy, (float(east), float(north)))))
 
 
 def _circle(s: MissionState) -> tuple[float, float, float] | None:
