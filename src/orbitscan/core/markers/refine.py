@@ -291,14 +291,19 @@ def _continuation(
     for rel in {t.continuation_near, t.continuation_far}:
         j = rels.index(rel)
         hits &= marker[:, j] & (chroma[:, j] >= floor)
-    # the longest circular run of hits: runs in the ring written twice, capped at the turn
-    twice = np.concatenate([hits, hits], axis=1)
-    run = np.zeros(n)
-    longest = np.zeros(n)
-    for i in range(2 * k):
-        run = np.where(twice[:, i], run + 1, 0)
-        longest = np.maximum(longest, run)
-    return np.minimum(longest, k) / k  # type: ignore[no-any-return]
+    return _longest_circular_run(hits) / k
+
+
+def _longest_circular_run(hits: NDArray[np.bool_]) -> F64:
+    """The longest circular run of True in each row of ``hits`` (n, k)."""
+    k = hits.shape[1]
+    # start each row just after one of its False entries, so no run wraps around
+    start = np.argmin(hits, axis=1) + 1
+    rolled = np.take_along_axis(hits, (start[:, None] + np.arange(k)) % k, axis=1)
+    count = np.cumsum(rolled, axis=1)
+    last_false = np.maximum.accumulate(np.where(rolled, 0, count), axis=1)
+    longest: F64 = (count - last_false).max(axis=1).astype(float)
+    return np.where(hits.all(axis=1), float(k), longest)  # type: ignore[no-any-return]
 
 
 def _edge_points(
