@@ -217,7 +217,14 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
     final = sitl["final"]
     landed = bool(s.get("landed")) and not final.get("armed", True)
     ok = r_sitl <= 1.5 * r_in and h_sitl <= 1.5 * h_in and s.get("rounds", 0) >= 1 and landed
-    _line("verdict", "floor met" if ok else "floor NOT met")
+    ticks = sitl["truth"]["ticks"]
+    rtf = math.nan
+    if len(ticks) > 2:
+        rtf = float((ticks[-1, 1] - ticks[0, 1]) / (ticks[-1, 0] - ticks[0, 0]))
+    verdict = "floor met" if ok else "floor NOT met"
+    if not rtf >= 0.9:  # the ground station's clock ran ahead of the vehicle's
+        verdict += f" (the SITL ran at {rtf:.2f}x real time: a loaded machine, not comparable)"
+    _line("verdict", verdict)
     _line("inprocess_images", inproc["images"])
     _line("sitl_images", s.get("images"))
     _line("sitl_rounds", s.get("rounds"))
@@ -233,10 +240,8 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
     _line("inprocess_duration", float(inproc["duration_s"]), "s")
     _line("sitl_duration", float(s.get("duration_s", math.nan)), "s")
     _line("sitl_wall", float(sitl["wall_s"]), "s")
-    ticks = sitl["truth"]["ticks"]
     if len(ticks) > 2:
-        span_wall = ticks[-1, 0] - ticks[0, 0]
-        _line("sim_realtime_factor", float((ticks[-1, 1] - ticks[0, 1]) / span_wall), "x")
+        _line("sim_realtime_factor", rtf, "x")
         _line("sitl_tick_gap_p95", float(np.percentile(np.diff(ticks[:, 0]), 95)), "s")
     fs = np.asarray(sitl["frame_states"], float).reshape(-1, 4)
     if len(fs):  # the frames' telemetry against the true camera at their capture instants
@@ -245,8 +250,7 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
         _line("frame_yaw_error_median", float(np.median(dyaw)), "deg")
         _line("frame_position_error_median", float(np.median(np.hypot(*(fs[:, 1:3] - txy).T))), "m")
     ages = np.asarray(sitl["frame_ages_s"], float).reshape(-1, 2)
-    if len(ages):  # on the vehicle's clock
-        _line("frame_arrival_age_median", float(np.median(ages[:, 0])), "s")
+    if len(ages):  # capture -> analysis on the vehicle's clock
         _line("frame_age_at_analysis_median", float(np.median(ages[:, 1])), "s")
         _line("frame_age_at_analysis_p95", float(np.percentile(ages[:, 1], 95)), "s")
     _line("video_frames_read", sitl["video_frames_read"])

@@ -84,8 +84,8 @@ class MavlinkVideo(MavlinkGimbal):
         self._pos_history = Series(maxlen=n)
         self._att_history = Series(angles=(2,), maxlen=n)
         self._boot_clock = BootClock()
-        # per recent frame, on the vehicle clock (s): capture -> arrival, capture -> analysis
-        # (for benchmarks and the docs' table)
+        # per recent frame (s): capture -> arrival (the ground clock mapped to the vehicle's,
+        # meaningful only when both run at one rate), capture -> analysis (vehicle clock)
         self.frame_ages_s: deque[tuple[float, float]] = deque(maxlen=10000)
 
     # --- the state history ---------------------------------------------------------------
