@@ -98,3 +98,17 @@ def test_calibration_records_the_ball_radius(tmp_path) -> None:  # type: ignore[
     assert params_for_image(cal, 64).min_radius_px == ReferenceSizing().reliable_min_px
     with pytest.raises(ValueError, match="image size"):
         MarkerCalibration(mean_rgb=(30.0, 70.0, 210.0), std_rgb=(1.0, 1.0, 1.0), ball_radius_px=5)
+
+
+def test_longest_circular_run_matches_a_plain_count() -> None:
+    from orbitscan.core.markers.refine import _longest_circular_run
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        k = int(rng.integers(1, 20))
+        hits = rng.random((3, k)) < rng.random()
+        want = [
+            max(next((r for r in range(k) if not row[(s + r) % k]), k) for s in range(k))
+            for row in hits
+        ]
+        assert _longest_circular_run(hits).tolist() == want
