@@ -77,7 +77,16 @@ def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_json_report_on_small_orbit(small_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
     run = small_run
     code = main(
-        ["reconstruct", str(run), "--json", "--no-dense", "--max-features", "1500", "--overlap", "4"]
+        [
+            "reconstruct",
+            str(run),
+            "--json",
+            "--no-dense",
+            "--max-features",
+            "1500",
+            "--overlap",
+            "4",
+        ]
     )
     out = capsys.readouterr().out
     report = json.loads(out)
@@ -105,7 +114,15 @@ def test_summary_text(small_run: Path, capsys: pytest.CaptureFixture[str]) -> No
     flight_page = "<!doctype html><html><body><h1>Flight report: run</h1><p>flown</p>"
     (small_run / "report.html").write_text(flight_page + "</body></html>", encoding="utf-8")
     code = main(
-        ["reconstruct", str(small_run), "--no-dense", "--matcher", "exhaustive", "--max-features", "1200"]
+        [
+            "reconstruct",
+            str(small_run),
+            "--no-dense",
+            "--matcher",
+            "exhaustive",
+            "--max-features",
+            "1200",
+        ]
     )
     out = capsys.readouterr().out
     assert code == 0, out

@@ -218,10 +218,9 @@ def test_levels_frame_their_band_and_the_cap_the_top():
 
 
 def test_an_upper_level_flies_the_first_levels_circle_on_odometry():
-    from tests.core.test_mission import obs_at
-
     from orbitscan.core.mission import Velocity
     from orbitscan.core.mission.odometry_orbit import fit_circle, fly_odometry
+    from tests.core.test_mission import obs_at
 
     p = MissionParams(marker_radius_m=0.1, levels=2, shots_per_round=12)
     a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
@@ -236,7 +235,7 @@ def test_an_upper_level_flies_the_first_levels_circle_on_odometry():
         return replace(o, position_m=(radius * math.cos(angle), radius * math.sin(angle)))
 
     # on the circle, facing its centre: the orbit's speed and a photo (it is due)
-    s1, cmds = fly_odometry(s, at(4.5), p)
+    _s1, cmds = fly_odometry(s, at(4.5), p)
     v = cmds[0]
     assert isinstance(v, Velocity) and v.left_m_s < 0 and abs(v.forward_m_s) < 0.05
     assert any(isinstance(c, Capture) for c in cmds)
