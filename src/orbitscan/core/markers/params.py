@@ -218,11 +218,12 @@ class DetectorTuning:
     # 4th radius harmonic of ~0.09 r (0.72-0.76 px); balls on the benchmark frames reach 0.06 r
     # (0.49 px at r = 8) from JPEG and texture, and balls of r < 6 in simulator frames more: the
     # ceiling is square_a4_rel r plus up to square_a4_px with the same small-ball fade as the
-    # slacks. Measured on the synthetic, test and distractor frames (seeds 0-3): balls of r 8-13
-    # px reach 0.054 r, squares with corners rounded by up to 20 % that pass every other test
-    # 0.060-0.071 r (1920x1080, r 9-11 px): 0.058 (was 0.07).
+    # slacks. Measured (issue 14): squares with corners rounded by up to 20 % that pass every
+    # other test read 0.060-0.071 r at 1920x1080 (r 9-11 px) and balls of r 8-13 px on the
+    # synthetic frames <= 0.054 r, but 0.058 lost balls in the simulated two-level tower flight
+    # (6 marker-lost events, radial error 0.47 % -> 12.8 %): kept at 0.07, those squares pass.
     square_a4_px: float = 0.6
-    square_a4_rel: float = 0.058
+    square_a4_rel: float = 0.07
     f_min_diag: float = 0.45  # shortest focal length / image diagonal (~96 deg diagonal FOV)
     elong_slack: float = 0.01  # perspective stretch allowed beyond that lens's
     min_inliers: int = 8  # edge points on the fitted circle
