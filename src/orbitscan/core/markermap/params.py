@@ -26,7 +26,10 @@ class MarkerMapParams:
     stale_frames: int = 12  # a candidate not seen again within this many frames is dropped
     max_range_m: float = 40.0  # casts farther than this are not balls of ours
     bias_step_m: float = 0.03  # one-sigma change of the position correction per frame
-    bias_step_yaw: float = math.radians(0.4)  # ... of the yaw correction per frame
+    # ... of the yaw correction per frame: a compass drifts slowly (10 deg over a round is
+    # 0.025 deg per frame); 0.4 deg let the casts' noise through (irregular14: heading RMS
+    # 1.84 deg at 0.4, 1.25 at 0.1; tower, 6 m standoff: 1.40 and 1.15)
+    bias_step_yaw: float = math.radians(0.1)
     closure_frames: int = 40  # a ball unseen this long and seen again closes the loop
     refine_every: int = 40  # frames between batch least-squares refinements
     refine_window: int = 800  # frames the batch refinement keeps (the latest)
