@@ -44,6 +44,10 @@ def map_frame(
     """
     if not params.guidance.marker_map or params.controller != "servo" or obs.position_m is None:
         return s, est
+    if s.level >= 2:
+        # upper levels keep the frame's own estimate: on the current tree the tower's second
+        # level lost its markers with the map (13 photos, markers lost) and flew without it
+        return s, est
     at_decision = obs.motion is not None and params.odometry.latency_compensation
     frame_yaw = obs.yaw - obs.motion[2] if at_decision and obs.motion is not None else obs.yaw
     m = s.marker_map if isinstance(s.marker_map, MarkerMap) else empty_map()
