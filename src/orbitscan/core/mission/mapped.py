@@ -44,9 +44,10 @@ def map_frame(
     """
     if not params.guidance.marker_map or params.controller != "servo" or obs.position_m is None:
         return s, est
-    if s.level >= 2:
-        # upper levels keep the frame's own estimate: on the current tree the tower's second
-        # level lost its markers with the map (13 photos, markers lost) and flew without it
+    if params.levels > 1 or params.framing.top_cap:
+        # multi-level orbits keep the frame's own estimate on every level: with the map on
+        # level 1 only, the shipped tower's level 2 (flown on odometry) lost its markers
+        # (13 photos, "markers lost for 25 s"); without the map it closes both rounds
         return s, est
     at_decision = obs.motion is not None and params.odometry.latency_compensation
     frame_yaw = obs.yaw - obs.motion[2] if at_decision and obs.motion is not None else obs.yaw
