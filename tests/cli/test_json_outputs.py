@@ -27,6 +27,11 @@ JSON_LINES = {"detect"}
 PARSED_ELSEWHERE = {
     "fly": "tests/app/test_fly.py::test_short_simulated_mission",
     "reconstruct": "tests/cli/test_cli_reconstruct.py::test_json_report_on_small_orbit",
+    **{
+        f"mission {verb}": "tests/sitl/test_mission_verbs.py::"
+        "test_planned_orbit_flies_and_its_photos_land_in_a_run_folder"
+        for verb in ("upload", "start", "status", "download")
+    },
 }
 
 AREA = {

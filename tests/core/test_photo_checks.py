@@ -169,7 +169,7 @@ def test_coverage_map_sectors_levels_and_missing():
 
 
 def test_the_round_goes_on_for_a_missing_sector_then_closes():
-    from tests.core.test_mission import obs_at
+    from test_mission import obs_at
 
     p = MissionParams(marker_radius_m=0.1, controller="servo", shots_per_round=12)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)
@@ -218,9 +218,10 @@ def test_levels_frame_their_band_and_the_cap_the_top():
 
 
 def test_an_upper_level_flies_the_first_levels_circle_on_odometry():
+    from test_mission import obs_at
+
     from orbitscan.core.mission import Velocity
     from orbitscan.core.mission.odometry_orbit import fit_circle, fly_odometry
-    from tests.core.test_mission import obs_at
 
     p = MissionParams(marker_radius_m=0.1, levels=2, shots_per_round=12)
     a = np.linspace(0, 2 * np.pi, 12, endpoint=False)

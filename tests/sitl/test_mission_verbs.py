@@ -52,7 +52,8 @@ def test_planned_orbit_flies_and_its_photos_land_in_a_run_folder(
         events = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
         assert main(["mission", "status", "--connect", url, "--json"]) == 0
         status = json.loads(capsys.readouterr().out)
-        assert main(["mission", "download", str(back), "--connect", url]) == 0
+        assert main(["mission", "download", str(back), "--connect", url, "--json"]) == 0
+        downloaded = json.loads(capsys.readouterr().out)
     result = events[-1]
     assert result["event"] == "result" and result["landed"], result
     assert result["current"] == result["total"] == uploaded
@@ -70,6 +71,7 @@ def test_planned_orbit_flies_and_its_photos_land_in_a_run_folder(
     assert status["finished"] and not status["armed"], status
     sent = json.loads(plan.read_text())["mission"]["items"]
     got = json.loads(back.read_text())["mission"]["items"]
+    assert downloaded["downloaded"] == len(got) and downloaded["plan"] == str(back)
     if autopilot == "ardupilot":  # MAVSDK's import put home first; ArduPilot keeps it as item 0
         assert got[0]["command"] == 16
         got = got[1:]
