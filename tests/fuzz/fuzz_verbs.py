@@ -77,6 +77,29 @@ class Verb:
 
 _SCENES = ("default", "tower", "building")
 _CAMERAS = ("phantom4", "mavic3e", "fuzzcam")
+# Loopback ports no autopilot sends to (14540 may be another test's SITL): the mission verbs'
+# refusal is all the fuzz can reach without one.
+_NO_AUTOPILOT = ("udpin://127.0.0.1:47001", "tcpout://127.0.0.1:1")
+_MISSION_HOSTILE = {
+    # never a real address, and no timeout a valid value would wait out for minutes
+    "--connect": (*HOSTILE_TEXT, "udpin://", "udpin://999.1.1.1:1", "tcpout://127.0.0.1:99999",
+                  "udp://127.0.0.1:-1", "serial://"),
+    "--timeout": ("nan", "inf", "-inf", "-1", "0", "0.4", "601", "1e9", "1e300", "", "abc"),
+}  # fmt: skip
+
+
+def _mission_verb(name: str, *, files: Mapping[str, str]) -> Verb:
+    camera = {"--camera": _CAMERAS[:2]} if "--run" in files else {}
+    return Verb(
+        ("mission", name),
+        valid={"--connect": _NO_AUTOPILOT, "--timeout": ("0.5",), **camera},
+        files=files,
+        hostile=_MISSION_HOSTILE,
+        always=frozenset({"--timeout"}),
+        baseline_rc=2,  # no autopilot answers: refused in one line
+        weight=0.2,  # each example waits for the autopilot (about 2 s)
+    )
+
 
 VERBS: tuple[Verb, ...] = (
     Verb(("cameras",), files={"--file": "camera_toml"}),
@@ -321,6 +344,36 @@ VERBS: tuple[Verb, ...] = (
         one_of=(("--gsd", "--altitude"),),
     ),
     Verb(
+        ("plan", "markers"),
+        valid={
+            "--camera": _CAMERAS,
+            "--center": ("45.47,9.19",),
+            "--radius": ("4", "20"),
+            "--semi-minor": ("3",),
+            "--rotation-deg": ("0", "30"),
+            "--standoff": ("10", "20"),
+            "--height": ("6", "15"),
+            "--gimbal-pitch": ("-30", "-60"),
+            "--detect-width": ("640", "1280"),
+            "--angle-step-deg": ("10", "30"),
+            "--colours": ("orange", "orange,blue"),
+        },
+        files={
+            "--polygon": "polygon_geojson",
+            "--ground": "png",
+            "--export": "export_out",
+            "--plot": "png_out",
+            "--cameras": "camera_toml",
+        },
+        numeric=frozenset({"--center"}),
+        one_of=(("--center", "--polygon"),),
+        requires={"--semi-minor": ("--radius",)},
+    ),
+    _mission_verb("upload", files={"plan": "plan"}),
+    _mission_verb("start", files={"plan": "plan", "--run": "dir_out"}),
+    _mission_verb("status", files={"--run": "dir_out"}),
+    _mission_verb("download", files={"plan": "export_out"}),
+    Verb(
         ("sim", "preview"),
         valid={"--width": ("160", "200")},
         files={"scene_file": "scene_toml", "--out": "png_out"},
@@ -362,6 +415,32 @@ BASELINES: Mapping[str, tuple[Token, ...]] = {
         "2mm",
     ),
     "plan survey": ("--camera", "phantom4", "--polygon", _f("polygon_geojson"), "--gsd", "2cm"),
+    "plan markers": (
+        "--camera",
+        "phantom4",
+        "--center",
+        "45.47,9.19",
+        "--radius",
+        "4",
+        "--standoff",
+        "10",
+        "--height",
+        "6",
+        "--gimbal-pitch",
+        "-30",
+        "--json",
+    ),
+    **{
+        f"mission {name}": (
+            *(() if name == "status" else (_f("export_out" if name == "download" else "plan"),)),
+            "--connect",
+            "udpin://127.0.0.1:47001",
+            "--timeout",
+            "0.5",
+            "--json",
+        )
+        for name in ("upload", "start", "status", "download")
+    },
     "sim preview": ("-o", _f("png_out"), "--width", "160", "--json"),
     "sim scenes": ("--json",),
 }

@@ -63,10 +63,21 @@ class MissionLink:
         self._tasks: list[asyncio.Task[None]] = []
         self.mission: Any = None  # MAVSDK's MissionRawAsync, made on connect
         self.total = 0  # the mission's length, once known
+        self.native_said = ""  # MAVSDK's last warning or error line
+
+    def _hold_native_log(self, level: Any, message: str, file: str | None, line: int) -> bool:
+        """MAVSDK's log callback: keeps its last warning or error, prints nothing."""
+        if int(level) >= 2:  # mavsdk.LogLevel.WARN
+            self.native_said = message.strip()
+        return True
 
     async def __aenter__(self) -> MissionLink:
+        from mavsdk import log_subscribe
         from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 
+        # MAVSDK's own lines ("MAVSDK version: ...", "Connect error: ...") are held, not printed
+        # to stderr: its last warning or error goes into the refusal instead
+        log_subscribe(self._hold_native_log)
         cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         self._mavsdk = Mavsdk(cfg)
         await self._mavsdk.__aenter__()
@@ -81,6 +92,7 @@ class MissionLink:
             raise ValueError(
                 f"no autopilot answered on {self.url} within {self.timeout_s:g} s; check the "
                 "URL and that the vehicle (or `orbitscan sitl`) sends to this port"
+                + (f" (MAVSDK: {self.native_said})" if self.native_said else "")
             )
         from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 
