@@ -41,6 +41,7 @@ RUN_OUTPUTS = (
     "config.toml",
     "calibration.json",
     "mission.json",
+    "markers.csv",  # the marker map (core/markermap; written by app/summary.py)
 )
 # ... and its folders, with what was built from its photos (colmap/, model/: the models)
 RUN_FOLDERS = ("images", "colmap_priors", "plots", "truth", "colmap", "model", "orphans")
