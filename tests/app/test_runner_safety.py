@@ -18,16 +18,19 @@ from orbitscan.sim.scene import load_scene
 from orbitscan.vehicles.fake import FakeScript, FakeVehicle
 
 
-def fake(scene) -> FakeVehicle:
+def fake(
+    scene, cls: type[FakeVehicle] = FakeVehicle, script: FakeScript | None = None
+) -> FakeVehicle:
+    """A ``cls`` on ``scene``'s markers and start; ``script`` None: 3 cm/s velocity noise."""
     cam = find_camera(scene.camera)
     st = scene.start
-    return FakeVehicle(
+    return cls(
         markers_in_world=scene.markers_in_world(),
         start_position_in_world=st.position_in_world,
         start_yaw=st.yaw,
         video=cam.intrinsics.scaled(640, 480),
         still=cam.intrinsics.scaled(64, 48),
-        script=FakeScript(velocity_noise_m_s=0.03),
+        script=script or FakeScript(velocity_noise_m_s=0.03),
     )
 
 
@@ -74,14 +77,7 @@ class SlowTakeoff(FakeVehicle):
 
 def test_abort_cancels_a_call_in_progress(tmp_path: Path) -> None:
     scene = load_scene()
-    base = fake(scene)
-    veh = SlowTakeoff(
-        markers_in_world=base.markers,
-        start_position_in_world=scene.start.position_in_world,
-        start_yaw=scene.start.yaw,
-        video=base.video,
-        still=base.still,
-    )
+    veh = fake(scene, SlowTakeoff, script=FakeScript())
     cfg = load_fly_config(detector="truth", out=str(tmp_path / "run"), shots=24)
     t0 = time.monotonic()
     result = asyncio.run(
@@ -107,14 +103,7 @@ def test_abort_during_a_slow_photo_in_the_orbit_lands(tmp_path: Path) -> None:
     from orbitscan.app.params import RunnerParams
 
     scene = load_scene()
-    base = fake(scene)
-    veh = SlowCamera(
-        markers_in_world=base.markers,
-        start_position_in_world=scene.start.position_in_world,
-        start_yaw=scene.start.yaw,
-        video=base.video,
-        still=base.still,
-    )
+    veh = fake(scene, SlowCamera, script=FakeScript())
     cfg = load_fly_config(detector="truth", out=str(tmp_path / "run"), shots=24)
 
     def abort() -> bool:  # pressed while the camera keeps the orbit waiting
