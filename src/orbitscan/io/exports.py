@@ -23,6 +23,7 @@ __all__ = [
     "EXPORT_SUFFIXES",
     "export_route",
     "plan_document",
+    "plan_envelope",
     "read_polygon_geojson",
     "write_csv",
     "write_geojson",
@@ -115,13 +116,8 @@ def plan_document(
         )
     _add_waypoints(items, route, wp_geo, heading=heading, gimbal_command=gimbal_command)
     _add_finish(items, finish, wp_geo[-1])
-    return {
-        "fileType": "Plan",
-        "version": 1,
-        "groundStation": "orbitscan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
-        "rallyPoints": {"points": [], "version": 2},
-        "mission": {
+    return plan_envelope(
+        {
             "version": 2,
             "firmwareType": MAV_AUTOPILOT_PX4,
             "vehicleType": MAV_TYPE_QUADROTOR,
@@ -130,7 +126,20 @@ def plan_document(
             "globalPlanAltitudeMode": 1,
             "plannedHomePosition": [float(home_geo[0]), float(home_geo[1]), float(home_geo[2])],
             "items": items.items,
-        },
+        }
+    )
+
+
+def plan_envelope(mission: dict[str, Any]) -> dict[str, Any]:
+    """A QGroundControl .plan document (JSON-ready) around ``mission``, its "mission" section:
+    no geofence, no rally points."""
+    return {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "orbitscan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "rallyPoints": {"points": [], "version": 2},
+        "mission": mission,
     }
 
 

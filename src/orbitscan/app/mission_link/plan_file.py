@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.exports import plan_envelope
 
 __all__ = ["PlanFile", "plan_document_from_items", "read_plan", "write_plan_items"]
 
@@ -133,14 +134,7 @@ def plan_document_from_items(
     }
     if home is not None:
         mission["plannedHomePosition"] = list(home)
-    return {
-        "fileType": "Plan",
-        "version": 1,
-        "groundStation": "orbitscan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
-        "rallyPoints": {"points": [], "version": 2},
-        "mission": mission,
-    }
+    return plan_envelope(mission)
 
 
 def write_plan_items(
