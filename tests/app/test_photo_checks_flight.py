@@ -59,3 +59,42 @@ def test_a_blurred_and_a_dark_photo_are_shot_again_and_put_aside(tmp_path):
     assert cover["reshots"] == 2 and cover["put_aside"] == 2
     html = (run / "report.html").read_text()
     assert "Coverage and photo checks" in html and (run / "plots" / "coverage.png").is_file()
+
+
+def test_the_paper_loop_repeats_a_blurred_shot_from_the_same_viewpoint(tmp_path):
+    cfg = load_fly_config(
+        shots=24,
+        controller="paper",
+        detector="truth",
+        video_size=(160, 120),
+        still_size=(240, 180),
+        out=str(tmp_path / "run"),
+        seed=1,
+    )
+    cfg = dataclasses.replace(
+        cfg,
+        mission={**cfg.mission, "round_fraction": 0.25, "overlap": 0.0},
+        faults=parse_faults(["blur-photo@3"]),
+    )
+    result = asyncio.run(run_flight(cfg, scene=load_scene()))
+    run, s = result.run_dir, result.summary
+    assert s["landed"] and s["land_reason"] == "round complete"
+    checks = [r for r in read_flight_log(run / "flight.jsonl") if r["kind"] == "photo_check"]
+    actions = [r["action"] for r in checks]
+    assert actions[2] == "reshoot" and any("sharpness" in x for x in checks[2]["reasons"])
+    assert actions.count("reshoot") == 1 and actions.count("mark") == 0
+    # the repeat is the same shot: taken hovering at the failed one's viewpoint, and kept
+    assert checks[3]["attempt"] == 1 and checks[3]["action"] == "keep"
+    assert abs(checks[3]["yaw"] - checks[2]["yaw"]) < 0.01  # rad
+    # the final set holds no bad photo: every kept verdict passed, the blurred one is aside
+    kept = [r for r in checks if r["action"] == "keep"]
+    # (the first photo has no neighbours to be judged against: its ratio is null)
+    assert kept[0]["sharpness_ratio"] is None
+    assert all(r["sharpness_ratio"] >= 0.6 for r in kept[1:])
+    poses = read_poses_csv(run / "poses.csv")
+    rejected = list(csv.DictReader((run / "images" / "rejected" / "rejected.csv").open()))
+    assert len(rejected) == 1 and "sharpness" in rejected[0]["reasons"]
+    kept_t = {round(float(r["t_s"]), 3) for r in poses}
+    assert round(float(rejected[0]["t_s"]), 3) not in kept_t
+    images = sorted(p.name for p in (run / "images").glob("IMG_*.jpg"))
+    assert images == [str(r["image"]) for r in poses] and len(images) == len(kept)
