@@ -34,10 +34,7 @@ WARM_UP_TIME_S = 300.0  # the first run of a verb compiles numba kernels and sta
 
 # Verbs another change is making safe right now, with the reason: their breaches are listed
 # (xfail, not strict), not hidden. Empty: every verb keeps the promise.
-IN_PROGRESS: dict[str, str] = {
-    # core/planning/markers.py: a valid 100 m --polygon footprint takes 5-14 s (158 balls)
-    "plan markers": "a --polygon layout runs over the 10 s budget",
-}
+IN_PROGRESS: dict[str, str] = {}
 
 
 @contextlib.contextmanager

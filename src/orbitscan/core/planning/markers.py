@@ -18,8 +18,9 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Point, Polygon
 
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import world_from_camera
@@ -181,20 +182,44 @@ def visible_balls(
     """Which balls (N, 2 ground positions, radius ``radius_m``) a view sees whole, and their
     distances (m) from the camera: in front of it, their image disc inside the frame, and the
     line of sight clear of ``obstacle`` (the object's footprint, taken as tall)."""
-    centres = np.c_[balls_xy, np.full(len(balls_xy), radius_m)]
-    cam_from_world = np.linalg.inv(world_from_cam)
-    p_cam = centres @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
-    dist = np.linalg.norm(p_cam, axis=1)
-    uv = camera.project(p_cam)
+    inside, dist = _visible_in_views(
+        camera, np.asarray(world_from_cam, float)[None], balls_xy, radius_m, obstacle
+    )
+    return inside[0], dist[0]
+
+
+def _visible_in_views(
+    camera: CameraIntrinsics,
+    poses: F64,
+    balls_xy: F64,
+    radius_m: float,
+    obstacle: Polygon | None,
+) -> tuple[NDArray[np.bool_], F64]:
+    """:func:`visible_balls` for K views at once: ``poses`` (K, 4, 4) world_from_camera;
+    returns whole-in-view (K, N) and distances (K, N), m."""
+    k_views, n = len(poses), len(balls_xy)
+    centres = np.c_[balls_xy, np.full(n, radius_m)]
+    cam_from_world = np.linalg.inv(poses)
+    p_cam = np.einsum("kij,nj->kni", cam_from_world[:, :3, :3], centres)
+    p_cam += cam_from_world[:, None, :3, 3]
+    dist = np.linalg.norm(p_cam, axis=2)
+    uv = camera.project(p_cam.reshape(-1, 3)).reshape(k_views, n, 2)
     f = 0.5 * (camera.fx + camera.fy)
-    r_px = _px_of_ball(radius_m, dist, f)
-    ok = (p_cam[:, 2] > radius_m) & np.isfinite(uv).all(axis=1)
-    inside = np.zeros(len(balls_xy), bool)
-    for i in np.nonzero(ok)[0]:
-        inside[i] = bool(camera.in_image(uv[i : i + 1], margin_px=float(r_px[i]))[0])
-        if inside[i] and obstacle is not None:
-            sight = LineString([tuple(world_from_cam[:2, 3]), tuple(balls_xy[i])])
-            inside[i] = not sight.intersects(obstacle)
+    margin = _px_of_ball(radius_m, dist, f)
+    with np.errstate(invalid="ignore"):
+        inside = (
+            (p_cam[:, :, 2] > radius_m)
+            & np.isfinite(uv).all(axis=2)
+            & (uv[:, :, 0] >= -0.5 + margin)
+            & (uv[:, :, 0] <= camera.width_px - 0.5 - margin)
+            & (uv[:, :, 1] >= -0.5 + margin)
+            & (uv[:, :, 1] <= camera.height_px - 0.5 - margin)
+        )
+    if obstacle is not None and inside.any():
+        kk, ii = np.nonzero(inside)
+        sights = shapely.linestrings(np.stack([poses[kk, :2, 3], balls_xy[ii]], axis=1))
+        shapely.prepare(obstacle)
+        inside[kk, ii] = ~shapely.intersects(obstacle, sights)
     return inside, dist
 
 
@@ -261,11 +286,27 @@ def _fewest_balls(
     obstacle: Polygon | None,
 ) -> tuple[int, F64, NDArray[np.int64], F64]:
     """The fewest balls at equal arc length on the curve that every view sees ``required`` of:
-    (count, positions, whole balls per view, distances of the balls in view)."""
+    (count, positions, whole balls per view, distances of the balls in view); when no count up
+    to ``max_balls`` does, the fewest that reach the best worst view.
+
+    Every count is tried in turn, but a count is first checked in the views that were worst for
+    the counts before it: one of them short of what would change the answer rules the count out
+    without projecting into the other views (the answer is the same as checking them all)."""
+    stack = np.asarray(poses, float)
+    worst_first = np.arange(len(stack))
     best: tuple[int, F64, NDArray[np.int64], F64] | None = None
     for n in range(3, params.max_balls + 1):
         balls = _along(curve, n)
-        visible, d = _visibility(camera, poses, balls, radius_m, obstacle)
+        if best is not None:
+            bar = int(best[2].min()) + 1  # the count matters only if its worst view reaches this
+            few = worst_first[:_FIRST_VIEWS]
+            seen, _ = _visibility(camera, stack[few], balls, radius_m, obstacle)
+            if seen.min() < bar:
+                short = few[int(np.argmin(seen))]
+                worst_first = np.r_[short, worst_first[worst_first != short]]
+                continue
+        visible, d = _visibility(camera, stack, balls, radius_m, obstacle)
+        worst_first = np.argsort(visible, kind="stable")
         if best is None or visible.min() > best[2].min():
             best = (n, balls, visible, d)
         if visible.min() >= required:
@@ -274,21 +315,21 @@ def _fewest_balls(
     return best
 
 
+_FIRST_VIEWS = 4  # views checked first for each count (the worst so far)
+
+
 def _visibility(
     camera: CameraIntrinsics,
-    poses: list[F64],
+    poses: list[F64] | F64,
     balls: F64,
     radius_m: float,
     obstacle: Polygon | None,
 ) -> tuple[NDArray[np.int64], F64]:
     """Whole balls in each view (K,) and the distances of every ball in view (all views)."""
-    visible = np.zeros(len(poses), np.int64)
-    dists: list[F64] = []
-    for k, pose in enumerate(poses):
-        inside, dist = visible_balls(camera, pose, balls, radius_m, obstacle)
-        visible[k] = int(inside.sum())
-        dists.append(dist[inside])
-    return visible, np.concatenate(dists) if dists else np.zeros(0)
+    if len(poses) == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    inside, dist = _visible_in_views(camera, np.asarray(poses, float), balls, radius_m, obstacle)
+    return inside.sum(axis=1).astype(np.int64), dist[inside]
 
 
 def _along(curve: F64, n: int) -> F64:
