@@ -42,6 +42,7 @@ _MODULES = [
     "dashboard",
     "sitl",
     "mission",
+    "campaign",
 ]
 
 
