@@ -10,10 +10,10 @@ return above the take-off spot, the probes), where no mission step would see the
 from __future__ import annotations
 
 from collections.abc import AsyncIterator, Callable
-from typing import Any
 
-from orbitscan.core.telemetry import Frame, Photo, Telemetry
+from orbitscan.core.telemetry import Frame, Photo
 from orbitscan.vehicles.base import Vehicle
+from orbitscan.vehicles.wrapper import VehicleWrapper
 
 __all__ = ["AbortGuard", "FlightAborted"]
 
@@ -22,11 +22,11 @@ class FlightAborted(Exception):
     """The operator aborted (the dashboard's abort, SIGTERM, SIGHUP): hold and land."""
 
 
-class AbortGuard:
+class AbortGuard(VehicleWrapper):
     """Delegate to ``inner`` (implements ``Vehicle``); raise FlightAborted once ``abort()``."""
 
     def __init__(self, inner: Vehicle, abort: Callable[[], bool]) -> None:
-        self.inner = inner
+        super().__init__(inner)
         self.abort = abort
 
     def _check(self, action: str) -> None:
@@ -36,12 +36,6 @@ class AbortGuard:
     async def takeoff(self, height_m: float) -> None:
         self._check("take-off")
         await self.inner.takeoff(height_m)
-
-    async def land(self) -> None:
-        await self.inner.land()
-
-    async def hold(self) -> None:
-        await self.inner.hold()
 
     async def set_gimbal(self, pitch_rad: float, yaw_rad: float = 0.0) -> None:
         self._check("set_gimbal")
@@ -72,18 +66,6 @@ class AbortGuard:
             self._check("frame")
             yield frame
 
-    async def telemetry(self) -> Telemetry:
-        return await self.inner.telemetry()
-
     async def sleep(self, duration_s: float) -> None:
         self._check("sleep")
         await self.inner.sleep(duration_s)
-
-    async def close(self) -> None:
-        await self.inner.close()
-
-    def __getattr__(self, name: str) -> Any:
-        # backend extras (reference_photo, realtime, scene ...) pass through
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)

@@ -22,15 +22,15 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import AsyncIterator, Callable
-from typing import Any
 
-from orbitscan.core.telemetry import Frame, Photo, Telemetry
+from orbitscan.core.telemetry import Frame, Telemetry
 from orbitscan.vehicles.base import Vehicle
+from orbitscan.vehicles.wrapper import VehicleWrapper
 
 __all__ = ["ObservedVehicle"]
 
 
-class ObservedVehicle:
+class ObservedVehicle(VehicleWrapper):
     """Delegate to ``inner`` (implements ``Vehicle``), reporting frames and obeying pauses.
 
     Parameters
@@ -78,7 +78,7 @@ class ObservedVehicle:
     ) -> None:
         if not hold_step_s > 0:
             raise ValueError(f"hold_step_s must be > 0, got {hold_step_s}")
-        self.inner = inner
+        super().__init__(inner)
         self.on_frame = on_frame
         self.on_telemetry = on_telemetry
         if freeze_clock is None:
@@ -150,28 +150,11 @@ class ObservedVehicle:
         await self.inner.takeoff(height_m)
         await self._checkpoint()
 
-    async def land(self) -> None:
-        await self.inner.land()
-
-    async def hold(self) -> None:
-        await self.inner.hold()
-
-    async def set_gimbal(self, pitch_rad: float, yaw_rad: float = 0.0) -> None:
-        await self.inner.set_gimbal(pitch_rad, yaw_rad)
-
     async def send_stick(
         self, pitch: float, roll: float, yaw: float, throttle: float, duration_s: float
     ) -> None:
         await self.inner.send_stick(pitch, roll, yaw, throttle, duration_s)
         await self._checkpoint()
-
-    async def set_velocity(
-        self, forward_m_s: float, left_m_s: float, up_m_s: float, yaw_rate_rad_s: float
-    ) -> None:
-        await self.inner.set_velocity(forward_m_s, left_m_s, up_m_s, yaw_rate_rad_s)
-
-    async def capture_photo(self) -> Photo:
-        return await self.inner.capture_photo()
 
     def _seen(self, frame: Frame) -> Frame:
         self.latest_frame = frame
@@ -199,12 +182,3 @@ class ObservedVehicle:
     async def sleep(self, duration_s: float) -> None:
         await self.inner.sleep(duration_s)
         await self._checkpoint()
-
-    async def close(self) -> None:
-        await self.inner.close()
-
-    def __getattr__(self, name: str) -> Any:
-        # backend extras (reference_photo, realtime, scene ...) pass through
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
