@@ -177,6 +177,16 @@ class Guard:
             return False
         return secrets.compare_digest(given.encode("utf-8"), self.token.encode("utf-8"))
 
+    def holds_token(self, scope: Scope) -> bool:
+        """Whether the request or handshake in ``scope`` carries the session token (header,
+        WebSocket subprotocol or cookie): the operator's page, not a read-only viewer."""
+        headers = _headers(scope)
+        return self.token_ok(
+            headers.get(TOKEN_HEADER)
+            or _ws_token(headers)
+            or _cookie(headers, token_cookie(self.port))
+        )
+
     def refusal(self, scope: Scope) -> tuple[int, str] | None:
         """``(status, reason)`` when the request or handshake in ``scope`` must be refused."""
         headers = _headers(scope)

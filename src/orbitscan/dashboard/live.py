@@ -27,6 +27,7 @@ from orbitscan.dashboard.present import (
     encode_jpeg_bytes,
     frame_overlay,
     num,
+    shrink_image,
     telemetry_view,
 )
 
@@ -43,12 +44,27 @@ class View:
     overlay: dict[str, Any]
     jpeg_data: bytes | None = None
     captured_ms: float | None = None  # wall clock (epoch ms) when the vehicle handed it over
+    light_data: dict[int, bytes] = field(default_factory=dict)  # width px -> the light JPEG
 
-    def jpeg(self) -> bytes:
-        """The image as JPEG bytes, encoded once however many clients get it."""
+    def jpeg(self, width_px: int | None = None) -> bytes:
+        """The image as JPEG bytes, encoded once however many clients get it; ``width_px``:
+        the light stream's copy, shrunk to that width (never enlarged), also encoded once."""
+        if width_px is not None and width_px < self.image.shape[1]:
+            data = self.light_data.get(width_px)
+            if data is None:
+                data = self.light_data[width_px] = encode_jpeg_bytes(
+                    shrink_image(self.image, width_px)
+                )
+            return data
         if self.jpeg_data is None:
             self.jpeg_data = encode_jpeg_bytes(self.image)
         return self.jpeg_data
+
+    def encoded(self, width_px: int | None = None) -> bool:
+        """Whether :meth:`jpeg` with ``width_px`` would return without encoding."""
+        if width_px is not None and width_px < self.image.shape[1]:
+            return width_px in self.light_data
+        return self.jpeg_data is not None
 
 
 @dataclass(slots=True)
@@ -66,6 +82,8 @@ class LiveFlight:
     decision: str = ""
     commands: list[dict[str, Any]] = field(default_factory=list)
     photos: list[dict[str, Any]] = field(default_factory=list)
+    rejected: list[dict[str, Any]] = field(default_factory=list)  # photos the checks put aside
+    last_check: dict[str, Any] | None = None  # the newest photo_check record (its photo follows)
     path: list[list[float]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
     frames_analysed: int = 0
@@ -138,15 +156,22 @@ class LiveFlight:
             self._publish_view(rec)
         elif kind == "command":
             self.commands.append(command_entry(rec, len(self.commands), len(self.photos) + 1))
+        elif kind == "photo_check":
+            self._photo_check(rec, t_s)
         elif kind == "photo":
             pos = rec.get("telemetry_position") or rec.get("position_in_world") or [None, None]
+            check = self.last_check
+            self.last_check = None
+            kept = check is not None and check.get("t_s") == t_s
             self.photos.append(
                 {
                     "i": len(self.photos),
                     "t_s": t_s,
                     "image": rec.get("image"),
                     "xy": [num(pos[0], 3), num(pos[1], 3)],
-                    "verdict": rec.get("verdict"),  # an in-flight photo check, where one ran
+                    # the in-flight photo check, where one ran (its record precedes the photo's)
+                    "verdict": check["verdict"] if kept and check else rec.get("verdict"),
+                    "reasons": check["reasons"] if kept and check else [],
                 }
             )
         elif kind == "event":
@@ -154,6 +179,26 @@ class LiveFlight:
             if msg == "summary":
                 return
             self.events.append({"t_s": t_s, "message": msg, "error": rec.get("error")})
+
+    def _photo_check(self, rec: dict[str, Any], t_s: float | None) -> None:
+        """A ``photo_check`` record (app/shoot.py): a kept photo's verdict waits for its
+        ``photo`` record; a photo put aside is in ``images/rejected/REJ_<n>.jpg``, n counting
+        the photos put aside (io/rejected.py)."""
+        action = str(rec.get("action") or "")
+        reasons = [str(r) for r in rec.get("reasons") or []]
+        if action == "keep":
+            self.last_check = {"t_s": t_s, "verdict": "keep", "reasons": reasons}
+            return
+        self.rejected.append(
+            {
+                "i": len(self.rejected),
+                "t_s": t_s,
+                "image": f"rejected/REJ_{len(self.rejected) + 1:04d}.jpg",
+                "verdict": action or "rejected",
+                "reasons": reasons,
+                "attempt": rec.get("attempt"),
+            }
+        )
 
     def _publish_view(self, rec: dict[str, Any]) -> None:
         t = float(rec.get("t_s") or 0.0)

@@ -22,6 +22,8 @@ __all__ = [
     "num",
     "record_overlay",
     "scene_view",
+    "shrink_image",
+    "target_overlay",
     "telemetry_view",
 ]
 
@@ -174,6 +176,27 @@ def record_overlay(
         "phase": rec.get("phase"),
         "decision": rec.get("decision") or "",
         "failure": rec.get("failure"),
+        "target": target_overlay(rec) if "detection" in rec else None,
+    }
+
+
+def target_overlay(rec: dict[str, Any]) -> dict[str, Any]:
+    """A tracking frame's target for the page (app/track/record.py's ``frame`` record): the
+    detected box and centre (px), the point the gimbal law aims at (the filter's prediction over
+    the latency, px), the filter's ground position (m, for the top view) and the phase."""
+    det = rec.get("detection") or {}
+    box = det.get("box")
+    est = rec.get("estimate") or {}
+    pos = est.get("position_m")
+    pred = rec.get("predicted_uv")
+    return {
+        "box": [num(x, 1) for x in box] if isinstance(box, list) and len(box) == 4 else None,
+        "uv": [num(det.get("u"), 1), num(det.get("v"), 1)] if "u" in det else None,
+        "predicted_uv": [num(x, 1) for x in pred] if isinstance(pred, list) else None,
+        "missed": det.get("reason"),
+        "estimate_xy": [num(x, 2) for x in pos[:2]] if isinstance(pos, list) else None,
+        "speed_m_s": num(est.get("speed_m_s"), 2),
+        "phase": rec.get("phase"),
     }
 
 
@@ -194,6 +217,15 @@ def scene_view(scene: Any) -> dict[str, Any]:
 def encode_jpeg(image: np.ndarray) -> str:
     """An RGB image as a base64 JPEG (quality 82: a live view, not a photo)."""
     return base64.b64encode(encode_jpeg_bytes(image)).decode("ascii")
+
+
+def shrink_image(image: np.ndarray, width_px: int) -> np.ndarray:
+    """``image`` (H x W x 3) shrunk to ``width_px`` wide, aspect kept (area averaging)."""
+    import cv2
+
+    h, w = image.shape[:2]
+    height = max(1, round(h * width_px / w))
+    return np.asarray(cv2.resize(image, (width_px, height), interpolation=cv2.INTER_AREA))
 
 
 def encode_jpeg_bytes(image: np.ndarray) -> bytes:

@@ -131,7 +131,7 @@ def load_replay(run_dir: Path) -> dict[str, Any]:
     photo_t = [p["t_s"] or 0.0 for p in flight.photos]
     for entry in flight.timeline:  # the newest photo taken by then (photos follow their frame)
         entry["photo"] = bisect.bisect_right(photo_t, entry["t_s"] + 1e-6) - 1
-    for p in flight.photos:
+    for p in flight.photos + flight.rejected:
         p["url"] = f"/runs/{run_dir.name}/images/{p['image']}" if p.get("image") else None
     times = [e["t_s"] for e in flight.timeline] + [c["t_s"] or 0.0 for c in flight.commands]
     times += [e["t_s"] or 0.0 for e in flight.events]
@@ -150,6 +150,7 @@ def load_replay(run_dir: Path) -> dict[str, Any]:
         "timeline": flight.timeline,
         "commands": flight.commands,
         "photos": flight.photos,
+        "rejected": flight.rejected,
         "path": flight.path,
         "events": flight.events,
         "summary": to_jsonable(flight.summary_record),

@@ -10,10 +10,17 @@ Routes
 ``WS /ws``                      JSON messages at most ``fps`` a second: status, new command
                                 history entries, path points, photos, and the newest analysed
                                 frame's overlay data, its JPEG in the binary message that
-                                follows (``frame.jpeg_bytes`` long)
+                                follows (``frame.jpeg_bytes`` long); past the first
+                                ``full_viewers`` clients (``?view=light`` asks for it) the
+                                light stream: a smaller JPEG, fewer messages
 ``GET /runs/NAME/PATH``         files of the session's run folders and of the runs folder,
                                 read-only (report.html, images ...)
-``GET /api/options``            the names the settings accept (scenes, controllers, detectors)
+``GET /api/options``            the names the settings accept (scenes, controllers, detectors,
+                                pre-flight checks)
+``POST /api/checks``            run the pre-flight checks of the MAVLink vehicle the settings
+                                name (results in the state's ``checks``; Start is refused
+                                unless they passed, or the settings' ``force`` names each
+                                failure)
 ``POST /api/calibration/photo`` take the reference photo of one ball (before the flight)
 ``GET /api/calibration/photo.jpg``  that photo
 ``POST /api/calibration``       ``{"marker_uv": [u, v]}`` the clicked ball, or ``{"edit": {...}}``
@@ -48,6 +55,7 @@ from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconn
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 
+from orbitscan.app.vehicle_checks import CHECK_NAMES
 from orbitscan.dashboard.groundwork import parse_calibration_request
 from orbitscan.dashboard.guard import (
     MAX_BODY_BYTES,
@@ -61,6 +69,7 @@ from orbitscan.dashboard.present import encode_jpeg_bytes
 from orbitscan.dashboard.replay import RUN_NAME, find_runs, load_replay
 from orbitscan.dashboard.session import ACTIVE, Cursor, FlightSession, SessionError
 from orbitscan.dashboard.settings import SettingsError, parse_settings, shipped_scenes
+from orbitscan.dashboard.streams import StreamParams, ViewerRegistry
 
 __all__ = ["STATIC_DIR", "create_app"]
 
@@ -76,6 +85,7 @@ def create_app(
     autostart: bool = False,
     fps: float = 5.0,
     replay: str | None = None,
+    streams: StreamParams | None = None,
 ) -> FastAPI:
     """The FastAPI app serving ``session``.
 
@@ -91,6 +101,9 @@ def create_app(
         Highest rate of WebSocket messages per client (frames are sent only when new).
     replay
         The name of a finished run (under ``session.runs_dir``) the page opens in replay.
+    streams
+        How many clients get the full live stream, and what the others get (dashboard/
+        streams.py; default :class:`StreamParams`).
 
     Examples
     --------
@@ -135,7 +148,7 @@ def create_app(
     _add_actions(app, session)
     _add_groundwork(app, session)
     _add_run_files(app, session)
-    _add_feed(app, session, fps)
+    _add_feed(app, session, guard, fps, streams if streams is not None else StreamParams())
     return app
 
 
@@ -249,7 +262,16 @@ def _add_groundwork(app: FastAPI, session: FlightSession) -> None:
             "scenes": list(shipped_scenes()),
             "controllers": ["servo", "paper"],
             "detectors": ["default", "paper", "truth"],
+            "checks": list(CHECK_NAMES),
         }
+
+    @app.post("/api/checks")
+    async def checks(request: Request) -> Any:
+        await _no_arguments(request)
+        try:
+            return await session.run_checks()
+        except SessionError as exc:
+            return refused(409, exc, "/api/checks")
 
     @app.post("/api/calibration/photo")
     async def calibration_photo(request: Request) -> Any:
@@ -342,23 +364,39 @@ def _add_run_files(app: FastAPI, session: FlightSession) -> None:
 STATUS_PERIOD_S = 0.2  # a message (the status) at least this often, frames or not
 
 
-def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
+def _add_feed(
+    app: FastAPI, session: FlightSession, guard: Guard, fps: float, streams: StreamParams
+) -> None:
     """``WS /ws``: the session's updates: a new view as soon as it is published (frames at most
     ``fps`` a second), the status at least every 0.2 s; each frame carries its capture and send
     times (epoch ms) for the latency benchmark, its JPEG (encoded in a worker thread, once for
-    all clients) in the binary message after it."""
+    all clients of a stream) in the binary message after it. Clients past the first
+    ``streams.full_viewers`` get the light stream (dashboard/streams.py); every message says
+    which (``stream``: the client's tier and how many clients get each)."""
+    viewers = ViewerRegistry(streams)
+    app.state.viewers = viewers
 
     @app.websocket("/ws")
     async def feed(ws: WebSocket) -> None:
         offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",")]
         await ws.accept(subprotocol=WS_PROTOCOL if WS_PROTOCOL in offered else None)
+        client = viewers.join(
+            operator=guard.holds_token(ws.scope),
+            wants_light=ws.query_params.get("view") == "light",
+        )
         cursor = Cursor()
-        frame_period = 1.0 / fps
         last_frame = -1e9
         try:
             while True:
-                await session.encode_view()
-                msg = session.updates(cursor)
+                tier = viewers.tier(client)
+                light = tier == "light"
+                frame_period = 1.0 / (min(fps, streams.light_fps) if light else fps)
+                width = streams.light_width_px if light else None
+                due = time.monotonic() - last_frame >= frame_period - 1e-3
+                if due:
+                    await session.encode_view(width)
+                msg = session.updates(cursor, frame=due, width_px=width)
+                msg["stream"] = {"tier": tier, **viewers.counts()}
                 jpeg = msg["frame"].pop("jpeg") if "frame" in msg else None
                 if jpeg is not None:
                     msg["frame"]["jpeg_bytes"] = len(jpeg)
@@ -367,9 +405,13 @@ def _add_feed(app: FastAPI, session: FlightSession, fps: float) -> None:
                 await ws.send_text(json.dumps(msg, separators=(",", ":")))
                 if jpeg is not None:
                     await ws.send_bytes(jpeg)
-                await session.wait_change(STATUS_PERIOD_S)
+                await session.wait_change(
+                    streams.light_status_period_s if light else STATUS_PERIOD_S
+                )
                 await asyncio.sleep(max(0.0, frame_period - (time.monotonic() - last_frame)))
         except (WebSocketDisconnect, RuntimeError, OSError):
             return  # the page went away
         except Exception as exc:  # a closed socket surfaces as several types; log, don't crash
             log.debug("websocket closed: %s", exc)
+        finally:
+            viewers.leave(client)

@@ -29,6 +29,7 @@ from orbitscan.app.config import FlyConfig
 from orbitscan.app.prepare import open_run_folder, open_sim_vehicle
 from orbitscan.dashboard.groundwork import CalibrationStep, ReconstructionJob
 from orbitscan.dashboard.live import LiveFlight
+from orbitscan.dashboard.preflight import PreflightChecks
 from orbitscan.dashboard.present import format_command, num, scene_view
 from orbitscan.io.jsonable import to_jsonable
 from orbitscan.vehicles.base import Vehicle
@@ -55,6 +56,7 @@ class Cursor:
     commands: int = 0
     path: int = 0
     photos: int = 0
+    rejected: int = 0
     view: int = 0
 
 
@@ -75,6 +77,13 @@ class FlightSession:
         Command-history entries kept for the page.
     runs_dir
         Where finished runs are listed for replay (default: the folder holding ``cfg.out``).
+    mavlink
+        The MAVLink backend's timeouts and limits when the settings name a MAVLink vehicle
+        (its video URL and camera come from the settings and the scene).
+    track
+        Tracking mode: each flight is a tracking run (app/track/) of this configuration (its
+        ``out`` replaced by the flight's run folder) instead of the marker orbit; in the
+        simulator the route's car drives the scene.
     """
 
     def __init__(
@@ -85,6 +94,8 @@ class FlightSession:
         vehicle_factory: VehicleFactory | None = None,
         history: int = 500,
         runs_dir: Path | None = None,
+        mavlink: Any = None,
+        track: Any = None,
     ) -> None:
         from orbitscan.sim.scene import load_scene
 
@@ -102,7 +113,10 @@ class FlightSession:
         self._count = 0
         self._jobs: set[asyncio.Task[None]] = set()
         self._changed = asyncio.Event()
-        self.options: dict[str, Any] = {"vehicle": "simulator", "video": None}
+        self.options: dict[str, Any] = {"vehicle": "simulator", "video": None, "force": ()}
+        self.mavlink = mavlink  # MavlinkParams | None (imported only when a drone is flown)
+        self.track = track  # TrackConfig | None: tracking mode
+        self.checks = PreflightChecks()
         self.calibration = CalibrationStep(folder=self.runs_dir / ".dashboard")
         self.reconstruction: ReconstructionJob | None = None
 
@@ -124,6 +138,12 @@ class FlightSession:
         """Start a new flight (idle, landed or error); returns the new state."""
         if self.state in ACTIVE:
             raise SessionError(f"cannot start: the drone is {self.state}")
+        url = self.options["vehicle"]
+        if url != "simulator":
+            refusal = self.checks.refusal(url, self.options["force"])
+            if refusal is not None:
+                log.warning("refused start: %s", refusal)
+                raise SessionError(f"cannot start: {refusal}")
         self._count += 1
         out = Path(self.cfg.out)
         if self._count > 1:
@@ -194,15 +214,18 @@ class FlightSession:
         for key in ("vehicle", "video"):
             if key in settings:
                 self.options[key] = settings[key]
+        if "force" in settings:
+            self.options["force"] = tuple(settings["force"])
         log.info("settings for the next flight: %s", settings)
         return self.snapshot()
 
-    async def encode_view(self) -> None:
-        """JPEG-encode the newest view in a worker thread (not in the loop the flight runs in)."""
+    async def encode_view(self, width_px: int | None = None) -> None:
+        """JPEG-encode the newest view in a worker thread (not in the loop the flight runs in),
+        at full size or shrunk to ``width_px`` (the light stream)."""
         f = self.flight
         view = f.view if f is not None else None
-        if view is not None and view.jpeg_data is None:
-            await asyncio.to_thread(view.jpeg)
+        if view is not None and not view.encoded(width_px):
+            await asyncio.to_thread(view.jpeg, width_px)
 
     def _notify(self) -> None:
         """A new view: wake every feed waiting in :meth:`wait_change`."""
@@ -239,12 +262,48 @@ class FlightSession:
     async def _open_vehicle(self, cfg: FlyConfig) -> Vehicle:
         """The simulator (or the given factory), or the MAVLink drone the settings name."""
         url = self.options["vehicle"]
+        if url == "simulator" and self.track is not None:
+            from orbitscan.app.track.runner import open_sim_vehicle as open_tracking_sim
+            from orbitscan.io.routes import load_route
+
+            return open_tracking_sim(self.track, self.scene, load_route(self.track.route))
         if url == "simulator":
             return self.vehicle_factory(cfg, self.scene)
         from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
-        params = MavlinkParams(video_url=self.options["video"], camera=self.scene.camera)
+        base = self.mavlink if self.mavlink is not None else MavlinkParams()
+        params = replace(base, video_url=self.options["video"], camera=self.scene.camera)
         return await MavlinkVehicle.connect(url, params)
+
+    async def run_checks(self) -> dict[str, Any]:
+        """Connect to the MAVLink vehicle the settings name, run the pre-flight checks
+        (app/vehicle_checks.py), close the link; the results are in the snapshot's ``checks``."""
+        from orbitscan.app.vehicle_checks import run_vehicle_checks
+
+        url = self.options["vehicle"]
+        if url == "simulator":
+            raise SessionError("the simulator has no pre-flight checks: choose a MAVLink vehicle")
+        if self.state in ACTIVE:
+            raise SessionError(f"cannot run the pre-flight checks: the drone is {self.state}")
+        if self.checks.state == "running":
+            raise SessionError("the pre-flight checks are already running")
+        self.checks.begin(url)
+        try:
+            vehicle = await self._open_vehicle(self.cfg)
+        except Exception as exc:
+            self.checks.fail(f"{type(exc).__name__}: {exc}")
+            log.warning("pre-flight checks of %s: %s", url, exc)
+            return self.snapshot()
+        try:
+            results = await run_vehicle_checks(vehicle)
+            self.checks.finish(results)
+            for r in results:
+                log.info("pre-flight %s", r.line)
+        except Exception as exc:
+            self.checks.fail(f"{type(exc).__name__}: {exc}")
+        finally:
+            await vehicle.close()
+        return self.snapshot()
 
     async def reference_photo(self) -> dict[str, Any]:
         """Take the reference photo of one ball (before the flight) for the calibration."""
@@ -296,19 +355,32 @@ class FlightSession:
         try:
             await asyncio.sleep(0)  # let the start request answer before the scene is built
             inner = await self._open_vehicle(f.cfg)
+            if self.options["vehicle"] != "simulator":
+                await self._check_again(inner)
             self.vehicle = ObservedVehicle(inner, on_frame=f.on_frame, on_telemetry=f.on_telemetry)
             if self._pause_wanted:
                 self.vehicle.request_pause()
             f.phase = "takeoff"
-            result = await run_flight(
-                f.cfg,
-                vehicle=self.vehicle,
-                scene=self.scene,
-                progress=f.on_progress,
-                abort=lambda: self._abort,
-                calibration=self.calibration.file,
-            )
-            f.summary = result.summary
+            if self.track is not None:
+                from orbitscan.app.track.runner import run_track
+
+                tracked = await run_track(
+                    replace(self.track, out=str(f.run_dir)),
+                    vehicle=self.vehicle,
+                    progress=f.on_progress,
+                    abort=lambda: self._abort,
+                )
+                f.summary = tracked.summary
+            else:
+                result = await run_flight(
+                    f.cfg,
+                    vehicle=self.vehicle,
+                    scene=self.scene,
+                    progress=f.on_progress,
+                    abort=lambda: self._abort,
+                    calibration=self.calibration.file,
+                )
+                f.summary = result.summary
             f.outcome = "aborted" if self._abort else "completed"
             f.phase = "done"
         except asyncio.CancelledError:
@@ -333,6 +405,16 @@ class FlightSession:
                 except Exception as exc:
                     log.warning("closing the vehicle: %s", exc)
 
+    async def _check_again(self, vehicle: Vehicle) -> None:
+        """The pre-flight checks once more, on the flight's own connection, before arming:
+        VehicleChecksFailed (the flight ends in error, nothing armed) unless passed or forced."""
+        from orbitscan.app.vehicle_checks import refuse_unless_forced, run_vehicle_checks
+
+        results = await run_vehicle_checks(vehicle)
+        self.checks.begin(self.options["vehicle"])
+        self.checks.finish(results)
+        refuse_unless_forced(results, self.options["force"])
+
     # --- what the page gets ---------------------------------------------------------------
     def scene_info(self) -> dict[str, Any]:
         """Static top-view context: markers, object, start (simulator truth)."""
@@ -345,6 +427,8 @@ class FlightSession:
         out: dict[str, Any] = {
             "state": self.state,
             "config": {
+                "mode": "track" if self.track is not None else "orbit",
+                "route": self.track.route if self.track is not None else None,
                 "controller": cfg.controller,
                 "shots_per_round": cfg.shots_per_round,
                 "levels": cfg.levels,
@@ -356,9 +440,13 @@ class FlightSession:
                 "side_overlap": cfg.side_overlap,
                 "vehicle": self.options["vehicle"],
                 "video": self.options["video"],
+                "force": list(self.options["force"]),
                 "calibration": "page" if self.calibration.file is not None else "reference photo",
             },
             "reconstruction": self.reconstruction.view() if self.reconstruction else None,
+            "checks": None
+            if self.options["vehicle"] == "simulator"
+            else self.checks.view(self.options["vehicle"], self.options["force"]),
         }
         if f is None:
             out.update(
@@ -403,10 +491,13 @@ class FlightSession:
         )
         return out
 
-    def updates(self, cursor: Cursor) -> dict[str, Any]:
+    def updates(
+        self, cursor: Cursor, *, frame: bool = True, width_px: int | None = None
+    ) -> dict[str, Any]:
         """What a client lacks since ``cursor`` (which is advanced): status, new history items,
-        new path points and photos, and the newest view if it is newer than the client's (its
-        JPEG as ``frame["jpeg"]`` bytes, which the feed sends as a binary message after it)."""
+        new path points and photos, and (``frame``) the newest view if it is newer than the
+        client's (its JPEG, shrunk to ``width_px`` if given, as ``frame["jpeg"]`` bytes, which
+        the feed sends as a binary message after it)."""
         f = self.flight
         msg: dict[str, Any] = {"type": "update", "status": self.snapshot(commands=0)}
         number = f.number if f is not None else 0
@@ -414,6 +505,7 @@ class FlightSession:
             cursor.flight, cursor.commands, cursor.path, cursor.photos, cursor.view = (
                 number, 0, 0, 0, 0,
             )  # fmt: skip
+            cursor.rejected = 0
             msg["reset"] = True
             msg["scene"] = self.scene_info()
         if f is None:
@@ -421,14 +513,16 @@ class FlightSession:
         msg["commands"] = f.commands[cursor.commands :][-self.history :]
         msg["path"] = f.path[cursor.path :]
         msg["photos"] = f.photos[cursor.photos :]
+        msg["rejected"] = f.rejected[cursor.rejected :]
+        cursor.rejected = len(f.rejected)
         cursor.commands, cursor.path, cursor.photos = len(f.commands), len(f.path), len(f.photos)
         view = f.view
-        if view is not None and view.seq > cursor.view:
+        if frame and view is not None and view.seq > cursor.view:
             cursor.view = view.seq
             msg["frame"] = {
                 "seq": view.seq,
                 "t_s": view.t_s,
-                "jpeg": view.jpeg(),
+                "jpeg": view.jpeg(width_px),
                 "captured_ms": view.captured_ms,
                 **view.overlay,
             }

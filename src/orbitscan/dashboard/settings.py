@@ -42,6 +42,19 @@ class FlightSettings(BaseModel):
     shots: int | None = Field(None, ge=4, le=2000)
     side_overlap: float | None = Field(None, ge=0.0, lt=1.0)
     levels: int | None = Field(None, ge=1, le=10)
+    force: list[str] | None = Field(None, max_length=16)  # pre-flight checks accepted failed
+
+    @field_validator("force")
+    @classmethod
+    def _force(cls, v: list[str] | None) -> list[str] | None:
+        from orbitscan.app.vehicle_checks import CHECK_NAMES
+
+        bad = [n for n in v or [] if n not in CHECK_NAMES]
+        if bad:
+            raise ValueError(
+                f"{', '.join(bad)[:80]} is not a pre-flight check; accepted: {', '.join(CHECK_NAMES)}"
+            )
+        return v
 
     @field_validator("scene")
     @classmethod

@@ -12,7 +12,7 @@ const MAX_ROWS = 300;
 const PAINTS = (window.orbitscanPaints = []);
 
 const S = {
-  status: null, scene: null, path: [], photos: [], frame: null, img: null,
+  status: null, scene: null, path: [], photos: [], rejected: [], frame: null, img: null,
   lastFrameWall: 0, commands: 0, mode: "live", ws: null, lastState: null,
 };
 
@@ -93,6 +93,7 @@ function applyStatus(st) {
   pause.textContent = state === "pausing" || state === "paused" ? "RESUME" : "PAUSE";
   $("abort").disabled = !(state === "flying" || state === "pausing" || state === "paused");
 
+  showChecks(st.checks);
   $("t-height").textContent = fmt(tel.height_m, 2, "m");
   const batt = tel.battery_frac;
   const bt = $("t-battery");
@@ -152,8 +153,8 @@ function showSummary(st) {
   }
   const rep = $("report");
   if (st.run && st.run.report) { rep.href = st.run.report; rep.hidden = false; } else rep.hidden = true;
-  if (S.mode === "replay" && R.data) showThumbs(R.data.name, R.data.photos);
-  else if (st.run) showThumbs(st.run.name, S.photos);
+  if (S.mode === "replay" && R.data) showThumbs(R.data.name, R.data.photos, R.data.rejected);
+  else if (st.run) showThumbs(st.run.name, S.photos, S.rejected);
 }
 
 // ---------------------------------------------------------------- command history
@@ -228,8 +229,28 @@ function drawVideo() {
       g.beginPath(); g.arc(X(m[0]), Y(m[1]), 1.8 * px, 0, 2 * Math.PI); g.fill();
     });
   }
+  const tg = f.target;  // tracking mode: the detected box and the point the gimbal aims at
+  if (tg && $("ov-markers").checked) {
+    if (tg.box) {
+      const [u0, v0, u1, v1] = tg.box;
+      g.strokeStyle = "#3fb950"; g.lineWidth = 2.5 * px;
+      g.strokeRect(X(u0), Y(v0), X(u1) - X(u0), Y(v1) - Y(v0));
+      label(g, "target", X(u0), Y(v0) - 18 * px, "#3fb950");
+    }
+    if (tg.predicted_uv && tg.predicted_uv[0] !== null) {
+      const [pu, pv] = tg.predicted_uv, r = 10 * px;
+      g.strokeStyle = "#39d0d8"; g.lineWidth = 2 * px;
+      g.beginPath(); g.moveTo(X(pu) - r, Y(pv)); g.lineTo(X(pu) + r, Y(pv));
+      g.moveTo(X(pu), Y(pv) - r); g.lineTo(X(pu), Y(pv) + r); g.stroke();
+    }
+  }
   if ($("ov-hud").checked) {
-    const lines = [
+    const lines = tg ? [
+      `target ${tg.box ? "detected" : "not seen" + (tg.missed ? ": " + tg.missed : "")}`,
+      `phase ${tg.phase || "-"}`,
+      `speed ${fmt(tg.speed_m_s, 1, "m/s")}`,
+      `centre err ${tg.uv && tg.uv[0] !== null ? fmt(100 * Math.hypot(tg.uv[0] - f.cx, tg.uv[1] - f.cy) / f.width, 1, "% w") : "-"}`,
+    ] : [
       `alpha ${signed(f.alpha_deg, 2, "°")}`,
       `heading err ${signed(f.heading_error_deg, 2, "°")}`,
       `distance err ${signed(f.distance_error_m, 3, "m")}`,
@@ -339,6 +360,12 @@ function drawTop() {
     for (const p of S.path) g.lineTo(X(p[0]), Y(p[1]));
     g.stroke();
   }
+  // the tracked car (the filter's ground position, tracking mode)
+  const tgt = S.frame && S.frame.target;
+  if (tgt && tgt.estimate_xy && tgt.estimate_xy[0] !== null) {
+    g.fillStyle = "#3fb950";
+    g.fillRect(X(tgt.estimate_xy[0]) - 4 * dpr, Y(tgt.estimate_xy[1]) - 4 * dpr, 8 * dpr, 8 * dpr);
+  }
   // photos
   g.fillStyle = "#ffffff";
   for (const p of S.photos) if (p.xy[0] !== null) g.fillRect(X(p.xy[0]) - 2 * dpr, Y(p.xy[1]) - 2 * dpr, 4 * dpr, 4 * dpr);
@@ -386,8 +413,53 @@ function fillSetup(cfg) {
 }
 function showVehicleRows() {
   const mav = $("s-vehicle-kind").value === "mavlink";
-  $("s-url-row").hidden = !mav; $("s-video-row").hidden = !mav;
+  $("s-url-row").hidden = !mav; $("s-video-row").hidden = !mav; $("checks-box").hidden = !mav;
 }
+
+// the pre-flight checks of a real drone (dashboard/preflight.py): each PASS / FAIL / FORCED with
+// the value read; a failed check can be forced by name (its box), which the settings keep
+function showChecks(ch) {
+  const box = $("checks-list"), note = $("checks-note");
+  if (!ch) { box.replaceChildren(); box.dataset.key = ""; return; }
+  const key = JSON.stringify([ch.state, ch.checks, ch.force, ch.error]);
+  note.textContent = ch.state === "running" ? "reading the vehicle ..."
+    : ch.state === "failed" ? `could not read the vehicle: ${ch.error}`
+    : ch.state === "none" ? "not run yet: Start needs them"
+    : ch.refusal ? `Start refused: ${ch.refusal}` : `all passed or forced (${fmt(ch.age_s, 0)} s ago)`;
+  note.className = ch.state === "done" && !ch.refusal ? "ok-text" : (ch.state === "none" || ch.state === "running" ? "dim" : "bad-text");
+  box.dataset.state = ch.state; box.dataset.ready = ch.state === "done" && !ch.refusal ? "1" : "0";
+  if (box.dataset.key === key) return;
+  box.dataset.key = key;
+  box.replaceChildren();
+  for (const c of ch.checks) {
+    const li = document.createElement("li");
+    li.dataset.name = c.name; li.dataset.result = c.ok ? "pass" : (c.forced ? "forced" : "fail");
+    li.className = "check check-" + li.dataset.result;
+    li.append(document.createTextNode(c.line));
+    if (!c.ok) {
+      const lab = document.createElement("label"); lab.className = "force";
+      const cb = document.createElement("input"); cb.type = "checkbox"; cb.checked = c.forced; cb.dataset.name = c.name;
+      cb.onchange = setForce;
+      lab.append(cb, document.createTextNode(" force"));
+      li.append(lab);
+    }
+    box.append(li);
+  }
+}
+async function setForce() {
+  const force = [...document.querySelectorAll("#checks-list input[type=checkbox]")].filter((x) => x.checked).map((x) => x.dataset.name);
+  const r = await post("/api/settings", { force });
+  const body = await r.json().catch(() => ({}));
+  if (!r.ok) { toast(body.error || r.statusText); return; }
+  applyStatus(body);
+}
+$("s-checks").onclick = async () => {
+  $("checks-note").textContent = "reading the vehicle ..."; $("checks-note").className = "dim";
+  const r = await post("/api/checks");
+  const body = await r.json().catch(() => ({}));
+  if (!r.ok) { toast(body.error || r.statusText); return; }
+  applyStatus(body);
+};
 $("s-vehicle-kind").onchange = showVehicleRows;
 
 function setupBody() {
@@ -463,18 +535,24 @@ $("c-apply").onclick = () => {
 };
 
 // ---------------------------------------------------------------- after the flight
-function showThumbs(run, photos) {
+// the photos kept and those the in-flight checks put aside (images/rejected/), in the order they
+// were taken, each with its verdict (keep, reshoot, mark) and the reasons in its tooltip
+function showThumbs(run, photos, rejected) {
   const box = $("thumbs");
-  if (box.dataset.key === `${run}:${photos.length}`) return;
-  box.dataset.key = `${run}:${photos.length}`;
+  rejected = rejected || [];
+  if (box.dataset.key === `${run}:${photos.length}:${rejected.length}`) return;
+  box.dataset.key = `${run}:${photos.length}:${rejected.length}`;
   box.replaceChildren();
-  for (const p of photos) {
+  const all = photos.concat(rejected).sort((a, b) => (a.t_s ?? 0) - (b.t_s ?? 0));
+  for (const p of all) {
     const url = p.url || (run && p.image ? `/runs/${run}/images/${p.image}` : null);
     if (!url) continue;
-    const a = document.createElement("a"); a.href = url; a.target = "_blank"; a.title = p.image || "";
+    const a = document.createElement("a"); a.href = url; a.target = "_blank";
+    a.title = (p.image || "") + (p.reasons && p.reasons.length ? ": " + p.reasons.join("; ") : "");
+    if (p.verdict) a.dataset.verdict = p.verdict;
     const img = document.createElement("img"); img.loading = "lazy"; img.src = url; img.alt = p.image || "photo";
     a.append(img);
-    if (p.verdict) { const s = document.createElement("span"); s.className = "verdict"; s.textContent = p.verdict; a.append(s); }
+    if (p.verdict) { const s = document.createElement("span"); s.className = "verdict verdict-" + p.verdict; s.textContent = p.verdict; a.append(s); }
     box.append(a);
   }
 }
@@ -627,16 +705,18 @@ function onMessage(msg) {
     return;
   }
   if (msg.reset) {
-    S.path = []; S.photos = []; S.frame = null; S.img = null; S.commands = 0;
+    S.path = []; S.photos = []; S.rejected = []; S.frame = null; S.img = null; S.commands = 0;
     $("commands").replaceChildren(); $("ncmd").textContent = "0";
     $("video-empty").hidden = false;
     $("video").dataset.frames = "0";
     drawVideo();
   }
   if (msg.scene) S.scene = msg.scene;
+  if (msg.stream) showStream(msg.stream);
   if (msg.commands && msg.commands.length) addCommands(msg.commands);
   if (msg.path) S.path.push(...msg.path);
   if (msg.photos) S.photos.push(...msg.photos);
+  if (msg.rejected) S.rejected.push(...msg.rejected);
   if (msg.status) applyStatus(msg.status);
   if (msg.frame) S.pendingFrame = msg.frame;  // its JPEG follows
   else if (S.frame && S.status && ACTIVE.has(S.status.state)) drawVideo();
@@ -646,10 +726,21 @@ function onMessage(msg) {
     ? `last frame ${age.toFixed(0)} s ago` : "";
 }
 
+// the stream this page gets: the full one, or the light one (a smaller image, 2 frames/s) when
+// the first viewers have the full one (dashboard/streams.py)
+function showStream(st) {
+  const l = $("link");
+  l.dataset.tier = st.tier;
+  l.textContent = st.tier === "light" ? "LIVE (light)" : "LIVE";
+  l.title = `${st.full} viewer(s) on the full stream, ${st.light} on the light one`;
+}
+
 let backoff = 500;
 function connect() {
   const protocols = TOKEN ? ["orbitscan", "orbitscan.token." + TOKEN] : ["orbitscan"];
-  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws", protocols);
+  // ?view=light in the page's address asks for the light stream (a phone, a slow link)
+  const view = new URLSearchParams(location.search).get("view") === "light" ? "?view=light" : "";
+  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws" + view, protocols);
   S.ws = ws;
   ws.onopen = () => { backoff = 500; const l = $("link"); l.textContent = "LIVE"; l.className = "link link-up"; };
   ws.binaryType = "arraybuffer";
