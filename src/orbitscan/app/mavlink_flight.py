@@ -2,7 +2,9 @@
 watched, close the link.
 
 The checks (app/vehicle_checks.py) run before anything arms; a failed one refuses the flight in
-one line unless ``force`` names it. SIGTERM and SIGHUP land (app/signals.py).
+one line unless ``force`` names it. SIGTERM and SIGHUP land (app/signals.py). A lost link that
+comes back is offered to continue or land (app/reconnect.py: a prompt on a terminal, land
+without one).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 
 from orbitscan.app.config import FlyConfig
 from orbitscan.app.loop import ProgressFn
+from orbitscan.app.reconnect import Decide, LinkRecovery, ask_on_terminal
 from orbitscan.app.runner import FlightResult, run_flight
 from orbitscan.app.signals import any_abort, landing_on_signals
 from orbitscan.app.vehicle_checks import (
@@ -80,10 +83,12 @@ async def fly_mavlink(
     force: Iterable[str] = (),
     report: Callable[[CheckResult], None] | None = None,
     abort: Callable[[], bool] | None = None,
+    on_link_back: Decide = ask_on_terminal,
 ) -> FlightResult:
     """Connect to ``url``, check the vehicle, fly the mission on it, close the link.
 
     ``report`` gets every pre-flight check (pass, fail or forced) before the decision.
+    ``on_link_back(what)`` decides after a lost link came back: True continues, False lands.
     Raises ValueError (one line) for a failed connection or failed checks: nothing armed.
     """
     forced = check_force_names(force)
@@ -101,7 +106,7 @@ async def fly_mavlink(
         with landing_on_signals() as signalled:
             return await run_flight(
                 cfg,
-                vehicle=veh,
+                vehicle=LinkRecovery(veh, on_link_back),
                 scene=scene,
                 progress=progress,
                 calibration=calibration,

@@ -17,10 +17,12 @@ One job per file:
 """
 
 from orbitscan.vehicles.mavlink.convert import body_frd_from_flu, enu_from_ned
+from orbitscan.vehicles.mavlink.link import LinkLostError
 from orbitscan.vehicles.mavlink.params import MavlinkParams
 from orbitscan.vehicles.mavlink.vehicle import MavlinkVehicle
 
 __all__ = [
+    "LinkLostError",
     "MavlinkParams",
     "MavlinkVehicle",
     "body_frd_from_flu",

@@ -14,7 +14,8 @@ plugin so that every field of the messages is read:
   does not come, REQUEST_MESSAGE(CAMERA_IMAGE_CAPTURED, index) asks for it again (lost on the
   radio). A failed ``capture_result`` or no ``file_url`` is an error.
 - the file: fetched from ``file_url`` (http/https only, a size cap, a deadline that ends the
-  download: :func:`orbitscan.vehicles.mavlink.fetch.fetch_photo_async`), decoded in an executor.
+  download: :func:`orbitscan.vehicles.mavlink.fetch.fetch_photo_async`; or ``mftp://`` over
+  MAVLink FTP, mftp.py), decoded in an executor.
 - the photo's telemetry is the vehicle's state at the capture's ``time_boot_ms`` (the history
   of video.py), with the gimbal angles measured then (gimbal.py); the dataset's EXIF/XMP come
   from it.
@@ -112,6 +113,7 @@ class MavlinkCamera(MavlinkVideo):
         super().__init__(url, params)
         self._camera_ids: list[int] = []  # components that sent a camera heartbeat
         self._camera: CameraInfo | None = None
+        self._ftp: Any = None  # MAVSDK's Ftp plugin, made at the first mftp:// photo
         self._messages: dict[str, deque[tuple[int, dict[str, Any]]]] = {
             name: deque(maxlen=256)
             for name in ("CAMERA_INFORMATION", "CAMERA_IMAGE_CAPTURED", "VIDEO_STREAM_INFORMATION")
@@ -242,8 +244,16 @@ class MavlinkCamera(MavlinkVideo):
     # --- photos ------------------------------------------------------------------------------
     async def capture_photo(self) -> Photo:
         """A still: the camera component's (camera protocol v2), or with ``stills_from_video``
-        the newest video frame (at the video's resolution)."""
+        the newest video frame (at the video's resolution).
+
+        The vehicle flies on its setpoint meanwhile, fenced, for at most
+        ``MavlinkParams.photo_hold_s`` (offboard.py ``_flying_during``)."""
         self._check_link("capture_photo")
+        return await self._flying_during(
+            "capture_photo", self._take_photo(), self.params.photo_hold_s
+        )
+
+    async def _take_photo(self) -> Photo:
         if self.params.stills_from_video:
             vf = await self._next_video_frame("capture_photo")
             frame = await self._frame_from(vf)
@@ -325,6 +335,16 @@ class MavlinkCamera(MavlinkVideo):
         return capture
 
     async def _fetch(self, url: str) -> bytes:
+        """The photo file: over MAVLink FTP for an ``mftp://`` URL (mftp.py), else HTTP."""
+        if url.startswith("mftp://"):
+            from mavsdk.asyncio.plugins.ftp import FtpAsync
+
+            from orbitscan.vehicles.mavlink.mftp import fetch_mftp
+
+            if self._ftp is None:
+                self._ftp = FtpAsync(self._system)
+            comp = self._camera.component_id if self._camera is not None else 100
+            return await fetch_mftp(self._ftp, url, self.params, comp)
         from orbitscan.vehicles.mavlink.fetch import fetch_photo_async
 
         return await fetch_photo_async(url, self.params)

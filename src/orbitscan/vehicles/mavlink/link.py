@@ -29,11 +29,16 @@ from orbitscan.vehicles.mavlink.modes import ModeWatch
 from orbitscan.vehicles.mavlink.params import MavlinkParams
 from orbitscan.vehicles.mavlink.telemetry import height_m, speed_m_s, telemetry_from_samples
 
-__all__ = ["MavlinkLink"]
+__all__ = ["LinkLostError", "MavlinkLink"]
 
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
+
+
+class LinkLostError(VehicleError):
+    """No position telemetry for ``link_timeout_s``: setpoints stopped, the autopilot's own
+    failsafe flies; ``link_age_s()`` tells when the link is back."""
 
 
 class MavlinkLink:
@@ -200,12 +205,16 @@ class MavlinkLink:
         if self._modes.taken_over is not None:
             raise VehicleError(self._modes.message(), action=action, params=params)
 
+    def link_age_s(self) -> float:
+        """Wall seconds since the last finite position telemetry (inf before the first)."""
+        return time.monotonic() - self._last_position_wall
+
     def _check_link(self, action: str, params: dict[str, Any] | None = None) -> None:
         if self._closed or self._system is None:
             raise VehicleError("vehicle is closed", action=action, params=params)
-        age = time.monotonic() - self._last_position_wall
+        age = self.link_age_s()
         if age > self.params.link_timeout_s:
-            raise VehicleError(
+            raise LinkLostError(
                 f"link lost: no telemetry for {age:.1f} s (limit {self.params.link_timeout_s} s)",
                 action=action,
                 params={**(params or {}), "url": self.url},
@@ -271,11 +280,25 @@ class MavlinkLink:
     def _armed(self) -> bool:
         return bool(self._latest.get("armed", False))
 
+    # --- the clock ---------------------------------------------------------------------------
+    def _clock_s(self) -> float:
+        """The time of the newest state, s: here the wall clock since the connection; the
+        video part (video.py) puts it on the vehicle's boot clock once it hears it."""
+        return time.monotonic() - self._t0
+
+    def _wait_clock_s(self) -> float:
+        """The clock that waits and setpoint ages run on, s (the same as :meth:`_clock_s` here;
+        on the boot clock, carried on between samples by the wall clock: video.py)."""
+        return self._clock_s()
+
+    async def _flying_during(self, action: str, work: Awaitable[T], hold_s: float) -> T:
+        """Await ``work`` (a photo); the offboard part (offboard.py) keeps flying the setpoint
+        meanwhile, checked, for at most ``hold_s``."""
+        return await work
+
     async def telemetry(self) -> Telemetry:
         self._check_link("telemetry")
-        return telemetry_from_samples(
-            self._latest, t_s=time.monotonic() - self._t0, gimbal=self._gimbal
-        )
+        return telemetry_from_samples(self._latest, t_s=self._clock_s(), gimbal=self._gimbal)
 
     # --- shutdown ----------------------------------------------------------------------------
     async def _release(self) -> None:

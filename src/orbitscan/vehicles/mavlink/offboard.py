@@ -4,15 +4,17 @@
   ``yawspeed_deg_s`` = -deg(CCW yaw rate)); offboard mode is started on the first setpoint.
   Every setpoint passes the geofence first (core/geofence.py: speed and yaw rate clamped; a
   breach holds and raises).
-- ``send_stick`` is the DJI call (``yaw`` clockwise, ``roll`` to the right), held on the wall
-  clock, then a zero setpoint until the drone has stopped; on any error the zero goes out first.
+- ``send_stick`` is the DJI call (``yaw`` clockwise, ``roll`` to the right), held on the
+  vehicle's clock, then a zero setpoint until the drone has stopped; on any error the zero
+  goes out first.
 
 MAVSDK re-sends the last setpoint at 20 Hz until offboard is stopped, so a setpoint would stay
-active across any slow await. Hence a watchdog: a setpoint older than ``setpoint_max_age_s``
-becomes zero (hover); on a lost link (no position for ``link_timeout_s``: a downlink-only
-dropout included) it zeroes and stops the stream (offboard stop: MAVSDK stops sending at once,
-then asks for Hold), leaving the vehicle to its own failsafe; any error of a setpoint call
-stops the stream the same way. After a pilot's take-over only the zero is sent (no mode switch).
+active across any slow await. Hence a watchdog: a setpoint older than ``setpoint_max_age_s`` of
+vehicle time (the drift it allows is speed x that time) becomes zero (hover); on a lost link
+(no position for ``link_timeout_s`` of wall time: a downlink-only dropout included) it zeroes
+and stops the stream (offboard stop: MAVSDK stops sending at once, then asks for Hold), leaving
+the vehicle to its own failsafe; any error of a setpoint call stops the stream the same way.
+After a pilot's take-over only the zero is sent (no mode switch).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ import contextlib
 import logging
 import math
 import time
-from typing import Any
+from collections.abc import Awaitable
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -39,6 +42,8 @@ log = logging.getLogger(__name__)
 
 _ZERO = (0.0, 0.0, 0.0, 0.0)
 
+T = TypeVar("T")
+
 
 class MavlinkOffboard(MavlinkLink):
     """Offboard velocity control, its fence and watchdog, and hold on top of the link."""
@@ -47,7 +52,7 @@ class MavlinkOffboard(MavlinkLink):
         super().__init__(url, params)
         self._streaming = False  # MAVSDK is re-sending a setpoint
         self._setpoint: tuple[float, float, float, float] = _ZERO  # FLU, as sent
-        self._setpoint_expires = math.inf  # wall time after which it is zeroed
+        self._setpoint_expires = math.inf  # vehicle time (_wait_clock_s) it is zeroed after
         self._home_in_world: np.ndarray | None = None  # take-off point, ENU
         self._link_lost = False
         self.stale_setpoints = 0  # zeroed by the watchdog
@@ -91,7 +96,7 @@ class MavlinkOffboard(MavlinkLink):
             await self._stop_stream("set_velocity")  # a lost link: nothing more goes out
             raise
         await self._send_setpoint("set_velocity", decision.setpoint, params)
-        self._setpoint_expires = time.monotonic() + self.params.setpoint_max_age_s
+        self._setpoint_expires = self._wait_clock_s() + self.params.setpoint_max_age_s
 
     async def _fenced(
         self, action: str, values: tuple[float, float, float, float], params: dict[str, Any]
@@ -195,6 +200,7 @@ class MavlinkOffboard(MavlinkLink):
             await asyncio.sleep(p.watchdog_period_s)
             now = time.monotonic()
             stale_link = now - self._last_position_wall > p.link_timeout_s
+            vehicle_now = self._wait_clock_s()
             if not stale_link:
                 self._link_lost = False
             if not self._streaming:
@@ -207,7 +213,7 @@ class MavlinkOffboard(MavlinkLink):
                     now - self._last_position_wall,
                 )
                 await self._stop_stream("link watchdog")
-            elif self._setpoint != _ZERO and now > self._setpoint_expires:
+            elif self._setpoint != _ZERO and vehicle_now > self._setpoint_expires:
                 self.stale_setpoints += 1
                 log.warning(
                     "setpoint %s older than %.1f s: zeroed", self._setpoint, p.setpoint_max_age_s
@@ -215,22 +221,27 @@ class MavlinkOffboard(MavlinkLink):
                 await self._zero_logged("setpoint watchdog")
 
     async def sleep(self, duration_s: float) -> None:
-        """Wait ``duration_s`` of wall time, flying on the current setpoint (kept fresh, fenced).
+        """Wait ``duration_s`` on the vehicle's clock, flying on the current setpoint (kept
+        fresh, fenced).
 
-        Only here does a setpoint outlive ``setpoint_max_age_s``: any other await (a photo, a
-        frame) lets the watchdog zero it.
+        The clock is the autopilot's (video.py: its boot time as heard, carried on by the wall
+        clock for at most 0.1 s past a sample, or entirely once the link is lost), so a vehicle
+        running slower than the wall clock (a loaded SITL) flies the asked duration, as the
+        mission's timing assumes. Only here (and during a photo, :meth:`_flying_during`) does a
+        setpoint outlive ``setpoint_max_age_s``: any other await (a frame) lets the watchdog
+        zero it.
         """
         await self._fly_on("sleep", max(0.0, duration_s))
 
     async def _fly_on(self, action: str, duration_s: float) -> None:
         """Keep the current setpoint for ``duration_s``, checking link, mode and fence every
         0.1 s; on any error the zero goes out before the error is raised."""
-        t_end = time.monotonic() + duration_s
+        t_end = self._wait_clock_s() + duration_s
         moving = self._streaming and self._setpoint != _ZERO
         if moving:
             self._setpoint_expires = t_end + self.params.setpoint_max_age_s  # held on purpose
         try:
-            while (left := t_end - time.monotonic()) > 0:
+            while (left := t_end - self._wait_clock_s()) > 0:
                 if moving:
                     self._check_mode(action)
                     await self._fenced(action, self._setpoint, {"duration_s": duration_s})
@@ -239,14 +250,42 @@ class MavlinkOffboard(MavlinkLink):
             await self._stop_stream(action)
             raise
         if moving:
-            self._setpoint_expires = time.monotonic() + self.params.setpoint_max_age_s
+            self._setpoint_expires = self._wait_clock_s() + self.params.setpoint_max_age_s
+
+    async def _flying_during(self, action: str, work: Awaitable[T], hold_s: float) -> T:
+        """Await ``work`` (a photo) while the current setpoint flies on under the checks of
+        :meth:`sleep` (mode and fence every 0.1 s), for at most ``hold_s`` of vehicle time:
+        then the watchdog zeroes it (hover) and the work goes on. In-process a photo takes no
+        time; a real camera's takes 0.1-1 s, and zeroing the orbit's velocity for each one
+        (the plain watchdog) stopped the 48-shot SITL orbit 6 times. On any error (the work's
+        or a check's) the stream is stopped before the error is raised."""
+        task = asyncio.ensure_future(work)
+        moving = self._streaming and self._setpoint != _ZERO
+        if moving:
+            self._setpoint_expires = self._wait_clock_s() + hold_s
+        try:
+            while not task.done():
+                if moving and self._setpoint != _ZERO:
+                    self._check_mode(action)
+                    await self._fenced(action, self._setpoint, {"hold_s": hold_s})
+                await asyncio.wait({task}, timeout=0.1)
+            result = task.result()
+        except BaseException:
+            task.cancel()
+            with contextlib.suppress(BaseException):
+                await task
+            await self._stop_stream(action)
+            raise
+        if moving and self._setpoint != _ZERO:
+            self._setpoint_expires = self._wait_clock_s() + self.params.setpoint_max_age_s
+        return result
 
     # --- the DJI stick ---------------------------------------------------------------------
     async def send_stick(
         self, pitch: float, roll: float, yaw: float, throttle: float, duration_s: float
     ) -> None:
         """DJI virtual stick: ``pitch`` m/s forward, ``roll`` m/s right, ``yaw`` rad/s clockwise,
-        ``throttle`` m/s up, held for ``duration_s`` (wall clock); then stop and settle."""
+        ``throttle`` m/s up, held for ``duration_s`` (vehicle clock); then stop and settle."""
         if duration_s < 0 or not math.isfinite(duration_s):
             raise VehicleError(
                 "duration_s must be >= 0", action="send_stick", params={"duration_s": duration_s}

@@ -30,6 +30,7 @@ class MavlinkParams:
     system_id: int | None = None  # the autopilot's MAVLink system id; None: the first that speaks
     geofence: Geofence = field(default_factory=Geofence)  # checked on every velocity setpoint
     setpoint_max_age_s: float = 1.0  # a setpoint older than this is replaced by zero (hover)
+    photo_hold_s: float = 2.0  # a photo is taken flying on the setpoint, at most this long
     watchdog_period_s: float = 0.1  # how often the setpoint and link watchdog looks
     recovery_timeout_s: float = 3.0  # per hold/land/stop attempt when the link is in doubt
     camera_hosts: tuple[str, ...] = ()  # hosts a photo URL may name besides loopback
@@ -43,6 +44,7 @@ class MavlinkParams:
             "link_timeout_s",
             "settle_timeout_s",
             "setpoint_max_age_s",
+            "photo_hold_s",
             "watchdog_period_s",
             "recovery_timeout_s",
             "photo_timeout_s",

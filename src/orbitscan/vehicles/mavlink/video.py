@@ -41,6 +41,10 @@ __all__ = ["MavlinkVideo", "VideoTiming"]
 
 log = logging.getLogger(__name__)
 
+# how far the wall clock carries the vehicle's clock past its newest sample (s): a little more
+# than the sample interval; a vehicle that stalls (a loaded SITL) stops its clock after this
+_CARRY_S = 0.1
+
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class VideoTiming:
@@ -84,6 +88,8 @@ class MavlinkVideo(MavlinkGimbal):
         self._pos_history = Series(maxlen=n)
         self._att_history = Series(angles=(2,), maxlen=n)
         self._boot_clock = BootClock()
+        self._heard_wall = -math.inf  # arrival (monotonic s) of the newest sample of the histories
+        self._wait_clock_last = -math.inf
         # per recent frame (s): capture -> arrival (the ground clock mapped to the vehicle's,
         # meaningful only when both run at one rate), capture -> analysis (vehicle clock)
         self.frame_ages_s: deque[tuple[float, float]] = deque(maxlen=10000)
@@ -102,6 +108,11 @@ class MavlinkVideo(MavlinkGimbal):
                 log.info("the autopilot keeps its %s rate: %s", name, exc)
         for message in ("LOCAL_POSITION_NED", "ATTITUDE"):
             self._tasks.append(asyncio.create_task(self._record(message)))
+        t_end = time.monotonic() + 3.0  # the vehicle's clock before anything is timed on it
+        while not math.isfinite(self._heard_wall) and time.monotonic() < t_end:
+            await asyncio.sleep(0.02)
+        if not math.isfinite(self._heard_wall):
+            log.warning("no LOCAL_POSITION_NED/ATTITUDE heard: timing on the wall clock")
 
     async def _record(self, message: str) -> None:
         """Keep every ``message`` of the autopilot in the history, on its boot clock."""
@@ -111,6 +122,7 @@ class MavlinkVideo(MavlinkGimbal):
             try:
                 f = json.loads(m.fields_json)
                 boot_s = float(f["time_boot_ms"]) / 1000.0
+                newest = self._boot_now()
                 if message == "ATTITUDE":
                     yaw = yaw_from_heading_deg(math.degrees(float(f["yaw"])))
                     row = [f["roll"], f["pitch"], yaw, -float(f["yawspeed"])]
@@ -120,7 +132,10 @@ class MavlinkVideo(MavlinkGimbal):
                     self._pos_history.add(boot_s, row)
             except (KeyError, TypeError, ValueError):
                 continue  # a malformed sample is skipped
-            self._boot_clock.observe(boot_s=boot_s, arrival_s=time.monotonic())
+            arrival = time.monotonic()
+            if self._boot_now() > newest:
+                self._heard_wall = arrival
+            self._boot_clock.observe(boot_s=boot_s, arrival_s=arrival)
 
     def _boot_now(self) -> float:
         """The vehicle's clock as last heard (s): the newest position or attitude sample.
@@ -131,6 +146,27 @@ class MavlinkVideo(MavlinkGimbal):
         if math.isfinite(newest):
             return newest
         return self._boot_clock.boot_from_monotonic(time.monotonic())
+
+    def _clock_s(self) -> float:
+        """The vehicle's clock (s since its boot): the time of the newest state heard, so that
+        a telemetry's ``t_s`` is the instant its state was measured; the wall clock since the
+        connection until the first sample."""
+        newest = max(self._pos_history.newest_t, self._att_history.newest_t)
+        return newest if math.isfinite(newest) else super()._clock_s()
+
+    def _wait_clock_s(self) -> float:
+        """The vehicle's clock for waits and setpoint ages (s): the newest sample's time
+        carried on by the wall clock for at most ``_CARRY_S`` (samples come every 40-50 ms);
+        once the link is lost (no sample for ``link_timeout_s``) entirely by the wall clock,
+        so that a wait ends on a silent vehicle too. Never goes back."""
+        newest = max(self._pos_history.newest_t, self._att_history.newest_t)
+        if not math.isfinite(newest):
+            return super()._wait_clock_s()
+        since = time.monotonic() - self._heard_wall
+        limit = self.params.link_timeout_s
+        carry = min(since, _CARRY_S) if since <= limit else _CARRY_S + since - limit
+        self._wait_clock_last = max(self._wait_clock_last, newest + carry)
+        return self._wait_clock_last
 
     def _telemetry_at(self, boot_s: float, now: Telemetry) -> Telemetry:
         """``now`` (the newest telemetry) moved back to ``boot_s`` on the vehicle's clock.
