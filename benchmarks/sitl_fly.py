@@ -126,8 +126,8 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         "video_port": 0,
         "video_size": tuple(cfg0.video_size),
         "video_fps": args.fps,
-        # the SITL renders a still inside its own loop (no telemetry meanwhile): a small still
-        # keeps that stall short on a loaded machine; the figures use true poses, not pixels
+        # stills render off the SITL's loop, but compete for the 2 cores; the figures use
+        # true poses, not pixels, so a small still is enough
         "still_size": tuple(args.still_size),
         "seed": cfg0.seed,
     }
@@ -176,6 +176,7 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         "photo_calls": veh.photo_calls,
         "frame_states": veh.frame_states,
         "video_frames_read": veh.video_frames_read,
+        "stale_setpoints": veh.stale_setpoints,
     }
 
 
@@ -264,6 +265,7 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
         _line("setpoint_await_p95", float(np.percentile(calls[:, 1], 95)), "s")
     received = final.get("received", {})
     _line("sitl_setpoints_received", received.get("SET_POSITION_TARGET_LOCAL_NED", 0))
+    _line("stale_setpoints_zeroed", sitl["stale_setpoints"])
     _line("gimbal_statuses_read", sitl["gimbal_statuses"])
     _line("camera_captures", sitl["captures"])
     delays = np.asarray(sitl["exposure_delays_s"], float)

@@ -8,7 +8,9 @@ lines: the frame rate received (wall clock, and per simulated second: a loaded m
 the SITL's clock and the video with it), the median and 90th percentile age of a frame on arrival
 (wall clock at arrival minus its ``X-Capture-Time-Unix-Us``; the child and this process share
 the clock), how many X-Frame-Seq numbers were skipped, and the SITL's simulated-time factor.
-A full-resolution still is timed too (``--still-size``, default the camera's 4000x3000).
+A full-resolution still is timed too (``--still-size``, default the camera's 4000x3000), with
+the longest silence of the autopilot's ATTITUDE stream while it renders (the SITL renders stills
+off its loop: telemetry goes on).
 
 Usage::
 
@@ -69,7 +71,7 @@ def main() -> None:
         child.stderr.readline()
         _read_stream(f"http://127.0.0.1:{http}/video.mjpg", 2.0)  # the renderer's start-up
         frames = _read_stream(f"http://127.0.0.1:{http}/video.mjpg", args.seconds)
-        still_s = _still(udp, http)
+        still_s, gap_s = _still(udp, http)
     finally:
         child.terminate()
         child.wait(20)
@@ -88,10 +90,12 @@ def main() -> None:
     print(f"sitl_video.age_on_arrival_p90: {ages_ms[int(0.9 * (len(ages_ms) - 1))]:.1f} ms")
     print(f"sitl_video.capture_clock_vs_wall: {(caps[-1] - caps[0]) / span:.3f} s/s")
     print(f"sitl_video.still_{args.still_size}: {still_s:.2f} s")
+    print(f"sitl_video.attitude_gap_during_still_max: {gap_s:.2f} s")
 
 
-def _still(udp: int, http: int) -> float:
-    """Seconds from IMAGE_START_CAPTURE to CAMERA_IMAGE_CAPTURED for one full-size still."""
+def _still(udp: int, http: int) -> tuple[float, float]:
+    """Seconds from IMAGE_START_CAPTURE to the fetched file of one full-size still, and the
+    longest gap (s) between two autopilot ATTITUDE messages meanwhile."""
     from pymavlink import mavutil
 
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{udp}", source_system=245,
@@ -100,12 +104,20 @@ def _still(udp: int, http: int) -> float:
         conn.wait_heartbeat(timeout=30)
         t0 = time.time()
         conn.mav.command_long_send(1, 100, 2000, 0, 0, 0, 1, 1, 0, 0, 0)
-        msg = conn.recv_match(type="CAMERA_IMAGE_CAPTURED", blocking=True, timeout=60)
+        last, gap, msg = time.time(), 0.0, None
+        while msg is None and time.time() - t0 < 60:
+            m = conn.recv_match(type=["ATTITUDE", "CAMERA_IMAGE_CAPTURED"], blocking=True,
+                                timeout=1.0)  # fmt: skip
+            if m is not None and m.get_type() == "CAMERA_IMAGE_CAPTURED":
+                msg = m
+            elif m is not None and m.get_srcComponent() == 1:
+                now = time.time()
+                gap, last = max(gap, now - last), now
         if msg is None:
-            return float("nan")
+            return float("nan"), gap
         with urllib.request.urlopen(msg.file_url, timeout=30) as r:
             r.read()
-        return time.time() - t0
+        return time.time() - t0, gap
     finally:
         conn.close()
 

@@ -10,7 +10,9 @@ REQUEST_STORAGE_INFORMATION commands); MAV_CMD_IMAGE_START_CAPTURE (one photo, N
 an interval; a repeated single-capture sequence number is acked and not shot twice) and
 IMAGE_STOP_CAPTURE; SET_CAMERA_MODE (image only) and STORAGE_FORMAT. Photos are taken no faster
 than the camera's minimum interval; each is announced with CAMERA_IMAGE_CAPTURED (index from 0,
-UTC time, position, camera attitude, an http:// file_url).
+UTC time, position, camera attitude, an http:// file_url, or with ``SitlParams.photo_urls =
+"mftp"`` an ``mftp://[;comp=100]/IMG_nnnn.jpg`` one served by the component's MAVLink FTP,
+ftp.py).
 
 Gimbal: from the autopilot GIMBAL_MANAGER_INFORMATION on request and GIMBAL_MANAGER_STATUS at
 1 Hz; from the device HEARTBEAT (MAV_TYPE_GIMBAL) at 1 Hz, GIMBAL_DEVICE_INFORMATION on request
@@ -27,6 +29,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+import time
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +38,7 @@ import numpy as np
 from orbitscan.core.frames import heading_deg_from_yaw
 from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.sitl.checks import finite_or_none, refuse
+from orbitscan.sitl.ftp import FtpServer, ftp_url
 from orbitscan.sitl.px4 import mav
 from orbitscan.sitl.state import Px4State
 
@@ -107,6 +111,8 @@ class CameraComponent:
         self.mav = mav.MAVLink(link, srcSystem=p.system_id, srcComponent=self.comp)
         self.gimbal_mav = mav.MAVLink(link, srcSystem=p.system_id, srcComponent=GIMBAL_DEVICE_ID)
         self.media_dir = media_dir
+        self.ftp = FtpServer(media_dir, self.mav)  # the stills over MAVLink FTP too
+        self.mftp_urls = p.photo_urls == "mftp"
         self.url_base = url_base.rstrip("/")
         self.video_url = video_url
         self.spec = st.sim.spec
@@ -119,6 +125,7 @@ class CameraComponent:
         self.last_shot_t = -math.inf
         self.last_seq = 0  # the last single-capture sequence number (param4)
         self.heartbeat_t = -math.inf
+        self.heartbeat_wall = -math.inf  # monotonic s
         self.gimbal_t = -math.inf
         self.manager_t = -math.inf
         self.yaw_lock = False  # yaw held in the earth frame (GIMBAL_MANAGER_FLAGS_YAW_LOCK)
@@ -130,6 +137,9 @@ class CameraComponent:
     def handle(self, st: Px4State, m: Any) -> bool:
         """Handle ``m`` if it is for the camera; True when it was."""
         kind = m.get_type()
+        if kind == "FILE_TRANSFER_PROTOCOL" and int(m.target_component) == self.comp:
+            self.ftp.handle(m)
+            return True
         if kind not in ("COMMAND_LONG", "COMMAND_INT"):
             return False
         target = int(getattr(m, "target_component", 0))
@@ -265,7 +275,9 @@ class CameraComponent:
         rel = float(tel.position_in_world[2] - st.home_in_world[2])
         heading = math.radians(heading_deg_from_yaw(tel.yaw))
         q = quat_ned_from_euler(0.0, tel.gimbal_pitch, heading - tel.gimbal_yaw)
-        url = f"{self.url_base}/images/{name}" if ok else ""
+        url = ""
+        if ok:
+            url = ftp_url(self.comp, name) if self.mftp_urls else f"{self.url_base}/images/{name}"
         msg = self.mav.camera_image_captured_encode(
             round(photo.t_s * 1000) & 0xFFFFFFFF, st.unix_us(photo.t_s), 0,
             round(lat * 1e7), round(lon * 1e7), round(alt * 1000), round(rel * 1000), q, index,
@@ -327,8 +339,9 @@ class CameraComponent:
     def tick(self, st: Px4State) -> None:
         self._update_gimbal(st)
         try:
-            if st.t - self.heartbeat_t >= 1.0:
-                self.heartbeat_t = st.t
+            now = time.monotonic()  # heartbeats on the wall clock too (streams.publish)
+            if st.t - self.heartbeat_t >= 1.0 or now - self.heartbeat_wall >= 1.0:
+                self.heartbeat_t, self.heartbeat_wall = st.t, now
                 self.mav.heartbeat_send(
                     mav.MAV_TYPE_CAMERA, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE
                 )

@@ -132,6 +132,7 @@ class SitlParams:
     camera_component_id: int = 100  # MAV_COMP_ID_CAMERA
     still_size: tuple[int, int] | None = None  # photos; None = the camera's full resolution
     http_port: int = 0  # stills (and video) over HTTP; 0 = any free port
+    photo_urls: str = "http"  # the file_url of a still: "http" (/images/) or "mftp" (MAVLink FTP)
     gimbal_rate_deg_s: float | None = None  # None: the simulated gimbal's own rate
     faults: tuple[Fault, ...] = ()
     nav: NavParams = field(default_factory=NavParams)
@@ -170,3 +171,5 @@ class SitlParams:
                 )
         if not 0 <= self.http_port < 65536:
             raise ValueError(f"http_port must be in 0..65535, got {self.http_port}")
+        if self.photo_urls not in ("http", "mftp"):
+            raise ValueError(f"photo_urls must be 'http' or 'mftp', got {self.photo_urls!r}")

@@ -46,6 +46,7 @@ import shutil
 import tempfile
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,7 @@ from orbitscan.sitl.dialect import COPTER_MODE_NAMES
 from orbitscan.sitl.endpoint import Px4Endpoint
 from orbitscan.sitl.params import SitlParams
 from orbitscan.sitl.px4 import MODE_NAMES, mav
+from orbitscan.sitl.stills import StillRenderer
 from orbitscan.sitl.video import JpegFrames, MediaServer
 
 __all__ = ["Sitl"]
@@ -96,6 +98,7 @@ class Sitl:
         self._media_dir: Path | None = None
         self.photos_taken = 0
         self.video_frames = 0
+        self.realtime_factor = 1.0  # simulated s per wall s over the last ~10 s
         self._frames = JpegFrames(self._stop)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._sim: Any = None
@@ -237,9 +240,12 @@ class Sitl:
             target=self._video.serve_forever, name="orbitscan-sitl-http", daemon=True
         ).start()
         conn: Any = None
+        stills: StillRenderer | None = None
         self._loop = asyncio.get_running_loop()
         self._sim = sim
         try:
+            if p.camera:  # before the link opens: its model compiles in ~1-2 s
+                stills = StillRenderer(self.scene, seed=p.seed, still_size=p.still_size)
             conn = _connect(p)
             endpoint = Px4Endpoint(sim, conn, p, self.scene.geodetic_origin, received=self.received)
             st = endpoint.state
@@ -251,23 +257,36 @@ class Sitl:
             self._endpoint = endpoint
             endpoint.publish(force=True)
             self._ready.set()
-            await self._loop_forever(sim, endpoint)
+            await self._loop_forever(sim, endpoint, stills)
         finally:
             if conn is not None:
                 conn.close()
+            if stills is not None:
+                stills.close()
             await sim.close()
 
-    async def _loop_forever(self, sim: Any, endpoint: Px4Endpoint) -> None:
-        """Tick the endpoint, take the photos that are due, render video while watched."""
+    async def _loop_forever(
+        self, sim: Any, endpoint: Px4Endpoint, stills: StillRenderer | None
+    ) -> None:
+        """Tick the endpoint, take the photos that are due (rendered off this loop), render
+        video while watched."""
         p, st = self.params, endpoint.state
         next_frame_t = 0.0
+        rendering: Any = None  # the still being rendered (a future) and its snapshot
+        pace = _Pace()
         while not self._stop.is_set():
             endpoint.tick()
             self._report(endpoint)
+            self.realtime_factor = pace.observe(time.monotonic(), st.t)
             cam = st.camera
-            if cam is not None and cam.due(st):
-                cam.finish(st, await sim.capture_photo())
-                self.photos_taken += 1
+            if cam is not None and stills is not None:
+                if rendering is not None and rendering[0].done():
+                    self.photos_taken += 1
+                    cam.finish(st, _still_or_failed(*rendering))
+                    rendering = None
+                elif rendering is None and cam.due(st):
+                    snap = await stills.snapshot(sim)
+                    rendering = (stills.render(snap), snap)
             if self._frames.clients > 0 and sim.t_s >= next_frame_t:
                 next_frame_t = max(next_frame_t + 1.0 / p.video_fps, sim.t_s - 0.5 / p.video_fps)
                 frame = await _video_frame(sim, first=self.video_frames == 0)
@@ -286,6 +305,49 @@ class Sitl:
         else:
             self.mode = MODE_NAMES.get(st.mode, "?")
         self.sim_time_s = endpoint.state.t
+
+
+class _Pace:
+    """The simulated clock's rate against the wall clock over the last ``window_s``, with a
+    warning (at most every ``warn_every_s``) below ``warn_below``: a loaded machine slows the
+    SITL, and a ground station timing on the wall clock would then disagree with it."""
+
+    def __init__(
+        self, window_s: float = 10.0, warn_below: float = 0.9, warn_every_s: float = 30.0
+    ) -> None:
+        self.window_s, self.warn_below, self.warn_every_s = window_s, warn_below, warn_every_s
+        self._marks: deque[tuple[float, float]] = deque()  # (wall, sim), the window's
+        self._warned = -float("inf")
+        self.factor = 1.0
+
+    def observe(self, wall_s: float, sim_s: float) -> float:
+        marks = self._marks
+        marks.append((wall_s, sim_s))
+        while len(marks) > 2 and wall_s - marks[1][0] >= self.window_s:
+            marks.popleft()
+        span = wall_s - marks[0][0]
+        if span >= 0.5 * self.window_s:
+            self.factor = (sim_s - marks[0][1]) / span
+            if self.factor < self.warn_below and wall_s - self._warned >= self.warn_every_s:
+                self._warned = wall_s
+                log.warning(
+                    "SITL running at %.2fx real time (the machine is loaded): timing on the "
+                    "wall clock disagrees with the vehicle's",
+                    self.factor,
+                )
+        return self.factor
+
+
+def _still_or_failed(future: Any, snap: Any) -> Any:
+    """The rendered still, or (the renderer failed) a photo without a file: the camera then
+    reports a failed capture, as a real one would."""
+    try:
+        return future.result()
+    except Exception as exc:
+        log.error("SITL camera: the still was not rendered: %s: %s", type(exc).__name__, exc)
+        from types import SimpleNamespace
+
+        return SimpleNamespace(t_s=snap.t_s, telemetry=snap.telemetry, jpeg=None)
 
 
 async def _video_frame(sim: Any, first: bool) -> Any:

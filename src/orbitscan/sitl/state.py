@@ -43,6 +43,7 @@ class Px4State:
     copter_mode: int = COPTER_MODES["LOITER"]  # ArduPilot: the mode the HEARTBEAT shows
     boot_unix_s: float = 0.0  # wall-clock time of simulated t = 0 (SYSTEM_TIME, stills, video)
     gcs_t: float = -math.inf  # simulated time of the last message from a ground station
+    heartbeat_wall: float = -math.inf  # wall time (monotonic) of the last HEARTBEAT sent
     armed_t: float = math.inf  # simulated time of the first arming
     gcs_lost: bool = False  # the data-link-loss failsafe acted
     # heading in missions: a waypoint's or CONDITION_YAW's yaw (ENU rad), or a region of interest

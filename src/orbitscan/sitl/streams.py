@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 from orbitscan.core.frames import heading_deg_from_yaw
 from orbitscan.core.geodesy import geodetic_from_enu
@@ -17,11 +18,24 @@ log = logging.getLogger(__name__)
 
 
 def publish(st: Px4State, force: bool = False) -> None:
-    """Send every stream that is due (all of them with ``force``)."""
+    """Send every stream that is due (all of them with ``force``).
+
+    Streams are due on the simulated clock, except HEARTBEAT, due on the wall clock too: an
+    autopilot's heartbeat keeps its rate whatever the simulation's pace, and on a loaded
+    machine (the SITL at 0.16x real time) a heartbeat per simulated second came every 6 s,
+    past MAVSDK's 3 s timeout, so the ground station kept dropping and rediscovering the
+    vehicle."""
+    hb = mav.MAVLINK_MSG_ID_HEARTBEAT
+    now = time.monotonic()
+    period = st.periods.get(hb, math.inf)
+    if math.isfinite(period) and now - st.heartbeat_wall >= period:
+        st.next_due[hb] = min(st.next_due[hb], st.t)
     for msg_id, period in st.periods.items():
         if force or (math.isfinite(period) and st.t >= st.next_due[msg_id]):
             send(st, msg_id)
             st.next_due[msg_id] = st.t + (period if math.isfinite(period) else 0.0)
+            if msg_id == hb:
+                st.heartbeat_wall = now
 
 
 def send(st: Px4State, msg_id: int) -> None:
