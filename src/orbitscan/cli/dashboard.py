@@ -12,6 +12,7 @@ from orbitscan.cli.common import (
     MAX_SEED,
     check_count,
     check_file_numbers,
+    check_number,
     err_console,
     parse_host,
 )
@@ -29,8 +30,11 @@ def build_app(
     autostart: bool = False,
     guard: Any = None,
     replay: Path | None = None,
+    track: str | None = None,
+    track_height: float = 30.0,
 ) -> Any:
-    """The configured dashboard app (the CLI serves it; tests call it directly)."""
+    """The configured dashboard app (the CLI serves it; tests call it directly); ``track``:
+    tracking mode, each flight a tracking run of this route (app/track/)."""
     from orbitscan.app.config import load_fly_config
     from orbitscan.dashboard.server import create_app
     from orbitscan.dashboard.session import FlightSession
@@ -52,7 +56,18 @@ def build_app(
         if not (replay / "flight.jsonl").is_file():
             raise ValueError(f"--replay {replay}: no flight.jsonl there (not a run folder)")
         runs_dir = replay.resolve().parent
-    session = FlightSession(cfg, scene=load_scene(cfg.scene), runs_dir=runs_dir)
+    tracking = None
+    if track is not None:
+        from orbitscan.app.track.config import TrackConfig
+        from orbitscan.core.tracking.follow import FollowParams
+        from orbitscan.io.routes import load_route
+
+        load_route(track)  # a bad route fails here, before the server starts
+        tracking = TrackConfig(
+            scene=scene, route=track, out=str(cfg.out), seed=cfg.seed,
+            follow=FollowParams(height_m=track_height),
+        )  # fmt: skip
+    session = FlightSession(cfg, scene=load_scene(cfg.scene), runs_dir=runs_dir, track=tracking)
     return create_app(
         session,
         autostart=autostart,
@@ -107,6 +122,15 @@ def dashboard(
     replay: Path | None = typer.Option(
         None, "--replay", help="Open this finished run folder (runs/NAME) in replay."
     ),
+    track: str | None = typer.Option(
+        None,
+        "--track",
+        help="Tracking mode: each flight follows the car of this route (file or shipped name: "
+        "block, uturn, mixed, short); the live view draws the target box.",
+    ),
+    track_height: float = typer.Option(
+        30.0, "--track-height", help="Tracking mode: the flying height (m)."
+    ),
 ) -> None:
     """Serve the live dashboard: start, pause, resume and abort a simulated flight in a browser."""
     import uvicorn
@@ -115,6 +139,7 @@ def dashboard(
     check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
     check_file_numbers(scene, what="scene file")
     check_file_numbers(config, what="config file")
+    check_number(track_height, what="--track-height", lo=5, hi=120, unit="m")
     _check_port(host, port)
     from orbitscan.dashboard.serving import plan_serving, qr_text
 
@@ -138,6 +163,8 @@ def dashboard(
         autostart=autostart,
         guard=serving.guard,
         replay=replay,
+        track=track,
+        track_height=track_height,
     )
     for warning in serving.warnings:
         err_console.print(f"[yellow]warning:[/] {warning}")

@@ -37,7 +37,15 @@ from orbitscan.core.tracking.gimbal import GimbalCommand, GimbalLawState, step_g
 from orbitscan.core.tracking.segmentation import latest_motion
 from orbitscan.vehicles.base import Vehicle
 
-__all__ = ["Commands", "TrackLoopState", "camera_pose", "command", "estimate", "measure"]
+__all__ = [
+    "Commands",
+    "TrackLoopState",
+    "camera_pose",
+    "command",
+    "estimate",
+    "measure",
+    "predicted_uv",
+]
 
 
 @dataclass
@@ -80,18 +88,35 @@ def camera_pose(tel: Telemetry) -> NDArray[np.float64]:
     return world_from_camera(p, tel.yaw, tel.gimbal_pitch, gimbal_yaw=tel.gimbal_yaw)
 
 
-def _hint(state: TrackLoopState, frame: Frame, cfg: TrackConfig) -> DetectionHint | None:
+def predicted_uv(
+    state: TrackLoopState, frame: Frame, cfg: TrackConfig, ahead_s: float = 0.0
+) -> NDArray[np.float64] | None:
+    """Where the filter puts the target's centre in ``frame`` (px), ``ahead_s`` after the
+    frame's time, seen from the frame's telemetry camera pose; None without an estimate or
+    behind the camera."""
     est = state.estimate
-    if est is None or frame.t_s - state.last_seen_s > cfg.runner.search_s:
-        return None  # nothing to expect (never seen, or sweeping): any target-coloured blob
+    if est is None:
+        return None
     pose = camera_pose(frame.telemetry)
-    p = predict_target(predict_filter(est, frame.t_s, cfg.filter), 0.0)
+    p = predict_target(predict_filter(est, frame.t_s, cfg.filter), ahead_s)
     centre = np.array([p[0], p[1], cfg.target_size_m[2] / 2])
     inv = np.linalg.inv(pose)
     pc = inv[:3, :3] @ centre + inv[:3, 3]
     if pc[2] <= 0:
         return None
-    uv = frame.intrinsics.project(pc.reshape(1, 3))[0]
+    return np.asarray(frame.intrinsics.project(pc.reshape(1, 3))[0], float)
+
+
+def _hint(state: TrackLoopState, frame: Frame, cfg: TrackConfig) -> DetectionHint | None:
+    est = state.estimate
+    if est is None or frame.t_s - state.last_seen_s > cfg.runner.search_s:
+        return None  # nothing to expect (never seen, or sweeping): any target-coloured blob
+    uv = predicted_uv(state, frame, cfg)
+    if uv is None:
+        return None
+    pose = camera_pose(frame.telemetry)
+    p = predict_target(predict_filter(est, frame.t_s, cfg.filter), 0.0)
+    centre = np.array([p[0], p[1], cfg.target_size_m[2] / 2])
     rng = float(np.linalg.norm(centre - pose[:3, 3]))
     dep = math.asin(min(1.0, (pose[2, 3] - centre[2]) / max(rng, 1e-6)))
     area = expected_target_area_px(rng, frame.intrinsics, *cfg.target_size_m, depression=dep)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from orbitscan.app.track.config import TrackConfig
-from orbitscan.app.track.loop import Commands, TrackLoopState
+from orbitscan.app.track.loop import Commands, TrackLoopState, predicted_uv
 from orbitscan.core.camera import CameraSpec
 from orbitscan.core.telemetry import Frame, GroundTruth, Photo
 from orbitscan.io.flightlog import FlightLog
@@ -105,6 +105,8 @@ class TrackRecord:
             frame.t_s,
             phase=cmd.phase,
             detection=_detection_fields(det),
+            # where the gimbal law aims: the filter's target over the latency, in this image
+            predicted_uv=predicted_uv(state, frame, self.cfg, self.cfg.runner.latency_s),
             estimate=None
             if est is None
             else {

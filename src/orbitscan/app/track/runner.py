@@ -75,9 +75,14 @@ def open_sim_vehicle(cfg: TrackConfig, scene: Any, route: DriveRoute) -> Vehicle
 
 
 async def run_track(
-    cfg: TrackConfig, *, vehicle: Vehicle | None = None, progress: ProgressFn | None = None
+    cfg: TrackConfig,
+    *,
+    vehicle: Vehicle | None = None,
+    progress: ProgressFn | None = None,
+    abort: Callable[[], bool] | None = None,
 ) -> TrackResult:
-    """Fly one tracking run and write its folder (images, flight.jsonl, report.html)."""
+    """Fly one tracking run and write its folder (images, flight.jsonl, report.html);
+    ``abort`` (polled every frame) ends the run at once: hold, land, report."""
     from orbitscan.sim.scene import load_scene
 
     route = load_route(cfg.route)  # bad input fails here, on the ground
@@ -107,7 +112,7 @@ async def run_track(
             speed_m_s=cfg.follow.speed_m_s,
         )
         await veh.takeoff(cfg.follow.height_m)
-        outcome, k = await _track(veh, rec, progress)
+        outcome, k = await _track(veh, rec, progress, abort)
         await veh.hold()
         await veh.land()
         landed = True
@@ -144,7 +149,10 @@ async def _hold_and_land(veh: Vehicle) -> None:
 
 
 async def _track(
-    veh: Vehicle, rec: TrackRecord, progress: ProgressFn | None
+    veh: Vehicle,
+    rec: TrackRecord,
+    progress: ProgressFn | None,
+    abort: Callable[[], bool] | None = None,
 ) -> tuple[str, CameraIntrinsics | None]:
     """The frame loop: acquire (sweep until found), track, search when lost; the outcome."""
     cfg, r = rec.cfg, rec.cfg.runner
@@ -196,7 +204,8 @@ async def _track(
                     "frames": len(rec.rows),
                 }
             )
-        outcome = _finished(state, frame.t_s, t_start, cfg)
+        outcome = "aborted" if abort is not None and abort() else None
+        outcome = outcome or _finished(state, frame.t_s, t_start, cfg)
         if outcome is not None:
             rec.log.write("event", frame.t_s, message=outcome)
             return outcome, k
