@@ -329,8 +329,9 @@ def main() -> None:  # long: the runs in order, then every figure printed from t
             print(f"dashboard.{tier}_stream_latency_p95_ms_{n}_viewers: {pct(lat_t, 0.95):.1f} ms")
 
     wall0 = statistics.median(r["wall_s"] for r in zero)
-    cpu0 = statistics.median(r["cpu_s"] / r["wall_s"] for r in zero)
-    per1 = (one["cpu_s"] / one["wall_s"] - cpu0) / 1
+    cpu0_s = statistics.median(r["cpu_s"] for r in zero)  # the same flight each time
+    cpu0 = cpu0_s / wall0
+    per1 = (one["cpu_s"] - cpu0_s) / one["wall_s"]  # the CPU it gained, over its flight
     print(f"dashboard.server_cpu_no_viewer: {100 * cpu0:.1f} % of a core")
     print(f"dashboard.server_cpu_per_viewer_1: {100 * per1:.1f} % of a core")
     print(f"dashboard.chromium_cpu_1_viewer: {100 * one['chromium_cpu_s'] / one['wall_s']:.1f} "
@@ -340,12 +341,12 @@ def main() -> None:  # long: the runs in order, then every figure printed from t
         wall = statistics.median(r["wall_s"] for r in runs)
         slow = wall / wall0 - 1.0
         server = statistics.median(r["cpu_s"] / r["wall_s"] for r in runs)
+        gained = statistics.median((r["cpu_s"] - cpu0_s) / r["wall_s"] for r in runs)
         chromium = statistics.median(r["chromium_cpu_s"] / r["wall_s"] for r in runs)
         print(f"dashboard.flight_wall_s_{label}: {wall:.1f} s")
         print(f"dashboard.flight_slowdown_{label}: {100 * slow:+.1f} %")
-        print(
-            f"dashboard.server_cpu_per_viewer_{label}: {100 * (server - cpu0) / n:.1f} % of a core"
-        )
+        print(f"dashboard.server_cpu_{label}: {100 * server:.1f} % of a core")
+        print(f"dashboard.server_cpu_per_viewer_{label}: {100 * gained / n:.1f} % of a core")
         print(f"dashboard.chromium_cpu_{label}: {100 * chromium:.1f} % of a core")
         share = chromium / max(1e-9, chromium + server)
         print(f"dashboard.chromium_share_of_cpu_{label}: {100 * share:.1f} % (Chromium / "

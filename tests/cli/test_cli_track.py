@@ -16,6 +16,12 @@ from orbitscan.cli import main
         (["--speed", "0"], "--speed 0"),
         (["--mode", "circle"], "--mode 'circle'"),
         (["--video", "640by480"], "--video"),
+        (["--force", "gps"], "need --connect URL"),
+        (["--video-url", "http://127.0.0.1:1/v.mjpg"], "need --connect URL"),
+        (["--connect", "udpin://127.0.0.1"], "is not a MAVLink connection URL"),
+        (["--connect", "udpin://127.0.0.1:14540", "--force", "wings"], "not a pre-flight check"),
+        (["--connect", "udpin://127.0.0.1:14540", "--system-id", "0"], "--system-id 0"),
+        (["--connect", "udpin://127.0.0.1:14540", "--geofence", "max-height=nan"], "max_height"),
     ],
 )
 def test_bad_flags(args, says, capsys):

@@ -133,6 +133,11 @@ def stub_track_runner_validates_config_only(cfg: Any, *, progress: Any = None) -
     return SimpleNamespace(run_dir=cfg.out, summary=summary)
 
 
+async def stub_mavlink_tracking_connects_nowhere(cfg: Any, url: str, *args: Any, **kw: Any) -> Any:
+    """Stands in for cli.track._track_mavlink: no socket is opened for a fuzzed --connect URL."""
+    return stub_track_runner_validates_config_only(cfg)
+
+
 def stub_server_returns_at_once(app: Any, **kwargs: Any) -> None:
     """Stands in for uvicorn.run in the fuzz of `dashboard`: nothing is served."""
 
@@ -144,10 +149,14 @@ def no_flight_no_server(monkeypatch: pytest.MonkeyPatch) -> None:
     import orbitscan.app.fly
     import orbitscan.app.track.runner
     import orbitscan.cli.fly
+    import orbitscan.cli.track
 
     monkeypatch.setattr(orbitscan.app.fly, "fly", stub_flight_runner_validates_config_only)
     monkeypatch.setattr(
         orbitscan.app.track.runner, "track", stub_track_runner_validates_config_only
     )
     monkeypatch.setattr(orbitscan.cli.fly, "_fly_mavlink", stub_mavlink_flight_connects_nowhere)
+    monkeypatch.setattr(
+        orbitscan.cli.track, "_track_mavlink", stub_mavlink_tracking_connects_nowhere
+    )
     monkeypatch.setattr(uvicorn, "run", stub_server_returns_at_once)
