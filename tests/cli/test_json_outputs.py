@@ -27,6 +27,10 @@ JSON_LINES = {"detect"}
 PARSED_ELSEWHERE = {
     "fly": "tests/app/test_fly.py::test_short_simulated_mission",
     "reconstruct": "tests/cli/test_cli_reconstruct.py::test_json_report_on_small_orbit",
+    "campaign run": "tests/app/campaign/test_campaign_engine.py::"
+    "test_resume_runs_only_the_missing_rows_with_the_same_metrics",
+    "campaign reconstruct": "tests/cli/test_campaign_reconstruct.py::"
+    "test_batch_reconstruction_row_and_json",
     **{
         f"mission {verb}": "tests/sitl/test_mission_verbs.py::"
         "test_planned_orbit_flies_and_its_photos_land_in_a_run_folder"

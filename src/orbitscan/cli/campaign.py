@@ -47,9 +47,9 @@ def _check_ray_flags(workers: int | None, address: str | None) -> None:
             "accepted: one of them"
         )
     if address is not None:
-        from orbitscan.app.campaign.cluster import parse_address
+        from orbitscan.app.campaign.cluster import parse_address, probe_address
 
-        parse_address(address)
+        probe_address(parse_address(address))
 
 
 @contextlib.contextmanager
@@ -76,11 +76,16 @@ def _progress_bar(what: str, *, transient: bool) -> Iterator[Callable[[dict[str,
         yield progress
 
 
-def _on_session(session: Any) -> None:
-    if session.dashboard_url:
-        err_console.print(f"Ray dashboard: {session.dashboard_url}", markup=False)
-    if session.cluster:
-        err_console.print(f"Ray cluster: {session.cpus} CPUs", markup=False)
+def _on_session(what: str) -> Callable[[Any], None]:
+    """Said once Ray runs (every check passed): what runs where, the dashboard link."""
+
+    def said(session: Any) -> None:
+        where = "a Ray cluster" if session.cluster else "a local Ray instance"
+        err_console.print(f"{what} on {where} ({session.cpus} CPUs)", markup=False)
+        if session.dashboard_url:
+            err_console.print(f"Ray dashboard: {session.dashboard_url}", markup=False)
+
+    return said
 
 
 def _finish(outcome: Any, json_out: bool, extra: dict[str, Any]) -> None:
@@ -128,15 +133,11 @@ def run(
         raise CliError(f"--images {images!r}; accepted: {', '.join(_IMAGES)}")
     _check_ray_flags(workers, address)
     campaign = load_campaign(file)
-    err_console.print(
-        f"campaign {campaign.name}: {len(campaign.missions)} missions ({campaign.design} "
-        f"design) -> {out}",
-        markup=False,
-    )
+    what = f"campaign {campaign.name}: {len(campaign.missions)} missions ({campaign.design})"
     with _progress_bar("campaign", transient=json_out) as progress:
         outcome = run_campaign(
             campaign, out, workers=workers, address=address, images=images, resume=resume,
-            dashboard=dashboard, progress=progress, on_session=_on_session,
+            dashboard=dashboard, progress=progress, on_session=_on_session(what),
         )  # fmt: skip
     _finish(outcome, json_out, {"design": campaign.design})
 
@@ -191,7 +192,7 @@ def reconstruct(
     with _progress_bar("reconstruct", transient=json_out) as progress:
         outcome = reconstruct_runs(
             runs, out, workers=workers, address=address, dense=quality if dense else None,
-            progress=progress, on_session=_on_session,
+            progress=progress, on_session=_on_session(f"reconstruct: {len(runs)} runs"),
         )  # fmt: skip
     _finish(outcome, json_out, {})
 

@@ -136,6 +136,8 @@ def orthogonal_design(
     ('L9', 9, (0, 1, 0, 2))
     """
     _check_counts(level_counts)
+    if array is not None and array not in ARRAYS:
+        raise ValueError(f"orthogonal array {array!r}; accepted: {', '.join(ARRAYS)}")
     varied = [i for i, n in enumerate(level_counts) if n > 1]
     levels = sorted({level_counts[i] for i in varied})
     if len(levels) > 1:
@@ -157,8 +159,6 @@ def orthogonal_design(
                 else f"orthogonal arrays have 2 or 3 levels per factor, not {s}"
             )
         array = min(fits, key=lambda a: a.runs).name
-    if array not in ARRAYS:
-        raise ValueError(f"orthogonal array {array!r}; accepted: {', '.join(ARRAYS)}")
     spec = ARRAYS[array]
     if spec.levels != s or spec.columns < len(varied):
         raise ValueError(

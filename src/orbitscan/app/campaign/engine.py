@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from orbitscan.app.campaign.cluster import RaySession, ray_session
+from orbitscan.app.campaign.cluster import RaySession, parse_address, probe_address, ray_session
 from orbitscan.app.campaign.spec import Campaign, Mission, mission_id
 from orbitscan.app.campaign.tasks import (
     MissionJob,
@@ -129,6 +129,12 @@ def replay_command(out_dir: Path, mission: Mission) -> str:
     return shlex.join(args)
 
 
+def _check_address(address: str | None) -> None:
+    """An unreachable cluster is refused before the campaign folder is touched."""
+    if address is not None:
+        probe_address(parse_address(address))
+
+
 def _with_images(campaign: Campaign, images: str | None) -> Campaign:
     if images is None or images == campaign.images:
         return campaign
@@ -210,6 +216,7 @@ def run_campaign(
     the campaign: the finished rows are kept (``interrupted`` in the outcome).
     """
     out = Path(out_dir)
+    _check_address(address)
     campaign = _with_images(campaign, images)
     done = _open_out(out, _manifest(campaign), resume=resume)
     version = code_version()
@@ -255,6 +262,7 @@ def reconstruct_runs(
     ``reconstruct`` in ``out_dir``'s table. ``dense`` is the dense model's quality, or None
     for the sparse model only."""
     out = Path(out_dir)
+    _check_address(address)
     folders = [Path(r).resolve() for r in runs]
     for f in folders:
         if not (f / "images").is_dir():
