@@ -142,6 +142,7 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
             video_url=None if camera else video_url,  # camera: found by VIDEO_STREAM_INFORMATION
             stills_from_video=not camera,
             link_timeout_s=args.link_timeout,
+            camera=load_scene().camera,  # as `orbitscan fly --connect` (the camera's lens wins)
         )
         veh = await _Timed.connect(f"udpin://127.0.0.1:{port}", params)
         assert isinstance(veh, _Timed)

@@ -1,5 +1,5 @@
 """Photos over MAVLink FTP: the SITL camera's FTP server (sitl/ftp.py) and the client's mftp://
-fetch through MAVSDK's Ftp plugin (vehicles/mavlink/mftp.py)."""
+fetch through MAVSDK's Ftp plugin (vehicles/mavlink/mftp.py); the lens read from the camera."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
+from orbitscan.io.cameras import find_camera
 from orbitscan.sitl import Sitl, SitlParams
 from orbitscan.sitl.ftp import FtpServer
 from orbitscan.vehicles.base import VehicleError
@@ -104,5 +105,13 @@ def test_a_camera_protocol_photo_over_mavlink_ftp() -> None:
             assert photo.jpeg == on_camera  # the file itself, byte for byte
             decoded = cv2.imdecode(np.frombuffer(photo.jpeg, np.uint8), cv2.IMREAD_COLOR)
             assert decoded is not None
+            # the lens is the camera's own (CAMERA_INFORMATION), not MavlinkParams.camera's
+            # default (phantom4pro): the SITL flies the scene's phantom4
+            lens = find_camera(s.scene.camera).intrinsics.scaled(320, 240)
+            assert v.params.camera != s.scene.camera
+            assert photo.intrinsics.fx == pytest.approx(lens.fx, rel=1e-4)
+            assert v._video_intrinsics(640, 480).fx == pytest.approx(
+                find_camera(s.scene.camera).intrinsics.cropped_to_aspect(640, 480).fx, rel=1e-4
+            )
 
         asyncio.run(asyncio.wait_for(go(), 120.0))

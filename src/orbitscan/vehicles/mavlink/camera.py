@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.telemetry import Photo
 from orbitscan.io.cameras import find_camera
 from orbitscan.vehicles.base import VehicleError
@@ -85,6 +86,9 @@ class CameraInfo:
     model: str
     resolution: tuple[int, int]  # (width, height) px of its stills, (0, 0) when not given
     flags: int
+    # its lens and sensor (focal_length, sensor_size_h/v, mm) as pinhole intrinsics at its
+    # still resolution; None when it did not give them all
+    intrinsics: CameraIntrinsics | None = None
 
     @property
     def captures_images(self) -> bool:
@@ -93,6 +97,20 @@ class CameraInfo:
     @property
     def has_video(self) -> bool:
         return bool(self.flags & _CAP_HAS_VIDEO_STREAM)
+
+
+def _lens(f: dict[str, Any], resolution: tuple[int, int]) -> CameraIntrinsics | None:
+    """Pinhole intrinsics from CAMERA_INFORMATION's focal length and sensor size (mm) at the
+    still resolution (principal point at the centre); None when a value is missing or absurd."""
+    try:
+        focal = float(f.get("focal_length", 0.0))
+        sw, sh = float(f.get("sensor_size_h", 0.0)), float(f.get("sensor_size_v", 0.0))
+        return CameraIntrinsics.from_sensor(
+            sensor_width_mm=sw, sensor_height_mm=sh, focal_mm=focal,
+            width_px=resolution[0], height_px=resolution[1],
+        )  # fmt: skip
+    except (TypeError, ValueError):
+        return None
 
 
 def _text(value: Any) -> str:
@@ -216,15 +234,20 @@ class MavlinkCamera(MavlinkVideo):
             f = await self._wait_message("CAMERA_INFORMATION", comp, lambda _: True, left)
             if f is None:
                 continue
+            resolution = (int(f.get("resolution_h", 0)), int(f.get("resolution_v", 0)))
             self._camera = CameraInfo(
                 component_id=comp,
                 model=_text(f.get("model_name")),
-                resolution=(int(f.get("resolution_h", 0)), int(f.get("resolution_v", 0))),
+                resolution=resolution,
                 flags=int(f.get("flags", 0)),
+                intrinsics=_lens(f, resolution),
             )
             log.info("camera component %d: %s", comp, self._camera)
             return self._camera
         return None
+
+    def _reported_intrinsics(self) -> CameraIntrinsics | None:
+        return self._camera.intrinsics if self._camera is not None else None
 
     async def _discover_video_url(self) -> str | None:
         cam = await self.camera_info()
@@ -370,10 +393,11 @@ class MavlinkCamera(MavlinkVideo):
         tel = self._telemetry_at(float(capture["time_boot_ms"]) / 1000.0, now)
         h, w = image.shape[:2]
         spec = find_camera(self.params.camera)
+        lens = self._reported_intrinsics() or spec.intrinsics
         return Photo(
             image=image,
             t_s=tel.t_s,
-            intrinsics=spec.intrinsics.scaled(w, h),
+            intrinsics=lens.scaled(w, h),
             telemetry=tel,
             exposure_s=spec.shutter_s,
             jpeg=data,

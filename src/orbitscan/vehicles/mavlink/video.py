@@ -206,12 +206,23 @@ class MavlinkVideo(MavlinkGimbal):
 
     # --- frames --------------------------------------------------------------------------
     def _video_intrinsics(self, width_px: int, height_px: int) -> CameraIntrinsics:
+        """The video's intrinsics: ``params.video_intrinsics`` (a calibration), else the
+        camera component's lens (CAMERA_INFORMATION, camera.py) or ``params.camera``'s from the
+        database, cropped to the video's aspect as the sensor is. A wrong lens scales every
+        distance the markers give (the default phantom4pro's 426.7 px focal length at 640x480
+        against the SITL's phantom4, 374.5 px, in benchmarks/sitl_fly.py until the lens was
+        read from the camera)."""
         k = self.params.video_intrinsics
         if k is not None:
             if (k.width_px, k.height_px) != (width_px, height_px):
                 k = k.scaled(width_px, height_px)
             return k
-        return find_camera(self.params.camera).intrinsics.cropped_to_aspect(width_px, height_px)
+        full = self._reported_intrinsics() or find_camera(self.params.camera).intrinsics
+        return full.cropped_to_aspect(width_px, height_px)
+
+    def _reported_intrinsics(self) -> CameraIntrinsics | None:
+        """The camera component's own lens (camera.py), None when unknown."""
+        return None
 
     async def _discover_video_url(self) -> str | None:
         """The stream's URL from the camera component (camera.py), None without one."""
