@@ -24,6 +24,8 @@ def test_help_lists_the_options(capsys):
         (["--scene", "no/such/scene.toml"], "does not exist"),
         (["--port", "0"], "--port must be in 1..65535"),
         (["--shots", "2"], "shots: Input should be greater than or equal to 4"),
+        (["--track", "nowhere"], "no route named 'nowhere'"),
+        (["--track", "short", "--track-height", "nan"], "--track-height nan"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message, tmp_path):
@@ -72,6 +74,30 @@ def test_serves_the_configured_app(monkeypatch, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"http://127.0.0.1:{port}/" in err and "#token=" not in err and "warning" not in err
     assert seen["guard"].token in seen["page"]  # the loopback page carries the token
+
+
+def test_tracking_mode_is_served(monkeypatch, tmp_path):
+    import uvicorn
+
+    seen = {}
+
+    def fake_run(app, **kwargs):
+        guard = app.state.guard
+        with TestClient(app, base_url=f"http://127.0.0.1:{kwargs['port']}") as client:
+            seen["state"] = client.get(
+                "/api/state", headers={"X-Orbitscan-Token": guard.token}
+            ).json()
+        seen["session"] = app.state.session
+
+    monkeypatch.setattr(uvicorn, "run", fake_run)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    argv = ["dashboard", "--track", "uturn", "--track-height", "25", "--port", str(port)]
+    assert main([*argv, "--out", str(tmp_path / "run")]) == 0
+    config = seen["state"]["config"]
+    assert config["mode"] == "track" and config["route"] == "uturn"
+    assert seen["session"].track.follow.height_m == 25.0
 
 
 def _served(monkeypatch, argv):
