@@ -16,6 +16,8 @@ Columns, in this order (``factor.*`` and ``metric.*`` depend on the campaign):
 ``metric.<key>``   float64   every numeric figure of the summary, nested keys joined by dots
 ``wall_s``         float64   wall-clock seconds of the task
 ``cpu_s``          float64   CPU seconds of the task's process
+``worker_max_rss_mb`` float64 the worker process's peak resident memory so far (MB; a worker
+                             runs many tasks: what a worker needs), null if not measured
 ``attempts``       int64     how many times the task was started (a killed worker: > 1)
 ``code_version``   string    package version + git commit (``+dirty``)
 ``replay``         string    the command that does that mission again
@@ -74,11 +76,13 @@ _MIDDLE: tuple[tuple[str, pa.DataType], ...] = (
 _TAIL: tuple[tuple[str, pa.DataType], ...] = (
     ("wall_s", pa.float64()),
     ("cpu_s", pa.float64()),
+    ("worker_max_rss_mb", pa.float64()),
     ("attempts", pa.int64()),
     ("code_version", pa.string()),
     ("replay", pa.string()),
 )
 _FIXED = {name: kind for name, kind in (*_HEAD, *_MIDDLE, *_TAIL)}
+_OPTIONAL = ("worker_max_rss_mb",)  # null where not measured
 _KINDS = ("mission", "reconstruct")
 _ID = re.compile(r"[0-9a-zA-Z_-]{1,64}")
 
@@ -107,7 +111,7 @@ def flatten_metrics(summary: Mapping[str, Any], *, skip: Iterable[str] = ()) -> 
 
 
 def _check_row(row: Mapping[str, Any]) -> None:
-    missing = [name for name in _FIXED if name not in row]
+    missing = [name for name in _FIXED if name not in row and name not in _OPTIONAL]
     if missing:
         raise ValueError(f"campaign row lacks {missing}; every row needs {list(_FIXED)}")
     if row["kind"] not in _KINDS:

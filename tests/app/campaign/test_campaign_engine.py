@@ -94,7 +94,7 @@ def test_four_missions_one_row_each_after_a_killed_worker(campaign_dir):
     assert [r["attempts"] for r in rows] == [1, 2, 1, 1]
     assert all(r["metric.images"] >= 4 for r in rows)
     assert {r["factor.wind_speed_m_s"] for r in rows} == {0.0, 2.0}
-    assert all(r["wall_s"] > 0 and r["cpu_s"] > 0 for r in rows)
+    assert all(r["wall_s"] > 0 and r["cpu_s"] > 0 and r["worker_max_rss_mb"] > 50 for r in rows)
     assert all(r["code_version"].startswith("0.") and r["seed"] == 5 for r in rows)
     assert "metric.radial_error_rms_pct" in metric_columns(t)
     # compacted at the end; the progress went up to 4 done of 4

@@ -65,7 +65,14 @@ def test_schema_order_and_types(tmp_path):
     path = write_rows(tmp_path / "r.parquet", rows)
     t = read_results(path)
     assert t.column_names[:4] == ["mission_id", "campaign", "index", "kind"]
-    assert t.column_names[-5:] == ["wall_s", "cpu_s", "attempts", "code_version", "replay"]
+    assert t.column_names[-6:] == [
+        "wall_s",
+        "cpu_s",
+        "worker_max_rss_mb",
+        "attempts",
+        "code_version",
+        "replay",
+    ]
     assert factor_columns(t) == ["factor.scene", "factor.wind_speed_m_s"]
     assert t.schema.field("factor.wind_speed_m_s").type == pa.float64()
     assert t.schema.field("factor.scene").type == pa.string()

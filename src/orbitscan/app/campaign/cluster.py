@@ -116,8 +116,11 @@ def ray_session(
     if address is not None:
         target = parse_address(address)
         probe_address(target)
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-        import ray
+        if target.host in ("localhost", "::1") or target.host.startswith("127."):
+            ray = _import_ray_local()  # a cluster on this machine's loopback: join it there
+        else:
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+            import ray
 
         ctx = ray.init(address=target.url, runtime_env=env, **quiet)
         url = getattr(ctx, "dashboard_url", None) or None
@@ -129,6 +132,13 @@ def ray_session(
     else:
         ray = _import_ray_local()
         cpus = workers if workers is not None else (os.cpu_count() or 1)
+        if dashboard:
+            missing = ray._private.utils.get_dashboard_dependency_error()
+            if missing:
+                raise ValueError(
+                    f"--dashboard: Ray's dashboard is not installed ({missing}); accepted: "
+                    "pip install 'ray[default]', or no --dashboard"
+                )
         ctx = ray.init(
             num_cpus=cpus,
             include_dashboard=dashboard,

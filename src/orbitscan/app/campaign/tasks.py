@@ -11,7 +11,9 @@ flies :func:`orbitscan.app.fly.run_flight` on the simulator: the same code path 
 from __future__ import annotations
 
 import os
+import resource
 import shutil
+import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -117,11 +119,20 @@ def base_row(job: MissionJob | ReconstructJob, kind: str) -> dict[str, Any]:
         "error": "",
         "wall_s": 0.0,
         "cpu_s": 0.0,
+        "worker_max_rss_mb": None,
         "attempts": 1,
         "code_version": job.code_version,
         "replay": job.replay,
     }
     row.update({FACTOR_PREFIX + k: v for k, v in job.levels.items()})
+    return row
+
+
+def _timed(row: dict[str, Any], wall0: float, cpu0: float) -> dict[str, Any]:
+    row["wall_s"] = time.perf_counter() - wall0
+    row["cpu_s"] = time.process_time() - cpu0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux, bytes on macOS
+    row["worker_max_rss_mb"] = peak / (2**20 if sys.platform == "darwin" else 1024)
     return row
 
 
@@ -156,9 +167,7 @@ def run_mission(job: MissionJob) -> dict[str, Any]:
     except Exception as exc:
         row["error"] = f"{type(exc).__name__}: {exc}"[:2000]
         row["ok"] = False
-    row["wall_s"] = time.perf_counter() - wall0
-    row["cpu_s"] = time.process_time() - cpu0
-    return row
+    return _timed(row, wall0, cpu0)
 
 
 def run_reconstruction(job: ReconstructJob) -> dict[str, Any]:
@@ -181,6 +190,4 @@ def run_reconstruction(job: ReconstructJob) -> dict[str, Any]:
             row["error"] = str(report.problems[0])[:2000]
     except Exception as exc:
         row["error"] = f"{type(exc).__name__}: {exc}"[:2000]
-    row["wall_s"] = time.perf_counter() - wall0
-    row["cpu_s"] = time.process_time() - cpu0
-    return row
+    return _timed(row, wall0, cpu0)
