@@ -32,7 +32,7 @@ from orbitscan.core.tracking import (
     turning_angles,
     update_filter,
 )
-from orbitscan.core.tracking.follow import FollowParams, follow_velocity
+from orbitscan.core.tracking.follow import FollowParams, follow_velocity, smooth_velocity
 from orbitscan.core.tracking.geometry import centre_error_stats, ground_point_from_pixel
 from orbitscan.core.tracking.route import sample_route
 
@@ -272,6 +272,31 @@ def test_follow_flies_at_the_fixed_speed_and_standoff_holds_its_point():
 
 
 # --- detection and geometry ----------------------------------------------------------------
+@pytest.mark.parametrize("wanted", [(4.0, 0.0), (-3.0, 2.0), (0.3, 0.0), (8.0, 8.0)])
+def test_follow_setpoints_are_an_s_curve_without_overshoot(wanted):
+    p = FollowParams(max_accel_m_s2=2.0, max_jerk_m_s3=6.0)
+    dt = 1 / 15
+    target = np.array(wanted)
+    v, a = np.zeros(2), np.zeros(2)
+    vs, accs = [v], [a]
+    for _ in range(300):
+        v, a = smooth_velocity(v, a, target, dt, p)
+        vs.append(v)
+        accs.append(a)
+    vs, accs = np.array(vs), np.array(accs)
+    # reaches the wanted velocity and stays there; never beyond it along the way
+    assert np.allclose(vs[-1], target) and np.allclose(accs[-1], 0.0)
+    along = (vs @ target) / float(np.linalg.norm(target)) ** 2
+    assert along.max() <= 1.0 + 1e-9
+    # the acceleration is bounded and changes at most by the jerk limit per step (twice it on
+    # the step that lands on the wanted velocity)
+    assert np.linalg.norm(accs, axis=1).max() <= 2.0 + 1e-9
+    jerk = np.linalg.norm(np.diff(accs, axis=0), axis=1)
+    landed = int(np.argmax(np.all(np.isclose(vs, target), axis=1)))
+    assert np.delete(jerk, landed - 1).max() <= 6.0 * dt + 1e-9
+    assert jerk.max() <= 2 * 6.0 * dt + 1e-9
+
+
 def test_colour_detector_finds_the_car_and_refuses_the_wrong_size():
     rng = np.random.default_rng(0)
     img = rng.integers(40, 120, (240, 320, 3)).astype(np.uint8)

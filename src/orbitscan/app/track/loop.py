@@ -26,7 +26,7 @@ from orbitscan.core.tracking.filter import (
     predict_target,
     update_filter,
 )
-from orbitscan.core.tracking.follow import follow_velocity, limit_acceleration
+from orbitscan.core.tracking.follow import follow_velocity, smooth_velocity
 from orbitscan.core.tracking.geometry import (
     expected_target_area_px,
     ground_point_from_pixel,
@@ -66,6 +66,7 @@ class TrackLoopState:
     pending: tuple[float, NDArray[np.float64]] | None = None  # first point of a (re)start
     rejects: int = 0  # measurements refused by the gate in a row
     velocity_cmd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    accel_cmd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     last_sent: tuple[float, NDArray[np.float64], float] | None = None  # t, velocity, yaw rate
 
 
@@ -229,6 +230,7 @@ def _sweep(state: TrackLoopState, t_s: float, cfg: TrackConfig) -> Commands:
     pitch = math.radians(r.sweep_pitches_deg[rev % len(r.sweep_pitches_deg)])
     state.law = replace(state.law, pitch=pitch, gimbal_yaw=0.0)
     state.velocity_cmd = np.zeros(2)
+    state.accel_cmd = np.zeros(2)
     return Commands(
         velocity_in_world=np.zeros(2),
         up_m_s=0.0,
@@ -281,6 +283,7 @@ def command(
     )
     if lost:
         state.velocity_cmd = np.zeros(2)
+        state.accel_cmd = np.zeros(2)
         _, up = follow_velocity(pose[:3, 3], tel.height_agl_m, target, tv, cfg.follow)
         return Commands(
             velocity_in_world=np.zeros(2),
@@ -294,7 +297,7 @@ def command(
     vel, up = follow_velocity(
         pose[:3, 3], tel.height_agl_m, target, est.velocity_in_world, cfg.follow
     )
-    vel = limit_acceleration(state.velocity_cmd, vel, dt, cfg.follow.max_accel_m_s2)
+    vel, state.accel_cmd = smooth_velocity(state.velocity_cmd, state.accel_cmd, vel, dt, cfg.follow)
     state.velocity_cmd = vel
     return Commands(
         velocity_in_world=vel,

@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FollowParams", "Mode", "follow_velocity", "limit_acceleration"]
+__all__ = ["FollowParams", "Mode", "follow_velocity", "smooth_velocity"]
 
 Mode = Literal["follow", "standoff"]
 
@@ -35,6 +35,9 @@ class FollowParams:
     # Velocity changes are spread at this acceleration: a hard acceleration tilts the
     # simulated body and shakes its yaw, which smears the target during the exposure.
     max_accel_m_s2: float = 2.0
+    # ... and the acceleration itself changes at most this fast (an S-curve, not a step of
+    # 2 m/s^2 at each new setpoint: a step in acceleration is a step in the body's tilt)
+    max_jerk_m_s3: float = 6.0
 
     def __post_init__(self) -> None:
         if self.mode not in ("follow", "standoff"):
@@ -52,6 +55,7 @@ class FollowParams:
             "k_height",
             "max_climb_m_s",
             "max_accel_m_s2",
+            "max_jerk_m_s3",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -107,13 +111,53 @@ def follow_velocity(
     return _clip_norm(vt + p.k_position * err, p.max_speed_m_s), climb
 
 
-def limit_acceleration(
-    previous: NDArray[np.float64], wanted: NDArray[np.float64], dt_s: float, max_accel_m_s2: float
-) -> NDArray[np.float64]:
-    """``wanted`` velocity, moved from ``previous`` by at most ``max_accel x dt``.
+def _speed_to_stop(accel: float, jerk: float, dt: float) -> float:
+    """Speed (m/s) still gained while ``accel`` falls to zero in steps of ``jerk x dt``."""
+    n = math.ceil(accel / (jerk * dt) - 1e-9)
+    return sum(max(accel - k * jerk * dt, 0.0) * dt for k in range(1, n + 1))
 
-    >>> np.round(limit_acceleration(np.zeros(2), np.array([3.0, 4.0]), 0.5, 2.0), 9).tolist()
-    [0.6, 0.8]
+
+def smooth_velocity(
+    previous: NDArray[np.float64],
+    previous_accel: NDArray[np.float64],
+    wanted: NDArray[np.float64],
+    dt_s: float,
+    params: FollowParams,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The velocity setpoint (2,) one step of ``dt_s`` along an S-curve towards ``wanted``,
+    and its acceleration (2,): at most ``max_accel_m_s2``, changing by at most
+    ``max_jerk_m_s3 x dt`` a step (twice that on the step that lands on ``wanted``), and
+    reduced in time to reach ``wanted`` without overshoot.
+
+    >>> p = FollowParams(max_accel_m_s2=2.0, max_jerk_m_s3=6.0)
+    >>> v, a = np.zeros(2), np.zeros(2)
+    >>> for _ in range(100):
+    ...     v, a = smooth_velocity(v, a, np.array([4.0, 0.0]), 0.05, p)
+    >>> np.round(v, 3).tolist(), np.round(a, 3).tolist()
+    ([4.0, 0.0], [0.0, 0.0])
+    >>> v, a = smooth_velocity(np.zeros(2), np.zeros(2), np.array([4.0, 0.0]), 0.05, p)
+    >>> round(float(a[0]), 3)  # the first step: the jerk limit, not the acceleration limit
+    0.3
     """
-    step = np.asarray(wanted, float) - np.asarray(previous, float)
-    return np.asarray(previous, float) + _clip_norm(step, max_accel_m_s2 * max(dt_s, 0.0))
+    v0 = np.asarray(previous, float)
+    a0 = np.asarray(previous_accel, float)
+    target = np.asarray(wanted, float)
+    dt = max(float(dt_s), 1e-6)
+    j, a_max = params.max_jerk_m_s3, params.max_accel_m_s2
+    err = target - v0
+    gap = float(np.linalg.norm(err))
+    if gap <= 2.0 * j * dt * dt:  # within two jerk steps: land on it
+        return target.copy(), np.zeros(2)
+    u = err / gap
+    a_along = float(a0 @ u)
+    # more acceleration, the same, or less: the largest that can still stop at ``wanted``
+    mag = max(0.0, a_along - j * dt)
+    for candidate in (min(a_max, a_along + j * dt), min(a_max, a_along)):
+        if candidate >= 0 and candidate * dt + _speed_to_stop(candidate, j, dt) <= gap:
+            mag = candidate
+            break
+    a = a0 + _clip_norm(u * mag - a0, j * dt)
+    v = v0 + a * dt
+    if float((target - v) @ err) <= 0.0:  # reached it within this step
+        return target.copy(), np.zeros(2)
+    return v, a
