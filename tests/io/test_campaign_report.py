@@ -68,6 +68,15 @@ def reconstruct_row(i: int, **over: Any) -> dict[str, Any]:
     return row
 
 
+TAB_RED = (214, 39, 40)  # a failed mission's cross in the distribution plots
+
+
+def red_pixels(png: Path) -> int:
+    with Image.open(png) as im:
+        rgb = np.asarray(im.convert("RGB")).astype(int)
+    return int((np.abs(rgb - np.array(TAB_RED)).sum(axis=2) < 30).sum())
+
+
 def page_text(page: Path) -> str:
     """The page's visible text, tags dropped and entities decoded."""
     body = page.read_text(encoding="utf-8").split("</style>", 1)[1]
@@ -190,6 +199,7 @@ def test_page_leads_with_the_verdict_and_writes_its_plots(tmp_path: Path) -> Non
         with Image.open(page.parent / s) as im:
             assert im.size[0] > 300 and len(np.unique(np.asarray(im.convert("L")))) > 10
     assert sorted(p.name for p in plots.iterdir()) == sorted(Path(s).name for s in srcs)
+    assert red_pixels(plots / "distribution_controller.png") > 20  # the 2 failures' crosses
     # offline: nothing fetched, no scripts
     raw = page.read_text("utf-8")
     assert "http://" not in raw and "https://" not in raw and "<script" not in raw
@@ -258,6 +268,7 @@ def test_all_succeeded_and_reconstruction_rows(tmp_path: Path) -> None:
     assert "t-0004 no 30 48 – split orbit: 2 models" in text
     assert "t-0005 yes 48 48 120000 " in text
     assert "The same in every mission: controller = servo" in text
+    assert red_pixels(tmp_path / "out" / "plots" / "distribution_wind_m_s.png") == 0
 
 
 # ---- bad input ------------------------------------------------------------------------------

@@ -30,32 +30,39 @@ def level_text(level: Level) -> str:
 
 
 def plot_level_distributions(
-    path: Path, factor: str, levels: Sequence[Level], responses: Sequence[Response]
+    path: Path,
+    factor: str,
+    levels: Sequence[Level],
+    responses: Sequence[Response],
+    failed: NDArray[np.bool_],
 ) -> None:
     """One panel per response: a box per level of ``factor`` (median, quartiles, whiskers at
-    1.5 IQR) with every mission drawn over it as a dot; NaN values (a mission that did not
-    measure it) are left out."""
+    1.5 IQR) with every mission drawn over it, a dot if it succeeded, a red cross if it
+    ``failed`` (bool per row); NaN values (a mission that did not measure it) are left out."""
     order = sorted_levels(list(levels))
     lv = np.array(levels, dtype=object)
+    failed = np.asarray(failed, bool)
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(responses), figsize=(3.6 * len(responses), 3.4), squeeze=False)
     rng = np.random.default_rng(0)  # the dots' sideways jitter only, the same on every page
     for ax, resp in zip(axes[0], responses, strict=True):
-        groups = []
-        for level in order:
-            v = resp.values[lv == level]
-            groups.append(v[np.isfinite(v)])
         pos = np.arange(1, len(order) + 1)
-        drawn = [(p, g) for p, g in zip(pos, groups, strict=True) if len(g)]
+        drawn = []
+        for p, level in zip(pos, order, strict=True):
+            pick = (lv == level) & np.isfinite(resp.values)
+            if pick.any():
+                drawn.append((p, resp.values[pick], failed[pick]))
         if drawn:
             ax.boxplot(
-                [g for _, g in drawn],
-                positions=[p for p, _ in drawn],
+                [v for _, v, _ in drawn],
+                positions=[p for p, _, _ in drawn],
                 widths=0.5,
                 showfliers=False,
             )
-            for p, g in drawn:
-                ax.plot(p + rng.uniform(-0.15, 0.15, len(g)), g, ".", ms=3, alpha=0.5)
+            for p, v, bad in drawn:
+                x = p + rng.uniform(-0.15, 0.15, len(v))
+                ax.plot(x[~bad], v[~bad], ".", ms=3, alpha=0.5, color="tab:blue")
+                ax.plot(x[bad], v[bad], "x", ms=5, color="tab:red")
         ax.set_xticks(pos, [level_text(x) for x in order], rotation=30 if len(order) > 4 else 0)
         ax.set_xlim(0.4, len(order) + 0.6)
         ax.set_xlabel(factor)

@@ -46,6 +46,8 @@ _METRICS = (
     ("metric.heading_error_rms_deg", "heading error RMS (deg)", "heading RMS (deg)"),
     ("metric.seconds_per_image", "time per image (s, vehicle clock)", "s per image"),
 )
+# How the verdict names the first two of them: (what, unit).
+_VERDICT_METRICS = (("radial error RMS", "% of the distance"), ("heading error RMS", "deg"))
 # Batch reconstructions: these figures first when the table has them, then any other metric.
 _RECONSTRUCT_FIRST = (
     "images_registered",
@@ -248,15 +250,16 @@ def _verdict_html(missions: CampaignRows, rebuilt: CampaignRows, varied: Sequenc
                 f"{html.escape(f)} = {html.escape(level_text(x))}."
             )
         figs = []
-        for col, label, _ in _METRICS[:2]:
+        for (col, _, _), (what, unit) in zip(_METRICS[:2], _VERDICT_METRICS, strict=True):
             v = missions.numbers(col)
             if np.isfinite(v).any():
                 figs.append(
-                    f"{html.escape(label)}: median {_num(nan_percentile(v, 50))}, "
-                    f"90th percentile {_num(nan_percentile(v, 90))}"
+                    f"{what}: median {_num(nan_percentile(v, 50))} {unit}, "
+                    f"90th percentile {_num(nan_percentile(v, 90))} {unit}"
                 )
         if figs:
-            parts.append("; ".join(figs) + ".")
+            text = "; ".join(figs)
+            parts.append(text[0].upper() + text[1:] + ".")
         n_fail = int((~ok).sum())
         if n_fail:
             parts.append(
@@ -340,8 +343,11 @@ def _distributions_html(rows: CampaignRows, factors: Sequence[str], plots: Path)
     out = "<h2>Distributions per factor level</h2>"
     for f in factors:
         name = f"distribution_{_file_part(f)}.png"
-        plot_level_distributions(plots / name, f, rows.levels(f), responses)
-        cap = f"{', '.join(r.label for r in responses)} per level of {f} (box: quartiles)"
+        plot_level_distributions(plots / name, f, rows.levels(f), responses, ~rows.flags("ok"))
+        cap = (
+            f"{', '.join(r.label for r in responses)} per level of {f} (box: quartiles; "
+            "a dot per mission, a red cross if it failed)"
+        )
         out += (
             f'<figure><img src="plots/{html.escape(name)}" alt="{html.escape(cap)}">'
             f"<figcaption>{html.escape(cap)}</figcaption></figure>"
