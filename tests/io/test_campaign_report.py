@@ -188,6 +188,12 @@ def test_page_leads_with_the_verdict_and_writes_its_plots(tmp_path: Path) -> Non
     assert "Code version abc1234" in v
     # per-level table: the paper loop's success and its radial p50
     assert "paper 10 of 12 (83.3 %" in text
+    # and a table per controller: the paper loop alone at 6 m/s is 2 of 4
+    paper = text[text.index("Per factor level, controller = paper") :]
+    assert paper.startswith("Per factor level, controller = paper factor level succeeded")
+    assert "all 10 of 12 (83.3 %" in paper and "wind_m_s 6 2 of 4 (50.0 %" in paper
+    servo = text[text.index("Per factor level, controller = servo") :]
+    assert "wind_m_s 6 4 of 4 (100.0 %" in servo
     plots = tmp_path / "report" / "plots"
     srcs = re.findall(r'<img src="([^"]+)"', page.read_text("utf-8"))
     assert sorted(Path(s).name for s in srcs) == [
@@ -205,6 +211,9 @@ def test_page_leads_with_the_verdict_and_writes_its_plots(tmp_path: Path) -> Non
     assert "http://" not in raw and "https://" not in raw and "<script" not in raw
     md = (tmp_path / "report" / "tables.md").read_text("utf-8")
     assert "| wind_m_s | 6 | 6 / 8 | 75.0 % " in md
+    assert (
+        "## Per factor level, controller = paper" in md and "| wind_m_s | 6 | 2 / 4 | 50.0 % " in md
+    )
 
 
 def test_main_effects_table_on_the_page(tmp_path: Path) -> None:

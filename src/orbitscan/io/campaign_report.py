@@ -60,6 +60,7 @@ _RECONSTRUCT_FIRST = (
     "camera_rmse_pct_radius",
 )
 _NO_LEVEL = "(none)"
+_SPLIT = "controller"  # the factor whose levels get a per-level table each
 _STYLE = _FLIGHT_STYLE + (
     ".verdict{font-size:1.1em;background:#f4f4f4;padding:0.6em 1em;border-left:4px solid #444}"
     "pre.cmd{background:#f8f8f8;padding:4px 8px;white-space:pre-wrap;word-break:break-all;"
@@ -131,13 +132,16 @@ def write_campaign_report(results: Path, out_dir: Path) -> Path:
     varied = [f for f in missions.factor_names() if len(set(missions.levels(f))) > 1]
     sections = [_verdict_html(missions, rebuilt, varied)]
     if missions.n:
-        table = level_table(missions, varied)
-        sections.append(_level_table_html(table))
+        tables = _level_tables(missions, varied)
+        sections += [_level_table_html(title, table) for title, table in tables]
         sections.append(_distributions_html(missions, varied, plots))
         sections.append(_effects_html(missions, varied, plots))
         sections.append(_failures_html(missions))
         sections.append(_cost_html(missions))
-        write_text_atomic(out_dir / "tables.md", _level_table_markdown(table))
+        write_text_atomic(
+            out_dir / "tables.md",
+            "\n".join(f"## {title}\n\n{_level_table_markdown(t)}" for title, t in tables),
+        )
     if rebuilt.n:
         sections.append(_reconstruct_html(rebuilt))
     sections.append(_METHOD_NOTE)
@@ -291,7 +295,20 @@ def _verdict_html(missions: CampaignRows, rebuilt: CampaignRows, varied: Sequenc
     return f'<p class="verdict">{" ".join(parts)}</p>'
 
 
-def _level_table_html(table: Sequence[LevelRow]) -> str:
+def _level_tables(rows: CampaignRows, varied: Sequence[str]) -> list[tuple[str, list[LevelRow]]]:
+    """The per-level table of all missions, then one per level of the controller when it
+    varies (the two loops' errors differ too much to be read mixed)."""
+    out = [("Per factor level", level_table(rows, varied))]
+    if _SPLIT in varied:
+        lv = np.array(rows.levels(_SPLIT), dtype=object)
+        others = [f for f in varied if f != _SPLIT]
+        for x in sorted_levels(list(lv)):
+            title = f"Per factor level, {_SPLIT} = {level_text(x)}"
+            out.append((title, level_table(rows.where(lv == x), others)))
+    return out
+
+
+def _level_table_html(title: str, table: Sequence[LevelRow]) -> str:
     head = "".join(f"<th>{html.escape(short)} p50 / p90</th>" for _, _, short in _METRICS)
     body = ""
     for r in table:
@@ -303,7 +320,7 @@ def _level_table_html(table: Sequence[LevelRow]) -> str:
             f"<td>{_pct(r.success)}</td>{cells}</tr>"
         )
     return (
-        "<h2>Per factor level</h2><table><tr><th>factor</th><th>level</th>"
+        f"<h2>{html.escape(title)}</h2><table><tr><th>factor</th><th>level</th>"
         f"<th>succeeded</th>{head}</tr>{body}</table>"
     )
 
