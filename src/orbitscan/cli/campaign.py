@@ -102,7 +102,7 @@ def _finish(outcome: Any, json_out: bool, extra: dict[str, Any]) -> None:
         )
     if outcome.interrupted:
         err_console.print(
-            f"orbitscan: interrupted; {outcome.resumed + outcome.ran} of {outcome.missions} "
+            f"campaign stopped: {outcome.resumed + outcome.ran} of {outcome.missions} "
             f"rows kept in {outcome.out_dir} (--resume runs the rest)",
             markup=False,
         )
