@@ -102,6 +102,7 @@ class FlyModel(_Model):
     video_rate_hz: float = Field(4.0, gt=0, le=60)
     detector: Literal["default", "paper", "truth"] = "default"
     max_duration_s: float = Field(3600.0, gt=0)
+    images: Literal["full", "low", "none"] = "full"  # the stills kept (FlyConfig.images)
     mission: MissionModel = Field(default_factory=lambda: MissionModel.model_validate({}))
 
     @model_validator(mode="after")
@@ -137,6 +138,9 @@ class FlyConfig:
     video_rate_hz: float = 4.0
     detector: Literal["default", "paper", "truth"] = "default"
     max_duration_s: float = 3600.0
+    # the stills: "full" at still_size; "low" at video_size; "none" not rendered nor written
+    # (poses.csv, flight.jsonl, the summary and report still are; vehicles/sim.py)
+    images: Literal["full", "low", "none"] = "full"
     mission: dict[str, Any] = field(default_factory=dict)  # MissionParams fields, SI/radians
     source: dict[str, Any] = field(default_factory=dict)  # the validated file + flags, as given
     faults: tuple[Any, ...] = ()  # vehicles/faults.py Faults the simulator injects (--fault)
@@ -250,6 +254,7 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         video_rate_hz=model.video_rate_hz,
         detector=model.detector,
         max_duration_s=model.max_duration_s,
+        images=model.images,
         mission=_mission_fields(model.mission),
         source=model.model_dump(mode="json", exclude_none=True),
     )

@@ -58,6 +58,7 @@ async def fly_loop(
         rec.state, cmds = step(rec.state, obs, params)
         rec.log_frame(frame, obs, markers_uv, wind)
         shooter.markers_last = len(markers_uv)
+        shooter.frame_last = frame.image
         for cmd in cmds:
             rec.log_command(obs.t_s, cmd)
             if isinstance(cmd, Capture):

@@ -56,7 +56,9 @@ def open_sim_vehicle(cfg: FlyConfig, scene: Any) -> Vehicle:
         "seed": cfg.seed,
         "realtime": cfg.realtime,
         "video_size": cfg.video_size,
-        "still_size": cfg.still_size,
+        # --images: "low" stills at the video size, "none" not rendered (vehicles/sim.py)
+        "still_size": cfg.video_size if cfg.images == "low" else cfg.still_size,
+        "render_stills": cfg.images != "none",
     }
     if cfg.faults:
         from orbitscan.vehicles.sim_faults import FaultySimVehicle
@@ -151,7 +153,8 @@ def prepare_flight(
         t_offset = float(last_time(run_dir / "flight.jsonl") or 0.0) + SORTIE_GAP_S
     veh: Vehicle = vehicle if vehicle is not None else open_sim_vehicle(cfg, scene)
     flog = FlightLog(run_dir / "flight.jsonl", t_offset_s=t_offset)
-    writer = make_writer(run_dir, camera, scene.geodetic_origin, t_offset_s=t_offset)
+    writer = make_writer(run_dir, camera, scene.geodetic_origin, t_offset_s=t_offset,
+                         images=cfg.images != "none")  # fmt: skip
     rec = FlightRecord(
         cfg=cfg,
         scene=scene,

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from orbitscan.app.execute import run_cpu
 from orbitscan.app.record import FlightRecord
@@ -44,6 +45,8 @@ class PhotoShooter:
     guidance_pitch: float  # where the gimbal returns after a photo at its band pitch
     history: CheckHistory = field(default_factory=CheckHistory)
     markers_last: int = 0  # balls in the last analysed frame
+    # that frame's image: what a photo without one (fly --images none) is judged on
+    frame_last: NDArray[np.uint8] | None = None
     put_aside_count: int = 0
     reshots: int = 0
     marked: int = 0
@@ -94,6 +97,8 @@ class PhotoShooter:
             await veh.set_velocity(0.0, 0.0, 0.0, 0.0)
 
     def _put_aside(self, photo: Photo, verdict: PhotoVerdict) -> None:
+        if photo.image.size == 0:  # no still (--images none): its verdict is in the log only
+            return
         put_aside(
             self.rec.run_dir,
             photo,
@@ -137,7 +142,7 @@ class PhotoShooter:
         est = rec.state.estimate
         offset = abs(float(getattr(est, "heading_error", float("nan"))))
         figures = measure_photo(
-            photo.image,
+            self._judged_image(photo),
             blur_px=blur,
             markers=self.markers_last,
             object_offset=offset,
@@ -152,6 +157,13 @@ class PhotoShooter:
             failed=failed,
             params=params.photo,
         )
+
+    def _judged_image(self, photo: Photo) -> NDArray[np.uint8]:
+        """The photo's image; for a photo without one (no still rendered: --images none) the
+        last analysed frame's, so sharpness and exposure are judged on what exists."""
+        if photo.image.size == 0 and self.frame_last is not None:
+            return self.frame_last
+        return photo.image
 
     def _keep(self, photo: Photo, verdict: PhotoVerdict) -> None:
         rec = self.rec
@@ -188,5 +200,7 @@ class PhotoShooter:
             "object_offset": f.object_offset,
             "overlap": f.overlap,
         }
+        if photo.image.size == 0:  # sharpness and exposure are the last analysed frame's
+            row["judged_on"] = "analysis frame"
         self.verdicts.append(row)
         self.rec.log.write("photo_check", photo.t_s, **row)

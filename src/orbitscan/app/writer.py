@@ -42,9 +42,12 @@ class PlainWriter:
         pass
 
 
-def make_writer(run_dir: Path, camera: CameraSpec, origin: Any, *, t_offset_s: float = 0.0) -> Any:
+def make_writer(
+    run_dir: Path, camera: CameraSpec, origin: Any, *, t_offset_s: float = 0.0, images: bool = True
+) -> Any:
     """The dataset writer of ``run_dir`` (images, poses.csv, geo.txt, COLMAP priors); a later
-    sortie's poses.csv times are moved on by ``t_offset_s`` (the flight log's clock)."""
+    sortie's poses.csv times are moved on by ``t_offset_s`` (the flight log's clock);
+    ``images`` False writes the side files only (``fly --images none``)."""
     try:
         from orbitscan.core.planning.route import GeodeticOrigin
         from orbitscan.io.dataset import DatasetWriter
@@ -52,4 +55,4 @@ def make_writer(run_dir: Path, camera: CameraSpec, origin: Any, *, t_offset_s: f
         log.warning("io.dataset not available: writing plain JPEGs and a minimal poses.csv")
         return PlainWriter(run_dir)
     geo = GeodeticOrigin(lat_deg=origin.lat_deg, lon_deg=origin.lon_deg, alt_m=origin.alt_m)
-    return DatasetWriter(run_dir, camera=camera, origin=geo, t_offset_s=t_offset_s)
+    return DatasetWriter(run_dir, camera=camera, origin=geo, t_offset_s=t_offset_s, images=images)

@@ -47,6 +47,7 @@ def fly(
     ),
     seed: int | None = typer.Option(None, "--seed", help="Random seed of the simulator."),
     detector: str | None = typer.Option(None, "--detector", help="default | paper | truth."),
+    images: str | None = typer.Option(None, "--images", help="Stills kept: full, low, none."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
     connect: str | None = typer.Option(
         None,
@@ -95,7 +96,8 @@ def fly(
 
     flags = dict(scene=scene, controller=controller, levels=levels, shots=shots,
                  step_deg=step_deg, side_overlap=side_overlap, out=out,
-                 analysis_latency_s=analysis_latency, seed=seed, detector=detector)  # fmt: skip
+                 analysis_latency_s=analysis_latency, seed=seed, detector=detector,
+                 images=images)  # fmt: skip
     _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})
     _check_flags(shots=shots, step_deg=step_deg, side_overlap=side_overlap, connect=connect,
                  video=video, stills_from_video=stills_from_video, calibration=calibration,
@@ -169,6 +171,7 @@ def _job(
     if resume is not None:
         from orbitscan.app.resume import plan_resume
 
+        _check_resumable(resume)
         plan = plan_resume(resume, faults=parse_faults(faults), realtime=flags["realtime"])
         if plan.closed:
             raise ValueError(
@@ -189,6 +192,22 @@ def _job(
     plan_b = battery_plan(cfg, find_camera(scene.camera), float(scene.start.height_m))
     err_console.print(f"battery plan: {plan_b.describe()}")
     return cfg, scene
+
+
+def _check_resumable(run_dir: Path) -> None:
+    """A run that kept no photos (``images = "none"``) has no dataset to continue: refused
+    before the resume's repair would drop its poses.csv rows (they have no JPEG)."""
+    import tomllib
+
+    try:
+        doc = tomllib.loads((Path(run_dir) / "config.toml").read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return  # the resume itself says what is wrong with the folder
+    if doc.get("images") == "none":
+        raise ValueError(
+            f"--resume {run_dir}: that run kept no photos (images none), so there is no "
+            "dataset to continue; accepted: a run flown with --images full or low"
+        )
 
 
 def _check_flags(

@@ -267,6 +267,9 @@ class DatasetWriter:
     t_offset_s
         Added to every photo's ``t_s`` in poses.csv: a later sortie of the same job continues
         the clock of the earlier ones (its vehicle clock starts again at 0).
+    images
+        False: no JPEG and no ``images/`` folder, only the side files' rows, each naming the
+        image it would be (a campaign's metrics-only run, ``fly --images none``).
 
     Examples
     --------
@@ -294,6 +297,7 @@ class DatasetWriter:
         start_utc: datetime | None = None,
         quality: int = 95,
         t_offset_s: float = 0.0,
+        images: bool = True,
     ) -> None:
         if not 1 <= quality <= 95:
             raise ValueError(f"quality must be in [1, 95], got {quality}")
@@ -305,14 +309,18 @@ class DatasetWriter:
         self.t_offset_s = float(t_offset_s)
         self.images_dir = self.run_dir / "images"
         self.priors_dir = self.run_dir / "colmap_priors"
-        self.images_dir.mkdir(parents=True, exist_ok=True)
+        self.images = images
+        if images:
+            self.images_dir.mkdir(parents=True, exist_ok=True)
         self.priors_dir.mkdir(parents=True, exist_ok=True)
         self.poses_path = self.run_dir / "poses.csv"
         self.geo_path = self.run_dir / "geo.txt"
         self.reference_path = self.run_dir / "reference.csv"
         self.repair = repair_dataset(self.run_dir)
         existing = [
-            int(m.group(1)) for p in self.images_dir.iterdir() if (m := _IMG_RE.match(p.name))
+            int(m.group(1))
+            for p in (self.images_dir.iterdir() if self.images_dir.is_dir() else ())
+            if (m := _IMG_RE.match(p.name))
         ]
         self._count = max(existing, default=0)
         self._cameras: dict[tuple[float, ...], int] = {}
@@ -333,16 +341,19 @@ class DatasetWriter:
         if self._closed:
             raise ValueError("DatasetWriter.add() after close()")
         image = np.asarray(photo.image)
-        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        if self.images and (image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8):
             raise ValueError(
                 f"photo.image must be an RGB uint8 array (H, W, 3), got {image.dtype} {image.shape}"
             )
         self._count += 1
         name = f"IMG_{self._count:04d}.jpg"
         path = self.images_dir / name
-        height_px, width_px = image.shape[:2]
+        # without images, the size of the still the camera would have taken
+        k = photo.intrinsics
+        height_px, width_px = image.shape[:2] if self.images else (k.height_px, k.width_px)
         pose = _photo_pose(photo, self.origin, self.start_utc)
-        self._write_jpeg(path, photo, image, pose)
+        if self.images:
+            self._write_jpeg(path, photo, image, pose)
         # ODM: angles are optional there (used for radiometry); we give camera heading, pitch
         # with 0 = level as DJI reports it, and roll.
         _append_line(

@@ -22,6 +22,7 @@ __all__ = [
     "apply_photometrics",
     "blur_displacement_px",
     "motion_blur",
+    "skip_photometrics",
 ]
 
 _SRGB_TO_LIN = ((np.arange(256) / 255.0) ** 2.2).astype(np.float32)
@@ -105,14 +106,16 @@ _VIGNETTE_CACHE: dict[tuple[int, int, float], NDArray[np.float32]] = {}
 
 
 def _vignette_srgb(h: int, w: int, strength: float) -> NDArray[np.float32]:
-    """Vignetting as a factor on sRGB values (H, W, 1): a cos^4-like fall-off in linear light
+    """Vignetting as a factor on sRGB values (H, W, 3): a cos^4-like fall-off in linear light
     that loses ``strength`` at the corners, raised to 1/2.2."""
     key = (h, w, strength)
     if key not in _VIGNETTE_CACHE:
         yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
         r2 = ((xx - (w - 1) / 2) / (w / 2)) ** 2 + ((yy - (h - 1) / 2) / (h / 2)) ** 2
         lin = 1.0 - strength * (r2 / 2.0) ** 1.5
-        _VIGNETTE_CACHE[key] = np.power(lin, 1.0 / 2.2).astype(np.float32)[..., None]
+        # made for the three channels once: a repeat per frame cost more than the multiply
+        srgb = np.power(lin, 1.0 / 2.2).astype(np.float32)[..., None]
+        _VIGNETTE_CACHE[key] = np.ascontiguousarray(np.repeat(srgb, 3, axis=2))
         if len(_VIGNETTE_CACHE) > 6:
             _VIGNETTE_CACHE.pop(next(iter(_VIGNETTE_CACHE)))
     return _VIGNETTE_CACHE[key]
@@ -144,6 +147,13 @@ def _halo(h: int, w: int, sun_uv: tuple[float, float]) -> NDArray[np.float32]:
     halo = 255.0 * (4.0 * np.exp(-r / 0.015) + 0.6 * np.exp(-r / 0.08) + 0.15 * np.exp(-r / 0.3))
     full = cv2.resize(halo.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
     return full[..., None]
+
+
+def skip_photometrics(rng: np.random.Generator, params: PhotometricParams) -> None:
+    """Draw from ``rng`` what :func:`apply_photometrics` draws for one image, without an image:
+    a still that is not rendered leaves the noise of the frames after it unchanged."""
+    if params.enabled:
+        rng.integers(0, 2**31 - 1)
 
 
 def apply_photometrics(
@@ -193,7 +203,7 @@ def apply_photometrics(
         sub = _SRGB_TO_LIN[image[::8, ::8]]
         luma = float(np.mean(sub @ np.array([0.2126, 0.7152, 0.0722], np.float32)))
         gain = min(max(params.target_mean / max(luma, 1e-4), params.min_gain), params.max_gain)
-    factor = np.repeat(_vignette_srgb(h, w, params.vignetting), 3, axis=2)
+    factor = _vignette_srgb(h, w, params.vignetting)
     exposed = cv2.multiply(image, factor, scale=gain ** (1.0 / 2.2), dtype=cv2.CV_8U)
     # Sensor noise at the std of the frame's mean level (the per-pixel signal dependence costs
     # a full-frame float pass and changes little at these noise levels).
@@ -206,14 +216,16 @@ def apply_photometrics(
     level = int(np.clip(np.mean(exposed[::8, ::8]), 0, 255))
     sigma = float(_noise_sigma_lut(params.read_noise, params.shot_noise)[level])
     noise = np.empty(exposed.shape, np.int16)
-    cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))
+    cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))  # the one draw (skip_photometrics)
     cv2.randn(noise, np.zeros(3), np.full(3, sigma))  # per channel: a scalar fills channel 0 only
     out8 = np.asarray(cv2.add(exposed, noise, dtype=cv2.CV_8U), np.uint8)
-    ok, buf = cv2.imencode(".jpg", out8[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+    # channel swaps by cvtColor: the same bytes as a reversed view, without its strided copy
+    bgr8 = cv2.cvtColor(out8, cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(".jpg", bgr8, [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:  # pragma: no cover - OpenCV always encodes uint8 RGB
         return out8, b"", gain
     jpeg = buf.tobytes()
     bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     assert bgr is not None
-    decoded: NDArray[np.uint8] = np.ascontiguousarray(bgr[:, :, ::-1])
+    decoded: NDArray[np.uint8] = np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.uint8)
     return decoded, jpeg, gain

@@ -281,7 +281,7 @@ class SimWorld:
         mujoco.mj_forward(self.model, self.data)
         self._rdata = mujoco.MjData(self.model)
         self.offscreen_size = offscreen_size
-        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._renderers: dict[tuple[int, int, bool], mujoco.Renderer] = {}  # w, h, fast
         self._cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, _VIEW)
         self._viewer_mocap = int(
             self.model.body_mocapid[
@@ -307,14 +307,14 @@ class SimWorld:
         self._object_samples = verts[rng.choice(len(verts), size=k, replace=False)]
 
     # --- rendering -----------------------------------------------------------------------
-    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
+    def _renderer(self, width: int, height: int, fast: bool = False) -> mujoco.Renderer:
         ow, oh = self.offscreen_size
         if width > ow or height > oh:
             raise ValueError(
                 f"render size {width}x{height} exceeds the offscreen buffer {ow}x{oh}; "
                 "create SimWorld with a larger offscreen_size"
             )
-        key = (width, height)
+        key = (width, height, fast)
         if key not in self._renderers:
             # The GL context sizes its offscreen buffers from the model's offwidth/offheight:
             # give each renderer a buffer of its own size, not the largest one.
@@ -322,15 +322,17 @@ class SimWorld:
             # live frames do not pay for the full-resolution stills' shadow map.
             g = self.model.vis.global_
             q = self.model.vis.quality
-            full_shadow = int(q.shadowsize)
+            full_shadow, samples = int(q.shadowsize), int(q.offsamples)
             want = 1 << math.ceil(math.log2(2.5 * max(width, height)))
             g.offwidth, g.offheight = width, height
             q.shadowsize = min(full_shadow, max(1024, want))
+            if fast:  # no multisampling (render(fast=True) also drops the shadows)
+                q.offsamples = 0
             try:
                 self._renderers[key] = mujoco.Renderer(self.model, height=height, width=width)
             finally:
                 g.offwidth, g.offheight = ow, oh
-                q.shadowsize = full_shadow
+                q.shadowsize, q.offsamples = full_shadow, samples
         return self._renderers[key]
 
     def _set_camera(self, world_from_camera: NDArray[np.float64], k: CameraIntrinsics) -> None:
@@ -372,11 +374,15 @@ class SimWorld:
         depth: bool = False,
         segmentation: bool = False,
         truth: bool = True,
+        fast: bool = False,
     ) -> RenderResult:
         """Render the scene from a camera pose (4x4, OpenCV optical frame, world ENU).
 
         The renderer is a pinhole: intrinsics with lens distortion are refused (ValueError).
         ``depth`` adds the depth map (m), ``segmentation`` the geom id of every pixel.
+        ``fast`` draws without shadows and without anti-aliasing: ~6x less CPU with the
+        software renderer at 640x480 (benchmarks/sim_speed.py), a different image (shading of
+        the balls and the ground under them; edges not smoothed).
         """
         k = intrinsics
         if k.has_distortion:
@@ -387,12 +393,14 @@ class SimWorld:
         self.sync_from_physics()
         self._set_camera(world_from_camera, k)
         mujoco.mj_forward(self.model, self._rdata)
-        r = self._renderer(k.width_px, k.height_px)
+        r = self._renderer(k.width_px, k.height_px, fast)
         opt = mujoco.MjvOption()
         opt.geomgroup[_DRONE_GROUP] = 1 if show_drone else 0
         r.update_scene(self._rdata, camera=_VIEW, scene_option=opt)
         r.scene.flags[mujoco.mjtRndFlag.mjRND_FOG] = 1
-        image = r.render().copy()
+        if fast:
+            r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        image = r.render()  # a new array each call
         depth_m = None
         if depth:
             r.enable_depth_rendering()
@@ -415,6 +423,15 @@ class SimWorld:
             else GroundTruth(world_from_camera=np.asarray(world_from_camera, float).copy())
         )
         return RenderResult(image=image, truth=gt, depth_m=depth_m, geom_ids=geom_ids)
+
+    def truth_now(
+        self, world_from_camera: NDArray[np.float64], intrinsics: CameraIntrinsics
+    ) -> GroundTruth:
+        """The ground truth :meth:`render` returns for this pose now, without rendering."""
+        self.sync_from_physics()
+        self._set_camera(world_from_camera, intrinsics)
+        mujoco.mj_forward(self.model, self._rdata)
+        return self.ground_truth(world_from_camera, intrinsics)
 
     def ground_truth(
         self, world_from_camera: NDArray[np.float64], k: CameraIntrinsics

@@ -28,6 +28,7 @@ from orbitscan.sim.camera import (
     apply_photometrics,
     blur_displacement_px,
     motion_blur,
+    skip_photometrics,
 )
 from orbitscan.sim.drone.params import (
     BatteryParams,
@@ -93,6 +94,14 @@ class SimVehicle:
     video_size, still_size
         Live-frame and photo resolutions (width, height); ``still_size=None`` is the camera's
         full resolution (4000x3000 for the Phantom 4).
+    render_stills
+        False: a photo is taken (its pose, telemetry, truth, the camera's interval) but no still
+        is rendered: its ``image`` is empty (0, 0, 3) and ``jpeg`` None. The random streams
+        advance as if it had been, so the flight is the same photo for photo (a campaign that
+        keeps no photos saves the largest render of the flight).
+    fast_frames
+        Render the video frames without shadows and anti-aliasing (``SimWorld.render(fast=)``):
+        several times cheaper, but other pixels, so not the same flight as without it.
     physics_hz
         Physics and controller rate.
     video_fps
@@ -129,9 +138,13 @@ class SimVehicle:
         shadow_size: int = 8192,
         params: SimVehicleParams | None = None,
         target: CarTarget | None = None,
+        render_stills: bool = True,
+        fast_frames: bool = False,
     ) -> None:
         self.scene = scene
         self.target = target
+        self.render_stills = render_stills
+        self.fast_frames = fast_frames
         self.params = params or SimVehicleParams()
         self.seed = seed
         self.realtime = realtime
@@ -354,13 +367,24 @@ class SimVehicle:
             gimbal_roll=jr,
         )
 
-    def _pose_after(self, dt_s: float) -> NDArray[np.float64]:
-        """Camera pose extrapolated ``dt_s`` ahead with the current velocities (exposure end)."""
+    def _pose_after(self, dt_s: float, *, stabilised: bool = False) -> NDArray[np.float64]:
+        """Camera pose extrapolated ``dt_s`` ahead with the current velocities (exposure end).
+
+        The camera turns with the heading: ``stabilised`` takes the heading's own (ZYX yaw)
+        rate, which a stabilised gimbal follows; without it the body's world-z rate, which also
+        carries the roll/pitch wobble of a tilted body (the orbit's stills keep that one for
+        now: their flights are compared byte for byte with earlier ones).
+        """
         q = self.quad
         t = self.camera_pose()
         t2 = t.copy()
         t2[:3, 3] += q.velocity * dt_s
-        wz = float((q.rotation @ q.omega_body)[2])
+        if stabilised:
+            pitch, roll = q.pitch_roll()
+            _, wy, wz_body = (float(w) for w in q.omega_body)
+            wz = (wy * math.sin(roll) + wz_body * math.cos(roll)) / max(1e-6, math.cos(pitch))
+        else:
+            wz = float((q.rotation @ q.omega_body)[2])
         c, s = math.cos(wz * dt_s), math.sin(wz * dt_s)
         rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         t2[:3, :3] = rz @ t[:3, :3]
@@ -386,13 +410,13 @@ class SimVehicle:
         still: bool,
         on_drone: bool = True,
     ) -> tuple[NDArray[np.uint8], bytes, GroundTruth]:
-        res = self.world.render(pose, k)
+        res = self.world.render(pose, k, fast=self.fast_frames and not still)
         image = res.image
         truth = res.truth
         if on_drone and self.target is not None and truth.target_visible:
             # Blur: the car's image motion during the exposure (the camera tracks it; a car
             # out of view is blurred like the rest of the scene, below).
-            end = self._pose_after(exposure_s)
+            end = self._pose_after(exposure_s, stabilised=True)
             t0 = self.t_s
             d = _project(k, end, self.target.centre_at(t0 + exposure_s)) - _project(
                 k, pose, self.target.centre_at(t0)
@@ -416,6 +440,16 @@ class SimVehicle:
             still=still,
         )
         return image, jpeg, truth
+
+    def _skip_still(
+        self, pose: NDArray[np.float64]
+    ) -> tuple[NDArray[np.uint8], bytes | None, GroundTruth]:
+        """A still not rendered: an empty image, the truth of its pose, and the camera's
+        random draws made as :meth:`_shoot` makes them (the video frames after it get the same
+        noise as in a flight that renders its stills)."""
+        skip_photometrics(self._cam_rng, self.photometrics)
+        truth = self.world.truth_now(pose, self.intrinsics)
+        return np.zeros((0, 0, 3), np.uint8), None, truth
 
     async def frame(self) -> Frame:
         pose = self.camera_pose()
@@ -443,9 +477,13 @@ class SimVehicle:
             await self._advance(wait)
         pose = self.camera_pose()
         tel = self._telemetry()
-        image, jpeg, truth = self._shoot(
-            pose, self.intrinsics, exposure_s=self.spec.shutter_s, still=True
-        )
+        jpeg: bytes | None
+        if self.render_stills:
+            image, jpeg, truth = self._shoot(
+                pose, self.intrinsics, exposure_s=self.spec.shutter_s, still=True
+            )
+        else:
+            image, jpeg, truth = self._skip_still(pose)
         self._last_photo_t = self.t_s
         return Photo(
             image=image,

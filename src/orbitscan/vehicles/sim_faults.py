@@ -123,6 +123,9 @@ class FaultySimVehicle(SimVehicle):
 
     def _spoil(self, photo: Photo, fault: Fault) -> Photo:
         image = np.asarray(photo.image)
+        if image.size == 0:  # no still rendered (--images none): nothing to spoil
+            self._record(fault, "no still to spoil")
+            return photo
         p = self.fault_params
         if fault.kind == "blur-photo":
             length = p.blur_frac * image.shape[1]
