@@ -93,6 +93,7 @@ INPUT_KINDS: Mapping[str, str] = {
     "points_csv": "points.csv",
     "lines_csv": "lines.csv",
     "run": "run",
+    "campaign_toml": "campaign.toml",
 }
 # Output kinds: name -> the suffixes a good name has.
 OUTPUT_KINDS: Mapping[str, tuple[str, ...]] = {
@@ -105,7 +106,7 @@ _TEXT_KINDS = {k for k in INPUT_KINDS if k not in ("png", "jpeg", "run")}
 # Kinds whose every value number means something: a NaN in one must be refused.
 _ALL_NUMBERS_MATTER = {
     "camera_toml", "polygon_geojson", "world_toml", "world_geojson", "map", "scen", "fly_toml",
-    "calibration_toml", "scene_toml", "route_toml", "points_csv", "lines_csv",
+    "calibration_toml", "scene_toml", "route_toml", "points_csv", "lines_csv", "campaign_toml",
 }  # fmt: skip
 
 INPUT_VARIANTS = (

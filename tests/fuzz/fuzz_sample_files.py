@@ -76,6 +76,11 @@ WORLD_GEOJSON = {
 GRID_MAP = "type octile\nheight 3\nwidth 4\nmap\n.@..\n.T..\n....\n"
 GRID_SCEN = "version 1\n0\tgrid.map\t4\t3\t0\t0\t3\t0\t6.41421356\n"
 FLY_TOML = 'controller = "servo"\nshots = 8\nseed = 1\n[mission]\n'
+CAMPAIGN_TOML = (
+    'name = "fuzz"\nseeds = 2\n[fly]\nshots = 8\n[factors]\nwind_speed_m_s = [0.0, 3.0]\n'
+    'controller = ["servo", "paper"]\n[linked.controller.paper]\nshots = 12\n'
+    '[design]\nkind = "full"\n'
+)
 PLAN_JSON = {
     "fileType": "Plan",
     "version": 1,
@@ -277,6 +282,7 @@ def make_samples(folder: Path) -> tuple[dict[str, bytes], Path]:
         "png_bomb": png_bomb(16_000, 12_000),  # 192 MP: about 1.1 GB to detect markers in
         "points_csv": points.encode(),
         "lines_csv": lines.encode(),
+        "campaign_toml": CAMPAIGN_TOML.encode(),
     }
     run = folder / "run"
     _write_run(run)

@@ -101,6 +101,40 @@ def _mission_verb(name: str, *, files: Mapping[str, str]) -> Verb:
     )
 
 
+# Loopback ports nothing listens on: a campaign is refused there before Ray starts (a valid
+# command line without --address would start Ray and fly missions for minutes).
+_NO_RAY = ("127.0.0.1:1", "ray://127.0.0.1:1")
+_CAMPAIGN_HOSTILE = {
+    # never a real host name (no DNS lookup) and never a cluster that answers
+    "--address": (*HOSTILE_TEXT, "ray://", "127.0.0.1:0", "localhost:99999", "[::1]:1",
+                  "ray://127.0.0.1:-1", "999.1.1.1:1", "http://127.0.0.1:1"),
+}  # fmt: skip
+
+
+def _campaign_verbs() -> tuple[Verb, ...]:
+    common = dict(hostile=_CAMPAIGN_HOSTILE, always=frozenset({"--address"}), baseline_rc=2)
+    return (
+        Verb(
+            ("campaign", "run"),
+            valid={"--address": _NO_RAY, "--images": ("none", "low", "full")},
+            files={"file": "campaign_toml", "--out": "dir_out"},
+            **common,  # type: ignore[arg-type]
+        ),
+        Verb(
+            ("campaign", "reconstruct"),
+            valid={"--address": _NO_RAY, "--quality": ("draft", "normal")},
+            files={"runs": "run", "--out": "dir_out"},
+            **common,  # type: ignore[arg-type]
+        ),
+        # no results table among the fuzz's file kinds: a folder without one is refused
+        Verb(
+            ("campaign", "report"),
+            files={"results": "dir_out", "--out": "dir_out"},
+            baseline_rc=2,
+        ),
+    )
+
+
 VERBS: tuple[Verb, ...] = (
     Verb(("cameras",), files={"--file": "camera_toml"}),
     Verb(
@@ -392,6 +426,7 @@ VERBS: tuple[Verb, ...] = (
         weight=0.4,
     ),
     Verb(("sim", "scenes")),
+    *_campaign_verbs(),
 )
 
 
@@ -454,6 +489,9 @@ BASELINES: Mapping[str, tuple[Token, ...]] = {
     },
     "sim preview": ("-o", _f("png_out"), "--width", "160", "--json"),
     "sim scenes": ("--json",),
+    "campaign run": (_f("campaign_toml"), "--out", _f("dir_out"), "--address", _NO_RAY[0]),
+    "campaign reconstruct": (_f("run"), "--out", _f("dir_out"), "--address", _NO_RAY[0]),
+    "campaign report": (_f("dir_out"),),
 }
 
 

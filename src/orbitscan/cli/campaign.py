@@ -131,8 +131,8 @@ def run(
 
     if images is not None and images not in _IMAGES:
         raise CliError(f"--images {images!r}; accepted: {', '.join(_IMAGES)}")
-    _check_ray_flags(workers, address)
     campaign = load_campaign(file)
+    _check_ray_flags(workers, address)
     what = f"campaign {campaign.name}: {len(campaign.missions)} missions ({campaign.design})"
     with _progress_bar("campaign", transient=json_out) as progress:
         outcome = run_campaign(

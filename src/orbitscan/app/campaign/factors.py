@@ -9,6 +9,7 @@ fly and scene models then check its range when the campaign is expanded, before 
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -97,8 +98,12 @@ def _spec(name: str) -> FactorSpec:
 def check_level(name: str, value: Any) -> Any:
     """``value`` as a level of factor ``name``, checked by type (a ValueError names both)."""
     spec = _spec(name)
-    shown = f"factor {name} level {value!r}"
+    shown = f"factor {name} level {str(value)[:40]!r}"
+    if not isinstance(value, str | int | float | bool):
+        raise ValueError(f"{shown}: accepted a number, text or true/false, not a table or list")
     is_number = isinstance(value, int | float) and not isinstance(value, bool)
+    if is_number and not math.isfinite(float(value)):
+        raise ValueError(f"{shown}: accepted a finite number")
     if name.startswith(_MISSION):
         if not (is_number or isinstance(value, str | bool)):
             raise ValueError(f"{shown}: accepted a number, text or true/false")
@@ -112,9 +117,9 @@ def check_level(name: str, value: Any) -> Any:
     if spec.kind == "text" and not isinstance(value, str):
         raise ValueError(f"{shown}: accepted text ({spec.help or 'a name'})")
     if name == "marker_colour":
-        _rgb(value)
+        _rgb(str(value))
     if name == "fault":
-        fault_specs(value)
+        fault_specs(str(value))
     return int(value) if spec.kind == "integer" else value
 
 
@@ -163,6 +168,9 @@ def apply_levels(
         elif name == "marker_colour":
             _set(scene, ("markers", "rgb"), _rgb(value))
     if "gust_ratio" in levels:
-        speed = float(scene.get("wind", {}).get("speed_m_s", 0.0))
+        wind = scene.get("wind", {})
+        speed = wind.get("speed_m_s", 0.0) if isinstance(wind, dict) else None
+        if not isinstance(speed, int | float) or isinstance(speed, bool):
+            raise ValueError("factor gust_ratio needs the scene's wind.speed_m_s as a number")
         _set(scene, ("wind", "gust_std_m_s"), float(levels["gust_ratio"]) * speed)
     return faults

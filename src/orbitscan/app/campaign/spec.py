@@ -38,10 +38,11 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -58,9 +59,9 @@ from orbitscan.sim.scene import parse_scene, scene_names
 
 __all__ = ["Campaign", "Mission", "load_campaign", "parse_campaign"]
 
-Level = str | int | float | bool
 _RESERVED_FLY = ("out", "seed", "scene")
-MAX_MISSIONS = 1_000_000
+MAX_MISSIONS = 100_000  # 10,000 an hour is the scale aimed at (issue 20): ten hours of it
+_SEED = Annotated[int, Field(ge=0, le=2**63 - 1)]
 
 
 class _Model(BaseModel):
@@ -87,25 +88,36 @@ class DesignModel(_Model):
 
 class CampaignModel(_Model):
     name: str = Field("campaign", pattern=r"^[A-Za-z0-9_.-]{1,64}$")
-    seeds: int | list[int] = 1
+    seeds: (
+        Annotated[int, Field(ge=1, le=MAX_MISSIONS)]
+        | Annotated[list[_SEED], Field(min_length=1, max_length=MAX_MISSIONS)]
+    ) = 1
     images: Literal["none", "low", "full"] = "none"
     memory_mb: int = Field(1500, ge=100, le=256_000)  # declared per mission (Ray packs by it)
     max_retries: int = Field(2, ge=0, le=10)  # re-runs of a mission whose worker died
     fly: dict[str, Any] = {}
     scene: dict[str, Any] = {}
     scenes: dict[str, dict[str, Any]] = {}
-    factors: dict[str, list[Level]] = {}
+    factors: dict[
+        str, Annotated[list[Any], Field(max_length=10_000)]
+    ] = {}  # app/campaign/factors.py checks each level
     linked: dict[str, dict[str, dict[str, Any]]] = {}
     design: DesignModel = Field(default_factory=lambda: DesignModel.model_validate({}))
 
     @model_validator(mode="after")
     def _consistent(self) -> CampaignModel:
         seeds = self.seeds_list
-        if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        if len(set(seeds)) != len(seeds):
             raise ValueError("seeds: a count >= 1 or a list of distinct seeds >= 0")
         reserved = [k for k in _RESERVED_FLY if k in self.fly]
         if reserved:
             raise ValueError(f"[fly] sets {reserved}; the campaign sets those itself")
+        unknown_fly = sorted(set(self.fly) - set(FlyModel.model_fields))
+        if unknown_fly:
+            raise ValueError(
+                f"[fly] {unknown_fly[:5]}: not keys of the fly configuration; accepted: "
+                f"{', '.join(k for k in FlyModel.model_fields if k not in _RESERVED_FLY)}"
+            )
         for name, levels in self.factors.items():
             if not levels or len({json.dumps(v) for v in levels}) != len(levels):
                 raise ValueError(f"factor {name}: accepted a list of distinct levels")
@@ -123,7 +135,7 @@ class CampaignModel(_Model):
     @property
     def seeds_list(self) -> list[int]:
         if isinstance(self.seeds, int):
-            return list(range(self.seeds)) if self.seeds >= 1 else []
+            return list(range(self.seeds))
         return list(self.seeds)
 
 
@@ -209,16 +221,19 @@ def parse_campaign(
         raise ValueError(f"campaign file {source}: {where}: {first['msg']}") from exc
     try:
         factors = {n: [check_level(n, v) for v in levels] for n, levels in model.factors.items()}
+        planned = _design_size(model, factors) * len(model.seeds_list)
+        if planned > MAX_MISSIONS:
+            raise ValueError(f"{planned} missions; accepted at most {MAX_MISSIONS}")
         design, runs = _design_runs(model, factors)
-        if len(runs) * len(model.seeds_list) > MAX_MISSIONS:
-            raise ValueError(
-                f"{len(runs) * len(model.seeds_list)} missions; accepted at most {MAX_MISSIONS}"
-            )
         scenes = _SceneSource(model, base_dir or Path("."))
         missions: list[Mission] = []
         for run in runs:
+            fly, scene, faults = _documents(model, scenes, run, len(missions))
             for seed in model.seeds_list:
-                missions.append(_mission(model, scenes, run, seed, len(missions)))
+                missions.append(Mission(
+                    index=len(missions), mission_id=mission_id(run, seed), levels=run,
+                    seed=seed, fly=fly, scene=scene, faults=faults,
+                ))  # fmt: skip
     except ValueError as exc:
         raise ValueError(f"campaign file {source}: {exc}") from exc
     return Campaign(
@@ -226,6 +241,16 @@ def parse_campaign(
         memory_mb=model.memory_mb, max_retries=model.max_retries, design=design,
         factors=factors, missions=missions,
     )  # fmt: skip
+
+
+def _design_size(model: CampaignModel, factors: dict[str, list[Any]]) -> int:
+    """How many runs the design has, counted before any is built."""
+    d = model.design
+    if d.kind == "random":
+        return d.draws or 0
+    crossed = math.prod(len(factors[n]) for n in d.crossed)
+    varied = math.prod(len(v) for n, v in factors.items() if n not in d.crossed)
+    return varied * crossed if d.kind == "full" else min(varied, 32) * crossed
 
 
 def _design_runs(
@@ -305,9 +330,11 @@ def _merge(doc: dict[str, Any], overrides: dict[str, Any]) -> None:
             doc[key] = copy.deepcopy(value)
 
 
-def _mission(
-    model: CampaignModel, scenes: _SceneSource, levels: dict[str, Any], seed: int, index: int
-) -> Mission:
+def _documents(
+    model: CampaignModel, scenes: _SceneSource, levels: dict[str, Any], index: int
+) -> tuple[dict[str, Any], dict[str, Any], tuple[str, ...]]:
+    """The fly document, scene document and fault specs of a design run, validated (the
+    seed does not change them)."""
     scene = scenes.document(levels.get("scene"))
     fly = copy.deepcopy(model.fly)
     for name, by_level in model.linked.items():
@@ -317,11 +344,8 @@ def _mission(
         fly["images"] = model.images
     where = ", ".join(f"{k}={v}" for k, v in levels.items()) or "the base mission"
     try:
-        load_fly_config(None, **fly, seed=seed)
+        load_fly_config(None, **fly)
         parse_scene(tomli_w.dumps(scene), source="scene")
     except (ValueError, TypeError) as exc:
         raise ValueError(f"mission {index} ({where}): {exc}") from exc
-    return Mission(
-        index=index, mission_id=mission_id(levels, seed), levels=levels, seed=seed,
-        fly=fly, scene=scene, faults=faults,
-    )  # fmt: skip
+    return fly, scene, faults
