@@ -149,3 +149,10 @@ def test_report_page_of_the_campaign(campaign_dir, capsys):
     assert main(["campaign", "report", str(out), "--out", str(report_dir)]) == 0
     pages = list(report_dir.glob("*.html"))
     assert pages and "tiny" in pages[0].read_text(encoding="utf-8")
+
+
+def test_a_task_larger_than_ray_memory_is_refused(ray_local, tmp_path):
+    huge = parse_campaign(TINY.replace('name = "tiny"', 'name = "huge"\nmemory_mb = 256000'))
+    with pytest.raises(ValueError, match="declares 256000 MB but Ray has"):
+        run_campaign(huge, tmp_path / "huge")
+    assert not (tmp_path / "huge" / "runs").exists()

@@ -311,6 +311,15 @@ def _failure_row(job: MissionJob | ReconstructJob, kind: str, exc: BaseException
     return row
 
 
+def _check_memory(per_task_b: int, available_b: float | None) -> None:
+    """A task that asks for more memory than Ray has would wait for ever: refuse it."""
+    if available_b is not None and per_task_b > available_b:
+        raise ValueError(
+            f"each task declares {per_task_b / _MB:.0f} MB but Ray has {available_b / _MB:.0f} MB "
+            "for tasks; accepted: a campaign memory_mb below that"
+        )
+
+
 def _stream(
     jobs: Sequence[MissionJob | ReconstructJob],
     fn: Callable[..., dict[str, Any]],
@@ -337,6 +346,7 @@ def _stream(
             on_session(session)
         import ray
 
+        _check_memory(options["memory"], ray.cluster_resources().get("memory"))
         remote = ray.remote(fn).options(**options)
         pending = {remote.remote(job): job for job in jobs}
 
