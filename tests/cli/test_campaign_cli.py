@@ -102,3 +102,18 @@ def test_address_forms():
     for bad in ("", "head", "ray://head", "head:0", "head:99999", "a b:1", "-x:1"):
         with pytest.raises(ValueError, match="not a Ray address"):
             parse_address(bad)
+
+
+def test_ray_client_address_without_ray_client_is_one_line(tmp_path, capsys):
+    import importlib.util
+
+    if importlib.util.find_spec("grpc") is not None:
+        pytest.skip("ray[client] is installed here: a ray:// address would be dialled")
+    with socket.socket() as server:  # something answers there, but it is no use without grpc
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        address = f"ray://127.0.0.1:{server.getsockname()[1]}"
+        out = tmp_path / "out"
+        refused(capsys, ["campaign", "run", str(_file(tmp_path, GOOD)), "--out", str(out),
+                         "--address", address], "Ray Client is not installed")  # fmt: skip
+    assert not out.exists()

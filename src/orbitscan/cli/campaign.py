@@ -47,9 +47,15 @@ def _check_ray_flags(workers: int | None, address: str | None) -> None:
             "accepted: one of them"
         )
     if address is not None:
-        from orbitscan.app.campaign.cluster import parse_address, probe_address
+        from orbitscan.app.campaign.cluster import (
+            check_client_support,
+            parse_address,
+            probe_address,
+        )
 
-        probe_address(parse_address(address))
+        target = parse_address(address)
+        probe_address(target)
+        check_client_support(target)
 
 
 @contextlib.contextmanager

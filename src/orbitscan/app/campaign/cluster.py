@@ -20,7 +20,14 @@ from typing import Any
 
 from orbitscan.app.campaign.tasks import THREAD_ENV
 
-__all__ = ["RayAddress", "RaySession", "parse_address", "probe_address", "ray_session"]
+__all__ = [
+    "RayAddress",
+    "RaySession",
+    "check_client_support",
+    "parse_address",
+    "probe_address",
+    "ray_session",
+]
 
 _HOST = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9-]{0,62})(?:\.[A-Za-z0-9-]{1,63})*")
 ADDRESS_HELP = "ray://HOST:PORT (Ray Client, port 10001) or HOST:PORT (the head's GCS, 6379)"
@@ -84,6 +91,20 @@ def probe_address(address: RayAddress, *, timeout_s: float = 3.0) -> None:
         ) from exc
 
 
+def check_client_support(address: RayAddress) -> None:
+    """Ray Client (``ray://``) needs ``ray[client]`` (grpcio) beside the minimal Ray."""
+    if not address.client:
+        return
+    from ray._private.utils import get_ray_client_dependency_error
+
+    missing = get_ray_client_dependency_error()
+    if missing is not None:
+        raise ValueError(
+            f"--address {address.url}: Ray Client is not installed ({missing}); accepted: "
+            "pip install 'ray[client]', or the head's HOST:PORT (its GCS, 6379)"
+        )
+
+
 def _import_ray_local() -> Any:
     """Import Ray so that a local instance binds to loopback only.
 
@@ -116,6 +137,7 @@ def ray_session(
     if address is not None:
         target = parse_address(address)
         probe_address(target)
+        check_client_support(target)
         if target.host in ("localhost", "::1") or target.host.startswith("127."):
             ray = _import_ray_local()  # a cluster on this machine's loopback: join it there
         else:

@@ -27,7 +27,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from orbitscan.app.campaign.cluster import RaySession, parse_address, probe_address, ray_session
+from orbitscan.app.campaign.cluster import (
+    RaySession,
+    check_client_support,
+    parse_address,
+    probe_address,
+    ray_session,
+)
 from orbitscan.app.campaign.spec import Campaign, Mission, mission_id
 from orbitscan.app.campaign.tasks import (
     MissionJob,
@@ -132,7 +138,9 @@ def replay_command(out_dir: Path, mission: Mission) -> str:
 def _check_address(address: str | None) -> None:
     """An unreachable cluster is refused before the campaign folder is touched."""
     if address is not None:
-        probe_address(parse_address(address))
+        target = parse_address(address)
+        probe_address(target)
+        check_client_support(target)
 
 
 def _with_images(campaign: Campaign, images: str | None) -> Campaign:
