@@ -7,7 +7,9 @@ error's RMS / p95 / max (% of the image width), the target's blur (px at the cam
 4000x3000 still resolution, from the true relative motion over the 2 ms exposure) in the photos
 and in every video frame as if it were a still, the target GSD, photos, lost events, wall time;
 then the worst figures over all runs against the issue's floors (in view 100 %, RMS <= 3 %,
-p95 <= 6 %, blur <= 1 px).
+p95 <= 6 %, blur <= 1 px). The photos of the moving car are counted apart (simulator truth:
+faster than 2 m/s): the car stands still before its departure and after its stop, and a
+photo then is sharp whatever the drone does.
 
 Run: ``MUJOCO_GL=egl .venv/bin/python benchmarks/track.py [--routes block,uturn,mixed]
 [--heights 20,30,40,50,60] [--mode follow] [--out /tmp/track-bench]``
@@ -42,6 +44,28 @@ _FIGURES = (
 )
 
 
+def moving_photos(run_dir: Path, min_speed_m_s: float = 2.0) -> tuple[int, float]:
+    """The photos taken while the car truly drove (simulator truth of the nearest frames,
+    faster than ``min_speed_m_s``) and their largest blur (px at full resolution; NaN if none):
+    a photo of the car standing before its departure or after its stop says nothing about
+    keeping a moving target sharp."""
+    from orbitscan.io.flightlog import read_flight_log
+
+    records = read_flight_log(run_dir / "flight.jsonl")
+    frames = [r for r in records if r["kind"] == "frame" and (r.get("truth") or {}).get("target_m")]
+    times = [float(r["t_s"]) for r in frames]
+    blurs = []
+    for photo in (r for r in records if r["kind"] == "photo"):
+        i = min(range(len(times)), key=lambda k: abs(times[k] - photo["t_s"]), default=None)
+        if i is None or i < 3:
+            continue
+        a, b = frames[i - 3], frames[i]
+        dist = math.dist(a["truth"]["target_m"][:2], b["truth"]["target_m"][:2])
+        if dist / max(1e-3, times[i] - times[i - 3]) > min_speed_m_s:
+            blurs.append(float(photo["blur_full_px"]))
+    return len(blurs), max(blurs, default=math.nan)
+
+
 def _line(name: str, value: object, unit: str) -> None:
     if isinstance(value, float):
         value = f"{value:.4g}"
@@ -57,7 +81,8 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     out = Path(args.out or tempfile.mkdtemp(prefix="track-bench-"))
-    worst = {"in_view_frac": 1.0, "rms": 0.0, "p95": 0.0, "blur_photos": 0.0, "blur_video": 0.0}
+    worst = {"in_view_frac": 1.0, "rms": 0.0, "p95": 0.0, "blur_photos": 0.0, "blur_video": 0.0,
+             "blur_moving": 0.0, "moving_photos_min": math.inf}  # fmt: skip
     for route in args.routes.split(","):
         for h in (float(x) for x in args.heights.split(",")):
             cfg = TrackConfig(
@@ -70,7 +95,13 @@ def main() -> None:
             key = f"track.{route}.{h:g}"
             for field, name, unit in _FIGURES:
                 _line(f"{key}.{name}", s.get(field), unit)
+            n_moving, blur_moving = moving_photos(Path(cfg.out))
+            _line(f"{key}.photos_of_the_moving_car", n_moving, "")
+            _line(f"{key}.blur_photos_of_the_moving_car_max", blur_moving, "px")
             _line(f"{key}.wall", time.monotonic() - t0, "s")
+            if math.isfinite(blur_moving):
+                worst["blur_moving"] = max(worst["blur_moving"], blur_moving)
+            worst["moving_photos_min"] = min(worst["moving_photos_min"], n_moving)
             worst["in_view_frac"] = min(worst["in_view_frac"], s["in_view_frac"])
             worst["rms"] = max(worst["rms"], s["centre_error_rms_pct_width"])
             worst["p95"] = max(worst["p95"], s["centre_error_p95_pct_width"])
@@ -84,6 +115,8 @@ def main() -> None:
     _line("track.worst.centre_error_rms", worst["rms"], "% (floor 3)")
     _line("track.worst.centre_error_p95", worst["p95"], "% (floor 6)")
     _line("track.worst.blur_photos_max", worst["blur_photos"], "px (floor 1)")
+    _line("track.worst.blur_photos_of_the_moving_car_max", worst["blur_moving"], "px (floor 1)")
+    _line("track.fewest_photos_of_the_moving_car", worst["moving_photos_min"], "")
     _line("track.worst.blur_video_frames_max", worst["blur_video"], "px (video frames as stills)")
 
 
