@@ -45,12 +45,6 @@ class TrackRunnerParams:
     # ... and its velocity steady (m/s^2 between frames): the simulated body shakes its yaw
     # while it accelerates, which the telemetry's yaw rate does not show in time
     steady_accel: float = 1.0
-    # ... and the body turning as commanded (telemetry yaw rate within this of the last sent
-    # rate) on every frame of the last steady_s: the yaw wobble a new setpoint starts shows as
-    # a disagreement before it smears a photo (block route at 40 m: the frames calm for 3
-    # frames at 15 fps had a true blur of median 0.04 px against 0.73 px over all frames)
-    yaw_rate_agreement: float = math.radians(1.5)
-    steady_s: float = 0.12  # 3 frames at 15 frames/s, 2 at 8
     init_baseline_s: float = 0.5  # the filter starts from two detections this far apart
     restart_baseline_s: float = 0.25  # a restart after refused detections: this far apart
     max_rejects: int = 4  # this many gated detections in a row restart the filter

@@ -164,7 +164,6 @@ async def _track(
     locked = False
     last_yaw_rate, last_vel, last_t = 0.0, np.zeros(2), -math.inf
     prev_blur = math.inf
-    calm_since: float | None = None  # since when the body has turned as commanded
     k = None
     async for frame in veh.frames():
         k = frame.intrinsics
@@ -188,17 +187,7 @@ async def _track(
         tel = frame.telemetry
         vel = np.asarray(tel.velocity_in_world, float)[:2]
         accel = float(np.linalg.norm(vel - last_vel)) / max(frame.t_s - last_t, 1e-3)
-        sent_yaw_rate = state.last_sent[2] if state.last_sent is not None else cmd.yaw_rate
-        if abs(tel.yaw_rate - sent_yaw_rate) >= r.yaw_rate_agreement:
-            calm_since = None
-        elif calm_since is None:
-            calm_since = frame.t_s
-        steady = (
-            abs(tel.yaw_rate - last_yaw_rate) < r.steady_yaw_rate
-            and accel < r.steady_accel
-            and calm_since is not None
-            and frame.t_s - calm_since >= r.steady_s - 1e-6
-        )
+        steady = abs(tel.yaw_rate - last_yaw_rate) < r.steady_yaw_rate and accel < r.steady_accel
         last_yaw_rate, last_vel, last_t = tel.yaw_rate, vel, frame.t_s
         due = cmd.phase == "track" and used and frame.t_s - last_photo >= r.photo_interval_s
         sharp = expected_blur <= r.photo_blur_px and prev_blur <= r.photo_blur_px
