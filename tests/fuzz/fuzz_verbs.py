@@ -166,6 +166,7 @@ VERBS: tuple[Verb, ...] = (
             "--analysis-latency": ("0", "0.5"),
             "--seed": ("0", "7"),
             "--detector": ("default", "paper", "truth"),
+            "--images": ("full", "low", "none"),
             "--connect": ("udpin://127.0.0.1:14540",),
             "--video": ("http://127.0.0.1:1/video.mjpg",),
         },
