@@ -24,6 +24,7 @@ from typing import Any, Literal
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from orbitscan.app.photo_config import PhotoChecksModel, photo_check_fields
 from orbitscan.core.mission.params import MissionParams
 
 __all__ = [
@@ -104,6 +105,7 @@ class FlyModel(_Model):
     max_duration_s: float = Field(3600.0, gt=0)
     images: Literal["full", "low", "none"] = "full"  # the stills kept (FlyConfig.images)
     mission: MissionModel = Field(default_factory=lambda: MissionModel.model_validate({}))
+    photo_checks: PhotoChecksModel = Field(default_factory=lambda: PhotoChecksModel())
 
     @model_validator(mode="after")
     def _one_spacing(self) -> FlyModel:
@@ -255,7 +257,7 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         detector=model.detector,
         max_duration_s=model.max_duration_s,
         images=model.images,
-        mission=_mission_fields(model.mission),
+        mission={**_mission_fields(model.mission), **photo_check_fields(model.photo_checks)},
         source=model.model_dump(mode="json", exclude_none=True),
     )
 
