@@ -36,9 +36,9 @@ def _cfg(out: Path, *faults: str):
     return replace(cfg, mission=mission, faults=parse_faults(faults))
 
 
-def _angles(run: Path) -> np.ndarray:
+def _angles(run: Path, scene: str | None = None) -> np.ndarray:
     """Each photo's true camera position around the object, unwrapped (rad, CCW)."""
-    centre = load_scene().object_centre_in_world
+    centre = load_scene(scene).object_centre_in_world
     rows = read_poses_csv(run / "poses.csv")
     x = np.array([r["true_east_m"] for r in rows]) - centre[0]
     y = np.array([r["true_north_m"] for r in rows]) - centre[1]
@@ -93,6 +93,9 @@ def test_battery_reserve_landing_then_resume_closes_the_round(tmp_path: Path) ->
     # the resumed sortie holds the orbit the first flew, not the distance where it took off
     resumed = next(r for r in log if r.get("message") == "resume")
     assert resumed["target_distance_m"] == pytest.approx(state["target_distance_m"])
+    # ... and goes on from its coverage (the sectors its photos cover) and its marker map
+    assert resumed["sectors_covered"] >= s1["images"] and resumed["level"] == 1
+    assert (run / "markers.csv").is_file() and resumed["marker_map"] is True
     photos = [r["index"] for r in log if r["kind"] == "photo"]
     assert photos == list(range(1, len(photos) + 1))
     # nothing is left to fly: a third resume is refused in one line
@@ -157,3 +160,43 @@ def test_a_killed_flight_leaves_a_valid_folder_and_resumes(tmp_path: Path) -> No
     summary = json.loads(resumed.stdout)
     assert summary["land_reason"] == "round complete" and summary["sortie"] == 2
     _assert_one_closed_round(run)
+
+
+def test_a_two_level_run_stopped_on_level_1_resumes_there_and_flies_level_2(
+    tmp_path: Path,
+) -> None:
+    run = tmp_path / "run"
+    config = tmp_path / "fly.toml"
+    config.write_text(
+        'scene = "tower"\nlevels = 2\nshots = 12\nseed = 2\ndetector = "truth"\n'
+        "video_size = [160, 120]\nstill_size = [160, 120]\n"
+        f"[mission]\nround_fraction = {FRACTION}\noverlap_deg = 0\n",
+        encoding="utf-8",
+    )
+    cfg = replace(load_fly_config(config, out=str(run)), faults=parse_faults(["battery@20.5:20"]))
+    s1 = asyncio.run(run_flight(cfg)).summary
+    assert "reserve" in s1["land_reason"] and s1["images"] >= 2
+    state = read_mission_state(run)
+    assert state is not None and state["level"] == 1 and state["levels"] == 2
+    plan = plan_resume(run)
+    assert plan.level == 1 and plan.levels_total == 2 and not plan.closed
+    s2 = asyncio.run(resume_flight(plan)).summary
+    assert s2["land_reason"] == "round complete" and s2["sortie"] == 2
+    rows = read_poses_csv(run / "poses.csv")
+    heights = np.array([float(r["rel_alt_m"]) for r in rows])
+    low = heights < heights[0] + 1.0
+    n1 = int(low.sum())
+    # level 1 went on from where it stopped (one step on, no photo twice), then level 2 above
+    assert low[:n1].all() and not low[n1:].any() and len(rows) - n1 >= 5
+    a = _angles(run, "tower")[:n1]
+    gaps = np.diff(a)
+    step = 2 * math.pi / 12
+    assert 0.5 * step < gaps.min() and gaps.max() < 1.5 * step, np.degrees(gaps)
+    assert a[-1] - a[0] >= 2 * math.pi * FRACTION - 0.5 * step
+    after = read_mission_state(run)
+    assert after is not None and after["round_closed"] and after["level"] == 2
+    assert after["level_first_image"] == n1 + 1 and after["images"] == len(rows)
+    check = check_dataset(run)
+    assert check.ok and list(check.committed) == [
+        f"IMG_{k:04d}.jpg" for k in range(1, len(rows) + 1)
+    ]

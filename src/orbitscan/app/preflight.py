@@ -17,6 +17,7 @@ from orbitscan.app.config import flat_mission_fields, mission_params, write_conf
 from orbitscan.app.detector import Detector
 from orbitscan.app.execute import go_to, measure_shift_lag
 from orbitscan.app.params import RunnerParams
+from orbitscan.app.prepare import plan_at_takeoff
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
 from orbitscan.core.mission import MissionParams
@@ -45,6 +46,7 @@ async def _take_off_to_start(rec: FlightRecord, runner: RunnerParams) -> None:
     veh, start = rec.vehicle, rec.scene.start
     tel = await veh.telemetry()
     rec.t_takeoff = tel.t_s
+    plan_at_takeoff(rec, float(tel.battery_frac), tel.t_s)  # the battery as it reports now
     rec.log.write("event", tel.t_s, message="takeoff", height_m=start.height_m)
     await veh.takeoff(start.height_m)
     await veh.set_gimbal(start.gimbal_pitch)

@@ -17,7 +17,7 @@ from orbitscan.core.planning.budget import BudgetParams, SortiePlan, plan_sortie
 from orbitscan.io.cameras import find_camera
 from orbitscan.io.flightlog import FlightLog, last_time
 from orbitscan.io.run_folder import clear_previous_run as clear_previous_run_files
-from orbitscan.io.run_folder import describe_run, holds_run
+from orbitscan.io.run_folder import describe_run, holds_run, read_mission_state
 from orbitscan.vehicles.base import Vehicle
 
 __all__ = [
@@ -26,7 +26,9 @@ __all__ = [
     "battery_plan",
     "open_run_folder",
     "open_sim_vehicle",
+    "plan_at_takeoff",
     "prepare_flight",
+    "takeoff_charge",
 ]
 
 log = logging.getLogger(__name__)
@@ -70,11 +72,18 @@ def open_sim_vehicle(cfg: FlyConfig, scene: Any) -> Vehicle:
 
 
 def battery_plan(
-    cfg: FlyConfig, camera: CameraSpec, height_m: float, params: BudgetParams | None = None
+    cfg: FlyConfig,
+    camera: CameraSpec,
+    height_m: float,
+    params: BudgetParams | None = None,
+    *,
+    charge: float | None = None,
 ) -> SortiePlan:
     """How many batteries the flight of ``cfg`` needs with ``camera``'s drone, and where each
     sortie ends (core/planning/budget.py), before take-off; ``height_m`` is the orbit's first
-    height (take-off and landing)."""
+    height (take-off and landing). The first battery holds ``charge`` (fraction; None: what the
+    simulator's faults leave at take-off, else full). A resumed run
+    (``cfg.run_folder == "resume"``) counts only what is left of the job."""
     p = params or BudgetParams()
     defaults = MissionParams()
     overlap = float(cfg.mission.get("overlap", defaults.overlap))
@@ -87,17 +96,68 @@ def battery_plan(
     if cfg.controller == "paper":  # stop and go: the drone stops and settles for each photo
         period = camera.min_photo_interval_s + p.photo_stop_s
     overhead = height_m / p.climb_m_s + height_m / p.descent_m_s + p.setup_s
+    levels = cfg.levels + int(bool(cfg.mission.get("top_cap", False)))
     return plan_sorties(
         photos_per_level=photos,
-        levels=cfg.levels,
+        levels=levels,
         photo_period_s=period,
         round_deg=math.degrees(round_rad),
         spec=camera,
         reserve=reserve,
         overhead_s=overhead,
         climb_s=p.setup_s,
+        charge=takeoff_charge(cfg.faults) if charge is None else charge,
+        first_photo=min(_photos_done(cfg, photos), photos * levels) + 1,
         params=p,
     )
+
+
+def takeoff_charge(faults: tuple[Any, ...]) -> float:
+    """The charge the simulated battery holds at take-off: a ``battery@PCT`` fault without a
+    time sets it (vehicles/sim_faults.py); else full.
+
+    >>> from orbitscan.app.faults import parse_faults
+    >>> takeoff_charge(parse_faults(["battery@25"])), takeoff_charge(parse_faults(["battery@25:9"]))
+    (0.25, 1.0)
+    """
+    at_start = [
+        float(f.battery_frac)
+        for f in faults
+        if getattr(f, "kind", "") == "battery" and f.t_s == 0 and f.battery_frac is not None
+    ]
+    return max(min([1.0, *at_start]), 1e-3)
+
+
+def _photos_done(cfg: FlyConfig, photos_per_level: int) -> int:
+    """The job's photos a resumed run has flown: whole levels below its level (planned
+    photos) and that level's photos so far (0 for a new run)."""
+    if cfg.run_folder != "resume":
+        return 0
+    from orbitscan.io.dataset_repair import committed_images
+
+    state = read_mission_state(Path(cfg.out)) or {}
+    level = int(state.get("level", 1))
+    first = int(state.get("level_first_image", 1))
+    on_level = len(committed_images(Path(cfg.out))) - first + 1 if level > 1 else None
+    if on_level is None:
+        on_level = len(committed_images(Path(cfg.out)))
+    return (level - 1) * photos_per_level + max(on_level, 0)
+
+
+def plan_at_takeoff(rec: FlightRecord, charge: float, t_s: float) -> None:
+    """The battery plan again on the charge the vehicle reports at take-off, when it is not
+    full (logged as an event and shown as a warning line)."""
+    if not (math.isfinite(charge) and 0 < charge < 1.0 - 1e-6):
+        return
+    plan = battery_plan(rec.cfg, rec.camera, float(rec.scene.start.height_m), charge=charge)
+    before = rec.battery_plan
+    rec.battery_plan = plan
+    rec.log.write(
+        "event", t_s, message="battery plan", charge=charge, batteries=plan.batteries,
+        text=plan.describe(),
+    )  # fmt: skip
+    if before is None or before.batteries != plan.batteries:
+        log.warning("battery plan at take-off (%.0f %% charge): %s", 100 * charge, plan.describe())
 
 
 def open_run_folder(run_dir: Path, mode: str) -> None:
@@ -173,20 +233,30 @@ def prepare_flight(
 
 
 def _continue_job(rec: FlightRecord) -> None:
-    """A resumed sortie's place in the job: its number, the photos before it, its level."""
-    from orbitscan.io.dataset_repair import committed_images
-    from orbitscan.io.run_folder import read_mission_state
+    """A resumed sortie's place in the job: its number, the photos before it, and the mission
+    state it goes on from (its level, that level's flown heading and covered sectors, the first
+    level's circle, the marker map: app/resume_state.py)."""
+    import numpy as np
 
+    from orbitscan.app.resume_state import job_progress, seed_mission_state
+    from orbitscan.io.flightlog import read_flight_log
+
+    centre = np.asarray(rec.scene.object_centre_in_world, float)[:2]
+    job = job_progress(rec.run_dir, rec.cfg, centre)
+    rec.sortie = job.sortie + 1
+    rec.images_before = job.images
+    rec.resumed_level = job.level
     before = read_mission_state(rec.run_dir) or {}
-    rec.sortie = int(before.get("sortie", 1)) + 1
-    rec.images_before = len(committed_images(rec.run_dir))
-    rec.level_offset = max(0, int(before.get("level", 1)) - 1)
     rec.level_first_image = int(before.get("level_first_image", 1))
-    target = before.get("target_distance_m")
-    if isinstance(target, int | float) and math.isfinite(target) and target > 0:
+    rec.state = seed_mission_state(rec.state, job, rec.cfg, rec.run_dir)
+    rec.earlier_checks = [
+        r for r in read_flight_log(rec.run_dir / "flight.jsonl") if r.get("kind") == "photo_check"
+    ]
+    target = job.target_distance_m
+    if math.isfinite(target) and target > 0:
         # hold the orbit the earlier sortie flew, not the distance at the resume point (the
         # drone put down there is centimetres off it, and the photos' scale would change)
-        b = replace(rec.state.baseline, target_distance_m=float(target))
+        b = replace(rec.state.baseline, target_distance_m=target)
         rec.state = replace(rec.state, baseline=b)
     rec.log.write(
         "event",
@@ -194,8 +264,10 @@ def _continue_job(rec: FlightRecord) -> None:
         message="resume",
         sortie=rec.sortie,
         images_before=rec.images_before,
-        level=rec.level_offset + 1,
-        round_fraction=rec.cfg.mission.get("round_fraction"),
+        level=job.level,
+        level_done_deg=math.degrees(job.done_heading),
+        sectors_covered=sum(rec.state.shoot.covered),
+        marker_map=rec.state.marker_map is not None,
         start_position=rec.scene.start.position_in_world,
         start_yaw=rec.scene.start.yaw,
         target_distance_m=rec.state.baseline.target_distance_m,

@@ -70,10 +70,12 @@ class FlightRecord:
     photos_level: list[int] = field(default_factory=list)
     sortie: int = 1  # the job's sorties flown into this run folder (app/resume.py: > 1)
     images_before: int = 0  # photos the earlier sorties left in the dataset
-    # a resumed sortie flies the job's level level_offset + 1 as its first, whose first photo
-    # was level_first_image (of the dataset)
-    level_offset: int = 0
+    # a resumed sortie starts on the job's level resumed_level (0: not resumed), whose first
+    # photo was level_first_image (of the dataset)
+    resumed_level: int = 0
     level_first_image: int = 1
+    # the earlier sorties' photo_check records: the coverage event counts the whole job
+    earlier_checks: list[dict[str, Any]] = field(default_factory=list)
     battery_plan: Any = None  # core/planning/budget.py's SortiePlan, made before take-off
 
     def on_photo(self, photo: Photo) -> None:
@@ -101,9 +103,13 @@ class FlightRecord:
         """Where the job stands: what mission.json holds (app/resume.py reads it back)."""
         state, params = self.state, self.params
         levels = params.levels if params is not None else self.cfg.levels
+        cap = int(params.framing.top_cap) if params is not None else 0
         first = self.level_first_image
-        if state.level > 1 and state.level in self.photos_level:
-            first = self.images_before + self.photos_level.index(state.level) + 1
+        if state.level != self.resumed_level:
+            if state.level in self.photos_level:
+                first = self.images_before + self.photos_level.index(state.level) + 1
+            elif state.level > 1:
+                first = self.images_before + len(self.photos_t) + 1  # none on it yet
         return {
             "status": status,
             "sortie": self.sortie,
@@ -111,11 +117,11 @@ class FlightRecord:
             "images_sortie": len(self.photos_t),
             "last_image": getattr(self.writer, "count", None),
             "phase": state.phase,
-            "level": state.level + self.level_offset,
-            "levels": levels + self.level_offset,
+            "level": state.level,
+            "levels": levels,
             "level_first_image": first,
             "heading_progress_deg": math.degrees(state.heading_total - state.level_start_heading),
-            "round_closed": state.rounds_done >= levels,
+            "round_closed": state.rounds_done >= levels + cap,  # every ring and the cap
             # the distance to the markers' trajectory the orbit holds: a resumed sortie too
             "target_distance_m": state.baseline.target_distance_m,
             "land_reason": state.land_reason or (self.error or ""),

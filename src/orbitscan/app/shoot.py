@@ -53,6 +53,10 @@ class PhotoShooter:
     judge_s_max: float = 0.0  # the longest judgement (wall seconds)
     verdicts: list[dict[str, object]] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        # a resumed sortie's coverage goes on from the earlier sorties' photos
+        self.verdicts = [*self.rec.earlier_checks, *self.verdicts]
+
     async def capture(self, cmd: Capture) -> None:
         """Take the photo ``cmd`` asks for (after its delay, at its pitch), judge it, shoot
         again while a new shot can fix it, and keep the good one."""

@@ -93,8 +93,9 @@ def odometry_level_start(
         s,
         phase="orbit",
         baseline=replace(s.baseline, level_height_m=obs.height_m),
-        level_start_heading=s.heading_total,
-        shoot=replace(s.shoot, odometry_level=s.level),
+        # a resumed sortie's level counts the heading its earlier sorties flew (shoot.py)
+        level_start_heading=s.heading_total - s.shoot.resume_heading,
+        shoot=replace(s.shoot, odometry_level=s.level, resume_heading=0.0),
         decision=f"level {s.level} on odometry",
     )
     cmds: list[Command] = [SetGimbal(pitch=pitch)] if pitch is not None else []

@@ -23,6 +23,7 @@ __all__ = [
     "level_params",
     "photo_kept",
     "photo_pitch",
+    "resumed_shoot_state",
     "round_missing",
 ]
 
@@ -43,6 +44,9 @@ class ShootState:
     # the circle an upper level flies again on odometry (odometry_orbit.py)
     orbit_xy: tuple[tuple[float, float], ...] = ()
     odometry_level: int = 0  # the level flown on odometry now (0: none)
+    # heading of this level flown by earlier sorties (rad; app/resume_state.py): the level's
+    # start counts it as done, so a resumed sortie flies only the rest of the round
+    resume_heading: float = 0.0
 
 
 def _sectors(params: MissionParams) -> int:
@@ -58,6 +62,35 @@ def photo_kept(state: ShootState, level: int, yaw: float, params: MissionParams)
     for k in sectors_covered(yaw, state.origin_yaw, n, params.coverage.sector_tolerance):
         covered[k] = True
     return replace(state, covered=tuple(covered))
+
+
+def resumed_shoot_state(
+    *,
+    level: int,
+    yaws: tuple[float, ...],
+    done_heading: float,
+    first_height_m: float,
+    orbit_xy: tuple[tuple[float, float], ...],
+    params: MissionParams,
+) -> ShootState:
+    """The coverage and the orbit a resumed sortie goes on from: ``level``'s sectors covered
+    by the earlier sorties' good photos at vehicle headings ``yaws`` (ENU rad, the level's
+    first photo's the origin), the heading of the level already flown, the first level's
+    height and photo positions (the circle upper levels fly on odometry).
+
+    >>> import math
+    >>> p = MissionParams(shots_per_round=8)
+    >>> s = resumed_shoot_state(level=1, yaws=(0.0, math.pi / 4), done_heading=math.pi / 2,
+    ...                         first_height_m=4.0, orbit_xy=(), params=p)
+    >>> round_missing(s, 1)
+    (2, 3, 4, 5, 6, 7)
+    """
+    state = ShootState(
+        first_height_m=first_height_m, orbit_xy=orbit_xy, resume_heading=max(done_heading, 0.0)
+    )
+    for yaw in yaws:
+        state = photo_kept(state, level, yaw, params)
+    return state
 
 
 def round_missing(state: ShootState, level: int) -> tuple[int, ...]:

@@ -316,7 +316,9 @@ def _baseline(
         s,
         baseline=baseline,
         paper=paper,
-        level_start_heading=s.heading_total,
+        # a resumed sortie's level counts the heading its earlier sorties flew (shoot.py)
+        level_start_heading=s.heading_total - s.shoot.resume_heading,
+        shoot=replace(s.shoot, resume_heading=0.0),
         phase="orbit" if params.controller == "servo" else "attitude",
         decision=f"baseline: distance {est.distance_m:.2f} m, y_T0 {y_t0:.1f} px",
     )

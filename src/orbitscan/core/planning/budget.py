@@ -286,7 +286,8 @@ class SortiePlan:
             f"{self.energy_wh:.1f} Wh, {self.usable_wh:.1f} Wh usable per battery)"
         )
         if self.batteries == 1 and self.sorties:
-            return f"{head}; lands with {self.sorties[0].battery_left:.0%} left"
+            tail = f"; {self.warning}" if self.warning else ""
+            return f"{head}; lands with {self.sorties[0].battery_left:.0%} left{tail}"
         parts = [
             f"sortie {s.number} photos {s.first_photo}-{s.last_photo}, ends at level {s.level} "
             f"{s.ends_at_deg:.0f} deg ({s.battery_left:.0%} left)"
@@ -306,6 +307,7 @@ def plan_sorties(
     overhead_s: float,
     climb_s: float = 0.0,
     charge: float = 1.0,
+    first_photo: int = 1,
     params: BudgetParams | None = None,
 ) -> SortiePlan:
     """Split a photo job (``levels`` rounds of ``photos_per_level`` photos, one every
@@ -313,7 +315,9 @@ def plan_sorties(
 
     Each sortie spends ``overhead_s`` (take-off, the way to the start of its part, finding the
     markers, landing) and lands when the next photo would take it below ``reserve``; ``climb_s``
-    is spent between levels. The first battery starts at ``charge`` (1: full). Power is hover
+    is spent between levels. The first battery starts at ``charge`` (1: full). A job resumed
+    part way starts at photo ``first_photo`` of it (the plan then counts what is left, the
+    sorties' photo numbers the job's). Power is hover
     power times ``params.forward_power_factor``; the battery is :func:`battery_capacity_wh`.
 
     >>> from orbitscan.io.cameras import find_camera
@@ -325,6 +329,10 @@ def plan_sorties(
     ...                  spec=find_camera("phantom4"), reserve=0.2, overhead_s=40.0, charge=0.25)
     >>> p.batteries, p.sorties[0].last_photo < 50
     (2, True)
+    >>> p = plan_sorties(photos_per_level=50, levels=1, photo_period_s=2.06, round_deg=370.0,
+    ...                  spec=find_camera("phantom4"), reserve=0.2, overhead_s=40.0, first_photo=37)
+    >>> p.batteries, p.photos, p.sorties[0].first_photo
+    (1, 14, 37)
     """
     p = params or BudgetParams()
     for name, v in (("photo_period_s", photo_period_s), ("overhead_s", overhead_s)):
@@ -332,6 +340,10 @@ def plan_sorties(
             raise ValueError(f"{name} must be a finite number >= 0 s, got {v}")
     if photos_per_level < 1 or levels < 1:
         raise ValueError("photos_per_level and levels must be >= 1")
+    if not 1 <= first_photo <= photos_per_level * levels + 1:
+        raise ValueError(
+            f"first_photo must be in 1..{photos_per_level * levels + 1}, got {first_photo}"
+        )
     if not (0 <= reserve < 1 and 0 < charge <= 1):
         raise ValueError(f"reserve must be in [0, 1) and charge in (0, 1], got {reserve}, {charge}")
     capacity = battery_capacity_wh(spec)
@@ -340,7 +352,7 @@ def plan_sorties(
     total = photos_per_level * levels
     step_deg = round_deg / max(photos_per_level - 1, 1)
     sorties: list[Sortie] = []
-    photo, charge_now, flown = 1, charge, 0.0
+    photo, charge_now, flown = first_photo, charge, 0.0
     while photo <= total and len(sorties) < total:
         budget = (charge_now - reserve) * capacity * 3600.0 / power_w
         t = overhead_s
@@ -375,9 +387,11 @@ def plan_sorties(
     warning = ""
     if usable_s < overhead_s + photo_period_s:
         warning = f"one battery does not reach one photo ({usable_s:.0f} s usable)"
+    elif charge < 1.0 and (not sorties or sorties[0].battery_left > charge):
+        warning = f"the battery at {charge:.0%} does not reach one photo: change it first"
     return SortiePlan(
         batteries=len(sorties),
-        photos=total,
+        photos=total - first_photo + 1,
         time_s=flown,
         energy_wh=flown * power_w / 3600.0,
         usable_wh=capacity * (1.0 - reserve),
