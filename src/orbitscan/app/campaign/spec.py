@@ -39,7 +39,6 @@ import copy
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -55,6 +54,7 @@ from orbitscan.core.campaign_design import (
     orthogonal_design,
     random_design,
 )
+from orbitscan.io.textfile import load_toml, read_text_file
 from orbitscan.sim.scene import parse_scene, scene_names
 
 __all__ = ["Campaign", "Mission", "load_campaign", "parse_campaign"]
@@ -196,12 +196,7 @@ def mission_id(levels: dict[str, Any], seed: int) -> str:
 def load_campaign(path: Path) -> Campaign:
     """Read and expand a campaign file; a ValueError names the file and what is wrong."""
     p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"campaign file {p} does not exist")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"campaign file {p}: not readable as UTF-8 text ({exc})") from exc
+    text = read_text_file(p, "campaign file", max_bytes=16 * 2**20)
     return parse_campaign(text, source=str(p), base_dir=p.parent)
 
 
@@ -209,10 +204,7 @@ def parse_campaign(
     text: str, *, source: str = "<campaign>", base_dir: Path | None = None
 ) -> Campaign:
     """Validate campaign TOML text and expand it into missions (see the module's example)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"campaign file {source}: not valid TOML ({exc})") from exc
+    data = load_toml(text, f"campaign file {source}")
     try:
         model = CampaignModel.model_validate(data)
     except ValidationError as exc:
@@ -300,7 +292,7 @@ class _SceneSource:
                     f"scene {name!r}: not a [scenes] variant, a shipped scene "
                     f"({', '.join(scene_names())}) or a scene file"
                 )
-            doc = tomllib.loads(path.read_text(encoding="utf-8"))
+            doc = load_toml(read_text_file(path, "scene file", max_bytes=16 * 2**20), path)
             mesh = doc.get("object", {}).get("mesh")
             if mesh and not Path(mesh).is_absolute():  # resolve against the scene's own folder
                 doc["object"]["mesh"] = str((path.parent / mesh).resolve())
