@@ -240,7 +240,7 @@ def run_campaign(
         jobs.append(MissionJob(
             mission_id=m.mission_id, campaign=campaign.name, index=m.index, levels=m.levels,
             seed=m.seed, fly_toml=m.fly_toml, scene_toml=m.scene_toml, faults=m.faults,
-            out_dir=str(out.resolve()), images=campaign.images, code_version=version,
+            out_dir=str(out.resolve()), code_version=version,
             replay=replay_command(out, m),
         ))  # fmt: skip
     options = dict(

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import resource
-import shutil
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -59,7 +58,6 @@ class MissionJob:
     scene_toml: str
     faults: tuple[str, ...] = ()
     out_dir: str  # the campaign folder: missions/<id>/ and runs/<id>/ go in it
-    images: str = "none"
     code_version: str = ""
     replay: str = ""
 
@@ -161,9 +159,6 @@ def run_mission(job: MissionJob) -> dict[str, Any]:
         row.update(flatten_metrics(summary, skip=_NOT_METRICS))
         row["land_reason"] = str(summary.get("land_reason", ""))
         row["ok"] = bool(summary.get("landed")) and int(summary.get("rounds", 0)) >= cfg.levels
-        if not hasattr(cfg, "images") and job.images == "none":
-            # until the fly config can skip the photos, a campaign drops them after the flight
-            shutil.rmtree(run_dir / "images", ignore_errors=True)
     except Exception as exc:
         row["error"] = f"{type(exc).__name__}: {exc}"[:2000]
         row["ok"] = False
