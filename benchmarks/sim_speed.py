@@ -17,9 +17,14 @@ Prints ``sim_speed.<name>: value unit`` lines:
 of the mission), ``sim_speed.realtime_factor_wall`` (sim s / wall s; only a quiet machine makes
 it mean anything), ``sim_speed.second_mission.*`` and ``sim_speed.startup.*``.
 
-Run (the issue's floor, 48 shots, default scene, seed 0, 640x480 analysis, no photos kept)::
+Run (the issue's floor, 48 shots, default scene, seed 0, 640x480 analysis, no photos kept;
+then the same with fast frames and the detector compared on them; then today's full stills)::
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/sim_speed.py --shots 48 --images none --missions 2
+    MUJOCO_GL=egl .venv/bin/python benchmarks/sim_speed.py --shots 48 --images none \
+        --frames fast --missions 2 --agreement 6 --no-startup
+    MUJOCO_GL=egl .venv/bin/python benchmarks/sim_speed.py --shots 48 --images full \
+        --missions 1 --no-startup
 """
 
 from __future__ import annotations
@@ -253,6 +258,7 @@ def fast_frame_agreement(bearings: int, scenes: list[str | None]) -> None:
     err = {False: [], True: []}  # type: ignore[var-annotated]
     cpu = {False: 0.0, True: 0.0}
     balls = {False: 0, True: 0}
+    same_noise = 0
     for name in scenes:
         scene = load_scene(name)
         veh = SimVehicle(scene, video_size=(640, 480), still_size=(1600, 1200))
@@ -266,6 +272,9 @@ def fast_frame_agreement(bearings: int, scenes: list[str | None]) -> None:
             ball_radius_m=scene.marker_radius_m, tolerance=runner.detector_size_tolerance,
             height_tolerance_m=runner.detector_height_tolerance_m,
         )  # fmt: skip
+        for fast in (False, True):  # the renderers' GL contexts before the clock runs
+            veh.world.render(world_from_camera(st.position_in_world, st.yaw, st.gimbal_pitch),
+                             k, fast=fast)  # fmt: skip
         for i in range(bearings):
             b = 2.0 * math.pi * i / bearings
             pos = c + np.array([scene.orbit_radius_m * math.cos(b), scene.orbit_radius_m * math.sin(b),
@@ -286,8 +295,15 @@ def fast_frame_agreement(bearings: int, scenes: list[str | None]) -> None:
                 for u in found[fast]:
                     if len(truth):
                         err[fast].append(float(np.min(np.hypot(*(truth - u).T))))
+                if not fast:  # the yardstick: the same full frame with other sensor noise
+                    image, _, _ = apply_photometrics(
+                        res.image, np.random.default_rng(i + 1000), veh.photometrics, still=False
+                    )
+                    det = detect_markers(image, cal, params=DetectionParams(radius_limits=limits))
+                    noisy = np.array([[m.u, m.v] for m in det], float).reshape(-1, 2)
             total += 1
             same += len(found[False]) == len(found[True])
+            same_noise += len(found[False]) == len(noisy)
             balls[False] += len(found[False])
             balls[True] += len(found[True])
             for u in found[False]:
@@ -297,6 +313,9 @@ def fast_frame_agreement(bearings: int, scenes: list[str | None]) -> None:
     n = max(total, 1)
     print(f"sim_speed.fast_frames.frames_compared: {total} count")
     print(f"sim_speed.fast_frames.same_ball_count_frac: {same / n:.3f}")
+    # how often the count changes when only the sensor noise's seed does (the detector's own
+    # sensitivity at the margin: partly hidden and edge balls)
+    print(f"sim_speed.fast_frames.same_ball_count_frac_other_noise: {same_noise / n:.3f}")
     if deltas:
         print(f"sim_speed.fast_frames.centre_delta_median: {np.median(deltas):.3f} px")
         print(f"sim_speed.fast_frames.centre_delta_p95: {np.percentile(deltas, 95):.3f} px")
