@@ -112,3 +112,56 @@ def test_longest_circular_run_matches_a_plain_count() -> None:
             for row in hits
         ]
         assert _longest_circular_run(hits).tolist() == want
+
+
+@pytest.mark.parametrize("colour", ["red", "yellow", "blue"])
+def test_small_rounded_squares_are_not_balls(colour: str) -> None:
+    """Squares of 9-11 px with corners rounded by up to 20 % (1920x1080, the size that passed
+    the edge tests): only the balls are reported, their coverage has no 4th harmonic."""
+    rr = (7.0, 15.0)
+    cal = _reference(MARKER_COLOURS[colour], 1920, 1080, math.sqrt(rr[0] * rr[1]))
+    frame = make_distractor_frame(
+        DistractorParams(width_px=1920, height_px=1080, colour_rgb=MARKER_COLOURS[colour],
+                         radius_px=(9.0, 11.0), n_balls=6, n_capsules=0, n_squares=8,
+                         n_blobs=0, n_specks=0),
+        seed=5,
+    )  # fmt: skip
+    assert sum(k == "square" for _u, _v, k in frame.distractors) >= 6
+    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    errors, false = _score(frame, markers)
+    assert len(errors) == len(frame.balls), colour
+    assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
+
+
+def test_corner_harmonic_of_a_disc_and_a_square() -> None:
+    import cv2
+
+    from orbitscan.core.markers.params import DetectorTuning
+    from orbitscan.core.markers.refine import _corner_harmonic
+    from orbitscan.core.markers.view import as_view
+
+    img = np.full((120, 240, 3), (90, 110, 70), np.uint8)
+    cv2.circle(img, (60, 60), 10, (205, 32, 28), -1, cv2.LINE_AA)
+    cv2.rectangle(img, (170, 50), (190, 70), (205, 32, 28), -1, cv2.LINE_AA)
+    img = cv2.GaussianBlur(img, (0, 0), 0.8)
+    cal = MarkerCalibration(mean_rgb=(205.0, 32.0, 28.0), std_rgb=(4.0, 4.0, 4.0), hue_full=1.0)
+    a4 = _corner_harmonic(
+        as_view(img, "rgb"), cal, DetectorTuning(),
+        np.array([60.0, 180.0, 5.0]), np.array([60.0, 60.0, 60.0]), np.array([10.0, 11.0, 10.0]),
+    )  # fmt: skip
+    t = DetectorTuning()
+    assert a4[0] < 0.5 * t.max_corner_a4 < 1.5 * t.max_corner_a4 < a4[1]  # a sharp square: 0.39
+    assert a4[2] == 0.0  # cut by the border: left to the edge tests
+
+
+def test_calibration_does_not_leak_into_a_ground_of_the_marker_hue() -> None:
+    """A bright yellow ball touching dark olive ground (hue and saturation of the marker, value
+    above 0.25 of the ball's highlight): the region is the ball, not the ball and the ground."""
+    import cv2
+
+    img = np.full((240, 400, 3), (60, 90, 40), np.uint8)  # grass
+    cv2.rectangle(img, (100, 110), (390, 130), (100, 95, 30), -1)  # dry olive strip to the ball
+    cv2.circle(img, (100, 120), 30, (254, 250, 46), -1, cv2.LINE_AA)
+    cal = calibrate_markers(img, point=(100, 120))
+    assert cal.ball_radius_px == pytest.approx(30.0, abs=1.5)
+    assert cal.mean_rgb[0] > 240 and max(cal.std_rgb) < 15

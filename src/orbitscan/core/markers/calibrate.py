@@ -47,6 +47,12 @@ class CalibrationTuning:
     grow_saturation_min: float = 30.0
     grow_value_rel: float = 0.25  # of the seed's value, at least grow_value_min
     grow_value_min: float = 10.0
+    # A region that is not round has leaked into a ground of the marker's hue (yellow balls on
+    # dry grass in 10 deg sun: the dark olive ground passed the value floor of 0.25 x a clipped
+    # highlight, the region grew to 436 px for a 131 px ball): grown again with these higher
+    # value floors until its area fills min_roundness of its enclosing circle.
+    grow_value_retry: tuple[float, ...] = (0.4, 0.55)
+    min_roundness: float = 0.5  # a ball's image (perspective ellipse, shaded side) fills ~0.75
     erode_rel: float = 0.12  # rim erosion, times the region's equivalent radius
     min_pixels: int = 9
     # thresholds from the region's pixels
@@ -68,6 +74,8 @@ class CalibrationTuning:
                 "auto_saturation_levels must be integers in [0, 255], "
                 f"got {self.auto_saturation_levels!r}"
             )
+        if not all(0.0 <= r <= 1.0 for r in self.grow_value_retry):
+            raise ValueError(f"grow_value_retry must lie in [0, 1], got {self.grow_value_retry!r}")
         for name, hi in (("hue_tol_range", 64.0), ("saturation_range", 255.0)):
             a, b = getattr(self, name)
             check_range(f"{name}[0]", a, 1.0, hi)
@@ -92,6 +100,7 @@ _CALIBRATION_TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("grow_value_rel", 0.0, 1.0),
     ("grow_value_min", 0.0, 254.0),
     ("erode_rel", 0.0, 1.0),
+    ("min_roundness", 0.0, 1.0),
     ("min_pixels", 1, 1e9),
     ("hue_quantile", 0.0, 1.0),
     ("hue_tol_spread", 0.0, 10.0),
@@ -227,43 +236,39 @@ def _grow_marker_pixels(
     t: CalibrationTuning,
 ) -> tuple[NDArray[np.float64], float]:
     """Pixels (N, 3) of the marker region connected to the seed, with the rim eroded away,
-    and the region's radius (px, of the disc of its area, holes filled)."""
+    and the region's radius (px, of the disc of its area, holes filled); grown again with a
+    higher value floor while the region is not round (``grow_value_retry``)."""
     hue, sat, val = hsv_of_rgb(seed)
     if sat < t.min_saturation or val < t.min_seed_value:
         raise ValueError(
             f"the seed colour {tuple(int(c) for c in seed)} is too grey or dark for a marker"
         )
-    tmp = MarkerCalibration(
-        mean_rgb=(float(seed[0]), float(seed[1]), float(seed[2])),
-        std_rgb=(0.0, 0.0, 0.0),
-        hue_full=hue,
-        hue_tol=t.grow_hue_tol,
-        saturation_min=max(t.grow_saturation_min, t.grow_saturation_rel * sat),
-        value_min=max(t.grow_value_min, t.grow_value_rel * val),
-    )
     x0, y0, w, h = region
     crop = view.rgb8(view.array[y0 : y0 + h, x0 : x0 + w])
-    mask = marker_mask(crop, tmp)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    if n <= 1:
+    best: tuple[float, NDArray[np.uint8]] | None = None
+    for value_rel in (t.grow_value_rel, *t.grow_value_retry):
+        tmp = MarkerCalibration(
+            mean_rgb=(float(seed[0]), float(seed[1]), float(seed[2])),
+            std_rgb=(0.0, 0.0, 0.0),
+            hue_full=hue,
+            hue_tol=t.grow_hue_tol,
+            saturation_min=max(t.grow_saturation_min, t.grow_saturation_rel * sat),
+            value_min=max(t.grow_value_min, value_rel * val),
+        )
+        found = _seed_region(marker_mask(crop, tmp), seed_uv, x0, y0)
+        if found is None:
+            break
+        roundness = _roundness(found)
+        if best is None or roundness > best[0]:
+            best = (roundness, found)
+        if roundness >= t.min_roundness:
+            break
+    if best is None:
         return np.empty((0, 3)), 0.0
-    if seed_uv is not None:
-        su, sv = seed_uv[0] - x0, seed_uv[1] - y0
-        lab = int(labels[min(max(sv, 0), h - 1), min(max(su, 0), w - 1)])
-        if lab == 0:  # seed on a highlight or edge: nearest labelled pixel
-            ys, xs = np.nonzero(labels)
-            k = int(np.argmin((xs - su) ** 2 + (ys - sv) ** 2))
-            lab = int(labels[ys[k], xs[k]])
-    else:
-        lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    region_mask = (labels == lab).astype(np.uint8)
+    region_mask = best[1]
     area = int(region_mask.sum())
     # a highlight inside the ball is a hole of the region, not outside the ball
-    outline, _ = cv2.findContours(region_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    filled = np.zeros_like(region_mask)
-    cv2.drawContours(filled, outline, -1, 1, -1)
-    radius_px = math.sqrt(float(filled.sum()) / math.pi)
+    radius_px = math.sqrt(float(_filled(region_mask).sum()) / math.pi)
     erode = max(1, round(t.erode_rel * math.sqrt(area / math.pi)))
     inner = cv2.erode(
         region_mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode + 1,) * 2)
@@ -271,6 +276,45 @@ def _grow_marker_pixels(
     if inner.sum() < t.min_pixels:
         inner = region_mask
     return crop[inner.astype(bool)].astype(float), radius_px
+
+
+def _seed_region(
+    mask: NDArray[np.uint8], seed_uv: tuple[int, int] | None, x0: int, y0: int
+) -> NDArray[np.uint8] | None:
+    """The connected region of ``mask`` (after a 3x3 closing) at the seed (the nearest
+    labelled pixel when the seed is on a highlight or edge), or the largest one; None: none."""
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    h, w = mask.shape[:2]
+    if seed_uv is not None:
+        su, sv = seed_uv[0] - x0, seed_uv[1] - y0
+        lab = int(labels[min(max(sv, 0), h - 1), min(max(su, 0), w - 1)])
+        if lab == 0:
+            ys, xs = np.nonzero(labels)
+            k = int(np.argmin((xs - su) ** 2 + (ys - sv) ** 2))
+            lab = int(labels[ys[k], xs[k]])
+    else:
+        lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return (labels == lab).astype(np.uint8)
+
+
+def _filled(region_mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    outline, _ = cv2.findContours(region_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(region_mask)
+    cv2.drawContours(filled, outline, -1, 1, -1)
+    return filled
+
+
+def _roundness(region_mask: NDArray[np.uint8]) -> float:
+    """The region's area (holes filled) over its enclosing circle's: 1 a disc."""
+    filled = _filled(region_mask)
+    pts = cv2.findNonZero(filled)
+    if pts is None:
+        return 0.0
+    _c, r = cv2.minEnclosingCircle(pts)
+    return float(filled.sum()) / max(math.pi * (r + 0.5) ** 2, 1.0)
 
 
 def _calibration_of(pixels: NDArray[np.float64], t: CalibrationTuning) -> MarkerCalibration:

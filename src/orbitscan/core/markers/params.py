@@ -146,6 +146,12 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("continuation_px", 0.0, 100.0),
     ("max_continuation", 0.0, 1.0),
     ("continuation_chroma", 0.0, 2.0),
+    ("corner_reach", 1.0, 3.0),
+    ("corner_ground_rel", 0.0, 1.0),
+    ("max_corner_a4", 0.0, 1.0),
+    ("corner_a4_slack", 0.0, 1.0),
+    ("corner_slack_radius_px", 0.0, 100.0),
+    ("corner_dark", 1.0, 765.0),
 )
 
 
@@ -257,6 +263,20 @@ class DetectorTuning:
     continuation_px: float = 2.5
     continuation_chroma: float = 0.5  # of the candidate's own chroma: marker, not ground
     max_continuation: float = 0.2  # longest arc, fraction of the turn (measured above)
+    # A square's corners in its coverage (refine._corner_harmonic): the 4th angular harmonic of
+    # the marker chroma per unit brightness inside corner_reach r, weighted by |z|^4 about its
+    # centroid (a disc 0, a sharp square 0.43, perspective's ellipse ~0.01). Measured (issue 14)
+    # on the 1920x1080 distractor frames (seeds 0-2, 100-105, five colours): the squares and
+    # blobs that passed every other test read >= 0.24, the balls <= 0.124; on the simulator's
+    # 640x480 orbit frames (ellipse12-yellow, circle8-red) balls of r >= 8 px read <= 0.152,
+    # smaller ones up to 0.254 (r 5, the pixel grid and the cast shadow): the slack, faded as
+    # r^-6 above corner_slack_radius_px, lets those through.
+    corner_reach: float = 1.4  # times r: a rounded square's corners lie within ~1.35 r
+    corner_ground_rel: float = 0.3  # ground chroma: the median of the ring corner_reach r + 30 %
+    corner_dark: float = 30.0  # added to R+G+B before dividing: dark noise does not blow up
+    max_corner_a4: float = 0.2
+    corner_a4_slack: float = 0.1
+    corner_slack_radius_px: float = 7.0
 
     def __post_init__(self) -> None:
         for name, lo, hi in _TUNING_RANGES:

@@ -81,6 +81,13 @@ def refine_candidates(
     if todo.size:
         reach = _continuation(view, cal, p.tuning, fit.fu[todo], fit.fv[todo], fit.fr[todo])
         accept[todo] = reach <= p.tuning.max_continuation
+        todo = np.nonzero(accept)[0]
+        t = p.tuning
+        a4 = _corner_harmonic(view, cal, t, fit.fu[todo], fit.fv[todo], fit.fr[todo])
+        # a neighbour's disc in the window reads as corners: touching balls keep the edge tests
+        a4[_has_neighbour(fit.fu[todo], fit.fv[todo], fit.fr[todo])] = 0.0
+        small = np.minimum(1.0, (t.corner_slack_radius_px / np.maximum(fit.fr[todo], 1.0)) ** 6)
+        accept[todo] = a4 <= t.max_corner_a4 + t.corner_a4_slack * small
     fu, fv, fr = _final_centres(view, p.tuning, fit, accept)
     score = (
         np.clip(inlier_frac, 0, 1)
@@ -292,6 +299,57 @@ def _continuation(
         j = rels.index(rel)
         hits &= marker[:, j] & (chroma[:, j] >= floor)
     return _longest_circular_run(hits) / k
+
+
+def _has_neighbour(fu: F64, fv: F64, fr: F64) -> NDArray[np.bool_]:
+    """Whether each candidate touches another one (centres 0.6-1.25 times the sum of the radii
+    apart: nearer is the same shape found twice, which dedupe merges)."""
+    d = np.hypot(fu[:, None] - fu[None, :], fv[:, None] - fv[None, :])
+    rel = d / np.maximum(fr[:, None] + fr[None, :], 1e-9)
+    return ((rel > 0.6) & (rel < 1.25)).any(axis=1)  # type: ignore[no-any-return]
+
+
+def _corner_harmonic(
+    view: ImageView, cal: MarkerCalibration, t: DetectorTuning, fu: F64, fv: F64, fr: F64
+) -> F64:
+    """The 4th angular harmonic of each candidate's coverage: 0 for a disc, ~0.43 a square.
+
+    Chroma is the pixel along the marker's chroma direction per unit of brightness (a sphere's
+    shading and a shadow scale a pixel as a whole); the candidate's own is the median inside
+    0.6 r, the ground's the median of the ring from ``corner_reach`` r out by
+    ``corner_ground_rel``. Coverage is the chroma scaled from the ground's to the own, clipped
+    to [0, 1], inside ``corner_reach`` r. About its centroid z0 the harmonic is
+    |sum c (z - z0)^4| / sum c |z - z0|^4: a whole area of evidence, where the edge radius' 4th
+    harmonic (``square_a4_*``) has only the edge points, so small rounded squares that the edge
+    tests let through still stand out. A window cut by the border reads 0 (partial balls are
+    left to the edge tests).
+    """
+    out = np.zeros(fr.size)
+    outer = t.corner_reach * (1.0 + t.corner_ground_rel)
+    for i in range(fr.size):
+        r = float(fr[i])
+        if not math.isfinite(r):
+            continue
+        half = math.ceil(outer * r + 1.0)
+        x0, y0 = round(float(fu[i])) - half, round(float(fv[i])) - half
+        x1, y1 = x0 + 2 * half + 1, y0 + 2 * half + 1
+        if x0 < 0 or y0 < 0 or x1 > view.width or y1 > view.height:
+            continue
+        px = view.rgb8(view.array[y0:y1, x0:x1]).astype(np.float64)
+        chroma = (px @ cal.chroma_direction) / (px.sum(axis=-1) + t.corner_dark)
+        yy, xx = np.mgrid[y0 - fv[i] : y1 - fv[i], x0 - fu[i] : x1 - fu[i]]
+        rho = np.hypot(xx, yy)
+        own = float(np.median(chroma[rho <= 0.6 * r]))
+        ground = float(np.median(chroma[(rho >= t.corner_reach * r) & (rho <= outer * r)]))
+        cover = np.clip((chroma - ground) / max(own - ground, 1e-3), 0.0, 1.0)
+        cover[rho > t.corner_reach * r] = 0.0
+        mass = cover.sum()
+        if mass <= 0:
+            continue
+        z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
+        z2 = z * z
+        out[i] = abs((cover * z2 * z2).sum()) / max(float((cover * np.abs(z2) ** 2).sum()), 1e-9)
+    return out
 
 
 def _longest_circular_run(hits: NDArray[np.bool_]) -> F64:
