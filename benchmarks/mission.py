@@ -194,11 +194,13 @@ def main() -> int:
         help="override a [mission] key of the fly config (TOML value)",
     )
     ap.add_argument("--faults", action="store_true", help="photo checks, re-shoot, coverage")
+    ap.add_argument("--no-reconstruct", action="store_true", help="--faults: no tower model")
     args = ap.parse_args()
     if args.faults:
         from mission_faults import run_faults
 
-        return run_faults(args.keep, tuple(int(x) for x in args.still.split("x")))
+        still = tuple(int(x) for x in args.still.split("x"))
+        return run_faults(args.keep, still, rebuild=not args.no_reconstruct)
     mission: dict[str, Any] = {}
     for item in args.set:
         key, sep, value = item.partition("=")

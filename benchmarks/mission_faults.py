@@ -7,7 +7,10 @@ Prints ``name: value unit`` lines and the floors of issue 15:
   flown one after the other in this process: a ratio within one run);
 - tower scene, 3 levels and the top cap: every level closes (its round flown and no sector
   missing), >= 95 % of the tower's surface seen by >= 3 sharp photos at the planned GSD
-  (sim/coverage_truth.py, ray cast on the truth mesh), heading RMS <= 1.5 deg.
+  (sim/coverage_truth.py, ray cast on the truth mesh), heading RMS <= 1.5 deg, and its photos
+  of all levels reconstructed (sparse, ``orbitscan reconstruct``'s defaults) as one model with
+  every image registered (``faults.tower-odometry.registered: N of M``; ``--no-reconstruct``
+  leaves it out).
 
 "Bad photos in the final set" is judged again from the JPEGs in images/ alone: each photo's
 sharpness and brightness against the median of its 5 neighbours in the orbit, with the
@@ -183,7 +186,29 @@ def report_default(
     return fails
 
 
-def _tower_run(root: Path, still: tuple[int, int], shots: int, guidance: str) -> list[str]:
+def report_tower_model(run: Path, pre: str) -> list[str]:
+    """The sparse reconstruction of all the tower's levels and the cap (io/reconstruct, the
+    reconstruct verb's defaults, no dense model): images registered, in how many models, the
+    camera RMSE against the true centres as % of the orbit radius."""
+    from orbitscan.io.reconstruct import reconstruct_run
+
+    wall = time.monotonic()
+    rep = reconstruct_run(run)
+    print(f"{pre}.registered: {rep.images_registered} of {rep.images_total}")
+    print(f"{pre}.models: {rep.models} models")
+    print(f"{pre}.model_sizes: {' '.join(str(n) for n in rep.model_sizes)} images")
+    rmse = rep.camera_rmse_pct_radius
+    print(f"{pre}.camera_rmse_pct_radius: {rmse if rmse is not None else math.nan:.3f} %")
+    print(f"{pre}.reconstruct_pairs: {rep.pairs} pairs")
+    print(f"{pre}.reconstruct_wall_s: {time.monotonic() - wall:.0f} s")
+    if rep.models == 1 and rep.images_registered == rep.images_total:
+        return []
+    return [f"{pre}: {rep.images_registered} of {rep.images_total} in {rep.models} models"]
+
+
+def _tower_run(
+    root: Path, still: tuple[int, int], shots: int, guidance: str, rebuild: bool = False
+) -> list[str]:
     name = f"tower-{guidance}"
     run = root / name
     s, wall = _fly(run, still, scene="tower", shots=shots, levels=3, seed=2,
@@ -218,6 +243,8 @@ def _tower_run(root: Path, still: tuple[int, int], shots: int, guidance: str) ->
     print(f"{pre}.land_reason: {s['land_reason']!r} text")
     print(f"{pre}.wall_s: {wall:.1f} s")
     fails = []
+    if rebuild:
+        fails += report_tower_model(run, pre)
     if not closed:
         fails.append(f"{name}: levels not all closed ({s['rounds']} rounds, {s['land_reason']})")
     if not cov.fraction >= 0.95:
@@ -227,10 +254,10 @@ def _tower_run(root: Path, still: tuple[int, int], shots: int, guidance: str) ->
     return fails
 
 
-def run_faults(keep: Path | None, still: tuple[int, int]) -> int:
+def run_faults(keep: Path | None, still: tuple[int, int], rebuild: bool = True) -> int:
     root = keep or Path(tempfile.mkdtemp(prefix="orbitscan-faults-"))
     fails = _default_runs(root, still)
-    tower_fails = _tower_run(root, still, 24, "odometry")
+    tower_fails = _tower_run(root, still, 24, "odometry", rebuild=rebuild)
     fails += tower_fails
     # the other way to hold an upper level, for the comparison (not a floor)
     _tower_run(root, still, 24, "markers")
