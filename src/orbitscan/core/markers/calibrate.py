@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -279,15 +280,15 @@ def _grow_marker_pixels(
 
 
 def _seed_region(
-    mask: NDArray[np.uint8], seed_uv: tuple[int, int] | None, x0: int, y0: int
+    mask: NDArray[Any], seed_uv: tuple[int, int] | None, x0: int, y0: int
 ) -> NDArray[np.uint8] | None:
     """The connected region of ``mask`` (after a 3x3 closing) at the seed (the nearest
     labelled pixel when the seed is on a highlight or edge), or the largest one; None: none."""
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    closed = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
     if n <= 1:
         return None
-    h, w = mask.shape[:2]
+    h, w = closed.shape[:2]
     if seed_uv is not None:
         su, sv = seed_uv[0] - x0, seed_uv[1] - y0
         lab = int(labels[min(max(sv, 0), h - 1), min(max(su, 0), w - 1)])
