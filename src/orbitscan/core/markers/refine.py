@@ -306,7 +306,7 @@ def _has_neighbour(fu: F64, fv: F64, fr: F64) -> NDArray[np.bool_]:
     apart: nearer is the same shape found twice, which dedupe merges)."""
     d = np.hypot(fu[:, None] - fu[None, :], fv[:, None] - fv[None, :])
     rel = d / np.maximum(fr[:, None] + fr[None, :], 1e-9)
-    near: NDArray[np.bool_] = ((rel > 0.6) & (rel < 1.25)).any(axis=1)
+    near: NDArray[np.bool_] = np.asarray(((rel > 0.6) & (rel < 1.25)).any(axis=1))
     return near
 
 
