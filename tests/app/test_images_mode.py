@@ -98,3 +98,23 @@ def test_images_flag_refuses_an_unknown_mode(tmp_path, capsys):
 def test_resume_of_a_run_without_stills_is_refused(flights, capsys):
     assert main(["fly", "--resume", str(flights["none"].run_dir)]) == 2
     assert "images none" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("render", "fast"), [("full", False), ("fast", True)])
+def test_render_key_chooses_the_simulators_frames(tmp_path, render, fast):
+    """``render = "fast"`` (campaigns) reaches the simulator as frames without shadows or
+    anti-aliasing; the default keeps today's frames."""
+    from orbitscan.app.prepare import open_sim_vehicle
+
+    cfg = load_fly_config(out=str(tmp_path / "r"), render=render, **SMALL)
+    assert cfg.render == render
+    vehicle = open_sim_vehicle(cfg, load_scene())
+    try:
+        assert vehicle.fast_frames is fast  # type: ignore[attr-defined]
+    finally:
+        asyncio.run(vehicle.close())
+
+
+def test_render_key_refuses_an_unknown_value(tmp_path):
+    with pytest.raises(Exception, match="render"):
+        load_fly_config(out=str(tmp_path / "r"), render="cheap")

@@ -104,6 +104,7 @@ class FlyModel(_Model):
     detector: Literal["default", "paper", "truth"] = "default"
     max_duration_s: float = Field(3600.0, gt=0)
     images: Literal["full", "low", "none"] = "full"  # the stills kept (FlyConfig.images)
+    render: Literal["full", "fast"] = "full"  # the simulator's video frames (FlyConfig.render)
     mission: MissionModel = Field(default_factory=lambda: MissionModel.model_validate({}))
     photo_checks: PhotoChecksModel = Field(default_factory=lambda: PhotoChecksModel())
 
@@ -143,6 +144,9 @@ class FlyConfig:
     # the stills: "full" at still_size; "low" at video_size; "none" not rendered nor written
     # (poses.csv, flight.jsonl, the summary and report still are; vehicles/sim.py)
     images: Literal["full", "low", "none"] = "full"
+    # the simulator's video frames: "full" with shadows and anti-aliasing; "fast" without
+    # either (~6x cheaper to render, the detector within its own noise; campaigns)
+    render: Literal["full", "fast"] = "full"
     mission: dict[str, Any] = field(default_factory=dict)  # MissionParams fields, SI/radians
     source: dict[str, Any] = field(default_factory=dict)  # the validated file + flags, as given
     faults: tuple[Any, ...] = ()  # vehicles/faults.py Faults the simulator injects (--fault)
@@ -257,6 +261,7 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         detector=model.detector,
         max_duration_s=model.max_duration_s,
         images=model.images,
+        render=model.render,
         mission={**_mission_fields(model.mission), **photo_check_fields(model.photo_checks)},
         source=model.model_dump(mode="json", exclude_none=True),
     )

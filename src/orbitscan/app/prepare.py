@@ -61,6 +61,7 @@ def open_sim_vehicle(cfg: FlyConfig, scene: Any) -> Vehicle:
         # --images: "low" stills at the video size, "none" not rendered (vehicles/sim.py)
         "still_size": cfg.video_size if cfg.images == "low" else cfg.still_size,
         "render_stills": cfg.images != "none",
+        "fast_frames": cfg.render == "fast",  # no shadows, no anti-aliasing (SimWorld.render)
     }
     if cfg.faults:
         from orbitscan.vehicles.sim_faults import FaultySimVehicle
