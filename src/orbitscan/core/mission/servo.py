@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from orbitscan.core.guidance.drift import DRIFT_PARAMS, update_drift
 from orbitscan.core.guidance.results import TrajectoryEstimate
 from orbitscan.core.mission.commands import Capture, Command, Velocity
 from orbitscan.core.mission.observation import Observation
@@ -93,7 +94,12 @@ def fly_servo(
     correction = _clip(k * est.heading_error, servo.max_correction_rate)
     yaw_rate = _clip(feedforward + correction, servo.max_yaw_rate)
     err = est.distance_error_m if math.isfinite(est.distance_error_m) else 0.0
-    forward = _clip(k * err, min(servo.max_correction_m_s, params.max_speed_m_s))
+    drift = update_drift(s.drift, est.distance_error_m, obs.t_s, DRIFT_PARAMS)  # gusts
+    forward = _clip(
+        k * err - DRIFT_PARAMS.gain * drift.drift_m_s,
+        min(servo.max_correction_m_s, params.max_speed_m_s),
+    )
+    s = replace(s, drift=drift.commanded(forward))
     up = hold_height(s, obs, params)
     cmds: list[Command] = [
         Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)

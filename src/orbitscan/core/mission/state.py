@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from orbitscan.core.guidance.drift import DriftMemory
 from orbitscan.core.markermap.model import MarkerMap
 from orbitscan.core.mission.shoot import ShootState
 
@@ -153,6 +154,7 @@ class MissionState:
     crossing: CrossingState = field(default_factory=CrossingState)
     shoot: ShootState = field(default_factory=ShootState)  # photo checks' coverage (shoot.py)
     marker_map: MarkerMap | None = None  # the balls mapped so far (core/markermap, mapped.py)
+    drift: DriftMemory | None = None  # the servo's gust drift estimate (core/guidance/drift.py)
 
     @property
     def done(self) -> bool:
