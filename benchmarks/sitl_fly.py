@@ -15,7 +15,10 @@ well the two flew, not how good the drone's own position estimate is. The SITL p
 the drone's telemetry (what ``orbitscan fly --connect``'s summary prints) follow for reference.
 
 The SITL flight runs in real time; the machine's load slows the SITL's simulated clock
-(``sitl_fly.sim_realtime_factor``). The marker calibration is the in-process run's (from the
+(``sitl_fly.sim_realtime_factor``). The MAVLink backend times everything on the vehicle's clock
+(its telemetry's time_boot_ms), as on a real drone, so a slow SITL is a slow world, not a
+ground station running ahead of it; what load still changes is how much vehicle time the
+ground station's own work (decoding, detection, photos) takes. The marker calibration is the in-process run's (from the
 simulator's reference photo, what the operator shoots before take-off).
 
 Prints ``name: value unit`` lines. Usage::
