@@ -136,7 +136,7 @@ def write_campaign_report(results: Path, out_dir: Path) -> Path:
         sections += [_level_table_html(title, table) for title, table in tables]
         sections.append(_distributions_html(missions, varied, plots))
         sections.append(_effects_html(missions, varied, plots))
-        sections.append(_failures_html(missions))
+        sections.append(_failures_html(missions, varied))
         sections.append(_cost_html(missions))
         write_text_atomic(
             out_dir / "tables.md",
@@ -420,11 +420,12 @@ def _signed(x: float) -> str:
     return "&ndash;" if not math.isfinite(x) else f"{x:+.3g}"
 
 
-def _failures_html(rows: CampaignRows) -> str:
+def _failures_html(rows: CampaignRows, factors: Sequence[str]) -> str:
+    """Every failed mission: its levels of the varied ``factors``, seed, attempts, land
+    reason, error and replay command."""
     fail = np.flatnonzero(~rows.flags("ok"))
     if not len(fail):
         return "<h2>Failures</h2><p>None: every mission succeeded.</p>"
-    factors = rows.factor_names()
     ids, seeds, replay = rows.texts("mission_id"), rows.texts("seed"), rows.texts("replay")
     reasons, errors, attempts = (
         rows.texts("land_reason"),
