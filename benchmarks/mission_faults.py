@@ -201,9 +201,15 @@ def report_tower_model(run: Path, pre: str) -> list[str]:
     print(f"{pre}.camera_rmse_pct_radius: {rmse if rmse is not None else math.nan:.3f} %")
     print(f"{pre}.reconstruct_pairs: {rep.pairs} pairs")
     print(f"{pre}.reconstruct_wall_s: {time.monotonic() - wall:.0f} s")
-    if rep.models == 1 and rep.images_registered == rep.images_total:
+    # one model that is the tower: every image in it, and the cameras where they flew (a
+    # degenerate model registers everything at centimetre reprojection error, cameras metres off)
+    ok = rep.models == 1 and rep.images_registered == rep.images_total
+    if ok and rmse is not None and rmse <= 1.0:
         return []
-    return [f"{pre}: {rep.images_registered} of {rep.images_total} in {rep.models} models"]
+    return [
+        f"{pre}: {rep.images_registered} of {rep.images_total} in {rep.models} models, camera "
+        f"RMSE {rmse if rmse is not None else math.nan:.1f} % of radius (floor: one, <= 1 %)"
+    ]
 
 
 def _tower_run(

@@ -522,23 +522,3 @@ def test_section_without_body_tag_or_page(tmp_path: Path) -> None:
     missing = tmp_path / "none" / "report.html"
     assert not embed_in_run_report(missing, _fake_report())
     assert not missing.exists()
-
-
-def test_orbit_pairs_link_every_photo_of_stacked_rings_further_apart_than_a_shot() -> None:
-    # the tower's geometry: 24 shots on a 13 m circle (3.4 m apart), rings 7.4 m apart, so
-    # the nearest photos are all on the photo's own ring
-    names = [f"IMG_{i:04d}.jpg" for i in range(1, 49)]
-    a = 2 * math.pi * (np.arange(48) % 24) / 24
-    pos = {
-        n: np.array([13 * math.cos(a[i]), 13 * math.sin(a[i]), 6.0 + 7.4 * (i // 24)])
-        for i, n in enumerate(names)
-    }
-    pairs = set(orbit_pairs(names, overlap=3, positions=pos, spatial_neighbours=3))
-    for k in range(24):
-        assert (names[k], names[k + 24]) in pairs  # the photo straight above
-    # one ring: nothing is above another photo, the pairs are the nearest only
-    ring = names[:24]
-    one = {n: pos[n] for n in ring}
-    assert orbit_pairs(ring, overlap=3, positions=one, spatial_neighbours=3) == orbit_pairs(
-        ring, overlap=3, positions=one, spatial_neighbours=3, min_rise=1e9
-    )

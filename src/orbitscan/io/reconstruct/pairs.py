@@ -15,15 +15,9 @@ def orbit_pairs(
     overlap: int,
     positions: dict[str, NDArray[np.float64]] | None = None,
     spatial_neighbours: int = 0,
-    min_rise: float = 0.5,
 ) -> list[tuple[str, str]]:
     """Image pairs to match: each image with the next ``overlap`` ones, wrapping around (an
-    orbit's last photos meet its first), plus the ``spatial_neighbours`` nearest by position,
-    plus as many of the nearest on another ring: above or below by at least ``min_rise`` times
-    the horizontal distance. Stacked rings are further apart than one ring's neighbours (the
-    tower: 7.4 m between levels, 3.4 m between shots), so the nearest alone are on the same
-    ring and the levels are linked only where one ends and the next begins; on one ring no
-    image is above another and nothing is added.
+    orbit's last photos meet its first), plus the ``spatial_neighbours`` nearest by position.
 
     >>> orbit_pairs(["a", "b", "c", "d", "e"], overlap=1)
     [('a', 'b'), ('b', 'c'), ('c', 'd'), ('d', 'e'), ('a', 'e')]
@@ -52,16 +46,6 @@ def orbit_pairs(
             for a, row in enumerate(np.atleast_2d(nn)):
                 for b in row[1:]:
                     add(idx[a], idx[int(b)])
-            _, far = cKDTree(xyz).query(xyz, k=min(8 * spatial_neighbours + 1, len(idx)))
-            for a, row in enumerate(np.atleast_2d(far)):
-                d = xyz[np.asarray(row[1:], int)] - xyz[a]
-                rings = [
-                    int(b)
-                    for b, (dx, dy, dz) in zip(row[1:], d, strict=True)
-                    if abs(dz) >= min_rise * float(np.hypot(dx, dy))
-                ]
-                for b in rings[:spatial_neighbours]:
-                    add(idx[a], idx[b])
     return [(names[i], names[j]) for i, j in pairs]
 
 
