@@ -106,7 +106,9 @@ class FlyModel(_Model):
     images: Literal["full", "low", "none"] = "full"  # the stills kept (FlyConfig.images)
     render: Literal["full", "fast"] = "full"  # the simulator's video frames (FlyConfig.render)
     mission: MissionModel = Field(default_factory=lambda: MissionModel.model_validate({}))
-    photo_checks: PhotoChecksModel = Field(default_factory=lambda: PhotoChecksModel())
+    photo_checks: PhotoChecksModel = Field(
+        default_factory=lambda: PhotoChecksModel.model_validate({})
+    )
 
     @model_validator(mode="after")
     def _one_spacing(self) -> FlyModel:

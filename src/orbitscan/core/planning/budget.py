@@ -296,6 +296,29 @@ class SortiePlan:
         return head + ": " + "; ".join(parts) + (f"; {self.warning}" if self.warning else "")
 
 
+def _check_job(
+    photos_per_level: int,
+    levels: int,
+    photo_period_s: float,
+    overhead_s: float,
+    reserve: float,
+    charge: float,
+    first_photo: int,
+) -> None:
+    """Refuse a photo job :func:`plan_sorties` cannot plan (ValueError naming the field)."""
+    for name, v in (("photo_period_s", photo_period_s), ("overhead_s", overhead_s)):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0 s, got {v}")
+    if photos_per_level < 1 or levels < 1:
+        raise ValueError("photos_per_level and levels must be >= 1")
+    if not 1 <= first_photo <= photos_per_level * levels + 1:
+        raise ValueError(
+            f"first_photo must be in 1..{photos_per_level * levels + 1}, got {first_photo}"
+        )
+    if not (0 <= reserve < 1 and 0 < charge <= 1):
+        raise ValueError(f"reserve must be in [0, 1) and charge in (0, 1], got {reserve}, {charge}")
+
+
 def plan_sorties(
     *,
     photos_per_level: int,
@@ -335,17 +358,7 @@ def plan_sorties(
     (1, 14, 37)
     """
     p = params or BudgetParams()
-    for name, v in (("photo_period_s", photo_period_s), ("overhead_s", overhead_s)):
-        if not (math.isfinite(v) and v >= 0):
-            raise ValueError(f"{name} must be a finite number >= 0 s, got {v}")
-    if photos_per_level < 1 or levels < 1:
-        raise ValueError("photos_per_level and levels must be >= 1")
-    if not 1 <= first_photo <= photos_per_level * levels + 1:
-        raise ValueError(
-            f"first_photo must be in 1..{photos_per_level * levels + 1}, got {first_photo}"
-        )
-    if not (0 <= reserve < 1 and 0 < charge <= 1):
-        raise ValueError(f"reserve must be in [0, 1) and charge in (0, 1], got {reserve}, {charge}")
+    _check_job(photos_per_level, levels, photo_period_s, overhead_s, reserve, charge, first_photo)
     capacity = battery_capacity_wh(spec)
     power_w = spec.hover_power_w * p.forward_power_factor
     usable_s = capacity * (1.0 - reserve) * 3600.0 / power_w  # a full battery, to the reserve
