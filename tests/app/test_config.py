@@ -140,8 +140,10 @@ def test_the_resolved_config_loads_back_equal(tmp_path):
     p = mission_params(cfg, marker_radius_m=0.1, shift_lag_s=0.05)
     write_config(cfg, out, camera="phantom4", mission=flat_mission_fields(p))
     again = load_fly_config(out)
-    # the spacing is written as the shots it resolved to; all else as it was
-    assert replace(cfg, source=again.source) == again
+    # the spacing is written as the shots it resolved to; all else as it was, the mission's
+    # keys as resolved (every photo-check threshold written out: the same parameters below)
+    assert replace(cfg, source=again.source, mission=again.mission) == again
+    assert cfg.mission.items() <= again.mission.items()
     assert again.shots_per_round == 120 and again.source["shots"] == 120
     assert mission_params(again, marker_radius_m=0.1, shift_lag_s=0.05) == p
     # the record of what the runner resolved is kept, flat, and is no input
