@@ -120,7 +120,7 @@ class Sitl:
         return self._frames.clients
 
     # --- lifecycle -----------------------------------------------------------------------
-    def start(self, timeout_s: float = 60.0) -> Sitl:
+    def start(self, timeout_s: float = 180.0) -> Sitl:
         """Build the simulator and start talking; returns once the first heartbeat is out."""
         if self._thread is not None:
             raise RuntimeError("this Sitl was already started")

@@ -68,8 +68,10 @@ class StillRenderer:
                 shadow_size=2048,
             )
             # the renderer is made at the first still and holds the interpreter ~1-2 s:
-            # make it now, before the link opens, not during the flight's first photo
-            self._loop.run_until_complete(self._sim.capture_photo())
+            # make it now, before the link opens, not during the flight's first photo (one
+            # render, without the photo's blur, noise and JPEG)
+            sim = self._sim
+            sim.world.render(sim.camera_pose(), sim.intrinsics, truth=False)
         except BaseException as exc:  # reported by __init__
             self._error = exc
         finally:
