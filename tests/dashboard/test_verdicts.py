@@ -69,9 +69,7 @@ def test_replay_thumbnails_show_the_verdicts_in_chromium(chromium, checked_run, 
     page = chromium.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
     try:
         page.goto(f"http://127.0.0.1:{port}/")
-        page.wait_for_function(
-            "document.querySelectorAll('#thumbs a').length >= 4", timeout=30_000
-        )
+        page.wait_for_function("document.querySelectorAll('#thumbs a').length >= 4", timeout=30_000)
         verdicts = page.eval_on_selector_all(
             "#thumbs a", "els => els.map(a => [a.dataset.verdict, a.title])"
         )
