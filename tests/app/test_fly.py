@@ -76,15 +76,16 @@ def test_paper_controller_on_the_fake_vehicle(tmp_path):
 
 
 def test_servo_with_analysis_latency_keeps_its_frame_rate(tmp_path):
-    # timed shots wait only within the video period: the analysed frames stay one video period
-    # plus the latency apart, whatever the shots do
+    # timed shots wait only within the video period, and the period counts from the frame
+    # (app/loop._pace): with 1 s of analysis latency over a 0.25 s period the analysed frames
+    # stay the latency apart, whatever the shots do
     result, _ = fly_fake(tmp_path, controller="servo", shots=24, analysis_latency_s=1.0)
     assert result.summary["landed"] and result.summary["rounds"] == 1
     records = read_flight_log(result.run_dir / "flight.jsonl")
     t = np.array([r["t_s"] for r in records if r["kind"] == "frame" and r["phase"] == "orbit"])
     gaps = np.diff(t)
-    assert np.median(gaps) == pytest.approx(1.25, abs=0.01)
-    assert gaps.max() < 1.25 + 0.3  # never a shot's whole delay on top
+    assert np.median(gaps) == pytest.approx(1.0, abs=0.01)
+    assert gaps.max() < 1.0 + 0.3  # never a shot's whole delay on top
     delays = [r["delay_s"] for r in records if r.get("command") == "Capture"]
     assert max(delays) < 0.25
 
