@@ -102,5 +102,7 @@ def test_checks_gate_the_start_then_a_short_orbit_over_mavlink_lands(tmp_path: P
         done = _poll(client, lambda s: s["state"] in ("landed", "error"), 300)
     assert done["state"] == "landed", done["error"]
     assert done["outcome"] == "completed" and done["summary"]["landed"]
-    assert done["counts"]["photos"] >= 2 and done["telemetry"]["in_air"] is False
+    # the page shows the state after the landing (height on the ground; MAVSDK's in_air flag
+    # can still read True just after the disarm the landing waits for)
+    assert done["counts"]["photos"] >= 2 and abs(done["telemetry"]["height_m"]) < 0.3, done
     assert (tmp_path / "run" / "report.html").is_file()

@@ -20,12 +20,15 @@ paused.
 from __future__ import annotations
 
 import asyncio
+import logging
 import time
 from collections.abc import AsyncIterator, Callable
 
 from orbitscan.core.telemetry import Frame, Telemetry
 from orbitscan.vehicles.base import Vehicle
 from orbitscan.vehicles.wrapper import VehicleWrapper
+
+log = logging.getLogger(__name__)
 
 __all__ = ["ObservedVehicle"]
 
@@ -149,6 +152,17 @@ class ObservedVehicle(VehicleWrapper):
     async def takeoff(self, height_m: float) -> None:
         await self.inner.takeoff(height_m)
         await self._checkpoint()
+
+    async def land(self) -> None:
+        await self.inner.land()
+        if self.on_telemetry is None:
+            return
+        # the state after the landing (a backend that waits for the disarm reads its own
+        # telemetry, so the page would keep the last state in the air)
+        try:
+            self.on_telemetry(await self.inner.telemetry())
+        except Exception as exc:  # the link may be gone once landed: the landing stands
+            log.warning("telemetry after landing not read: %s", exc)
 
     async def send_stick(
         self, pitch: float, roll: float, yaw: float, throttle: float, duration_s: float
