@@ -247,6 +247,9 @@ VERBS: tuple[Verb, ...] = (
             "--seed": ("0", "5"),
             "--video-port": ("0",),
             "--duration": ("0.05", "0.01"),
+            # always small stills: the camera's 4000x3000 still renderer (sitl/stills.py, made
+            # at start) holds ~1.2 GB by design, over the fuzz's 1 GiB budget for bad input
+            "--still-size": ("640x480", "320x240"),
         },
         files={"--scene": "scene_toml"},
         hostile={
@@ -256,7 +259,7 @@ VERBS: tuple[Verb, ...] = (
             # loopback only, so any port is harmless; no 0 for --port (refused anyway)
             "--video-port": ("-1", "65536", "1e9", "abc", "", "99999999999999999999"),
         },
-        always=frozenset({"--duration", "--host"}),
+        always=frozenset({"--duration", "--host", "--still-size"}),
         weight=0.5,
     ),
     Verb(
@@ -445,7 +448,7 @@ BASELINES: Mapping[str, tuple[Token, ...]] = {
     "reconstruct": (_f("run"), "--json", "--max-features", "300"),
     "avoid": ("--world", _f("world_toml"), "--start", "5,5,10", "--goal", "55,55,10", "--json"),
     "dashboard": ("--port", "18765", "--out", _f("dir_out")),
-    "sitl": ("--duration", "0.05"),
+    "sitl": ("--duration", "0.05", "--still-size", "640x480"),
     "track": ("--route", "short", "--json", "--out", _f("dir_out")),
     "pose": ("--camera", "phantom4", "--points", _f("points_csv"), "--json"),
     "pose relative": (_f("png"), _f("jpeg"), "--camera", "phantom4", "--json"),
