@@ -53,7 +53,7 @@ def test_forced_checks_fly_sweep_give_up_and_land(tmp_path: Path) -> None:
     with sitl_process("--video-fps", "8") as sitl:
         # a loaded test machine stalls the SITL now and then (benchmarks/sitl_fly.py --link-timeout)
         params = MavlinkParams(
-            video_url=f"{sitl.http}/video.mjpg", system_id=1, link_timeout_s=10.0
+            video_url=f"{sitl.http}/video.mjpg", system_id=1, link_timeout_s=20.0
         )
         result = asyncio.run(
             asyncio.wait_for(

@@ -57,7 +57,7 @@ def test_checks_gate_the_start_then_a_short_orbit_over_mavlink_lands(tmp_path: P
     cfg = dataclasses.replace(cfg, mission={**cfg.mission, "round_fraction": 0.25})
     # a loaded test machine stalls the SITL now and then (benchmarks/sitl_fly.py --link-timeout)
     session = FlightSession(
-        cfg, mavlink=MavlinkParams(link_timeout_s=10.0, command_timeout_s=15.0, system_id=1)
+        cfg, mavlink=MavlinkParams(link_timeout_s=20.0, command_timeout_s=15.0, system_id=1)
     )
     photo = _reference_photo()
     guard = guard_for_tests()

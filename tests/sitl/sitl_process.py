@@ -6,6 +6,7 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ class SitlProcess:
     port: int  # the ground station's UDP port
     http_port: int  # photos and video
     banner: str  # the first line it printed
+    stderr: list[str]  # every later line, read as it comes (a full pipe would stall the SITL)
 
     @property
     def mavsdk_url(self) -> str:
@@ -44,15 +46,27 @@ def sitl_process(*args: str, duration_s: float = 120.0) -> Iterator[SitlProcess]
     if "--still-size" not in args:
         cmd += ["--still-size", "320x240"]
     proc = subprocess.Popen(cmd + list(args), stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
     try:
         assert proc.stderr is not None
         banner = proc.stderr.readline()
         assert "sitl:" in banner, banner + proc.stderr.read()
-        yield SitlProcess(proc=proc, port=port, http_port=http_port, banner=banner)
+        reader = threading.Thread(target=_drain, args=(proc.stderr, lines), daemon=True)
+        reader.start()
+        yield SitlProcess(proc=proc, port=port, http_port=http_port, banner=banner, stderr=lines)
     finally:
+        still_running = proc.poll() is None
         proc.terminate()
         try:
             proc.wait(15)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(5)
+        # shown by pytest with a failing test: why the SITL went quiet, if it said
+        state = "running until stopped" if still_running else f"exited {proc.returncode} by itself"
+        print(f"SITL ({state}) said:\n" + "".join(lines[-60:]), file=sys.stderr)
+
+
+def _drain(stream: object, into: list[str]) -> None:
+    for line in stream:  # type: ignore[attr-defined]
+        into.append(line)

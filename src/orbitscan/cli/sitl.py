@@ -59,6 +59,11 @@ def sitl(
     ),
 ) -> None:
     """Run the simulator as a MAVLink vehicle; connect with `udpin://0.0.0.0:PORT`."""
+    import contextlib
+    import faulthandler
+
+    with contextlib.suppress(Exception):  # a stderr with no file descriptor (tests) has none
+        faulthandler.enable()  # a crash in the renderer or physics prints where, not silence
     from orbitscan.sim.scene import load_scene
     from orbitscan.sitl import Sitl, SitlParams
     from orbitscan.sitl.dialect import AUTOPILOTS

@@ -274,7 +274,12 @@ class Sitl:
         next_frame_t = 0.0
         rendering: Any = None  # the still being rendered (a future) and its snapshot
         pace = _Pace()
+        wall, did = time.monotonic(), "start"
         while not self._stop.is_set():
+            now = time.monotonic()
+            if now - wall > _STALL_S:  # said, so that a ground station's link loss has a cause
+                log.warning("SITL loop stalled %.1f s (after: %s)", now - wall, did)
+            wall, did = now, "tick"
             endpoint.tick()
             self._report(endpoint)
             self.realtime_factor = pace.observe(time.monotonic(), st.t)
@@ -287,11 +292,13 @@ class Sitl:
                 elif rendering is None and cam.due(st):
                     snap = await stills.snapshot(sim)
                     rendering = (stills.render(snap), snap)
+                    did = "still snapshot"
             if self._frames.clients > 0 and sim.t_s >= next_frame_t:
                 next_frame_t = max(next_frame_t + 1.0 / p.video_fps, sim.t_s - 0.5 / p.video_fps)
                 frame = await _video_frame(sim, first=self.video_frames == 0)
                 self._frames.publish(frame.image, st.unix_us(frame.t_s), round(frame.t_s * 1000))
                 self.video_frames += 1
+                did = "video frame"
             await sim.sleep(p.tick_s)
 
     def _report(self, endpoint: Px4Endpoint) -> None:
@@ -336,6 +343,9 @@ class _Pace:
                     self.factor,
                 )
         return self.factor
+
+
+_STALL_S = 2.0  # a loop iteration this long (wall s) is logged: heartbeats stop meanwhile
 
 
 def _still_or_failed(future: Any, snap: Any) -> Any:
