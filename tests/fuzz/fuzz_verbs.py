@@ -177,7 +177,13 @@ VERBS: tuple[Verb, ...] = (
             "--out": "dir_out",
         },
         at_most_one=(("--shots", "--step-deg", "--side-overlap"),),
-        requires={"--video": ("--connect",), "--stills-from-video": ("--connect",)},
+        requires={
+            "--video": ("--connect",),
+            "--stills-from-video": ("--connect",),
+            "--force": ("--connect",),
+            "--system-id": ("--connect",),
+            "--geofence": ("--connect",),
+        },
     ),
     Verb(
         ("reconstruct",),

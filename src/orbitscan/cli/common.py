@@ -11,16 +11,27 @@ import sys
 import tempfile
 import tomllib
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import typer
 from rich.console import Console
 
 from orbitscan.io.jsonable import to_jsonable
 
+if TYPE_CHECKING:
+    from orbitscan.vehicles.mavlink import MavlinkParams
+
 __all__ = [
+    "FORCE_OPTION",
+    "GEOFENCE_OPTION",
     "MAX_SEED",
+    "STILLS_FROM_VIDEO_OPTION",
+    "SYSTEM_ID_OPTION",
     "CliError",
+    "MavlinkFlags",
+    "check_connect_url",
     "check_count",
     "check_file_numbers",
     "check_image_size",
@@ -200,6 +211,107 @@ def check_work(estimate: float, *, what: str, limit: float, unit: str, hint: str
         est = "an unbounded number of" if not math.isfinite(estimate) else f"about {estimate:.3g}"
         tail = f"; {hint}" if hint else ""
         raise CliError(f"{what} would need {est} {unit}, more than the limit of {limit:g}{tail}")
+
+
+# The connection URLs MAVSDK opens (its ConnectionResult for anything else comes only after a
+# timeout): network ones end in :PORT, serial ones name a device.
+_CONNECT_URL = re.compile(
+    r"(?:(?P<net>udp|udpin|udpout|tcp|tcpin|tcpout)://[^/\s]*:(?P<port>\d{1,5})"
+    r"|(?:serial|serialflowcontrol)://[^\s]+)"
+)
+
+
+def check_connect_url(url: str) -> None:
+    """Refuse a ``--connect`` value MAVSDK would not open, before anything connects.
+
+    >>> check_connect_url("udpin://0.0.0.0:14540")
+    >>> check_connect_url("udpin://0.0.0.0")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: --connect udpin://0.0.0.0 is not a MAVLink connection URL; ...
+    """
+    m = _CONNECT_URL.fullmatch(url.strip())
+    if m is None or (m.group("port") is not None and not 1 <= int(m.group("port")) <= 65535):
+        raise CliError(
+            f"--connect {url[:80]} is not a MAVLink connection URL; accepted: "
+            "udpin://HOST:PORT (e.g. udpin://0.0.0.0:14540), udpout://, udp://, tcpin://, "
+            "tcpout://, tcp:// with a port from 1 to 65535, or serial:///dev/ttyUSB0:57600"
+        )
+
+
+# The MAVLink options `fly --connect` and `track --connect` share, defined once (a typer
+# OptionInfo is only read when the command is built, so two verbs may use the same one).
+# --connect and the video URL keep their own help in each verb: they say what the verb does.
+STILLS_FROM_VIDEO_OPTION: Any = typer.Option(
+    False, "--stills-from-video", help="MAVLink: photos are the newest video frame."
+)
+FORCE_OPTION: Any = typer.Option(
+    None, "--force", help="MAVLink: fly despite this failed pre-flight check (repeatable)."
+)
+SYSTEM_ID_OPTION: Any = typer.Option(
+    None, "--system-id", help="MAVLink: only the autopilot of this system id (1-255)."
+)
+GEOFENCE_OPTION: Any = typer.Option(
+    None,
+    "--geofence",
+    help="MAVLink limits: max-distance=M,max-height=M (120),min-height=M (1),max-speed=M/S "
+    "(5),max-yaw-rate=DEG/S (60).",
+)
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class MavlinkFlags:
+    """The MAVLink flags of a flying verb (``fly``, ``track``), checked together on
+    construction, before anything connects or any run folder is made; one line each.
+
+    Without ``connect`` none of the others may be given. ``video_flag`` is the verb's name for
+    the video URL option (``fly --video``; ``track --video`` is the stream size, so its URL is
+    ``--video-url``), used in the messages.
+
+    >>> MavlinkFlags(connect=None, force=("gps",))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    orbitscan.cli.common.CliError: --video-url, --stills-from-video, ... need --connect URL
+    """
+
+    connect: str | None
+    video_url: str | None = None
+    stills_from_video: bool = False
+    force: tuple[str, ...] = ()
+    system_id: int | None = None
+    geofence: str | None = None
+    video_flag: str = "--video-url"
+
+    def __post_init__(self) -> None:
+        if self.connect is None:
+            given = (self.video_url, self.system_id, self.geofence)
+            if self.stills_from_video or self.force or any(v is not None for v in given):
+                raise CliError(
+                    f"{self.video_flag}, --stills-from-video, --force, --system-id and "
+                    "--geofence need --connect URL"
+                )
+            return
+        from orbitscan.app.mavlink_flight import parse_geofence
+        from orbitscan.app.vehicle_checks import check_force_names
+
+        check_connect_url(self.connect)
+        if self.system_id is not None:
+            check_number(self.system_id, what="--system-id", lo=1, hi=255)
+        check_force_names(self.force)
+        parse_geofence(self.geofence)
+
+    def params(self, camera: str) -> MavlinkParams:
+        """The link's parameters for a drone carrying ``camera`` (a camera database name)."""
+        from orbitscan.app.mavlink_flight import parse_geofence
+        from orbitscan.vehicles.mavlink import MavlinkParams
+
+        return MavlinkParams(
+            video_url=self.video_url,
+            stills_from_video=self.stills_from_video,
+            camera=camera,
+            system_id=self.system_id,
+            geofence=parse_geofence(self.geofence),
+        )
 
 
 def _first_non_finite(data: Any, where: str = "") -> tuple[str, float] | None:

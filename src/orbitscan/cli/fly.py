@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -13,8 +12,12 @@ import typer
 from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
 from orbitscan.cli.common import (
+    FORCE_OPTION,
+    GEOFENCE_OPTION,
     MAX_SEED,
-    CliError,
+    STILLS_FROM_VIDEO_OPTION,
+    SYSTEM_ID_OPTION,
+    MavlinkFlags,
     check_count,
     check_file_numbers,
     err_console,
@@ -58,21 +61,10 @@ def fly(
     video: str | None = typer.Option(
         None, "--video", help="Video stream URL of the MAVLink drone (cv2.VideoCapture)."
     ),
-    stills_from_video: bool = typer.Option(
-        False, "--stills-from-video", help="MAVLink: photos are the newest video frame."
-    ),
-    force: list[str] | None = typer.Option(
-        None, "--force", help="MAVLink: fly despite this failed pre-flight check (repeatable)."
-    ),
-    system_id: int | None = typer.Option(
-        None, "--system-id", help="MAVLink: only the autopilot of this system id (1-255)."
-    ),
-    geofence: str | None = typer.Option(
-        None,
-        "--geofence",
-        help="MAVLink limits: max-distance=M,max-height=M (120),min-height=M (1),max-speed=M/S "
-        "(5),max-yaw-rate=DEG/S (60).",
-    ),
+    stills_from_video: bool = STILLS_FROM_VIDEO_OPTION,
+    force: list[str] | None = FORCE_OPTION,
+    system_id: int | None = SYSTEM_ID_OPTION,
+    geofence: str | None = GEOFENCE_OPTION,
     calibration: Path | None = typer.Option(
         None,
         "--calibration",
@@ -99,9 +91,11 @@ def fly(
                  analysis_latency_s=analysis_latency, seed=seed, detector=detector,
                  images=images)  # fmt: skip
     _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})
-    _check_flags(shots=shots, step_deg=step_deg, side_overlap=side_overlap, connect=connect,
-                 video=video, stills_from_video=stills_from_video, calibration=calibration,
-                 seed=seed)  # fmt: skip
+    link = MavlinkFlags(connect=connect, video_url=video, stills_from_video=stills_from_video,
+                        force=tuple(force or ()), system_id=system_id, geofence=geofence,
+                        video_flag="--video")  # fmt: skip
+    _check_flags(shots=shots, step_deg=step_deg, side_overlap=side_overlap,
+                 calibration=calibration, seed=seed)  # fmt: skip
     check_file_numbers(config, what="config file")
     check_file_numbers(calibration, what="calibration file")
     cfg, the_scene = _job(
@@ -112,9 +106,7 @@ def fly(
             result = run(cfg, scene=the_scene, progress=progress, calibration=calibration)
         else:
             result = asyncio.run(_fly_mavlink(
-                cfg, connect, video=video, stills_from_video=stills_from_video,
-                calibration=calibration, progress=progress, scene=the_scene,
-                safety=(force or [], system_id, geofence)))  # fmt: skip
+                cfg, link, calibration=calibration, progress=progress, scene=the_scene))  # fmt: skip
     if json_out:
         print_json(result.summary)
     else:
@@ -215,13 +207,11 @@ def _check_flags(
     shots: int | None,
     step_deg: float | None,
     side_overlap: float | None,
-    connect: str | None,
-    video: str | None,
-    stills_from_video: bool,
     calibration: Path | None,
     seed: int | None,
 ) -> None:
-    """The flag combinations the configuration cannot judge (one line each, exit code 2)."""
+    """The flag combinations the configuration cannot judge (one line each, exit code 2); the
+    MAVLink flags are judged by :class:`~orbitscan.cli.common.MavlinkFlags`."""
     spacing = [
         n
         for n, v in (("--shots", shots), ("--step-deg", step_deg), ("--side-overlap", side_overlap))
@@ -231,31 +221,9 @@ def _check_flags(
         raise ValueError(
             f"give one of --shots, --step-deg and --side-overlap, not {' and '.join(spacing)}"
         )
-    if connect is None and (video is not None or stills_from_video):
-        raise ValueError("--video and --stills-from-video need --connect URL")
-    if connect is not None:
-        _check_connect_url(connect)
     check_count(seed, what="--seed", lo=0, hi=MAX_SEED)
     if calibration is not None and not calibration.is_file():
         raise ValueError(f"--calibration {calibration}: no such file")
-
-
-# The connection URLs MAVSDK opens (its ConnectionResult for anything else comes only after a
-# timeout): network ones end in :PORT, serial ones name a device.
-_CONNECT_URL = re.compile(
-    r"(?:(?P<net>udp|udpin|udpout|tcp|tcpin|tcpout)://[^/\s]*:(?P<port>\d{1,5})"
-    r"|(?:serial|serialflowcontrol)://[^\s]+)"
-)
-
-
-def _check_connect_url(url: str) -> None:
-    m = _CONNECT_URL.fullmatch(url.strip())
-    if m is None or (m.group("port") is not None and not 1 <= int(m.group("port")) <= 65535):
-        raise CliError(
-            f"--connect {url[:80]} is not a MAVLink connection URL; accepted: "
-            "udpin://HOST:PORT (e.g. udpin://0.0.0.0:14540), udpout://, udp://, tcpin://, "
-            "tcpout://, tcp:// with a port from 1 to 65535, or serial:///dev/ttyUSB0:57600"
-        )
 
 
 @contextlib.contextmanager
@@ -299,29 +267,21 @@ def _print_summary(s: dict[str, Any]) -> None:
 
 async def _fly_mavlink(
     cfg: Any,
-    url: str,
+    link: MavlinkFlags,
     *,
-    video: str | None,
-    stills_from_video: bool,
     calibration: Path | None,
     progress: Any,
     scene: Any = None,
-    safety: tuple[list[str], int | None, str | None] = ([], None, None),
 ) -> Any:
     """Connect to the MAVLink drone, check it, fly the mission on it, close the link."""
-    from orbitscan.app.mavlink_flight import fly_mavlink, parse_geofence
+    from orbitscan.app.mavlink_flight import fly_mavlink
     from orbitscan.sim.scene import load_scene
-    from orbitscan.vehicles.mavlink import MavlinkParams
 
-    force, system_id, geofence = safety
+    assert link.connect is not None  # only called with --connect
     scene = scene if scene is not None else load_scene(cfg.scene)
-    params = MavlinkParams(
-        video_url=video, stills_from_video=stills_from_video, camera=scene.camera,
-        system_id=system_id, geofence=parse_geofence(geofence),
-    )  # fmt: skip
     return await fly_mavlink(
-        cfg, url, params=params, scene=scene, calibration=calibration, progress=progress,
-        force=force, report=lambda r: err_console.print(r.line, markup=False, soft_wrap=True),
+        cfg, link.connect, params=link.params(scene.camera), scene=scene,
+        calibration=calibration, progress=progress, force=link.force, report=lambda r: err_console.print(r.line, markup=False, soft_wrap=True),
     )  # fmt: skip
 
 

@@ -11,7 +11,17 @@ from typing import Any
 import typer
 from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
-from orbitscan.cli.common import check_file_numbers, check_number, err_console, print_json
+from orbitscan.cli.common import (
+    FORCE_OPTION,
+    GEOFENCE_OPTION,
+    STILLS_FROM_VIDEO_OPTION,
+    SYSTEM_ID_OPTION,
+    MavlinkFlags,
+    check_file_numbers,
+    check_number,
+    err_console,
+    print_json,
+)
 
 
 def track(
@@ -40,21 +50,10 @@ def track(
     video_url: str | None = typer.Option(
         None, "--video-url", help="MAVLink: the drone's video stream URL (cv2.VideoCapture)."
     ),
-    stills_from_video: bool = typer.Option(
-        False, "--stills-from-video", help="MAVLink: photos are the newest video frame."
-    ),
-    force: list[str] | None = typer.Option(
-        None, "--force", help="MAVLink: fly despite this failed pre-flight check (repeatable)."
-    ),
-    system_id: int | None = typer.Option(
-        None, "--system-id", help="MAVLink: only the autopilot of this system id (1-255)."
-    ),
-    geofence: str | None = typer.Option(
-        None,
-        "--geofence",
-        help="MAVLink limits: max-distance=M,max-height=M (120),min-height=M (1),max-speed=M/S "
-        "(5),max-yaw-rate=DEG/S (60).",
-    ),
+    stills_from_video: bool = STILLS_FROM_VIDEO_OPTION,
+    force: list[str] | None = FORCE_OPTION,
+    system_id: int | None = SYSTEM_ID_OPTION,
+    geofence: str | None = GEOFENCE_OPTION,
 ) -> None:
     """Take off, find the car, track it along its route (gimbal law + follow mode), land."""
     from orbitscan.app.track.config import TrackConfig
@@ -71,13 +70,8 @@ def track(
         raise ValueError("--standoff needs --mode standoff")
     size = _parse_size(video)
     check_file_numbers(scene, what="scene file")
-    if connect is None and (video_url or stills_from_video or force or system_id or geofence):
-        raise ValueError(
-            "--video-url, --stills-from-video, --force, --system-id and --geofence need "
-            "--connect URL"
-        )
-    if connect is not None:
-        _check_connect(connect, system_id, force or [], geofence)
+    link = MavlinkFlags(connect=connect, video_url=video_url, stills_from_video=stills_from_video,
+                        force=tuple(force or ()), system_id=system_id, geofence=geofence)  # fmt: skip
     load_route(route)  # a bad route fails here, before anything is built
     cfg = TrackConfig(
         scene=scene,
@@ -96,10 +90,7 @@ def track(
         if connect is None:
             result = run(cfg, progress=progress)
         else:
-            result = asyncio.run(
-                _track_mavlink(cfg, connect, video_url, stills_from_video, progress,
-                               safety=(force or [], system_id, geofence))
-            )  # fmt: skip
+            result = asyncio.run(_track_mavlink(cfg, link, progress))
     s = result.summary
     if json_out:
         print_json(s)
@@ -112,42 +103,15 @@ def track(
     )
 
 
-def _check_connect(url: str, system_id: int | None, force: list[str], geofence: str | None) -> None:
-    """The MAVLink flags, checked as `fly --connect` checks them, before anything connects."""
-    from orbitscan.app.mavlink_flight import parse_geofence
-    from orbitscan.app.vehicle_checks import check_force_names
-    from orbitscan.cli.fly import _check_connect_url
-
-    _check_connect_url(url)
-    if system_id is not None:
-        check_number(system_id, what="--system-id", lo=1, hi=255)
-    check_force_names(force)
-    parse_geofence(geofence)
-
-
-async def _track_mavlink(
-    cfg: Any,
-    url: str,
-    video_url: str | None,
-    stills_from_video: bool,
-    progress: Any,
-    *,
-    safety: tuple[list[str], int | None, str | None],
-) -> Any:
+async def _track_mavlink(cfg: Any, link: MavlinkFlags, progress: Any) -> Any:
     """Connect to the MAVLink drone, check it, track with it, close the link."""
-    from orbitscan.app.mavlink_flight import parse_geofence
     from orbitscan.app.track.mavlink import track_mavlink
     from orbitscan.sim.scene import load_scene
-    from orbitscan.vehicles.mavlink import MavlinkParams
 
-    force, system_id, geofence = safety
-    params = MavlinkParams(
-        video_url=video_url, stills_from_video=stills_from_video,
-        camera=load_scene(cfg.scene).camera, system_id=system_id,
-        geofence=parse_geofence(geofence),
-    )  # fmt: skip
+    assert link.connect is not None  # only called with --connect
     return await track_mavlink(
-        cfg, url, params=params, progress=progress, force=force,
+        cfg, link.connect, params=link.params(load_scene(cfg.scene).camera), progress=progress,
+        force=link.force,
         report=lambda r: err_console.print(r.line, markup=False, soft_wrap=True),
     )  # fmt: skip
 
