@@ -10,7 +10,6 @@ without one).
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -21,19 +20,11 @@ from orbitscan.app.loop import ProgressFn
 from orbitscan.app.reconnect import Decide, LinkRecovery, ask_on_terminal
 from orbitscan.app.runner import FlightResult, run_flight
 from orbitscan.app.signals import any_abort, landing_on_signals
-from orbitscan.app.vehicle_checks import (
-    CheckResult,
-    check_force_names,
-    refuse_unless_forced,
-    run_vehicle_checks,
-)
+from orbitscan.app.vehicle_checks import CheckResult, connect_checked
 from orbitscan.core.geofence import Geofence
-from orbitscan.vehicles.base import VehicleError
-from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
+from orbitscan.vehicles.mavlink import MavlinkParams
 
 __all__ = ["fly_mavlink", "parse_geofence"]
-
-log = logging.getLogger(__name__)
 
 _FENCE_KEYS = {  # --geofence KEY -> (Geofence field, factor to SI)
     "max-distance": ("max_distance_m", 1.0),
@@ -91,18 +82,8 @@ async def fly_mavlink(
     ``on_link_back(what)`` decides after a lost link came back: True continues, False lands.
     Raises ValueError (one line) for a failed connection or failed checks: nothing armed.
     """
-    forced = check_force_names(force)
+    veh = await connect_checked(url, params, force=force, report=report)
     try:
-        veh = await MavlinkVehicle.connect(url, params)
-    except VehicleError as exc:
-        raise ValueError(f"--connect {url}: {exc}") from exc
-    try:
-        results = await run_vehicle_checks(veh)
-        for r in results:
-            if report is not None:
-                report(r if r.ok or r.name not in forced else _forced(r))
-            log.info("pre-flight %s", r.line)
-        refuse_unless_forced(results, forced)
         with landing_on_signals() as signalled:
             return await run_flight(
                 cfg,
@@ -114,7 +95,3 @@ async def fly_mavlink(
             )
     finally:
         await veh.close()
-
-
-def _forced(r: CheckResult) -> CheckResult:
-    return CheckResult(name=r.name, ok=False, value=r.value, need=r.need, forced=True)

@@ -2,8 +2,10 @@
 
 :func:`run_vehicle_checks` reads the vehicle's :class:`~orbitscan.vehicles.base.Readiness`
 and judges it (:func:`judge_readiness`, pure); :func:`refuse_unless_forced` raises one line
-naming every failed check that ``--force NAME`` did not accept. The dashboard calls
-:func:`run_vehicle_checks` too and shows :attr:`CheckResult.line`.
+naming every failed check that ``--force NAME`` did not accept. :func:`connect_checked` is the
+opening of every flight on a MAVLink drone (``fly --connect``, ``track --connect``): connect,
+check, report, refuse. The dashboard calls :func:`run_vehicle_checks` too and shows
+:attr:`CheckResult.line`.
 
 =================  =========================================================================
 name               passes when
@@ -29,22 +31,30 @@ landed             not armed and not in the air (the flight starts on the ground
 
 from __future__ import annotations
 
+import logging
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from orbitscan.vehicles.base import Readiness
+from orbitscan.vehicles.base import Readiness, VehicleError
+
+if TYPE_CHECKING:
+    from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
 __all__ = [
     "CHECK_NAMES",
     "CheckResult",
     "VehicleCheckParams",
     "VehicleChecksFailed",
+    "connect_checked",
     "judge_readiness",
+    "mark_forced",
     "refuse_unless_forced",
     "run_vehicle_checks",
 ]
+
+log = logging.getLogger(__name__)
 
 CHECK_NAMES = (
     "link",
@@ -213,17 +223,21 @@ def check_force_names(force: Iterable[str]) -> tuple[str, ...]:
     return names
 
 
+def mark_forced(results: Iterable[CheckResult], force: Iterable[str]) -> list[CheckResult]:
+    """The results with each failure that ``force`` (check names) names marked forced."""
+    forced = set(force)
+    return [
+        r if r.ok or r.name not in forced
+        else CheckResult(name=r.name, ok=False, value=r.value, need=r.need, forced=True)
+        for r in results
+    ]  # fmt: skip
+
+
 def refuse_unless_forced(
     results: list[CheckResult], force: Iterable[str] = ()
 ) -> list[CheckResult]:
     """The results with forced failures marked; VehicleChecksFailed if any failure is left."""
-    forced = set(check_force_names(force))
-    marked = [
-        r if r.ok or r.name not in forced else CheckResult(
-            name=r.name, ok=False, value=r.value, need=r.need, forced=True
-        )
-        for r in results
-    ]  # fmt: skip
+    marked = mark_forced(results, check_force_names(force))
     failed = [r for r in marked if not r.ok and not r.forced]
     if failed:
         raise VehicleChecksFailed(failed)
@@ -238,3 +252,38 @@ async def run_vehicle_checks(
     if read is None:
         return []
     return judge_readiness(await read(), params)
+
+
+async def connect_checked(
+    url: str,
+    params: MavlinkParams,
+    *,
+    force: Iterable[str] = (),
+    report: Callable[[CheckResult], None] | None = None,
+) -> MavlinkVehicle:
+    """Connect to the MAVLink vehicle at ``url`` and run the pre-flight checks before anything
+    arms; the connected vehicle, which the caller closes.
+
+    ``report`` gets every check as it is judged (pass, fail, or forced when ``force`` names the
+    failure), each also logged. Raises ValueError in one line for a bad ``force`` name (before
+    connecting), a failed connection, or failed checks (:class:`VehicleChecksFailed`; the link
+    is closed then).
+    """
+    from orbitscan.vehicles.mavlink import MavlinkVehicle
+
+    forced = check_force_names(force)
+    try:
+        veh = await MavlinkVehicle.connect(url, params)
+    except VehicleError as exc:
+        raise ValueError(f"--connect {url}: {exc}") from exc
+    try:
+        results = await run_vehicle_checks(veh)
+        for r in mark_forced(results, forced):
+            if report is not None:
+                report(r)
+            log.info("pre-flight %s", r.line)
+        refuse_unless_forced(results, forced)
+    except BaseException:
+        await veh.close()
+        raise
+    return veh

@@ -13,20 +13,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from orbitscan.app.vehicle_checks import CheckResult
+from orbitscan.app.vehicle_checks import CheckResult, mark_forced
 
-__all__ = ["PreflightChecks", "mark_forced"]
+__all__ = ["PreflightChecks"]
 
 CheckState = Literal["none", "running", "done", "failed"]
-
-
-def mark_forced(results: list[CheckResult], force: tuple[str, ...]) -> list[CheckResult]:
-    """The results with each failure that ``force`` names marked forced."""
-    return [
-        r if r.ok or r.name not in force
-        else CheckResult(name=r.name, ok=False, value=r.value, need=r.need, forced=True)
-        for r in results
-    ]  # fmt: skip
 
 
 @dataclass(slots=True)

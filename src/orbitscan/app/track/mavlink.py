@@ -3,24 +3,15 @@ signals watched, close the link (what app/mavlink_flight.py is to `fly --connect
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable, Iterable
 
 from orbitscan.app.signals import any_abort, landing_on_signals
 from orbitscan.app.track.config import TrackConfig
 from orbitscan.app.track.runner import ProgressFn, TrackResult, run_track
-from orbitscan.app.vehicle_checks import (
-    CheckResult,
-    check_force_names,
-    refuse_unless_forced,
-    run_vehicle_checks,
-)
-from orbitscan.vehicles.base import VehicleError
-from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
+from orbitscan.app.vehicle_checks import CheckResult, connect_checked
+from orbitscan.vehicles.mavlink import MavlinkParams
 
 __all__ = ["track_mavlink"]
-
-log = logging.getLogger(__name__)
 
 
 async def track_mavlink(
@@ -39,30 +30,11 @@ async def track_mavlink(
     ValueError (one line) for a failed connection or failed checks: nothing armed. SIGTERM and
     SIGHUP end the run as an abort does: hold, land, report.
     """
-    forced = check_force_names(force)
+    veh = await connect_checked(url, params, force=force, report=report)
     try:
-        veh = await MavlinkVehicle.connect(url, params)
-    except VehicleError as exc:
-        raise ValueError(f"--connect {url}: {exc}") from exc
-    try:
-        results = await run_vehicle_checks(veh)
-        for r in _as_reported(results, forced):
-            if report is not None:
-                report(r)
-            log.info("pre-flight %s", r.line)
-        refuse_unless_forced(results, forced)
         with landing_on_signals() as signalled:
             return await run_track(
                 cfg, vehicle=veh, progress=progress, abort=any_abort(signalled, abort)
             )
     finally:
         await veh.close()
-
-
-def _as_reported(results: list[CheckResult], forced: tuple[str, ...]) -> list[CheckResult]:
-    """The results as they are reported: a failure that ``forced`` names marked forced."""
-    return [
-        r if r.ok or r.name not in forced
-        else CheckResult(name=r.name, ok=False, value=r.value, need=r.need, forced=True)
-        for r in results
-    ]  # fmt: skip
