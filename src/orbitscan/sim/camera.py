@@ -62,8 +62,17 @@ def blur_displacement_px(
     world_from_camera_end: NDArray[np.float64],
     point_in_world: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """Image motion (du, dv) in pixels of a world point during the exposure."""
+    """Image motion (du, dv) in pixels of a world point during the exposure.
+
+    A point outside the view at the start (behind the camera, or far off the image, where the
+    lens model's polynomial explodes: a sweeping camera once put 117,000 px here) is replaced by
+    the point on the optical axis at the same distance: the blur is then that of the view's
+    centre.
+    """
     p = np.asarray(point_in_world, float).reshape(1, 3)
+    if not _in_view(k, world_from_camera_start, p):
+        axis, origin = world_from_camera_start[:3, 2], world_from_camera_start[:3, 3]
+        p = (origin + axis * max(float(np.linalg.norm(p[0] - origin)), 1.0)).reshape(1, 3)
     uv = []
     for t in (world_from_camera_start, world_from_camera_end):
         inv = np.linalg.inv(t)
@@ -72,14 +81,31 @@ def blur_displacement_px(
     return np.where(np.isfinite(d), d, 0.0)
 
 
+def _in_view(
+    k: CameraIntrinsics, world_from_camera: NDArray[np.float64], p: NDArray[np.float64]
+) -> bool:
+    """Whether world point ``p`` (1, 3) is in front of the camera, within half an image
+    beyond each edge (pinhole: the lens model is only valid near the image)."""
+    inv = np.linalg.inv(world_from_camera)
+    q = (p @ inv[:3, :3].T + inv[:3, 3])[0]
+    if q[2] <= 0.1:
+        return False
+    u, v = k.fx * q[0] / q[2] + k.cx, k.fy * q[1] / q[2] + k.cy
+    w, h = k.width_px, k.height_px
+    return bool(-0.5 * w <= u <= 1.5 * w and -0.5 * h <= v <= 1.5 * h)
+
+
 def motion_blur(
     image: NDArray[np.uint8], displacement_px: NDArray[np.float64]
 ) -> NDArray[np.uint8]:
     """Average the image along a straight motion of ``displacement_px`` (du, dv)."""
     du, dv = float(displacement_px[0]), float(displacement_px[1])
     length = math.hypot(du, dv)
-    if length < 0.5:
+    if not math.isfinite(length) or length < 0.5:
         return image
+    longest = float(math.hypot(image.shape[0], image.shape[1]))
+    if length > longest:  # a streak past the image's diagonal looks the same: keep the kernel
+        du, dv, length = du * longest / length, dv * longest / length, longest  # in memory
     n = math.ceil(length) | 1
     size = n + 2
     kernel = np.zeros((size, size), np.float32)
