@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.campaign_stats import Level, LevelEffect, sorted_levels
-from orbitscan.io.flight_plots import _pyplot, _save  # the flight report's backend and DPI
+from orbitscan.io.flight_plots import load_pyplot, save_figure  # the reports' backend, DPI
 
 __all__ = ["Response", "plot_level_distributions", "plot_main_effects"]
 
@@ -42,7 +42,7 @@ def plot_level_distributions(
     order = sorted_levels(list(levels))
     lv = np.array(levels, dtype=object)
     failed = np.asarray(failed, bool)
-    plt = _pyplot()
+    plt = load_pyplot()
     fig, axes = plt.subplots(1, len(responses), figsize=(3.6 * len(responses), 3.4), squeeze=False)
     rng = np.random.default_rng(0)  # the dots' sideways jitter only, the same on every page
     for ax, resp in zip(axes[0], responses, strict=True):
@@ -68,7 +68,7 @@ def plot_level_distributions(
         ax.set_xlabel(factor)
         ax.set_ylabel(resp.label)
         ax.grid(alpha=0.3, axis="y")
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_main_effects(
@@ -78,7 +78,7 @@ def plot_main_effects(
     minus the grand mean (``effects``: (response label, [(factor, its level effects)]))."""
     rows = len(effects)
     cols = max(len(per_factor) for _, per_factor in effects)
-    plt = _pyplot()
+    plt = load_pyplot()
     fig, axes = plt.subplots(
         rows, cols, figsize=(2.8 * cols, 2.4 * rows), squeeze=False, sharey="row"
     )
@@ -99,4 +99,4 @@ def plot_main_effects(
             if c == 0:
                 ax.set_ylabel(f"{label}\nminus grand mean", fontsize=8)
             ax.grid(alpha=0.3, axis="y")
-    _save(fig, path)
+    save_figure(fig, path)

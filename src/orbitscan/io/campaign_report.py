@@ -33,7 +33,7 @@ from orbitscan.io.campaign_plots import (
     plot_main_effects,
 )
 from orbitscan.io.campaign_results import FACTOR_PREFIX, METRIC_PREFIX, read_results
-from orbitscan.io.report import _STYLE as _FLIGHT_STYLE  # the flight report's look
+from orbitscan.io.report import REPORT_CSS  # the flight report's look
 
 __all__ = ["CampaignRows", "level_table", "write_campaign_report"]
 
@@ -61,7 +61,7 @@ _RECONSTRUCT_FIRST = (
 )
 _NO_LEVEL = "(none)"
 _SPLIT = "controller"  # the factor whose levels get a per-level table each
-_STYLE = _FLIGHT_STYLE + (
+_STYLE = REPORT_CSS + (
     ".verdict{font-size:1.1em;background:#f4f4f4;padding:0.6em 1em;border-left:4px solid #444}"
     "pre.cmd{background:#f8f8f8;padding:4px 8px;white-space:pre-wrap;word-break:break-all;"
     "user-select:all;margin:0 0 1em 0}td.num{text-align:right}"

@@ -21,10 +21,12 @@ from orbitscan.io.markermap_io import MARKERS_CSV, marker_positions
 __all__ = [
     "FlightRecords",
     "MarkerReference",
+    "load_pyplot",
     "marker_reference",
     "plot_errors",
     "plot_loops",
     "plot_top_view",
+    "save_figure",
 ]
 
 _DPI = 110
@@ -88,7 +90,10 @@ def marker_reference(scene: Any, summary: dict[str, Any]) -> MarkerReference | N
     )
 
 
-def _pyplot() -> Any:
+def load_pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend (files only, no display), imported on first use
+    so that a verb drawing no plot never loads matplotlib. Every report plot module draws
+    through it (the campaign report's too)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -97,15 +102,16 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: Path) -> None:
+def save_figure(fig: Any, path: Path) -> None:
+    """Lay ``fig`` out, write it to ``path`` (PNG at the reports' 110 dpi) and close it."""
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)
-    _pyplot().close(fig)
+    load_pyplot().close(fig)
 
 
 def plot_top_view(path: Path, recs: FlightRecords, ref: MarkerReference | None) -> None:
     """Flown path, photos, markers, object, marker trajectory and intended orbit, from above."""
-    fig, ax = _pyplot().subplots(figsize=(6, 6))
+    fig, ax = load_pyplot().subplots(figsize=(6, 6))
     flown = recs.true_path()
     if len(flown):
         ax.plot(flown[:, 0], flown[:, 1], "-", color="tab:blue", lw=1, label="flown path")
@@ -132,7 +138,7 @@ def plot_top_view(path: Path, recs: FlightRecords, ref: MarkerReference | None) 
     ax.set_ylabel("north (m)")
     ax.set_title("Top view")
     ax.legend(loc="upper right", fontsize=7)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_errors(path: Path, recs: FlightRecords, ref: MarkerReference | None) -> None:
@@ -143,7 +149,7 @@ def plot_errors(path: Path, recs: FlightRecords, ref: MarkerReference | None) ->
     t = np.array([r["t_s"] for r in frames], float)
     d_err = np.array([num(r.get("distance_error_m")) for r in frames])
     h_err = np.array([num(r.get("heading_error")) for r in frames])
-    fig, (a1, a2) = _pyplot().subplots(2, 1, figsize=(8, 5), sharex=True)
+    fig, (a1, a2) = load_pyplot().subplots(2, 1, figsize=(8, 5), sharex=True)
     used = np.array([str(r.get("decision", "")).startswith(_USED_DECISIONS) for r in frames], bool)
     a1.plot(t[used], d_err[used], ".", ms=2, label="estimated (markers), used")
     a2.plot(t[used], np.degrees(h_err[used]), ".", ms=2, label="estimated (markers), used")
@@ -168,7 +174,7 @@ def plot_errors(path: Path, recs: FlightRecords, ref: MarkerReference | None) ->
     a1.legend(fontsize=7)
     a1.grid(alpha=0.3)
     a2.grid(alpha=0.3)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_loops(path: Path, recs: FlightRecords) -> None:
@@ -188,7 +194,7 @@ def plot_loops(path: Path, recs: FlightRecords) -> None:
         if len(photo_t) > 1
         else np.empty(0)
     )
-    fig, (b1, b2) = _pyplot().subplots(1, 2, figsize=(9, 3.5))
+    fig, (b1, b2) = load_pyplot().subplots(1, 2, figsize=(9, 3.5))
     b1.bar(np.arange(2, len(per_shot) + 2), per_shot, color="tab:purple")
     b1.set_xlabel("shot")
     b1.set_ylabel("stick corrections before it")
@@ -199,4 +205,4 @@ def plot_loops(path: Path, recs: FlightRecords) -> None:
     b2.set_ylabel("s since previous photo")
     b2.set_title("Time per loop")
     b2.grid(alpha=0.3)
-    _save(fig, path)
+    save_figure(fig, path)

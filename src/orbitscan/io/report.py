@@ -25,7 +25,7 @@ from orbitscan.io.flight_plots import (
 )
 from orbitscan.io.flightlog import read_flight_log
 
-__all__ = ["FIGURES", "write_report"]
+__all__ = ["FIGURES", "REPORT_CSS", "write_report"]
 
 _Plot = Callable[[Path, FlightRecords, MarkerReference | None], None]
 
@@ -52,7 +52,8 @@ FIGURES: tuple[tuple[str, str, _Plot], ...] = (
     ),
 )
 
-_STYLE = (
+# The report page's CSS; the campaign report starts from it, so the two pages look alike.
+REPORT_CSS = (
     "body{font-family:sans-serif;max-width:60em;margin:2em auto}"
     "table{border-collapse:collapse}th,td{padding:2px 10px;border-bottom:1px solid #ddd;"
     "text-align:left}img{max-width:100%}"
@@ -114,7 +115,7 @@ def page_html(title: str, summary: dict[str, Any], coverage_html: str = "") -> s
     )
     return (
         "<!doctype html><html><head><meta charset='utf-8'><title>orbitscan flight report</title>"
-        f"<style>{_STYLE}</style></head><body>"
+        f"<style>{REPORT_CSS}</style></head><body>"
         f"<h1>Flight report: {html.escape(title)}</h1>"
         f"<table>{rows}</table>{coverage_html}{imgs}"
         f"{_METHOD_NOTE}</body></html>"
