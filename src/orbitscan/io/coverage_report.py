@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from orbitscan.core.coverage import CoverageMap, coverage_map
+from orbitscan.io.flight_plots import load_pyplot  # the flight report's plots' backend
 
 __all__ = ["coverage_from_log", "coverage_section_html", "plot_coverage_ring"]
 
@@ -40,10 +41,7 @@ def plot_coverage_ring(path: Path, cover: CoverageMap) -> None:
     """One ring per level (inner = first), a wedge per heading sector coloured good (a good
     photo), re-shot (a photo was put aside, a later one covers it) or missing; north up,
     headings counter-clockwise from east as the orbit turns."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = load_pyplot()
 
     n_levels, sectors = cover.good.shape
     fig, ax = plt.subplots(figsize=(5, 5), subplot_kw={"projection": "polar"})
