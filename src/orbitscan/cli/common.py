@@ -13,10 +13,11 @@ import tomllib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
 from orbitscan.io.jsonable import to_jsonable
 
@@ -31,6 +32,7 @@ __all__ = [
     "SYSTEM_ID_OPTION",
     "CliError",
     "MavlinkFlags",
+    "StatusFn",
     "check_connect_url",
     "check_count",
     "check_file_numbers",
@@ -44,6 +46,7 @@ __all__ = [
     "parse_length_m",
     "parse_xy",
     "print_json",
+    "status_bar",
 ]
 
 MAX_SEED = 2**63 - 1  # every random generator of the simulator takes a seed up to this
@@ -416,6 +419,42 @@ def check_image_size(path: Path) -> None:
             f"image {str(path)!r} is {width} x {height} px ({width * height / 1e6:.0f} million "
             f"pixels); accepted: at most {MAX_IMAGE_PIXELS // 1_000_000} million (scale it down)"
         )
+
+
+class StatusFn(Protocol):
+    """Updates a :func:`status_bar`: its status text, and how far along of how much."""
+
+    def __call__(
+        self, status: str, *, completed: float | None = None, total: float | None = None
+    ) -> None: ...
+
+
+@contextlib.contextmanager
+def status_bar(label: str, *, transient: bool) -> Iterator[StatusFn]:
+    """A progress bar on stderr (``label``, the bar, a status text) for a flight's verb; yields
+    ``show(status, completed=, total=)``, which the verb calls from the runner's progress
+    callback (``total`` counts on its first call only; None: a bar without an end).
+
+    The bar appears with the first update: a flight refused on the ground (a bad scene, camera
+    or run folder) prints its one error line and no bar.
+    """
+    with Progress(
+        TextColumn(f"[bold]{label}[/]"),
+        BarColumn(),
+        TextColumn("{task.fields[status]}"),
+        console=err_console,
+        transient=transient,
+    ) as bar:
+        tasks: list[TaskID] = []
+
+        def show(
+            status: str, *, completed: float | None = None, total: float | None = None
+        ) -> None:
+            if not tasks:
+                tasks.append(bar.add_task(label, total=total, status=status))
+            bar.update(tasks[0], completed=completed, status=status)
+
+        yield show
 
 
 def print_json(obj: Any) -> None:

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 import typer
-from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
 from orbitscan.cli.common import (
     FORCE_OPTION,
@@ -22,6 +21,7 @@ from orbitscan.cli.common import (
     check_file_numbers,
     err_console,
     print_json,
+    status_bar,
 )
 
 
@@ -228,29 +228,16 @@ def _check_flags(
 
 @contextlib.contextmanager
 def _progress_bar(levels: int, *, transient: bool) -> Iterator[Callable[[dict[str, Any]], None]]:
-    """A progress bar on stderr; yields the runner's ``progress`` callback that updates it.
-
-    The bar appears with the first frame: a flight refused on the ground (a bad scene, camera
-    or run folder) prints its one error line and no bar.
-    """
-    with Progress(
-        TextColumn("[bold]fly[/]"),
-        BarColumn(),
-        TextColumn("{task.fields[status]}"),
-        console=err_console,
-        transient=transient,
-    ) as bar:
-        tasks: list[TaskID] = []
+    """The fly bar (:func:`~orbitscan.cli.common.status_bar`, rounds of ``levels``); yields the
+    runner's ``progress`` callback that updates it."""
+    with status_bar("fly", transient=transient) as show:
 
         def progress(p: dict[str, Any]) -> None:
-            if not tasks:
-                tasks.append(bar.add_task("orbit", total=float(levels), status="starting"))
-            task = tasks[0]
-            bar.update(
-                task,
-                completed=min(float(p["rounds"]), float(levels)),
-                status=f"round {p['rounds']:.2f}/{p['levels']}  images {p['images']}  "
+            show(
+                f"round {p['rounds']:.2f}/{p['levels']}  images {p['images']}  "
                 f"battery {p['battery']:.0%}  {p['phase']}",
+                completed=min(float(p["rounds"]), float(levels)),
+                total=float(levels),
             )
 
         yield progress

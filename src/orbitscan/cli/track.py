@@ -9,7 +9,6 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import typer
-from rich.progress import BarColumn, Progress, TaskID, TextColumn
 
 from orbitscan.cli.common import (
     FORCE_OPTION,
@@ -21,6 +20,7 @@ from orbitscan.cli.common import (
     check_number,
     err_console,
     print_json,
+    status_bar,
 )
 
 
@@ -129,23 +129,12 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 @contextlib.contextmanager
 def _progress_bar(*, transient: bool) -> Iterator[Callable[[dict[str, Any]], None]]:
-    with Progress(
-        TextColumn("[bold]track[/]"),
-        BarColumn(),
-        TextColumn("{task.fields[status]}"),
-        console=err_console,
-        transient=transient,
-    ) as bar:
-        tasks: list[TaskID] = []  # the bar appears with the first frame (none on a refusal)
+    """The track bar (:func:`~orbitscan.cli.common.status_bar`, no end: the run ends with the
+    route); yields the runner's ``progress`` callback that updates it."""
+    with status_bar("track", transient=transient) as show:
 
         def progress(p: dict[str, Any]) -> None:
-            if not tasks:
-                tasks.append(bar.add_task("track", total=None, status="taking off"))
-            bar.update(
-                tasks[0],
-                status=f"{p['t_s']:.1f} s  {p['phase']}  frames {p['frames']}  "
-                f"photos {p['photos']}",
-            )
+            show(f"{p['t_s']:.1f} s  {p['phase']}  frames {p['frames']}  photos {p['photos']}")
 
         yield progress
 
