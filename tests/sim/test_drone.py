@@ -131,6 +131,7 @@ def test_execution_error_grows_with_intensity() -> None:
     def spread(speed: float, yaw_rate: float) -> tuple[float, float]:
         gains, yaw_gains = [], []
         for _ in range(400):
+            q.set_setpoint(0.0, 0.0, 0.0, 0.0)  # a new command each time (a repeat keeps its)
             q.set_setpoint(speed, 0.0, 0.0, yaw_rate)
             gains.append(math.hypot(q.s.eff_fwd, q.s.eff_left) / speed)
             yaw_gains.append(q.s.eff_yaw_rate / yaw_rate)
@@ -142,6 +143,57 @@ def test_execution_error_grows_with_intensity() -> None:
     assert slow == pytest.approx(e.gain_base + e.gain_per_m_s * 0.3, rel=0.2)
     assert fast == pytest.approx(e.gain_base + e.gain_per_m_s * 5.0, rel=0.2)
     assert fast > 4 * slow and fast_yaw > 4 * slow_yaw
+
+
+def test_the_same_setpoint_sent_again_keeps_its_error() -> None:
+    m, d = _model()
+    q = Quadrotor(m, d, rng=np.random.default_rng(4))
+    q.set_setpoint(8.0, 1.0, 0.5, 0.3)
+    first = (q.s.eff_fwd, q.s.eff_left, q.s.eff_up, q.s.eff_yaw_rate)
+    for _ in range(20):  # streamed at the link's rate: the same command
+        q.set_setpoint(8.0, 1.0, 0.5, 0.3)
+        assert (q.s.eff_fwd, q.s.eff_left, q.s.eff_up, q.s.eff_yaw_rate) == first
+    q.set_setpoint(8.0, 1.2, 0.5, 0.3)  # a changed one is a new command, with its own error
+    assert (q.s.eff_fwd, q.s.eff_left) != first[:2]
+    assert q.s.eff_left == pytest.approx(1.2, abs=1.5)
+
+
+def test_the_gimbal_pans_on_at_its_fed_forward_rates() -> None:
+    m, d = _model()
+    q = Quadrotor(m, d, rng=np.random.default_rng(5))
+    q.set_gimbal(math.radians(-40.0), math.radians(5.0))
+    for _ in range(100):
+        q.step()
+    q.set_gimbal_rates(math.radians(-10.0), math.radians(20.0))
+    for _ in range(q.control_every * 50):  # 50 control ticks
+        q.step()
+    t = 50 * q.dt_control
+    assert math.degrees(q.s.gimbal_pitch) == pytest.approx(-40.0 - 10.0 * t, abs=0.2)
+    assert math.degrees(q.s.gimbal_yaw) == pytest.approx(5.0 + 20.0 * t, abs=0.2)
+    assert math.degrees(q.gimbal_pitch_rate) == pytest.approx(-10.0, abs=1e-6)
+    q.set_gimbal_rates(math.radians(-500.0), 0.0)  # within the gimbal's rate limit
+    assert q.s.gimbal_rates[0] == pytest.approx(-q.g.pitch_rate)
+
+
+def test_a_yaw_holding_gimbal_turns_with_the_heading_reference() -> None:
+    m, d = _model()
+    for hold in (False, True):
+        q = Quadrotor(m, d, rng=np.random.default_rng(6), gimbal=GimbalParams(yaw_hold=hold))
+        q.place(np.zeros(3), 0.0)
+        q.command_takeoff(3.0)
+        for _ in range(800):
+            q.step()
+        q.set_gimbal(math.radians(-30.0), math.radians(10.0))
+        world0 = q.yaw + q.s.gimbal_yaw
+        q.set_setpoint(0.0, 0.0, 0.0, math.radians(40.0))
+        for _ in range(200):  # 1 s of a 40 deg/s body turn
+            q.step()
+        turned = math.degrees(q.yaw + q.s.gimbal_yaw - world0)
+        # the camera turns with the body's heading reference; held, without the wobble about it
+        ref_turned = math.degrees(q.s.yaw_m - q.s.yaw_bias - world0 + math.radians(10.0))
+        assert turned > 20.0
+        if hold:
+            assert turned == pytest.approx(ref_turned, abs=0.5)
 
 
 def test_setpoints_are_clamped_to_the_autopilot_limits() -> None:

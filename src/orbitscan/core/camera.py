@@ -243,6 +243,7 @@ _POSITIVE_FIELDS = (
     "height_px",
     "min_photo_interval_s",
     "shutter_s",
+    "fastest_shutter_s",
     "video_width_px",
     "video_height_px",
     "cruise_speed_m_s",
@@ -268,6 +269,7 @@ class CameraSpec:
     height_px: int
     min_photo_interval_s: float = 2.0
     shutter_s: float = 1.0 / 500.0
+    fastest_shutter_s: float = 1.0 / 8000.0  # the shortest exposure it offers (Phantom 4)
     video_width_px: int = 1280
     video_height_px: int = 720
     cruise_speed_m_s: float = 8.0

@@ -34,6 +34,7 @@ from orbitscan.sim.drone.params import (
     BatteryParams,
     ControllerParams,
     ExecutionErrorParams,
+    GimbalParams,
     QuadrotorParams,
 )
 from orbitscan.sim.drone.quadrotor import Quadrotor
@@ -135,6 +136,7 @@ class SimVehicle:
         quad: QuadrotorParams | None = None,
         controller: ControllerParams | None = None,
         errors: ExecutionErrorParams | None = None,
+        gimbal: GimbalParams | None = None,
         shadow_size: int = 8192,
         params: SimVehicleParams | None = None,
         target: CarTarget | None = None,
@@ -181,6 +183,7 @@ class SimVehicle:
             params=self.world.quad,
             controller=controller,
             errors=errors,
+            gimbal=gimbal,
             battery=BatteryParams(
                 capacity_wh=self.spec.battery_wh, hover_power_w=self.spec.hover_power_w
             ),
@@ -198,6 +201,7 @@ class SimVehicle:
         self.quad.s.gimbal_pitch = self.quad.s.gimbal_pitch_target
         self._dt = float(self.world.model.opt.timestep)
         self._last_photo_t = -math.inf
+        self.shutter_s = self.spec.shutter_s  # the stills' exposure (set_shutter)
         self._wall0: float | None = None
         self._sim0 = 0.0
         self._closed = False
@@ -282,6 +286,14 @@ class SimVehicle:
         await self._advance_until(
             lambda: self.quad.gimbal_settled, timeout_s=self.params.gimbal_timeout_s, step_s=0.02
         )
+
+    async def set_gimbal_rates(self, pitch_rate_rad_s: float, yaw_rate_rad_s: float) -> None:
+        """The gimbal's angular-velocity feed-forward (rad/s): it pans on between commands."""
+        self.quad.set_gimbal_rates(pitch_rate_rad_s, yaw_rate_rad_s)
+
+    async def set_shutter(self, shutter_s: float) -> None:
+        """The stills' exposure time (s), within the camera's fastest shutter and 1 s."""
+        self.shutter_s = min(1.0, max(self.spec.fastest_shutter_s, float(shutter_s)))
 
     async def send_stick(
         self, pitch: float, roll: float, yaw: float, throttle: float, duration_s: float
@@ -383,6 +395,14 @@ class SimVehicle:
             pitch, roll = q.pitch_roll()
             _, wy, wz_body = (float(w) for w in q.omega_body)
             wz = (wy * math.sin(roll) + wz_body * math.cos(roll)) / max(1e-6, math.cos(pitch))
+            g, (jp, jr) = q.s, q.s.gimbal_jitter  # the gimbal pans on through the exposure
+            return make_world_from_camera(
+                t[:3, 3] + q.velocity * dt_s,
+                q.yaw + wz * dt_s,
+                g.gimbal_pitch + jp + q.gimbal_pitch_rate * dt_s,
+                gimbal_yaw=g.gimbal_yaw + q.gimbal_yaw_rate(wz) * dt_s,
+                gimbal_roll=jr,
+            )
         else:
             wz = float((q.rotation @ q.omega_body)[2])
         c, s = math.cos(wz * dt_s), math.sin(wz * dt_s)
@@ -480,7 +500,7 @@ class SimVehicle:
         jpeg: bytes | None
         if self.render_stills:
             image, jpeg, truth = self._shoot(
-                pose, self.intrinsics, exposure_s=self.spec.shutter_s, still=True
+                pose, self.intrinsics, exposure_s=self.shutter_s, still=True
             )
         else:
             image, jpeg, truth = self._skip_still(pose)
@@ -490,7 +510,7 @@ class SimVehicle:
             t_s=self.t_s,
             intrinsics=self.intrinsics,
             telemetry=tel,
-            exposure_s=self.spec.shutter_s,
+            exposure_s=self.shutter_s,
             truth=truth,
             jpeg=jpeg,
         )

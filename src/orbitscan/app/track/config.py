@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from orbitscan.core.tracking.detection import ColourDetectorParams
+from orbitscan.core.tracking.exposure import ShutterParams
 from orbitscan.core.tracking.filter import FilterParams
 from orbitscan.core.tracking.follow import FollowParams
 from orbitscan.core.tracking.gimbal import GimbalLawParams
@@ -82,6 +83,7 @@ class TrackConfig:
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)
     detector: ColourDetectorParams = field(default_factory=ColourDetectorParams)
     runner: TrackRunnerParams = field(default_factory=TrackRunnerParams)
+    shutter: ShutterParams = field(default_factory=ShutterParams)  # the stills' exposure
     target_size_m: tuple[float, float, float] = (4.5, 1.8, 1.5)  # length, width, height
 
     def __post_init__(self) -> None:

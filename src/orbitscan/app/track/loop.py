@@ -67,7 +67,8 @@ class TrackLoopState:
     rejects: int = 0  # measurements refused by the gate in a row
     velocity_cmd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     accel_cmd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
-    last_sent: tuple[float, NDArray[np.float64], float] | None = None  # t, velocity, yaw rate
+    # when, and the setpoint sent: forward, left, up (m/s), yaw rate (rad/s)
+    last_sent: tuple[float, tuple[float, float, float, float]] | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -313,23 +314,31 @@ def command(
 async def send(
     vehicle: Vehicle, cmd: Commands, tel: Telemetry, state: TrackLoopState, cfg: TrackConfig
 ) -> None:
-    """Send the frame's commands: the gimbal every frame, the body's velocity only when it has
-    changed by more than the deadband (or has not been sent for a while): every new setpoint
-    is executed with a fresh error (a few degrees of direction at speed), and setpoints
-    redrawn at the frame rate shake the body, whose yaw jitter smears the target."""
+    """Send the frame's commands: the gimbal every frame (with its feed-forward rates where
+    the vehicle takes them, so it pans on with the target between frames and through the
+    exposure); the body's velocity only when it has changed by more than the deadband, else
+    the last setpoint again, unchanged, after ``resend_s`` (a link that wants a stream): every
+    new setpoint is executed with a fresh error (a few degrees of direction at speed), and
+    setpoints changed at the frame rate shake the body, whose yaw jitter smears the target."""
+    set_rates = getattr(vehicle, "set_gimbal_rates", None)
+    if set_rates is not None and cmd.aim is not None:
+        await set_rates(cmd.aim.pitch_rate, cmd.aim.gimbal_yaw_rate)
+    elif set_rates is not None:
+        await set_rates(0.0, 0.0)
     await vehicle.set_gimbal(cmd.pitch, cmd.gimbal_yaw)
     r = cfg.runner
-    last = state.last_sent
-    v = np.array([*cmd.velocity_in_world, cmd.up_m_s])
-    if last is not None:
-        t0, v0, yr0 = last
+    fwd, left = _world_to_body(cmd.velocity_in_world, tel.yaw)
+    new = (fwd, left, cmd.up_m_s, cmd.yaw_rate)
+    if state.last_sent is not None:  # compared in the body's frame: as the body turns
+        t0, sent = state.last_sent
         same = (
-            float(np.linalg.norm(v - v0)) < r.velocity_deadband_m_s
-            and abs(cmd.yaw_rate - yr0) < r.yaw_rate_deadband
-            and tel.t_s - t0 < r.resend_s
+            math.dist(new[:3], sent[:3]) < r.velocity_deadband_m_s
+            and abs(new[3] - sent[3]) < r.yaw_rate_deadband
         )
         if same:
+            if tel.t_s - t0 >= r.resend_s:
+                await vehicle.set_velocity(*sent)
+                state.last_sent = (tel.t_s, sent)
             return
-    fwd, left = _world_to_body(cmd.velocity_in_world, tel.yaw)
-    await vehicle.set_velocity(fwd, left, cmd.up_m_s, cmd.yaw_rate)
-    state.last_sent = (tel.t_s, v, cmd.yaw_rate)
+    await vehicle.set_velocity(*new)
+    state.last_sent = (tel.t_s, new)

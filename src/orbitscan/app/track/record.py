@@ -44,7 +44,10 @@ class FrameRow:
     det_uv: tuple[float, float]
     true_uv: tuple[float, float]
     true_visible: bool
-    blur_full_px: float  # the target's motion blur scaled to the camera's full still resolution
+    # the target's motion blur, at the camera's full still resolution, of a still taken now
+    # with the shutter chosen for it
+    blur_full_px: float
+    shutter_s: float  # the shutter a still now would get (shutter priority)
     range_m: float
 
 
@@ -79,6 +82,7 @@ class TrackRecord:
         cmd: Commands,
         *,
         expected_blur_px: float = math.nan,
+        shutter_s: float | None = None,
     ) -> None:
         tel, truth, est = frame.telemetry, frame.truth, state.estimate
         true_uv = (math.nan, math.nan)
@@ -89,6 +93,7 @@ class TrackRecord:
             if truth.target_in_world is not None:
                 rng = float(np.linalg.norm(truth.target_in_world - truth.world_from_camera[:3, 3]))
         det_uv = (float(det.u), float(det.v)) if det else (math.nan, math.nan)
+        shutter = self.camera.shutter_s if shutter_s is None else shutter_s
         row = FrameRow(
             t_s=frame.t_s,
             phase=cmd.phase,
@@ -96,7 +101,8 @@ class TrackRecord:
             det_uv=det_uv,
             true_uv=true_uv,
             true_visible=visible,
-            blur_full_px=blur_px(truth, self.camera.shutter_s, self.full_scale(frame)),
+            blur_full_px=blur_px(truth, shutter, self.full_scale(frame)),
+            shutter_s=shutter,
             range_m=rng,
         )
         self.rows.append(row)
@@ -146,6 +152,7 @@ class TrackRecord:
                 "target_image_velocity_px_s": truth.target_image_velocity_px_s,
             },
             expected_blur_px=expected_blur_px,
+            shutter_s=shutter,
             image_width_px=frame.intrinsics.width_px,
             image_height_px=frame.intrinsics.height_px,
         )
@@ -161,6 +168,7 @@ class TrackRecord:
         rec = {
             "image": Path(path).name,
             "blur_full_px": blur,
+            "shutter_s": photo.exposure_s,
             "target_gsd_mm": gsd,
             "target_uv": None if truth is None else truth.target_uv,
             "target_visible": None if truth is None else truth.target_visible,

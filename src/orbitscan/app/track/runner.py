@@ -26,7 +26,8 @@ from orbitscan.app.track.summary import summarise
 from orbitscan.app.writer import make_writer
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.tracking.detection import ColourTargetDetector, DetectionFailure
-from orbitscan.core.tracking.geometry import predicted_blur_px
+from orbitscan.core.tracking.exposure import shutter_for_motion
+from orbitscan.core.tracking.geometry import target_image_speeds_px_s
 from orbitscan.core.tracking.gimbal import GimbalLawState
 from orbitscan.core.tracking.route import DriveRoute
 from orbitscan.io.cameras import find_camera
@@ -52,6 +53,7 @@ class TrackResult:
 def open_sim_vehicle(cfg: TrackConfig, scene: Any, route: DriveRoute) -> Vehicle:
     """The simulator with the route's car; the car departs about when the drone, climbing
     from the scene's start at 2 m/s, has reached the height and looked round once."""
+    from orbitscan.sim.drone.params import GimbalParams
     from orbitscan.sim.target import CarTarget
     from orbitscan.vehicles.sim import SimVehicle
 
@@ -71,6 +73,7 @@ def open_sim_vehicle(cfg: TrackConfig, scene: Any, route: DriveRoute) -> Vehicle
         still_size=cfg.still_size,
         video_fps=cfg.video_fps,
         target=car,
+        gimbal=GimbalParams(yaw_hold=True),  # a 3-axis gimbal: the body's yaw wobble stays out
     )
 
 
@@ -182,8 +185,8 @@ async def _track(
         if not locked:  # found but not yet brought to the centre: still acquiring
             cmd = replace(cmd, phase="acquire")
         await send(veh, cmd, frame.telemetry, state, cfg)
-        expected_blur = _expected_blur(state, frame, rec)
-        rec.log_frame(frame, used, state, cmd, expected_blur_px=expected_blur)
+        shutter_s, expected_blur = _shutter(state, frame, cmd, rec)
+        rec.log_frame(frame, used, state, cmd, expected_blur_px=expected_blur, shutter_s=shutter_s)
         tel = frame.telemetry
         vel = np.asarray(tel.velocity_in_world, float)[:2]
         accel = float(np.linalg.norm(vel - last_vel)) / max(frame.t_s - last_t, 1e-3)
@@ -193,6 +196,9 @@ async def _track(
         sharp = expected_blur <= r.photo_blur_px and prev_blur <= r.photo_blur_px
         prev_blur = expected_blur
         if due and steady and sharp:
+            set_shutter = getattr(veh, "set_shutter", None)  # else the camera's own
+            if set_shutter is not None:
+                await set_shutter(shutter_s)
             rec.add_photo(await veh.capture_photo())
             last_photo = frame.t_s
         if progress is not None:
@@ -212,25 +218,37 @@ async def _track(
     return "video ended", k
 
 
-def _expected_blur(state: TrackLoopState, frame: Any, rec: TrackRecord) -> float:
-    """The target's blur (px, full still resolution) a photo now would have, from the filter
-    and the telemetry (the shutter is released only when this is small)."""
+def _shutter(state: TrackLoopState, frame: Any, cmd: Any, rec: TrackRecord) -> tuple[float, float]:
+    """Shutter priority for the moving target: the still's exposure (s) from the target's
+    predicted image speed (filter, telemetry, the commanded gimbal rates), and the blur (px,
+    full still resolution) it should then have (the shutter is released only when small)."""
+    cam_spec = rec.camera
     est = state.estimate
     if est is None:
-        return math.inf
+        return cam_spec.shutter_s, math.inf
     tel = frame.telemetry
     cam = np.array([tel.position_in_world[0], tel.position_in_world[1], tel.height_agl_m])
     tgt = np.array([est.mean[0], est.mean[1], rec.cfg.target_size_m[2] / 2])
-    blur = predicted_blur_px(
+    aim = cmd.aim
+    residual, unpanned = target_image_speeds_px_s(
         cam,
         np.asarray(tel.velocity_in_world, float),
-        tel.yaw_rate,
         tgt,
         est.velocity_in_world,
-        rec.camera.intrinsics.fx,
-        rec.camera.shutter_s,
+        cam_spec.intrinsics.fx,
+        camera_yaw_rate=tel.yaw_rate + (aim.gimbal_yaw_rate if aim is not None else 0.0),
+        camera_pitch_rate=aim.pitch_rate if aim is not None else 0.0,
     )
-    return blur if math.isfinite(blur) else math.inf
+    if not math.isfinite(residual):
+        return cam_spec.shutter_s, math.inf
+    shutter = shutter_for_motion(
+        residual,
+        unpanned,
+        longest_s=cam_spec.shutter_s,
+        fastest_s=cam_spec.fastest_shutter_s,
+        params=rec.cfg.shutter,
+    )
+    return shutter, residual * shutter
 
 
 def _centred(det: Any, k: CameraIntrinsics, radius_frac: float) -> bool:

@@ -28,6 +28,14 @@ def _nanmax(values: list[float]) -> float:
     return float(np.nanmax(a)) if np.isfinite(a).any() else math.nan
 
 
+def _spread(values: list[float]) -> dict[str, float]:
+    """Shortest, median and longest of ``values`` (NaN without any)."""
+    a = np.asarray(values, float)
+    if not a.size:
+        return {"min": math.nan, "median": math.nan, "max": math.nan}
+    return {"min": float(a.min()), "median": float(np.median(a)), "max": float(a.max())}
+
+
 def summarise(
     rec: TrackRecord, k: CameraIntrinsics, *, landed: bool, duration_s: float, outcome: str
 ) -> dict[str, Any]:
@@ -57,6 +65,7 @@ def summarise(
         "blur_max_px": blur_photos,
         "blur_photos_max_px": blur_photos,
         "blur_video_max_px": blur_frames,
+        "shutter_photos_s": _spread([p["shutter_s"] for p in rec.photos]),
         "detected_frac": float(np.mean([r.detected for r in rows])) if rows else math.nan,
         "lost_events": rec.lost_events,
         "photos": len(rec.photos),

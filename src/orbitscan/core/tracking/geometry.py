@@ -17,6 +17,8 @@ __all__ = [
     "ground_point_from_pixel",
     "image_angles",
     "measurement_std_m",
+    "predicted_blur_px",
+    "target_image_speeds_px_s",
 ]
 
 
@@ -121,15 +123,49 @@ def predicted_blur_px(
     target_velocity_in_world: NDArray[np.float64],
     fx_px: float,
     exposure_s: float,
+    *,
+    camera_pitch_rate: float = 0.0,
 ) -> float:
     """The target's motion blur (px) expected in an exposure now, from the estimated motions:
     the rates of its bearing and depression seen from the camera less the camera's own yaw
     rate (a yaw turns the image of a point seen ``depression`` below the horizon by
-    ``cos(depression)`` of the rate), times the focal length (px) and the exposure (s).
+    ``cos(depression)`` of the rate) and pitch rate (rad/s, up +), times the focal length (px)
+    and the exposure (s).
 
     >>> round(predicted_blur_px(np.array([0.0, 0.0, 30.0]), np.zeros(3), 0.0,
     ...       np.array([30.0, 0.0, 0.0]), np.array([0.0, 10.0, 0.0]), 2340.0, 0.002), 3)
     1.103
+    """
+    residual, _ = target_image_speeds_px_s(
+        camera_in_world,
+        camera_velocity_in_world,
+        target_in_world,
+        target_velocity_in_world,
+        fx_px,
+        camera_yaw_rate=camera_yaw_rate,
+        camera_pitch_rate=camera_pitch_rate,
+    )
+    return residual * exposure_s
+
+
+def target_image_speeds_px_s(
+    camera_in_world: NDArray[np.float64],
+    camera_velocity_in_world: NDArray[np.float64],
+    target_in_world: NDArray[np.float64],
+    target_velocity_in_world: NDArray[np.float64],
+    fx_px: float,
+    *,
+    camera_yaw_rate: float,
+    camera_pitch_rate: float = 0.0,
+) -> tuple[float, float]:
+    """The target's image speed (px/s) that the camera's rotation (world yaw rate, pitch rate;
+    rad/s) leaves, and the one a camera that does not turn would see (NaN, NaN over it).
+
+    >>> res, still = target_image_speeds_px_s(np.array([0.0, 0.0, 30.0]), np.zeros(3),
+    ...     np.array([30.0, 0.0, 0.0]), np.array([0.0, 10.0, 0.0]), 2340.0,
+    ...     camera_yaw_rate=10.0 / 30.0)
+    >>> round(res, 6), round(still, 1)
+    (0.0, 551.5)
     """
     d = np.asarray(target_in_world, float) - np.asarray(camera_in_world, float)
     rel = np.zeros(3)
@@ -137,7 +173,7 @@ def predicted_blur_px(
     rel -= np.asarray(camera_velocity_in_world, float)[:3]
     ground2 = float(d[0] ** 2 + d[1] ** 2)
     if ground2 < 1e-6:
-        return math.nan
+        return math.nan, math.nan
     ground = math.sqrt(ground2)
     bearing_rate = float(d[0] * rel[1] - d[1] * rel[0]) / ground2
     dep = math.atan2(-d[2], ground)
@@ -145,4 +181,6 @@ def predicted_blur_px(
     r2 = ground2 + float(d[2]) ** 2
     dep_rate = (float(d[2]) * ground_rate - ground * float(rel[2])) / r2
     horiz = (bearing_rate - camera_yaw_rate) * math.cos(dep)
-    return math.hypot(horiz, dep_rate) * fx_px * exposure_s
+    residual = math.hypot(horiz, dep_rate + camera_pitch_rate) * fx_px
+    still = math.hypot(bearing_rate * math.cos(dep), dep_rate) * fx_px
+    return residual, still

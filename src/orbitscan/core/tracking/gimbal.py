@@ -77,6 +77,11 @@ class GimbalCommand:
     body_yaw_rate: float  # rad/s ccw
     aim_yaw: float  # the camera's wanted world yaw (rad)
     aim_pitch: float  # the wanted pitch before limits (rad)
+    # Feed-forward rates (rad/s) the gimbal moves on at until the next command, so the camera
+    # pans with the target through the exposure: the depression's rate, and the bearing's rate
+    # less the body's commanded yaw rate (0 where the angle is at its limit).
+    pitch_rate: float = 0.0
+    gimbal_yaw_rate: float = 0.0
 
 
 def aim_angles(
@@ -92,6 +97,10 @@ def aim_angles(
     d = np.asarray(target_in_world, float) - np.asarray(camera_in_world, float)
     ground = float(math.hypot(d[0], d[1]))
     return math.atan2(d[1], d[0]), -math.atan2(-d[2], ground), ground
+
+
+def _clamp(x: float, limit: float) -> float:
+    return max(-limit, min(limit, x))
 
 
 def _toward(current: float, want: float, max_step: float) -> float:
@@ -147,16 +156,32 @@ def step_gimbal_law(
     d = np.asarray(target_in_world, float)[:2] - np.asarray(camera_in_world, float)[:2]
     if ground > p.nadir_ground_m:
         bearing_rate = float(d[0] * rel[1] - d[1] * rel[0]) / (ground * ground)
+        rel3 = np.zeros(3)
+        rel3[: len(target_velocity_in_world)] = target_velocity_in_world
+        rel3 -= np.asarray(camera_velocity_in_world, float)[:3]
+        dz = float(target_in_world[2] - camera_in_world[2])
+        # d(pitch)/dt of pitch = atan2(dz, ground): (ground * dz' - dz * ground') / range^2
+        ground_rate = float(d[0] * rel3[0] + d[1] * rel3[1]) / ground
+        pitch_ff = (ground * float(rel3[2]) - dz * ground_rate) / (ground * ground + dz * dz)
         yaw_err = wrap_angle(want_yaw - body_yaw)
     else:  # over the target the bearing is undefined: keep the heading
         bearing_rate, yaw_err = 0.0, wrap_angle(st.gimbal_yaw)
         want_yaw = body_yaw + st.gimbal_yaw
+        pitch_ff = 0.0
     rate = bearing_rate + p.k_body_yaw * yaw_err
     rate = max(-p.max_body_yaw_rate, min(p.max_body_yaw_rate, rate))
     rate = st.body_yaw_rate + (rate - st.body_yaw_rate) * min(1.0, dt / p.yaw_rate_tau_s)
     want_gyaw = max(-p.yaw_limit, min(p.yaw_limit, wrap_angle(want_yaw - body_yaw)))
     gyaw = _toward(st.gimbal_yaw, want_gyaw, p.yaw_rate * dt)
+    free_pitch = p.min_pitch < pitch < p.max_pitch
+    free_yaw = abs(gyaw) < p.yaw_limit and ground > p.nadir_ground_m
     cmd = GimbalCommand(
-        pitch=pitch, gimbal_yaw=gyaw, body_yaw_rate=rate, aim_yaw=aim_yaw, aim_pitch=aim_pitch
+        pitch=pitch,
+        gimbal_yaw=gyaw,
+        body_yaw_rate=rate,
+        aim_yaw=aim_yaw,
+        aim_pitch=aim_pitch,
+        pitch_rate=_clamp(pitch_ff, p.pitch_rate) if free_pitch else 0.0,
+        gimbal_yaw_rate=_clamp(bearing_rate - rate, p.yaw_rate) if free_yaw else 0.0,
     )
     return replace(st, pitch=pitch, gimbal_yaw=gyaw, body_yaw_rate=rate), cmd

@@ -180,6 +180,11 @@ class GimbalParams:
     max_pitch: float = math.radians(30.0)
     jitter_std: float = math.radians(0.03)  # residual of the stabilisation
     jitter_time_s: float = 0.2
+    # The yaw axis: False, the camera turns with the body's heading (plus the commanded gimbal
+    # yaw); True, a 3-axis gimbal that takes the world yaw of its last command (the body's
+    # heading then plus the commanded angle) and turns on from it with the autopilot's heading
+    # reference and the fed-forward rate: the body's yaw wobble does not reach the camera.
+    yaw_hold: bool = False
 
     def __post_init__(self) -> None:
         if not self.pitch_rate > 0:

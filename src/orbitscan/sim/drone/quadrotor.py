@@ -248,35 +248,63 @@ class Quadrotor:
             forward, left = forward * c.max_speed_xy_m_s / sp, left * c.max_speed_xy_m_s / sp
         up = min(max(up, -c.max_down_m_s), c.max_up_m_s)
         yaw_rate = min(max(yaw_rate, -c.max_yaw_rate), c.max_yaw_rate)
-        self.s.cmd = Setpoint(forward=forward, left=left, up=up, yaw_rate=yaw_rate)
+        new = Setpoint(forward=forward, left=left, up=up, yaw_rate=yaw_rate)
+        # The same setpoint sent again (a link that streams its setpoint, as MAVLink offboard
+        # and DJI virtual stick want) is the same command: its error is not drawn anew.
+        same = new == self.s.cmd and not self.s.landing
+        self.s.cmd = new
         if forward or left or up:
             self.s.takeoff_alt = None
-        self._distort(self.s.cmd)
+        self._distort(self.s.cmd, keep=same)
 
-    def _distort(self, cmd: Setpoint) -> None:
-        """Draw this command's execution error (std grows with its intensity)."""
+    def _distort(self, cmd: Setpoint, *, keep: bool = False) -> None:
+        """Draw this command's execution error (std grows with its intensity); ``keep``: the
+        draws are made (the random stream stays the same) but the error in force is kept."""
         e = self.e
         speed = math.sqrt(cmd.forward**2 + cmd.left**2 + cmd.up**2)
         gain = 1.0 + self.rng.normal(0.0, e.gain_base + e.gain_per_m_s * speed)
         ang = self.rng.normal(0.0, e.dir_base + e.dir_per_m_s * speed)
+        ygain = 1.0 + self.rng.normal(
+            0.0, e.yaw_gain_base + e.yaw_gain_per_rad_s * abs(cmd.yaw_rate)
+        )
+        if keep:
+            return
         ca, sa = math.cos(ang), math.sin(ang)
         self.s.eff_fwd = gain * (ca * cmd.forward - sa * cmd.left)
         self.s.eff_left = gain * (sa * cmd.forward + ca * cmd.left)
         self.s.eff_up = gain * cmd.up
-        ygain = 1.0 + self.rng.normal(
-            0.0, e.yaw_gain_base + e.yaw_gain_per_rad_s * abs(cmd.yaw_rate)
-        )
         self.s.eff_yaw_rate = ygain * cmd.yaw_rate
 
     def set_gimbal(self, pitch: float, yaw: float = 0.0) -> None:
         self.s.gimbal_pitch_target = min(max(pitch, self.g.min_pitch), self.g.max_pitch)
         self.s.gimbal_yaw = yaw
+        self.s.gimbal_world_yaw = self.yaw + yaw
+
+    def set_gimbal_rates(self, pitch_rate: float, yaw_rate: float) -> None:
+        """Rates (rad/s) the gimbal's pitch and yaw setpoints move on at after each command
+        (the angular-velocity feed-forward of a gimbal manager), pitch rate within its limit."""
+        r = self.g.pitch_rate
+        self.s.gimbal_rates = (min(max(pitch_rate, -r), r), yaw_rate)
 
     @property
     def holding(self) -> bool:
         """The autopilot's hover state: braked to its hold point, yaw reference at rest."""
         s = self.s
         return s.hold_xy is not None and abs(s.ref_r) < 1e-3 and abs(s.yaw_rate_m) < 1e-3
+
+    @property
+    def gimbal_pitch_rate(self) -> float:
+        """The gimbal's pitch rate over the coming control tick (rad/s)."""
+        s, dt, g = self.s, self.dt_control, self.g
+        target = min(max(s.gimbal_pitch_target + s.gimbal_rates[0] * dt, g.min_pitch), g.max_pitch)
+        return (ramp(s.gimbal_pitch, target, g.pitch_rate * dt) - s.gimbal_pitch) / dt
+
+    def gimbal_yaw_rate(self, heading_rate: float) -> float:
+        """The gimbal's yaw rate relative to the body (rad/s) while the body's heading turns
+        at ``heading_rate``: the fed-forward rate; held, plus the heading reference's rate
+        less the heading's."""
+        s = self.s
+        return s.gimbal_rates[1] + (s.yaw_rate_m - heading_rate if self.g.yaw_hold else 0.0)
 
     @property
     def gimbal_settled(self) -> bool:
@@ -364,6 +392,17 @@ class Quadrotor:
 
     def _update_gimbal(self, dt: float, n: list[float]) -> None:
         s = self.s
+        pr, yr = s.gimbal_rates  # the setpoints move on at the fed-forward rates
+        if pr:
+            lo, hi = self.g.min_pitch, self.g.max_pitch
+            s.gimbal_pitch_target = min(max(s.gimbal_pitch_target + pr * dt, lo), hi)
+        if self.g.yaw_hold:
+            # the yaw motor turns with the autopilot's heading reference (the turn the body
+            # was asked for), not with the body's wobble about it
+            s.gimbal_world_yaw += (yr + s.yaw_rate_m) * dt
+            s.gimbal_yaw = math.remainder(s.gimbal_world_yaw - self.yaw, math.tau)
+        elif yr:
+            s.gimbal_yaw += yr * dt
         s.gimbal_pitch = ramp(s.gimbal_pitch, s.gimbal_pitch_target, self.g.pitch_rate * dt)
         a, k = self._jit_coef
         j = s.gimbal_jitter

@@ -47,6 +47,9 @@ class DroneState:
     gimbal_pitch: float = 0.0
     gimbal_pitch_target: float = 0.0
     gimbal_yaw: float = 0.0
+    # fed-forward pitch and yaw rates (rad/s): the setpoint moves on at them between commands
+    gimbal_rates: tuple[float, float] = (0.0, 0.0)
+    gimbal_world_yaw: float = 0.0  # the yaw the gimbal holds (GimbalParams.yaw_hold; rad ENU)
     gimbal_jitter: list[float] = field(default_factory=lambda: [0.0, 0.0])
     pos_bias: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     pos_bias_raw: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
