@@ -4,8 +4,10 @@ Each run flies the simulator (follow mode at 8 m/s unless --mode/--speed say oth
 640x480 at 15 frames/s, stills 1600x1200) and prints, per route and height,
 ``track.<route>.<height>.<figure>: value unit`` lines: frames, in-view fraction, the centre
 error's RMS / p95 / max (% of the image width), the target's blur (px at the camera's full
-4000x3000 still resolution, from the true relative motion over the 2 ms exposure) in the photos
-and in every video frame as if it were a still, the target GSD, photos, lost events, wall time;
+4000x3000 still resolution, from the true relative motion over the still's exposure, chosen by
+shutter priority: 1/500 s or shorter) in the photos and in every video frame as if it were a
+still taken then, the photos' shortest and median shutter, the target GSD, photos, lost
+events, wall time;
 then the worst figures over all runs against the issue's floors (in view 100 %, RMS <= 3 %,
 p95 <= 6 %, blur <= 1 px). The photos of the moving car are counted apart (simulator truth:
 faster than 2 m/s): the car stands still before its departure and after its stop, and a
@@ -95,6 +97,9 @@ def main() -> None:
             key = f"track.{route}.{h:g}"
             for field, name, unit in _FIGURES:
                 _line(f"{key}.{name}", s.get(field), unit)
+            shutter = s.get("shutter_photos_s") or {}
+            _line(f"{key}.shutter_photos_min", shutter.get("min", math.nan), "s")
+            _line(f"{key}.shutter_photos_median", shutter.get("median", math.nan), "s")
             n_moving, blur_moving = moving_photos(Path(cfg.out))
             _line(f"{key}.photos_of_the_moving_car", n_moving, "")
             _line(f"{key}.blur_photos_of_the_moving_car_max", blur_moving, "px")

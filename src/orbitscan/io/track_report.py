@@ -211,6 +211,8 @@ def _page(title: str, summary: dict[str, Any]) -> str:
         "<p>Centre errors are the target's true projected centre (simulator ground truth) "
         "against the image centre, in % of the image width, over every frame after the "
         "target was first found. Blur is the target's image motion during the exposure "
-        "(relative motion of car and camera), scaled to the camera's full still resolution."
+        "(relative motion of car and camera), scaled to the camera's full still resolution; "
+        "each still's exposure is chosen for the car's predicted image speed (shutter "
+        "priority; shutter_photos_s, and each photo's EXIF ExposureTime)."
         "</p></body></html>"
     )
