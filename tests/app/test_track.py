@@ -65,6 +65,24 @@ def test_short_run_folder(short_run):
     assert json.loads((d / "summary.json").read_text())["frames"] == short_run.summary["frames"]
 
 
+def test_short_run_photos_record_their_shutter(short_run):
+    """Shutter priority: each photo's exposure is within the camera's 1/500 s and the daylight
+    limit, and its EXIF ExposureTime is the one the record gives."""
+    from PIL import Image
+
+    photos = [
+        r for r in read_flight_log(short_run.run_dir / "flight.jsonl") if r["kind"] == "photo"
+    ]
+    assert photos
+    for p in photos:
+        assert 1 / 4200 <= p["shutter_s"] <= 1 / 500 + 1e-12
+        with Image.open(short_run.run_dir / "images" / p["image"]) as im:
+            exposure = float(im.getexif().get_ifd(0x8769)[0x829A])
+        assert exposure == pytest.approx(p["shutter_s"], rel=1e-4)
+    s = short_run.summary["shutter_photos_s"]
+    assert s["min"] <= s["median"] <= s["max"] <= 1 / 500 + 1e-12
+
+
 def _frame(t_s: float):
     from orbitscan.core.camera import CameraIntrinsics
     from orbitscan.core.telemetry import Frame, Telemetry
