@@ -24,13 +24,14 @@ simulator's reference photo, what the operator shoots before take-off).
 Prints ``name: value unit`` lines. Usage::
 
     python benchmarks/sitl_fly.py [--shots 48] [--stills camera|video] [--fps 15]
-        [--still-size 640 480] [--link-timeout 10]
+        [--still-size 640 480] [--link-timeout 10] [--lead on|off] [--command-delay S]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import csv
 import math
 import multiprocessing
 import os
@@ -47,6 +48,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.fly import run_flight
 from orbitscan.core.orbit_metrics import reference_curve, trajectory_metrics
+from orbitscan.io.flightlog import read_flight_log
 from orbitscan.sim.scene import load_scene
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
@@ -78,6 +80,15 @@ def _sitl_child(conn: Any, params: dict[str, Any], truth_path: str) -> None:
         ticks.append((time.monotonic(), st.t))
 
     endpoint.Px4Endpoint.tick = recording_tick  # type: ignore[method-assign]
+    setpoints: list[tuple[float, float, float]] = []  # simulated s, forward m/s, yaw rad/s
+    handle = endpoint.handle_position_target
+
+    def recording_handle(st: Any, m: Any) -> None:
+        handle(st, m)
+        if st.setpoint is not None:
+            setpoints.append((st.t, float(st.setpoint[0]), float(st.setpoint[3])))
+
+    endpoint.handle_position_target = recording_handle
     with Sitl(params=SitlParams(**params)) as sitl:
         conn.send({"video_url": sitl.video_url})
         conn.recv()  # "stop"
@@ -88,7 +99,10 @@ def _sitl_child(conn: Any, params: dict[str, Any], truth_path: str) -> None:
             "video_frames": getattr(sitl, "video_frames", 0),
         }
     tk = np.array(ticks)
-    np.savez(truth_path, t_ms=np.array(t_ms), poses=np.array(poses), ticks=tk)
+    np.savez(
+        truth_path, t_ms=np.array(t_ms), poses=np.array(poses), ticks=tk,
+        setpoints=np.array(setpoints).reshape(-1, 3),
+    )  # fmt: skip
     conn.send(final)
 
 
@@ -96,14 +110,17 @@ class _Timed(MavlinkVehicle):
     """A MavlinkVehicle that times its setpoint calls (for the setpoint figures)."""
 
     setpoint_calls: list[tuple[float, float]]
+    setpoint_clock: list[tuple[float, float, float]]  # vehicle clock s, forward, yaw rate
     photo_calls: list[float]
-    frame_states: list[tuple[float, float, float, float]]  # capture boot s, x, y, yaw
+    frame_states: list[tuple[float, float, float, float, float]]  # boot s, x, y, yaw, height
 
     async def _frame_from(self, vf: Any) -> Any:
         frame = await super()._frame_from(vf)
         tel = frame.telemetry
         p = tel.position_in_world
-        self.frame_states.append((self._capture_boot_s(vf), float(p[0]), float(p[1]), tel.yaw))
+        self.frame_states.append(
+            (self._capture_boot_s(vf), float(p[0]), float(p[1]), tel.yaw, tel.height_agl_m)
+        )
         return frame
 
     async def capture_photo(self) -> Any:
@@ -114,6 +131,7 @@ class _Timed(MavlinkVehicle):
 
     async def set_velocity(self, *args: float) -> None:
         t0 = time.monotonic()
+        self.setpoint_clock.append((self._clock_s(), float(args[0]), float(args[3])))
         await super().set_velocity(*args)
         self.setpoint_calls.append((t0, time.monotonic() - t0))
 
@@ -145,11 +163,14 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
             video_url=None if camera else video_url,  # camera: found by VIDEO_STREAM_INFORMATION
             stills_from_video=not camera,
             link_timeout_s=args.link_timeout,
+            latency_lead=args.lead == "on",
+            command_delay_s=args.command_delay,
             camera=load_scene().camera,  # as `orbitscan fly --connect` (the camera's lens wins)
         )
         veh = await _Timed.connect(f"udpin://127.0.0.1:{port}", params)
         assert isinstance(veh, _Timed)
         veh.setpoint_calls = []
+        veh.setpoint_clock = []
         veh.photo_calls = []
         veh.frame_states = []
         cfg = load_fly_config(None, shots=args.shots, out=str(out / "sitl"))
@@ -174,6 +195,7 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         "photo_boot_s": list(veh.photo_boot_s),
         "frame_ages_s": list(veh.frame_ages_s),
         "setpoint_calls": veh.setpoint_calls,
+        "setpoint_clock": veh.setpoint_clock,
         "gimbal_statuses": veh.gimbal_statuses,
         "captures": len(veh.captures),
         "exposure_delays_s": [c["time_boot_ms"] / 1000.0 - c["asked_boot_s"] for c in veh.captures],
@@ -206,13 +228,122 @@ def _metrics(xy: np.ndarray, heading: np.ndarray) -> dict[str, float]:
     return trajectory_metrics(curve, xy.reshape(-1, 2), heading, start_xy, standoff)
 
 
+def _radial_mean_pct(xy: np.ndarray) -> float:
+    """The signed mean radial error of the photos (% of the standoff; + outside): a scale
+    error of the estimate (lens, height, gimbal pitch) shows here, a loop's wobble does not."""
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
+    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
+    d0, _ = curve.signed_distance(start_xy.reshape(1, 2))
+    d, _ = curve.signed_distance(np.asarray(xy, float).reshape(-1, 2))
+    return float(100.0 * np.mean(d - d0[0]) / np.linalg.norm(start_xy - centre))
+
+
+def _poses(run: Path) -> dict[str, np.ndarray]:
+    """poses.csv of a run folder as columns of floats (empty cells NaN)."""
+    with open(run / "poses.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    cols = ("east_m", "north_m", "up_m", "gimbal_pitch_deg", "true_east_m", "true_north_m",
+            "true_up_m", "true_pitch_deg")  # fmt: skip
+    return {c: np.array([float(r[c]) if r.get(c) else math.nan for r in rows]) for c in cols}
+
+
+def _distance_bias(run: Path, truth: dict[str, np.ndarray] | None) -> float:
+    """Median over the analysed frames of the estimated distance to the marker trajectory minus
+    the true camera's (m): the estimate's own bias, which the loop flies as a radial offset.
+    The true camera from the frame record (in-process) or the SITL's truth at the frame's
+    capture instant."""
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
+    frames = [r for r in read_flight_log(run / "flight.jsonl") if r["kind"] == "frame"]
+    frames = [r for r in frames if r.get("distance_m") is not None and r["phase"] != "start"]
+    if not frames:
+        return math.nan
+    if truth is None:
+        xy = np.array([r["true_position"][:2] for r in frames], float)
+    else:
+        xy, _ = _truth_at(truth, [float(r["t_s"]) for r in frames])
+    d, _ = curve.signed_distance(xy)
+    est = np.array([float(r["distance_m"]) for r in frames])
+    return float(np.nanmedian(est - np.abs(d)))
+
+
+def _start_offset_pct(run: Path, truth: dict[str, np.ndarray] | None) -> float:
+    """Where the orbit began: the true camera's signed distance to the marker trajectory at the
+    first analysed frame minus the scene's start's (% of the standoff; + outside). The servo
+    holds the distance it measured there, so this offset is flown all round as a radial error."""
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
+    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
+    frames = [r for r in read_flight_log(run / "flight.jsonl") if r["kind"] == "frame"]
+    if not frames:
+        return math.nan
+    if truth is None:
+        xy = np.asarray(frames[0]["true_position"][:2], float)
+    else:
+        xy = _truth_at(truth, [float(frames[0]["t_s"])])[0][0]
+    d, _ = curve.signed_distance(np.stack([xy, start_xy]))
+    return float(100.0 * (d[0] - d[1]) / np.linalg.norm(start_xy - centre))
+
+
+def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
+    """The photos' own height and gimbal pitch (what the estimate is scaled by) against the
+    true camera, medians, for both flights; and the signed radial means."""
+    inp = _poses(out / "inprocess")
+    figures = {
+        "inprocess_radial_mean": _radial_mean_pct(np.c_[inp["true_east_m"], inp["true_north_m"]]),
+        "inprocess_photo_up_error_median": float(np.nanmedian(inp["up_m"] - inp["true_up_m"])),
+        "inprocess_photo_pitch_error_median": float(
+            np.nanmedian(inp["gimbal_pitch_deg"] - inp["true_pitch_deg"])
+        ),
+    }
+    figures["inprocess_frame_distance_bias_median"] = _distance_bias(out / "inprocess", None)
+    figures["sitl_frame_distance_bias_median"] = _distance_bias(out / "sitl", sitl["truth"])
+    figures["inprocess_start_radial_offset"] = _start_offset_pct(out / "inprocess", None)
+    figures["sitl_start_radial_offset"] = _start_offset_pct(out / "sitl", sitl["truth"])
+    t = sitl["truth"]["t_ms"] / 1000.0
+    poses = sitl["truth"]["poses"]
+    q = np.asarray(sitl["photo_boot_s"], float)
+    if len(q) == 0:
+        return figures
+    xy, _ = _truth_at(sitl["truth"], list(q))
+    axis = poses[:, :3, :3] @ np.array([0.0, 0.0, 1.0])
+    true_pitch = np.degrees(np.interp(q, t, np.arcsin(np.clip(axis[:, 2], -1.0, 1.0))))
+    true_up = np.interp(q, t, poses[:, 2, 3])
+    est = _poses(out / "sitl")
+    n = min(len(q), len(est["up_m"]))
+    figures.update(
+        sitl_radial_mean=_radial_mean_pct(xy),
+        sitl_photo_up_error_median=float(np.nanmedian(est["up_m"][:n] - true_up[:n])),
+        sitl_photo_pitch_error_median=float(
+            np.nanmedian(est["gimbal_pitch_deg"][:n] - true_pitch[:n])
+        ),
+    )
+    return figures
+
+
+def _command_delays(sent: list[tuple[float, float, float]], held: np.ndarray) -> np.ndarray:
+    """For each setpoint the loop sent (vehicle clock, forward, yaw rate), the time until the
+    SITL first held one of the same values (float32 on the wire); unmatched ones left out."""
+    out = []
+    for t, fwd, yaw_rate in sent:
+        same = (np.abs(held[:, 1] - fwd) < 1e-3) & (np.abs(held[:, 2] - yaw_rate) < 1e-4)
+        later = np.flatnonzero(same & (held[:, 0] >= t - 0.5))
+        if len(later):
+            out.append(held[later[0], 0] - t)
+    return np.asarray(out, float)
+
+
 def _line(name: str, value: Any, unit: str = "") -> None:
     if isinstance(value, float):
         value = f"{value:.3f}" if math.isfinite(value) else "nan"
     print(f"sitl_fly.{name}: {value}{' ' + unit if unit else ''}")
 
 
-def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
+def _report(inproc: dict[str, Any], sitl: dict[str, Any], photo: dict[str, float]) -> None:
     s = sitl["summary"]
     xy, heading = _truth_at(sitl["truth"], sitl["photo_boot_s"])
     m = _metrics(xy, heading) if len(xy) >= 2 else {}
@@ -240,6 +371,9 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
     _line("inprocess_heading_rms", float(h_in), "deg")
     _line("sitl_heading_rms", float(h_sitl), "deg")
     _line("heading_rms_ratio", float(h_sitl / h_in), "x")
+    for name, value in photo.items():
+        _line(name, value, "%" if name.endswith(("radial_mean", "radial_offset")) else (
+            "deg" if "pitch" in name else "m"))  # fmt: skip
     _line("sitl_radial_rms_on_telemetry", float(s.get("radial_error_rms_pct", math.nan)), "%")
     _line("sitl_heading_rms_on_telemetry", float(s.get("heading_error_rms_deg", math.nan)), "deg")
     _line("inprocess_duration", float(inproc["duration_s"]), "s")
@@ -248,12 +382,17 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
     if len(ticks) > 2:
         _line("sim_realtime_factor", rtf, "x")
         _line("sitl_tick_gap_p95", float(np.percentile(np.diff(ticks[:, 0]), 95)), "s")
-    fs = np.asarray(sitl["frame_states"], float).reshape(-1, 4)
+    fs = np.asarray(sitl["frame_states"], float).reshape(-1, 5)
     if len(fs):  # the frames' telemetry against the true camera at their capture instants
         txy, th = _truth_at(sitl["truth"], list(fs[:, 0]))
         dyaw = np.degrees(np.abs(np.remainder(fs[:, 3] - th + np.pi, 2 * np.pi) - np.pi))
         _line("frame_yaw_error_median", float(np.median(dyaw)), "deg")
         _line("frame_position_error_median", float(np.median(np.hypot(*(fs[:, 1:3] - txy).T))), "m")
+        t = sitl["truth"]["t_ms"] / 1000.0
+        up = np.interp(fs[:, 0], t, sitl["truth"]["poses"][:, 2, 3])
+        # the height the estimate is scaled by against the true camera's (leg and camera
+        # offsets included: a perfect height_agl_m reads minus their sum)
+        _line("frame_height_minus_camera_z_median", float(np.median(fs[:, 4] - up)), "m")
     ages = np.asarray(sitl["frame_ages_s"], float).reshape(-1, 2)
     if len(ages):  # capture -> analysis on the vehicle's clock
         _line("frame_age_at_analysis_median", float(np.median(ages[:, 1])), "s")
@@ -267,6 +406,10 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any]) -> None:
         _line("setpoint_gap_median", float(np.median(gaps)), "s")
         _line("setpoint_gap_p95", float(np.percentile(gaps, 95)), "s")
         _line("setpoint_await_p95", float(np.percentile(calls[:, 1], 95)), "s")
+    delays = _command_delays(sitl["setpoint_clock"], sitl["truth"]["setpoints"])
+    if len(delays):  # decision (vehicle clock) -> the SITL holding the setpoint (its clock)
+        _line("command_delay_median", float(np.median(delays)), "s")
+        _line("command_delay_p95", float(np.percentile(delays, 95)), "s")
     received = final.get("received", {})
     _line("sitl_setpoints_received", received.get("SET_POSITION_TARGET_LOCAL_NED", 0))
     _line("stale_setpoints_zeroed", sitl["stale_setpoints"])
@@ -295,13 +438,25 @@ def main() -> None:
         default=10.0,
         help="s without telemetry = link lost (the SITL stalls while it renders on a busy machine)",
     )
+    ap.add_argument(
+        "--lead", choices=("on", "off"), default="on",
+        help="steer on the drone's predicted place when the command acts (MavlinkParams."
+        "latency_lead) or on the frame",
+    )  # fmt: skip
+    ap.add_argument("--command-delay", type=float, default=MavlinkParams().command_delay_s,
+                    help="s from the newest telemetry until a setpoint acts (the lead)")  # fmt: skip
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         cfg = load_fly_config(None, shots=args.shots, out=str(out / "inprocess"))
         inproc = dict(asyncio.run(run_flight(cfg)).summary)
         sitl = asyncio.run(_fly_sitl(args, out, out / "inprocess" / "calibration.json"))
-    _report(inproc, sitl)
+        try:
+            photo = _photo_errors(out, sitl)
+        except Exception as exc:  # the diagnostics never cost the run's main figures
+            print(f"sitl_fly.diagnostics_error: {type(exc).__name__}: {exc}")
+            photo = {}
+    _report(inproc, sitl, photo)
 
 
 if __name__ == "__main__":

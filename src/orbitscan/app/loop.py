@@ -27,7 +27,8 @@ from orbitscan.core.mission import (
     Stick,
     step,
 )
-from orbitscan.core.telemetry import Frame
+from orbitscan.core.mission.latency import Motion, lead_motion, rates_in_heading
+from orbitscan.core.telemetry import Frame, Telemetry
 
 __all__ = ["ProgressFn", "fly_loop"]
 
@@ -173,8 +174,29 @@ async def _observe(
         wind_m_s=wind,
         abort=bool(abort()) if abort is not None else False,
         position_m=(float(tel.position_in_world[0]), float(tel.position_in_world[1])),  # M2 map
+        lead=_lead(veh, tel, now),
     )
     return obs, markers_uv, wind
+
+
+def _lead(veh: Any, then: Telemetry, now: Telemetry) -> Motion | None:
+    """Over a link whose commands act late (a vehicle with ``command_lead_s``: MAVLink), the
+    predicted motion from the frame to the instant the step's commands act; None in-process
+    or without finite rates (core/mission/latency.py)."""
+    delay_of = getattr(veh, "command_lead_s", None)
+    delay = delay_of() if callable(delay_of) else None
+    if delay is None:
+        return None
+    try:
+        rates = [
+            rates_in_heading(
+                float(t.velocity_in_world[0]), float(t.velocity_in_world[1]), t.yaw, t.yaw_rate
+            )
+            for t in (then, now)
+        ]
+        return lead_motion(rates[0], rates[1], max(now.t_s - then.t_s, 0.0), delay)
+    except ValueError:
+        return None
 
 
 def _status(rec: FlightRecord, obs: Observation, params: MissionParams) -> dict[str, Any]:

@@ -31,3 +31,8 @@ class Observation:
     # the vehicle's own position estimate at the frame (east, north m, world; its bias
     # included): where the marker map casts the frame's balls from; None = unknown
     position_m: tuple[float, float] | None = None
+    # the vehicle's predicted motion from the frame to the instant the commands of this step
+    # act (same frame and units as ``motion``; core/mission/latency.py), given over a link whose
+    # frames and commands are late (MAVLink); when set, the frame's estimate is moved by it in
+    # place of ``motion``. None = no lead (in-process: the commands act at the frame)
+    lead: tuple[float, float, float] | None = None

@@ -207,8 +207,11 @@ def _geometry(obs: Observation, params: MissionParams) -> ViewGeometry | Estimat
 def _odometry(obs: Observation, params: MissionParams) -> tuple[float, float, float] | None:
     """The motion to move this frame's estimate by: the vehicle's odometry, each part (the
     displacement, the yaw) of size m shrunk by max(0, 1 - (2 sigma / m)^2) against its noise
-    sigma (None: no compensation)."""
+    sigma (None: no compensation); over a link, the predicted lead to the commands' action
+    instead (``obs.lead``, core/mission/latency.py: from velocities, not shrunk)."""
     odometry = params.odometry
+    if odometry.latency_compensation and obs.lead is not None:
+        return obs.lead
     if not odometry.latency_compensation or obs.motion is None:
         return None
     dx, dy, dyaw = obs.motion

@@ -36,6 +36,12 @@ class MavlinkParams:
     camera_hosts: tuple[str, ...] = ()  # hosts a photo URL may name besides loopback
     photo_max_bytes: int = 64 * 2**20  # a bigger photo download is refused
     photo_timeout_s: float = 15.0  # whole photo download, thread included
+    # --- latency (core/mission/latency.py) ---
+    # the mission steers on where the drone will be when its command acts: the frame's age
+    # plus this delay from the newest telemetry to the autopilot acting on a setpoint (the
+    # SITL: see benchmarks/sitl_fly.py's command_delay lines); False steers on the frame
+    latency_lead: bool = True
+    command_delay_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name in (
@@ -58,5 +64,7 @@ class MavlinkParams:
             raise ValueError(f"gimbal_settle_s must be >= 0, got {self.gimbal_settle_s}")
         if self.system_id is not None and not 1 <= self.system_id <= 255:
             raise ValueError(f"system_id must be in 1..255 (or None), got {self.system_id}")
+        if not 0 <= self.command_delay_s <= 2:
+            raise ValueError(f"command_delay_s must be in [0, 2] s, got {self.command_delay_s}")
         if not self.photo_max_bytes >= 1024:
             raise ValueError(f"photo_max_bytes must be >= 1024, got {self.photo_max_bytes}")

@@ -168,6 +168,15 @@ class MavlinkVideo(MavlinkGimbal):
         self._wait_clock_last = max(self._wait_clock_last, newest + carry)
         return self._wait_clock_last
 
+    def command_lead_s(self) -> float | None:
+        """How long after the newest telemetry a setpoint sent now acts (s, vehicle clock):
+        the wall clock's carry past the newest sample plus ``params.command_delay_s``; None
+        with ``params.latency_lead`` off. The mission adds the frame's age and steers on the
+        drone's predicted place then (app/loop.py, core/mission/latency.py)."""
+        if not self.params.latency_lead:
+            return None
+        return max(self._wait_clock_s() - self._clock_s(), 0.0) + self.params.command_delay_s
+
     def _telemetry_at(self, boot_s: float, now: Telemetry) -> Telemetry:
         """``now`` (the newest telemetry) moved back to ``boot_s`` on the vehicle's clock.
 
