@@ -8,7 +8,8 @@ Flies the first ``--missions`` missions of the campaign (default: the 16 of thro
 48 servo shots, 640x480 analysis video, no photos kept) three times, in one run of this script:
 
 1. in one process, one after the other, as ``orbitscan fly`` does (the same fly.toml and
-   scene a campaign task reads, ``app.fly.fly``), every library on one thread as in a task;
+   scene a campaign task reads, ``app.fly.fly``), every library on one thread and the same
+   work as a task (no per-mission report.html, kept worlds, no fsync);
 2. as a campaign on a local Ray instance with 1 worker;
 3. the same with 2 workers.
 
@@ -19,6 +20,9 @@ Prints ``name: value unit`` lines:
 - ``campaign.speedup_2_workers``: wall(1 worker) / wall(2 workers) (floor 1.7x);
 - ``campaign.realtime_factor``: median over the 1-worker missions of flight time (take-off to
   the end, simulated) / the task's wall time (floor 10x for the 48-shot servo mission);
+- ``campaign.realtime_factor_cpu``: the same with the task's process CPU seconds instead of
+  its wall time (what one core gives whatever the load; Mesa's llvmpipe may render on a second
+  core, which the wall figure then counts as free);
 - ``campaign.overhead_vs_fly``: wall(1 worker) / wall(the same missions in process)
   (floor 1.1x).
 
@@ -41,12 +45,14 @@ from pathlib import Path
 import cv2
 
 from orbitscan.app.campaign import Campaign, load_campaign, run_campaign
-from orbitscan.app.campaign.tasks import THREAD_ENV
+from orbitscan.app.campaign.tasks import KEPT_WORLDS, THREAD_ENV
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.faults import parse_faults
 from orbitscan.app.fly import fly
+from orbitscan.io.atomic import without_fsync
 from orbitscan.io.campaign_results import read_results
 from orbitscan.sim.scene import parse_scene
+from orbitscan.sim.world_pool import keep_worlds
 
 HERE = Path(__file__).resolve().parent
 
@@ -59,8 +65,12 @@ def _subset(campaign: Campaign, missions: int, shots: int | None) -> Campaign:
 
 
 def fly_in_process(campaign: Campaign, folder: Path) -> float:
-    """Fly the missions one after the other in this process; their wall time (s)."""
+    """Fly the missions one after the other in this process; their wall time (s).
+
+    The same work as a task (app/campaign/tasks.py): no report.html unless the campaign's
+    ``mission_report``, kept worlds between missions, no fsync."""
     cv2.setNumThreads(1)
+    keep_worlds(KEPT_WORLDS)
     t0 = time.perf_counter()
     for m in campaign.missions:
         inputs = folder / "inputs" / m.mission_id
@@ -68,8 +78,10 @@ def fly_in_process(campaign: Campaign, folder: Path) -> float:
         (inputs / "fly.toml").write_text(m.fly_toml, encoding="utf-8")
         cfg = load_fly_config(inputs / "fly.toml", out=str(folder / "runs" / m.mission_id),
                               seed=m.seed)  # fmt: skip
-        cfg = replace(cfg, faults=parse_faults(m.faults), run_folder="replace")
-        result = fly(cfg, scene=parse_scene(m.scene_toml, source="scene"))
+        cfg = replace(cfg, faults=parse_faults(m.faults), run_folder="replace",
+                      report=campaign.mission_report)  # fmt: skip
+        with without_fsync():
+            result = fly(cfg, scene=parse_scene(m.scene_toml, source="scene"))
         print(f"  in process: mission {m.index} {result.summary['land_reason']}, "
               f"{result.summary['wall_s']:.1f} s", file=sys.stderr)  # fmt: skip
     return time.perf_counter() - t0
@@ -139,6 +151,9 @@ def main() -> None:
     print(f"campaign.speedup_2_workers: {wall1 / wall2:.2f} x")
     if factors:
         print(f"campaign.realtime_factor: {statistics.median(factors):.2f} x")
+    per_cpu = [r["metric.duration_s"] / r["cpu_s"] for r in rows1 if r.get("metric.duration_s")]
+    if per_cpu:
+        print(f"campaign.realtime_factor_cpu: {statistics.median(per_cpu):.2f} x")
     cpu = [r["cpu_s"] for r in rows1]
     rss = [r["worker_max_rss_mb"] for r in rows1 + rows2 if r.get("worker_max_rss_mb")]
     print(f"campaign.cpu_s_per_mission: {statistics.median(cpu):.1f} s")

@@ -25,6 +25,14 @@ then the same with fast frames and the detector compared on them; then today's f
         --frames fast --missions 2 --agreement 6 --no-startup
     MUJOCO_GL=egl .venv/bin/python benchmarks/sim_speed.py --shots 48 --images full \
         --missions 1 --no-startup
+
+``--campaign FILE`` flies the campaign's missions (the first, second, ...) as its Ray tasks fly
+them (``app/campaign/tasks.py::run_mission``: no per-mission report unless the file asks, the
+world kept between missions, no fsync), in this process; the campaign-mode breakdown of
+docs/campaigns.md::
+
+    MUJOCO_GL=egl .venv/bin/python benchmarks/sim_speed.py \
+        --campaign benchmarks/campaigns/throughput.toml --missions 3 --no-startup
 """
 
 from __future__ import annotations
@@ -148,6 +156,32 @@ def instrument(clock: StageClock) -> None:
     clock.wrap(record, "write_mission_state", "writing")
     clock.wrap(flightlog.FlightLog, "write", "logging")
     clock.wrap(summary, "finish_outputs", "report")
+
+
+def fly_campaign_mission(
+    args: argparse.Namespace, out: Path, index: int
+) -> tuple[dict[str, Any], float, float]:
+    """Mission ``index`` of ``--campaign`` flown as a campaign task flies it
+    (``tasks.run_mission``: its report, setup and writes as in a Ray worker, in this process);
+    its summary figures, process CPU seconds and wall seconds."""
+    from orbitscan.app.campaign import load_campaign
+    from orbitscan.app.campaign.tasks import MissionJob, run_mission
+
+    campaign = load_campaign(args.campaign)
+    m = campaign.missions[index % len(campaign.missions)]
+    job = MissionJob(
+        mission_id=m.mission_id, campaign=campaign.name, index=m.index, levels=m.levels,
+        seed=m.seed, fly_toml=m.fly_toml, scene_toml=m.scene_toml, faults=m.faults,
+        out_dir=str(out), mission_report=campaign.mission_report,
+    )  # fmt: skip
+    c0, w0 = time.process_time(), time.perf_counter()
+    row = run_mission(job)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    if row["error"]:
+        raise SystemExit(f"sim_speed: mission {index} failed: {row['error']}")
+    summary = {k.removeprefix("metric."): v for k, v in row.items() if k.startswith("metric.")}
+    summary["land_reason"] = row["land_reason"]
+    return summary, cpu, wall
 
 
 def fly_once(args: argparse.Namespace, out: Path) -> tuple[dict[str, Any], float, float]:
@@ -369,13 +403,22 @@ def main() -> None:
         metavar="N",
         help="first compare the detector on N orbit frames per scene drawn full and fast",
     )
+    ap.add_argument(
+        "--campaign",
+        type=Path,
+        default=None,
+        help="fly this campaign's missions (1st, 2nd, ...) as its Ray tasks do, in this process",
+    )
     ap.add_argument("--no-startup", action="store_true", help="skip the fresh-process figures")
     ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
     args = ap.parse_args()
     with contextlib.suppress(OSError):
         print(f"sim_speed.load_average: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
-    print(f"sim_speed.config: {args.shots} shots, {args.controller}, seed {args.seed}, "
-          f"images {args.images}, frames {args.frames}, scene {args.scene or 'default'}")  # fmt: skip
+    if args.campaign is not None:
+        print(f"sim_speed.config: the missions of {args.campaign.name} as its tasks fly them")
+    else:
+        print(f"sim_speed.config: {args.shots} shots, {args.controller}, seed {args.seed}, "
+              f"images {args.images}, frames {args.frames}, scene {args.scene or 'default'}")  # fmt: skip
     if args.agreement:
         fast_frame_agreement(args.agreement, [None, "backlit", "windy", "tower"])
     if not args.no_startup:
@@ -386,7 +429,10 @@ def main() -> None:
         base = args.keep or Path(tmp)
         for i in range(args.missions):
             clock.reset()
-            summary, cpu, wall = fly_once(args, base / f"mission{i + 1}")
+            if args.campaign is not None:
+                summary, cpu, wall = fly_campaign_mission(args, base / "campaign", i)
+            else:
+                summary, cpu, wall = fly_once(args, base / f"mission{i + 1}")
             report("" if i == 0 else "second_mission." if i == 1 else f"mission{i + 1}.",
                    clock, summary, cpu, wall)  # fmt: skip
 

@@ -149,6 +149,9 @@ class FlyConfig:
     # the simulator's video frames: "full" with shadows and anti-aliasing; "fast" without
     # either (~6x cheaper to render, the detector within its own noise; campaigns)
     render: Literal["full", "fast"] = "full"
+    # report.html at the end (no file key: a campaign task sets it from its `mission_report`;
+    # the campaign's own report replaces the per-mission pages, app/campaign/tasks.py)
+    report: bool = True
     mission: dict[str, Any] = field(default_factory=dict)  # MissionParams fields, SI/radians
     source: dict[str, Any] = field(default_factory=dict)  # the validated file + flags, as given
     faults: tuple[Any, ...] = ()  # vehicles/faults.py Faults the simulator injects (--fault)

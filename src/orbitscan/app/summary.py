@@ -60,7 +60,7 @@ async def finish_flight(rec: FlightRecord) -> dict[str, Any]:
         except Exception as exc:
             failures.append(("the vehicle's close", exc))
     if not failures:
-        finish_outputs(rec.run_dir, rec.scene, summary)
+        finish_outputs(rec.run_dir, rec.scene, summary, report=rec.cfg.report)
     else:
         # the disk refused part of the end: the report would fail the same way or be wrong
         summary["not_written"] = [f"{what}: {err}" for what, err in failures]
@@ -161,8 +161,11 @@ def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
     return out
 
 
-def finish_outputs(run_dir: Path, scene: Any, summary: dict[str, Any]) -> None:
-    """Truth mesh for reconstruction checks, and the report; failures here are logged only."""
+def finish_outputs(
+    run_dir: Path, scene: Any, summary: dict[str, Any], *, report: bool = True
+) -> None:
+    """Truth mesh for reconstruction checks, and the report (``report=False``: none, as in a
+    campaign, whose own report replaces it); failures here are logged only."""
     try:
         from orbitscan.sim.object_mesh import object_mesh_in_world
 
@@ -170,6 +173,8 @@ def finish_outputs(run_dir: Path, scene: Any, summary: dict[str, Any]) -> None:
         write_ply(run_dir / "truth" / "object.ply", v, faces=f, precision="<f8")
     except Exception as exc:
         log.warning("truth mesh not written: %s", exc)
+    if not report:
+        return
     try:
         from orbitscan.io.report import write_report
 

@@ -3,7 +3,9 @@ a reader (or a crash, or a power cut) sees the old content or the new, never hal
 
 The write goes to ``<name>.tmp``; the file is fsynced before the rename and the folder after it
 (the rename itself is then on the disk too). A failed write removes the ``.tmp`` and raises the
-first error, so a full disk leaves no empty ``.tmp`` behind.
+first error, so a full disk leaves no empty ``.tmp`` behind. Inside :func:`without_fsync` the
+writes stay atomic but are not flushed to the disk (a campaign task, flown again whole if its
+worker dies, app/campaign/tasks.py: ~320 fsyncs of a mission's wall time saved).
 """
 
 from __future__ import annotations
@@ -14,12 +16,38 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["append_durable", "fsync_dir", "open_atomic", "write_bytes_atomic", "write_text_atomic"]
+__all__ = [
+    "append_durable",
+    "fsync_dir",
+    "open_atomic",
+    "without_fsync",
+    "write_bytes_atomic",
+    "write_text_atomic",
+]
+
+_SKIP_FSYNC = [0]  # how many without_fsync blocks are open in this process
+
+
+@contextlib.contextmanager
+def without_fsync() -> Iterator[None]:
+    """Inside the block, atomic writes and appends are not flushed to the disk (os.fsync)."""
+    _SKIP_FSYNC[0] += 1
+    try:
+        yield
+    finally:
+        _SKIP_FSYNC[0] -= 1
+
+
+def _fsync(fd: int) -> None:
+    if not _SKIP_FSYNC[0]:
+        os.fsync(fd)
 
 
 def fsync_dir(folder: Path) -> None:
     """Flush a folder's entries (a new or renamed file in it) to the disk; a no-op where the
     system cannot open folders (Windows)."""
+    if _SKIP_FSYNC[0]:
+        return
     try:
         fd = os.open(folder, os.O_RDONLY)
     except OSError:
@@ -50,7 +78,7 @@ def open_atomic(path: Path) -> Iterator[IO[bytes]]:
         with tmp.open("wb") as fh:
             yield fh
             fh.flush()
-            os.fsync(fh.fileno())
+            _fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -80,6 +108,6 @@ def append_durable(path: Path, text: str, *, header: str | None = None) -> None:
             fh.write(header)
         fh.write(text)
         fh.flush()
-        os.fsync(fh.fileno())
+        _fsync(fh.fileno())
     if new:
         fsync_dir(path.parent)

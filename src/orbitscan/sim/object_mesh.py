@@ -17,7 +17,8 @@ __all__ = ["build_object_mesh", "object_mesh_in_world", "object_vertices_in_worl
 
 def build_object_mesh(scene: Scene) -> objects.TexturedMesh:
     """The scene's object as a textured mesh in its own frame (cached per object config)."""
-    return _object_mesh_cached(scene.object.model_dump_json(), str(scene.base_dir or ""))
+    base = str(scene.base_dir or "") if scene.object.mesh else ""  # only a file's path needs it
+    return _object_mesh_cached(scene.object.model_dump_json(), base)
 
 
 @lru_cache(maxsize=4)

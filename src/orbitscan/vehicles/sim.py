@@ -40,7 +40,8 @@ from orbitscan.sim.drone.params import (
 from orbitscan.sim.drone.quadrotor import Quadrotor
 from orbitscan.sim.scene import Scene
 from orbitscan.sim.target import CarTarget
-from orbitscan.sim.world import SimWorld, look_at
+from orbitscan.sim.world import look_at
+from orbitscan.sim.world_pool import open_world, release_world
 from orbitscan.vehicles.base import VehicleError
 
 __all__ = ["SimVehicle", "SimVehicleParams"]
@@ -165,7 +166,7 @@ class SimVehicle:
             max(self.intrinsics.width_px, self.video_intrinsics.width_px),
             max(self.intrinsics.height_px, self.video_intrinsics.height_px),
         )
-        self.world = SimWorld(
+        self.world = open_world(  # a new SimWorld, or a kept one (campaigns)
             scene,
             offscreen_size=size,
             physics_hz=physics_hz,
@@ -545,4 +546,4 @@ class SimVehicle:
     async def close(self) -> None:
         if not self._closed:
             self._closed = True
-            self.world.close()
+            release_world(self.world)

@@ -178,6 +178,8 @@ def test_shipped_campaigns_load():
         assert len(c.missions) == n, name
     l9 = load_campaign(CAMPAIGNS / "l9_controllers.toml")
     assert l9.design == "L9"
+    assert not l9.mission_report  # the default: the campaign's report, no page per mission
+    assert parse_campaign("mission_report = true\n").mission_report
     assert {m.levels["controller"] for m in l9.missions} == {"servo", "paper"}
     assert len({m.seed for m in l9.missions}) == 10
 
@@ -203,6 +205,7 @@ def test_shipped_campaigns_load():
         ("[linked.shots.8]\nshots = 9\n", "not a factor"),
         ("seeds = 0\n", "seeds"),
         ("surprise = 1\n", "surprise"),
+        ("mission_report = 'yes'\n", "mission_report"),
     ],
 )  # fmt: skip
 def test_bad_campaign_files_name_what_is_wrong(text, needle):

@@ -100,11 +100,13 @@ def test_four_missions_one_row_each_after_a_killed_worker(campaign_dir):
     # compacted at the end; the progress went up to 4 done of 4
     assert (out / RESULTS_FILE).is_file() and not list((out / PARTS_DIR).glob("*.parquet"))
     assert seen[-1]["done"] == 4 and seen[-1]["total"] == 4 and seen[-1]["failed"] == 0
-    # each run folder keeps the flight log, not the photos
+    # each run folder keeps the flight log, not the photos nor a report page (the campaign's
+    # report replaces it: mission_report = false by default)
     for r in rows:
         run = out / "runs" / r["mission_id"]
-        assert (run / "flight.jsonl").is_file()
+        assert (run / "flight.jsonl").is_file() and (run / "poses.csv").is_file()
         assert not list(run.glob("images/*.jpg"))
+        assert not (run / "report.html").exists()
 
 
 def test_resume_runs_only_the_missing_rows_with_the_same_metrics(campaign_dir, capsys):
@@ -137,6 +139,7 @@ def test_replay_command_flies_the_same_mission(campaign_dir, capsys):
     assert args[:2] == ["orbitscan", "fly"]
     assert main([*args[1:], "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
+    assert (Path(summary["run_dir"]) / "report.html").is_file()  # a replay writes its page
     replayed = flatten_metrics(summary, skip=("wall_s", "run_dir"))
     expected = {k: v for k, v in row.items() if k.startswith("metric.") and v is not None}
     assert replayed == expected

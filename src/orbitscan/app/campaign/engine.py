@@ -241,7 +241,7 @@ def run_campaign(
             mission_id=m.mission_id, campaign=campaign.name, index=m.index, levels=m.levels,
             seed=m.seed, fly_toml=m.fly_toml, scene_toml=m.scene_toml, faults=m.faults,
             out_dir=str(out.resolve()), code_version=version,
-            replay=replay_command(out, m),
+            replay=replay_command(out, m), mission_report=campaign.mission_report,
         ))  # fmt: skip
     options = dict(
         num_cpus=1, memory=campaign.memory_mb * _MB, max_retries=campaign.max_retries,

@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, model_validator
 
 from orbitscan.app.campaign.factors import apply_levels, check_level
 from orbitscan.app.config import FlyModel, load_fly_config
@@ -93,6 +93,7 @@ class CampaignModel(_Model):
         | Annotated[list[_SEED], Field(min_length=1, max_length=MAX_MISSIONS)]
     ) = 1
     images: Literal["none", "low", "full"] = "none"
+    mission_report: StrictBool = False  # each mission's report.html (the campaign's replaces it)
     memory_mb: int = Field(1500, ge=100, le=256_000)  # declared per mission (Ray packs by it)
     max_retries: int = Field(2, ge=0, le=10)  # re-runs of a mission whose worker died
     fly: dict[str, Any] = {}
@@ -173,6 +174,8 @@ class Campaign:
     design: str  # "full", "random", or the orthogonal array's name
     factors: dict[str, list[Any]]
     missions: list[Mission] = field(default_factory=list)
+    mission_report: bool = False  # a report.html per mission (not a mission input: a replay
+    # through `orbitscan fly` writes one whatever this says)
 
     def fingerprint(self) -> str:
         """A hash of every mission's inputs: a resumed campaign must have the same."""
@@ -230,8 +233,8 @@ def parse_campaign(
         raise ValueError(f"campaign file {source}: {exc}") from exc
     return Campaign(
         name=model.name, source=source, text=text, images=model.images,
-        memory_mb=model.memory_mb, max_retries=model.max_retries, design=design,
-        factors=factors, missions=missions,
+        mission_report=model.mission_report, memory_mb=model.memory_mb,
+        max_retries=model.max_retries, design=design, factors=factors, missions=missions,
     )  # fmt: skip
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.atomic import without_fsync, write_text_atomic
 from orbitscan.io.campaign_results import FACTOR_PREFIX, flatten_metrics
 
 __all__ = [
@@ -41,6 +41,10 @@ THREAD_ENV = {
     "OPENCV_FOR_THREADS_NUM": "1",
     "MUJOCO_GL": "egl",
 }
+# idle simulator worlds a worker keeps for its next missions (sim/world_pool.py): a mission of
+# the same world skips the model compile and the renderers' GL contexts (~0.9 CPU s) and flies
+# the same flight bit for bit; a kept world holds ~170 MB (640x480 frames and stills), so one
+KEPT_WORLDS = 1
 # summary keys that are not figures of the flight (or differ between two runs of it)
 _NOT_METRICS = ("wall_s", "run_dir", "battery_last_frame_s")
 
@@ -60,6 +64,8 @@ class MissionJob:
     out_dir: str  # the campaign folder: missions/<id>/ and runs/<id>/ go in it
     code_version: str = ""
     replay: str = ""
+    mission_report: bool = False  # the mission's report.html (campaigns: off, the campaign's
+    # report replaces it; the flight, flight.jsonl and the summary are the same either way)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -142,7 +148,9 @@ def run_mission(job: MissionJob) -> dict[str, Any]:
     from orbitscan.app.faults import parse_faults
     from orbitscan.app.fly import fly
     from orbitscan.sim.scene import load_scene
+    from orbitscan.sim.world_pool import keep_worlds
 
+    keep_worlds(KEPT_WORLDS)
     out = Path(job.out_dir)
     fly_path, scene_path = mission_inputs(out, job.mission_id)
     row = base_row(job, "mission")
@@ -153,8 +161,11 @@ def run_mission(job: MissionJob) -> dict[str, Any]:
     run_dir = out / "runs" / job.mission_id
     try:
         cfg = load_fly_config(fly_path, out=str(run_dir), seed=job.seed)
-        cfg = replace(cfg, faults=parse_faults(job.faults), run_folder="replace")
-        result = fly(cfg, scene=load_scene(scene_path))
+        cfg = replace(cfg, faults=parse_faults(job.faults), run_folder="replace",
+                      report=job.mission_report)  # fmt: skip
+        # no fsync: a task whose worker dies is flown again whole, into a replaced folder
+        with without_fsync():
+            result = fly(cfg, scene=load_scene(scene_path))
         summary = result.summary
         row.update(flatten_metrics(summary, skip=_NOT_METRICS))
         row["land_reason"] = str(summary.get("land_reason", ""))
