@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from orbitscan.core.guidance.drift import DriftParams, update_drift
+from orbitscan.core.guidance.drift import DriftMemory, DriftParams, update_drift
 
 
 def _fly(drift_m_s: float, command_m_s: float, noise_m: float, seed: int = 0) -> float:
@@ -58,3 +59,48 @@ def test_params_are_checked() -> None:
         DriftParams(gain=1.5)
     with pytest.raises(ValueError, match="time_constant_s"):
         DriftParams(time_constant_s=0.0)
+
+
+def _gate(
+    disturbance_m_s: float, seconds: float = 30.0, seed: int = 0, p: DriftParams | None = None
+) -> DriftMemory:
+    """The memory after ``seconds`` of 4 Hz frames of a vehicle on a circle of 4 m at 0.5 m/s,
+    commanded nothing forward, whose odometry (2 cm noise) shows a gust of amplitude
+    ``disturbance_m_s`` towards the centre (a 3 s sine)."""
+    p = p or DriftParams()
+    rng = np.random.default_rng(seed)
+    m, inward = None, 0.0
+    for k in range(int(seconds * 4)):
+        t = 0.25 * k
+        inward += disturbance_m_s * math.sin(2 * math.pi * t / 3.0) * 0.25
+        yaw = 0.5 / 4.0 * t  # facing the centre, moving sideways
+        east = (4.0 - inward) * -math.cos(yaw) + rng.normal(0, 0.02)
+        north = (4.0 - inward) * -math.sin(yaw) + rng.normal(0, 0.02)
+        m = update_drift(m, 0.0, t, p, position_m=(east, north), yaw=yaw).commanded(0.0)
+    assert m is not None
+    return m
+
+
+def test_the_feedback_waits_for_gusts_measured_by_the_odometry() -> None:
+    calm = _gate(0.0)
+    assert calm.activity_m_s < DriftParams().off_m_s and not calm.active
+    assert calm.feedback_m_s(DriftParams()) == 0.0
+    gusty = _gate(0.5)
+    assert gusty.activity_m_s > DriftParams().on_m_s and gusty.active
+    # hysteresis: between the two thresholds the switch stays where it was
+    p = DriftParams(on_m_s=0.5, off_m_s=0.01)
+    assert not _gate(0.3, p=p).active
+    held = _gate(0.3, p=replace(p, on_m_s=0.0, off_m_s=0.0))  # on from the first frame
+    assert held.active and held.feedback_m_s(p) == p.gain * held.drift_m_s
+    gap = update_drift(held, 0.0, 1000.0, p)  # a gap starts the drift again, keeps the switch
+    assert gap.active and gap.drift_m_s == 0.0
+
+
+def test_no_odometry_no_feedback() -> None:
+    """Without a position estimate nothing is known of the air: the drift is estimated but
+    not fed back."""
+    p = DriftParams()
+    m = update_drift(None, 0.0, 0.0, p).commanded(0.0)
+    for k in range(1, 40):
+        m = update_drift(m, 0.05 * k, 0.25 * k, p).commanded(0.0)
+    assert m.drift_m_s < -0.1 and m.feedback_m_s(p) == 0.0

@@ -94,9 +94,11 @@ def fly_servo(
     correction = _clip(k * est.heading_error, servo.max_correction_rate)
     yaw_rate = _clip(feedforward + correction, servo.max_yaw_rate)
     err = est.distance_error_m if math.isfinite(est.distance_error_m) else 0.0
-    drift = update_drift(s.drift, est.distance_error_m, obs.t_s, DRIFT_PARAMS)  # gusts
+    drift = update_drift(  # gusts
+        s.drift, est.distance_error_m, obs.t_s, DRIFT_PARAMS, position_m=obs.position_m, yaw=obs.yaw
+    )
     forward = _clip(
-        k * err - DRIFT_PARAMS.gain * drift.drift_m_s,
+        k * err - drift.feedback_m_s(DRIFT_PARAMS),
         min(servo.max_correction_m_s, params.max_speed_m_s),
     )
     s = replace(s, drift=drift.commanded(forward))
