@@ -42,11 +42,6 @@ def _score(frame, markers):  # type: ignore[no-untyped-def]
     return errors, [m for i, m in enumerate(markers) if i not in used]
 
 
-# Measured misses (balls, not distractors): a shaded 9 px magenta ball reads circularity 0.85
-# against its floor of 0.85 (the same without the distractors' tests: not a precision change).
-_MISSED = {("magenta", 12): 1}
-
-
 # 960x540 keeps the test fast; the benchmark runs 1920x1080 and 4000x3000 (many seeds).
 @pytest.mark.parametrize("colour", sorted(MARKER_COLOURS))
 @pytest.mark.parametrize("seed", [11, 12])
@@ -62,7 +57,7 @@ def test_distractors_rejected_balls_kept(colour: str, seed: int) -> None:
     assert {"capsule", "speck", "blob"} <= kinds
     markers = detect_markers(frame.image, cal, params=params_for_image(cal, 960))
     errors, false = _score(frame, markers)
-    assert len(errors) == len(frame.balls) - _MISSED.get((colour, seed), 0), (colour, seed)
+    assert len(errors) == len(frame.balls), (colour, seed)  # a shaded magenta ball: rescued
     assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
     assert max(errors) < 0.8
 
@@ -165,3 +160,26 @@ def test_calibration_does_not_leak_into_a_ground_of_the_marker_hue() -> None:
     cal = calibrate_markers(img, point=(100, 120))
     assert cal.ball_radius_px == pytest.approx(30.0, abs=1.5)
     assert cal.mean_rgb[0] > 240 and max(cal.std_rgb) < 15
+
+
+@pytest.mark.parametrize(
+    ("colour", "seed"),
+    [("magenta", 0), ("orange", 100), ("yellow", 101), ("orange", 209), ("yellow", 214)],
+)
+def test_shaded_balls_and_balls_on_their_hue_are_found(colour: str, seed: int) -> None:
+    """Frames whose balls the edge tests lost (1920x1080): a shaded ball against its own cast
+    shadow, its edge rays on that side stopped at the shading's fall (circularity 0.76-0.84
+    under floors 0.82-0.85, or the loose first-pass floor), rescued by its coverage's disc; a
+    yellow ball merged with a yellowish ground into one region, split on its strong chroma.
+    Every ball found, nothing else."""
+    rr = (7.0, 15.0)
+    cal = _reference(MARKER_COLOURS[colour], 1920, 1080, math.sqrt(rr[0] * rr[1]))
+    frame = make_distractor_frame(
+        DistractorParams(width_px=1920, height_px=1080, colour_rgb=MARKER_COLOURS[colour],
+                         radius_px=rr),
+        seed=seed,
+    )  # fmt: skip
+    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    errors, false = _score(frame, markers)
+    assert len(errors) == len(frame.balls), (colour, seed)
+    assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]

@@ -133,28 +133,75 @@ def split_regions(
         m: NDArray[Any] = view_mask(view, cal, (x0, y0, x1, y1))
         close = np.ones((t.split_close_px, t.split_close_px), np.uint8)
         m = fill_holes(cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
-        dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
-        k = max(3, round(t.split_window_r * r_lo) * 2 + 1)
-        peaks = (dt >= max(t.split_peak_min_px, t.split_peak_r * r_lo)) & (
-            dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3
-        )
-        _n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
-        found: list[tuple[float, float, float]] = []
-        for j in np.argsort([-dt[round(c[1]), round(c[0])] for c in pc[1:]]):
-            cx, cy = pc[1 + j]
-            # A window without a background pixel (a frame-filling patch of marker colour) has
-            # a distance transform of ~1e38 everywhere; no marker is larger than the largest.
-            rr = min(float(dt[round(cy), round(cx)]), p.max_radius_px)
-            if all(
-                math.hypot(cx - fx, cy - fy) > t.split_separation * max(rr, fr)
-                for fx, fy, fr in found
-            ):
-                found.append((float(cx), float(cy), rr))
-        for cx, cy, rr in _separate_pieces(found, t.split_overlap, t.split_dominant):
+        pieces = _window_pieces(m, p, r_lo)
+        strong = _strong_part(view, cal, p, m, (x0, y0, x1, y1))
+        if strong is not None:
+            strong = fill_holes(cv2.morphologyEx(strong, cv2.MORPH_CLOSE, close))
+            pieces += [
+                q
+                for q in _window_pieces(strong, p, r_lo)
+                if all(
+                    math.hypot(q[0] - fx, q[1] - fy) > t.split_separation * max(q[2], fr)
+                    for fx, fy, fr in pieces
+                )
+            ]
+        for cx, cy, rr in pieces:
             us.append(cx + x0)
             vs.append(cy + y0)
             rs.append(rr)
     return Candidates(u=np.asarray(us, float), v=np.asarray(vs, float), r=np.asarray(rs, float))
+
+
+def _window_pieces(
+    m: NDArray[Any], p: DetectionParams, r_lo: float
+) -> list[tuple[float, float, float]]:
+    """The ball-sized pieces (centre, inscribed radius; window pixels) of a window's mask, from
+    the peaks of its distance transform."""
+    t = p.tuning
+    dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+    k = max(3, round(t.split_window_r * r_lo) * 2 + 1)
+    peaks = (dt >= max(t.split_peak_min_px, t.split_peak_r * r_lo)) & (
+        dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3
+    )
+    _n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
+    found: list[tuple[float, float, float]] = []
+    for j in np.argsort([-dt[round(c[1]), round(c[0])] for c in pc[1:]]):
+        cx, cy = pc[1 + j]
+        # A window without a background pixel (a frame-filling patch of marker colour) has
+        # a distance transform of ~1e38 everywhere; no marker is larger than the largest.
+        rr = min(float(dt[round(cy), round(cx)]), p.max_radius_px)
+        if all(
+            math.hypot(cx - fx, cy - fy) > t.split_separation * max(rr, fr) for fx, fy, fr in found
+        ):
+            found.append((float(cx), float(cy), rr))
+    return _separate_pieces(found, t.split_overlap, t.split_dominant)
+
+
+def _strong_part(
+    view: ImageView,
+    cal: MarkerCalibration,
+    p: DetectionParams,
+    m: NDArray[Any],
+    box: tuple[int, int, int, int],
+) -> NDArray[Any] | None:
+    """The part of a window's mask whose chroma is at least ``split_strong_chroma`` of the
+    region's high one (its 99th percentile), when that leaves out a good part of it; else None.
+
+    A ground near the marker's hue (yellow balls on dry grass) passes the hue test and merges
+    with the balls on it into one region whose distance-transform peaks lie in the ground;
+    the balls keep their own, stronger chroma.
+    """
+    t = p.tuning
+    x0, y0, x1, y1 = box
+    inside = m > 0
+    if not inside.any():
+        return None
+    chroma = view.rgb8(view.array[y0:y1, x0:x1]).astype(np.float64) @ cal.chroma_direction
+    high = float(np.percentile(chroma[inside], 99))
+    strong = inside & (chroma >= t.split_strong_chroma * high)
+    if strong.sum() > t.split_strong_share * inside.sum():
+        return None
+    return np.where(strong, 255, 0).astype(np.uint8)
 
 
 def _separate_pieces(

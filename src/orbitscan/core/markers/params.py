@@ -90,6 +90,8 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("split_separation", 0.0, 4.0),
     ("split_overlap", 0.0, 2.0),
     ("split_dominant", 1.0, 100.0),
+    ("split_strong_chroma", 0.0, 1.0),
+    ("split_strong_share", 0.0, 1.0),
     ("chroma_weight", 0.0, 10.0),
     ("centroid_half_px", 0.1, 20.0),
     ("centroid_floor", 0.0, 1.0),
@@ -151,6 +153,11 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("max_corner_a4", 0.0, 1.0),
     ("corner_a4_slack", 0.0, 1.0),
     ("corner_slack_radius_px", 0.0, 100.0),
+    ("rescue_circ_rel", 0.0, 1.0),
+    ("rescue_rms_rel", 1.0, 10.0),
+    ("rescue_max_a2", 0.0, 1.0),
+    ("rescue_max_a3", 0.0, 1.0),
+    ("rescue_max_a4", 0.0, 1.0),
     ("corner_dark", 1.0, 765.0),
 )
 
@@ -178,6 +185,10 @@ class DetectorTuning:
     split_peak_r: float = 0.6  # ... and this fraction of the smallest radius
     split_window_r: float = 0.8  # local-maximum window half width, times the smallest radius
     split_separation: float = 0.8  # peaks nearer than this times the larger radius are one ball
+    # a region's part of strong chroma (>= 0.5 of its 99th percentile) is split as well when it
+    # is at most 0.8 of the region: balls on a ground of their hue (default._strong_part)
+    split_strong_chroma: float = 0.5
+    split_strong_share: float = 0.8
     # pieces nearer than split_overlap (r1 + r2) are one elongated shape, not balls (touching
     # balls measured >= 0.93, a capsule's ridge peaks ~0.4); unless one is split_dominant times
     # the other's radius, when the smaller is dropped
@@ -277,6 +288,15 @@ class DetectorTuning:
     max_corner_a4: float = 0.2
     corner_a4_slack: float = 0.1
     corner_slack_radius_px: float = 7.0
+    # A fit that fails the edge roundness tests by a little is still a ball when its coverage
+    # is a disc (refine._rescued: a shaded ball against its own shadow). Measured at 1920x1080
+    # on the distractor frames of seeds 0-2: balls read 2nd/3rd harmonics <= 0.065 and
+    # blobs >= 0.24, capsules >= 0.25 (2nd); squares pass those and are held by the 4th.
+    rescue_circ_rel: float = 0.9  # the edge circularity at least 0.9 of its floor
+    rescue_rms_rel: float = 1.25  # the fit's rms at most 1.25 times its ceiling
+    rescue_max_a2: float = 0.1
+    rescue_max_a3: float = 0.1
+    rescue_max_a4: float = 0.12  # squares of 9-11 px read 0.20-0.36
 
     def __post_init__(self) -> None:
         for name, lo, hi in _TUNING_RANGES:

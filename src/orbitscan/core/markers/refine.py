@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.markers.circle import robust_fit_batch
 from orbitscan.core.markers.colour import MarkerCalibration, marker_mask
+from orbitscan.core.markers.coverage import coverage_harmonics
 from orbitscan.core.markers.kernels.edge import edge_circularity, edge_points
 from orbitscan.core.markers.kernels.fit import roundness
 from orbitscan.core.markers.kernels.moment import moment_refine
@@ -75,6 +76,7 @@ def refine_candidates(
         return []
     fit = _second_pass(view, cal, p, start)
     accept, inlier_frac = _accepted(p, start, fit)
+    accept |= _rescued(view, cal, p, start, fit)
     # The rounded end of an elongated region passes the roundness tests: the marker colour goes
     # on past its circle (tested on the survivors only; it is the costlier test).
     todo = np.nonzero(accept)[0]
@@ -135,9 +137,22 @@ def _first_pass(
     alive = (
         ok1 & (circ1 >= t.pass1_min_circularity) & (rms1 <= t.pass1_rms_rel * fr + t.pass1_rms_px)
     )
-    alive &= (fr >= t.pass1_radius_lo * p.min_radius_px) & (
+    sized = (fr >= t.pass1_radius_lo * p.min_radius_px) & (
         fr <= t.pass1_radius_hi * p.max_radius_px + t.pass1_radius_hi_px
     )
+    alive &= sized
+    # a shaded ball's rays stopped at the shading's fall on its shadow side (see _rescued)
+    near = (
+        ok1
+        & sized
+        & ~alive
+        & (circ1 >= t.rescue_circ_rel * t.pass1_min_circularity)
+        & (rms1 <= t.pass1_rms_rel * fr + t.pass1_rms_px)
+    )
+    todo = np.nonzero(near)[0]
+    if todo.size:
+        h = coverage_harmonics(view, cal, t, fu[todo], fv[todo], fr[todo], (2, 3))
+        alive[todo] = (h[:, 0] <= t.rescue_max_a2) & (h[:, 1] <= t.rescue_max_a3) & (h[:, 0] > 0)
     keep = np.nonzero(alive)[0]
     if keep.size == 0:
         return None
@@ -189,6 +204,15 @@ def _second_pass(view: ImageView, cal: MarkerCalibration, p: DetectionParams, s:
 
 def _accepted(p: DetectionParams, s: _Start, f: _Fit) -> tuple[NDArray[np.bool_], F64]:
     """Which fits pass the strict tests, and their inlier fractions."""
+    others, circ_rel, rms_rel, inlier_frac = _strict_tests(p, s, f)
+    return others & (circ_rel >= 1.0) & (rms_rel <= 1.0), inlier_frac
+
+
+def _strict_tests(
+    p: DetectionParams, s: _Start, f: _Fit
+) -> tuple[NDArray[np.bool_], F64, F64, F64]:
+    """The strict tests but the edge roundness ones; the edge circularity over its floor, the
+    fit's rms over its ceiling; the inlier fractions."""
     t = p.tuning
     fr = f.fr
     small = np.minimum(1.0, (t.slack_radius_px / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px
@@ -197,15 +221,13 @@ def _accepted(p: DetectionParams, s: _Start, f: _Fit) -> tuple[NDArray[np.bool_]
     visible = f.n_inside / p.n_rays
     inlier_frac = f.n_inl / np.maximum(f.n_valid, 1)
     valid_frac = f.n_valid / np.maximum(f.n_inside, 1)
-    accept = (
+    others = (
         s.ok1
         & np.isfinite(f.fu)
         & (f.n_inl >= t.min_inliers)
         & (visible >= p.min_visible_fraction)
         & (valid_frac >= t.min_valid_fraction)
         & (inlier_frac >= p.min_inlier_fraction)
-        & (f.rms <= rms_ceiling)
-        & (f.circ >= circ_floor)
         & (f.a4 <= t.square_a4_rel * fr + t.square_a4_px * small)
         & radius_ok(p, f.fv, fr)
         & (
@@ -214,8 +236,35 @@ def _accepted(p: DetectionParams, s: _Start, f: _Fit) -> tuple[NDArray[np.bool_]
         )
     )
     if not p.include_partial:
-        accept &= ~f.partial
-    return accept, inlier_frac
+        others &= ~f.partial
+    circ_rel = f.circ / np.maximum(circ_floor, 1e-9)
+    rms_rel = f.rms / np.maximum(rms_ceiling, 1e-9)
+    return others, circ_rel, rms_rel, inlier_frac
+
+
+def _rescued(
+    view: ImageView, cal: MarkerCalibration, p: DetectionParams, s: _Start, f: _Fit
+) -> NDArray[np.bool_]:
+    """Fits that fail only the edge roundness tests, and by a little, but whose coverage is a
+    disc: a shaded ball's dark rim against its own cast shadow stops the edge rays on that side
+    at the shading's fall, 1-2 px inside (circularity 0.76-0.84 against floors 0.82-0.85 at
+    1920x1080), while its coverage (chroma per unit brightness) keeps the whole disc. Its 2nd
+    and 3rd harmonics (elongation, a flat or bulging side) and 4th (corners) must be small."""
+    t = p.tuning
+    others, circ_rel, rms_rel, _inl = _strict_tests(p, s, f)
+    near = (
+        others
+        & ~f.partial
+        & (circ_rel >= t.rescue_circ_rel)
+        & (rms_rel <= t.rescue_rms_rel)
+        & ((circ_rel < 1.0) | (rms_rel > 1.0))
+    )
+    todo = np.nonzero(near)[0]
+    if todo.size:
+        h = coverage_harmonics(view, cal, t, f.fu[todo], f.fv[todo], f.fr[todo], (2, 3, 4))
+        disc = (h[:, 0] <= t.rescue_max_a2) & (h[:, 1] <= t.rescue_max_a3)
+        near[todo] = disc & (h[:, 2] <= t.rescue_max_a4) & (h[:, 2] > 0)
+    return near
 
 
 def _circularity_floor(p: DetectionParams, f: _Fit, small: F64, rms_ceiling: F64) -> F64:
@@ -315,42 +364,12 @@ def _corner_harmonic(
 ) -> F64:
     """The 4th angular harmonic of each candidate's coverage: 0 for a disc, ~0.43 a square.
 
-    Chroma is the pixel along the marker's chroma direction per unit of brightness (a sphere's
-    shading and a shadow scale a pixel as a whole); the candidate's own is the median inside
-    0.6 r, the ground's the median of the ring from ``corner_reach`` r out by
-    ``corner_ground_rel``. Coverage is the chroma scaled from the ground's to the own, clipped
-    to [0, 1], inside ``corner_reach`` r. About its centroid z0 the harmonic is
-    |sum c (z - z0)^4| / sum c |z - z0|^4: a whole area of evidence, where the edge radius' 4th
-    harmonic (``square_a4_*``) has only the edge points, so small rounded squares that the edge
-    tests let through still stand out. A window cut by the border reads 0 (partial balls are
-    left to the edge tests).
+    A whole area of evidence (:func:`coverage_harmonics`), where the edge radius' 4th harmonic
+    (``square_a4_*``) has only the edge points, so small rounded squares that the edge tests
+    let through still stand out. A window cut by the border reads 0 (partial balls are left to
+    the edge tests).
     """
-    out = np.zeros(fr.size)
-    outer = t.corner_reach * (1.0 + t.corner_ground_rel)
-    for i in range(fr.size):
-        r = float(fr[i])
-        if not math.isfinite(r):
-            continue
-        half = math.ceil(outer * r + 1.0)
-        x0, y0 = round(float(fu[i])) - half, round(float(fv[i])) - half
-        x1, y1 = x0 + 2 * half + 1, y0 + 2 * half + 1
-        if x0 < 0 or y0 < 0 or x1 > view.width or y1 > view.height:
-            continue
-        px = view.rgb8(view.array[y0:y1, x0:x1]).astype(np.float64)
-        chroma = (px @ cal.chroma_direction) / (px.sum(axis=-1) + t.corner_dark)
-        yy, xx = np.mgrid[y0 - fv[i] : y1 - fv[i], x0 - fu[i] : x1 - fu[i]]
-        rho = np.hypot(xx, yy)
-        own = float(np.median(chroma[rho <= 0.6 * r]))
-        ground = float(np.median(chroma[(rho >= t.corner_reach * r) & (rho <= outer * r)]))
-        cover = np.clip((chroma - ground) / max(own - ground, 1e-3), 0.0, 1.0)
-        cover[rho > t.corner_reach * r] = 0.0
-        mass = cover.sum()
-        if mass <= 0:
-            continue
-        z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
-        z2 = z * z
-        out[i] = abs((cover * z2 * z2).sum()) / max(float((cover * np.abs(z2) ** 2).sum()), 1e-9)
-    return out
+    return coverage_harmonics(view, cal, t, fu, fv, fr, (4,))[:, 0]
 
 
 def _longest_circular_run(hits: NDArray[np.bool_]) -> F64:
