@@ -25,6 +25,7 @@ Prints ``name: value unit`` lines. Usage::
 
     python benchmarks/sitl_fly.py [--shots 48] [--stills camera|video] [--fps 15]
         [--still-size 640 480] [--link-timeout 10] [--lead on|off] [--command-delay S]
+        [--keep DIR]
 """
 
 from __future__ import annotations
@@ -228,16 +229,22 @@ def _metrics(xy: np.ndarray, heading: np.ndarray) -> dict[str, float]:
     return trajectory_metrics(curve, xy.reshape(-1, 2), heading, start_xy, standoff)
 
 
-def _radial_mean_pct(xy: np.ndarray) -> float:
-    """The signed mean radial error of the photos (% of the standoff; + outside): a scale
-    error of the estimate (lens, height, gimbal pitch) shows here, a loop's wobble does not."""
+def _radial_pct(xy: np.ndarray) -> np.ndarray:
+    """Each photo's signed radial error (% of the standoff; + outside), as the floor's."""
     scene = load_scene()
     centre = np.asarray(scene.object_centre_in_world, float)[:2]
     start_xy = np.asarray(scene.start.position_in_world, float)[:2]
     curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
     d0, _ = curve.signed_distance(start_xy.reshape(1, 2))
     d, _ = curve.signed_distance(np.asarray(xy, float).reshape(-1, 2))
-    return float(100.0 * np.mean(d - d0[0]) / np.linalg.norm(start_xy - centre))
+    return np.asarray(100.0 * (d - d0[0]) / np.linalg.norm(start_xy - centre), float)
+
+
+def _radial_mean_pct(xy: np.ndarray) -> float:
+    """The signed mean radial error of the photos (% of the standoff; + outside): a scale
+    error of the estimate (lens, height, gimbal pitch) or a start offset shows here, a loop's
+    wobble does not."""
+    return float(np.mean(_radial_pct(xy)))
 
 
 def _poses(run: Path) -> dict[str, np.ndarray]:
@@ -304,6 +311,10 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
     figures["sitl_frame_distance_bias_median"] = _distance_bias(out / "sitl", sitl["truth"])
     figures["inprocess_start_radial_offset"] = _start_offset_pct(out / "inprocess", None)
     figures["sitl_start_radial_offset"] = _start_offset_pct(out / "sitl", sitl["truth"])
+    # the loop's own radial error: about the distance it started at, not the scene's start
+    r_in = _radial_pct(np.c_[inp["true_east_m"], inp["true_north_m"]])
+    about_in = float(np.sqrt(np.mean((r_in - figures["inprocess_start_radial_offset"]) ** 2)))
+    figures["inprocess_radial_rms_about_start"] = about_in
     t = sitl["truth"]["t_ms"] / 1000.0
     poses = sitl["truth"]["poses"]
     q = np.asarray(sitl["photo_boot_s"], float)
@@ -315,7 +326,10 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
     true_up = np.interp(q, t, poses[:, 2, 3])
     est = _poses(out / "sitl")
     n = min(len(q), len(est["up_m"]))
+    about = float(np.sqrt(np.mean((_radial_pct(xy) - figures["sitl_start_radial_offset"]) ** 2)))
     figures.update(
+        sitl_radial_rms_about_start=about,
+        radial_rms_about_start_ratio=about / about_in,
         sitl_radial_mean=_radial_mean_pct(xy),
         sitl_photo_up_error_median=float(np.nanmedian(est["up_m"][:n] - true_up[:n])),
         sitl_photo_pitch_error_median=float(
@@ -372,8 +386,8 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any], photo: dict[str, float
     _line("sitl_heading_rms", float(h_sitl), "deg")
     _line("heading_rms_ratio", float(h_sitl / h_in), "x")
     for name, value in photo.items():
-        _line(name, value, "%" if name.endswith(("radial_mean", "radial_offset")) else (
-            "deg" if "pitch" in name else "m"))  # fmt: skip
+        unit = "x" if name.endswith("ratio") else "deg" if "pitch" in name else "m"
+        _line(name, value, "%" if "radial" in name and unit != "x" else unit)
     _line("sitl_radial_rms_on_telemetry", float(s.get("radial_error_rms_pct", math.nan)), "%")
     _line("sitl_heading_rms_on_telemetry", float(s.get("heading_error_rms_deg", math.nan)), "deg")
     _line("inprocess_duration", float(inproc["duration_s"]), "s")
@@ -445,9 +459,10 @@ def main() -> None:
     )  # fmt: skip
     ap.add_argument("--command-delay", type=float, default=MavlinkParams().command_delay_s,
                     help="s from the newest telemetry until a setpoint acts (the lead)")  # fmt: skip
+    ap.add_argument("--keep", metavar="DIR", help="keep both run folders in DIR (default: none)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
+        out = Path(args.keep) if args.keep else Path(tmp)
         cfg = load_fly_config(None, shots=args.shots, out=str(out / "inprocess"))
         inproc = dict(asyncio.run(run_flight(cfg)).summary)
         sitl = asyncio.run(_fly_sitl(args, out, out / "inprocess" / "calibration.json"))

@@ -140,3 +140,14 @@ def test_the_loop_leads_only_over_a_link_that_says_so() -> None:
     assert _lead(_Link(0.1), then, now) == pytest.approx((0.3, 0.0, 0.0))  # 0.2 s age + 0.1 s
     nan = _tel(10.2, math.nan, 0.0, 0.0)
     assert _lead(_Link(0.1), then, nan) is None
+
+
+def test_the_mavlink_backend_says_how_late_its_commands_act() -> None:
+    """Before any telemetry the lead is the configured delay alone; off, there is none."""
+    from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
+
+    url = "udpin://127.0.0.1:9"  # never connected: the lead needs no link to be read
+    assert MavlinkVehicle(url, MavlinkParams(command_delay_s=0.07)).command_lead_s() == 0.07
+    assert MavlinkVehicle(url, MavlinkParams(latency_lead=False)).command_lead_s() is None
+    with pytest.raises(ValueError, match="command_delay_s must be in"):
+        MavlinkParams(command_delay_s=math.nan)
