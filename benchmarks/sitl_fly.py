@@ -50,6 +50,7 @@ from orbitscan.app.config import load_fly_config
 from orbitscan.app.fly import run_flight
 from orbitscan.core.orbit_metrics import reference_curve, trajectory_metrics
 from orbitscan.io.flightlog import read_flight_log
+from orbitscan.sim.drone.params import QuadrotorParams
 from orbitscan.sim.scene import load_scene
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
@@ -240,6 +241,23 @@ def _radial_pct(xy: np.ndarray) -> np.ndarray:
     return np.asarray(100.0 * (d - d0[0]) / np.linalg.norm(start_xy - centre), float)
 
 
+def _radial_pct_from_camera_start(xy: np.ndarray) -> np.ndarray:
+    """As :func:`_radial_pct`, but against the distance of the CAMERA at the start (the body's
+    start moved by the camera's offset along the start heading: 6 cm forward on the default
+    drone, 1.33 % of the 4.5 m standoff). The photos are true camera positions, the floor's
+    reference is the body's start: a perfect flight reads -1.33 % there. A diagnostic only."""
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
+    fwd = np.asarray(QuadrotorParams().camera_offset_in_body, float)[0]
+    yaw = float(scene.start.yaw)
+    cam_xy = start_xy + fwd * np.array([math.cos(yaw), math.sin(yaw)])
+    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
+    d0, _ = curve.signed_distance(cam_xy.reshape(1, 2))
+    d, _ = curve.signed_distance(np.asarray(xy, float).reshape(-1, 2))
+    return np.asarray(100.0 * (d - d0[0]) / np.linalg.norm(start_xy - centre), float)
+
+
 def _radial_mean_pct(xy: np.ndarray) -> float:
     """The signed mean radial error of the photos (% of the standoff; + outside): a scale
     error of the estimate (lens, height, gimbal pitch) or a start offset shows here, a loop's
@@ -315,6 +333,8 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
     r_in = _radial_pct(np.c_[inp["true_east_m"], inp["true_north_m"]])
     about_in = float(np.sqrt(np.mean((r_in - figures["inprocess_start_radial_offset"]) ** 2)))
     figures["inprocess_radial_rms_about_start"] = about_in
+    rc_in = _radial_pct_from_camera_start(np.c_[inp["true_east_m"], inp["true_north_m"]])
+    figures["inprocess_radial_rms_vs_camera_start"] = float(np.sqrt(np.mean(rc_in**2)))
     t = sitl["truth"]["t_ms"] / 1000.0
     poses = sitl["truth"]["poses"]
     q = np.asarray(sitl["photo_boot_s"], float)
@@ -327,7 +347,10 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
     est = _poses(out / "sitl")
     n = min(len(q), len(est["up_m"]))
     about = float(np.sqrt(np.mean((_radial_pct(xy) - figures["sitl_start_radial_offset"]) ** 2)))
+    rc = float(np.sqrt(np.mean(_radial_pct_from_camera_start(xy) ** 2)))
     figures.update(
+        sitl_radial_rms_vs_camera_start=rc,
+        radial_rms_vs_camera_start_ratio=rc / figures["inprocess_radial_rms_vs_camera_start"],
         sitl_radial_rms_about_start=about,
         radial_rms_about_start_ratio=about / about_in,
         sitl_radial_mean=_radial_mean_pct(xy),
