@@ -48,7 +48,7 @@ class DriftParams:
     disturbance_time_s: float = 1.5  # low-pass of the odometry's speed beyond the commanded
     activity_time_s: float = 6.0  # the disturbance's RMS is taken over about this long
     on_m_s: float = 0.065  # the feedback turns on at this disturbance RMS ...
-    off_m_s: float = 0.045  # ... and off below this one
+    off_m_s: float = 0.03  # ... and off below this one (0.045 switched off 4 times in 6 m/s)
 
     def __post_init__(self) -> None:
         check_range("gain", self.gain, 0.0, 1.0)
