@@ -125,7 +125,9 @@ def split_regions(
     vs: list[float] = []
     rs: list[float] = []
     pad = 2 * s + 2
-    for x, y, w, h, _a in stats:
+    # a region that can hold a ball and a ground of its hue: a disc of twice the least radius
+    strong_min_area = math.pi * (t.split_strong_min_r * r_lo / s) ** 2
+    for x, y, w, h, area in stats:
         x0 = max(0, int(x * s) - pad)
         y0 = max(0, int(y * s) - pad)
         x1 = min(view.width, int((x + w) * s) + pad)
@@ -134,7 +136,9 @@ def split_regions(
         close = np.ones((t.split_close_px, t.split_close_px), np.uint8)
         m = fill_holes(cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
         pieces = _window_pieces(m, p, r_lo)
-        strong = _strong_part(view, cal, p, m, (x0, y0, x1, y1))
+        strong = (
+            _strong_part(view, cal, p, m, (x0, y0, x1, y1)) if area >= strong_min_area else None
+        )
         if strong is not None:
             strong = fill_holes(cv2.morphologyEx(strong, cv2.MORPH_CLOSE, close))
             pieces += [
@@ -194,14 +198,19 @@ def _strong_part(
     t = p.tuning
     x0, y0, x1, y1 = box
     inside = m > 0
-    if not inside.any():
+    n_in = int(np.count_nonzero(inside))
+    if n_in == 0:
         return None
-    chroma = view.rgb8(view.array[y0:y1, x0:x1]).astype(np.float64) @ cal.chroma_direction
-    high = float(np.percentile(chroma[inside], 99))
-    strong = inside & (chroma >= t.split_strong_chroma * high)
-    if strong.sum() > t.split_strong_share * inside.sum():
+    rgb = view.rgb8(view.array[y0:y1, x0:x1][inside][None]).reshape(-1, 3).astype(np.float64)
+    chroma = rgb @ cal.chroma_direction
+    k = min(n_in - 1, int(0.99 * n_in))
+    high = float(np.partition(chroma, k)[k])  # the 99th percentile
+    strong_in = chroma >= t.split_strong_chroma * high
+    if np.count_nonzero(strong_in) > t.split_strong_share * n_in:
         return None
-    return np.where(strong, 255, 0).astype(np.uint8)
+    strong = np.zeros(m.shape, np.uint8)
+    strong[inside] = np.where(strong_in, 255, 0)
+    return strong
 
 
 def _separate_pieces(

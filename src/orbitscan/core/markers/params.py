@@ -92,6 +92,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("split_dominant", 1.0, 100.0),
     ("split_strong_chroma", 0.0, 1.0),
     ("split_strong_share", 0.0, 1.0),
+    ("split_strong_min_r", 0.0, 100.0),
     ("chroma_weight", 0.0, 10.0),
     ("centroid_half_px", 0.1, 20.0),
     ("centroid_floor", 0.0, 1.0),
@@ -189,6 +190,7 @@ class DetectorTuning:
     # is at most 0.8 of the region: balls on a ground of their hue (default._strong_part)
     split_strong_chroma: float = 0.5
     split_strong_share: float = 0.8
+    split_strong_min_r: float = 2.0  # ... and its area at least a disc of 2 x the least radius
     # pieces nearer than split_overlap (r1 + r2) are one elongated shape, not balls (touching
     # balls measured >= 0.93, a capsule's ridge peaks ~0.4); unless one is split_dominant times
     # the other's radius, when the smaller is dropped
