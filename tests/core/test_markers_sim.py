@@ -136,5 +136,7 @@ def test_noisy_small_balls_of_the_expected_size_are_found() -> None:
     found, req, fp = score(limits)
     plain, _, plain_fp = score(dataclasses.replace(limits, expected_px=None))
     assert req >= 18 and fp == 0 == plain_fp
-    # measured 20 of 22 with the allowance, 19 without (over 8 bearings 55 and 51 of 58)
-    assert found >= req - 2 and found > plain
+    # measured 20 of 22 with the allowance, 19 without (over 8 bearings 55 and 51 of 58) until
+    # the shaded-ball rescue (cd2c971, a disc by its colour coverage's harmonics) found the
+    # 21st either way: 21 and 21 of 22. The allowance must never lose a ball the plain judge finds.
+    assert found >= req - 1 and found >= plain
