@@ -17,6 +17,7 @@ with a moving target is never kept.
 
 from __future__ import annotations
 
+import inspect
 import weakref
 from collections import OrderedDict
 from typing import Any
@@ -55,6 +56,9 @@ _MADE: weakref.WeakKeyDictionary[SimWorld, tuple[tuple[Any, ...] | None, dict[st
 )
 
 
+_WORLD_ARGS = inspect.signature(SimWorld.__init__)
+
+
 def keep_worlds(count: int) -> None:
     """Keep up to ``count`` idle worlds in this process (0: none, closing those kept)."""
     if not 0 <= count <= 16:
@@ -69,16 +73,20 @@ def kept_worlds() -> int:
 
 
 def _key(scene: Scene, kwargs: dict[str, Any]) -> tuple[Any, ...] | None:
-    if kwargs.get("target") is not None:
+    # SimWorld's own defaults fill what the caller left out: one source for them
+    args = _WORLD_ARGS.bind(None, scene, **kwargs)
+    args.apply_defaults()
+    a = args.arguments
+    if a["target"] is not None:
         return None
-    quad = kwargs.get("quad") or QuadrotorParams()
-    offscreen = tuple(kwargs.get("offscreen_size", (1600, 1200)))
-    shadow = int(kwargs.get("shadow_size", 8192))
+    quad = a["quad"] or QuadrotorParams()
+    offscreen = tuple(a["offscreen_size"])
+    shadow = int(a["shadow_size"])
     xml = build_mjcf(
         scene,
         build_object_mesh(scene),
         quad=quad,
-        physics_hz=float(kwargs.get("physics_hz", 200.0)),
+        physics_hz=float(a["physics_hz"]),
         offscreen_size=offscreen,  # type: ignore[arg-type]
         shadow_size=shadow,
     )
