@@ -10,7 +10,7 @@ the camera's fastest one or than daylight allows.
 
 Daylight: f/2.8 (the Phantom 4's fixed aperture) in bright overcast or hazy sun (EV 13 at ISO
 100) gives a correct exposure at N^2 / 2^EV = 1/1045 s at ISO 100, 1/4180 s at ISO 400: the
-default limit is 1/4000 s, no more than ISO 400 (the Phantom 4's 1/1.3-inch sensor stays clean
+default limit is 1/4180 s, no more than ISO 400 (the Phantom 4's 1/1.3-inch sensor stays clean
 there). In full sun (EV 15) the limit could be four times shorter.
 """
 
