@@ -15,6 +15,7 @@ from orbitscan.app.record import FlightRecord
 from orbitscan.core.orbit_metrics import reference_curve, spacing_cv, trajectory_metrics
 from orbitscan.io.markermap_io import save_mission_map
 from orbitscan.io.ply import write_ply
+from orbitscan.sim.drone.params import QuadrotorParams
 
 __all__ = ["finish_flight", "finish_outputs", "summarise"]
 
@@ -110,6 +111,24 @@ def _job_figures(rec: FlightRecord) -> dict[str, Any]:
     return out
 
 
+def start_camera_xy(rec: FlightRecord) -> np.ndarray:
+    """Where the camera is (m, ENU, horizontal) when the drone holds the scene's start pose.
+
+    The mission holds the distance its camera measures, and a photo's position is its camera's,
+    so the intended orbit starts at the camera too: judged from the body's start, a flight that
+    holds its distance perfectly would read the camera's forward offset (6 cm, -1.33 % on the
+    default scene) as an error. The offset is the flying airframe's (the default one's when
+    the vehicle does not say, as over MAVLink), turned by the start yaw, the body level.
+    """
+    start = rec.scene.start
+    params = getattr(getattr(rec.vehicle, "quad", None), "p", None)
+    offset = getattr(params, "camera_offset_in_body", QuadrotorParams().camera_offset_in_body)
+    c, s = math.cos(start.yaw), math.sin(start.yaw)
+    fwd, left = float(offset[0]), float(offset[1])
+    body = np.asarray(start.position_in_world, float)[:2]
+    return body + np.array([c * fwd - s * left, s * fwd + c * left])
+
+
 def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
     """The flight's figures: photos, rounds, times, and the photos' true camera path against
     the markers' trajectory; ``wall_s`` the wall-clock seconds the flight took."""
@@ -134,11 +153,11 @@ def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
         "controller": cfg.controller,
         "shots_per_round": cfg.shots_per_round,
     }
-    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
-    standoff = float(np.linalg.norm(start_xy - centre))
+    # the scene's orbit radius divides the errors; the camera's start is the intended distance
+    standoff = float(np.linalg.norm(np.asarray(scene.start.position_in_world, float)[:2] - centre))
     if len(markers) >= 3:
         curve = reference_curve(markers[:, :2], centre)
-        out.update(trajectory_metrics(curve, xy, heading, start_xy, standoff))
+        out.update(trajectory_metrics(curve, xy, heading, start_camera_xy(rec), standoff))
         if len(xy) >= 2:
             # the same radial error against the distance at the first photo: the drone reaches
             # the start pose only as well as its own position estimate (GNSS bias), and the

@@ -4,7 +4,8 @@ Trajectory metrics (ground truth, simulator only), as reported by ``--json``:
 
 - the *reference curve* is the closed periodic cubic spline through the true marker centres
   (ordered by angle around the object); the *intended orbit* is that curve offset outwards by
-  ``D0``, the true horizontal distance from the start pose to the curve;
+  ``D0``, the true horizontal distance from the camera at the start pose to the curve (the
+  camera's, not the body's: the photos' positions are the camera's);
 - radial error of an image = (true horizontal distance of its camera to the curve, positive
   outside) - ``D0``; ``radial_error_*_pct`` divide by the *standoff*, the horizontal distance
   from the start pose to the object's vertical axis (the scene's orbit radius);
