@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.planning.avoid.result import AvoidResult
 from orbitscan.core.planning.avoid.world import Cylinder, Prism, World
+from orbitscan.io.figures import load_pyplot, save_figure
 
 __all__ = ["plot_avoid"]
 
@@ -51,11 +52,7 @@ def plot_avoid(
     """Write a PNG with the top view (obstacles, margin, every result's final path and, for the
     first, its intermediate stages) and the side profile (altitude along the first successful
     route, with the heights of the obstacles it passes within the margin + 3 m)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = load_pyplot()
     fig, (ax, axp) = plt.subplots(
         1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.1, 1.0]}, constrained_layout=True
     )
@@ -72,8 +69,7 @@ def plot_avoid(
         fig.suptitle(title)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out, tight=False)  # constrained_layout lays it out
     return out
 
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from orbitscan.core.coverage import CoverageMap, coverage_map
-from orbitscan.io.flight_plots import load_pyplot  # the flight report's plots' backend
+from orbitscan.io.figures import load_pyplot
 
 __all__ = ["coverage_from_log", "coverage_section_html", "plot_coverage_ring"]
 

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.frames import wrap_angles
 from orbitscan.core.orbit_metrics import ReferenceCurve, reference_curve
+from orbitscan.io.figures import load_pyplot, save_figure
 from orbitscan.io.markermap_io import MARKERS_CSV, marker_positions
 
 __all__ = [
@@ -29,7 +30,6 @@ __all__ = [
     "save_figure",
 ]
 
-_DPI = 110
 # Decisions of a frame whose marker estimate the mission used (the rest were gated or had too
 # few markers).
 _USED_DECISIONS = ("servo", "capture", "attitude", "distance", "baseline")
@@ -88,25 +88,6 @@ def marker_reference(scene: Any, summary: dict[str, Any]) -> MarkerReference | N
         curve=reference_curve(m[:, :2], c[:2]) if len(m) >= 3 else None,
         intended_distance_m=num(summary.get("intended_distance_m")),
     )
-
-
-def load_pyplot() -> Any:
-    """``matplotlib.pyplot`` on the Agg backend (files only, no display), imported on first use
-    so that a verb drawing no plot never loads matplotlib. Every report plot module draws
-    through it (the campaign report's too)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_figure(fig: Any, path: Path) -> None:
-    """Lay ``fig`` out, write it to ``path`` (PNG at the reports' 110 dpi) and close it."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=_DPI)
-    load_pyplot().close(fig)
 
 
 def plot_top_view(path: Path, recs: FlightRecords, ref: MarkerReference | None) -> None:

@@ -11,6 +11,7 @@ from orbitscan.core.geodesy import geodetic_from_enu
 from orbitscan.core.planning.markers import MarkerLayout
 from orbitscan.core.planning.route import GeodeticOrigin
 from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.figures import load_pyplot, save_figure
 
 __all__ = ["LAYOUT_SUFFIXES", "plot_marker_layout", "write_marker_layout"]
 
@@ -43,11 +44,7 @@ def write_marker_layout(layout: MarkerLayout, origin: GeodeticOrigin, path: Path
 
 def plot_marker_layout(layout: MarkerLayout, object_xy: np.ndarray | None, path: Path) -> None:
     """Top view: the object, the orbit's camera positions and the balls, numbered."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = load_pyplot()
     fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
     if object_xy is not None and len(object_xy):
         ring = np.vstack([object_xy, object_xy[:1]])
@@ -63,6 +60,4 @@ def plot_marker_layout(layout: MarkerLayout, object_xy: np.ndarray | None, path:
     ax.set_ylabel("north (m)")
     ax.set_title(f"balls in view: {layout.min_visible} to {int(layout.visible.max())} per shot")
     ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    save_figure(fig, path)

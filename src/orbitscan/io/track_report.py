@@ -13,11 +13,11 @@ from numpy.typing import NDArray
 
 from orbitscan.core.tracking.route import DriveRoute, sample_route
 from orbitscan.io.atomic import write_text_atomic
+from orbitscan.io.figures import load_pyplot, save_figure
 from orbitscan.io.flightlog import read_flight_log
 
 __all__ = ["write_track_report"]
 
-_DPI = 110
 _FIGURES = (
     (
         "track_top_view.png",
@@ -66,16 +66,11 @@ def _field(rows: list[dict[str, Any]], *path: str) -> NDArray[np.float64]:
 
 
 def _figure(path: Path, draw: Any, size: tuple[float, float]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = load_pyplot()
     fig = plt.figure(figsize=size)
     try:
         draw(fig)
-        fig.tight_layout()
-        fig.savefig(path, dpi=_DPI)
+        save_figure(fig, path)
     finally:
         plt.close(fig)
 
