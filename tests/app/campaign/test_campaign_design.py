@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orbitscan.app.campaign import load_campaign, parse_campaign
-from orbitscan.app.campaign.engine import replay_command
+from orbitscan.app.campaign.engine import replay_command, submission_order
 from orbitscan.core.campaign_design import (
     ARRAYS,
     full_factorial,
@@ -182,6 +182,17 @@ def test_shipped_campaigns_load():
     assert parse_campaign("mission_report = true\n").mission_report
     assert {m.levels["controller"] for m in l9.missions} == {"servo", "paper"}
     assert len({m.seed for m in l9.missions}) == 10
+
+
+def test_missions_go_to_ray_seed_by_seed():
+    # the file lists a run's seeds together; Ray gets every run of the first seed first, so a
+    # campaign stopped early keeps whole replicates of the design
+    c = parse_campaign("seeds = [7, 2, 5]\n[factors]\nwind_speed_m_s = [0.0, 3.0]\n")
+    assert [m.seed for m in c.missions] == [7, 2, 5, 7, 2, 5]
+    order = submission_order(c.missions)
+    assert [m.seed for m in order] == [7, 7, 2, 2, 5, 5]
+    assert [m.levels["wind_speed_m_s"] for m in order[:2]] == [0.0, 3.0]
+    assert sorted(m.index for m in order) == list(range(6))
 
 
 @pytest.mark.parametrize(

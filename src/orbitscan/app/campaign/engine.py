@@ -58,6 +58,7 @@ __all__ = [
     "reconstruct_runs",
     "replay_command",
     "run_campaign",
+    "submission_order",
 ]
 
 ProgressFn = Callable[[dict[str, Any]], None]
@@ -121,6 +122,14 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         return version
     return f"{version}+{commit}" + ("+dirty" if dirty else "") if commit else version
+
+
+def submission_order(missions: Sequence[Mission]) -> list[Mission]:
+    """The order missions go to Ray: seed by seed (every run of the design with the first
+    seed, then with the next), so a campaign stopped early holds whole replicates of the design
+    rather than every seed of its first runs."""
+    rank = {seed: i for i, seed in enumerate(dict.fromkeys(m.seed for m in missions))}
+    return sorted(missions, key=lambda m: (rank[m.seed], m.index))
 
 
 def replay_command(out_dir: Path, mission: Mission) -> str:
@@ -230,7 +239,7 @@ def run_campaign(
     version = code_version()
     if not (out / MANIFEST).is_file():
         _write_manifest(out, campaign, version)
-    todo = [m for m in campaign.missions if m.mission_id not in done]
+    todo = [m for m in submission_order(campaign.missions) if m.mission_id not in done]
     jobs = []
     for m in todo:
         fly, scene = mission_inputs(out, m.mission_id)
