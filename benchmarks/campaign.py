@@ -21,8 +21,10 @@ Prints ``name: value unit`` lines:
 - ``campaign.realtime_factor``: median over the 1-worker missions of flight time (take-off to
   the end, simulated) / the task's wall time (floor 10x for the 48-shot servo mission);
 - ``campaign.realtime_factor_cpu``: the same with the task's process CPU seconds instead of
-  its wall time (what one core gives whatever the load; Mesa's llvmpipe may render on a second
-  core, which the wall figure then counts as free);
+  its wall time (what one core gives whatever the load; a task renders on one thread,
+  ``LP_NUM_THREADS=1`` in app/campaign/tasks.py's THREAD_ENV, so on a quiet machine the two
+  agree: before, Mesa's llvmpipe rendered on the second core too, which the wall figure
+  counted as free);
 - ``campaign.overhead_vs_fly``: wall(1 worker) / wall(the same missions in process)
   (floor 1.1x).
 

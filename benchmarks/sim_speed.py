@@ -1,8 +1,8 @@
 """Simulation speed in campaign mode: where a mission's CPU time goes, and its real-time factor.
 
 Flies one mission exactly as ``orbitscan fly`` does (``app.fly.fly`` on the simulator) with one
-thread per library (OpenCV, OpenMP, BLAS, numba) and charges every process-CPU second
-(``time.process_time``: all threads, so the load of the machine matters little) to the stage
+thread per library (OpenCV, OpenMP, BLAS, numba, Mesa's llvmpipe) and charges every process-CPU
+second (``time.process_time``: all threads, so the load of the machine matters little) to the stage
 running then, innermost first: physics (the quadrotor's steps), render (MuJoCo: update, draw,
 read back), truth (ray casts of the balls' visibility), camera (motion blur, exposure, noise,
 JPEG), detection (the marker detector), mission (guidance and the mission step), photo_checks,
@@ -50,7 +50,13 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-for _key in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+for _key in (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "NUMBA_NUM_THREADS",
+    "LP_NUM_THREADS",  # Mesa's llvmpipe, as in a campaign task (app/campaign/tasks.py)
+):
     os.environ.setdefault(_key, "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -24,7 +24,6 @@ __all__ = [
     "RayAddress",
     "RaySession",
     "check_client_support",
-    "llvmpipe_threads",
     "parse_address",
     "probe_address",
     "ray_session",
@@ -122,17 +121,6 @@ def _import_ray_local() -> Any:
     return ray
 
 
-def llvmpipe_threads(workers: int, cores: int | None = None) -> int:
-    """Render threads for each of ``workers`` local workers on ``cores`` (this machine's):
-    their share of the cores, at least 1 (one worker on 2 cores keeps llvmpipe's 2).
-
-    >>> llvmpipe_threads(2, 2), llvmpipe_threads(1, 2), llvmpipe_threads(8, 2)
-    (1, 2, 1)
-    """
-    n = cores if cores is not None else (os.cpu_count() or 1)
-    return max(1, n // max(1, workers))
-
-
 @contextlib.contextmanager
 def ray_session(
     *, workers: int | None = None, address: str | None = None, dashboard: bool = False
@@ -144,7 +132,7 @@ def ray_session(
         ray = sys.modules["ray"]
         yield RaySession(cluster=False, cpus=int(ray.cluster_resources().get("CPU", 1)))
         return
-    env: dict[str, Any] = {"env_vars": dict(THREAD_ENV, LP_NUM_THREADS="1")}
+    env = {"env_vars": dict(THREAD_ENV)}
     quiet = dict(log_to_driver=False, logging_level=logging.WARNING)
     if address is not None:
         target = parse_address(address)
@@ -166,9 +154,6 @@ def ray_session(
     else:
         ray = _import_ray_local()
         cpus = workers if workers is not None else (os.cpu_count() or 1)
-        # Mesa's software renderer (llvmpipe) starts a thread per core in every worker: give
-        # each worker its share of the cores (a cluster node runs a task per CPU: one thread)
-        env["env_vars"]["LP_NUM_THREADS"] = str(llvmpipe_threads(cpus))
         if dashboard:
             missing = ray._private.utils.get_dashboard_dependency_error()
             if missing:

@@ -33,7 +33,10 @@ __all__ = [
 
 # One thread per library in a task: Ray runs one task per CPU, so a library's own thread pool
 # only competes with the other tasks (set before the worker imports them, and again per task).
+# Mesa's software renderer too (LP_NUM_THREADS; else a thread per core in every worker: 2
+# workers on 2 cores ran 4 render threads, and 1 worker rendered on the second core as well).
 THREAD_ENV = {
+    "LP_NUM_THREADS": "1",
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
