@@ -10,8 +10,10 @@ One run flies the default scene and seed twice with the servo controller:
 
 Both flights are judged on the TRUE camera poses of their photos (the in-process summary uses the
 simulator's truth; for the SITL flight the child records the true camera pose every tick and each
-photo's capture instant, on the autopilot's boot clock, picks it), so the ratio compares how
-well the two flew, not how good the drone's own position estimate is. The SITL photos' figures on
+photo's capture instant, on the autopilot's boot clock, picks it) against the summary's intended
+orbit (the distance of the camera at the scene's start pose, ``app/summary.start_camera_xy``,
+on both sides), so the ratio compares how well the two flew, not how good the drone's own
+position estimate is. The SITL photos' figures on
 the drone's telemetry (what ``orbitscan fly --connect``'s summary prints) follow for reference.
 
 The SITL flight runs in real time; the machine's load slows the SITL's simulated clock
@@ -21,11 +23,15 @@ ground station running ahead of it; what load still changes is how much vehicle 
 ground station's own work (decoding, detection, photos) takes. The marker calibration is the in-process run's (from the
 simulator's reference photo, what the operator shoots before take-off).
 
+``--seeds`` flies the pair for each seed (the first is the floor's; the default 0 1 2): one
+seed's ratio is a draw of where the drifting estimate left the drone at the start and of its
+altitude bias over the round, so the medians over the seeds follow the default seed's lines.
+
 Prints ``name: value unit`` lines. Usage::
 
     python benchmarks/sitl_fly.py [--shots 48] [--stills camera|video] [--fps 15]
         [--still-size 640 480] [--link-timeout 10] [--lead on|off] [--command-delay S]
-        [--keep DIR]
+        [--keep DIR] [--seeds 0 1 2]
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ import socket
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -48,9 +55,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.fly import run_flight
+from orbitscan.app.summary import start_camera_xy
 from orbitscan.core.orbit_metrics import reference_curve, trajectory_metrics
 from orbitscan.io.flightlog import read_flight_log
-from orbitscan.sim.drone.params import QuadrotorParams
 from orbitscan.sim.scene import load_scene
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
@@ -138,12 +145,14 @@ class _Timed(MavlinkVehicle):
         self.setpoint_calls.append((t0, time.monotonic() - t0))
 
 
-async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> dict[str, Any]:
+async def _fly_sitl(
+    args: argparse.Namespace, out: Path, calibration: Path, seed: int
+) -> dict[str, Any]:
     ctx = multiprocessing.get_context("spawn")
     parent, child = ctx.Pipe()
     port = free_udp_port()
     truth_path = str(out / "truth.npz")
-    cfg0 = load_fly_config(None, shots=args.shots, out=str(out / "x"))
+    cfg0 = load_fly_config(None, shots=args.shots, out=str(out / "x"), seed=seed)
     sitl_params = {
         "port": port,
         "video_port": 0,
@@ -175,7 +184,7 @@ async def _fly_sitl(args: argparse.Namespace, out: Path, calibration: Path) -> d
         veh.setpoint_clock = []
         veh.photo_calls = []
         veh.frame_states = []
-        cfg = load_fly_config(None, shots=args.shots, out=str(out / "sitl"))
+        cfg = load_fly_config(None, shots=args.shots, out=str(out / "sitl"), seed=seed)
         t0 = time.monotonic()
         try:
             result = await run_flight(cfg, vehicle=veh, scene=load_scene(), calibration=calibration)
@@ -220,42 +229,25 @@ def _truth_at(truth: dict[str, np.ndarray], boot_s: list[float]) -> tuple[np.nda
     return xy, np.interp(q, t, heading)
 
 
+def _camera_start_xy() -> np.ndarray:
+    """Where the summary's intended orbit starts: the camera at the scene's start pose, with
+    the default airframe's camera offset (the summary's own function, as over MAVLink)."""
+    return start_camera_xy(SimpleNamespace(scene=load_scene(), vehicle=None))  # type: ignore[arg-type]
+
+
 def _metrics(xy: np.ndarray, heading: np.ndarray) -> dict[str, float]:
-    scene = load_scene()
-    centre = np.asarray(scene.object_centre_in_world, float)[:2]
-    markers = np.asarray(scene.markers_in_world(), float)
-    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
-    standoff = float(np.linalg.norm(start_xy - centre))
-    curve = reference_curve(markers[:, :2], centre)
-    return trajectory_metrics(curve, xy.reshape(-1, 2), heading, start_xy, standoff)
+    """The summary's trajectory figures (the floor's) of photos at ``xy`` facing ``heading``."""
+    return trajectory_metrics(
+        _curve(), xy.reshape(-1, 2), heading, _camera_start_xy(), _standoff_m()
+    )  # fmt: skip
 
 
 def _radial_pct(xy: np.ndarray) -> np.ndarray:
     """Each photo's signed radial error (% of the standoff; + outside), as the floor's."""
-    scene = load_scene()
-    centre = np.asarray(scene.object_centre_in_world, float)[:2]
-    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
-    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
-    d0, _ = curve.signed_distance(start_xy.reshape(1, 2))
+    curve = _curve()
+    d0, _ = curve.signed_distance(_camera_start_xy().reshape(1, 2))
     d, _ = curve.signed_distance(np.asarray(xy, float).reshape(-1, 2))
-    return np.asarray(100.0 * (d - d0[0]) / np.linalg.norm(start_xy - centre), float)
-
-
-def _radial_pct_from_camera_start(xy: np.ndarray) -> np.ndarray:
-    """As :func:`_radial_pct`, but against the distance of the CAMERA at the start (the body's
-    start moved by the camera's offset along the start heading: 6 cm forward on the default
-    drone, 1.33 % of the 4.5 m standoff). The photos are true camera positions, the floor's
-    reference is the body's start: a perfect flight reads -1.33 % there. A diagnostic only."""
-    scene = load_scene()
-    centre = np.asarray(scene.object_centre_in_world, float)[:2]
-    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
-    fwd = np.asarray(QuadrotorParams().camera_offset_in_body, float)[0]
-    yaw = float(scene.start.yaw)
-    cam_xy = start_xy + fwd * np.array([math.cos(yaw), math.sin(yaw)])
-    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
-    d0, _ = curve.signed_distance(cam_xy.reshape(1, 2))
-    d, _ = curve.signed_distance(np.asarray(xy, float).reshape(-1, 2))
-    return np.asarray(100.0 * (d - d0[0]) / np.linalg.norm(start_xy - centre), float)
+    return np.asarray(100.0 * (d - d0[0]) / _standoff_m(), float)
 
 
 def _radial_mean_pct(xy: np.ndarray) -> float:
@@ -274,49 +266,67 @@ def _poses(run: Path) -> dict[str, np.ndarray]:
     return {c: np.array([float(r[c]) if r.get(c) else math.nan for r in rows]) for c in cols}
 
 
-def _distance_bias(run: Path, truth: dict[str, np.ndarray] | None) -> float:
-    """Median over the analysed frames of the estimated distance to the marker trajectory minus
-    the true camera's (m): the estimate's own bias, which the loop flies as a radial offset.
-    The true camera from the frame record (in-process) or the SITL's truth at the frame's
-    capture instant."""
+def _curve() -> Any:
     scene = load_scene()
     centre = np.asarray(scene.object_centre_in_world, float)[:2]
-    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
+    return reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
+
+
+def _standoff_m() -> float:
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    return float(np.linalg.norm(np.asarray(scene.start.position_in_world, float)[:2] - centre))
+
+
+def _frames_in_truth(
+    run: Path, truth: dict[str, np.ndarray] | None
+) -> tuple[list[dict[str, Any]], np.ndarray, np.ndarray]:
+    """The analysed frames with a distance estimate, the true camera (x, y) and z at each: from
+    the frame record (in-process) or the SITL's truth at the frame's capture instant."""
     frames = [r for r in read_flight_log(run / "flight.jsonl") if r["kind"] == "frame"]
     frames = [r for r in frames if r.get("distance_m") is not None and r["phase"] != "start"]
-    if not frames:
-        return math.nan
     if truth is None:
-        xy = np.array([r["true_position"][:2] for r in frames], float)
-    else:
-        xy, _ = _truth_at(truth, [float(r["t_s"]) for r in frames])
-    d, _ = curve.signed_distance(xy)
-    est = np.array([float(r["distance_m"]) for r in frames])
-    return float(np.nanmedian(est - np.abs(d)))
+        pos = np.array([r["true_position"] for r in frames], float).reshape(-1, 3)
+        return frames, pos[:, :2], pos[:, 2]
+    q = [float(r["t_s"]) for r in frames]
+    xy, _ = _truth_at(truth, q)
+    return frames, xy, np.interp(q, truth["t_ms"] / 1000.0, truth["poses"][:, 2, 3])
+
+
+def _distance_bias(run: Path, truth: dict[str, np.ndarray] | None) -> dict[str, float]:
+    """The estimated distance to the marker trajectory minus the true camera's (m) over the
+    analysed frames: its median (the estimate's bias, flown as a radial offset) and, over the
+    SITL (whose frame records carry the telemetry's position), its correlation with the
+    height estimate's error (the telemetry's height minus the true camera's, constant offsets
+    aside): the altitude estimate's slow bias scales every distance the markers give."""
+    frames, xy, true_z = _frames_in_truth(run, truth)
+    if not frames:
+        return {"median": math.nan}
+    d, _ = _curve().signed_distance(xy)
+    bias = np.array([float(r["distance_m"]) for r in frames]) - np.abs(d)
+    out = {"median": float(np.nanmedian(bias))}
+    if truth is not None and len(frames) > 2:
+        height_bias = np.array([float(r["true_position"][2]) for r in frames]) - true_z
+        out["height_corr"] = float(np.corrcoef(bias, height_bias)[0, 1])
+    return out
 
 
 def _start_offset_pct(run: Path, truth: dict[str, np.ndarray] | None) -> float:
     """Where the orbit began: the true camera's signed distance to the marker trajectory at the
-    first analysed frame minus the scene's start's (% of the standoff; + outside). The servo
-    holds the distance it measured there, so this offset is flown all round as a radial error."""
-    scene = load_scene()
-    centre = np.asarray(scene.object_centre_in_world, float)[:2]
-    start_xy = np.asarray(scene.start.position_in_world, float)[:2]
-    curve = reference_curve(np.asarray(scene.markers_in_world(), float)[:, :2], centre)
-    frames = [r for r in read_flight_log(run / "flight.jsonl") if r["kind"] == "frame"]
+    first analysed frame minus the intended one (the camera's at the scene's start; % of the
+    standoff; + outside). The servo holds the distance it measured there, so this offset is
+    flown all round as a radial error."""
+    frames, xy, _ = _frames_in_truth(run, truth)
     if not frames:
         return math.nan
-    if truth is None:
-        xy = np.asarray(frames[0]["true_position"][:2], float)
-    else:
-        xy = _truth_at(truth, [float(frames[0]["t_s"])])[0][0]
-    d, _ = curve.signed_distance(np.stack([xy, start_xy]))
-    return float(100.0 * (d[0] - d[1]) / np.linalg.norm(start_xy - centre))
+    d, _ = _curve().signed_distance(np.stack([xy[0], _camera_start_xy()]))
+    return float(100.0 * (d[0] - d[1]) / _standoff_m())
 
 
 def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
     """The photos' own height and gimbal pitch (what the estimate is scaled by) against the
-    true camera, medians, for both flights; and the signed radial means."""
+    true camera, medians, for both flights; the signed radial means, the start offsets and
+    the radial RMS about them; the frames' distance bias."""
     inp = _poses(out / "inprocess")
     figures = {
         "inprocess_radial_mean": _radial_mean_pct(np.c_[inp["true_east_m"], inp["true_north_m"]]),
@@ -325,16 +335,19 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
             np.nanmedian(inp["gimbal_pitch_deg"] - inp["true_pitch_deg"])
         ),
     }
-    figures["inprocess_frame_distance_bias_median"] = _distance_bias(out / "inprocess", None)
-    figures["sitl_frame_distance_bias_median"] = _distance_bias(out / "sitl", sitl["truth"])
+    figures["inprocess_frame_distance_bias_median"] = _distance_bias(out / "inprocess", None)[
+        "median"
+    ]
+    bias = _distance_bias(out / "sitl", sitl["truth"])
+    figures["sitl_frame_distance_bias_median"] = bias["median"]
+    if "height_corr" in bias:
+        figures["sitl_frame_distance_bias_height_corr"] = bias["height_corr"]
     figures["inprocess_start_radial_offset"] = _start_offset_pct(out / "inprocess", None)
     figures["sitl_start_radial_offset"] = _start_offset_pct(out / "sitl", sitl["truth"])
-    # the loop's own radial error: about the distance it started at, not the scene's start
+    # the loop's own radial error: about the distance it started at, not the intended one
     r_in = _radial_pct(np.c_[inp["true_east_m"], inp["true_north_m"]])
     about_in = float(np.sqrt(np.mean((r_in - figures["inprocess_start_radial_offset"]) ** 2)))
     figures["inprocess_radial_rms_about_start"] = about_in
-    rc_in = _radial_pct_from_camera_start(np.c_[inp["true_east_m"], inp["true_north_m"]])
-    figures["inprocess_radial_rms_vs_camera_start"] = float(np.sqrt(np.mean(rc_in**2)))
     t = sitl["truth"]["t_ms"] / 1000.0
     poses = sitl["truth"]["poses"]
     q = np.asarray(sitl["photo_boot_s"], float)
@@ -347,10 +360,7 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
     est = _poses(out / "sitl")
     n = min(len(q), len(est["up_m"]))
     about = float(np.sqrt(np.mean((_radial_pct(xy) - figures["sitl_start_radial_offset"]) ** 2)))
-    rc = float(np.sqrt(np.mean(_radial_pct_from_camera_start(xy) ** 2)))
     figures.update(
-        sitl_radial_rms_vs_camera_start=rc,
-        radial_rms_vs_camera_start_ratio=rc / figures["inprocess_radial_rms_vs_camera_start"],
         sitl_radial_rms_about_start=about,
         radial_rms_about_start_ratio=about / about_in,
         sitl_radial_mean=_radial_mean_pct(xy),
@@ -360,6 +370,20 @@ def _photo_errors(out: Path, sitl: dict[str, Any]) -> dict[str, float]:
         ),
     )
     return figures
+
+
+def _first_photo(photos: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
+    """The first photo's heading error (deg, absolute) and the heading RMS of the others: the
+    first is shot at the start pose, before the loop has turned the camera onto the markers,
+    so its error is where the drifting estimate left the drone (its tangential offset turns
+    the trajectory's normal), not how the loop flies."""
+    xy, heading = photos
+    if len(xy) < 2:
+        return {}
+    return {
+        "first_photo_heading_error": _metrics(xy[:1], heading[:1])["heading_error_rms_deg"],
+        "heading_rms_after_first_photo": _metrics(xy[1:], heading[1:])["heading_error_rms_deg"],
+    }
 
 
 def _command_delays(sent: list[tuple[float, float, float]], held: np.ndarray) -> np.ndarray:
@@ -380,16 +404,49 @@ def _line(name: str, value: Any, unit: str = "") -> None:
     print(f"sitl_fly.{name}: {value}{' ' + unit if unit else ''}")
 
 
-def _report(inproc: dict[str, Any], sitl: dict[str, Any], photo: dict[str, float]) -> None:
+def _inprocess_photos(run: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The in-process photos' true camera (x, y) and heading (rad), from the flight log."""
+    photos = [r for r in read_flight_log(run / "flight.jsonl") if r["kind"] == "photo"]
+    xy = np.array([r["position_in_world"][:2] for r in photos], float).reshape(-1, 2)
+    return xy, np.array([float(r["heading"]) for r in photos])
+
+
+def _pair(inproc: dict[str, Any], sitl: dict[str, Any], out: Path) -> dict[str, Any]:
+    """The floor's figures of one seed's two flights: the in-process summary's radial and
+    heading RMS, the same of the SITL photos' true camera poses, their ratios, the verdict's
+    conditions; and the first photo's heading apart (:func:`_first_photo`)."""
     s = sitl["summary"]
-    xy, heading = _truth_at(sitl["truth"], sitl["photo_boot_s"])
-    m = _metrics(xy, heading) if len(xy) >= 2 else {}
+    photos = _truth_at(sitl["truth"], sitl["photo_boot_s"])
+    m = _metrics(*photos) if len(photos[0]) >= 2 else {}
     r_in, h_in = inproc["radial_error_rms_pct"], inproc["heading_error_rms_deg"]
     r_sitl = m.get("radial_error_rms_pct", math.nan)
     h_sitl = m.get("heading_error_rms_deg", math.nan)
+    landed = bool(s.get("landed")) and not sitl["final"].get("armed", True)
+    first = {
+        f"{side}_{k}": v
+        for side, photos_of in (
+            ("inprocess", _inprocess_photos(out / "inprocess")),
+            ("sitl", photos),
+        )
+        for k, v in _first_photo(photos_of).items()
+    }
+    after = "heading_rms_after_first_photo"
+    if f"inprocess_{after}" in first and f"sitl_{after}" in first:
+        first[f"{after}_ratio"] = first[f"sitl_{after}"] / first[f"inprocess_{after}"]
+    return {
+        "r_in": r_in, "h_in": h_in, "r_sitl": r_sitl, "h_sitl": h_sitl,
+        "radial_rms_ratio": r_sitl / r_in, "heading_rms_ratio": h_sitl / h_in, "landed": landed,
+        "ok": r_sitl <= 1.5 * r_in and h_sitl <= 1.5 * h_in and s.get("rounds", 0) >= 1
+        and landed,
+        **first,
+    }  # fmt: skip
+
+
+def _report(sitl: dict[str, Any], photo: dict[str, float], pair: dict[str, Any]) -> None:
+    s = sitl["summary"]
+    r_in, h_in, r_sitl, h_sitl = pair["r_in"], pair["h_in"], pair["r_sitl"], pair["h_sitl"]
+    landed, ok = pair["landed"], pair["ok"]
     final = sitl["final"]
-    landed = bool(s.get("landed")) and not final.get("armed", True)
-    ok = r_sitl <= 1.5 * r_in and h_sitl <= 1.5 * h_in and s.get("rounds", 0) >= 1 and landed
     ticks = sitl["truth"]["ticks"]
     rtf = math.nan
     if len(ticks) > 2:
@@ -398,7 +455,7 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any], photo: dict[str, float
     if not rtf >= 0.9:  # the ground station's clock ran ahead of the vehicle's
         verdict += f" (the SITL ran at {rtf:.2f}x real time: a loaded machine, not comparable)"
     _line("verdict", verdict)
-    _line("inprocess_images", inproc["images"])
+    _line("inprocess_images", pair["inprocess_images"])
     _line("sitl_images", s.get("images"))
     _line("sitl_rounds", s.get("rounds"))
     _line("sitl_landed", landed)
@@ -408,12 +465,21 @@ def _report(inproc: dict[str, Any], sitl: dict[str, Any], photo: dict[str, float
     _line("inprocess_heading_rms", float(h_in), "deg")
     _line("sitl_heading_rms", float(h_sitl), "deg")
     _line("heading_rms_ratio", float(h_sitl / h_in), "x")
+    for side in ("inprocess", "sitl"):
+        for name in ("first_photo_heading_error", "heading_rms_after_first_photo"):
+            if f"{side}_{name}" in pair:
+                _line(f"{side}_{name}", float(pair[f"{side}_{name}"]), "deg")
+    if "heading_rms_after_first_photo_ratio" in pair:
+        _line(
+            "heading_rms_after_first_photo_ratio", pair["heading_rms_after_first_photo_ratio"], "x"
+        )
     for name, value in photo.items():
         unit = "x" if name.endswith("ratio") else "deg" if "pitch" in name else "m"
+        unit = "" if name.endswith("corr") else unit
         _line(name, value, "%" if "radial" in name and unit != "x" else unit)
     _line("sitl_radial_rms_on_telemetry", float(s.get("radial_error_rms_pct", math.nan)), "%")
     _line("sitl_heading_rms_on_telemetry", float(s.get("heading_error_rms_deg", math.nan)), "deg")
-    _line("inprocess_duration", float(inproc["duration_s"]), "s")
+    _line("inprocess_duration", float(pair["inprocess_duration_s"]), "s")
     _line("sitl_duration", float(s.get("duration_s", math.nan)), "s")
     _line("sitl_wall", float(sitl["wall_s"]), "s")
     if len(ticks) > 2:
@@ -469,12 +535,9 @@ def main() -> None:
     ap.add_argument("--stills", choices=("camera", "video"), default="camera")
     ap.add_argument("--fps", type=float, default=15.0, help="SITL video rate")
     ap.add_argument("--still-size", type=int, nargs=2, default=(640, 480), help="SITL stills (W H)")
-    ap.add_argument(
-        "--link-timeout",
-        type=float,
-        default=10.0,
-        help="s without telemetry = link lost (the SITL stalls while it renders on a busy machine)",
-    )
+    ap.add_argument("--link-timeout", type=float, default=10.0,
+                    help="s without telemetry = link lost (the SITL stalls while it renders on "
+                    "a busy machine)")  # fmt: skip
     ap.add_argument(
         "--lead", choices=("on", "off"), default="on",
         help="steer on the drone's predicted place when the command acts (MavlinkParams."
@@ -482,19 +545,53 @@ def main() -> None:
     )  # fmt: skip
     ap.add_argument("--command-delay", type=float, default=MavlinkParams().command_delay_s,
                     help="s from the newest telemetry until a setpoint acts (the lead)")  # fmt: skip
-    ap.add_argument("--keep", metavar="DIR", help="keep both run folders in DIR (default: none)")
+    ap.add_argument("--keep", metavar="DIR", help="keep the run folders in DIR (default: none)")
+    ap.add_argument(
+        "--seeds", type=int, nargs="+", default=(0, 1, 2),
+        help="fly the pair for each seed; the first is the floor's, the medians are over all",
+    )  # fmt: skip
     args = ap.parse_args()
+    pairs = []
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(args.keep) if args.keep else Path(tmp)
-        cfg = load_fly_config(None, shots=args.shots, out=str(out / "inprocess"))
-        inproc = dict(asyncio.run(run_flight(cfg)).summary)
-        sitl = asyncio.run(_fly_sitl(args, out, out / "inprocess" / "calibration.json"))
-        try:
-            photo = _photo_errors(out, sitl)
-        except Exception as exc:  # the diagnostics never cost the run's main figures
-            print(f"sitl_fly.diagnostics_error: {type(exc).__name__}: {exc}")
-            photo = {}
-    _report(inproc, sitl, photo)
+        for i, seed in enumerate(args.seeds):
+            out = Path(args.keep or tmp) / (f"seed{seed}" if len(args.seeds) > 1 else "")
+            cfg = load_fly_config(None, shots=args.shots, out=str(out / "inprocess"), seed=seed)
+            inproc = dict(asyncio.run(run_flight(cfg)).summary)
+            sitl = asyncio.run(_fly_sitl(args, out, out / "inprocess" / "calibration.json", seed))
+            pair = _pair(inproc, sitl, out)
+            pair.update(inprocess_images=inproc["images"],
+                        inprocess_duration_s=inproc["duration_s"])  # fmt: skip
+            pairs.append(pair)
+            if i == 0:  # the floor's seed: every line
+                try:
+                    photo = _photo_errors(out, sitl)
+                except Exception as exc:  # the diagnostics never cost the run's main figures
+                    print(f"sitl_fly.diagnostics_error: {type(exc).__name__}: {exc}")
+                    photo = {}
+                _report(sitl, photo, pair)
+            else:
+                _seed_lines(seed, pair)
+    if len(pairs) > 1:
+        _line("seeds", len(pairs))
+        for name in _RATIOS:
+            median = float(np.median([p.get(name, math.nan) for p in pairs]))
+            _line(f"{name}_median_of_seeds", median, "x")
+        _line("seeds_floor_met", sum(bool(p["ok"]) for p in pairs))
+
+
+_RATIOS = ("radial_rms_ratio", "heading_rms_ratio", "heading_rms_after_first_photo_ratio")
+
+
+def _seed_lines(seed: int, pair: dict[str, Any]) -> None:
+    """A further seed's floor figures, one line each."""
+    names = {"r_in": "inprocess_radial_rms", "r_sitl": "sitl_radial_rms",
+             "h_in": "inprocess_heading_rms", "h_sitl": "sitl_heading_rms"}  # fmt: skip
+    for key, name in names.items():
+        _line(f"seed{seed}_{name}", float(pair[key]), "%" if "radial" in name else "deg")
+    for name in ("inprocess_first_photo_heading_error", "sitl_first_photo_heading_error", *_RATIOS):
+        if name in pair:
+            _line(f"seed{seed}_{name}", float(pair[name]), "x" if "ratio" in name else "deg")
+    _line(f"seed{seed}_floor", "met" if pair["ok"] else "NOT met")
 
 
 if __name__ == "__main__":
