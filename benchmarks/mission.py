@@ -22,7 +22,8 @@ Usage: ``python benchmarks/mission.py [--full | --cover | --l9 | --faults] [--on
 ``--fault blur-photo@10 --fault dark-photo@20`` against the same flight without faults (both
 re-shot, 0 bad photos left, capture time <= 1.1x), and the tower at 3 levels plus the top cap
 (every level closes, >= 95 % of the tower's surface seen by >= 3 sharp photos at the planned
-GSD, heading RMS <= 1.5 deg).
+GSD, heading RMS <= 1.5 deg, one model); ``--faults --only tower`` flies the tower cases
+alone, and prints each level's heading RMS.
 """
 
 from __future__ import annotations
@@ -200,7 +201,8 @@ def main() -> int:
         from mission_faults import run_faults
 
         still = tuple(int(x) for x in args.still.split("x"))
-        return run_faults(args.keep, still, rebuild=not args.no_reconstruct)
+        tower_only = bool(args.only) and all("tower" in o for o in args.only)
+        return run_faults(args.keep, still, rebuild=not args.no_reconstruct, tower_only=tower_only)
     mission: dict[str, Any] = {}
     for item in args.set:
         key, sep, value = item.partition("=")

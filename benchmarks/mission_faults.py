@@ -212,6 +212,39 @@ def report_tower_model(run: Path, pre: str) -> list[str]:
     ]
 
 
+def level_headings(run: Path, scene: Any) -> dict[int, tuple[float, float]]:
+    """Per level of a run (``photo_check`` records' level): the heading error RMS (deg) of its
+    photos against the summary's reference (the inward normal of the curve through the
+    markers at the nearest point) and against the direction to the centre of the marker
+    ring's fitted circle (what an upper level and the cap aim at)."""
+    from orbitscan.core.frames import wrap_angles
+    from orbitscan.core.mission.odometry_orbit import fit_circle
+    from orbitscan.core.orbit_metrics import reference_curve
+
+    markers = np.asarray(scene.markers_in_world(), float)[:, :2]
+    curve = reference_curve(markers, np.asarray(scene.object_centre_in_world, float)[:2])
+    ring = fit_circle(markers)
+    assert ring is not None
+    recs = _log(run)
+    level = {r["t_s"]: r["level"] for r in recs if r["kind"] == "photo_check"}
+    by_level: dict[int, list[tuple[float, float]]] = {}
+    for r in recs:
+        if r["kind"] != "photo" or r["t_s"] not in level:
+            continue
+        xy = np.asarray(r["position_in_world"][:2], float)
+        _, k = curve.signed_distance(xy[None])
+        inward = -curve.normals_out[k[0]]
+        want = math.atan2(inward[1], inward[0])
+        to_centre = math.atan2(ring[1] - xy[1], ring[0] - xy[0])
+        err = wrap_angles(np.array([r["heading"] - want, r["heading"] - to_centre]))
+        by_level.setdefault(level[r["t_s"]], []).append((float(err[0]), float(err[1])))
+    rms = lambda e: math.degrees(float(np.sqrt(np.mean(np.square(e)))))  # noqa: E731
+    return {
+        lv: (rms([e[0] for e in errs]), rms([e[1] for e in errs]))
+        for lv, errs in sorted(by_level.items())
+    }
+
+
 def _tower_run(
     root: Path, still: tuple[int, int], shots: int, guidance: str, rebuild: bool = False
 ) -> list[str]:
@@ -244,6 +277,9 @@ def _tower_run(
     print(f"{pre}.roof_seen_3_sharp: {100 * cov.fraction_above(obj.height_m - 0.01):.1f} %")
     print(f"{pre}.planned_gsd: {1000 * planned:.1f} mm")
     print(f"{pre}.heading_error_rms_deg: {s['heading_error_rms_deg']:.2f} deg")
+    for lv, (to_curve, to_centre) in level_headings(run, scene).items():
+        print(f"{pre}.level_{lv}_heading_rms_deg: {to_curve:.2f} deg")
+        print(f"{pre}.level_{lv}_heading_to_ring_centre_rms_deg: {to_centre:.2f} deg")
     print(f"{pre}.radial_error_rms_pct: {s['radial_error_rms_pct']:.2f} %")
     print(f"{pre}.capture_s: {s['capture_s']:.1f} s")
     print(f"{pre}.land_reason: {s['land_reason']!r} text")
@@ -260,9 +296,11 @@ def _tower_run(
     return fails
 
 
-def run_faults(keep: Path | None, still: tuple[int, int], rebuild: bool = True) -> int:
+def run_faults(
+    keep: Path | None, still: tuple[int, int], rebuild: bool = True, tower_only: bool = False
+) -> int:
     root = keep or Path(tempfile.mkdtemp(prefix="orbitscan-faults-"))
-    fails = _default_runs(root, still)
+    fails = [] if tower_only else _default_runs(root, still)
     tower_fails = _tower_run(root, still, 24, "odometry", rebuild=rebuild)
     fails += tower_fails
     # the other way to hold an upper level, for the comparison (not a floor)

@@ -3,8 +3,9 @@ every photo judged as it comes, and shot again at once when it fails (app/shoot.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,47 @@ __all__ = ["ProgressFn", "fly_loop"]
 ProgressFn = Callable[[dict[str, Any]], None]
 
 
+_MAX_GAP_S = 1.0  # over a longer gap between frames the velocity's trapezoid is not the motion
+
+
+@dataclass(slots=True)
+class VelocityOdometry:
+    """The vehicle's horizontal position integrated from its reported velocity (trapezoids
+    between frames, m, world), started at its position estimate at the first frame.
+
+    The estimate wanders by its bias (GNSS: 0.15 m, ~40 s in the simulator); the velocity is
+    unbiased, so the integral drifts only by its noise (0.02 m/s white noise sampled at the
+    frame rate: ~0.05 m over a 4-minute tower flight). A gap between frames longer than
+    ``_MAX_GAP_S`` (a stick command, a go-to) takes the estimate's displacement over it. An
+    upper level flies on it (core/mission/odometry_orbit.py).
+    """
+
+    xy: tuple[float, float] | None = None
+    t_s: float = math.nan
+    velocity: tuple[float, float] = (0.0, 0.0)
+    estimate: tuple[float, float] = (math.nan, math.nan)
+
+    def update(self, tel: Telemetry) -> tuple[float, float] | None:
+        """The integrated position at ``tel``'s time; None until a finite start."""
+        vx, vy = (float(v) for v in tel.velocity_in_world[:2])
+        px, py = (float(p) for p in tel.position_in_world[:2])
+        if not all(math.isfinite(x) for x in (vx, vy, px, py)):
+            return self.xy
+        dt = tel.t_s - self.t_s
+        if self.xy is None:
+            self.xy = (px, py)
+        elif dt > _MAX_GAP_S:
+            ex, ey = self.estimate
+            self.xy = (self.xy[0] + px - ex, self.xy[1] + py - ey)
+        elif dt > 0:
+            ux, uy = self.velocity
+            self.xy = (self.xy[0] + 0.5 * (ux + vx) * dt, self.xy[1] + 0.5 * (uy + vy) * dt)
+        else:
+            return self.xy
+        self.t_s, self.velocity, self.estimate = tel.t_s, (vx, vy), (px, py)
+        return self.xy
+
+
 async def fly_loop(
     rec: FlightRecord,
     first: Frame,
@@ -51,8 +93,10 @@ async def fly_loop(
     period = 1.0 / rec.cfg.video_rate_hz
     shooter = PhotoShooter(rec=rec, guidance_pitch=float(rec.scene.start.gimbal_pitch))
     frame = first
+    odometry = VelocityOdometry()
     while True:
         obs, markers_uv, wind = await _observe(rec, frame, detector, runner, params, abort)
+        obs = replace(obs, odometry_m=odometry.update(frame.telemetry))
         rec.battery_last = obs.battery_frac
         if obs.t_s - rec.t_takeoff > rec.cfg.max_duration_s:
             obs = replace(obs, abort=True)

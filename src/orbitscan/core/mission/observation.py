@@ -36,3 +36,8 @@ class Observation:
     # frames and commands are late (MAVLink); when set, the frame's estimate is moved by it in
     # place of ``motion``. None = no lead (in-process: the commands act at the frame)
     lead: tuple[float, float, float] | None = None
+    # the vehicle's position integrated from its reported velocity since the flight's first
+    # frame, started at its position estimate there (east, north m, world): free of the
+    # estimate's wandering bias, drifting only by the velocity's noise (upper levels fly on it,
+    # odometry_orbit.py); None = unknown
+    odometry_m: tuple[float, float] | None = None

@@ -1,11 +1,12 @@
-"""An upper level flown on the vehicle's own position estimate: the circle the first level flew
-on the markers, fitted to its photo positions, flown again higher with the gimbal at the photo
-pitch the whole round (no marker in view needed).
+"""An upper level flown on the vehicle's own reckoning: the circle the first level flew on the
+markers, fitted to its photo positions, flown again higher with the gimbal at the photo pitch
+the whole round (no marker in view needed).
 
 Up there the balls are a few pixels across in the video (0.15 m balls at 19 m are ~3 px in a
-640 px frame) and the guidance's estimate jumps or is lost; the position estimate wanders by
-its bias (0.15 m over ~40 s in the simulator) but does not depend on height. docs/mission.md
-compares the two ways on the tower.
+640 px frame) and the guidance's estimate jumps or is lost. The reckoning is the runner's
+integral of the vehicle's velocity (``Observation.odometry_m``, app/loop.py) when it has one,
+else the position estimate, which wanders by its bias (0.15 m over ~40 s in the simulator);
+neither depends on height. docs/mission.md compares the two ways on the tower.
 """
 
 from __future__ import annotations
@@ -54,12 +55,19 @@ def fit_circle(xy: np.ndarray) -> tuple[float, float, float] | None:
     return cx, cy, math.sqrt(r2)
 
 
+def _where(obs: Observation) -> tuple[float, float] | None:
+    """Where the vehicle is by its own reckoning: the integral of its velocity when the runner
+    gives one (no bias wanders in it), else its position estimate."""
+    return obs.odometry_m if obs.odometry_m is not None else obs.position_m
+
+
 def record_orbit_point(s: MissionState, obs: Observation, params: MissionParams) -> MissionState:
-    """Remember where a first-level photo was taken (the vehicle's own estimate)."""
-    if s.level != 1 or obs.position_m is None or params.framing.upper_guidance != "odometry":
+    """Remember where a first-level photo was taken (the vehicle's own reckoning)."""
+    where = _where(obs)
+    if s.level != 1 or where is None or params.framing.upper_guidance != "odometry":
         return s
     sh = s.shoot
-    east, north = obs.position_m
+    east, north = where
     return replace(s, shoot=replace(sh, orbit_xy=(*sh.orbit_xy, (float(east), float(north)))))
 
 
@@ -85,7 +93,7 @@ def odometry_level_start(
 ) -> tuple[MissionState, list[Command]] | None:
     """Start an upper level on odometry (the first level's circle known), the gimbal at the
     photo pitch; None: fly it on the markers."""
-    if s.level < 2 or params.framing.upper_guidance != "odometry" or obs.position_m is None:
+    if s.level < 2 or params.framing.upper_guidance != "odometry" or _where(obs) is None:
         return None
     if _circle(s) is None:
         return None
@@ -108,11 +116,11 @@ def fly_odometry(
 ) -> tuple[MissionState, list[Command]]:
     """One step of the orbit on the position estimate: the tangential speed of the servo, a
     radial correction to the first level's radius and a yaw that faces the circle's centre."""
-    circle = _circle(s)
-    assert circle is not None and obs.position_m is not None
+    circle, where = _circle(s), _where(obs)
+    assert circle is not None and where is not None
     cx, cy, fitted = circle
     radius = level_radius(s, params, fitted)
-    px, py = obs.position_m
+    px, py = where
     r = math.hypot(px - cx, py - cy)
     to_centre = math.atan2(cy - py, cx - px)
     heading_error = wrap_angle(to_centre - obs.yaw)

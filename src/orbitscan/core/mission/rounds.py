@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from orbitscan.core.guidance.results import TrajectoryEstimate
-from orbitscan.core.mission.commands import Command, Hover, Land, SetGimbal, Stick
+from orbitscan.core.mission.commands import Command, Hover, Land, SetGimbal, Stick, Velocity
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.state import CrossingState, MissionState
@@ -136,11 +136,27 @@ def _start_climb(
     return climb(s, obs, params)
 
 
+_CLIMB_APPROACH_S = 1.0  # the last metre of a frame-by-frame climb slows as dz / this
+
+
+def _climb_on_odometry(obs: Observation, params: MissionParams) -> bool:
+    """Climb on velocity commands: the level above flies on the runner's integral of the
+    vehicle's velocity (odometry_orbit.py)."""
+    return params.framing.upper_guidance == "odometry" and obs.odometry_m is not None
+
+
 def climb(
     s: MissionState, obs: Observation, params: MissionParams
 ) -> tuple[MissionState, list[Command]]:
     """Climb to the next level's height, then point the gimbal so that P_T stays on its row."""
     dz = s.baseline.climb_target_m - obs.height_m
+    if abs(dz) > params.climb.climb_tolerance_m and _climb_on_odometry(obs, params):
+        # frame by frame, so that the runner's integral of the velocity sees the whole climb
+        # (a stick hides its seconds of braking from the orbit and the climb from it)
+        speed = params.climb.climb_speed_m_s
+        up = max(-speed, min(speed, dz / _CLIMB_APPROACH_S))
+        vel = Velocity(forward_m_s=0.0, left_m_s=0.0, up_m_s=up, yaw_rate_rad_s=0.0)
+        return replace(s, decision=f"climb to level {s.level}: {dz:+.2f} m"), [vel]
     if abs(dz) > params.climb.climb_tolerance_m:
         speed = params.climb.climb_speed_m_s
         dur = min(abs(dz) / speed, params.climb.max_climb_stick_s)
