@@ -157,12 +157,18 @@ def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
     standoff = float(np.linalg.norm(np.asarray(scene.start.position_in_world, float)[:2] - centre))
     if len(markers) >= 3:
         curve = reference_curve(markers[:, :2], centre)
-        out.update(trajectory_metrics(curve, xy, heading, start_camera_xy(rec), standoff))
-        if len(xy) >= 2:
+        # the top cap's photos aim at the roof's middle from a circle inside the ring
+        cap = params is not None and params.framing.top_cap
+        aim_centre = level > params.levels if params is not None and cap else None
+        out.update(
+            trajectory_metrics(curve, xy, heading, start_camera_xy(rec), standoff, aim_centre)
+        )
+        ring = xy if aim_centre is None else xy[~aim_centre]
+        if len(ring) >= 2:
             # the same radial error against the distance at the first photo: the drone reaches
             # the start pose only as well as its own position estimate (GNSS bias), and the
             # mission holds the distance it measured there
-            d, _ = curve.signed_distance(xy)
+            d, _ = curve.signed_distance(ring)
             rms = float(np.sqrt(np.mean((d - d[0]) ** 2)))
             out["radial_error_rms_from_first_m"] = rms
             out["radial_error_rms_from_first_pct"] = 100.0 * rms / standoff

@@ -10,7 +10,10 @@ Trajectory metrics (ground truth, simulator only), as reported by ``--json``:
   outside) - ``D0``; ``radial_error_*_pct`` divide by the *standoff*, the horizontal distance
   from the start pose to the object's vertical axis (the scene's orbit radius);
 - heading error of an image = true camera heading minus the direction of the curve's inward
-  normal at the nearest point;
+  normal at the nearest point; a photo that aims at the object's centre instead (``aim_centre``:
+  a top cap, flown on a circle inside the ring and looking at the roof's middle) is judged
+  against the direction to the centre, and is left out of the radial figures (its circle is
+  not the ring's offset);
 - ``radial_error_rms_from_first_*``: the same against the distance of the first photo (the
   start pose as reached on the drone's own, biased, position estimate);
 - ``spacing_cv`` = std / mean of the distances between consecutive images of one level.
@@ -77,34 +80,42 @@ def trajectory_metrics(
     photo_heading: NDArray[np.float64],
     start_xy: NDArray[np.float64],
     standoff_m: float,
+    aim_centre: NDArray[np.bool_] | None = None,
 ) -> dict[str, float]:
-    """Radial and heading errors of the images against the intended orbit (see module doc)."""
+    """Radial and heading errors of the images against the intended orbit (see module doc);
+    ``aim_centre`` (one bool per image, default none) marks the images that aim at the centre."""
     d0, _ = curve.signed_distance(np.asarray(start_xy, float).reshape(1, 2))
     out: dict[str, float] = {"intended_distance_m": float(d0[0]), "standoff_m": float(standoff_m)}
     xy = np.asarray(photo_xy, float).reshape(-1, 2)
+    centred = np.zeros(len(xy), bool) if aim_centre is None else np.asarray(aim_centre, bool)
+    if centred.shape != (len(xy),):
+        raise ValueError(f"aim_centre: {centred.shape} flags for {len(xy)} images; one per image")
+    nan = float("nan")
+    out.update(
+        radial_error_rms_m=nan,
+        radial_error_rms_pct=nan,
+        radial_error_max_pct=nan,
+        heading_error_rms_deg=nan,
+        heading_error_max_deg=nan,
+    )
     if len(xy) == 0:
-        nan = float("nan")
-        out.update(
-            radial_error_rms_m=nan,
-            radial_error_rms_pct=nan,
-            radial_error_max_pct=nan,
-            heading_error_rms_deg=nan,
-            heading_error_max_deg=nan,
-        )
         return out
     d, k = curve.signed_distance(xy)
-    radial = d - d0[0]
     inward = -curve.normals_out[k]
-    want = np.arctan2(inward[:, 1], inward[:, 0])
-    herr = wrap_angles(np.asarray(photo_heading, float) - want)
-    rms = float(np.sqrt(np.mean(radial**2)))
+    inward[centred] = (curve.centre[None, :] - xy)[centred]
+    herr = wrap_angles(np.asarray(photo_heading, float) - np.arctan2(inward[:, 1], inward[:, 0]))
     out.update(
-        radial_error_rms_m=rms,
-        radial_error_rms_pct=100.0 * rms / standoff_m,
-        radial_error_max_pct=100.0 * float(np.max(np.abs(radial))) / standoff_m,
         heading_error_rms_deg=math.degrees(float(np.sqrt(np.mean(herr**2)))),
         heading_error_max_deg=math.degrees(float(np.max(np.abs(herr)))),
     )
+    radial = (d - d0[0])[~centred]
+    if len(radial):
+        rms = float(np.sqrt(np.mean(radial**2)))
+        out.update(
+            radial_error_rms_m=rms,
+            radial_error_rms_pct=100.0 * rms / standoff_m,
+            radial_error_max_pct=100.0 * float(np.max(np.abs(radial))) / standoff_m,
+        )
     return out
 
 
