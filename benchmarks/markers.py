@@ -18,11 +18,13 @@ Then (``distractors_`` lines) frames of :mod:`orbitscan.sim.distractors`: balls 
 (round ends of a ball's size), squares, irregular blobs and specks of the marker colour, in sun
 and shade, at 4000x3000 and 1920x1080, for red, orange, yellow, blue and magenta, detected with
 the size limits `orbitscan detect` takes from the calibration (a reference photo of one ball at
-the frames' scale). Seeds 0-2 were used to tune the detector; the ``heldout`` lines are seeds
-it never saw. False positives are counted by the kind of distractor they sit on.
+the frames' scale). Seeds 0-2 were used to tune the detector (and seeds 200-215 at 1920x1080 its
+coverage shape tests, issue 14); the ``heldout`` lines (seeds 100-) and the ``fresh`` lines
+(seeds 300-, ``--fresh-seeds``) are seeds it was never tuned on. False positives are counted by
+the kind of distractor they sit on.
 
 Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
-[--no-compile] [--no-distractors] [--distractor-seeds N]``
+[--no-compile] [--no-distractors] [--distractor-seeds N] [--fresh-seeds N]``
 """
 
 from __future__ import annotations
@@ -183,6 +185,9 @@ def main() -> None:
     ap.add_argument(
         "--distractor-seeds", type=int, default=4, help="held-out seeds per colour and size"
     )
+    ap.add_argument(
+        "--fresh-seeds", type=int, default=4, help="fresh seeds (300-) per colour and size"
+    )
     ap.add_argument("--warm-up-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     cv2.setNumThreads(1)
@@ -197,7 +202,7 @@ def main() -> None:
     if not args.sim_only:
         _synthetic(args.frames)
         if not args.no_distractors:
-            _distractors(args.distractor_seeds)
+            _distractors(args.distractor_seeds, args.fresh_seeds)
     if not args.no_sim:
         _sim()
 
@@ -384,19 +389,23 @@ def _synthetic(n_frames: int) -> None:
 
 TUNING_SEEDS = (0, 1, 2)  # the detector's continuation test was tuned on these
 HELDOUT_SEED0 = 100
+FRESH_SEED0 = 300  # never tuned on (seeds 200-215 were, for the coverage shape tests)
 
 
-def _distractors(n_heldout: int) -> None:
+def _distractors(n_heldout: int, n_fresh: int) -> None:
     """Recall, precision, centre error and time on the distractor frames, tuning and held-out
     seeds apart; false positives by kind."""
     sizes = {"4000x3000": ((4000, 3000), (12.0, 30.0)), "1920x1080": ((1920, 1080), (7.0, 15.0))}
     splits = {
         "tuning": TUNING_SEEDS,
         "heldout": tuple(range(HELDOUT_SEED0, HELDOUT_SEED0 + n_heldout)),
+        "fresh": tuple(range(FRESH_SEED0, FRESH_SEED0 + n_fresh)),
     }
     for tag, ((w, h), rr) in sizes.items():
         r_ref = math.sqrt(rr[0] * rr[1])  # the reference photo's ball, at the frames' scale
         for split, seeds in splits.items():
+            if not seeds:
+                continue
             found = total = dets = 0
             errors: list[float] = []
             times: list[float] = []

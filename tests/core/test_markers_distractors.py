@@ -128,50 +128,50 @@ def test_small_rounded_squares_are_not_balls(colour: str) -> None:
     assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
 
 
-def test_corner_harmonic_of_a_disc_and_a_square() -> None:
+def test_coverage_shape_of_a_disc_a_square_and_ellipses() -> None:
     import cv2
 
+    from orbitscan.core.markers.coverage import coverage_shape, perspective_a2
     from orbitscan.core.markers.params import DetectorTuning
-    from orbitscan.core.markers.refine import _corner_harmonic
     from orbitscan.core.markers.view import as_view
 
-    img = np.full((120, 240, 3), (90, 110, 70), np.uint8)
-    cv2.circle(img, (60, 60), 10, (205, 32, 28), -1, cv2.LINE_AA)
-    cv2.rectangle(img, (170, 50), (190, 70), (205, 32, 28), -1, cv2.LINE_AA)
+    img = np.full((480, 640, 3), (90, 110, 70), np.uint8)
+    red = (205, 32, 28)
+    cv2.circle(img, (320, 240), 10, red, -1, cv2.LINE_AA)
+    cv2.rectangle(img, (170, 230), (190, 250), red, -1, cv2.LINE_AA)
+    # two ellipses in the top left corner: stretched along the direction from the image centre
+    # (as perspective stretches a sphere's image) and across it
+    d = math.degrees(math.atan2(60 - 239.5, 70 - 319.5))
+    cv2.ellipse(img, (70, 60), (11, 10), d, 0, 360, red, -1, cv2.LINE_AA)
+    cv2.ellipse(img, (150, 60), (11, 10), d + 90, 0, 360, red, -1, cv2.LINE_AA)
     img = cv2.GaussianBlur(img, (0, 0), 0.8)
     cal = MarkerCalibration(mean_rgb=(205.0, 32.0, 28.0), std_rgb=(4.0, 4.0, 4.0), hue_full=1.0)
-    a4 = _corner_harmonic(
-        as_view(img, "rgb"), cal, DetectorTuning(),
-        np.array([60.0, 180.0, 5.0]), np.array([60.0, 60.0, 60.0]), np.array([10.0, 11.0, 10.0]),
-    )  # fmt: skip
     t = DetectorTuning()
-    assert a4[0] < 0.5 * t.max_corner_a4 < 1.5 * t.max_corner_a4 < a4[1]  # a sharp square: 0.39
-    assert a4[2] == 0.0  # cut by the border: left to the edge tests
+    shape = coverage_shape(
+        as_view(img, "rgb"), cal, t,
+        np.array([320.0, 180.0, 70.0, 150.0, 5.0]), np.array([240.0, 240.0, 60.0, 60.0, 240.0]),
+        np.array([10.0, 11.0, 11.0, 11.0, 10.0]),
+    )  # fmt: skip
+    assert shape.a4[0] < 0.5 * t.max_corner_a4 < 1.5 * t.max_corner_a4 < shape.a4[1]  # 0.39
+    assert shape.a4_near[0] < 0.5 * t.corner_near_max < 2 * t.corner_near_max < shape.a4_near[1]
+    # an 11:10 ellipse reads a 2nd harmonic of ~0.1: along the perspective's stretch in that
+    # corner it is allowed (up to 0.136 there), across it not
+    assert perspective_a2(math.atan(math.hypot(250, 180) / (0.45 * 800)), 0.01) > 0.12
+    assert shape.a2_extra[2] < 0.03 < 0.07 < shape.a2_extra[3]
+    assert shape.a2_extra[0] < 0.05 and shape.noise[0] < 0.1
+    assert shape.a4[4] == shape.a4_near[4] == 0.0  # cut by the border: left to the edge tests
 
 
-def test_calibration_does_not_leak_into_a_ground_of_the_marker_hue() -> None:
-    """A bright yellow ball touching dark olive ground (hue and saturation of the marker, value
-    above 0.25 of the ball's highlight): the region is the ball, not the ball and the ground."""
-    import cv2
-
-    img = np.full((240, 400, 3), (60, 90, 40), np.uint8)  # grass
-    cv2.rectangle(img, (100, 110), (390, 130), (100, 95, 30), -1)  # dry olive strip to the ball
-    cv2.circle(img, (100, 120), 30, (254, 250, 46), -1, cv2.LINE_AA)
-    cal = calibrate_markers(img, point=(100, 120))
-    assert cal.ball_radius_px == pytest.approx(30.0, abs=1.5)
-    assert cal.mean_rgb[0] > 240 and max(cal.std_rgb) < 15
-
-
+# Fresh distractor frames (seeds 200-215, 1920x1080) whose shapes passed every other test
+# before the coverage's shape tests: rounded squares (yellow 205, magenta 215), a capsule end
+# (orange 203), a lobed blob (blue 210), a speck on a yellowish ground (yellow 211), and a
+# ball merged with such a ground (yellow 204, region too large for balls alone).
 @pytest.mark.parametrize(
     ("colour", "seed"),
-    [("magenta", 0), ("orange", 100), ("yellow", 101), ("orange", 209), ("yellow", 214)],
-)
-def test_shaded_balls_and_balls_on_their_hue_are_found(colour: str, seed: int) -> None:
-    """Frames whose balls the edge tests lost (1920x1080): a shaded ball against its own cast
-    shadow, its edge rays on that side stopped at the shading's fall (circularity 0.76-0.84
-    under floors 0.82-0.85, or the loose first-pass floor), rescued by its coverage's disc; a
-    yellow ball merged with a yellowish ground into one region, split on its strong chroma.
-    Every ball found, nothing else."""
+    [("yellow", 205), ("magenta", 215), ("orange", 203), ("blue", 210), ("yellow", 211),
+     ("yellow", 204)],
+)  # fmt: skip
+def test_fresh_distractors_rejected_balls_kept(colour: str, seed: int) -> None:
     rr = (7.0, 15.0)
     cal = _reference(MARKER_COLOURS[colour], 1920, 1080, math.sqrt(rr[0] * rr[1]))
     frame = make_distractor_frame(

@@ -5,6 +5,7 @@ a cast shadow leave unchanged (:mod:`orbitscan.core.markers.refine`)."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,6 +15,74 @@ from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.core.markers.view import ImageView
 
 F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class CoverageShape:
+    """The shape figures of each candidate's coverage (n,), 0 where its window is cut by the
+    border (partial balls are left to the edge tests).
+
+    ``a4``: the 4th angular harmonic weighted by ``|z|^4`` (:func:`coverage_harmonics`);
+    ``a4_near``: the same weighted by ``|z|^2`` (less weight on the ground ring's noise at
+    1-1.4 r, where a square's corners lie within 1.2 r); ``a2_extra``: the 2nd harmonic beyond
+    the stretch perspective can give a sphere's image there (the ellipse elongated away from
+    the image centre, :func:`perspective_a2`); ``noise``: the ground's chroma scatter beyond ``corner_reach`` r
+    (its median absolute deviation, as a standard deviation) over the candidate's contrast to
+    its median.
+    """
+
+    a4: F64
+    a4_near: F64
+    a2_extra: F64
+    noise: F64
+
+
+def coverage_shape(
+    view: ImageView, cal: MarkerCalibration, t: DetectorTuning, fu: F64, fv: F64, fr: F64
+) -> CoverageShape:
+    """:class:`CoverageShape` of each candidate (centres ``fu, fv``, radii ``fr``; px)."""
+    n = fr.size
+    a4, a4_near, a2_extra, noise = (np.zeros(n) for _ in range(4))
+    cx0, cy0 = 0.5 * (view.width - 1), 0.5 * (view.height - 1)
+    f_min = t.f_min_diag * math.hypot(view.width, view.height)
+    for i in range(n):
+        u, v = float(fu[i]), float(fv[i])
+        got = _coverage(view, cal, t, u, v, float(fr[i]))
+        if got is None:
+            continue
+        cover, xx, yy, noise[i] = got
+        mass = cover.sum()
+        z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
+        z2 = z * z
+        az2 = np.abs(z2)
+        z4 = z2 * z2
+        a4[i] = abs((cover * z4).sum()) / max(float((cover * az2 * az2).sum()), 1e-9)
+        near = cover * z4 / np.maximum(az2, 1e-12)
+        a4_near[i] = abs(near.sum()) / max(float((cover * az2).sum()), 1e-9)
+        c2 = complex((cover * z2).sum()) / max(float((cover * az2).sum()), 1e-9)
+        psi = math.atan2(v - cy0, u - cx0)
+        off_axis = math.atan(math.hypot(u - cx0, v - cy0) / f_min)
+        a2_extra[i] = _beyond(c2 * complex(math.cos(2 * psi), -math.sin(2 * psi)), off_axis, t)
+    return CoverageShape(a4=a4, a4_near=a4_near, a2_extra=a2_extra, noise=noise)
+
+
+def perspective_a2(off_axis: float, elong_slack: float) -> float:
+    """The largest coverage 2nd harmonic a sphere's image reads ``off_axis`` rad from the
+    optical axis: an ellipse of axis ratio k = (1 + e) / (1 - e)-ish with the stretch
+    e = (1 - cos) / (1 + cos) + slack (as the edge fit allows), whose harmonic is
+    ((1 + e)^2 - 1) / ((1 + e)^2 + 1)."""
+    c = math.cos(off_axis)
+    k = (1.0 + (1.0 - c) / (1.0 + c) + elong_slack) ** 2
+    return (k - 1.0) / (k + 1.0)
+
+
+def _beyond(c2_radial: complex, off_axis: float, t: DetectorTuning) -> float:
+    """The part of a 2nd harmonic (rotated so that the direction from the image centre is
+    real) that perspective cannot give: its radial part beyond [0, perspective_a2] and all of
+    its tangential part."""
+    re = c2_radial.real
+    re_left = re - min(max(re, 0.0), perspective_a2(off_axis, t.elong_slack))
+    return math.hypot(re_left, c2_radial.imag)
 
 
 def coverage_harmonics(
@@ -47,7 +116,18 @@ def coverage(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
 ) -> tuple[F64, F64, F64] | None:
     """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and the pixels' offsets x,
-    y (px) from (u, v); None when its window is cut by the border or holds no coverage.
+    y (px) from (u, v); None when its window is cut by the border or holds no coverage
+    (:func:`_coverage`, without the noise)."""
+    got = _coverage(view, cal, t, u, v, r)
+    return None if got is None else got[:3]
+
+
+def _coverage(
+    view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
+) -> tuple[F64, F64, F64, float] | None:
+    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and the pixels' offsets x,
+    y (px) from (u, v), and the ground ring's chroma scatter over the contrast (the noise of
+    :class:`CoverageShape`); None when its window is cut by the border or holds no coverage.
 
     Chroma is the pixel along the marker's chroma direction per unit of brightness (a sphere's
     shading and a shadow scale a pixel as a whole); the candidate's own is the median inside
@@ -67,9 +147,15 @@ def coverage(
     yy, xx = np.mgrid[y0 - v : y1 - v, x0 - u : x1 - u]
     rho = np.hypot(xx, yy)
     own = float(np.median(chroma[rho <= 0.6 * r]))
-    ground = float(np.median(chroma[(rho >= t.corner_reach * r) & (rho <= outer * r)]))
-    cover = np.clip((chroma - ground) / max(own - ground, 1e-3), 0.0, 1.0)
+    beyond = rho >= t.corner_reach * r
+    ground = float(np.median(chroma[beyond & (rho <= outer * r)]))
+    contrast = max(own - ground, 1e-3)
+    cover = np.clip((chroma - ground) / contrast, 0.0, 1.0)
     cover[rho > t.corner_reach * r] = 0.0
     if cover.sum() <= 0:
         return None
-    return cover, xx, yy
+    # the ground's scatter over the whole window beyond the reach (its corners too)
+    far = chroma[beyond]
+    far_ground = float(np.median(far))
+    noise = 1.4826 * float(np.median(np.abs(far - far_ground))) / max(own - far_ground, 1e-3)
+    return cover, xx, yy, noise

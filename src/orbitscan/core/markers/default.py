@@ -50,8 +50,11 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
     a_min = max(1.0, t.min_area_fraction * math.pi * (r_lo / s) ** 2 - 1.0)
     a_max = t.max_area_discs * math.pi * (r_hi / s + 1.0) ** 2
     keep = (area >= a_min) & (area <= a_max) & (np.maximum(bw, bh) * s >= r_lo)
+    # A region too large for balls alone may be a ball merged with a ground of its hue: only
+    # its strong-chroma part is searched (split_regions' strong_only).
+    oversize = np.nonzero((area > a_max) & (area <= t.oversize_area_discs * a_max))[0]
     idx = np.nonzero(keep)[0]
-    if idx.size == 0:
+    if idx.size == 0 and oversize.size == 0:
         return []
     aspect = np.minimum(bw, bh) / np.maximum(bw, bh)
     fill = area / (bw * bh)
@@ -68,11 +71,12 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
     cand_v = ce[idx, 1] * s
     cand_r = np.maximum(np.sqrt(area[idx] / math.pi), 0.5 * np.maximum(bw[idx], bh[idx])) * s
     u_all, v_all, r_all = [cand_u[simple]], [cand_v[simple]], [cand_r[simple]]
-    if (~simple).any():
-        pieces = split_regions(view, cal, p, st[idx[~simple]], s, r_lo)
-        u_all.append(pieces.u)
-        v_all.append(pieces.v)
-        r_all.append(pieces.r)
+    for rows, strong_only in ((idx[~simple], False), (oversize, True)):
+        if rows.size:
+            pieces = split_regions(view, cal, p, st[rows], s, r_lo, strong_only=strong_only)
+            u_all.append(pieces.u)
+            v_all.append(pieces.v)
+            r_all.append(pieces.r)
     cands = Candidates(u=np.concatenate(u_all), v=np.concatenate(v_all), r=np.concatenate(r_all))
     return refine_candidates(view, cal, p, cands)
 
@@ -117,9 +121,12 @@ def split_regions(
     stats: NDArray[np.float64],
     s: int,
     r_lo: float,
+    *,
+    strong_only: bool = False,
 ) -> Candidates:
     """Ball candidates in each region (stats rows x, y, w, h, area in subsampled pixels) from
-    the peaks of its full-resolution distance transform; touching balls give one each."""
+    the peaks of its full-resolution distance transform; touching balls give one each. With
+    ``strong_only`` only the region's strong-chroma part is searched (:func:`_strong_part`)."""
     t = p.tuning
     us: list[float] = []
     vs: list[float] = []
@@ -135,7 +142,7 @@ def split_regions(
         m: NDArray[Any] = view_mask(view, cal, (x0, y0, x1, y1))
         close = np.ones((t.split_close_px, t.split_close_px), np.uint8)
         m = fill_holes(cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
-        pieces = _window_pieces(m, p, r_lo)
+        pieces = [] if strong_only else _window_pieces(m, p, r_lo)
         strong = (
             _strong_part(view, cal, p, m, (x0, y0, x1, y1)) if area >= strong_min_area else None
         )

@@ -80,6 +80,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("coarse_max_stride", 1, 16),
     ("min_area_fraction", 0.0, 1.0),
     ("max_area_discs", 1.0, 100.0),
+    ("oversize_area_discs", 1.0, 100.0),
     ("simple_aspect", 0.0, 1.0),
     ("simple_fill", 0.0, 1.0),
     ("simple_max_diameters", 1.0, 10.0),
@@ -154,6 +155,15 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("max_corner_a4", 0.0, 1.0),
     ("corner_a4_slack", 0.0, 1.0),
     ("corner_slack_radius_px", 0.0, 100.0),
+    ("corner_near_max", 0.0, 1.0),
+    ("corner_near_slack", 0.0, 1.0),
+    ("corner_near_slack_radius_px", 0.0, 100.0),
+    ("corner_near_noise", 0.0, 10.0),
+    ("end_continuation", 0.0, 1.0),
+    ("end_min_a2", 0.0, 1.0),
+    ("faint_max_noise", 0.0, 10.0),
+    ("faint_noise_slack", 0.0, 10.0),
+    ("faint_slack_radius_px", 0.0, 100.0),
     ("rescue_circ_rel", 0.0, 1.0),
     ("rescue_rms_rel", 1.0, 10.0),
     ("rescue_max_a2", 0.0, 1.0),
@@ -177,6 +187,9 @@ class DetectorTuning:
     coarse_max_stride: int = 8  # coarser strides lose the shape of small balls
     min_area_fraction: float = 0.25  # of the smallest disc: shading may take half of a ball
     max_area_discs: float = 6.0  # clusters of touching balls are several discs wide
+    # a region up to this times larger is searched on its strong-chroma part only: a yellow ball
+    # merged with a patch of yellowish ground (fresh seed 204 at 1920x1080: 1.1 times larger)
+    oversize_area_discs: float = 4.0
     simple_aspect: float = 0.75  # boxes less square than this are split
     simple_fill: float = 0.68  # two touching discs fill at most ~0.68 of their box
     simple_max_diameters: float = 2.2  # times the largest radius (+ 2 strides): wider is split
@@ -290,6 +303,32 @@ class DetectorTuning:
     max_corner_a4: float = 0.2
     corner_a4_slack: float = 0.1
     corner_slack_radius_px: float = 7.0
+    # The same weighted by |z|^2 (refine._coverage_tests), less swayed by the ground ring's
+    # noise: measured (issue 14) at 1920x1080 on fresh distractor seeds 200-215 the squares
+    # that passed every other test (r 7.8-8.9, corners rounded by blur) read 0.138-0.190 and the
+    # balls <= 0.083; on the simulator's 640x480 orbit frames (nine scenes, 12 bearings) balls
+    # read <= 0.118 at r >= 7 and up to 0.186 below (r 6.5, yellow on yellowish grass, whose
+    # ground ring scatters 0.13-0.21 of the contrast): the ceiling is corner_near_max, plus
+    # corner_near_slack faded as r^-6 above corner_near_slack_radius_px, plus corner_near_noise
+    # times the ring's scatter.
+    corner_near_max: float = 0.08
+    corner_near_slack: float = 0.1
+    corner_near_slack_radius_px: float = 6.0
+    corner_near_noise: float = 0.3
+    # A rounded end that the continuation test let through (at 0.188 of the turn: capsule ends,
+    # blob lobes on fresh seeds 200-215) with its coverage elongated beyond perspective's stretch
+    # (their 2nd harmonic 0.18-0.33 beyond it; balls <= 0.105 on the distractor frames, and no
+    # ball of the simulator frames reads a continuation of 0.15 or more).
+    end_continuation: float = 0.15
+    end_min_a2: float = 0.14
+    # A speck far smaller than the circle fitted around it on a ground near its hue: its own
+    # chroma barely above the ground's, whose scatter reads 0.49 of the contrast (r 6.1 px);
+    # balls of r >= 6 read <= 0.24 (simulator 640x480, distractor frames), r 5-6 <= 0.35,
+    # smaller ones (a ball partly hidden, r 3.6) up to 0.64: the ceiling is faint_max_noise plus
+    # faint_noise_slack faded as r^-6 above faint_slack_radius_px (0.41 at r 6, 0.62 at r 5).
+    faint_max_noise: float = 0.3
+    faint_noise_slack: float = 0.6
+    faint_slack_radius_px: float = 4.5
     # A fit that fails the edge roundness tests by a little is still a ball when its coverage
     # is a disc (refine._rescued: a shaded ball against its own shadow). Measured at 1920x1080
     # on the distractor frames of seeds 0-2: balls read 2nd/3rd harmonics <= 0.065 and

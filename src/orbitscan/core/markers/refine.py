@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.markers.circle import robust_fit_batch
 from orbitscan.core.markers.colour import MarkerCalibration, marker_mask
-from orbitscan.core.markers.coverage import coverage_harmonics
+from orbitscan.core.markers.coverage import coverage_harmonics, coverage_shape
 from orbitscan.core.markers.kernels.edge import edge_circularity, edge_points
 from orbitscan.core.markers.kernels.fit import roundness
 from orbitscan.core.markers.kernels.moment import moment_refine
@@ -83,13 +83,9 @@ def refine_candidates(
     if todo.size:
         reach = _continuation(view, cal, p.tuning, fit.fu[todo], fit.fv[todo], fit.fr[todo])
         accept[todo] = reach <= p.tuning.max_continuation
-        todo = np.nonzero(accept)[0]
-        t = p.tuning
-        a4 = _corner_harmonic(view, cal, t, fit.fu[todo], fit.fv[todo], fit.fr[todo])
-        # a neighbour's disc in the window reads as corners: touching balls keep the edge tests
-        a4[_has_neighbour(fit.fu[todo], fit.fv[todo], fit.fr[todo])] = 0.0
-        small = np.minimum(1.0, (t.corner_slack_radius_px / np.maximum(fit.fr[todo], 1.0)) ** 6)
-        accept[todo] = a4 <= t.max_corner_a4 + t.corner_a4_slack * small
+        keep = accept[todo]
+        todo, reach = todo[keep], reach[keep]
+        accept[todo] = _coverage_tests(view, cal, p.tuning, fit, todo, reach)
     fu, fv, fr = _final_centres(view, p.tuning, fit, accept)
     score = (
         np.clip(inlier_frac, 0, 1)
@@ -359,17 +355,44 @@ def _has_neighbour(fu: F64, fv: F64, fr: F64) -> NDArray[np.bool_]:
     return near
 
 
-def _corner_harmonic(
-    view: ImageView, cal: MarkerCalibration, t: DetectorTuning, fu: F64, fv: F64, fr: F64
-) -> F64:
-    """The 4th angular harmonic of each candidate's coverage: 0 for a disc, ~0.43 a square.
+def _coverage_tests(
+    view: ImageView,
+    cal: MarkerCalibration,
+    t: DetectorTuning,
+    f: _Fit,
+    todo: NDArray[np.intp],
+    reach: F64,
+) -> NDArray[np.bool_]:
+    """Which of the candidates ``todo`` (their continuation ``reach``) pass the coverage's
+    shape tests (:func:`orbitscan.core.markers.coverage.coverage_shape`): a whole area of
+    evidence, where the edge tests have only the edge points.
 
-    A whole area of evidence (:func:`coverage_harmonics`), where the edge radius' 4th harmonic
-    (``square_a4_*``) has only the edge points, so small rounded squares that the edge tests
-    let through still stand out. A window cut by the border reads 0 (partial balls are left to
-    the edge tests).
+    - corners: the 4th harmonic, 0 for a disc, ~0.43 a sharp square (``max_corner_a4``), and
+      the same weighted nearer the centre (``corner_near_*``: a square's corners rounded by
+      blur, allowed the ground's noise); skipped for touching balls, whose neighbour's disc in
+      the window reads as corners;
+    - a rounded end: the colour going on past the circle over ``end_continuation`` of the turn
+      and the coverage elongated beyond perspective by ``end_min_a2`` (a capsule's end, a blob's
+      lobe);
+    - faint: a ground ring's scatter over ``faint_max_noise`` of the contrast (a speck far
+      smaller than the circle fitted around it on a ground near its hue); skipped for touching
+      balls.
     """
-    return coverage_harmonics(view, cal, t, fu, fv, fr, (4,))[:, 0]
+    fu, fv, fr = f.fu[todo], f.fv[todo], f.fr[todo]
+    shape = coverage_shape(view, cal, t, fu, fv, fr)
+    alone = ~_has_neighbour(fu, fv, fr)
+    big = np.maximum(fr, 1.0)
+    small = np.minimum(1.0, (t.corner_slack_radius_px / big) ** 6)
+    corner_ok = shape.a4 <= t.max_corner_a4 + t.corner_a4_slack * small
+    near_small = np.minimum(1.0, (t.corner_near_slack_radius_px / big) ** 6)
+    near_ceiling = (
+        t.corner_near_max + t.corner_near_slack * near_small + t.corner_near_noise * shape.noise
+    )
+    corner_ok &= shape.a4_near <= near_ceiling
+    end = (reach >= t.end_continuation) & (shape.a2_extra >= t.end_min_a2)
+    faint_small = np.minimum(1.0, (t.faint_slack_radius_px / big) ** 6)
+    faint = shape.noise > t.faint_max_noise + t.faint_noise_slack * faint_small
+    return (corner_ok | ~alone) & ~end & ~(faint & alone)  # type: ignore[no-any-return]
 
 
 def _longest_circular_run(hits: NDArray[np.bool_]) -> F64:
