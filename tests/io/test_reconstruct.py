@@ -24,6 +24,8 @@ from orbitscan.io.reconstruct import (
     ReconstructParams,
     align_similarity,
     find_images,
+    level_pairs,
+    levels_by_height,
     name_ranges,
     orbit_pairs,
     read_focal_prior,
@@ -69,6 +71,7 @@ def make_orbit_run(
     radius_m: float = 3.0,
     height_m: float = 2.0,
     plain_ground: bool = False,
+    levels: tuple[float, ...] | None = None,
 ) -> Path:
     """Render an orbit around a textured box on textured ground (``plain_ground``: one flat
     grey, nothing to match on it) and write it as a dataset with ground truth (poses.csv truth
@@ -119,10 +122,11 @@ def make_orbit_run(
     origin = GeodeticOrigin(lat_deg=45.4781, lon_deg=9.2273, alt_m=120.0)
     start = datetime(2026, 6, 1, 9, 0, 0, tzinfo=UTC)
     writer = DatasetWriter(run_dir, camera=TEST_CAMERA, origin=origin, start_utc=start)
-    pitch = -math.atan2(height_m - bz, radius_m)
-    for i in range(n_images):
+    shots = [(h_m, i) for h_m in (levels or (height_m,)) for i in range(n_images)]
+    for j, (level_m, i) in enumerate(shots):
+        pitch = -math.atan2(level_m - bz, radius_m)
         a = 2 * math.pi * i / n_images
-        p = np.array([radius_m * math.cos(a), radius_m * math.sin(a), height_m])
+        p = np.array([radius_m * math.cos(a), radius_m * math.sin(a), level_m])
         yaw = a + math.pi
         t = world_from_camera(p, yaw, pitch)
         quat = np.zeros(4)
@@ -134,9 +138,9 @@ def make_orbit_run(
         renderer.update_scene(data, camera="c")
         image = renderer.render().copy()
         # The drone's own estimate is off by a few centimetres, as a GNSS fix would be.
-        p_est = p + np.random.default_rng(i).normal(0.0, 0.03, 3)
+        p_est = p + np.random.default_rng(j).normal(0.0, 0.03, 3)
         tel = Telemetry(
-            t_s=2.0 * i,
+            t_s=2.0 * j,
             position_in_world=p_est,
             velocity_in_world=np.zeros(3),
             yaw=yaw,
@@ -229,6 +233,23 @@ def test_small_orbit_registers_and_aligns(orbit_run: Path) -> None:
     assert ply.startswith(b"ply\n") and f"element vertex {report.points}".encode() in ply
     assert (colmap / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert 'id="reconstruction"' in (colmap / "report.html").read_text()
+
+
+def test_two_levels_are_one_model_from_the_recorded_poses(tmp_path: Path) -> None:
+    # two rings 1.6 m apart: "auto" triangulates from the flight's poses (colmap_priors/) and
+    # adjusts them; every image registered in one model where the cameras flew
+    run = make_orbit_run(tmp_path / "two", n_images=12, levels=(1.4, 3.0))
+    params = ReconstructParams(max_num_features=2000, overlap=3, level_gap_m=1.0)
+    report = reconstruct_run(run, params)
+    assert report.images_total == 24
+    assert report.models == 1 and report.images_registered == 24, report.problems
+    assert report.camera_rmse_pct_radius is not None and report.camera_rmse_pct_radius < 1.0
+    pairs = (run / "colmap" / "pairs.txt").read_text().split("\n")
+    assert "IMG_0001.jpg IMG_0013.jpg" in pairs  # each photo with the one above it
+    assert "IMG_0001.jpg IMG_0012.jpg" in pairs  # the first ring closes on its own
+    assert "IMG_0001.jpg IMG_0022.jpg" not in pairs  # no wrap from the top ring to the first
+    with pytest.raises(ValueError, match="mapper"):
+        ReconstructParams(mapper="global")
 
 
 def test_dropped_images_are_named(orbit_run: Path, tmp_path: Path) -> None:
@@ -389,6 +410,32 @@ def test_orbit_pairs_close_the_loop() -> None:
     }
     linked = orbit_pairs(names, overlap=1, positions=pos, spatial_neighbours=3)
     assert ("IMG_0001.jpg", "IMG_0011.jpg") in linked
+
+
+def test_level_pairs_close_each_ring_and_link_it_to_the_ring_above() -> None:
+    # three rings of 24 photos 7 m apart on a 15 m circle (the tower's spacing), each ring
+    # starting where the climb left the one below
+    names = [f"IMG_{i:04d}.jpg" for i in range(1, 73)]
+    step = 2 * math.pi / 24
+    pos = {
+        n: np.array(
+            [15 * math.cos(step * (i % 24)), 15 * math.sin(step * (i % 24)), 6.0 + 7 * (i // 24)]
+        )
+        for i, n in enumerate(names)
+    }
+    pairs = level_pairs(names, pos, overlap=2, across=2, gap_m=2.0, spatial_neighbours=3)
+    assert len(set(pairs)) == len(pairs)
+    assert ("IMG_0001.jpg", "IMG_0024.jpg") in pairs  # ring 1's last meets its first
+    assert ("IMG_0025.jpg", "IMG_0048.jpg") in pairs
+    assert ("IMG_0001.jpg", "IMG_0072.jpg") not in pairs  # no wrap from the top ring to the first
+    # every photo meets the photo straight above it
+    for i in range(48):
+        assert (names[i], names[i + 24]) in pairs
+    # one level: the orbit's own pairs
+    ring = names[:24]
+    one = level_pairs(ring, {n: pos[n] for n in ring}, overlap=2, across=2, gap_m=2.0)
+    assert sorted(one) == sorted(orbit_pairs(ring, overlap=2))
+    assert levels_by_height(np.array([6.0, 13.0, 6.1, 20.0]), 2.0).tolist() == [0, 1, 0, 2]
 
 
 @settings(max_examples=50, deadline=None)

@@ -19,7 +19,12 @@ from orbitscan.io.reconstruct.align import Similarity, align_similarity
 from orbitscan.io.reconstruct.diagnosis import name_ranges
 from orbitscan.io.reconstruct.inputs import FocalPrior, find_images, read_focal_prior
 from orbitscan.io.reconstruct.mapping import filter_points
-from orbitscan.io.reconstruct.pairs import exhaustive_pairs, orbit_pairs
+from orbitscan.io.reconstruct.pairs import (
+    exhaustive_pairs,
+    level_pairs,
+    levels_by_height,
+    orbit_pairs,
+)
 from orbitscan.io.reconstruct.params import ProgressFn, ReconstructParams
 from orbitscan.io.reconstruct.pipeline import reconstruct_run
 from orbitscan.io.reconstruct.result import ReconstructionReport
@@ -37,6 +42,8 @@ __all__ = [
     "exhaustive_pairs",
     "filter_points",
     "find_images",
+    "level_pairs",
+    "levels_by_height",
     "name_ranges",
     "orbit_pairs",
     "read_focal_prior",

@@ -1,5 +1,7 @@
-"""COLMAP's incremental mapping of the matched images, then the refinement that keeps the points
-several images agree on (with one more global bundle adjustment)."""
+"""COLMAP's incremental mapping of the matched images (or, for a multi-level orbit, the points
+triangulated from the flight's recorded poses and everything bundle-adjusted: :func:`map_from_poses`),
+then the refinement that keeps the points several images agree on (with one more global bundle
+adjustment)."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ __all__ = [
     "MappedModel",
     "camera_centres",
     "filter_points",
+    "map_from_poses",
     "map_images",
     "model_points",
     "refine_models",
@@ -81,6 +84,62 @@ def map_images(
     return models
 
 
+def map_from_poses(
+    db_path: Path,
+    images_dir: Path,
+    priors_dir: Path,
+    sparse: Path,
+    params: ReconstructParams,
+    prog: ProgressFn,
+) -> dict[int, Any]:
+    """One model: every image placed at the flight's recorded pose (``priors_dir``, the run's
+    ``colmap_priors/``: cam_from_world of the vehicle's estimate), the matches triangulated
+    from those poses, then poses and points bundle-adjusted together (the camera's
+    intrinsics kept) ``params.pose_refinements`` times, each followed by COLMAP's point filter.
+    An image left with fewer than ``params.min_image_points`` points is deregistered: it is
+    in the model only where the photos say so. Written to ``sparse/0``.
+
+    Incremental mapping registers a view of the tower's four alike faces, its repeated
+    windows or the tiled ground on a wrong match (a camera metres off, the cap's at hundreds
+    of metres); a match that disagrees with the recorded poses by more than the mapper's
+    reprojection limit is not triangulated here.
+    """
+    import pycolmap
+
+    priors = pycolmap.Reconstruction(str(priors_dir))
+    poses = {im.name: im.cam_from_world() for im in priors.images.values()}
+    db = pycolmap.Database.open(str(db_path))
+    try:
+        rec = pycolmap.Reconstruction()
+        for cam in db.read_all_cameras():
+            rec.add_camera_with_trivial_rig(cam)
+        for im in db.read_all_images():
+            if im.name in poses:
+                image = pycolmap.Image(name=im.name, camera_id=im.camera_id, image_id=im.image_id)
+                rec.add_image_with_trivial_frame(image, poses[im.name])
+    finally:
+        db.close()
+    n = rec.num_reg_images()
+    prog("mapping", 0, n)
+    options = pycolmap.IncrementalPipelineOptions()
+    options.num_threads = params.num_threads
+    options.triangulation.min_angle = params.mapper_min_tri_angle_deg
+    sparse.mkdir()
+    out = sparse / "0"
+    out.mkdir()
+    rec = pycolmap.triangulate_points(rec, db_path, images_dir, out, options=options)
+    for _ in range(params.pose_refinements):
+        _final_bundle_adjustment(rec, params, extra=False)
+        pycolmap.ObservationManager(rec).filter_all_points3D(
+            options.mapper.filter_max_reproj_error, params.mapper_min_tri_angle_deg
+        )
+    for image_id in list(rec.reg_image_ids()):
+        if rec.image(image_id).num_points3D < params.min_image_points:
+            rec.deregister_frame(rec.image(image_id).frame_id)
+    prog("mapping", n, n)
+    return {0: rec} if rec.num_reg_images() else {}
+
+
 def refine_models(
     models: dict[int, Any], sparse: Path, params: ReconstructParams, prog: ProgressFn
 ) -> dict[int, MappedModel]:
@@ -122,7 +181,7 @@ def filter_points(
     return before - int(rec.num_points3D())
 
 
-def _final_bundle_adjustment(rec: Any, params: ReconstructParams) -> None:
+def _final_bundle_adjustment(rec: Any, params: ReconstructParams, extra: bool = True) -> None:
     import pycolmap
 
     if rec.num_reg_images() < 2 or rec.num_points3D() == 0:
@@ -130,7 +189,7 @@ def _final_bundle_adjustment(rec: Any, params: ReconstructParams) -> None:
     ba = pycolmap.BundleAdjustmentOptions()
     ba.refine_focal_length = params.refine_focal
     ba.refine_principal_point = False
-    ba.refine_extra_params = True  # as the mapper's global adjustments
+    ba.refine_extra_params = extra  # as the mapper's global adjustments
     ba.print_summary = False
     ba.ceres.solver_options.num_threads = params.num_threads
     config = pycolmap.BundleAdjustmentConfig()

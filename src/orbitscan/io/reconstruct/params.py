@@ -5,9 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["CAMERA_MODELS", "MATCHERS", "ProgressFn", "ReconstructParams"]
+__all__ = ["CAMERA_MODELS", "MAPPERS", "MATCHERS", "ProgressFn", "ReconstructParams"]
 
 MATCHERS = ("sequential", "exhaustive")
+MAPPERS = ("auto", "incremental", "poses")
 CAMERA_MODELS = ("auto", "SIMPLE_RADIAL", "RADIAL", "PINHOLE", "OPENCV")
 
 # progress(stage, done, total): stage is "features", "matching", "mapping", "refinement",
@@ -39,6 +40,23 @@ class ReconstructParams:
     # total CPU 273 -> 244 s, 94.9 -> 94.5 % within 1 cm, all 49 registered.
     overlap: int = 3
     spatial_neighbours: int = 3
+    # A multi-level orbit (poses.csv heights in levels more than ``level_gap_m`` apart): the
+    # sequential pairs close each level's own loop, and each photo is matched with the
+    # ``level_neighbours`` photos of the level above nearest in azimuth (pairs.level_pairs). By
+    # position alone the tower's cap (a 6 m circle 7 m over the top ring) has no neighbour on
+    # the rings, and a ring photo at most one above it (3.9 m to its ring neighbours, 7.3 m up).
+    level_neighbours: int = 2
+    level_gap_m: float = 2.0
+    # How the cameras are found: "incremental" (COLMAP's mapper), "poses" (the points
+    # triangulated from the flight's recorded poses, colmap_priors/, then everything
+    # bundle-adjusted: mapping.map_from_poses), "auto": "poses" for a multi-level orbit that has
+    # colmap_priors/, else "incremental". The tower's 99 photos (3 levels + cap, 800x600):
+    # incremental made 2-3 models or one degenerate one (cameras 2-15 m off: the four alike
+    # faces, repeated windows, tiled ground); from the poses one model with all 99, camera
+    # RMSE 0.058 m (the recorded estimate's 0.147 m).
+    mapper: str = "auto"
+    pose_refinements: int = 3  # bundle adjustments (each then the point filter) from the poses
+    min_image_points: int = 20  # fewer points from the poses: the image is not registered
     max_image_size: int = 0
     # COLMAP default 8192; x ~1.6 keypoints (2 orientations). 6000 with the mapper settings
     # below, quiet machine (issue 6 runs): default 50 images 189 s wall / 299 s CPU, 94.6 %
@@ -99,6 +117,16 @@ class ReconstructParams:
             raise ValueError(f"matcher must be one of {', '.join(MATCHERS)}, got {self.matcher!r}")
         if self.overlap < 1:
             raise ValueError(f"overlap must be >= 1 image, got {self.overlap}")
+        if self.mapper not in MAPPERS:
+            raise ValueError(f"mapper must be one of {', '.join(MAPPERS)}, got {self.mapper!r}")
+        if self.pose_refinements < 1:
+            raise ValueError(f"pose_refinements must be >= 1, got {self.pose_refinements}")
+        if self.min_image_points < 1:
+            raise ValueError(f"min_image_points must be >= 1, got {self.min_image_points}")
+        if self.level_neighbours < 0:
+            raise ValueError(f"level_neighbours must be >= 0, got {self.level_neighbours}")
+        if not self.level_gap_m > 0:
+            raise ValueError(f"level_gap_m must be > 0 m, got {self.level_gap_m}")
         if self.spatial_neighbours < 0:
             raise ValueError(f"spatial_neighbours must be >= 0, got {self.spatial_neighbours}")
         if self.max_image_size < 0 or 0 < self.max_image_size < 100:

@@ -7,6 +7,9 @@ import json
 import shutil
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from orbitscan.io.jsonable import to_jsonable
 from orbitscan.io.reconstruct.clock import StageClock
@@ -17,8 +20,13 @@ from orbitscan.io.reconstruct.dense.report import DenseReport
 from orbitscan.io.reconstruct.evaluate import evaluate_models
 from orbitscan.io.reconstruct.features import colmap_camera, extract_features, match_pairs
 from orbitscan.io.reconstruct.inputs import find_images, read_focal_prior, read_positions
-from orbitscan.io.reconstruct.mapping import map_images, refine_models
-from orbitscan.io.reconstruct.pairs import exhaustive_pairs, orbit_pairs
+from orbitscan.io.reconstruct.mapping import map_from_poses, map_images, refine_models
+from orbitscan.io.reconstruct.pairs import (
+    exhaustive_pairs,
+    level_pairs,
+    levels_by_height,
+    orbit_pairs,
+)
 from orbitscan.io.reconstruct.params import ProgressFn, ReconstructParams
 from orbitscan.io.reconstruct.result import ReconstructionReport
 from orbitscan.io.reconstruct.section import embed_in_run_report, write_html_fragment
@@ -57,6 +65,14 @@ def _clear_stale(out: Path) -> Path:
     return db_path
 
 
+def _levels(positions: dict[str, Any], params: ReconstructParams) -> int:
+    """How many levels the recorded heights make (0 without positions)."""
+    if not positions:
+        return 0
+    heights = np.array([p[2] for p in positions.values()], float)
+    return int(levels_by_height(heights, params.level_gap_m).max()) + 1
+
+
 def reconstruct_run(
     run_dir: Path,
     params: ReconstructParams | None = None,
@@ -81,19 +97,38 @@ def reconstruct_run(
         extract_features(db_path, run_dir / "images", names, camera, params, prog)
     with clock.stage("matching"):
         # An explicit pair list: sequential-cyclic + spatial, or all pairs.
+        positions = read_positions(run_dir, truth=False)
         if params.matcher == "exhaustive":
             pairs = exhaustive_pairs(names)
+        elif params.level_neighbours and _levels(positions, params) > 1:
+            pairs = level_pairs(
+                names,
+                positions,
+                overlap=params.overlap,
+                across=params.level_neighbours,
+                gap_m=params.level_gap_m,
+                spatial_neighbours=params.spatial_neighbours,
+            )
         else:
             pairs = orbit_pairs(
                 names,
                 overlap=params.overlap,
-                positions=read_positions(run_dir, truth=False),
+                positions=positions,
                 spatial_neighbours=params.spatial_neighbours,
             )
         match_pairs(db_path, out / "pairs.txt", pairs, params, prog)
     sparse = out / "sparse"
+    priors = run_dir / "colmap_priors"
+    from_poses = params.mapper == "poses" or (
+        params.mapper == "auto"
+        and (priors / "images.txt").is_file()
+        and _levels(positions, params) > 1
+    )
     with clock.stage("mapping"):
-        models = map_images(db_path, run_dir / "images", sparse, len(names), params, prog)
+        if from_poses:
+            models = map_from_poses(db_path, run_dir / "images", priors, sparse, params, prog)
+        else:
+            models = map_images(db_path, run_dir / "images", sparse, len(names), params, prog)
     with clock.stage("refinement"):
         unfiltered = refine_models(models, sparse, params, prog)
     with clock.stage("evaluation"):
