@@ -83,6 +83,27 @@ def test_servo_baseline_then_orbit_commands():
     assert cmds3[0].forward_m_s > 0
 
 
+def test_servo_first_photo_waits_until_the_camera_faces_the_markers():
+    # the start pose 1 deg off the markers' normal (flown on a drifting estimate): the first
+    # photo waits for the yaw loop, and is shot once the camera faces them
+    p = params(controller="servo", shots_per_round=24)
+    off = math.radians(1.0)
+    s, cmds = step(initial_state(), obs_at(-math.pi / 2, dyaw=off), p)
+    assert s.phase == "orbit" and s.images == 0
+    assert isinstance(cmds[0], Velocity) and not any(isinstance(c, Capture) for c in cmds)
+    s1, cmds1 = step(s, obs_at(-math.pi / 2, t=0.25), p)
+    assert s1.images == 1 and any(isinstance(c, Capture) for c in cmds1)
+    # never facing them: shot anyway once half a step has turned, so no photo is lost
+    angle, t = -math.pi / 2, 0.0
+    for _ in range(12):
+        assert s.images == 0
+        angle, t = angle + p.step_angle / 8, t + 0.25
+        s, cmds = step(s, obs_at(angle, dyaw=off, t=t), p)
+        if s.heading_total - s.level_start_heading >= 0.5 * p.step_angle:
+            break
+    assert s.images == 1 and any(isinstance(c, Capture) for c in cmds)
+
+
 def test_servo_captures_on_heading_steps_and_photo_interval():
     p = params(controller="servo", shots_per_round=24)
     s, _ = step(initial_state(), obs_at(-math.pi / 2), p)

@@ -176,10 +176,14 @@ class ServoParams:
     gate_horizon_s: float = 2.0  # the gate stops widening after this long
     max_correction_m_s: float = 0.6  # forward speed for distance corrections
     max_correction_rate: float = math.radians(15.0)  # yaw rate beyond the feed-forward
+    # the round's first photo waits until the camera faces the markers within this (or until
+    # half a step has turned): the start pose is flown on the drifting estimate (S, #16)
+    first_shot_heading: float = math.radians(0.2)
 
     def __post_init__(self) -> None:
         _at_least_zero(self, ("interval_margin", "gate_m", "gate_rate_m_s", "gate", "gate_rate"))
         _at_least_zero(self, ("gate_horizon_s", "max_correction_m_s", "max_correction_rate"))
+        _at_least_zero(self, ("first_shot_heading",))
         _positive(
             self,
             ("min_time_constant_s", "max_yaw_rate", "height_time_constant_s", "max_up_m_s"),

@@ -107,11 +107,23 @@ def fly_servo(
         Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)
     ]
     decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
-    s, wait = shot_due(s, obs, params, yaw_rate)
+    s, wait = shot_due(s, obs, params, yaw_rate) if _aimed(s, params, est) else (s, None)
     if wait is not None:
         cmds.append(Capture(delay_s=wait))
         decision += f"; capture #{s.images}" + (f" in {wait:.2f} s" if wait > 0 else "")
     return replace(s, decision=decision), cmds
+
+
+def _aimed(s: MissionState, params: MissionParams, est: TrajectoryEstimate) -> bool:
+    """False while the round's first photo waits for the camera to face the markers within
+    ``servo.first_shot_heading``, at most until half a step has turned. The start pose is flown
+    on the drifting position estimate and compass: the first photo, shot at once, was 0.7 deg
+    off in-process and 2.1 deg over the SITL while the others were 0.11-0.12 deg RMS."""
+    if s.images > 0:
+        return True
+    turned = s.heading_total - s.level_start_heading
+    aimed = abs(est.heading_error) <= params.servo.first_shot_heading
+    return aimed or turned >= 0.5 * _servo_step(params, s)
 
 
 def shot_due(
