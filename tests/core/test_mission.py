@@ -28,7 +28,7 @@ from orbitscan.core.mission import (
 from orbitscan.core.mission.paper import paper_target_alpha, paper_yaw_response
 from orbitscan.core.mission.params import ClimbParams, PaperParams, SafetyParams
 from orbitscan.core.mission.rounds import near_pair
-from orbitscan.core.mission.servo import servo_speed_m_s
+from orbitscan.core.mission.servo import servo_speed_m_s, shot_owed
 
 K = CameraIntrinsics.from_sensor(
     sensor_width_mm=6.17, sensor_height_mm=4.55, focal_mm=3.61, width_px=640, height_px=480
@@ -99,9 +99,29 @@ def test_servo_first_photo_waits_until_the_camera_faces_the_markers():
         assert s.images == 0
         angle, t = angle + p.step_angle / 8, t + 0.25
         s, cmds = step(s, obs_at(angle, dyaw=off, t=t), p)
-        if s.heading_total - s.level_start_heading >= 0.5 * p.step_angle:
+        if s.images:
             break
     assert s.images == 1 and any(isinstance(c, Capture) for c in cmds)
+    assert angle + math.pi / 2 == pytest.approx(0.5 * p.step_angle)
+    # the round counts from that photo: the heading turned while it waited is not lost
+    assert s.level_start_heading == pytest.approx(s.heading_total)
+
+
+def test_a_photo_due_at_the_rounds_end_is_owed_before_the_round_ends():
+    # no overlap: the half round's last photo (180 deg) is due exactly where the round ends
+    p = params(controller="servo", shots_per_round=12, round_fraction=0.5, overlap=0.0)
+    deg = math.radians
+    s = replace(initial_state(), phase="orbit", images=6, level_start_heading=0.0)
+    after_150 = replace(s, heading_at_shot=deg(150.0))
+    assert shot_owed(replace(after_150, heading_total=deg(180.4)), p)
+    # at most half a step late: then the round may end without it
+    assert not shot_owed(replace(after_150, heading_total=deg(195.1)), p)
+    # the last photo taken: nothing owed, the round ends
+    assert not shot_owed(replace(s, heading_at_shot=deg(180.0), heading_total=deg(180.4)), p)
+    # with the default 10 deg overlap the next photo (210 deg) lies beyond the round's end
+    p10 = params(controller="servo", shots_per_round=12, round_fraction=0.5)
+    assert not shot_owed(replace(s, heading_at_shot=deg(180.0), heading_total=deg(190.5)), p10)
+    assert not shot_owed(replace(after_150, heading_total=deg(180.4)), paper(12))
 
 
 def test_servo_captures_on_heading_steps_and_photo_interval():

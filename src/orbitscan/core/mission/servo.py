@@ -16,7 +16,14 @@ from orbitscan.core.mission.shoot import fill_shot
 from orbitscan.core.mission.state import MissionState
 from orbitscan.core.photogrammetry import max_speed_for_blur
 
-__all__ = ["feedforward_velocity", "fly_servo", "hold_height", "servo_speed_m_s", "shot_due"]
+__all__ = [
+    "feedforward_velocity",
+    "fly_servo",
+    "hold_height",
+    "servo_speed_m_s",
+    "shot_due",
+    "shot_owed",
+]
 
 
 def _clip(x: float, lim: float) -> float:
@@ -107,11 +114,34 @@ def fly_servo(
         Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)
     ]
     decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
+    first = _first_of_job(s)
     s, wait = shot_due(s, obs, params, yaw_rate) if _aimed(s, params, est) else (s, None)
+    if wait is not None and first:
+        # the round counts from its first photo, however long that photo waited to be aimed
+        s = replace(s, level_start_heading=s.heading_at_shot)
     if wait is not None:
         cmds.append(Capture(delay_s=wait))
         decision += f"; capture #{s.images}" + (f" in {wait:.2f} s" if wait > 0 else "")
     return replace(s, decision=decision), cmds
+
+
+def shot_owed(s: MissionState, params: MissionParams) -> bool:
+    """Whether a servo photo due within the round's heading is still to be taken: the round
+    then goes on until it is, at most half a step past its due heading. Without this the
+    round's end and a photo due at it (an overlap of a whole number of steps, or 0) raced
+    within one frame, and a resumed sortie lost its level's last photo when the end won."""
+    if params.controller != "servo" or s.images == 0:
+        return False
+    step = _servo_step(params, s)
+    due = s.heading_at_shot + step - s.level_start_heading
+    turned = s.heading_total - s.level_start_heading
+    return due <= params.round_angle + 1e-9 and turned < due + 0.5 * step
+
+
+def _first_of_job(s: MissionState) -> bool:
+    """Whether the next photo is the job's first of the round: none taken in this sortie and
+    none by an earlier one on this level (a resumed level is under way)."""
+    return s.images == 0 and not any(s.shoot.covered)
 
 
 def _aimed(s: MissionState, params: MissionParams, est: TrajectoryEstimate) -> bool:
@@ -119,7 +149,7 @@ def _aimed(s: MissionState, params: MissionParams, est: TrajectoryEstimate) -> b
     ``servo.first_shot_heading``, at most until half a step has turned. The start pose is flown
     on the drifting position estimate and compass: the first photo, shot at once, was 0.7 deg
     off in-process and 2.1 deg over the SITL while the others were 0.11-0.12 deg RMS."""
-    if s.images > 0:
+    if not _first_of_job(s):
         return True
     turned = s.heading_total - s.level_start_heading
     aimed = abs(est.heading_error) <= params.servo.first_shot_heading

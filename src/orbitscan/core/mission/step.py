@@ -39,7 +39,7 @@ from orbitscan.core.mission.recovery import (
     markers_found,
 )
 from orbitscan.core.mission.rounds import climb, count_crossings, finish_round
-from orbitscan.core.mission.servo import fly_servo
+from orbitscan.core.mission.servo import fly_servo, shot_owed
 from orbitscan.core.mission.shoot import (
     band_in_view,
     coverage_pending,
@@ -120,6 +120,8 @@ def _round_end(
         if not s.shoot.filling:
             s = replace(s, shoot=replace(s.shoot, filling=True))
         return s, None
+    if shot_owed(s, params):
+        return s, None  # the round's last photo first
     return s, finish_round(s, obs, level_params(s.shoot, params))
 
 
