@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.campaign_stats import Level, LevelEffect, sorted_levels
-from orbitscan.io.flight_plots import load_pyplot, save_figure  # the reports' backend, DPI
+from orbitscan.io.figures import load_pyplot, save_figure
 
 __all__ = ["Response", "plot_level_distributions", "plot_main_effects"]
 

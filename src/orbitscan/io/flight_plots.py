@@ -22,12 +22,10 @@ from orbitscan.io.markermap_io import MARKERS_CSV, marker_positions
 __all__ = [
     "FlightRecords",
     "MarkerReference",
-    "load_pyplot",
     "marker_reference",
     "plot_errors",
     "plot_loops",
     "plot_top_view",
-    "save_figure",
 ]
 
 # Decisions of a frame whose marker estimate the mission used (the rest were gated or had too

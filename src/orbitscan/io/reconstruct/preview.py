@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from orbitscan.io.figures import load_pyplot
+
 __all__ = ["write_preview_png"]
 
 _MAX_PLOTTED_POINTS = 30_000
@@ -21,11 +23,7 @@ def write_preview_png(
 ) -> None:
     """Cloud (N, 3) coloured by (N, 3) uint8 RGB and camera centres (M, 3), seen obliquely and
     from above; written atomically as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = load_pyplot()
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     rgb = np.asarray(colours, dtype=float).reshape(-1, 3) / 255.0
     cams = np.asarray(camera_centres, dtype=float).reshape(-1, 3)
