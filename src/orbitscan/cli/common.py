@@ -11,7 +11,7 @@ import sys
 import tempfile
 import tomllib
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -28,6 +28,7 @@ __all__ = [
     "FORCE_OPTION",
     "GEOFENCE_OPTION",
     "MAX_SEED",
+    "SIGNING_KEY_OPTION",
     "STILLS_FROM_VIDEO_OPTION",
     "SYSTEM_ID_OPTION",
     "CliError",
@@ -46,6 +47,7 @@ __all__ = [
     "parse_length_m",
     "parse_xy",
     "print_json",
+    "read_signing_key",
     "status_bar",
 ]
 
@@ -254,6 +256,12 @@ FORCE_OPTION: Any = typer.Option(
 SYSTEM_ID_OPTION: Any = typer.Option(
     None, "--system-id", help="MAVLink: only the autopilot of this system id (1-255)."
 )
+SIGNING_KEY_OPTION: Any = typer.Option(
+    None,
+    "--signing-key",
+    help="MAVLink 2 signing: sign what is sent and accept only signed messages, with the key in "
+    "this file (64 hex digits, or a line passphrase:TEXT, the key being SHA-256 of TEXT).",
+)
 GEOFENCE_OPTION: Any = typer.Option(
     None,
     "--geofence",
@@ -284,14 +292,16 @@ class MavlinkFlags:
     system_id: int | None = None
     geofence: str | None = None
     video_flag: str = "--video-url"
+    signing_key: str | None = None  # the key file
+    key: bytes | None = field(default=None, init=False, repr=False)  # read from it
 
     def __post_init__(self) -> None:
         if self.connect is None:
-            given = (self.video_url, self.system_id, self.geofence)
+            given = (self.video_url, self.system_id, self.geofence, self.signing_key)
             if self.stills_from_video or self.force or any(v is not None for v in given):
                 raise CliError(
-                    f"{self.video_flag}, --stills-from-video, --force, --system-id and "
-                    "--geofence need --connect URL"
+                    f"{self.video_flag}, --stills-from-video, --force, --system-id, --geofence "
+                    "and --signing-key need --connect URL"
                 )
             return
         from orbitscan.app.mavlink_flight import parse_geofence
@@ -302,6 +312,8 @@ class MavlinkFlags:
             check_number(self.system_id, what="--system-id", lo=1, hi=255)
         check_force_names(self.force)
         parse_geofence(self.geofence)
+        if self.signing_key is not None:
+            object.__setattr__(self, "key", read_signing_key(self.signing_key))
 
     def params(self, camera: str) -> MavlinkParams:
         """The link's parameters for a drone carrying ``camera`` (a camera database name)."""
@@ -314,7 +326,19 @@ class MavlinkFlags:
             camera=camera,
             system_id=self.system_id,
             geofence=parse_geofence(self.geofence),
+            signing_key=self.key,
         )
+
+
+def read_signing_key(path: str) -> bytes:
+    """The MAVLink signing key in the file ``path``, refused in one line (before anything
+    connects) when the file is missing, unreadable or malformed."""
+    from orbitscan.vehicles.mavlink.signing import load_signing_key
+
+    try:
+        return load_signing_key(path)
+    except ValueError as exc:
+        raise CliError(f"--signing-key {exc}") from None
 
 
 def _first_non_finite(data: Any, where: str = "") -> tuple[str, float] | None:

@@ -14,6 +14,7 @@ from orbitscan.cli.common import (
     FORCE_OPTION,
     GEOFENCE_OPTION,
     MAX_SEED,
+    SIGNING_KEY_OPTION,
     STILLS_FROM_VIDEO_OPTION,
     SYSTEM_ID_OPTION,
     MavlinkFlags,
@@ -65,6 +66,7 @@ def fly(
     force: list[str] | None = FORCE_OPTION,
     system_id: int | None = SYSTEM_ID_OPTION,
     geofence: str | None = GEOFENCE_OPTION,
+    signing_key: str | None = SIGNING_KEY_OPTION,
     calibration: Path | None = typer.Option(
         None,
         "--calibration",
@@ -93,7 +95,7 @@ def fly(
     _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})
     link = MavlinkFlags(connect=connect, video_url=video, stills_from_video=stills_from_video,
                         force=tuple(force or ()), system_id=system_id, geofence=geofence,
-                        video_flag="--video")  # fmt: skip
+                        video_flag="--video", signing_key=signing_key)  # fmt: skip
     _check_flags(shots=shots, step_deg=step_deg, side_overlap=side_overlap,
                  calibration=calibration, seed=seed)  # fmt: skip
     check_file_numbers(config, what="config file")

@@ -16,6 +16,7 @@ from orbitscan.cli.common import (
     check_number,
     err_console,
     parse_host,
+    read_signing_key,
 )
 
 __all__ = ["register"]
@@ -57,6 +58,9 @@ def sitl(
     duration: float = typer.Option(
         0.0, "--duration", help="Stop after this many seconds (0 = run until Ctrl-C)."
     ),
+    signing_key: str | None = typer.Option(
+        None, "--signing-key", help="MAVLink 2 signing on, with the key in this file (see fly)."
+    ),
 ) -> None:
     """Run the simulator as a MAVLink vehicle; connect with `udpin://0.0.0.0:PORT`."""
     import contextlib
@@ -82,9 +86,11 @@ def sitl(
         faults = tuple(parse_fault(f) for f in fault)
     except ValueError as exc:
         raise CliError(f"--fault: {exc}") from None
+    key = read_signing_key(signing_key) if signing_key is not None else None
     params = SitlParams(  # checks the ports and sizes
         host=host, port=port, seed=seed, video_port=video_port, autopilot=autopilot,
         faults=faults, still_size=_size(still_size), video_fps=video_fps, camera=not no_camera,
+        signing_key=key,
     )  # fmt: skip
     sim = Sitl(load_scene(scene), params)
     try:
@@ -100,6 +106,7 @@ def sitl(
         + (f"; video at {sim.video_url}" if sim.video_url else "")
         + (f"; camera component {params.camera_component_id}" if params.camera else "")
         + "".join(f"; fault {f}" for f in fault)
+        + ("; signing on" if key is not None else "")
         + ("" if duration else "; Ctrl-C stops"),
         markup=False,
         highlight=False,

@@ -13,6 +13,7 @@ import typer
 from orbitscan.cli.common import (
     FORCE_OPTION,
     GEOFENCE_OPTION,
+    SIGNING_KEY_OPTION,
     STILLS_FROM_VIDEO_OPTION,
     SYSTEM_ID_OPTION,
     MavlinkFlags,
@@ -54,6 +55,7 @@ def track(
     force: list[str] | None = FORCE_OPTION,
     system_id: int | None = SYSTEM_ID_OPTION,
     geofence: str | None = GEOFENCE_OPTION,
+    signing_key: str | None = SIGNING_KEY_OPTION,
 ) -> None:
     """Take off, find the car, track it along its route (gimbal law + follow mode), land."""
     from orbitscan.app.track.config import TrackConfig
@@ -71,7 +73,8 @@ def track(
     size = _parse_size(video)
     check_file_numbers(scene, what="scene file")
     link = MavlinkFlags(connect=connect, video_url=video_url, stills_from_video=stills_from_video,
-                        force=tuple(force or ()), system_id=system_id, geofence=geofence)  # fmt: skip
+                        force=tuple(force or ()), system_id=system_id, geofence=geofence,
+                        signing_key=signing_key)  # fmt: skip
     load_route(route)  # a bad route fails here, before anything is built
     cfg = TrackConfig(
         scene=scene,

@@ -110,6 +110,7 @@ class CameraComponent:
         link = st.conn.mav.file  # the endpoint's gate to the UDP link
         self.mav = mav.MAVLink(link, srcSystem=p.system_id, srcComponent=self.comp)
         self.gimbal_mav = mav.MAVLink(link, srcSystem=p.system_id, srcComponent=GIMBAL_DEVICE_ID)
+        self.mav.signing = self.gimbal_mav.signing = st.conn.mav.signing  # signed alike, if on
         self.media_dir = media_dir
         self.ftp = FtpServer(media_dir, self.mav)  # the stills over MAVLink FTP too
         self.mftp_urls = p.photo_urls == "mftp"

@@ -136,6 +136,8 @@ class SitlParams:
     gimbal_rate_deg_s: float | None = None  # None: the simulated gimbal's own rate
     faults: tuple[Fault, ...] = ()
     nav: NavParams = field(default_factory=NavParams)
+    # MAVLink 2 signing: sign what is sent, reject what is not signed with this 32-byte key
+    signing_key: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not 0 < self.port < 65536:
@@ -171,5 +173,7 @@ class SitlParams:
                 )
         if not 0 <= self.http_port < 65536:
             raise ValueError(f"http_port must be in 0..65535, got {self.http_port}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ValueError(f"signing_key must be 32 bytes, got {len(self.signing_key)}")
         if self.photo_urls not in ("http", "mftp"):
             raise ValueError(f"photo_urls must be 'http' or 'mftp', got {self.photo_urls!r}")

@@ -34,6 +34,9 @@ HTTP (video.py, on loopback): the camera as an MJPEG stream at :attr:`Sitl.video
 frame's capture time in its part headers, and the stills at /images/.
 
 Faults for tests (``SitlParams.faults``): a dropped link, arming denied, offboard rejected.
+Signing (``SitlParams.signing_key``): every message sent is signed (MAVLink 2, pymavlink), and
+every one received must be signed with the key, unsigned ones included (PX4 and ArduPilot let
+a few through unsigned, such as RADIO_STATUS; the SITL none): the rest is dropped and logged.
 Not implemented: position setpoints, geofence and rally point missions (accepted, not flown),
 MAVLink FTP. NED/FRD appear here only at the MAVLink boundary; the simulator is ENU/FLU.
 """
@@ -62,6 +65,7 @@ from orbitscan.sitl.params import SitlParams
 from orbitscan.sitl.px4 import MODE_NAMES, mav
 from orbitscan.sitl.stills import StillRenderer
 from orbitscan.sitl.video import JpegFrames, MediaServer
+from orbitscan.vehicles.mavlink.signing import setup_signing
 
 __all__ = ["Sitl"]
 
@@ -386,4 +390,21 @@ def _connect(p: SitlParams) -> Any:
     conn.mav = mav.MAVLink(conn, srcSystem=p.system_id, srcComponent=p.component_id)
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     conn.first_byte = False
+    if p.signing_key is not None:  # as an autopilot with signing on: no exception for any
+        setup_signing(conn, p.signing_key, on_reject=_Rejections().count)
     return conn
+
+
+class _Rejections:
+    """Logs the messages the signing check rejected: the first at once, then at most every
+    ``every_s`` with the count so far."""
+
+    def __init__(self, every_s: float = 10.0) -> None:
+        self.n, self.every_s, self._said = 0, every_s, -float("inf")
+
+    def count(self) -> None:
+        self.n += 1
+        now = time.monotonic()
+        if now - self._said >= self.every_s:
+            self._said = now
+            log.warning("SITL signing: %d unsigned or badly signed message(s) rejected", self.n)

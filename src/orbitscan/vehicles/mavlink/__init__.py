@@ -8,6 +8,7 @@ One job per file:
 - ``params.py``: :class:`MavlinkParams`, the timeouts and options.
 - ``convert.py``: NED/FRD <-> ENU/FLU and the finite-field check of telemetry samples.
 - ``link.py``: the connection, the telemetry streams, the link check and the guarded MAVSDK call.
+- ``signing.py``: MAVLink 2 signing for MAVSDK: the loopback signing relay and the key file.
 - ``telemetry.py``: the latest telemetry samples as one :class:`~orbitscan.core.telemetry.Telemetry`.
 - ``offboard.py``: velocity setpoints (offboard ``VelocityBodyYawspeed``), ``send_stick``, hold.
 - ``gimbal.py``: gimbal commands (gimbal manager pitch/yaw).

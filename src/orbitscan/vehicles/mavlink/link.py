@@ -8,8 +8,10 @@ link in doubt, with ``recovery_timeout_s``. No call at all once the flight mode 
 pilot or the autopilot took over (modes.py).
 
 ``udpin://0.0.0.0`` hears any autopilot on the network: with ``MavlinkParams.system_id`` only
-the autopilot of that system id is taken. MAVLink message signing is not available: MAVSDK has
-no signing support (mavlink/MAVSDK#1060); a signed link needs a signing router in between.
+the autopilot of that system id is taken. MAVSDK has no MAVLink signing (mavlink/MAVSDK#1060):
+with ``MavlinkParams.signing_key`` the link opens a :class:`~.signing.SigningRelay` to the
+vehicle's URL and points MAVSDK at the relay's loopback port; what MAVSDK sends goes out
+signed, and only what the vehicle signed with the key comes back. The relay ends with close().
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from orbitscan.vehicles.base import VehicleError
 from orbitscan.vehicles.mavlink.convert import finite_fields
 from orbitscan.vehicles.mavlink.modes import ModeWatch
 from orbitscan.vehicles.mavlink.params import MavlinkParams
+from orbitscan.vehicles.mavlink.signing import SigningRelay
 from orbitscan.vehicles.mavlink.telemetry import height_m, speed_m_s, telemetry_from_samples
 
 __all__ = ["LinkLostError", "MavlinkLink"]
@@ -72,6 +75,7 @@ class MavlinkLink:
         self._modes = ModeWatch()
         self._status_texts: list[tuple[float, str]] = []  # (wall time, text), the last few
         self.system_id: int | None = None
+        self._relay: SigningRelay | None = None  # with a signing key: MAVSDK's way out
 
     # --- connection ------------------------------------------------------------------------
     async def _connect(self) -> None:
@@ -86,14 +90,21 @@ class MavlinkLink:
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         self._mavsdk = Mavsdk(config)
         try:
+            url = self._open_relay() if p.signing_key is not None else self.url
             await asyncio.wait_for(
-                self._mavsdk.add_any_connection(self.url), timeout=p.connect_timeout_s
+                self._mavsdk.add_any_connection(url), timeout=p.connect_timeout_s
             )
-        except (MavsdkError, TimeoutError) as exc:
+        except (MavsdkError, TimeoutError, OSError, ValueError) as exc:
             raise VehicleError(
                 f"cannot open the link: {exc}", action="connect", params=where
             ) from exc
-        system = await self._pick_autopilot()
+        try:
+            system = await self._pick_autopilot()
+        except VehicleError as exc:
+            if self._relay is None:
+                raise
+            raise VehicleError(f"{exc}; {self._relay.counts().line()}", action="connect",
+                               params=where) from exc  # fmt: skip
         self._system = system
         self._action = ActionAsync(system)
         self._offboard = OffboardAsync(system)
@@ -126,6 +137,12 @@ class MavlinkLink:
                     params=where,
                 )
             await asyncio.sleep(0.05)
+
+    def _open_relay(self) -> str:
+        """Start the signing relay to the vehicle; MAVSDK's URL (loopback)."""
+        assert self.params.signing_key is not None
+        self._relay = SigningRelay(self.url, self.params.signing_key).start()
+        return self._relay.mavsdk_url
 
     async def _pick_autopilot(self) -> Any:
         """The autopilot of ``params.system_id`` (or the first one heard when it is None)."""
@@ -319,6 +336,9 @@ class MavlinkLink:
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
+        if self._relay is not None:
+            self._relay.stop()
+            self._relay = None
 
 
 def _one_line(text: str) -> str:

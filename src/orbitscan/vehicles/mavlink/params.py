@@ -34,6 +34,8 @@ class MavlinkParams:
     watchdog_period_s: float = 0.1  # how often the setpoint and link watchdog looks
     recovery_timeout_s: float = 3.0  # per hold/land/stop attempt when the link is in doubt
     camera_hosts: tuple[str, ...] = ()  # hosts a photo URL may name besides loopback
+    # MAVLink 2 signing (signing.py): the 32-byte key; MAVSDK then talks through the relay
+    signing_key: bytes | None = field(default=None, repr=False)
     photo_max_bytes: int = 64 * 2**20  # a bigger photo download is refused
     photo_timeout_s: float = 15.0  # whole photo download, thread included
     # --- latency (core/mission/latency.py) ---
@@ -66,5 +68,7 @@ class MavlinkParams:
             raise ValueError(f"system_id must be in 1..255 (or None), got {self.system_id}")
         if not 0 <= self.command_delay_s <= 2:
             raise ValueError(f"command_delay_s must be in [0, 2] s, got {self.command_delay_s}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ValueError(f"signing_key must be 32 bytes, got {len(self.signing_key)}")
         if not self.photo_max_bytes >= 1024:
             raise ValueError(f"photo_max_bytes must be >= 1024, got {self.photo_max_bytes}")
