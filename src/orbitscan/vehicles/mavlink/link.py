@@ -103,7 +103,8 @@ class MavlinkLink:
         except VehicleError as exc:
             if self._relay is None:
                 raise
-            raise VehicleError(f"{exc}; {self._relay.counts().line()}", action="connect",
+            said = str(exc).removeprefix("connect: ")
+            raise VehicleError(f"{said}; {self._relay.counts().line()}", action="connect",
                                params=where) from exc  # fmt: skip
         self._system = system
         self._action = ActionAsync(system)
