@@ -1,4 +1,4 @@
-"""`--signing-key FILE` of fly, track and sitl: a bad key file is refused in one line, exit 2,
+"""`--signing-key FILE` of fly, track, mission and sitl: a bad key file is refused in one line, exit 2,
 before anything connects or starts; the key reaches the link's parameters."""
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ def test_the_key_reaches_the_links_parameters(tmp_path: Path) -> None:
         assert str(key) not in text and key.hex() not in text
 
 
-@pytest.mark.parametrize("verb", [["fly"], ["track"], ["sitl", "--duration", "1"]])
+@pytest.mark.parametrize(
+    "verb", [["fly"], ["track"], ["sitl", "--duration", "1"], ["mission", "status"]]
+)
 @pytest.mark.parametrize(
     ("content", "says"),
     [(None, "cannot be read"), ("abc", "3 hex digits, not 64"), ("", "is empty")],

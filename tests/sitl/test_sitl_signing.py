@@ -1,12 +1,14 @@
 """`orbitscan sitl --signing-key` as a subprocess: it signs what it sends and rejects what is not
 signed; through the signing relay (MavlinkParams.signing_key, as `fly --signing-key`) MAVSDK
 reads its telemetry, takes off and lands; an unsigned ground station's commands are ignored, and
-a relay with another key hears no autopilot and says why."""
+a relay with another key hears no autopilot and says why; `mission download --signing-key`
+reads its (empty) mission."""
 
 from __future__ import annotations
 
 import asyncio
 import hashlib
+import json
 import re
 import time
 from pathlib import Path
@@ -18,6 +20,7 @@ from pymavlink.dialects.v20 import common as mav2
 from sitl_helpers import GCS_COMP, GCS_SYS, wait_msg
 from sitl_process import SitlProcess, sitl_process
 
+from orbitscan.cli import main
 from orbitscan.vehicles.base import VehicleError
 from orbitscan.vehicles.mavlink import MavlinkParams, MavlinkVehicle
 
@@ -82,7 +85,7 @@ async def _fly_signed(sitl: SitlProcess) -> dict[str, Any]:
 
 
 def test_a_signed_sitl_flies_through_the_relay_and_ignores_unsigned_commands(
-    tmp_path: Path,
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     key_file = tmp_path / "signing.key"
     key_file.write_text(KEY.hex() + "\n")
@@ -90,6 +93,11 @@ def test_a_signed_sitl_flies_through_the_relay_and_ignores_unsigned_commands(
         _unsigned_commands_are_ignored(sitl)
         refusal = asyncio.run(_refused_with_another_key(sitl))
         out = asyncio.run(_fly_signed(sitl))
+        signed = ["--connect", sitl.mavsdk_url, "--signing-key", str(key_file), "--json"]
+        back = tmp_path / "back.plan"
+        assert main(["mission", "download", str(back), *signed]) == 0  # the mission verbs too
+        downloaded = json.loads(capsys.readouterr().out)
+    assert downloaded["downloaded"] == 0 and back.is_file(), downloaded  # the SITL holds none
     assert "no autopilot heartbeat" in refusal and "0 verified from it" in refusal, refusal
     assert re.search(r"[1-9]\d* badly signed dropped", refusal), refusal
     start, flying, landed, counts = out["start"], out["flying"], out["landed"], out["counts"]

@@ -15,7 +15,14 @@ from typing import Any, TypeVar
 import typer
 from rich.progress import BarColumn, Progress, TextColumn
 
-from orbitscan.cli.common import CliError, check_number, err_console, print_json
+from orbitscan.cli.common import (
+    SIGNING_KEY_OPTION,
+    CliError,
+    check_number,
+    err_console,
+    print_json,
+    read_signing_key,
+)
 
 __all__ = ["register"]
 
@@ -36,7 +43,7 @@ def _run(coro: Coroutine[Any, Any, T]) -> T:
     return asyncio.run(coro)
 
 
-def _link(url: str, timeout: float) -> Any:
+def _link(url: str, timeout: float, signing_key: str | None) -> Any:
     from orbitscan.app.mission_link.link import MissionLink, check_url
 
     check_number(timeout, what="--timeout", lo=0.5, hi=600, unit="s")
@@ -44,7 +51,8 @@ def _link(url: str, timeout: float) -> Any:
         check_url(url)
     except ValueError as exc:
         raise CliError(str(exc)) from None
-    return MissionLink(url, timeout_s=timeout)
+    key = read_signing_key(signing_key) if signing_key is not None else None
+    return MissionLink(url, timeout_s=timeout, signing_key=key)
 
 
 def _plan(path: Path) -> Any:
@@ -60,12 +68,13 @@ def _plan(path: Path) -> Any:
 def upload(
     plan: Path = typer.Argument(..., help="QGroundControl .plan file."),
     connect: str = _CONNECT,
+    signing_key: str | None = SIGNING_KEY_OPTION,
     timeout: float = _TIMEOUT,
     json_out: bool = _JSON,
 ) -> None:
     """Upload PLAN's mission to the vehicle (it replaces the mission the vehicle held)."""
     checked = _plan(plan)
-    link = _link(connect, timeout)
+    link = _link(connect, timeout, signing_key)
 
     async def go() -> int:
         async with link:
@@ -83,6 +92,7 @@ def upload(
 def start(
     plan: Path | None = typer.Argument(None, help="Upload this .plan first (optional)."),
     connect: str = _CONNECT,
+    signing_key: str | None = SIGNING_KEY_OPTION,
     run: Path | None = typer.Option(
         None, "--run", help="Run folder for the photos (images/ with EXIF, poses.csv, ...)."
     ),
@@ -95,7 +105,7 @@ def start(
 ) -> None:
     """Arm and start the mission (PLAN uploaded first when given); follow it to the end."""
     checked = _plan(plan) if plan is not None else None
-    link = _link(connect, timeout)
+    link = _link(connect, timeout, signing_key)
 
     async def go() -> Any:
         async with link:
@@ -115,6 +125,7 @@ def start(
 @mission_app.command("status")
 def status(
     connect: str = _CONNECT,
+    signing_key: str | None = SIGNING_KEY_OPTION,
     follow: bool = typer.Option(False, "--follow", help="Follow the mission until landed."),
     run: Path | None = typer.Option(None, "--run", help="With --follow: run folder for photos."),
     camera: str | None = typer.Option(None, "--camera", help="Camera key for the EXIF."),
@@ -122,7 +133,7 @@ def status(
     json_out: bool = _JSON,
 ) -> None:
     """Mission progress, flight mode and position now (or followed with --follow)."""
-    link = _link(connect, timeout)
+    link = _link(connect, timeout, signing_key)
 
     async def go() -> Any:
         async with link:
@@ -151,13 +162,14 @@ def status(
 def download(
     plan: Path = typer.Argument(..., help="Write the vehicle's mission to this .plan."),
     connect: str = _CONNECT,
+    signing_key: str | None = SIGNING_KEY_OPTION,
     timeout: float = _TIMEOUT,
     json_out: bool = _JSON,
 ) -> None:
     """Download the mission the vehicle holds to PLAN (QGroundControl format)."""
     if plan.suffix.lower() != ".plan":
         raise CliError(f"{plan}: the output must end in .plan")
-    link = _link(connect, timeout)
+    link = _link(connect, timeout, signing_key)
 
     async def go() -> int:
         async with link:

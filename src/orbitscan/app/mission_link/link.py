@@ -53,9 +53,13 @@ class MissionStatus:
 class MissionLink:
     """One autopilot over MAVSDK; use ``async with MissionLink(url) as link``."""
 
-    def __init__(self, url: str, *, timeout_s: float = 10.0) -> None:
+    def __init__(
+        self, url: str, *, timeout_s: float = 10.0, signing_key: bytes | None = None
+    ) -> None:
         self.url = check_url(url)
         self.timeout_s = timeout_s
+        self.signing_key = signing_key  # MAVLink 2 signing through a relay (vehicles/mavlink)
+        self._relay: Any = None
         self._mavsdk: Any = None
         self.system: Any = None
         self.autopilot = "px4"
@@ -82,7 +86,13 @@ class MissionLink:
         self._mavsdk = Mavsdk(cfg)
         await self._mavsdk.__aenter__()
         try:
-            await self._mavsdk.add_any_connection(self.url)
+            if self.signing_key is not None:
+                from orbitscan.vehicles.mavlink.signing import SigningRelay
+
+                self._relay = SigningRelay(self.url, self.signing_key).start()
+            await self._mavsdk.add_any_connection(
+                self._relay.mavsdk_url if self._relay else self.url
+            )
             self.system = await self._mavsdk.first_autopilot(timeout_s=self.timeout_s)
         except Exception as exc:
             await self.close()
@@ -114,6 +124,9 @@ class MissionLink:
         if self._mavsdk is not None:
             mavsdk, self._mavsdk = self._mavsdk, None
             await mavsdk.__aexit__(None, None, None)
+        if self._relay is not None:
+            self._relay.stop()
+            self._relay = None
 
     async def _follow_statustext(self) -> None:
         from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
