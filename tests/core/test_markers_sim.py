@@ -138,5 +138,6 @@ def test_noisy_small_balls_of_the_expected_size_are_found() -> None:
     assert req >= 18 and fp == 0 == plain_fp
     # measured 20 of 22 with the allowance, 19 without (over 8 bearings 55 and 51 of 58) until
     # the shaded-ball rescue (cd2c971, a disc by its colour coverage's harmonics) found the
-    # 21st either way: 21 and 21 of 22. The allowance must never lose a ball the plain judge finds.
+    # 21st either way: 21 and 21 of 22 (session 9's corner test at a 0.08 ceiling lost it again:
+    # 20 and 20; at 0.09, 21 and 21). The allowance must never lose a ball the plain judge finds.
     assert found >= req - 1 and found >= plain

@@ -310,8 +310,10 @@ class DetectorTuning:
     # read <= 0.118 at r >= 7 and up to 0.186 below (r 6.5, yellow on yellowish grass, whose
     # ground ring scatters 0.13-0.21 of the contrast): the ceiling is corner_near_max, plus
     # corner_near_slack faded as r^-6 above corner_near_slack_radius_px, plus corner_near_noise
-    # times the ring's scatter.
-    corner_near_max: float = 0.08
+    # times the ring's scatter. At 0.08 it cost one noisy small orange ball of the simulator's
+    # orbit frames (tests/core/test_markers_sim.py: 20 of 22 found, 21 before the test); 0.09
+    # keeps it, with the same distractor precision (4 fresh seeds: 120/121 either way).
+    corner_near_max: float = 0.09
     corner_near_slack: float = 0.1
     corner_near_slack_radius_px: float = 6.0
     corner_near_noise: float = 0.3

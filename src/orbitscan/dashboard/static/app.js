@@ -183,10 +183,11 @@ function drawVideo() {
   const g = cv.getContext("2d");
   g.fillStyle = "#000"; g.fillRect(0, 0, W, H);
   const f = S.frame, img = S.img;
-  if (!f || !img) return;
+  if (!f) return;
   const s = Math.min(W / f.width, H / f.height);
   const ox = (W - f.width * s) / 2, oy = (H - f.height * s) / 2;
-  g.drawImage(img, ox, oy, f.width * s, f.height * s);
+  // a replayed frame before the first photo has no picture: its overlays on black
+  if (img) g.drawImage(img, ox, oy, f.width * s, f.height * s);
   const X = (u) => ox + (u + 0.5) * s, Y = (v) => oy + (v + 0.5) * s;
   const px = dpr;
   g.font = `${Math.round(13 * px)}px ui-monospace, "DejaVu Sans Mono", monospace`;
@@ -656,7 +657,7 @@ function seekReplay(t) {
       const img = replayImage(photo.url);
       const show = () => { if (R.shown === i) { S.frame = frame; S.img = img; markFrame(frame); drawVideo(); } };
       if (img.complete && img.naturalWidth) show(); else img.addEventListener("load", show, { once: true });
-    } else { S.frame = frame; S.img = null; drawVideo(); }
+    } else { S.frame = frame; S.img = null; markFrame(frame); drawVideo(); }
   }
   drawTop();
 }
