@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from orbitscan.app.record import FlightRecord
+from orbitscan.core.frames import rot_z
 from orbitscan.core.orbit_metrics import reference_curve, spacing_cv, trajectory_metrics
 from orbitscan.io.markermap_io import save_mission_map
 from orbitscan.io.ply import write_ply
@@ -123,10 +124,8 @@ def start_camera_xy(rec: FlightRecord) -> np.ndarray:
     start = rec.scene.start
     params = getattr(getattr(rec.vehicle, "quad", None), "p", None)
     offset = getattr(params, "camera_offset_in_body", QuadrotorParams().camera_offset_in_body)
-    c, s = math.cos(start.yaw), math.sin(start.yaw)
-    fwd, left = float(offset[0]), float(offset[1])
     body = np.asarray(start.position_in_world, float)[:2]
-    return body + np.array([c * fwd - s * left, s * fwd + c * left])
+    return body + rot_z(start.yaw)[:2, :2] @ np.asarray(offset, float)[:2]
 
 
 def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
@@ -158,8 +157,9 @@ def summarise(rec: FlightRecord, wall_s: float) -> dict[str, Any]:
     if len(markers) >= 3:
         curve = reference_curve(markers[:, :2], centre)
         # the top cap's photos aim at the roof's middle from a circle inside the ring
-        cap = params is not None and params.framing.top_cap
-        aim_centre = level > params.levels if params is not None and cap else None
+        aim_centre = (
+            level > params.levels if params is not None and params.framing.top_cap else None
+        )
         out.update(
             trajectory_metrics(curve, xy, heading, start_camera_xy(rec), standoff, aim_centre)
         )

@@ -150,17 +150,17 @@ def climb(
 ) -> tuple[MissionState, list[Command]]:
     """Climb to the next level's height, then point the gimbal so that P_T stays on its row."""
     dz = s.baseline.climb_target_m - obs.height_m
-    if abs(dz) > params.climb.climb_tolerance_m and _climb_on_odometry(obs, params):
-        # frame by frame, so that the runner's integral of the velocity sees the whole climb
-        # (a stick hides its seconds of braking from the orbit and the climb from it)
-        speed = params.climb.climb_speed_m_s
-        up = max(-speed, min(speed, dz / _CLIMB_APPROACH_S))
-        vel = Velocity(forward_m_s=0.0, left_m_s=0.0, up_m_s=up, yaw_rate_rad_s=0.0)
-        return replace(s, decision=f"climb to level {s.level}: {dz:+.2f} m"), [vel]
     if abs(dz) > params.climb.climb_tolerance_m:
         speed = params.climb.climb_speed_m_s
-        dur = min(abs(dz) / speed, params.climb.max_climb_stick_s)
-        cmd = Stick(throttle=math.copysign(speed, dz), duration_s=dur)
+        cmd: Command
+        if _climb_on_odometry(obs, params):
+            # frame by frame, so that the runner's integral of the velocity sees the whole
+            # climb (a stick hides its seconds of braking from the orbit and the climb from it)
+            up = max(-speed, min(speed, dz / _CLIMB_APPROACH_S))
+            cmd = Velocity(forward_m_s=0.0, left_m_s=0.0, up_m_s=up, yaw_rate_rad_s=0.0)
+        else:
+            dur = min(abs(dz) / speed, params.climb.max_climb_stick_s)
+            cmd = Stick(throttle=math.copysign(speed, dz), duration_s=dur)
         return replace(s, decision=f"climb to level {s.level}: {dz:+.2f} m"), [cmd]
     # keep P_T on the same image row: same ray angle below the axis at the new height
     h = obs.height_m - params.marker_radius_m

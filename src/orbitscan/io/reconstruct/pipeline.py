@@ -98,9 +98,10 @@ def reconstruct_run(
     with clock.stage("matching"):
         # An explicit pair list: sequential-cyclic + spatial, or all pairs.
         positions = read_positions(run_dir, truth=False)
+        levels = _levels(positions, params)
         if params.matcher == "exhaustive":
             pairs = exhaustive_pairs(names)
-        elif params.level_neighbours and _levels(positions, params) > 1:
+        elif params.level_neighbours and levels > 1:
             pairs = level_pairs(
                 names,
                 positions,
@@ -120,9 +121,7 @@ def reconstruct_run(
     sparse = out / "sparse"
     priors = run_dir / "colmap_priors"
     from_poses = params.mapper == "poses" or (
-        params.mapper == "auto"
-        and (priors / "images.txt").is_file()
-        and _levels(positions, params) > 1
+        params.mapper == "auto" and (priors / "images.txt").is_file() and levels > 1
     )
     with clock.stage("mapping"):
         if from_poses:
