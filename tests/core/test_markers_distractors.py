@@ -96,7 +96,7 @@ def test_calibration_records_the_ball_radius(tmp_path) -> None:  # type: ignore[
 
 
 def test_longest_circular_run_matches_a_plain_count() -> None:
-    from orbitscan.core.markers.refine import _longest_circular_run
+    from orbitscan.core.markers.shape_tests import longest_circular_run
 
     rng = np.random.default_rng(0)
     for _ in range(300):
@@ -106,7 +106,7 @@ def test_longest_circular_run_matches_a_plain_count() -> None:
             max(next((r for r in range(k) if not row[(s + r) % k]), k) for s in range(k))
             for row in hits
         ]
-        assert _longest_circular_run(hits).tolist() == want
+        assert longest_circular_run(hits).tolist() == want
 
 
 @pytest.mark.parametrize("colour", ["red", "yellow", "blue"])

@@ -1,6 +1,7 @@
 """A candidate's coverage (marker chroma per unit brightness, scaled from the ground's to its
 own) and its angular harmonics: shape tests of the default detector that a sphere's shading and
-a cast shadow leave unchanged (:mod:`orbitscan.core.markers.refine`)."""
+a cast shadow leave unchanged (:mod:`orbitscan.core.markers.acceptance`,
+:mod:`orbitscan.core.markers.shape_tests`)."""
 
 from __future__ import annotations
 

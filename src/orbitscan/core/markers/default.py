@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 
 from orbitscan.core.markers.colour import MarkerCalibration, view_mask
 from orbitscan.core.markers.params import DetectionParams
-from orbitscan.core.markers.refine import Candidates, refine_candidates
+from orbitscan.core.markers.passes import Candidates
+from orbitscan.core.markers.refine import refine_candidates
 from orbitscan.core.markers.results import Marker
 from orbitscan.core.markers.view import ImageView
 

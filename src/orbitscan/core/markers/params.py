@@ -278,7 +278,7 @@ class DetectorTuning:
     min_mix: float = 0.05  # ring pixels below 5 % of their B/G mix are not unmixed
     # results
     dedupe_rel: float = 0.5  # markers nearer than half the larger radius are one
-    # The marker colour going on past the fitted circle (refine._continuation): the rounded end
+    # The marker colour going on past the fitted circle (shape_tests.continuation): the rounded end
     # of an elongated region. Measured on the synthetic, test (touching pairs) and distractor
     # frames, seeds 0-3: balls read a longest arc <= 0.146 of the turn, the capsule ends that
     # passed every other test >= 0.229 (a shaded capsule's darker body reads 0.19 with a chroma
@@ -289,7 +289,7 @@ class DetectorTuning:
     continuation_px: float = 2.5
     continuation_chroma: float = 0.5  # of the candidate's own chroma: marker, not ground
     max_continuation: float = 0.2  # longest arc, fraction of the turn (measured above)
-    # A square's corners in its coverage (refine._corner_harmonic): the 4th angular harmonic of
+    # A square's corners in its coverage (coverage.coverage_shape): the 4th angular harmonic of
     # the marker chroma per unit brightness inside corner_reach r, weighted by |z|^4 about its
     # centroid (a disc 0, a sharp square 0.43, perspective's ellipse ~0.01). Measured (issue 14)
     # on the 1920x1080 distractor frames (seeds 0-2, 100-105, five colours): the squares and
@@ -303,7 +303,7 @@ class DetectorTuning:
     max_corner_a4: float = 0.2
     corner_a4_slack: float = 0.1
     corner_slack_radius_px: float = 7.0
-    # The same weighted by |z|^2 (refine._coverage_tests), less swayed by the ground ring's
+    # The same weighted by |z|^2 (shape_tests.coverage_tests), less swayed by the ground ring's
     # noise: measured (issue 14) at 1920x1080 on fresh distractor seeds 200-215 the squares
     # that passed every other test (r 7.8-8.9, corners rounded by blur) read 0.138-0.190 and the
     # balls <= 0.083; on the simulator's 640x480 orbit frames (nine scenes, 12 bearings) balls
@@ -332,7 +332,7 @@ class DetectorTuning:
     faint_noise_slack: float = 0.6
     faint_slack_radius_px: float = 4.5
     # A fit that fails the edge roundness tests by a little is still a ball when its coverage
-    # is a disc (refine._rescued: a shaded ball against its own shadow). Measured at 1920x1080
+    # is a disc (acceptance.rescued_fits: a shaded ball against its own shadow). Measured at 1920x1080
     # on the distractor frames of seeds 0-2: balls read 2nd/3rd harmonics <= 0.065 and
     # blobs >= 0.24, capsules >= 0.25 (2nd); squares pass those and are held by the 4th.
     rescue_circ_rel: float = 0.9  # the edge circularity at least 0.9 of its floor

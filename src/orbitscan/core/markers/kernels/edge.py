@@ -33,7 +33,7 @@ def edge_points(
     centroid_half_px: float,
     centroid_floor: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sub-pixel edge points along rays of every candidate; see refine._edge_points.
+    """Sub-pixel edge points along rays of every candidate; see rays.ray_edge_points.
 
     arr (H, W, C) uint8/uint16 image, ch the R, G, B channel indices, scale to 8 bit; cu, cv,
     s_lo, s_hi (n,) float64; frac (K,) sample fractions of the band; ct, st (R,) ray directions;
@@ -243,7 +243,7 @@ def _sample_steps(
 def edge_circularity(
     ex: np.ndarray, ey: np.ndarray, valid: np.ndarray, fu: np.ndarray, fv: np.ndarray
 ) -> np.ndarray:
-    """Per row, p10 / p90 of the valid edge radii about (fu, fv); see refine._edge_circularity."""
+    """Per row, p10 / p90 of the valid edge radii about (fu, fv); see rays.circularity_of_edges."""
     n, m = ex.shape
     out = np.empty(n)
     d = np.empty(m)

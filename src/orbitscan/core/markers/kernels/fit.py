@@ -189,7 +189,7 @@ def roundness(
     f_min_diag: float,
     elong_slack: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Edge roundness after removing perspective's second harmonic; see refine._roundness.
+    """Edge roundness after removing perspective's second harmonic; see rays.roundness_of_edges.
 
     Per row: the edge radius about (fu, fv) is fitted robustly by ``r0 + a cos 2(t - psi)``
     (``psi`` the direction from the image centre, ``0 <= a <= r0 * e_max``). Returns the rms of

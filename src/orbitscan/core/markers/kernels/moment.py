@@ -29,7 +29,7 @@ def moment_refine(
     rim_shade_min: float,
     min_mix: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """First moment of each ball's unmixed coverage; see refine._moment_refine.
+    """First moment of each ball's unmixed coverage; see centres._moment_refine.
 
     Returns centre u, v, radius (n,) and ok (n,): False when the window leaves the image, a
     sector lacks ball or ground pixels or has marker-coloured ground, or the mass is not
