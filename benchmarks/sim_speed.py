@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import json
 import os
 import subprocess
 import sys
@@ -171,14 +172,15 @@ def fly_campaign_mission(
     (``tasks.run_mission``: its report, setup and writes as in a Ray worker, in this process);
     its summary figures, process CPU seconds and wall seconds."""
     from orbitscan.app.campaign import load_campaign
-    from orbitscan.app.campaign.tasks import MissionJob, run_mission
+    from orbitscan.app.campaign.tasks import MissionJob, kept_worlds_for, run_mission, world_group
 
     campaign = load_campaign(args.campaign)
     m = campaign.missions[index % len(campaign.missions)]
+    kept = kept_worlds_for(len({world_group(x.fly, x.scene) for x in campaign.missions}))
     job = MissionJob(
         mission_id=m.mission_id, campaign=campaign.name, index=m.index, levels=m.levels,
         seed=m.seed, fly_toml=m.fly_toml, scene_toml=m.scene_toml, faults=m.faults,
-        out_dir=str(out), mission_report=campaign.mission_report,
+        out_dir=str(out), mission_report=campaign.mission_report, kept_worlds=kept,
     )  # fmt: skip
     c0, w0 = time.process_time(), time.perf_counter()
     row = run_mission(job)
@@ -187,7 +189,17 @@ def fly_campaign_mission(
         raise SystemExit(f"sim_speed: mission {index} failed: {row['error']}")
     summary = {k.removeprefix("metric."): v for k, v in row.items() if k.startswith("metric.")}
     summary["land_reason"] = row["land_reason"]
+    summary["ok"] = row["ok"]
+    if args.rows is not None:  # the mission's row, for the accuracy tables of docs/campaigns.md
+        with args.rows.open("a", encoding="utf-8") as f:
+            f.write(json.dumps({**{k: v for k, v in row.items() if not k.startswith("metric.")},
+                                **{k: row.get(f"metric.{k}") for k in ROW_METRICS}}) + "\n")  # fmt: skip
     return summary, cpu, wall
+
+
+# the figures of a mission's row that --rows keeps
+ROW_METRICS = ("radial_error_rms_pct", "heading_error_rms_deg", "images", "duration_s",
+               "seconds_per_image")  # fmt: skip
 
 
 def fly_once(args: argparse.Namespace, out: Path) -> tuple[dict[str, Any], float, float]:
@@ -416,6 +428,12 @@ def main() -> None:
         help="fly this campaign's missions (1st, 2nd, ...) as its Ray tasks do, in this process",
     )
     ap.add_argument("--no-startup", action="store_true", help="skip the fresh-process figures")
+    ap.add_argument(
+        "--rows",
+        type=Path,
+        default=None,
+        help="with --campaign: append each mission's row (levels, ok, errors) to this JSON Lines file",
+    )
     ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
     args = ap.parse_args()
     with contextlib.suppress(OSError):

@@ -22,6 +22,7 @@ __all__ = [
     "apply_photometrics",
     "blur_displacement_px",
     "motion_blur",
+    "normal_bank",
     "skip_photometrics",
 ]
 
@@ -175,6 +176,46 @@ def _halo(h: int, w: int, sun_uv: tuple[float, float]) -> NDArray[np.float32]:
     return full[..., None]
 
 
+# The sensor noise of fast frames (``apply_photometrics(noise_bank=True)``) is read from one bank
+# of standard normal values made once per process and image size (the same values in every
+# process: a seed), at an offset the frame's own random draw picks among this many, instead of
+# drawn afresh (cv2.randn on 921,600 values cost 2.5 of the 5 ms of a 640x480 frame's camera
+# model). Each frame's noise is still independent normal values at the frame's std; two frames
+# share values only shifted to other pixels.
+_BANK_OFFSETS = 1 << 21
+_BANK_SEED = 20_261_217
+_NOISE_BANKS: dict[int, NDArray[np.float32]] = {}
+
+
+def normal_bank(n: int) -> NDArray[np.float32]:
+    """The bank of standard normal values for images of ``n`` values (n + 2**21 of them)."""
+    bank = _NOISE_BANKS.get(n)
+    if bank is None:
+        rng = np.random.default_rng(_BANK_SEED)
+        bank = rng.standard_normal(n + _BANK_OFFSETS, dtype=np.float32)
+        if len(_NOISE_BANKS) >= 2:  # a campaign worker's frames are one size: keep two
+            _NOISE_BANKS.pop(next(iter(_NOISE_BANKS)))
+        _NOISE_BANKS[n] = bank
+    return bank
+
+
+def _add_noise(
+    exposed: NDArray[np.uint8], sigma: float, draw: int, from_bank: bool
+) -> NDArray[np.uint8]:
+    """``exposed`` plus normal noise of std ``sigma`` (8-bit steps, per channel), rounded and
+    saturated; ``draw`` seeds OpenCV's generator, or picks the bank's offset."""
+    if from_bank:
+        bank = normal_bank(exposed.size)
+        start = draw % (len(bank) - exposed.size + 1)
+        noise = bank[start : start + exposed.size].reshape(exposed.shape)
+        # saturate(round(value + sigma * z)): the value plus the rounded noise, as below
+        return np.asarray(cv2.addWeighted(exposed, 1.0, noise, sigma, 0.0, dtype=cv2.CV_8U))
+    steps = np.empty(exposed.shape, np.int16)
+    cv2.setRNGSeed(draw)
+    cv2.randn(steps, np.zeros(3), np.full(3, sigma))  # per channel: a scalar fills channel 0 only
+    return np.asarray(cv2.add(exposed, steps, dtype=cv2.CV_8U), np.uint8)
+
+
 def skip_photometrics(rng: np.random.Generator, params: PhotometricParams) -> None:
     """Draw from ``rng`` what :func:`apply_photometrics` draws for one image, without an image:
     a still that is not rendered leaves the noise of the frames after it unchanged."""
@@ -190,6 +231,7 @@ def apply_photometrics(
     sun_uv: tuple[float, float] | None = None,
     sun_off_axis: float = math.pi,
     still: bool = True,
+    noise_bank: bool = False,
 ) -> tuple[NDArray[np.uint8], bytes, float]:
     """Camera response to a rendered RGB image.
 
@@ -209,6 +251,9 @@ def apply_photometrics(
         Angle (rad) between the optical axis and the direction to the sun (glare strength).
     still
         Selects the JPEG quality (still or video stream).
+    noise_bank
+        Read the sensor noise from the process's bank of normal values (:func:`normal_bank`)
+        instead of drawing it: the same statistics, other values (fast frames).
 
     Returns
     -------
@@ -241,10 +286,8 @@ def apply_photometrics(
         exposed = np.clip(lit, 0, 255).astype(np.uint8)
     level = int(np.clip(np.mean(exposed[::8, ::8]), 0, 255))
     sigma = float(_noise_sigma_lut(params.read_noise, params.shot_noise)[level])
-    noise = np.empty(exposed.shape, np.int16)
-    cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))  # the one draw (skip_photometrics)
-    cv2.randn(noise, np.zeros(3), np.full(3, sigma))  # per channel: a scalar fills channel 0 only
-    out8 = np.asarray(cv2.add(exposed, noise, dtype=cv2.CV_8U), np.uint8)
+    draw = int(rng.integers(0, 2**31 - 1))  # the one draw (skip_photometrics)
+    out8 = _add_noise(np.asarray(exposed, np.uint8), sigma, draw, noise_bank)
     # channel swaps by cvtColor: the same bytes as a reversed view, without its strided copy
     bgr8 = cv2.cvtColor(out8, cv2.COLOR_RGB2BGR)
     ok, buf = cv2.imencode(".jpg", bgr8, [cv2.IMWRITE_JPEG_QUALITY, quality])

@@ -37,6 +37,32 @@ __all__ = [
 _MJCAM_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 _VIEW = "view"
 _DRONE_GROUP = 3
+_GROUND_GRID_M = 0.1  # the ground plane's grid spacing (geom size[2]; MuJoCo caps it at 200x200)
+# The fast renderer's ground grid (m). The plane is lit by a directional sun with no specular,
+# so a coarse grid shades it the same; its texture coordinates and fog interpolate exactly
+# across the larger quads. MuJoCo's fine grid (200 x 200 quads, 80,000 triangles) cost ~40 % of
+# a 640x480 fast frame on llvmpipe; the coarse one changes a few pixels of the horizon only.
+_FAST_GROUND_GRID_M = 10.0
+
+
+def _nearest_mip_level(renderer: mujoco.Renderer, model: mujoco.MjModel) -> None:
+    """Sample the 2D textures of ``renderer``'s GL context from the nearest mip level
+    (``GL_LINEAR_MIPMAP_NEAREST``) instead of blending two (MuJoCo's
+    ``GL_LINEAR_MIPMAP_LINEAR``): ~18 % less CPU of a 640x480 fast frame on llvmpipe, the
+    textures' pixels 0.6 grey levels apart on average."""
+    from OpenGL import GL  # after the renderer: MuJoCo chose PyOpenGL's platform (EGL)
+
+    gl_context = getattr(renderer, "_gl_context", None)
+    if gl_context is not None:
+        gl_context.make_current()
+    textures = renderer._mjr_context.texture
+    for i in range(model.ntex):
+        if int(model.tex_type[i]) == int(mujoco.mjtTexture.mjTEXTURE_2D):
+            GL.glBindTexture(GL.GL_TEXTURE_2D, int(textures[i]))
+            GL.glTexParameteri(
+                GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_NEAREST
+            )
+    GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
 
 
 @lru_cache(maxsize=4)
@@ -182,7 +208,7 @@ def build_mjcf(
     <light name="sun" directional="true" castshadow="{"true" if sun.shadows else "false"}"
            pos="{_vec(light_pos)}" dir="{_vec(-to_sun)}" diffuse="{_f(diffuse)} {_f(diffuse)} {_f(diffuse * 0.97)}"
            specular="0.1 0.1 0.1" ambient="0 0 0"/>
-    <geom name="ground" type="plane" size="{_f(g.size_m / 2)} {_f(g.size_m / 2)} 0.1"
+    <geom name="ground" type="plane" size="{_f(g.size_m / 2)} {_f(g.size_m / 2)} {_f(_GROUND_GRID_M)}"
           material="ground" friction="1 0.01 0.001"/>
     {marker_geoms}
     {_distractor_geoms(scene)}{target_mjcf(car) if car is not None else ""}
@@ -289,6 +315,7 @@ class SimWorld:
             ]
         )
         self._drone_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "drone")
+        self._ground_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         self._target_body = -1
         self._target_mocap = -1
         if target is not None:
@@ -320,19 +347,28 @@ class SimWorld:
             # give each renderer a buffer of its own size, not the largest one.
             # The shadow map likewise: about 2.5 shadow texels per image pixel across, so small
             # live frames do not pay for the full-resolution stills' shadow map.
+            # The fast renderer also builds its ground plane's display list on a coarse grid,
+            # and samples its textures from the nearest mip level.
             g = self.model.vis.global_
             q = self.model.vis.quality
             full_shadow, samples = int(q.shadowsize), int(q.offsamples)
+            ground = self.model.geom_size[self._ground_geom]
+            grid = float(ground[2])
             want = 1 << math.ceil(math.log2(2.5 * max(width, height)))
             g.offwidth, g.offheight = width, height
             q.shadowsize = min(full_shadow, max(1024, want))
             if fast:  # no multisampling (render(fast=True) also drops the shadows)
                 q.offsamples = 0
+                ground[2] = _FAST_GROUND_GRID_M
             try:
-                self._renderers[key] = mujoco.Renderer(self.model, height=height, width=width)
+                renderer = mujoco.Renderer(self.model, height=height, width=width)
             finally:
                 g.offwidth, g.offheight = ow, oh
                 q.shadowsize, q.offsamples = full_shadow, samples
+                ground[2] = grid
+            if fast:
+                _nearest_mip_level(renderer, self.model)
+            self._renderers[key] = renderer
         return self._renderers[key]
 
     def _set_camera(self, world_from_camera: NDArray[np.float64], k: CameraIntrinsics) -> None:
@@ -382,7 +418,9 @@ class SimWorld:
         ``depth`` adds the depth map (m), ``segmentation`` the geom id of every pixel.
         ``fast`` draws without shadows and without anti-aliasing: ~6x less CPU with the
         software renderer at 640x480 (benchmarks/sim_speed.py), a different image (shading of
-        the balls and the ground under them; edges not smoothed).
+        the balls and the ground under them; edges not smoothed; textures from the nearest mip
+        level), and the ground plane drawn on a coarse grid (the same pixels but a few on the
+        horizon).
         """
         k = intrinsics
         if k.has_distortion:

@@ -33,6 +33,7 @@ from orbitscan.sim.camera import (
 from orbitscan.sim.drone.params import (
     BatteryParams,
     ControllerParams,
+    EstimatorParams,
     ExecutionErrorParams,
     GimbalParams,
     QuadrotorParams,
@@ -102,8 +103,10 @@ class SimVehicle:
         advance as if it had been, so the flight is the same photo for photo (a campaign that
         keeps no photos saves the largest render of the flight).
     fast_frames
-        Render the video frames without shadows and anti-aliasing (``SimWorld.render(fast=)``):
-        several times cheaper, but other pixels, so not the same flight as without it.
+        Render the video frames without shadows and anti-aliasing, the ground on a coarse
+        grid (``SimWorld.render(fast=)``), with the sensor noise read from a bank
+        (``apply_photometrics(noise_bank=)``): several times cheaper, but other pixels, so not
+        the same flight as without it.
     physics_hz
         Physics and controller rate.
     video_fps
@@ -138,6 +141,7 @@ class SimVehicle:
         controller: ControllerParams | None = None,
         errors: ExecutionErrorParams | None = None,
         gimbal: GimbalParams | None = None,
+        estimator: EstimatorParams | None = None,
         shadow_size: int = 8192,
         params: SimVehicleParams | None = None,
         target: CarTarget | None = None,
@@ -185,6 +189,7 @@ class SimVehicle:
             controller=controller,
             errors=errors,
             gimbal=gimbal,
+            estimator=estimator,
             battery=BatteryParams(
                 capacity_wh=self.spec.battery_wh, hover_power_w=self.spec.hover_power_w
             ),
@@ -459,6 +464,7 @@ class SimVehicle:
             sun_uv=sun_uv,
             sun_off_axis=off_axis,
             still=still,
+            noise_bank=self.fast_frames and not still,  # fast frames: banked sensor noise
         )
         return image, jpeg, truth
 
