@@ -47,7 +47,8 @@ from pathlib import Path
 import cv2
 
 from orbitscan.app.campaign import Campaign, load_campaign, run_campaign
-from orbitscan.app.campaign.tasks import KEPT_WORLDS, THREAD_ENV
+from orbitscan.app.campaign.engine import submission_order
+from orbitscan.app.campaign.tasks import THREAD_ENV, kept_worlds_for, world_group
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.faults import parse_faults
 from orbitscan.app.fly import fly
@@ -70,11 +71,13 @@ def fly_in_process(campaign: Campaign, folder: Path) -> float:
     """Fly the missions one after the other in this process; their wall time (s).
 
     The same work as a task (app/campaign/tasks.py): no report.html unless the campaign's
-    ``mission_report``, kept worlds between missions, no fsync."""
+    ``mission_report``, as many kept worlds between missions, no fsync, the missions in the
+    order Ray gets them (seed by seed: the order decides which missions find their world
+    kept)."""
     cv2.setNumThreads(1)
-    keep_worlds(KEPT_WORLDS)
+    keep_worlds(kept_worlds_for(len({world_group(m.fly, m.scene) for m in campaign.missions})))
     t0 = time.perf_counter()
-    for m in campaign.missions:
+    for m in submission_order(campaign.missions):
         inputs = folder / "inputs" / m.mission_id
         inputs.mkdir(parents=True, exist_ok=True)
         (inputs / "fly.toml").write_text(m.fly_toml, encoding="utf-8")

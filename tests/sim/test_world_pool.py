@@ -62,6 +62,7 @@ def test_a_kept_world_gives_the_same_flight_as_a_new_one(pool):
 def test_other_worlds_are_not_shared(pool):
     scene = parse_scene("[sun]\nelevation_deg = 50.0\n", source="a")
     other_sun = parse_scene("[sun]\nelevation_deg = 20.0\n", source="b")
+    keep_worlds(3)  # room for all: none closed to make another
     a = open_world(scene, offscreen_size=(160, 120))
     release_world(a)
     b = open_world(other_sun, offscreen_size=(160, 120))
@@ -72,6 +73,31 @@ def test_other_worlds_are_not_shared(pool):
     assert d is a
     for w in (b, c, d):
         release_world(w)
+    assert kept_worlds() == 3
+    keep_worlds(1)
     assert kept_worlds() == 1  # the pool holds one: the others were closed
     with pytest.raises(ValueError, match="count"):
         keep_worlds(-1)
+
+
+def test_a_new_world_is_made_after_the_idle_one_it_would_evict_is_closed(pool):
+    """With one kept world, a vehicle of another world closes the idle one before building its
+    own (it would be evicted at the release anyway): a worker holds one world at a time."""
+    a = open_world(parse_scene("[sun]\nelevation_deg = 50.0\n", source="a"),
+                   offscreen_size=(160, 120))  # fmt: skip
+    release_world(a)
+    assert kept_worlds() == 1
+    closed = []
+    original = a.close
+    a.close = lambda: (closed.append(kept_worlds()), original())  # type: ignore[method-assign]
+    b = open_world(parse_scene("[sun]\nelevation_deg = 20.0\n", source="b"),
+                   offscreen_size=(160, 120))  # fmt: skip
+    assert closed and b is not a and kept_worlds() == 0
+    release_world(b)
+    assert kept_worlds() == 1
+    keep_worlds(2)  # two kept: the idle one stays while the other is made
+    c = open_world(parse_scene("[sun]\nelevation_deg = 30.0\n", source="c"),
+                   offscreen_size=(160, 120))  # fmt: skip
+    assert kept_worlds() == 1
+    release_world(c)
+    assert kept_worlds() == 2

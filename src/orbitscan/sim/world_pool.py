@@ -43,8 +43,9 @@ class _Pool:
         self.size = 0
         self.idle: OrderedDict[tuple[Any, ...], SimWorld] = OrderedDict()
 
-    def trim(self) -> None:
-        while len(self.idle) > self.size:
+    def trim(self, size: int | None = None) -> None:
+        """Close the oldest idle worlds until at most ``size`` (default: the pool's) are left."""
+        while len(self.idle) > (self.size if size is None else max(size, 0)):
             _, world = self.idle.popitem(last=False)
             world.close()
 
@@ -110,6 +111,9 @@ def open_world(scene: Scene, **kwargs: Any) -> SimWorld:
     if key is None:
         return SimWorld(scene, **kwargs)
     if world is None:
+        # room first: the world made now will be released into the pool, which would then
+        # close its oldest idle world anyway (two worlds at once were a worker's memory peak)
+        _POOL.trim(_POOL.size - 1)
         world = SimWorld(scene, **kwargs)
         _MADE[world] = (key, {f: getattr(world.model, f).copy() for f in _MUTABLE})
         return world

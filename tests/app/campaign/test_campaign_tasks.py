@@ -1,9 +1,11 @@
-"""What a campaign task skips: fsync inside ``without_fsync`` (io/atomic.py), and the report
-page of a flight whose config says ``report=False`` (app/summary.py)."""
+"""What a campaign task skips: fsync inside ``without_fsync`` (io/atomic.py), the report
+page of a flight whose config says ``report=False`` (app/summary.py); and how many simulator
+worlds its worker keeps."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from orbitscan.app.summary import finish_outputs
 from orbitscan.io.atomic import append_durable, without_fsync, write_text_atomic
@@ -33,3 +35,19 @@ def test_finish_outputs_without_the_report(tmp_path):
     finish_outputs(tmp_path, scene, {}, report=False)
     assert (tmp_path / "truth" / "object.ply").is_file()  # the reconstruction check's truth
     assert not (tmp_path / "report.html").exists()
+
+
+def test_a_worker_keeps_every_world_of_a_small_campaign_and_one_of_a_large():
+    from orbitscan.app.campaign import load_campaign
+    from orbitscan.app.campaign.tasks import kept_worlds_for, world_group
+
+    here = Path(__file__).resolve().parents[3] / "benchmarks" / "campaigns"
+    groups = {}
+    for name in ("throughput", "l9_controllers", "smoke"):
+        missions = load_campaign(here / f"{name}.toml").missions
+        groups[name] = {world_group(m.fly, m.scene) for m in missions}
+    # throughput: 2 winds x 2 suns: the wind is physics, the sun is in the model: 2 worlds
+    assert len(groups["throughput"]) == 2 and kept_worlds_for(2) == 2
+    # the L9 design: 3 scenes x 3 suns; its 2 controllers of a run share the run's world
+    assert len(groups["l9_controllers"]) == 9 and kept_worlds_for(9) == 1
+    assert kept_worlds_for(len(groups["smoke"])) == 1

@@ -39,9 +39,11 @@ from orbitscan.app.campaign.tasks import (
     MissionJob,
     ReconstructJob,
     base_row,
+    kept_worlds_for,
     mission_inputs,
     run_mission,
     run_reconstruction,
+    world_group,
 )
 from orbitscan.io.atomic import write_text_atomic
 from orbitscan.io.campaign_results import (
@@ -240,6 +242,7 @@ def run_campaign(
     if not (out / MANIFEST).is_file():
         _write_manifest(out, campaign, version)
     todo = [m for m in submission_order(campaign.missions) if m.mission_id not in done]
+    kept = kept_worlds_for(len({world_group(m.fly, m.scene) for m in campaign.missions}))
     jobs = []
     for m in todo:
         fly, scene = mission_inputs(out, m.mission_id)
@@ -251,6 +254,7 @@ def run_campaign(
             seed=m.seed, fly_toml=m.fly_toml, scene_toml=m.scene_toml, faults=m.faults,
             out_dir=str(out.resolve()), code_version=version,
             replay=replay_command(out, m), mission_report=campaign.mission_report,
+            kept_worlds=kept,
         ))  # fmt: skip
     options = dict(
         num_cpus=1, memory=campaign.memory_mb * _MB, max_retries=campaign.max_retries,

@@ -10,6 +10,7 @@ flies :func:`orbitscan.app.fly.run_flight` on the simulator: the same code path 
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import sys
@@ -26,9 +27,11 @@ __all__ = [
     "MissionJob",
     "ReconstructJob",
     "base_row",
+    "kept_worlds_for",
     "mission_inputs",
     "run_mission",
     "run_reconstruction",
+    "world_group",
 ]
 
 # One thread per library in a task: Ray runs one task per CPU, so a library's own thread pool
@@ -46,8 +49,11 @@ THREAD_ENV = {
 }
 # idle simulator worlds a worker keeps for its next missions (sim/world_pool.py): a mission of
 # the same world skips the model compile and the renderers' GL contexts (~0.9 CPU s) and flies
-# the same flight bit for bit; a kept world holds ~170 MB (640x480 frames and stills), so one
+# the same flight bit for bit; a kept world holds ~170 MB (640x480 frames and stills), so one,
+# or every world of a campaign of at most MAX_KEPT_WORLDS (kept_worlds_for: the missions go
+# seed by seed, so a campaign of more worlds cycles through them all between two reuses)
 KEPT_WORLDS = 1
+MAX_KEPT_WORLDS = 2
 # summary keys that are not figures of the flight (or differ between two runs of it)
 _NOT_METRICS = ("wall_s", "run_dir", "battery_last_frame_s")
 
@@ -69,6 +75,7 @@ class MissionJob:
     replay: str = ""
     mission_report: bool = False  # the mission's report.html (campaigns: off, the campaign's
     # report replaces it; the flight, flight.jsonl and the summary are the same either way)
+    kept_worlds: int = KEPT_WORLDS  # idle simulator worlds the worker keeps (kept_worlds_for)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -85,6 +92,20 @@ class ReconstructJob:
     code_version: str = ""
     replay: str = ""
     levels: dict[str, Any] = field(default_factory=dict)
+
+
+def world_group(fly: dict[str, Any], scene: dict[str, Any]) -> str:
+    """What decides a mission's simulator world (sim/world_pool.py's key): its scene but the
+    wind, and the frame and still sizes."""
+    sizes = {k: fly.get(k) for k in ("video_size", "still_size", "images")}
+    return json.dumps([{k: v for k, v in scene.items() if k != "wind"}, sizes], sort_keys=True)
+
+
+def kept_worlds_for(groups: int) -> int:
+    """Worlds a worker keeps for a campaign whose missions need ``groups`` worlds: all of
+    them when they fit in :data:`MAX_KEPT_WORLDS`, else one (missions of one design run, such
+    as the levels of a crossed factor, follow each other and share it)."""
+    return groups if 1 <= groups <= MAX_KEPT_WORLDS else KEPT_WORLDS
 
 
 def mission_inputs(out_dir: Path, mission_id: str) -> tuple[Path, Path]:
@@ -153,7 +174,7 @@ def run_mission(job: MissionJob) -> dict[str, Any]:
     from orbitscan.sim.scene import load_scene
     from orbitscan.sim.world_pool import keep_worlds
 
-    keep_worlds(KEPT_WORLDS)
+    keep_worlds(job.kept_worlds)
     out = Path(job.out_dir)
     fly_path, scene_path = mission_inputs(out, job.mission_id)
     row = base_row(job, "mission")
