@@ -22,7 +22,8 @@ and heading <= 1.5 deg on every scene, medians <= 1 % and <= 1 deg, the 8-ball e
 <= 1.0 deg, rounds right with the drifting compass).
 
 Usage: ``python benchmarks/marker_scenes.py [--only NAME ...] [--drift-only NAME ...]
-[--no-drift] [--no-map] [--bias] [--video 640x480] [--keep DIR] [--set KEY=VALUE ...]``;
+[--no-drift] [--no-map] [--bias] [--video 640x480] [--keep DIR] [--set KEY=VALUE ...]
+[--seed N] [--scenes DIR]``;
 ``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
 the compass), ``--bias`` only renders start-orbit frames and prints where the one-frame
 estimate's distance error comes from (its model on the true centres, the detector's centres).
@@ -194,7 +195,12 @@ def bias_sources(scene: Scene, video: tuple[int, int]) -> dict[str, float]:
 
 
 def fly(
-    scene: Scene, out: Path, video: tuple[int, int], mission: dict[str, Any], drift: float
+    scene: Scene,
+    out: Path,
+    video: tuple[int, int],
+    mission: dict[str, Any],
+    drift: float,
+    seed: int = 0,
 ) -> dict[str, Any]:
     cfg = load_fly_config(
         controller="servo",
@@ -202,10 +208,10 @@ def fly(
         out=str(out),
         video_size=video,
         still_size=STILL,
-        seed=0,
+        seed=seed,
         mission=mission or None,
     )
-    veh: Any = SimVehicle(scene, seed=0, video_size=video, still_size=STILL)
+    veh: Any = SimVehicle(scene, seed=seed, video_size=video, still_size=STILL)
     if drift:
         veh = DriftingCompass(veh, drift)
     try:
@@ -215,8 +221,8 @@ def fly(
     return result.summary
 
 
-def scene_files(only: list[str] | None) -> list[Path]:
-    files = sorted(p for p in SCENES.glob("*.toml") if p.stem.startswith(LAYOUTS))
+def scene_files(only: list[str] | None, folder: Path = SCENES) -> list[Path]:
+    files = sorted(p for p in folder.glob("*.toml") if p.stem.startswith(LAYOUTS))
     return [p for p in files if not only or any(o in p.stem for o in only)]
 
 
@@ -229,6 +235,8 @@ def main() -> int:
     ap.add_argument("--video", default="640x480", help="video (analysis) size")
     ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--seed", type=int, default=0, help="the flight's seed (the drone's noise)")
+    ap.add_argument("--scenes", type=Path, default=SCENES, help="folder of scene files")
     ap.add_argument("--bias", action="store_true", help="only the distance bias's sources")
     ap.add_argument(
         "--no-map", action="store_true", help="steer on one frame's balls (the code before the map)"
@@ -251,16 +259,16 @@ def main() -> int:
     rounds_ok: dict[str, bool] = {}
     drift_names = args.drift_only if args.drift_only is not None else DRIFT_DEFAULT
     if args.bias:
-        for path in scene_files(args.only):
+        for path in scene_files(args.only, args.scenes):
             for k, v in bias_sources(load_scene(path), video).items():
                 print(f"{path.stem}.bias.{k}: {v:+.3f} m")
             sys.stdout.flush()
         return 0
-    for path in scene_files(args.only):
+    for path in scene_files(args.only, args.scenes):
         scene = load_scene(path)
         name = path.stem
         wall = time.monotonic()
-        s = fly(scene, root / name, video, mission, 0.0)
+        s = fly(scene, root / name, video, mission, 0.0, args.seed)
         bias, true_d = frame_bias(root / name, scene)
         if not s["images"]:
             print(f"{name}.failed: {s['land_reason']}")
@@ -278,7 +286,7 @@ def main() -> int:
         sys.stdout.flush()
         if not args.no_drift and any(d in name for d in drift_names):
             rate = math.radians(args.drift_deg) / s["capture_s"] if s["capture_s"] > 0 else 0.0
-            sd = fly(scene, root / f"{name}-drift", video, mission, rate)
+            sd = fly(scene, root / f"{name}-drift", video, mission, rate, args.seed)
             swept = swept_deg(root / f"{name}-drift")
             plan = 360.0 + math.degrees(MissionParams().overlap)
             ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)

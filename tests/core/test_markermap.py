@@ -41,16 +41,19 @@ def fly_synthetic(
     compass_drift: float,
     rng: np.random.Generator,
     pixel_sigma: float = 0.5,
+    height_drift_m: float = 0.0,
+    params: MarkerMapParams | None = None,
 ):
     """Orbit the ring's outward offset by ``standoff`` once (plus 10 %), facing the normal;
-    yield (map, fix, true camera xy, true yaw) per frame."""
+    yield (map, fix, true camera xy, true yaw, position estimate) per frame. The height the
+    casts are made from runs from the truth at the start to ``height_drift_m`` above it at the
+    end (a drifting altitude estimate)."""
     a = np.linspace(-math.pi / 2, -math.pi / 2 + 2.2 * math.pi, frames)
     # the path: the ellipse through the ring, pushed outward along its normal
     ax = np.abs(ring[:, 0]).max()
     by = np.abs(ring[:, 1]).max()
     m = empty_map()
-    params = MarkerMapParams()
-    geom = ViewGeometry(intrinsics=K, height_m=HEIGHT, gimbal_pitch=PITCH, marker_radius_m=BALL_R)
+    params = params or MarkerMapParams()
     pos_bias = np.array([0.12, -0.08])
     balls3 = np.c_[ring, np.full(len(ring), BALL_R)]
     for k, t in enumerate(a):
@@ -66,6 +69,12 @@ def fly_synthetic(
         pos_bias = pos_bias + rng.normal(0, 0.004, 2)  # a wandering GNSS bias
         compass = yaw + compass_bias + compass_drift * k / frames + rng.normal(0, 0.002)
         position = cam + pos_bias + rng.normal(0, 0.02, 2)
+        geom = ViewGeometry(
+            intrinsics=K,
+            height_m=HEIGHT + height_drift_m * k / frames,
+            gimbal_pitch=PITCH,
+            marker_radius_m=BALL_R,
+        )
         m, fix = update_map(
             m,
             uv,
@@ -143,6 +152,47 @@ def test_map_heading_error_against_true_normal_on_a_sparse_ellipse():
     assert np.sqrt(np.mean(np.square(errs))) < 1.0
 
 
+def _distance_errors(params: MarkerMapParams, height_drift_m: float) -> np.ndarray:
+    """(map's distance along the axis - true distance) over the second half of a synthetic
+    round whose height estimate drifts (m)."""
+    rng = np.random.default_rng(11)
+    ring = ellipse_ring(10, 2.8, 2.2, rng)
+    truth = ring_curve(ring, (0.0, 0.0), open_gap=params.open_gap)
+    errs = []
+    for k, (m, fix, cam, yaw, _) in enumerate(
+        fly_synthetic(
+            ring,
+            standoff=2.0,
+            frames=300,
+            compass_bias=math.radians(3.0),
+            compass_drift=0.0,
+            rng=rng,
+            height_drift_m=height_drift_m,
+            params=params,
+        )
+    ):
+        est = estimate_from_map(m, fix, params)
+        if k >= 150 and est:
+            errs.append(est.distance_m - truth.crossing(cam, yaw).distance_m)
+    return np.array(errs)
+
+
+def test_cast_scale_removes_a_drifting_height_bias():
+    # the height estimate climbs 10 cm (2.5 % of 4 m) over the round: without the cast scale
+    # every cast, and so the distance the guidance holds, grows with it
+    fixed = MarkerMapParams(scale_step=1e-9, scale_sigma=1e-9)
+    free = MarkerMapParams()
+    before = _distance_errors(fixed, 0.10)
+    after = _distance_errors(free, 0.10)
+    calm = _distance_errors(free, 0.0)
+    assert np.median(before) > 0.03, "the drifting height biases the distance (the test's premise)"
+    assert abs(np.median(after)) < 0.3 * np.median(before)
+    assert abs(np.median(after)) < 0.015
+    # and the free scale costs nothing without a drift
+    assert abs(np.median(calm)) < 0.01
+    assert np.std(calm) < 0.02
+
+
 def test_ring_curve_opens_at_a_gap_and_misses_behind():
     a = np.radians([0, 30, 60, 90, 120])
     ring = ring_curve(np.c_[2 * np.cos(a), 2 * np.sin(a)], (0, 0), open_gap=1.6)
@@ -165,3 +215,5 @@ def test_params_refuse_bad_values():
         MarkerMapParams(gate_m=0.0)
     with pytest.raises(ValueError, match="open_gap"):
         MarkerMapParams(open_gap=0.5)
+    with pytest.raises(ValueError, match="scale_step"):
+        MarkerMapParams(scale_step=0.0)

@@ -5,7 +5,10 @@ Frames: the *map frame* is the world frame of the drone's own estimate at the st
 north, metres; yaw counter-clockwise from east). A frame's *pose correction* ``(t_e, t_n,
 theta)`` moves its camera from where the drone's position estimate puts it by ``t`` and turns
 its compass heading by ``theta``: a ball cast at ``q`` in the heading frame (x forward, y left)
-lies at ``c + t + R(yaw + theta) q`` in the map.
+lies at ``c + t + s R(yaw + theta) q`` in the map, where ``s`` is the frame's *cast scale*: the
+cast scales with the height it is made from (``q`` is proportional to the height above the ball
+centres), so a drifting height estimate (its bias wanders by centimetres over a flight) scales
+every cast; ``s`` takes it out against the map, whose size the start view fixes.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ class MarkerMap:
     Ball ``j``'s position is ``solve(info[j], vec[j])``; ``info`` (J, 2, 2) is the sum of its
     sightings' inverse covariances (1/m^2). Views (one row per sighting) keep, for the batch
     refinement, the frame index, the ball, the cast ``q`` (heading frame, m) and its information;
-    frames keep the camera position estimate, compass yaw and pose correction.
+    frames keep the camera position estimate, compass yaw, pose correction and cast scale.
     """
 
     info: NDArray[np.float64] = field(default_factory=lambda: _f((0, 2, 2)))
@@ -54,6 +57,7 @@ class MarkerMap:
     last_frame: NDArray[np.int64] = field(default_factory=_i)
     frames: int = 0  # frames analysed
     correction: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (t_e m, t_n m, theta rad)
+    scale: float = 1.0  # the last frame's cast scale (the height's drift since the start)
     closures: int = 0  # times the first balls came back into view
     ring_closed: bool = False  # the mapped balls go all round their centroid (no open gap)
     loaded: bool = False  # started from saved balls: they, not the first frame, fix the frame
@@ -63,6 +67,7 @@ class MarkerMap:
     view_info: NDArray[np.float64] = field(default_factory=lambda: _f((0, 2, 2)))
     frame_pose: NDArray[np.float64] = field(default_factory=lambda: _f((0, 3)))  # e, n, yaw
     frame_correction: NDArray[np.float64] = field(default_factory=lambda: _f((0, 3)))
+    frame_scale: NDArray[np.float64] = field(default_factory=lambda: _f((0,)))
 
     @property
     def positions(self) -> NDArray[np.float64]:

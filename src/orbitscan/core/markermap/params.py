@@ -30,6 +30,11 @@ class MarkerMapParams:
     # 0.025 deg per frame); 0.4 deg let the casts' noise through (irregular14: heading RMS
     # 1.84 deg at 0.4, 1.25 at 0.1; tower, 6 m standoff: 1.40 and 1.15)
     bias_step_yaw: float = math.radians(0.1)
+    # the cast scale (the height estimate's drift, see model.py): one-sigma change per frame,
+    # and its one-sigma about 1 (the start view's scale); the simulated height bias wanders by
+    # 5 cm (1.3 % of a 4 m height) over ~40 s
+    scale_step: float = 0.001
+    scale_sigma: float = 0.03
     closure_frames: int = 40  # a ball unseen this long and seen again closes the loop
     refine_every: int = 40  # frames between batch least-squares refinements
     refine_window: int = 800  # frames the batch refinement keeps (the latest)
@@ -46,6 +51,8 @@ class MarkerMapParams:
             "max_range_m",
             "bias_step_m",
             "bias_step_yaw",
+            "scale_step",
+            "scale_sigma",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

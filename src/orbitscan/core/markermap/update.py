@@ -110,30 +110,42 @@ def _register(
     q: NDArray[np.float64],
     w: NDArray[np.float64],
     targets: NDArray[np.float64],
-    prior: tuple[float, float, float],
+    prior: tuple[float, float, float, float],
     params: MarkerMapParams,
-) -> tuple[tuple[float, float, float], NDArray[np.float64]]:
-    """Pose correction (t_e, t_n, theta) fitting ``c + t + R(yaw + theta) q`` to ``targets``
-    with weights ``w`` (K, 2, 2), the prior its previous value; and its covariance (3, 3)."""
+) -> tuple[tuple[float, float, float, float], NDArray[np.float64]]:
+    """Pose correction and cast scale (t_e, t_n, theta, s) fitting ``c + t + s R(yaw + theta) q``
+    to ``targets`` with weights ``w`` (K, 2, 2), the prior its previous value (and the scale's
+    ``scale_sigma`` about 1); and its covariance (4, 4)."""
     x = np.array(prior, dtype=float)
-    prior_info = np.diag(
-        [1 / params.bias_step_m**2, 1 / params.bias_step_m**2, 1 / params.bias_step_yaw**2]
+    step_info = np.diag(
+        [
+            1 / params.bias_step_m**2,
+            1 / params.bias_step_m**2,
+            1 / params.bias_step_yaw**2,
+            1 / params.scale_step**2,
+        ]
     )
+    unit_info = 1 / params.scale_sigma**2
+    prior_info = step_info + np.diag([0.0, 0.0, 0.0, unit_info])
     cov = np.linalg.inv(prior_info)
     for _ in range(3):
         r_q = q @ _rot(yaw + x[2]).T
         perp = np.c_[-r_q[:, 1], r_q[:, 0]]  # d(R q)/d theta
-        res = targets - (c + x[:2] + r_q)
-        # jacobian of the prediction: [I | perp]
-        jac = np.concatenate([np.broadcast_to(np.eye(2), (len(q), 2, 2)), perp[:, :, None]], axis=2)
+        res = targets - (c + x[:2] + x[3] * r_q)
+        # jacobian of the prediction: [I | s perp | R q]
+        jac = np.concatenate(
+            [np.broadcast_to(np.eye(2), (len(q), 2, 2)), x[3] * perp[:, :, None], r_q[:, :, None]],
+            axis=2,
+        )
         h = np.einsum("kai,kab,kbj->ij", jac, w, jac) + prior_info
-        g = np.einsum("kai,kab,kb->i", jac, w, res) - prior_info @ (x - np.array(prior))
+        g = np.einsum("kai,kab,kb->i", jac, w, res) - step_info @ (x - np.array(prior))
+        g[3] -= unit_info * (x[3] - 1.0)
         step = np.linalg.solve(h, g)
         x = x + step
         cov = np.linalg.inv(h)
         if np.abs(step).max() < 1e-7:
             break
-    return (float(x[0]), float(x[1]), float(x[2])), cov
+    return (float(x[0]), float(x[1]), float(x[2]), float(x[3])), cov
 
 
 def update_map(
@@ -171,10 +183,11 @@ def update_map(
     c = np.asarray(position_xy, dtype=float)
     frame = m.frames
     prior = m.correction
+    scale = m.scale
     confirm = params.confirm_sightings
     balls, ball_cov = m.positions, m.covariances
     info_before = m.info
-    rot0 = _rot(yaw + prior[2])
+    rot0 = scale * _rot(yaw + prior[2])
     cov_w = rot0 @ cov_h @ rot0.T if len(q) else cov_h
     p = c + np.array(prior[:2]) + q @ rot0.T
     match = _associate(p, cov_w, balls, ball_cov, params)
@@ -185,8 +198,9 @@ def update_map(
     )
     if len(reg) >= 2:
         w = np.asarray(np.linalg.inv(cov_w[reg] + ball_cov[match[reg]]), float)
-        correction, pose_cov = _register(c, yaw, q[reg], w, balls[match[reg]], prior, params)
-        rot = _rot(yaw + correction[2])
+        fit, pose_cov = _register(c, yaw, q[reg], w, balls[match[reg]], (*prior, scale), params)
+        correction, scale = fit[:3], fit[3]
+        rot = scale * _rot(yaw + correction[2])
         cov_w = rot @ cov_h @ rot.T
         p = c + np.array(correction[:2]) + q @ rot.T
         match = _associate(p, cov_w, balls, ball_cov, params)
@@ -206,9 +220,11 @@ def update_map(
         m,
         frames=frame + 1,
         correction=correction,
+        scale=scale,
         closures=m.closures + int(closed),
         frame_pose=np.vstack([m.frame_pose, [c[0], c[1], yaw]]),
         frame_correction=np.vstack([m.frame_correction, correction]),
+        frame_scale=np.append(m.frame_scale, scale),
     )
     if closed or (frame + 1) % params.refine_every == 0:
         m = refine_map(m, params)
