@@ -22,10 +22,11 @@ def accepted_fits(p: DetectionParams, s: FitStart, f: EdgeFit) -> tuple[NDArray[
 
 
 def strict_tests(
-    p: DetectionParams, s: FitStart, f: EdgeFit
+    p: DetectionParams, s: FitStart, f: EdgeFit, min_valid_fraction: float | None = None
 ) -> tuple[NDArray[np.bool_], F64, F64, F64]:
     """The strict tests but the edge roundness ones; the edge circularity over its floor, the
-    fit's rms over its ceiling; the inlier fractions."""
+    fit's rms over its ceiling; the inlier fractions. ``min_valid_fraction`` replaces the
+    tuning's floor of the rays with a valid edge."""
     t = p.tuning
     fr = f.fr
     small = np.minimum(1.0, (t.slack_radius_px / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px
@@ -39,7 +40,10 @@ def strict_tests(
         & np.isfinite(f.fu)
         & (f.n_inl >= t.min_inliers)
         & (visible >= p.min_visible_fraction)
-        & (valid_frac >= t.min_valid_fraction)
+        & (
+            valid_frac
+            >= (t.min_valid_fraction if min_valid_fraction is None else min_valid_fraction)
+        )
         & (inlier_frac >= p.min_inlier_fraction)
         & (f.a4 <= t.square_a4_rel * fr + t.square_a4_px * small)
         & radius_ok(p, f.fv, fr)
@@ -58,19 +62,22 @@ def strict_tests(
 def rescued_fits(
     view: ImageView, cal: MarkerCalibration, p: DetectionParams, s: FitStart, f: EdgeFit
 ) -> NDArray[np.bool_]:
-    """Fits that fail only the edge roundness tests, and by a little, but whose coverage is a
-    disc: a shaded ball's dark rim against its own cast shadow stops the edge rays on that side
-    at the shading's fall, 1-2 px inside (circularity 0.76-0.84 against floors 0.82-0.85 at
-    1920x1080), while its coverage (chroma per unit brightness) keeps the whole disc. Its 2nd
-    and 3rd harmonics (elongation, a flat or bulging side) and 4th (corners) must be small."""
+    """Fits that fail only the edge roundness tests or the share of rays with an edge, and by a
+    little, but whose coverage is a disc: a shaded ball's dark rim against its own cast shadow
+    stops the edge rays on that side at the shading's fall, 1-2 px inside (circularity
+    0.76-0.84 against floors 0.82-0.85 at 1920x1080), and a ball in a shadow on shaded grass
+    has too little contrast on some rays for an edge (yellow, fresh seed 317: 26 of 48), while
+    its coverage (chroma per unit brightness) keeps the whole disc. Its 2nd and 3rd harmonics
+    (elongation, a flat or bulging side) and 4th (corners) must be small."""
     t = p.tuning
-    others, circ_rel, rms_rel, _inl = strict_tests(p, s, f)
+    others, circ_rel, rms_rel, _inl = strict_tests(p, s, f, t.rescue_min_valid_fraction)
+    valid_frac = f.n_valid / np.maximum(f.n_inside, 1)
     near = (
         others
         & ~f.partial
         & (circ_rel >= t.rescue_circ_rel)
         & (rms_rel <= t.rescue_rms_rel)
-        & ((circ_rel < 1.0) | (rms_rel > 1.0))
+        & ((circ_rel < 1.0) | (rms_rel > 1.0) | (valid_frac < t.min_valid_fraction))
     )
     todo = np.nonzero(near)[0]
     if todo.size:

@@ -149,12 +149,15 @@ def split_regions(
         )
         if strong is not None:
             strong = fill_holes(cv2.morphologyEx(strong, cv2.MORPH_CLOSE, close))
+            # a piece as wide as the largest ball or wider (its radius was capped) is ground
+            # of the marker's hue, which hides no ball it covers
+            balls = [q for q in pieces if q[2] < p.max_radius_px]
             pieces += [
                 q
                 for q in _window_pieces(strong, p, r_lo)
                 if all(
                     math.hypot(q[0] - fx, q[1] - fy) > t.split_separation * max(q[2], fr)
-                    for fx, fy, fr in pieces
+                    for fx, fy, fr in balls
                 )
             ]
         for cx, cy, rr in pieces:

@@ -130,6 +130,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("min_valid_fraction", 0.0, 1.0),
     ("max_centre_move_rel", 0.0, 10.0),
     ("max_centre_move_px", 0.0, 100.0),
+    ("retry_move_rel", 0.0, 10.0),
     ("max_ellipse_shift_rel", 0.0, 1.0),
     ("moment_max_shift_px", 0.0, 100.0),
     ("moment_radius_extra_px", 0.0, 100.0),
@@ -160,12 +161,14 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("corner_near_slack_radius_px", 0.0, 100.0),
     ("corner_near_noise", 0.0, 10.0),
     ("end_continuation", 0.0, 1.0),
+    ("end_continuation_touching", 0.0, 1.0),
     ("end_min_a2", 0.0, 1.0),
     ("faint_max_noise", 0.0, 10.0),
     ("faint_noise_slack", 0.0, 10.0),
     ("faint_slack_radius_px", 0.0, 100.0),
     ("rescue_circ_rel", 0.0, 1.0),
     ("rescue_rms_rel", 1.0, 10.0),
+    ("rescue_min_valid_fraction", 0.0, 1.0),
     ("rescue_max_a2", 0.0, 1.0),
     ("rescue_max_a3", 0.0, 1.0),
     ("rescue_max_a4", 0.0, 1.0),
@@ -262,6 +265,11 @@ class DetectorTuning:
     min_valid_fraction: float = 0.7  # of the in-image rays with a valid edge
     max_centre_move_rel: float = 0.5  # pass 2 may move the centre by 0.5 r + 1 px
     max_centre_move_px: float = 1.0
+    # A failed pass 2 whose circle is off its start by more than this times the start radius
+    # (centre distance plus radius change) is run again from its own circle: a coarse region
+    # biased by ground of the marker's hue (yellow balls on dry grass) biases pass 1, and pass
+    # 2's narrow band then misses the far edge (fresh seeds 300-331 at 1920x1080).
+    retry_move_rel: float = 0.1
     max_ellipse_shift_rel: float = 0.1  # ellipse -> ball centre correction cap, times r
     # coverage moment (the final centre of whole balls)
     moment_max_shift_px: float = 0.8  # farther from the edge fit needs a confirming 2nd pass
@@ -312,16 +320,24 @@ class DetectorTuning:
     # corner_near_slack faded as r^-6 above corner_near_slack_radius_px, plus corner_near_noise
     # times the ring's scatter. At 0.08 it cost one noisy small orange ball of the simulator's
     # orbit frames (tests/core/test_markers_sim.py: 20 of 22 found, 21 before the test); 0.09
-    # keeps it, with the same distractor precision (4 fresh seeds: 120/121 either way).
-    corner_near_max: float = 0.09
-    corner_near_slack: float = 0.1
+    # kept it. Session 10 (fresh seeds 300-331 at 1920x1080, 13 simulator scenes x 12 bearings
+    # at 640x480): a lobed blob of r 8.8 on a quiet ground read 0.114 against a ceiling of
+    # 0.115; the balls of r >= 7 that read the most (0.11) sit on noisy grounds (scatter >=
+    # 0.11). 0.07 + 0.12 faded + 0.35 x scatter drops the blob and keeps every ball of both
+    # sets (least margin 0.009, a simulator ball of r 11).
+    corner_near_max: float = 0.07
+    corner_near_slack: float = 0.12
     corner_near_slack_radius_px: float = 6.0
-    corner_near_noise: float = 0.3
+    corner_near_noise: float = 0.35
     # A rounded end that the continuation test let through (at 0.188 of the turn: capsule ends,
     # blob lobes on fresh seeds 200-215) with its coverage elongated beyond perspective's stretch
     # (their 2nd harmonic 0.18-0.33 beyond it; balls <= 0.105 on the distractor frames, and no
-    # ball of the simulator frames reads a continuation of 0.15 or more).
-    end_continuation: float = 0.15
+    # ball of the simulator frames reads a continuation of 0.15 or more). Session 10: blob lobes
+    # at 0.146 (fresh seed 307, the simulator's distractors scene) with 0.33-0.39 beyond; the
+    # balls reading 0.1-0.19 (distractor seeds 0-2, 200-215, 300-331) read <= 0.095 beyond.
+    end_continuation: float = 0.1
+    # a ball touching another reads ~0.1 per neighbour, and its window holds the neighbour's disc
+    end_continuation_touching: float = 0.15
     end_min_a2: float = 0.14
     # A speck far smaller than the circle fitted around it on a ground near its hue: its own
     # chroma barely above the ground's, whose scatter reads 0.49 of the contrast (r 6.1 px);
@@ -337,6 +353,7 @@ class DetectorTuning:
     # blobs >= 0.24, capsules >= 0.25 (2nd); squares pass those and are held by the 4th.
     rescue_circ_rel: float = 0.9  # the edge circularity at least 0.9 of its floor
     rescue_rms_rel: float = 1.25  # the fit's rms at most 1.25 times its ceiling
+    rescue_min_valid_fraction: float = 0.5  # of the in-image rays with an edge (0.7 unrescued)
     rescue_max_a2: float = 0.1
     rescue_max_a3: float = 0.1
     rescue_max_a4: float = 0.12  # squares of 9-11 px read 0.20-0.36

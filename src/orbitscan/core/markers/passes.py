@@ -144,3 +144,20 @@ def second_pass(
         a4=a4,
         partial=partial,
     )
+
+
+def restart_from(fit: EdgeFit, rows: NDArray[np.intp], ok1: NDArray[np.bool_]) -> FitStart:
+    """A pass 2 start at the circles pass 2 found for ``rows``."""
+    return FitStart(cu=fit.fu[rows], cv=fit.fv[rows], rr=fit.fr[rows], ok1=ok1[rows])
+
+
+def with_rows(
+    old: EdgeFit, rows: NDArray[np.intp], new: EdgeFit, pick: NDArray[np.intp]
+) -> EdgeFit:
+    """``old`` with its ``rows`` replaced by the rows ``pick`` of ``new``."""
+    values = {}
+    for name in EdgeFit.__slots__:  # type: ignore[attr-defined]
+        a = getattr(old, name).copy()
+        a[rows] = getattr(new, name)[pick]
+        values[name] = a
+    return EdgeFit(**values)

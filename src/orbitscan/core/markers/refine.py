@@ -19,7 +19,13 @@ from orbitscan.core.markers.acceptance import accepted_fits, rescued_fits
 from orbitscan.core.markers.centres import final_centres
 from orbitscan.core.markers.colour import MarkerCalibration
 from orbitscan.core.markers.params import DetectionParams
-from orbitscan.core.markers.passes import Candidates, first_pass, second_pass
+from orbitscan.core.markers.passes import (
+    Candidates,
+    first_pass,
+    restart_from,
+    second_pass,
+    with_rows,
+)
 from orbitscan.core.markers.results import Marker
 from orbitscan.core.markers.shape_tests import continuation, coverage_tests
 from orbitscan.core.markers.view import ImageView
@@ -39,6 +45,21 @@ def refine_candidates(
     fit = second_pass(view, cal, p, start)
     accept, inlier_frac = accepted_fits(p, start, fit)
     accept |= rescued_fits(view, cal, p, start, fit)
+    # A failed pass 2 whose circle left the one its band was placed on (by centre and radius
+    # together) may have cut the edge with that band: again from its own circle.
+    off = np.hypot(fit.fu - start.cu, fit.fv - start.cv) + np.abs(fit.fr - start.rr)
+    moved = off > p.tuning.retry_move_rel * start.rr
+    again = np.nonzero(~accept & moved & np.isfinite(fit.fu) & np.isfinite(fit.fr))[0]
+    if again.size:
+        start2 = restart_from(fit, again, start.ok1)
+        fit2 = second_pass(view, cal, p, start2)
+        accept2, inlier2 = accepted_fits(p, start2, fit2)
+        accept2 |= rescued_fits(view, cal, p, start2, fit2)
+        pick = np.nonzero(accept2)[0]
+        if pick.size:
+            fit = with_rows(fit, again[pick], fit2, pick)
+            accept[again[pick]] = True
+            inlier_frac[again[pick]] = inlier2[pick]
     # The rounded end of an elongated region passes the roundness tests: the marker colour goes
     # on past its circle (tested on the survivors only; it is the costlier test).
     todo = np.nonzero(accept)[0]

@@ -80,8 +80,8 @@ def coverage_tests(
       blur, allowed the ground's noise); skipped for touching balls, whose neighbour's disc in
       the window reads as corners;
     - a rounded end: the colour going on past the circle over ``end_continuation`` of the turn
-      and the coverage elongated beyond perspective by ``end_min_a2`` (a capsule's end, a blob's
-      lobe);
+      (``end_continuation_touching`` for a ball touching another) and the coverage elongated
+      beyond perspective by ``end_min_a2`` (a capsule's end, a blob's lobe);
     - faint: a ground ring's scatter over ``faint_max_noise`` of the contrast (a speck far
       smaller than the circle fitted around it on a ground near its hue); skipped for touching
       balls.
@@ -97,7 +97,8 @@ def coverage_tests(
         t.corner_near_max + t.corner_near_slack * near_small + t.corner_near_noise * shape.noise
     )
     corner_ok &= shape.a4_near <= near_ceiling
-    end = (reach >= t.end_continuation) & (shape.a2_extra >= t.end_min_a2)
+    end_reach = np.where(alone, t.end_continuation, t.end_continuation_touching)
+    end = (reach >= end_reach) & (shape.a2_extra >= t.end_min_a2)
     faint_small = np.minimum(1.0, (t.faint_slack_radius_px / big) ** 6)
     faint = shape.noise > t.faint_max_noise + t.faint_noise_slack * faint_small
     return (corner_ok | ~alone) & ~end & ~(faint & alone)  # type: ignore[no-any-return]
