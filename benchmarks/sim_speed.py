@@ -33,6 +33,10 @@ docs/campaigns.md::
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/sim_speed.py \
         --campaign benchmarks/campaigns/throughput.toml --missions 3 --no-startup
+
+``--rows FILE`` appends each campaign mission's row (levels, ok, land reason, radial and heading
+RMS, CPU s) as JSON Lines: the fast frames' accuracy check of docs/campaigns.md flies
+benchmarks/campaigns/fast_frames_check.toml so at two commits and compares the rows.
 """
 
 from __future__ import annotations

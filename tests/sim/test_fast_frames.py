@@ -109,7 +109,7 @@ def _min_filters(renderer, model) -> list[int]:
     return out
 
 
-def test_only_the_fast_renderer_samples_the_nearest_mip_level():
+def test_only_the_fast_renderer_samples_the_nearest_mip_level_without_a_shadow_map():
     from OpenGL import GL
 
     scene = load_scene()
@@ -124,6 +124,8 @@ def test_only_the_fast_renderer_samples_the_nearest_mip_level():
         fast, full = w._renderers[(160, 120, True)], w._renderers[(160, 120, False)]
         assert set(_min_filters(fast, w.model)) == {GL.GL_LINEAR_MIPMAP_NEAREST}
         assert set(_min_filters(full, w.model)) == {GL.GL_LINEAR_MIPMAP_LINEAR}  # MuJoCo's
+        # a fast frame draws no shadows, so its context has no shadow map
+        assert fast._mjr_context.shadowSize == 0 and full._mjr_context.shadowSize > 0
     finally:
         asyncio.run(veh.close())
 

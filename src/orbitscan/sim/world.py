@@ -359,6 +359,7 @@ class SimWorld:
             q.shadowsize = min(full_shadow, max(1024, want))
             if fast:  # no multisampling (render(fast=True) also drops the shadows)
                 q.offsamples = 0
+                q.shadowsize = 0  # so no shadow map either (16 MB at 640x480; same pixels)
                 ground[2] = _FAST_GROUND_GRID_M
             try:
                 renderer = mujoco.Renderer(self.model, height=height, width=width)
