@@ -5,7 +5,8 @@ Accepted (one line per bad spec, naming what is accepted):
 - ``blur-photo@N``, ``dark-photo@N``: photo number N (1-based);
 - ``battery@PCT`` (at take-off) or ``battery@PCT:T`` (at vehicle time T s), PCT in 0..100;
 - ``markers-hidden@T1-T2``: seconds of vehicle time, T1 < T2;
-- ``gust@T``, ``kill@T``: seconds of vehicle time.
+- ``gust@T``, ``kill@T``: seconds of vehicle time;
+- ``compass-bias@DEG``: a constant compass bias from take-off, -180..180 deg.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ __all__ = ["FAULT_HELP", "parse_fault", "parse_faults"]
 
 FAULT_HELP = (
     "blur-photo@N, dark-photo@N (photo number), battery@PCT or battery@PCT:T, "
-    "markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time)"
+    "markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time), compass-bias@DEG"
 )
 _NUMBER = r"[0-9]+(?:\.[0-9]*)?"
 _MAX_T_S = 86_400.0
@@ -79,6 +80,10 @@ def parse_fault(spec: str) -> Fault:
             t_s=_seconds(m.group(1), shown),
             until_s=_seconds(m.group(2), shown),
         )
+    if kind == "compass-bias":
+        if not re.fullmatch(rf"[-+]?{_NUMBER}", when) or not abs(float(when)) <= 180:
+            raise ValueError(f"--fault {shown}: compass-bias takes degrees -180 to 180 (@DEG)")
+        return Fault(kind="compass-bias", bias_deg=float(when))
     if not re.fullmatch(_NUMBER, when):
         raise ValueError(f"--fault {shown}: {kind} takes a time in seconds (@T)")
     return Fault(kind=kind, t_s=_seconds(when, shown))  # type: ignore[arg-type]

@@ -82,7 +82,8 @@ def fly(
         None,
         "--fault",
         help="Simulator fault KIND@WHEN (repeatable): blur-photo@N, dark-photo@N, battery@PCT "
-        "or battery@PCT:T, markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time).",
+        "or battery@PCT:T, markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time), "
+        "compass-bias@DEG (a constant compass bias from take-off).",
     ),
 ) -> None:
     """Calibrate the marker colour, take off to the start pose, fly the orbit, land."""

@@ -8,7 +8,9 @@ The kinds (``orbitscan fly --fault KIND@WHEN``, parsed by app/faults.py):
 - ``battery``: the charge drops to ``battery_frac`` at vehicle time ``t_s``;
 - ``markers-hidden``: the markers are not visible from ``t_s`` to ``until_s``;
 - ``gust``: a gust over the wind limit blows from ``t_s``;
-- ``kill``: the process exits at ``t_s`` as if killed (no clean-up).
+- ``kill``: the process exits at ``t_s`` as if killed (no clean-up);
+- ``compass-bias``: the drone's compass reads ``bias_deg`` clockwise of its true heading, from
+  take-off on, constant (the estimator's wandering bias stays on top of it).
 
 Times are the vehicle's clock (s; 0 when the simulator is created, take-off follows at once).
 """
@@ -21,7 +23,9 @@ from typing import Literal
 
 __all__ = ["FAULT_KINDS", "Fault", "FaultKind", "FaultParams"]
 
-FaultKind = Literal["blur-photo", "dark-photo", "battery", "markers-hidden", "gust", "kill"]
+FaultKind = Literal[
+    "blur-photo", "dark-photo", "battery", "markers-hidden", "gust", "kill", "compass-bias"
+]
 FAULT_KINDS: tuple[FaultKind, ...] = (
     "blur-photo",
     "dark-photo",
@@ -29,6 +33,7 @@ FAULT_KINDS: tuple[FaultKind, ...] = (
     "markers-hidden",
     "gust",
     "kill",
+    "compass-bias",
 )
 _PHOTO_KINDS = ("blur-photo", "dark-photo")
 
@@ -42,6 +47,7 @@ class Fault:
     t_s: float = 0.0  # battery, markers-hidden, gust, kill: vehicle time (s)
     until_s: float | None = None  # markers-hidden: end of the window (s)
     battery_frac: float | None = None  # battery: the charge it drops to (0-1)
+    bias_deg: float | None = None  # compass-bias: the heading estimate's offset (deg)
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:
@@ -61,6 +67,10 @@ class Fault:
             self.until_s is not None and math.isfinite(self.until_s) and self.until_s > self.t_s
         ):
             raise ValueError(f"markers-hidden: until_s must be after t_s = {self.t_s} s")
+        if self.kind == "compass-bias" and not (
+            self.bias_deg is not None and math.isfinite(self.bias_deg) and abs(self.bias_deg) <= 180
+        ):
+            raise ValueError(f"compass-bias: bias_deg must be in [-180, 180], got {self.bias_deg}")
 
     @property
     def spec(self) -> str:
@@ -72,6 +82,8 @@ class Fault:
             return f"battery@{pct}" + (f":{self.t_s:g}" if self.t_s > 0 else "")
         if self.kind == "markers-hidden":
             return f"markers-hidden@{self.t_s:g}-{self.until_s:g}"
+        if self.kind == "compass-bias":
+            return f"compass-bias@{self.bias_deg:g}"
         return f"{self.kind}@{self.t_s:g}"
 
 

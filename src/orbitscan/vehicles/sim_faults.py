@@ -5,6 +5,7 @@ what a real drone would show them."""
 from __future__ import annotations
 
 import logging
+import math
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import replace
@@ -16,6 +17,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.telemetry import Photo
 from orbitscan.sim.camera import motion_blur
+from orbitscan.sim.drone.params import EstimatorParams
 from orbitscan.sim.scene import Scene
 from orbitscan.vehicles.faults import Fault, FaultParams
 from orbitscan.vehicles.sim import SimVehicle
@@ -44,8 +46,16 @@ class FaultySimVehicle(SimVehicle):
         on_kill: Callable[[], None] | None = None,
         **kwargs: Any,
     ) -> None:
+        faults = tuple(faults)
+        # the compass reads bias_deg clockwise of the true heading: the yaw (counter-clockwise)
+        # estimate is that much less, from take-off on (the estimator's wandering bias about it)
+        bias = -sum(math.radians(f.bias_deg or 0.0) for f in faults if f.kind == "compass-bias")
+        if bias:
+            kwargs["estimator"] = replace(
+                kwargs.get("estimator") or EstimatorParams(), yaw_bias_mean=bias
+            )
         super().__init__(scene, **kwargs)
-        self.faults = tuple(faults)
+        self.faults = faults
         self.fault_params = fault_params or FaultParams()
         self.injected: list[dict[str, Any]] = []
         self._on_kill = on_kill

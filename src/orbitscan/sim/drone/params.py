@@ -149,6 +149,7 @@ class EstimatorParams:
     alt_bias_std_m: float = 0.05
     yaw_bias_std: float = math.radians(0.5)
     yaw_bias_time_s: float = 60.0
+    yaw_bias_mean: float = 0.0  # rad: a constant compass bias the wandering one is around
     pos_noise_m: float = 0.02
     velocity_noise_m_s: float = 0.02
     height_noise_m: float = 0.01  # on the reported height above ground
@@ -171,6 +172,8 @@ class EstimatorParams:
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not abs(self.yaw_bias_mean) <= math.pi:
+            raise ValueError(f"yaw_bias_mean must be in [-pi, pi] rad, got {self.yaw_bias_mean}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -125,7 +125,9 @@ class Quadrotor:
             * [self.est.pos_bias_std_m, self.est.pos_bias_std_m, self.est.alt_bias_std_m]
         ).tolist()
         self.s.pos_bias_raw = list(self.s.pos_bias)
-        self.s.yaw_bias = float(rng.standard_normal()) * self.est.yaw_bias_std
+        self.s.yaw_bias = (
+            self.est.yaw_bias_mean + float(rng.standard_normal()) * self.est.yaw_bias_std
+        )
         self.autopilot = VelocityAutopilot(self.p, self.c, self.dt_control)
         self._act_adr = [int(self.model.actuator_actadr[a]) for a in self.act_ids]
         self._noise: list[list[float]] = []
@@ -388,7 +390,8 @@ class Quadrotor:
         b[0] += f * (raw[0] - b[0])
         b[1] += f * (raw[1] - b[1])
         b[2] += f * (raw[2] - b[2])
-        s.yaw_bias = ay * s.yaw_bias + ky * n[3] * est.yaw_bias_std
+        mean = est.yaw_bias_mean
+        s.yaw_bias = mean + ay * (s.yaw_bias - mean) + ky * n[3] * est.yaw_bias_std
 
     def _update_gimbal(self, dt: float, n: list[float]) -> None:
         s = self.s
