@@ -183,3 +183,26 @@ def test_fresh_distractors_rejected_balls_kept(colour: str, seed: int) -> None:
     errors, false = _score(frame, markers)
     assert len(errors) == len(frame.balls), (colour, seed)
     assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
+
+
+# Yellow balls on yellowish ground at 1920x1080 (fresh seeds, issue 14): the coarse region took
+# in ground (313: pass 1 biased 8 px, pass 2 fitted again from its own circle; 320: a region
+# piece wider than the largest ball hid the ball's strong-chroma piece); 317: a ball in a
+# shadow with edges on 26 of 48 rays, rescued by its coverage. All missed before session 10;
+# found within the benchmark's match (3 px) but not well centred: 2.7 and 1.7 px off (313, 317:
+# the edge fit, the coverage moment refused), 0.3 px (320).
+@pytest.mark.parametrize(
+    ("seed", "u", "v"), [(313, 996.0, 74.2), (320, 1001.4, 930.8), (317, 619.2, 149.7)]
+)
+def test_yellow_balls_merged_with_yellowish_ground_are_found(seed: int, u: float, v: float) -> None:
+    rr = (7.0, 15.0)
+    colour = MARKER_COLOURS["yellow"]
+    cal = _reference(colour, 1920, 1080, math.sqrt(rr[0] * rr[1]))
+    frame = make_distractor_frame(
+        DistractorParams(width_px=1920, height_px=1080, colour_rgb=colour, radius_px=rr), seed=seed
+    )
+    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    ball = min(frame.balls, key=lambda b: math.hypot(b.u - u, b.v - v))
+    assert math.hypot(ball.u - u, ball.v - v) < 1.0
+    d = min(math.hypot(m.u - ball.u, m.v - ball.v) for m in markers)
+    assert d < 3.0, f"seed {seed}: nearest detection {d:.1f} px from the ball"
