@@ -24,7 +24,9 @@ and heading <= 1.5 deg on every scene, medians <= 1 % and <= 1 deg, the 8-ball e
 Usage: ``python benchmarks/marker_scenes.py [--only NAME ...] [--drift-only NAME ...]
 [--no-drift] [--no-map] [--bias] [--video 640x480] [--keep DIR] [--set KEY=VALUE ...]
 [--seed N] [--scenes DIR]``;
-``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
+``--scenes benchmarks/scenes/tuning`` flies the scenes session 10's cast scale was tuned on
+(with ``--seed 7``), ``--scenes benchmarks/scenes/heldout`` those made afterwards and never tuned
+on; ``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
 the compass), ``--bias`` only renders start-orbit frames and prints where the one-frame
 estimate's distance error comes from (its model on the true centres, the detector's centres).
 """

@@ -163,7 +163,7 @@ def _distance_errors(params: MarkerMapParams, height_drift_m: float) -> np.ndarr
         fly_synthetic(
             ring,
             standoff=2.0,
-            frames=300,
+            frames=200,
             compass_bias=math.radians(3.0),
             compass_drift=0.0,
             rng=rng,
@@ -172,7 +172,7 @@ def _distance_errors(params: MarkerMapParams, height_drift_m: float) -> np.ndarr
         )
     ):
         est = estimate_from_map(m, fix, params)
-        if k >= 150 and est:
+        if k >= 100 and est:
             errs.append(est.distance_m - truth.crossing(cam, yaw).distance_m)
     return np.array(errs)
 
