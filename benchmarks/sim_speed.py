@@ -189,16 +189,22 @@ def fly_campaign_mission(
     c0, w0 = time.process_time(), time.perf_counter()
     row = run_mission(job)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    if row["error"]:
-        raise SystemExit(f"sim_speed: mission {index} failed: {row['error']}")
-    summary = {k.removeprefix("metric."): v for k, v in row.items() if k.startswith("metric.")}
-    summary["land_reason"] = row["land_reason"]
-    summary["ok"] = row["ok"]
     if args.rows is not None:  # the mission's row, for the accuracy tables of docs/campaigns.md
         with args.rows.open("a", encoding="utf-8") as f:
             f.write(json.dumps({**{k: v for k, v in row.items() if not k.startswith("metric.")},
                                 **{k: row.get(f"metric.{k}") for k in ROW_METRICS}}) + "\n")  # fmt: skip
+    if row["error"]:
+        if args.rows is not None:  # a row like any other: the table counts it as a failure
+            raise MissionError(f"sim_speed: mission {m.index} failed: {row['error']}")
+        raise SystemExit(f"sim_speed: mission {index} failed: {row['error']}")
+    summary = {k.removeprefix("metric."): v for k, v in row.items() if k.startswith("metric.")}
+    summary["land_reason"] = row["land_reason"]
+    summary["ok"] = row["ok"]
     return summary, cpu, wall
+
+
+class MissionError(Exception):
+    """A campaign mission whose task reported an error (with --rows: its row is kept)."""
 
 
 # the figures of a mission's row that --rows keeps
@@ -433,6 +439,9 @@ def main() -> None:
     )
     ap.add_argument("--no-startup", action="store_true", help="skip the fresh-process figures")
     ap.add_argument(
+        "--first", type=int, default=0, help="with --campaign: the first mission's index"
+    )
+    ap.add_argument(
         "--rows",
         type=Path,
         default=None,
@@ -458,7 +467,12 @@ def main() -> None:
         for i in range(args.missions):
             clock.reset()
             if args.campaign is not None:
-                summary, cpu, wall = fly_campaign_mission(args, base / "campaign", i)
+                try:
+                    summary, cpu, wall = fly_campaign_mission(args, base / "campaign",
+                                                              args.first + i)  # fmt: skip
+                except MissionError as exc:
+                    print(exc)
+                    continue
             else:
                 summary, cpu, wall = fly_once(args, base / f"mission{i + 1}")
             report("" if i == 0 else "second_mission." if i == 1 else f"mission{i + 1}.",
