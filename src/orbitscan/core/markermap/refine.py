@@ -113,6 +113,32 @@ def _step(
     cols.append(np.tile(bvar, (1, 2)).ravel())
     vals.append(prior.ravel())
     np.add.at(g, bvar.ravel(), np.einsum("jab,jb->ja", prior, prior_balls - balls).ravel())
+    _process_priors(m, params, n_balls, f0, corr, rows, cols, vals, g)
+    h = coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsc()
+    delta = spsolve(h, g)
+    if not np.all(np.isfinite(delta)):
+        return balls, corr
+    balls = balls + delta[: 2 * n_balls].reshape(-1, 2)
+    corr = corr + delta[2 * n_balls :].reshape(-1, 4)
+    return balls, corr
+
+
+def _process_priors(
+    m: MarkerMap,
+    params: MarkerMapParams,
+    n_balls: int,
+    f0: int,
+    corr: NDArray[np.float64],
+    rows: list[NDArray[np.int64]],
+    cols: list[NDArray[np.int64]],
+    vals: list[NDArray[np.float64]],
+    g: NDArray[np.float64],
+) -> None:
+    """The frames' priors into the normal system (``rows``, ``cols``, ``vals`` and ``g``, in
+    place): the bias process between consecutive frames, the scales about 1, the gauge."""
+    n_win = len(corr)
     # the bias process: consecutive corrections and scales differ by a step of known size
     step_info = np.array(
         [
@@ -152,12 +178,3 @@ def _step(
     cols.append(a0)
     vals.append(g0)
     g[a0] += g0 * (target0 - corr[0])
-    h = coo_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-    ).tocsc()
-    delta = spsolve(h, g)
-    if not np.all(np.isfinite(delta)):
-        return balls, corr
-    balls = balls + delta[: 2 * n_balls].reshape(-1, 2)
-    corr = corr + delta[2 * n_balls :].reshape(-1, 4)
-    return balls, corr
