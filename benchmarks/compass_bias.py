@@ -42,9 +42,19 @@ SCENES = ("default", "benchmarks/scenes/ellipse8-orange.toml", "windy")
 
 def swept_figures(poses_csv: Path, centre_xy: np.ndarray) -> dict[str, float]:
     """True heading and true angle around ``centre_xy`` turned from the first photo to the
-    last (deg), and the median compass-minus-true heading of the photos (deg)."""
-    with poses_csv.open(encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
+    last (deg), and the median compass-minus-true heading of the photos (deg); NaN without
+    two photos."""
+    rows = []
+    if poses_csv.is_file():
+        with poses_csv.open(encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+    if len(rows) < 2:
+        nan = float("nan")
+        return {
+            "swept_true_heading_deg": nan,
+            "swept_position_deg": nan,
+            "compass_minus_true_deg": nan,
+        }
     xy = np.array([[float(r["true_east_m"]), float(r["true_north_m"])] for r in rows])
     angle = np.unwrap(np.arctan2(xy[:, 1] - centre_xy[1], xy[:, 0] - centre_xy[0]))
     true = np.radians([float(r["true_heading_deg"]) for r in rows])
@@ -66,9 +76,9 @@ def fly_once(
     cfg = load_fly_config(shots=shots, images="none", video_size=video, out=str(out), seed=seed)
     faults = parse_faults([f"compass-bias@{bias_deg:g}"] if bias_deg else [])
     cfg = dataclasses.replace(cfg, faults=faults)
-    summary = asyncio.run(run_flight(cfg, scene=scene)).summary
+    result = asyncio.run(run_flight(cfg, scene=scene))
     centre = np.asarray(scene.object_centre_in_world, float)[:2]
-    return {**summary, **swept_figures(out / "poses.csv", centre)}
+    return {**result.summary, **swept_figures(Path(result.run_dir) / "poses.csv", centre)}
 
 
 def main() -> None:
