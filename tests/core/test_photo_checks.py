@@ -228,7 +228,8 @@ def test_an_upper_level_flies_the_first_levels_circle_on_odometry():
     xy = tuple((float(4.5 * math.cos(t)), float(4.5 * math.sin(t))) for t in a)
     assert fit_circle(np.array(xy)) == pytest.approx((0.0, 0.0, 4.5), abs=1e-9)
     s = replace(initial_state(), level=2, phase="orbit", images=5, heading_at_shot=-1.0)
-    s = replace(s, shoot=replace(s.shoot, orbit_xy=xy, odometry_level=2))
+    # the orbit's speed ramped up long ago (FramingParams.odometry_ramp_s)
+    s = replace(s, shoot=replace(s.shoot, orbit_xy=xy, odometry_level=2, odometry_ramp_t_s=0.0))
     angle = -math.pi / 2
 
     def at(radius: float, dyaw: float = 0.0):

@@ -103,12 +103,25 @@ def odometry_level_start(
         baseline=replace(s.baseline, level_height_m=obs.height_m),
         # a resumed sortie's level counts the heading its earlier sorties flew (shoot.py)
         level_start_heading=s.heading_total - s.shoot.resume_heading,
-        shoot=replace(s.shoot, odometry_level=s.level, resume_heading=0.0),
+        shoot=replace(
+            s.shoot, odometry_level=s.level, resume_heading=0.0, odometry_ramp_t_s=obs.t_s
+        ),
         decision=f"level {s.level} on odometry",
     )
     cmds: list[Command] = [SetGimbal(pitch=pitch)] if pitch is not None else []
     s, more = fly_odometry(s, obs, params)
     return s, cmds + more
+
+
+def _ramp(t_s: float, ramp_s: float) -> float:
+    """The share of the orbit's speed ``t_s`` after the start of a ramp of ``ramp_s``.
+
+    >>> _ramp(0.0, 3.0), _ramp(1.5, 3.0), _ramp(9.0, 3.0), _ramp(0.0, 0.0)
+    (0.0, 0.5, 1.0, 1.0)
+    """
+    if ramp_s <= 0:
+        return 1.0
+    return min(max(t_s / ramp_s, 0.0), 1.0)
 
 
 def fly_odometry(
@@ -129,8 +142,11 @@ def fly_odometry(
     b = s.baseline
     near = b.target_distance_m if math.isfinite(b.target_distance_m) else radius
     v_t = servo_speed_m_s(params, radius, obs.height_m, near)
-    if abs(r - radius) > _TRANSFER_M:
-        v_t = 0.0  # to the level's circle first (the cap's is smaller), no photo on the way
+    ramp_t = s.shoot.odometry_ramp_t_s
+    if abs(r - radius) > _TRANSFER_M or not math.isfinite(ramp_t):
+        ramp_t = obs.t_s  # to the level's circle first (the cap's is smaller), no photo on the way
+        s = replace(s, shoot=replace(s.shoot, odometry_ramp_t_s=ramp_t))
+    v_t *= _ramp(obs.t_s - ramp_t, params.framing.odometry_ramp_s)
     feedforward = v_t / radius
     correction = max(-servo.max_correction_rate, min(servo.max_correction_rate, k * heading_error))
     yaw_rate = max(-servo.max_yaw_rate, min(servo.max_yaw_rate, feedforward + correction))

@@ -288,6 +288,10 @@ class FramingParams:
     # on odometry a photo waits until the camera faces the circle's centre within this (the
     # first photo of a level, 1.3 s after the hover, was 11.7 deg off while the yaw caught up)
     odometry_shot_heading: float = math.radians(2.0)
+    # on odometry the orbit's speed ramps up over this once on the level's circle: from a
+    # hover, a step to full speed between two frames is a trapezoid the integral of the
+    # velocity gets wrong by ~0.2 m (the tower's cap then looked 4 deg off the object)
+    odometry_ramp_s: float = 3.0
     # the cap level flies this far above the top, on a circle of cap_radius_m round the
     # object's axis (None: the object's half width plus half the clearance: the roof seen
     # about 37 deg off its normal from 10 m, a GSD like the rings'), on odometry only (the
@@ -314,6 +318,8 @@ class FramingParams:
             raise ValueError(
                 f"odometry_shot_heading must be in (0, pi] rad, got {self.odometry_shot_heading}"
             )
+        if not 0 <= self.odometry_ramp_s <= 60:
+            raise ValueError(f"odometry_ramp_s must be in [0, 60] s, got {self.odometry_ramp_s}")
         if self.cap_radius_m is not None and not 0 < self.cap_radius_m <= 500:
             raise ValueError(f"cap_radius_m must be in (0, 500] m, got {self.cap_radius_m}")
         if not 0 < self.cap_clearance_m <= 100:

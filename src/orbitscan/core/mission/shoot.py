@@ -44,6 +44,9 @@ class ShootState:
     # the circle an upper level flies again on odometry (odometry_orbit.py)
     orbit_xy: tuple[tuple[float, float], ...] = ()
     odometry_level: int = 0  # the level flown on odometry now (0: none)
+    # when the odometry level's orbit last stood on its circle at rest (s): its speed ramps
+    # up from there (FramingParams.odometry_ramp_s); NaN: not yet
+    odometry_ramp_t_s: float = _NAN
     # heading of this level flown by earlier sorties (rad; app/resume_state.py): the level's
     # start counts it as done, so a resumed sortie flies only the rest of the round
     resume_heading: float = 0.0
