@@ -48,6 +48,6 @@ def test_a_worker_keeps_every_world_of_a_small_campaign_and_one_of_a_large():
         groups[name] = {world_group(m.fly, m.scene) for m in missions}
     # throughput: 2 winds x 2 suns: the wind is physics, the sun is in the model: 2 worlds
     assert len(groups["throughput"]) == 2 and kept_worlds_for(2) == 2
-    # the L9 design: 3 scenes x 3 suns; its 2 controllers of a run share the run's world
+    # the L9 design: 3 scenes x 3 suns (the controller is no part of the world): 9 worlds
     assert len(groups["l9_controllers"]) == 9 and kept_worlds_for(9) == 1
     assert kept_worlds_for(len(groups["smoke"])) == 1

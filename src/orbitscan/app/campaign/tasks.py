@@ -103,8 +103,8 @@ def world_group(fly: dict[str, Any], scene: dict[str, Any]) -> str:
 
 def kept_worlds_for(groups: int) -> int:
     """Worlds a worker keeps for a campaign whose missions need ``groups`` worlds: all of
-    them when they fit in :data:`MAX_KEPT_WORLDS`, else one (missions of one design run, such
-    as the levels of a crossed factor, follow each other and share it)."""
+    them when they fit in :data:`MAX_KEPT_WORLDS`, else one (the missions go seed by seed, so
+    a world comes back only after all the others: a second kept one would be evicted first)."""
     return groups if 1 <= groups <= MAX_KEPT_WORLDS else KEPT_WORLDS
 
 
