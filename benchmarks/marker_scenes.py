@@ -137,18 +137,50 @@ def frame_bias(run_dir: Path, scene: Scene) -> tuple[float, float]:
 
 
 def swept_deg(run_dir: Path) -> float:
-    """The camera's true heading swept from the first photo to the last (deg)."""
+    """The camera's true heading swept from the round's first photo to its last (deg).
+
+    Photos shot after the round, where the coverage left a sector without a good photo (fill
+    shots), are left out: one taken on a second pass at the heading of its sector read as a
+    step back (ellipse14-red-gusty at session 9's code: a fill photo 73 s after the round's
+    last made its 367 deg read as 277.9)."""
     import csv
 
     if not (run_dir / "poses.csv").is_file():
         return 0.0
     with (run_dir / "poses.csv").open(encoding="utf-8") as f:
-        h = np.radians([float(r["true_heading_deg"]) for r in csv.DictReader(f)])
+        rows = list(csv.DictReader(f))
+    fill = fill_photos(run_dir)
+    h = np.radians([float(r["true_heading_deg"]) for r in rows if r["image"] not in fill])
     if len(h) < 2:
         return 0.0
     # compass headings turn clockwise; the orbit turns the ENU yaw counter-clockwise
     step = -np.angle(np.exp(1j * np.diff(h)))
     return math.degrees(float(np.sum(step)))
+
+
+def fill_photos(run_dir: Path) -> set[str]:
+    """The images shot after the round (the mission's own heading count past one round and the
+    overlap plus half a step): the coverage's fill shots."""
+    frames: list[tuple[float, float]] = []
+    photos: list[tuple[float, str]] = []
+    for line in (run_dir / "flight.jsonl").read_text(encoding="utf-8").splitlines():
+        r = json.loads(line)
+        if r.get("kind") == "frame" and r.get("heading_total") is not None:
+            frames.append((float(r["t_s"]), float(r["heading_total"])))
+        elif r.get("kind") == "photo":
+            photos.append((float(r["t_s"]), str(r["image"])))
+    if not frames or not photos:
+        return set()
+    t = np.array([f[0] for f in frames])
+    total = np.array([f[1] for f in frames])
+
+    def turned(ts: float) -> float:
+        return float(total[max(0, int(np.searchsorted(t, ts, side="right")) - 1)])
+
+    params = MissionParams()
+    end = params.round_angle + 0.5 * params.step_angle
+    start = turned(photos[0][0])
+    return {name for ts, name in photos if turned(ts) - start > end}
 
 
 def bias_sources(scene: Scene, video: tuple[int, int]) -> dict[str, float]:
@@ -283,6 +315,7 @@ def main() -> int:
         print(f"{name}.images: {s['images']} images")
         print(f"{name}.rounds: {s['rounds']} rounds, landed {int(s['landed'])}")
         print(f"{name}.swept_deg: {swept_deg(root / name):.1f} deg")
+        print(f"{name}.fill_photos: {len(fill_photos(root / name))} images")
         print(f"{name}.lost_events: {s['markers_lost_events']} events")
         print(f"{name}.wall_s: {time.monotonic() - wall:.0f} s")
         sys.stdout.flush()
