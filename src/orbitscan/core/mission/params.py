@@ -342,8 +342,19 @@ class SafetyParams:
     wind_limit_m_s: float = 10.0  # mean wind; the Phantom 4 is rated for 10 m/s
     wind_average_s: float = 5.0  # time constant of the wind mean
     wind_hold_timeout_s: float = 30.0
+    # a single-level orbit on the marker map holds, then lands, when the drone's own position
+    # estimate comes nearer a well-seen ball (keep_out_sightings) than this share of the
+    # standoff: the guidance has lost the ring (a sparse view followed inward); 0: off
+    keep_out_frac: float = 0.5
+    keep_out_sightings: int = 10
 
     def __post_init__(self) -> None:
+        if not 0 <= self.keep_out_frac < 1:
+            raise ValueError(f"keep_out_frac must be in [0, 1), got {self.keep_out_frac}")
+        if not 1 <= self.keep_out_sightings <= 10_000:
+            raise ValueError(
+                f"keep_out_sightings must be in [1, 10000], got {self.keep_out_sightings}"
+            )
         _at_least_zero(self, ("coast_s", "lost_hover_s", "search_amplitude", "search_back_beyond"))
         _at_least_zero(self, ("wind_average_s", "wind_hold_timeout_s"))
         _positive(self, ("search_rate", "search_step_max", "lost_timeout_s", "wind_limit_m_s"))

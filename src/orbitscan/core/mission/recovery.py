@@ -1,11 +1,14 @@
 """Safety: operator abort and battery reserve (land), wind above the limit (hold, land if it
-persists), estimate glitches (coasted through) and lost markers (coast, hover, a yaw search
-sweep around where they were last seen, land on timeout)."""
+persists), the drone inside its standoff from the mapped balls (hold, land), estimate glitches
+(coasted through) and lost markers (coast, hover, a yaw search sweep around where they were last
+seen, land on timeout)."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import replace
+
+import numpy as np
 
 from orbitscan.core.frames import wrap_angle
 from orbitscan.core.guidance.results import TrajectoryEstimate
@@ -16,7 +19,7 @@ from orbitscan.core.mission.rounds import land
 from orbitscan.core.mission.servo import feedforward_velocity
 from orbitscan.core.mission.state import MissionState, WindState
 
-__all__ = ["check_safety", "estimate_jumped", "lost_markers", "markers_found"]
+__all__ = ["check_safety", "estimate_jumped", "keep_out", "lost_markers", "markers_found"]
 
 
 def check_safety(
@@ -47,7 +50,43 @@ def check_safety(
         return replace(s, decision="hold: wind"), [Hover(), Warn(message=msg)]
     if s.phase == "wind_hold":
         s = replace(s, phase=s.resume_phase, wind=replace(s.wind, since_s=None))
+    inside = keep_out(s, obs, params)
+    if inside is not None:
+        return land(s, inside)
     return s, None
+
+
+def keep_out(s: MissionState, obs: Observation, params: MissionParams) -> str | None:
+    """Why the drone is too near the ring to go on (None: it is not), on a single-level orbit
+    on the marker map.
+
+    The drone's own position estimate (not the map's corrected pose: with 2-3 balls in view the
+    frame's registration can follow the drone inward while the guidance reads the planned
+    distance) against the balls seen at least ``keep_out_sightings`` times, in the map's frame
+    (the position estimate's at the start, off by the estimate's bias only). Nearer a ball than
+    ``keep_out_frac`` of the standoff means the orbit has gone inside its own path.
+    """
+    safety = params.safety
+    m, standoff = s.marker_map, s.baseline.target_distance_m
+    if (
+        safety.keep_out_frac <= 0
+        or m is None
+        or obs.position_m is None
+        or s.level != 1
+        or s.phase in ("start", "climb")
+        or not math.isfinite(standoff)
+    ):
+        return None
+    balls = m.positions[m.confirmed(safety.keep_out_sightings)]
+    if len(balls) == 0:
+        return None
+    nearest = float(np.min(np.hypot(*(balls - np.asarray(obs.position_m, float)).T)))
+    if not nearest < safety.keep_out_frac * standoff:
+        return None
+    return (
+        f"{nearest:.1f} m from a mapped ball, inside {safety.keep_out_frac:.0%} of the "
+        f"{standoff:.1f} m standoff: the guidance has lost the ring"
+    )
 
 
 def _mean_wind(
