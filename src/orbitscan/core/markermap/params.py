@@ -42,6 +42,17 @@ class MarkerMapParams:
     # is open (a ball not yet mapped makes about 2)
     open_gap: float = 1.6
 
+    def step_info(self) -> tuple[float, float, float, float]:
+        """The information (1/sigma^2) of one frame's step of the bias process, per unknown
+        (t_e, t_n, theta, s): the prior of a frame's registration (update.py) and between
+        consecutive frames in the batch refinement (refine.py), one model in both."""
+        return (
+            1 / self.bias_step_m**2,
+            1 / self.bias_step_m**2,
+            1 / self.bias_step_yaw**2,
+            1 / self.scale_step**2,
+        )
+
     def __post_init__(self) -> None:
         for name in (
             "pixel_sigma_px",

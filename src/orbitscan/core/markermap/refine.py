@@ -140,14 +140,7 @@ def _process_priors(
     place): the bias process between consecutive frames, the scales about 1, the gauge."""
     n_win = len(corr)
     # the bias process: consecutive corrections and scales differ by a step of known size
-    step_info = np.array(
-        [
-            1 / params.bias_step_m**2,
-            1 / params.bias_step_m**2,
-            1 / params.bias_step_yaw**2,
-            1 / params.scale_step**2,
-        ]
-    )
+    step_info = np.array(params.step_info())
     d = corr[1:] - corr[:-1]
     for c in range(4):
         a = 2 * n_balls + 4 * np.arange(n_win - 1) + c

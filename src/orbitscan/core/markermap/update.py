@@ -117,14 +117,7 @@ def _register(
     to ``targets`` with weights ``w`` (K, 2, 2), the prior its previous value (and the scale's
     ``scale_sigma`` about 1); and its covariance (4, 4)."""
     x = np.array(prior, dtype=float)
-    step_info = np.diag(
-        [
-            1 / params.bias_step_m**2,
-            1 / params.bias_step_m**2,
-            1 / params.bias_step_yaw**2,
-            1 / params.scale_step**2,
-        ]
-    )
+    step_info = np.diag(params.step_info())
     unit_info = 1 / params.scale_sigma**2
     prior_info = step_info + np.diag([0.0, 0.0, 0.0, unit_info])
     cov = np.linalg.inv(prior_info)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from orbitscan.core.markers.acceptance import accepted_fits, rescued_fits
 from orbitscan.core.markers.centres import final_centres
@@ -21,6 +22,8 @@ from orbitscan.core.markers.colour import MarkerCalibration
 from orbitscan.core.markers.params import DetectionParams
 from orbitscan.core.markers.passes import (
     Candidates,
+    EdgeFit,
+    FitStart,
     first_pass,
     restart_from,
     second_pass,
@@ -33,6 +36,17 @@ from orbitscan.core.markers.view import ImageView
 __all__ = ["dedupe", "refine_candidates"]
 
 
+def _second_pass_judged(
+    view: ImageView, cal: MarkerCalibration, p: DetectionParams, start: FitStart
+) -> tuple[EdgeFit, NDArray[np.bool_], NDArray[np.float64]]:
+    """Pass 2 from ``start``, and which of its fits pass the strict tests or are rescued
+    (shaded balls), with their inlier fractions."""
+    fit = second_pass(view, cal, p, start)
+    accept, inlier_frac = accepted_fits(p, start, fit)
+    accept |= rescued_fits(view, cal, p, start, fit)
+    return fit, accept, inlier_frac
+
+
 def refine_candidates(
     view: ImageView, cal: MarkerCalibration, p: DetectionParams, c: Candidates
 ) -> list[Marker]:
@@ -42,9 +56,7 @@ def refine_candidates(
     start = first_pass(view, cal, p, c)
     if start is None:
         return []
-    fit = second_pass(view, cal, p, start)
-    accept, inlier_frac = accepted_fits(p, start, fit)
-    accept |= rescued_fits(view, cal, p, start, fit)
+    fit, accept, inlier_frac = _second_pass_judged(view, cal, p, start)
     # A failed pass 2 whose circle left the one its band was placed on (by centre and radius
     # together) may have cut the edge with that band: again from its own circle.
     off = np.hypot(fit.fu - start.cu, fit.fv - start.cv) + np.abs(fit.fr - start.rr)
@@ -52,9 +64,7 @@ def refine_candidates(
     again = np.nonzero(~accept & moved & np.isfinite(fit.fu) & np.isfinite(fit.fr))[0]
     if again.size:
         start2 = restart_from(fit, again, start.ok1)
-        fit2 = second_pass(view, cal, p, start2)
-        accept2, inlier2 = accepted_fits(p, start2, fit2)
-        accept2 |= rescued_fits(view, cal, p, start2, fit2)
+        fit2, accept2, inlier2 = _second_pass_judged(view, cal, p, start2)
         pick = np.nonzero(accept2)[0]
         if pick.size:
             fit = with_rows(fit, again[pick], fit2, pick)
