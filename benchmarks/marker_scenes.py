@@ -23,7 +23,7 @@ and heading <= 1.5 deg on every scene, medians <= 1 % and <= 1 deg, the 8-ball e
 
 Usage: ``python benchmarks/marker_scenes.py [--only NAME ...] [--drift-only NAME ...]
 [--no-drift] [--no-map] [--bias] [--video 640x480] [--keep DIR] [--set KEY=VALUE ...]
-[--seed N] [--scenes DIR]``;
+[--seed N | --seeds A,B,C] [--scenes DIR]``;
 ``--scenes benchmarks/scenes/tuning`` flies the scenes session 10's cast scale was tuned on
 (with ``--seed 7``), ``--scenes benchmarks/scenes/heldout`` those made afterwards and never tuned
 on; ``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
@@ -270,6 +270,12 @@ def main() -> int:
     ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--seed", type=int, default=0, help="the flight's seed (the drone's noise)")
+    ap.add_argument(
+        "--seeds",
+        default=None,
+        help="several flight seeds, comma-separated (each scene flown once per seed; the spread "
+        "is over every flight: one seed is one draw of the estimator's biases for all scenes)",
+    )
     ap.add_argument("--scenes", type=Path, default=SCENES, help="folder of scene files")
     ap.add_argument("--bias", action="store_true", help="only the distance bias's sources")
     ap.add_argument(
@@ -298,11 +304,13 @@ def main() -> int:
                 print(f"{path.stem}.bias.{k}: {v:+.3f} m")
             sys.stdout.flush()
         return 0
-    for path in scene_files(args.only, args.scenes):
+    seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else [args.seed]
+    runs = [(p, seed) for p in scene_files(args.only, args.scenes) for seed in seeds]
+    for path, seed in runs:
         scene = load_scene(path)
-        name = path.stem
+        name = path.stem if len(seeds) == 1 else f"{path.stem}@seed{seed}"
         wall = time.monotonic()
-        s = fly(scene, root / name, video, mission, 0.0, args.seed)
+        s = fly(scene, root / name, video, mission, 0.0, seed)
         bias, true_d = frame_bias(root / name, scene)
         if not s["images"]:
             print(f"{name}.failed: {s['land_reason']}")
@@ -321,7 +329,7 @@ def main() -> int:
         sys.stdout.flush()
         if not args.no_drift and any(d in name for d in drift_names):
             rate = math.radians(args.drift_deg) / s["capture_s"] if s["capture_s"] > 0 else 0.0
-            sd = fly(scene, root / f"{name}-drift", video, mission, rate, args.seed)
+            sd = fly(scene, root / f"{name}-drift", video, mission, rate, seed)
             swept = swept_deg(root / f"{name}-drift")
             plan = 360.0 + math.degrees(MissionParams().overlap)
             ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)
@@ -346,8 +354,13 @@ def main() -> int:
         "radial median <= 1 %": med_r <= 1.0,
         "heading median <= 1 deg": med_h <= 1.0,
     }
-    if "ellipse8-orange" in heading:
-        floors["8-ball ellipse heading <= 1.0 deg"] = heading["ellipse8-orange"] <= 1.0
+    ellipse8 = [v for k, v in heading.items() if k.split("@")[0] == "ellipse8-orange"]
+    if ellipse8:
+        floors["8-ball ellipse heading <= 1.0 deg"] = max(ellipse8) <= 1.0
+    if len(seeds) > 1:
+        for path in scene_files(args.only, args.scenes):
+            per = [v for k, v in radial.items() if k.split("@")[0] == path.stem]
+            print(f"{path.stem}.radial_rms_median_over_seeds_pct: {statistics.median(per):.2f} %")
     if rounds_ok:
         floors["rounds right, drifting compass"] = all(rounds_ok.values())
     for k, v in floors.items():
