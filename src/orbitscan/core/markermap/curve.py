@@ -91,6 +91,25 @@ class RingCurve:
             arc_m=s_here,
         )
 
+    def nearest(self, xy: ArrayLike) -> float | None:
+        """The horizontal distance (m) from ``xy`` to the curve's nearest point (the foot of
+        the perpendicular: where an axis along the curve's normal meets it); None when that
+        point is an end of an open arc (the curve may go on, unmapped, past it)."""
+        p = np.asarray(xy, dtype=float).reshape(2)
+        d2 = ((self.points - p) ** 2).sum(axis=1)
+        k = int(np.argmin(d2))
+        if not self.closed and (k == 0 or k == len(self.points) - 1):
+            return None
+        m = len(self.points)
+        best = math.sqrt(float(d2[k]))
+        # the foot lies on one of the two chords beside the nearest sample
+        for j in ((k - 1) % m, (k + 1) % m) if self.closed else (k - 1, k + 1):
+            a, b = self.points[k], self.points[j]
+            ab = b - a
+            t = min(1.0, max(0.0, float((p - a) @ ab) / (float(ab @ ab) + 1e-18)))
+            best = min(best, float(np.linalg.norm(a + t * ab - p)))
+        return best
+
     def _entering(self, i: int, j: int, t: float, d: NDArray[np.float64]) -> bool:
         """Whether direction ``d`` goes into the ring where it crosses samples i..j."""
         point = (1 - t) * self.points[i] + t * self.points[j]

@@ -12,7 +12,7 @@ from orbitscan.core.markermap.model import MarkerMap
 from orbitscan.core.markermap.params import MarkerMapParams
 from orbitscan.core.markermap.update import FrameFix
 
-__all__ = ["estimate_from_map"]
+__all__ = ["estimate_from_map", "start_distance"]
 
 
 def estimate_from_map(
@@ -61,3 +61,24 @@ def estimate_from_map(
         model="map",
         points_in_heading=in_heading,
     )
+
+
+def start_distance(m: MarkerMap, params: MarkerMapParams) -> float | None:
+    """The distance from the camera at the map's first frame (the sortie's start view, which
+    starts the map) to the curve through the confirmed balls as they are mapped now (m,
+    horizontal, to the curve's nearest point); None without a frame, a curve, or with the
+    nearest point at an end of an open arc.
+
+    The start view does not see the ring nearest the camera when it lies below the frame's
+    bottom edge (a short standoff), so the distance it measures spans a gap to the balls
+    beyond; once the map holds the balls around the start, this is the start pose's distance
+    to the ring the orbit is flown around, measured on the same curve as the distance held.
+    """
+    if m.frames == 0:
+        return None
+    balls, centre = m.ring(params.confirm_sightings)
+    curve = ring_curve(balls, centre, open_gap=params.open_gap)
+    if curve is None:
+        return None
+    camera = m.frame_pose[0, :2] + m.frame_correction[0, :2]
+    return curve.nearest(camera)

@@ -15,7 +15,7 @@ from typing import Final
 
 from orbitscan.core.guidance.geometry import ViewGeometry
 from orbitscan.core.guidance.results import EstimationFailure, TrajectoryEstimate
-from orbitscan.core.markermap.guide import estimate_from_map
+from orbitscan.core.markermap.guide import estimate_from_map, start_distance
 from orbitscan.core.markermap.model import MarkerMap, empty_map
 from orbitscan.core.markermap.params import MarkerMapParams
 from orbitscan.core.markermap.update import update_map
@@ -65,6 +65,13 @@ def map_frame(
     # rounds and shots by the map: the compass plus the change of its correction
     s = replace(s, marker_map=m, heading_total=s.heading_total + m.correction[2] - theta_before)
     target = s.baseline.target_distance_m
+    if math.isfinite(target):
+        # the distance held is the start pose's, measured again on the map as it grows: the
+        # start view's own estimate spans the ring below the frame when the standoff is short
+        start = start_distance(m, MAP_PARAMS)
+        if start is not None:
+            target = start
+            s = replace(s, baseline=replace(s.baseline, target_distance_m=start))
     mest = estimate_from_map(
         m,
         fix,
