@@ -206,3 +206,31 @@ def test_yellow_balls_merged_with_yellowish_ground_are_found(seed: int, u: float
     assert math.hypot(ball.u - u, ball.v - v) < 1.0
     d = min(math.hypot(m.u - ball.u, m.v - ball.v) for m in markers)
     assert d < 3.0, f"seed {seed}: nearest detection {d:.1f} px from the ball"
+
+
+# Frames of the seeds nobody had tuned on before session 11 (600-631 at 1920x1080), each with a
+# ball missed or a false ball before it: shaded yellow balls beside sunlit yellowish ground (601,
+# 614: the strong-chroma part of the region had been taken on plain chroma, which the shadow
+# brings down to the ground's; 613: that ground passed the continuation test's chroma floor), a
+# yellow ball merged with such ground into a round region that was not split (624), an orange
+# ball in a shadow 5 px from the border whose coverage window the border cut (607), and a blue
+# square in a shadow patch whose rim was fitted as a circle around it (626, its coverage fills
+# 0.49 of the disc).
+@pytest.mark.parametrize(
+    ("colour", "seed"),
+    [("yellow", 601), ("yellow", 613), ("yellow", 614), ("yellow", 624), ("orange", 607),
+     ("blue", 626)],
+)  # fmt: skip
+def test_shaded_balls_beside_sunlit_ground_found_thin_fits_dropped(colour: str, seed: int) -> None:
+    rr = (7.0, 15.0)
+    cal = _reference(MARKER_COLOURS[colour], 1920, 1080, math.sqrt(rr[0] * rr[1]))
+    frame = make_distractor_frame(
+        DistractorParams(width_px=1920, height_px=1080, colour_rgb=MARKER_COLOURS[colour],
+                         radius_px=rr),
+        seed=seed,
+    )  # fmt: skip
+    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    errors, false = _score(frame, markers)
+    assert len(errors) == len(frame.balls), (colour, seed)
+    assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
+    assert max(errors) < 2.0

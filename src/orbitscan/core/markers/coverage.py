@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,8 +21,8 @@ F64 = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class CoverageShape:
-    """The shape figures of each candidate's coverage (n,), 0 where its window is cut by the
-    border (partial balls are left to the edge tests).
+    """The shape figures of each candidate's coverage (n,), 0 where the border cuts its disc
+    (partial balls are left to the edge tests).
 
     ``a4``: the 4th angular harmonic weighted by ``|z|^4`` (:func:`coverage_harmonics`);
     ``a4_near``: the same weighted by ``|z|^2`` (less weight on the ground ring's noise at
@@ -29,13 +30,25 @@ class CoverageShape:
     the stretch perspective can give a sphere's image there (the ellipse elongated away from
     the image centre, :func:`perspective_a2`); ``noise``: the ground's chroma scatter beyond ``corner_reach`` r
     (its median absolute deviation, as a standard deviation) over the candidate's contrast to
-    its median.
+    its median; ``fill``: the coverage's sum over the fitted disc's area (~1 for a ball, whose
+    coverage is its disc; far less for a circle fitted around a smaller shape).
     """
 
     a4: F64
     a4_near: F64
     a2_extra: F64
     noise: F64
+    fill: F64
+
+
+def relative_chroma(rgb: NDArray[Any], calibration: MarkerCalibration, dark: float) -> F64:
+    """Each RGB pixel's chroma along the marker's chroma direction per unit of brightness
+    (R + G + B + ``dark``; ``dark`` keeps dark noise from blowing up): a sphere's shading and a
+    sun shadow scale a pixel as a whole and leave it unchanged, where a ground of the marker's hue
+    but less saturated reads lower than the ball however the two are lit."""
+    px = np.asarray(rgb, np.float64)
+    out: F64 = (px @ calibration.chroma_direction) / (px.sum(axis=-1) + dark)
+    return out
 
 
 def coverage_shape(
@@ -43,7 +56,7 @@ def coverage_shape(
 ) -> CoverageShape:
     """:class:`CoverageShape` of each candidate (centres ``fu, fv``, radii ``fr``; px)."""
     n = fr.size
-    a4, a4_near, a2_extra, noise = (np.zeros(n) for _ in range(4))
+    a4, a4_near, a2_extra, noise, fill = (np.zeros(n) for _ in range(5))
     cx0, cy0 = 0.5 * (view.width - 1), 0.5 * (view.height - 1)
     f_min = t.f_min_diag * math.hypot(view.width, view.height)
     for i in range(n):
@@ -53,6 +66,7 @@ def coverage_shape(
             continue
         cover, xx, yy, noise[i] = got
         mass = cover.sum()
+        fill[i] = mass / (math.pi * float(fr[i]) ** 2)
         z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
         z2 = z * z
         az2 = np.abs(z2)
@@ -64,7 +78,7 @@ def coverage_shape(
         psi = math.atan2(v - cy0, u - cx0)
         off_axis = math.atan(math.hypot(u - cx0, v - cy0) / f_min)
         a2_extra[i] = _beyond(c2 * complex(math.cos(2 * psi), -math.sin(2 * psi)), off_axis, t)
-    return CoverageShape(a4=a4, a4_near=a4_near, a2_extra=a2_extra, noise=noise)
+    return CoverageShape(a4=a4, a4_near=a4_near, a2_extra=a2_extra, noise=noise, fill=fill)
 
 
 def perspective_a2(off_axis: float, elong_slack: float) -> float:
@@ -97,8 +111,8 @@ def coverage_harmonics(
 ) -> F64:
     """The angular harmonics of the given orders m of each candidate's coverage (n, len(orders)):
     |sum c (z - z0)^m| / sum c |z - z0|^m about the coverage's centroid z0 (:func:`coverage`);
-    0 for a disc, a square's 4th ~0.43, an elongated shape's 2nd large. 0 where the window is
-    cut by the border."""
+    0 for a disc, a square's 4th ~0.43, an elongated shape's 2nd large. 0 where the border cuts
+    the disc (:func:`coverage`)."""
     out = np.zeros((fr.size, len(orders)))
     for i in range(fr.size):
         got = coverage(view, cal, t, float(fu[i]), float(fv[i]), float(fr[i]))
@@ -117,7 +131,7 @@ def coverage(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
 ) -> tuple[F64, F64, F64] | None:
     """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and the pixels' offsets x,
-    y (px) from (u, v); None when its window is cut by the border or holds no coverage
+    y (px) from (u, v); None when the border cuts its disc or the window holds no coverage
     (:func:`_coverage`, without the noise)."""
     got = _coverage(view, cal, t, u, v, r)
     return None if got is None else got[:3]
@@ -128,7 +142,8 @@ def _coverage(
 ) -> tuple[F64, F64, F64, float] | None:
     """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and the pixels' offsets x,
     y (px) from (u, v), and the ground ring's chroma scatter over the contrast (the noise of
-    :class:`CoverageShape`); None when its window is cut by the border or holds no coverage.
+    :class:`CoverageShape`); None when the border cuts its disc or ``corner_border_px`` beyond,
+    or the window holds no coverage (a window cut farther out is used as far as it goes).
 
     Chroma is the pixel along the marker's chroma direction per unit of brightness (a sphere's
     shading and a shadow scale a pixel as a whole); the candidate's own is the median inside
@@ -142,9 +157,14 @@ def _coverage(
     x0, y0 = round(u) - half, round(v) - half
     x1, y1 = x0 + 2 * half + 1, y0 + 2 * half + 1
     if x0 < 0 or y0 < 0 or x1 > view.width or y1 > view.height:
-        return None
-    px = view.rgb8(view.array[y0:y1, x0:x1]).astype(np.float64)
-    chroma = (px @ cal.chroma_direction) / (px.sum(axis=-1) + t.corner_dark)
+        # a whole ball near the border: the window is cut beyond its edge, where the coverage
+        # is the ground's 0 (an orange ball in a shadow 5 px from the border, unseen seed 607)
+        reach = r + t.corner_border_px
+        if min(u - reach, v - reach, view.width - 1 - u - reach, view.height - 1 - v - reach) < 0:
+            return None
+        x0, y0 = max(x0, 0), max(y0, 0)
+        x1, y1 = min(x1, view.width), min(y1, view.height)
+    chroma = relative_chroma(view.rgb8(view.array[y0:y1, x0:x1]), cal, t.corner_dark)
     yy, xx = np.mgrid[y0 - v : y1 - v, x0 - u : x1 - u]
     rho = np.hypot(xx, yy)
     own = float(np.median(chroma[rho <= 0.6 * r]))

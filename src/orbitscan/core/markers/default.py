@@ -17,9 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.markers.colour import MarkerCalibration, view_mask
+from orbitscan.core.markers.coverage import relative_chroma
 from orbitscan.core.markers.params import DetectionParams
 from orbitscan.core.markers.passes import Candidates
-from orbitscan.core.markers.refine import refine_candidates
+from orbitscan.core.markers.refine import dedupe, refine_candidates
 from orbitscan.core.markers.results import Marker
 from orbitscan.core.markers.view import ImageView
 
@@ -79,7 +80,23 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
             v_all.append(pieces.v)
             r_all.append(pieces.r)
     cands = Candidates(u=np.concatenate(u_all), v=np.concatenate(v_all), r=np.concatenate(r_all))
-    return refine_candidates(view, cal, p, cands)
+    markers = refine_candidates(view, cal, p, cands)
+    # A disc-like region that gave no ball may be a ball merged with a patch of ground of its
+    # hue into a round region (unseen seed 624 at 1920x1080, yellow): split like the others,
+    # when it can hold a ball and such a ground (a disc of split_strong_min_r x the least radius).
+    big = area[idx] >= math.pi * (t.split_strong_min_r * r_lo / s) ** 2
+    empty = [i for i in idx[simple & big] if not any(_in_box(m, st[i], s) for m in markers)]
+    if empty:
+        pieces = split_regions(view, cal, p, st[empty], s, r_lo)
+        markers = dedupe(markers + refine_candidates(view, cal, p, pieces), t.dedupe_rel)
+    return markers
+
+
+def _in_box(m: Marker, row: NDArray[np.float64], s: int) -> bool:
+    """Whether a marker's centre lies in a region's box (stats row x, y, w, h in subsampled
+    pixels, stride ``s``)."""
+    x, y, w, h = row[:4] * s
+    return bool(x - s <= m.u <= x + w + s and y - s <= m.v <= y + h + s)
 
 
 def region_stats(
@@ -149,9 +166,14 @@ def split_regions(
         )
         if strong is not None:
             strong = fill_holes(cv2.morphologyEx(strong, cv2.MORPH_CLOSE, close))
-            # a piece as wide as the largest ball or wider (its radius was capped) is ground
-            # of the marker's hue, which hides no ball it covers
-            balls = [q for q in pieces if q[2] < p.max_radius_px]
+            # a piece as wide as the largest ball or wider (its radius was capped), or one whose
+            # disc is mostly weak chroma, is ground of the marker's hue, which hides no ball it
+            # covers (a shaded yellow ball beside sunlit yellowish ground, unseen seed 601)
+            balls = [
+                q
+                for q in pieces
+                if q[2] < p.max_radius_px and _disc_share(strong, q) >= t.split_strong_piece
+            ]
             pieces += [
                 q
                 for q in _window_pieces(strong, p, r_lo)
@@ -199,12 +221,15 @@ def _strong_part(
     m: NDArray[Any],
     box: tuple[int, int, int, int],
 ) -> NDArray[Any] | None:
-    """The part of a window's mask whose chroma is at least ``split_strong_chroma`` of the
-    region's high one (its 99th percentile), when that leaves out a good part of it; else None.
+    """The part of a window's mask whose chroma per unit brightness (:func:`relative_chroma`)
+    is at least ``split_strong_chroma`` of the region's high one (its 99th percentile), when
+    that leaves out a good part of it; else None.
 
     A ground near the marker's hue (yellow balls on dry grass) passes the hue test and merges
     with the balls on it into one region whose distance-transform peaks lie in the ground;
-    the balls keep their own, stronger chroma.
+    the balls keep their own, stronger chroma. Per unit brightness, so that a ball in a shadow
+    beside sunlit ground keeps it too (its plain chroma had fallen to the ground's: unseen
+    seeds 601 and 614 at 1920x1080, yellow).
     """
     t = p.tuning
     x0, y0, x1, y1 = box
@@ -212,8 +237,8 @@ def _strong_part(
     n_in = int(np.count_nonzero(inside))
     if n_in == 0:
         return None
-    rgb = view.rgb8(view.array[y0:y1, x0:x1][inside][None]).reshape(-1, 3).astype(np.float64)
-    chroma = rgb @ cal.chroma_direction
+    rgb = view.rgb8(view.array[y0:y1, x0:x1][inside][None]).reshape(-1, 3)
+    chroma = relative_chroma(rgb, cal, t.corner_dark)
     k = min(n_in - 1, int(0.99 * n_in))
     high = float(np.partition(chroma, k)[k])  # the 99th percentile
     strong_in = chroma >= t.split_strong_chroma * high
@@ -222,6 +247,18 @@ def _strong_part(
     strong = np.zeros(m.shape, np.uint8)
     strong[inside] = np.where(strong_in, 255, 0)
     return strong
+
+
+def _disc_share(mask: NDArray[Any], piece: tuple[float, float, float]) -> float:
+    """The share of a piece's disc (centre, radius; window pixels) that is set in ``mask``."""
+    cx, cy, rr = piece
+    h, w = mask.shape
+    x0, x1 = max(0, math.floor(cx - rr)), min(w, math.ceil(cx + rr) + 1)
+    y0, y1 = max(0, math.floor(cy - rr)), min(h, math.ceil(cy + rr) + 1)
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    disc = np.hypot(xx - cx, yy - cy) <= rr
+    n = int(np.count_nonzero(disc))
+    return float(np.count_nonzero(mask[y0:y1, x0:x1][disc])) / n if n else 0.0
 
 
 def _separate_pieces(

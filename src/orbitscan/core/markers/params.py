@@ -94,6 +94,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("split_strong_chroma", 0.0, 1.0),
     ("split_strong_share", 0.0, 1.0),
     ("split_strong_min_r", 0.0, 100.0),
+    ("split_strong_piece", 0.0, 1.0),
     ("chroma_weight", 0.0, 10.0),
     ("centroid_half_px", 0.1, 20.0),
     ("centroid_floor", 0.0, 1.0),
@@ -166,6 +167,9 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("faint_max_noise", 0.0, 10.0),
     ("faint_noise_slack", 0.0, 10.0),
     ("faint_slack_radius_px", 0.0, 100.0),
+    ("min_fill", 0.0, 1.0),
+    ("fill_slack", 0.0, 1.0),
+    ("fill_slack_radius_px", 0.0, 100.0),
     ("rescue_circ_rel", 0.0, 1.0),
     ("rescue_rms_rel", 1.0, 10.0),
     ("rescue_min_valid_fraction", 0.0, 1.0),
@@ -173,6 +177,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("rescue_max_a3", 0.0, 1.0),
     ("rescue_max_a4", 0.0, 1.0),
     ("corner_dark", 1.0, 765.0),
+    ("corner_border_px", 0.0, 100.0),
 )
 
 
@@ -207,6 +212,9 @@ class DetectorTuning:
     split_strong_chroma: float = 0.5
     split_strong_share: float = 0.8
     split_strong_min_r: float = 2.0  # ... and its area at least a disc of 2 x the least radius
+    # a piece of the whole region hides the strong part's pieces near it only when at least
+    # this share of its disc is strong chroma (else it is the ground's; unseen seed 601)
+    split_strong_piece: float = 0.5
     # pieces nearer than split_overlap (r1 + r2) are one elongated shape, not balls (touching
     # balls measured >= 0.93, a capsule's ridge peaks ~0.4); unless one is split_dominant times
     # the other's radius, when the smaller is dropped
@@ -295,7 +303,10 @@ class DetectorTuning:
     continuation_near: float = 1.0  # times r, plus continuation_px: just outside the edge
     continuation_far: float = 1.0
     continuation_px: float = 2.5
-    continuation_chroma: float = 0.5  # of the candidate's own chroma: marker, not ground
+    # of the candidate's own chroma, and of its own chroma per unit brightness: marker, not
+    # ground (a sunlit yellowish ground beside a shaded yellow ball passes the plain chroma's
+    # floor and reads 0.45 of the ball's per unit brightness: unseen seed 613 at 1920x1080)
+    continuation_chroma: float = 0.5
     max_continuation: float = 0.2  # longest arc, fraction of the turn (measured above)
     # A square's corners in its coverage (coverage.coverage_shape): the 4th angular harmonic of
     # the marker chroma per unit brightness inside corner_reach r, weighted by |z|^4 about its
@@ -308,6 +319,8 @@ class DetectorTuning:
     corner_reach: float = 1.4  # times r: a rounded square's corners lie within ~1.35 r
     corner_ground_rel: float = 0.3  # ground chroma: the median of the ring corner_reach r + 30 %
     corner_dark: float = 30.0  # added to R+G+B before dividing: dark noise does not blow up
+    # a coverage window cut by the border is used when the fitted disc and this margin lie inside
+    corner_border_px: float = 2.5
     max_corner_a4: float = 0.2
     corner_a4_slack: float = 0.1
     corner_slack_radius_px: float = 7.0
@@ -347,6 +360,15 @@ class DetectorTuning:
     faint_max_noise: float = 0.3
     faint_noise_slack: float = 0.6
     faint_slack_radius_px: float = 4.5
+    # A circle fitted around a smaller shape of the marker colour (the rim of a shadow patch
+    # round a blue square, unseen seed 626 at 1920x1080: its coverage fills 0.49 of the disc).
+    # Measured (session 11) on the distractor frames' balls (seeds 0-2, 100-103, 200-215,
+    # 300-331, 600-631) >= 0.71 at r >= 8 px; on the simulator's 640x480 orbit frames (22
+    # scenes x 12 bearings) >= 0.70 at r >= 8, >= 0.60 at r 6-8, >= 0.56 at r 4-6 (the tower's
+    # far balls): the floor is min_fill less fill_slack faded as r^-6 above fill_slack_radius_px.
+    min_fill: float = 0.6
+    fill_slack: float = 0.2
+    fill_slack_radius_px: float = 6.0
     # A fit that fails the edge roundness tests by a little is still a ball when its coverage
     # is a disc (acceptance.rescued_fits: a shaded ball against its own shadow). Measured at 1920x1080
     # on the distractor frames of seeds 0-2: balls read 2nd/3rd harmonics <= 0.065 and

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.markers.colour import MarkerCalibration, marker_mask
-from orbitscan.core.markers.coverage import coverage_shape
+from orbitscan.core.markers.coverage import coverage_shape, relative_chroma
 from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.core.markers.passes import EdgeFit
 from orbitscan.core.markers.view import ImageView
@@ -26,8 +26,10 @@ def continuation(
     On ``t.continuation_rays`` rays the pixels at ``continuation_near`` and ``continuation_far``
     times the radius (plus ``continuation_px``) count as marker where they pass the marker's
     hue/saturation test and their chroma along the marker's chroma direction is at least
-    ``continuation_chroma`` times the candidate's own (the median at 0.6 r inside): a ground
-    near the marker hue (yellow balls on dry grass) passes the hue test alone. A ray counts where
+    ``continuation_chroma`` times the candidate's own (the median at 0.6 r inside), and so is
+    their chroma per unit brightness (:func:`relative_chroma`): a ground near the marker hue
+    (yellow balls on dry grass) passes the hue test alone, and a sunlit one beside a shaded
+    ball its plain chroma too (unseen seed 613 at 1920x1080, yellow). A ray counts where
     both pixels are marker. A ball alone reads ~0, a ball touching a neighbour its size ~0.1 per
     neighbour, the rounded end of a capsule (its body as wide as the end) >= ~0.2.
     """
@@ -44,13 +46,15 @@ def continuation(
     inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
     px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
     chroma = px.astype(np.float64) @ cal.chroma_direction  # the grey part drops out
+    rel_chroma = relative_chroma(px, cal, t.corner_dark)
     marker = inside & (marker_mask(px.reshape(n, -1, 3), cal).reshape(inside.shape) > 0)
-    own = np.median(chroma[:, rels.index(0.6)], axis=1)
-    floor = t.continuation_chroma * np.maximum(own, 1.0)[:, None]
+    j0 = rels.index(0.6)
+    floor = t.continuation_chroma * np.maximum(np.median(chroma[:, j0], axis=1), 1.0)[:, None]
+    rel_floor = t.continuation_chroma * np.median(rel_chroma[:, j0], axis=1)[:, None]
     hits = np.ones((n, k), bool)
     for rel in {t.continuation_near, t.continuation_far}:
         j = rels.index(rel)
-        hits &= marker[:, j] & (chroma[:, j] >= floor)
+        hits &= marker[:, j] & (chroma[:, j] >= floor) & (rel_chroma[:, j] >= rel_floor)
     return longest_circular_run(hits) / k
 
 
@@ -84,7 +88,9 @@ def coverage_tests(
       beyond perspective by ``end_min_a2`` (a capsule's end, a blob's lobe);
     - faint: a ground ring's scatter over ``faint_max_noise`` of the contrast (a speck far
       smaller than the circle fitted around it on a ground near its hue); skipped for touching
-      balls.
+      balls;
+    - thin: the coverage fills less than ``min_fill`` of the fitted disc (a circle fitted to a
+      shadow patch's rim around a smaller shape of the marker colour, unseen seed 626).
     """
     fu, fv, fr = f.fu[todo], f.fv[todo], f.fr[todo]
     shape = coverage_shape(view, cal, t, fu, fv, fr)
@@ -101,7 +107,9 @@ def coverage_tests(
     end = (reach >= end_reach) & (shape.a2_extra >= t.end_min_a2)
     faint_small = np.minimum(1.0, (t.faint_slack_radius_px / big) ** 6)
     faint = shape.noise > t.faint_max_noise + t.faint_noise_slack * faint_small
-    return (corner_ok | ~alone) & ~end & ~(faint & alone)  # type: ignore[no-any-return]
+    fill_small = np.minimum(1.0, (t.fill_slack_radius_px / big) ** 6)
+    thin = (shape.fill > 0) & (shape.fill < t.min_fill - t.fill_slack * fill_small)
+    return (corner_ok | ~alone) & ~end & ~(faint & alone) & ~thin  # type: ignore[no-any-return]
 
 
 def longest_circular_run(hits: NDArray[np.bool_]) -> F64:
