@@ -54,8 +54,10 @@ import numpy as np
 import orbitscan.core.mission.step  # noqa: F401  (the module --no-map patches)
 from orbitscan.app.config import load_fly_config
 from orbitscan.app.runner import run_flight
+from orbitscan.core.frames import rot_z
 from orbitscan.core.mission import MissionParams
 from orbitscan.core.orbit_metrics import ReferenceCurve, reference_curve
+from orbitscan.sim.drone.params import QuadrotorParams
 from orbitscan.sim.scene import Scene, load_scene
 from orbitscan.vehicles.sim import SimVehicle
 
@@ -228,6 +230,18 @@ def bias_sources(scene: Scene, video: tuple[int, int]) -> dict[str, float]:
     return out
 
 
+def planned_standoff(scene: Scene) -> float:
+    """The scene's planned standoff (m): the camera's distance to the curve through the balls
+    at the start pose, which the judge measures the radial error against (app/summary.py)."""
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    curve = reference_curve(scene.markers_in_world()[:, :2], centre)
+    body = np.asarray(scene.start.position_in_world, float)[:2]
+    offset = np.asarray(QuadrotorParams().camera_offset_in_body, float)[:2]
+    camera = body + rot_z(scene.start.yaw)[:2, :2] @ offset
+    d, _ = curve.signed_distance(camera.reshape(1, 2))
+    return float(d[0])
+
+
 def fly(
     scene: Scene,
     out: Path,
@@ -235,6 +249,7 @@ def fly(
     mission: dict[str, Any],
     drift: float,
     seed: int = 0,
+    standoff: float | None = None,
 ) -> dict[str, Any]:
     cfg = load_fly_config(
         controller="servo",
@@ -243,6 +258,7 @@ def fly(
         video_size=video,
         still_size=STILL,
         seed=seed,
+        standoff=standoff,
         mission=mission or None,
     )
     veh: Any = SimVehicle(scene, seed=seed, video_size=video, still_size=STILL)
@@ -279,6 +295,13 @@ def main() -> int:
     ap.add_argument("--scenes", type=Path, default=SCENES, help="folder of scene files")
     ap.add_argument("--bias", action="store_true", help="only the distance bias's sources")
     ap.add_argument(
+        "--standoff",
+        choices=("plan", "start"),
+        default="plan",
+        help="plan: fly the scene's planned standoff (fly --standoff, the markers' distance); "
+        "start: hold the distance measured at the start pose (the code before session 11)",
+    )
+    ap.add_argument(
         "--no-map", action="store_true", help="steer on one frame's balls (the code before the map)"
     )
     args = ap.parse_args()
@@ -310,7 +333,8 @@ def main() -> int:
         scene = load_scene(path)
         name = path.stem if len(seeds) == 1 else f"{path.stem}@seed{seed}"
         wall = time.monotonic()
-        s = fly(scene, root / name, video, mission, 0.0, seed)
+        standoff = planned_standoff(scene) if args.standoff == "plan" else None
+        s = fly(scene, root / name, video, mission, 0.0, seed, standoff)
         bias, true_d = frame_bias(root / name, scene)
         if not s["images"]:
             print(f"{name}.failed: {s['land_reason']}")
@@ -329,7 +353,7 @@ def main() -> int:
         sys.stdout.flush()
         if not args.no_drift and any(d in name for d in drift_names):
             rate = math.radians(args.drift_deg) / s["capture_s"] if s["capture_s"] > 0 else 0.0
-            sd = fly(scene, root / f"{name}-drift", video, mission, rate, seed)
+            sd = fly(scene, root / f"{name}-drift", video, mission, rate, seed, standoff)
             swept = swept_deg(root / f"{name}-drift")
             plan = 360.0 + math.degrees(MissionParams().overlap)
             ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)

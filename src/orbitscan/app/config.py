@@ -94,6 +94,9 @@ class FlyModel(_Model):
     shots: int | None = Field(None, ge=4, le=2000)
     step_deg: float | None = Field(None, gt=0, le=90)
     side_overlap: float | None = Field(None, ge=0, lt=1)
+    # the camera's distance to the ring of balls to orbit at (m), measured by the markers: the
+    # drone moves to it before the first photo (None: the distance at the start pose)
+    standoff: float | None = Field(None, ge=0.2, le=200)
     out: str = "runs/fly"
     realtime: bool = False
     analysis_latency_s: float = Field(0.0, ge=0, le=30)
@@ -267,7 +270,11 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         max_duration_s=model.max_duration_s,
         images=model.images,
         render=model.render,
-        mission={**_mission_fields(model.mission), **photo_check_fields(model.photo_checks)},
+        mission={
+            **_mission_fields(model.mission),
+            **photo_check_fields(model.photo_checks),
+            **({"standoff_m": model.standoff} if model.standoff is not None else {}),
+        },
         source=model.model_dump(mode="json", exclude_none=True),
     )
 

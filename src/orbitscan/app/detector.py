@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from orbitscan.app.camera_height import camera_height_landed_m, camera_height_m
 from orbitscan.app.params import RunnerParams
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.telemetry import Frame
@@ -60,6 +61,7 @@ async def make_detector(rec: FlightRecord, runner: RunnerParams) -> Detector:
     method: Literal["default", "paper"] = "paper" if cfg.detector == "paper" else "default"
 
     ball_radius_m = float(rec.scene.marker_radius_m)
+    landed_m = camera_height_landed_m(rec.vehicle)
 
     def detector(frame: Frame) -> NDArray[np.float64]:
         # the ball's expected image size per row, from the height and gimbal pitch,
@@ -68,7 +70,7 @@ async def make_detector(rec: FlightRecord, runner: RunnerParams) -> Detector:
         try:
             limits = radius_limits_from_geometry(
                 frame.intrinsics,
-                height_m=float(tel_f.height_agl_m),
+                height_m=camera_height_m(tel_f, landed_m),
                 gimbal_pitch=float(tel_f.gimbal_pitch),
                 ball_radius_m=ball_radius_m,
                 tolerance=runner.detector_size_tolerance,

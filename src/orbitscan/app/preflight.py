@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from orbitscan.app.camera_height import camera_height_landed_m, camera_height_m
 from orbitscan.app.config import flat_mission_fields, mission_params, write_config
 from orbitscan.app.detector import Detector
 from orbitscan.app.execute import go_to, measure_shift_lag
@@ -90,7 +91,7 @@ async def shots_for_side_overlap(
         detector(frame),
         ViewGeometry(
             intrinsics=frame.intrinsics,
-            height_m=float(tel.height_agl_m),
+            height_m=camera_height_m(tel, camera_height_landed_m(rec.vehicle)),
             gimbal_pitch=float(tel.gimbal_pitch),
             marker_radius_m=float(rec.scene.marker_radius_m),
         ),

@@ -44,6 +44,12 @@ def fly(
         "--side-overlap",
         help="Photos per round for this side overlap (0-1) at the start distance to the markers.",
     ),
+    standoff: float | None = typer.Option(
+        None,
+        "--standoff",
+        help="Orbit this far from the ring of balls (m, measured by the markers; the drone moves "
+        "there before the first photo). Default: the distance at the start pose.",
+    ),
     out: str | None = typer.Option(None, "--out", help="Run folder (default runs/fly)."),
     realtime: bool = typer.Option(False, "--realtime", help="Run the simulator in real time."),
     analysis_latency: float | None = typer.Option(
@@ -90,7 +96,7 @@ def fly(
     from orbitscan.app.fly import fly as run
 
     flags = dict(scene=scene, controller=controller, levels=levels, shots=shots,
-                 step_deg=step_deg, side_overlap=side_overlap, out=out,
+                 step_deg=step_deg, side_overlap=side_overlap, standoff=standoff, out=out,
                  analysis_latency_s=analysis_latency, seed=seed, detector=detector,
                  images=images)  # fmt: skip
     _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})

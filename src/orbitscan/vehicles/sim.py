@@ -212,6 +212,13 @@ class SimVehicle:
         self._sim0 = 0.0
         self._closed = False
 
+    @property
+    def camera_height_landed_m(self) -> float:
+        """The camera centre's height above the ground with the drone standing on it (m): the
+        reported height is the airframe's above its take-off datum, 0 when landed."""
+        p = self.quad.p
+        return float(p.leg_height_m + p.camera_offset_in_body[2])
+
     # --- clock ---------------------------------------------------------------------------
     @property
     def t_s(self) -> float:

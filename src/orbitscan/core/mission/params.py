@@ -29,6 +29,7 @@ __all__ = [
     "PaperParams",
     "SafetyParams",
     "ServoParams",
+    "StandoffParams",
 ]
 
 Controller = Literal["paper", "servo"]
@@ -363,6 +364,49 @@ class SafetyParams:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class StandoffParams:
+    """The distance the orbit holds: the start's as the markers measure it, or a planned one.
+
+    With ``standoff_m`` the drone first moves along its camera axis until the markers put the
+    ring that far away (the start pose is reached on the vehicle's position estimate, GNSS
+    metres off on a real drone), then shoots the round at it.
+    """
+
+    # the camera's horizontal distance to the ring of balls to hold (m); None: the start's
+    standoff_m: float | None = None
+    standoff_tolerance_frac: float = 0.02  # the first photo waits until within this share of it
+    # the markers put the ring farther off the plan than this share of it: hold and land (the
+    # wrong standoff, or the wrong ring)
+    standoff_max_move_frac: float = 0.5
+    approach_gain_per_s: float = 0.6  # speed per metre of error along the axis
+    approach_max_m_s: float = 0.5
+    approach_timeout_s: float = 30.0
+
+    def __post_init__(self) -> None:
+        if self.standoff_m is not None and not 0.2 <= self.standoff_m <= 200:
+            raise ValueError(f"standoff_m must be in [0.2, 200] m, got {self.standoff_m}")
+        if not 0.001 <= self.standoff_tolerance_frac <= 0.2:
+            raise ValueError(
+                "standoff_tolerance_frac must be in [0.001, 0.2], "
+                f"got {self.standoff_tolerance_frac}"
+            )
+        if not 0 < self.standoff_max_move_frac <= 2:
+            raise ValueError(
+                f"standoff_max_move_frac must be in (0, 2], got {self.standoff_max_move_frac}"
+            )
+        if not 0 < self.approach_gain_per_s <= 5:
+            raise ValueError(
+                f"approach_gain_per_s must be in (0, 5] 1/s, got {self.approach_gain_per_s}"
+            )
+        if not 0 < self.approach_max_m_s <= 5:
+            raise ValueError(f"approach_max_m_s must be in (0, 5] m/s, got {self.approach_max_m_s}")
+        if not 1 <= self.approach_timeout_s <= 600:
+            raise ValueError(
+                f"approach_timeout_s must be in [1, 600] s, got {self.approach_timeout_s}"
+            )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class MissionParams:
     """Everything the mission needs to know, SI units and radians."""
 
@@ -389,6 +433,7 @@ class MissionParams:
     photo: PhotoCheckParams = field(default_factory=PhotoCheckParams)
     coverage: CoverageParams = field(default_factory=CoverageParams)
     framing: FramingParams = field(default_factory=FramingParams)
+    standoff: StandoffParams = field(default_factory=StandoffParams)
     guidance: GuidanceParams = field(default_factory=GuidanceParams)
 
     def __post_init__(self) -> None:

@@ -154,6 +154,7 @@ class MissionState:
     crossing: CrossingState = field(default_factory=CrossingState)
     shoot: ShootState = field(default_factory=ShootState)  # photo checks' coverage (shoot.py)
     marker_map: MarkerMap | None = None  # the balls mapped so far (core/markermap, mapped.py)
+    approach_since_s: float | None = None  # the move to the planned standoff began (approach.py)
     drift: DriftMemory | None = None  # the servo's gust drift estimate (core/guidance/drift.py)
 
     @property

@@ -21,6 +21,7 @@ from orbitscan.core.guidance.results import (
 from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt
 from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha, tangent_yt
 from orbitscan.core.guidance.trajectory import estimate_trajectory
+from orbitscan.core.mission.approach import approach_standoff, planned_or
 from orbitscan.core.mission.commands import Capture, Command
 from orbitscan.core.mission.mapped import map_frame
 from orbitscan.core.mission.observation import Observation
@@ -100,6 +101,9 @@ def step(
 
     if s.phase == "start":
         assert isinstance(est, TrajectoryEstimate)
+        approached = approach_standoff(s, obs, params, est)
+        if approached is not None:
+            return approached
         return _framed(*_baseline(s, obs, params, est, geom, s.y_t), obs, params)
     s, finished = _round_end(s, obs, params)
     if finished is not None:
@@ -295,7 +299,7 @@ def _baseline(
     baseline = replace(
         b,
         alpha_gain=gain,
-        target_distance_m=est.distance_m
+        target_distance_m=planned_or(params, est.distance_m)
         if not math.isfinite(b.target_distance_m)
         else b.target_distance_m,
         orbit_radius_m=level_radius if math.isfinite(level_radius) else 10.0 * est.distance_m,

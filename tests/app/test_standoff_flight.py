@@ -1,0 +1,76 @@
+"""A planned standoff (`fly --standoff M`): the drone moves along its camera axis until the
+markers put the ring M away, then shoots the round there (simulator, small images); and the
+camera's height above the ground the casts are made from."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+
+import numpy as np
+import pytest
+
+from orbitscan.app.camera_height import camera_height_landed_m
+from orbitscan.app.config import load_fly_config
+from orbitscan.app.runner import run_flight
+from orbitscan.core.mission import MissionParams
+from orbitscan.core.orbit_metrics import reference_curve
+from orbitscan.io.flightlog import read_flight_log
+from orbitscan.sim.scene import load_scene
+from orbitscan.vehicles.sim import SimVehicle
+
+
+def test_the_standoff_flag_reaches_the_mission_and_bad_values_are_refused() -> None:
+    cfg = load_fly_config(standoff=2.5)
+    assert cfg.mission["standoff_m"] == 2.5
+    assert "standoff_m" not in load_fly_config().mission
+    for bad in (0.0, float("nan"), 1e6):
+        with pytest.raises(ValueError, match="standoff") as err:
+            load_fly_config(standoff=bad)
+        assert "\n" not in str(err.value)
+
+
+def test_the_simulated_camera_sits_3_cm_above_the_reported_height_when_landed() -> None:
+    # the autopilot's height is its centre of gravity's above its take-off datum (0.12 m up
+    # on the legs); the camera hangs 0.09 m below that centre
+    veh = SimVehicle(load_scene(), seed=0, video_size=(160, 120), still_size=(160, 120))
+    try:
+        assert camera_height_landed_m(veh) == pytest.approx(0.03)
+    finally:
+        asyncio.run(veh.close())
+    assert camera_height_landed_m(object()) == 0.0  # a vehicle that does not say
+
+
+def test_a_round_flown_at_a_planned_standoff_30_cm_out(tmp_path) -> None:
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    curve = reference_curve(scene.markers_in_world()[:, :2], centre)
+    start = np.asarray(scene.start.position_in_world, float)[:2]
+    start_d = float(curve.signed_distance(start.reshape(1, 2))[0][0])
+    plan = round(start_d + 0.3, 2)
+    cfg = load_fly_config(
+        shots=16,
+        detector="truth",  # the approach is under test, not the detector
+        video_size=(160, 120),
+        images="none",
+        out=str(tmp_path / "run"),
+        seed=1,
+        standoff=plan,
+    )
+    result = asyncio.run(run_flight(cfg))
+    s = result.summary
+    assert s["landed"] and s["land_reason"] == "round complete" and s["images"] >= 16
+    log = read_flight_log(result.run_dir / "flight.jsonl")
+    frames = [r for r in log if r["kind"] == "frame"]
+    approach = [f for f in frames if str(f["decision"]).startswith("approach")]
+    assert len(approach) >= 2, "the drone moved out before the first photo"
+    photos = [r for r in log if r["kind"] == "photo"]
+    assert photos and photos[0]["t_s"] > approach[-1]["t_s"]
+    # the photos' true camera distance to the ring: at the plan, not at the start's (0.3 m in)
+    orbit = [f for f in frames if f["phase"] == "orbit" and f.get("true_position")]
+    xy = np.array([f["true_position"][:2] for f in orbit], float)
+    d = curve.signed_distance(xy)[0]
+    assert abs(float(np.median(d)) - plan) < 0.06
+    tol = MissionParams().standoff.standoff_tolerance_frac * plan
+    assert abs(float(d[0]) - plan) < tol + 0.05
+    assert math.isfinite(s["radial_error_rms_pct"])
