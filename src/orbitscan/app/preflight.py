@@ -106,11 +106,14 @@ async def shots_for_side_overlap(
             f"side overlap {cfg.side_overlap:g}: the markers at the start pose do not curve "
             "(no orbit radius); give --shots or --step-deg instead"
         )
-    radius = est.path_radius_m
+    # a planned standoff (fly --standoff) is where the round is flown: the overlap is taken there
+    planned = cfg.mission.get("standoff_m")
+    distance = float(planned) if planned is not None else est.distance_m
+    radius = est.path_radius_m + (distance - est.distance_m)
     still = rec.camera.intrinsics.scaled(*cfg.still_size)
     # the nearest the object can be is the marker trajectory, D away horizontally: where the
     # optical axis meets a surface there it is D / cos(pitch) deep, the width the overlap is on
-    depth = est.distance_m / max(math.cos(float(tel.gimbal_pitch)), runner.min_cos_pitch)
+    depth = distance / max(math.cos(float(tel.gimbal_pitch)), runner.min_cos_pitch)
     wanted = orbit_shots_for_side_overlap(still, depth, radius, cfg.side_overlap)
     shots = min(max(wanted, runner.min_shots), runner.max_shots)
     log.info(
