@@ -80,8 +80,10 @@ def test_target_is_the_start_pose_distance_on_the_grown_map():
     assert truth is not None
     states = list(_fly(ring, standoff=1.5))
     start = states[0][1]
-    d0 = truth.nearest(start)
-    assert d0 is not None and abs(d0 - 1.5) < 0.05
+    foot = truth.nearest(start)
+    assert foot is not None
+    d0 = foot[0]
+    assert abs(d0 - 1.5) < 0.05
     first_target = states[0][0].baseline.target_distance_m
     # the premise: the start view misses the ball ahead of it (below the frame), so its
     # estimate spans the gap between the balls beside it
@@ -96,5 +98,14 @@ def test_nearest_is_none_past_an_open_end():
     arc = ring_curve(np.c_[2 * np.cos(a), 2 * np.sin(a)], (0, 0), open_gap=1.6)
     assert arc is not None and not arc.closed
     assert arc.nearest((0.0, -4.0)) is None  # nearest the arc's end: the ring goes on unmapped
-    d = arc.nearest((3.0 * math.cos(1.0), 3.0 * math.sin(1.0)))
-    assert d is not None and abs(d - 1.0) < 0.01
+    foot = arc.nearest((3.0 * math.cos(1.0), 3.0 * math.sin(1.0)))  # 57 deg: balls at 30, 60
+    assert foot is not None and abs(foot[0] - 1.0) < 0.01
+    assert foot[1] == (1, 2)
+
+
+def test_target_stays_the_start_view_s_when_it_saw_the_ring_there():
+    # a standoff at which the start view sees the balls either side of its foot point: its
+    # own figure stands (the flights of the named scenes are unchanged)
+    states = list(_fly(_ring(), standoff=2.3, frames=120))
+    first_target = states[0][0].baseline.target_distance_m
+    assert all(st.baseline.target_distance_m == first_target for st, _, _ in states)

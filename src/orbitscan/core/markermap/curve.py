@@ -91,10 +91,11 @@ class RingCurve:
             arc_m=s_here,
         )
 
-    def nearest(self, xy: ArrayLike) -> float | None:
+    def nearest(self, xy: ArrayLike) -> tuple[float, tuple[int, int]] | None:
         """The horizontal distance (m) from ``xy`` to the curve's nearest point (the foot of
-        the perpendicular: where an axis along the curve's normal meets it); None when that
-        point is an end of an open arc (the curve may go on, unmapped, past it)."""
+        the perpendicular: where an axis along the curve's normal meets it), and the two balls
+        (rows of ``balls``) the foot lies between; None when that point is an end of an open
+        arc (the curve may go on, unmapped, past it)."""
         p = np.asarray(xy, dtype=float).reshape(2)
         d2 = ((self.points - p) ** 2).sum(axis=1)
         k = int(np.argmin(d2))
@@ -108,7 +109,12 @@ class RingCurve:
             ab = b - a
             t = min(1.0, max(0.0, float((p - a) @ ab) / (float(ab @ ab) + 1e-18)))
             best = min(best, float(np.linalg.norm(a + t * ab - p)))
-        return best
+        # the knots' arc parameters: the chord lengths between the balls (as ring_curve)
+        pts = np.vstack([self.balls, self.balls[:1]]) if self.closed else self.balls
+        knots = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+        n = len(self.balls)
+        i = min(int(np.searchsorted(knots, self.s[k], side="right")) - 1, len(knots) - 2)
+        return best, (i % n, (i + 1) % n)
 
     def _entering(self, i: int, j: int, t: float, d: NDArray[np.float64]) -> bool:
         """Whether direction ``d`` goes into the ring where it crosses samples i..j."""

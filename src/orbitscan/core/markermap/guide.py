@@ -66,13 +66,15 @@ def estimate_from_map(
 def start_distance(m: MarkerMap, params: MarkerMapParams) -> float | None:
     """The distance from the camera at the map's first frame (the sortie's start view, which
     starts the map) to the curve through the confirmed balls as they are mapped now (m,
-    horizontal, to the curve's nearest point); None without a frame, a curve, or with the
-    nearest point at an end of an open arc.
+    horizontal, to the curve's nearest point), when a ball beside that point was first mapped
+    after the start view; None otherwise (the start view's own figure stands), and without a
+    frame, a curve, or with the nearest point at an end of an open arc.
 
     The start view does not see the ring nearest the camera when it lies below the frame's
-    bottom edge (a short standoff), so the distance it measures spans a gap to the balls
-    beyond; once the map holds the balls around the start, this is the start pose's distance
-    to the ring the orbit is flown around, measured on the same curve as the distance held.
+    bottom edge (a short standoff: the ball there is mapped later, seen from along the
+    orbit), so the distance it measured spans the gap between the balls beyond; once the map
+    holds a ball in that gap, this is the start pose's distance to the ring the orbit is flown
+    around, on the same curve as the distance held.
     """
     if m.frames == 0:
         return None
@@ -81,4 +83,13 @@ def start_distance(m: MarkerMap, params: MarkerMapParams) -> float | None:
     if curve is None:
         return None
     camera = m.frame_pose[0, :2] + m.frame_correction[0, :2]
-    return curve.nearest(camera)
+    foot = curve.nearest(camera)
+    if foot is None:
+        return None
+    distance, beside = foot
+    rows = np.flatnonzero(m.confirmed(params.confirm_sightings))
+    first = [
+        m.first_frame[rows[int(np.argmin(np.linalg.norm(balls - curve.balls[b], axis=1)))]]
+        for b in beside
+    ]
+    return distance if max(first) > 0 else None
