@@ -3,21 +3,29 @@
 A seed colour is taken at a given point, from the most chromatic pixels of a given box, or from
 the most saturated round region of the photo; the marker region is grown from it by hue and
 saturation, eroded to drop edge pixels, and its pixels give the mean colour, spread and
-thresholds of a :class:`MarkerCalibration`.
+thresholds of a :class:`MarkerCalibration`. The photo's other pixels, its ground, then narrow
+the thresholds where that ground passes them (:mod:`.ground`: yellow balls on grass in low sun).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from orbitscan.core.markers.colour import MarkerCalibration, hsv_of_rgb, marker_mask
+from orbitscan.core.markers.colour import (
+    MarkerCalibration,
+    hsv_of_rgb,
+    hue_swap,
+    marker_mask,
+    mask_hue,
+)
+from orbitscan.core.markers.ground import Gate, GroundTuning, filled, ground_gate, roundness
 from orbitscan.core.markers.params import check_range
 from orbitscan.core.markers.view import ChannelOrder, ImageView, as_view
 
@@ -53,7 +61,13 @@ class CalibrationTuning:
     # highlight, the region grew to 436 px for a 131 px ball): grown again with these higher
     # value floors until its area fills min_roundness of its enclosing circle.
     grow_value_retry: tuple[float, ...] = (0.4, 0.55)
-    min_roundness: float = 0.5  # a ball's image (perspective ellipse, shaded side) fills ~0.75
+    # ... and then with these higher saturation floors (of the seed's): a ball lit from behind
+    # in 10-18 deg sun reads as dark as the tan ground beside it, whose saturation (90-130) is
+    # below the ball's (~220) but above 0.5 x it (the region grew to 92 px for a 67 px ball)
+    grow_saturation_retry: tuple[float, ...] = (0.7,)
+    # a ball's image (perspective ellipse, shaded side) fills 0.80-0.96 in the simulator's
+    # reference photos; a ball with dry grass grown onto it 0.48-0.61 (ellipse12-yellow: 0.61)
+    min_roundness: float = 0.7
     erode_rel: float = 0.12  # rim erosion, times the region's equivalent radius
     min_pixels: int = 9
     # thresholds from the region's pixels
@@ -64,6 +78,8 @@ class CalibrationTuning:
     saturation_quantile: float = 0.05  # saturation_min = 0.55 x this quantile, within 50..160
     saturation_rel: float = 0.55
     saturation_range: tuple[float, float] = (50.0, 160.0)
+    # the reference photo's other pixels (its ground) narrow that test where they pass it
+    ground: GroundTuning = field(default_factory=GroundTuning)
 
     def __post_init__(self) -> None:
         for name, lo, hi in _CALIBRATION_TUNING_RANGES:
@@ -75,8 +91,11 @@ class CalibrationTuning:
                 "auto_saturation_levels must be integers in [0, 255], "
                 f"got {self.auto_saturation_levels!r}"
             )
-        if not all(0.0 <= r <= 1.0 for r in self.grow_value_retry):
-            raise ValueError(f"grow_value_retry must lie in [0, 1], got {self.grow_value_retry!r}")
+        for name in ("grow_value_retry", "grow_saturation_retry"):
+            if not all(0.0 <= r <= 1.0 for r in getattr(self, name)):
+                raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        if not isinstance(self.ground, GroundTuning):
+            raise ValueError(f"ground must be a GroundTuning, got {self.ground!r}")
         for name, hi in (("hue_tol_range", 64.0), ("saturation_range", 255.0)):
             a, b = getattr(self, name)
             check_range(f"{name}[0]", a, 1.0, hi)
@@ -143,16 +162,54 @@ def calibrate_markers(
         seed, region, seed_uv = _seed_in_box(view, box, t)
     else:
         seed, region, seed_uv = _seed_found(view, t)
-    pixels, radius_px = _grow_marker_pixels(view, seed, region, seed_uv, t)
+    pixels, radius_px, ball_mask = _grow_marker_pixels(view, seed, region, seed_uv, t)
     if len(pixels) < t.min_pixels:
         raise ValueError(
             f"the marker region in the reference photo is too small (< {t.min_pixels} pixels)"
         )
-    return dataclasses.replace(
+    cal = dataclasses.replace(
         _calibration_of(pixels, t),
         ball_radius_px=round(radius_px, 3),
         image_width_px=view.width,
         image_height_px=view.height,
+    )
+    return _fitted_to_ground(cal, view, ball_mask, pixels, t.ground)
+
+
+def _fitted_to_ground(
+    cal: MarkerCalibration,
+    view: ImageView,
+    ball_mask: NDArray[np.uint8],
+    pixels: NDArray[np.float64],
+    t: GroundTuning,
+) -> MarkerCalibration:
+    """The calibration with its colour test narrowed against the photo's ground where that
+    ground passes it (:func:`.ground.ground_gate`), and the ground's figures recorded."""
+    stride = max(1, math.ceil(max(view.height, view.width) / t.max_side_px))
+    swap = hue_swap(cal)
+    fit = ground_gate(
+        view.rgb8(view.array[::stride, ::stride]),
+        ball_mask[::stride, ::stride],
+        pixels,
+        centre_hue=mask_hue(cal.hue_full, swap),
+        swap=swap,
+        default=Gate(lo=-cal.hue_tol, hi=cal.hue_tol, saturation_min=cal.saturation_min),
+        value_min=cal.value_min,
+        mean_rgb=cal.mean_rgb,
+        tuning=t,
+    )
+    g = fit.gate
+    offset = 0.5 * (g.lo + g.hi)  # in the mask's hue space, which swapping mirrors
+    return dataclasses.replace(
+        cal,
+        hue_tol=0.5 * (g.hi - g.lo),
+        hue_offset=(-offset if swap else offset) + 0.0,  # + 0.0: no -0.0 in the file
+        saturation_min=g.saturation_min,
+        n_ground_px=fit.n_ground_px,
+        ground_leak=round(fit.leak, 6),
+        ground_margin_deg=round(fit.margin_deg, 2),
+        best_colour=fit.best_colour,
+        best_colour_margin_deg=round(fit.best_margin_deg, 2),
     )
 
 
@@ -235,10 +292,11 @@ def _grow_marker_pixels(
     region: Region,
     seed_uv: tuple[int, int] | None,
     t: CalibrationTuning,
-) -> tuple[NDArray[np.float64], float]:
+) -> tuple[NDArray[np.float64], float, NDArray[np.uint8]]:
     """Pixels (N, 3) of the marker region connected to the seed, with the rim eroded away,
-    and the region's radius (px, of the disc of its area, holes filled); grown again with a
-    higher value floor while the region is not round (``grow_value_retry``)."""
+    the region's radius (px, of the disc of its area, holes filled) and the region as a mask of
+    the whole view (1: the ball, holes filled); grown again with a higher value floor while the
+    region is not round (``grow_value_retry``, then ``grow_saturation_retry``)."""
     hue, sat, val = hsv_of_rgb(seed)
     if sat < t.min_saturation or val < t.min_seed_value:
         raise ValueError(
@@ -247,36 +305,40 @@ def _grow_marker_pixels(
     x0, y0, w, h = region
     crop = view.rgb8(view.array[y0 : y0 + h, x0 : x0 + w])
     best: tuple[float, NDArray[np.uint8]] | None = None
-    for value_rel in (t.grow_value_rel, *t.grow_value_retry):
+    floors = [(v, t.grow_saturation_rel) for v in (t.grow_value_rel, *t.grow_value_retry)]
+    floors += [(t.grow_value_rel, s) for s in t.grow_saturation_retry]
+    for value_rel, saturation_rel in floors:
         tmp = MarkerCalibration(
             mean_rgb=(float(seed[0]), float(seed[1]), float(seed[2])),
             std_rgb=(0.0, 0.0, 0.0),
             hue_full=hue,
             hue_tol=t.grow_hue_tol,
-            saturation_min=max(t.grow_saturation_min, t.grow_saturation_rel * sat),
+            saturation_min=max(t.grow_saturation_min, saturation_rel * sat),
             value_min=max(t.grow_value_min, value_rel * val),
         )
         found = _seed_region(marker_mask(crop, tmp), seed_uv, x0, y0)
         if found is None:
             break
-        roundness = _roundness(found)
-        if best is None or roundness > best[0]:
-            best = (roundness, found)
-        if roundness >= t.min_roundness:
+        share = roundness(found)
+        if best is None or share > best[0]:
+            best = (share, found)
+        if share >= t.min_roundness:
             break
+    whole = np.zeros((view.height, view.width), np.uint8)
     if best is None:
-        return np.empty((0, 3)), 0.0
+        return np.empty((0, 3)), 0.0, whole
     region_mask = best[1]
     area = int(region_mask.sum())
     # a highlight inside the ball is a hole of the region, not outside the ball
-    radius_px = math.sqrt(float(_filled(region_mask).sum()) / math.pi)
+    radius_px = math.sqrt(float(filled(region_mask).sum()) / math.pi)
     erode = max(1, round(t.erode_rel * math.sqrt(area / math.pi)))
     inner = cv2.erode(
         region_mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode + 1,) * 2)
     )
     if inner.sum() < t.min_pixels:
         inner = region_mask
-    return crop[inner.astype(bool)].astype(float), radius_px
+    whole[y0 : y0 + h, x0 : x0 + w] = filled(region_mask)
+    return crop[inner.astype(bool)].astype(float), radius_px, whole
 
 
 def _seed_region(
@@ -299,23 +361,6 @@ def _seed_region(
     else:
         lab = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     return (labels == lab).astype(np.uint8)
-
-
-def _filled(region_mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    outline, _ = cv2.findContours(region_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    filled = np.zeros_like(region_mask)
-    cv2.drawContours(filled, outline, -1, 1, -1)
-    return filled
-
-
-def _roundness(region_mask: NDArray[np.uint8]) -> float:
-    """The region's area (holes filled) over its enclosing circle's: 1 a disc."""
-    filled = _filled(region_mask)
-    pts = cv2.findNonZero(filled)
-    if pts is None:
-        return 0.0
-    _c, r = cv2.minEnclosingCircle(pts)
-    return float(filled.sum()) / max(math.pi * (r + 0.5) ** 2, 1.0)
 
 
 def _calibration_of(pixels: NDArray[np.float64], t: CalibrationTuning) -> MarkerCalibration:

@@ -22,6 +22,12 @@ CALIBRATION_FIELDS = (
     "ball_radius_px",
     "image_width_px",
     "image_height_px",
+    "hue_offset",
+    "n_ground_px",
+    "ground_leak",
+    "ground_margin_deg",
+    "best_colour",
+    "best_colour_margin_deg",
 )
 _COLOURS = ("mean_rgb", "std_rgb")  # required, three numbers each
 
@@ -38,7 +44,9 @@ def calibration_to_table(calibration: MarkerCalibration) -> dict[str, Any]:
 def calibration_from_table(table: dict[str, Any], source: str) -> MarkerCalibration:
     """The calibration a table describes; ``ValueError`` naming ``source`` and the bad field.
 
-    A table without ``hue_full`` (an older file) gets the hue of its mean colour.
+    A table without ``hue_full`` (an older file) gets the hue of its mean colour; one without the
+    ground fields (``hue_offset``, ``n_ground_px``, ...) a hue window centred on it and no ground
+    measured.
     """
     unknown = sorted(set(table) - set(CALIBRATION_FIELDS))
     if unknown:

@@ -26,12 +26,20 @@ class MarkerCalibration:
     """Mean marker colour and spread from a reference photo, and the thresholds derived from it.
 
     Colours are 8-bit RGB values (0..255). ``hue_full`` is OpenCV's HSV_FULL hue (0..256 per
-    turn) of the mean colour, ``hue_tol`` the accepted hue deviation in the same units,
-    ``saturation_min`` the minimum HSV saturation (0..255), ``value_min`` the minimum HSV value.
+    turn) of the mean colour; the accepted hues are ``hue_centre`` +- ``hue_tol`` in the same
+    units, where ``hue_centre`` is ``hue_full + hue_offset`` (the calibration moves the window
+    away from a ground of the ball's hue); ``saturation_min`` is the minimum HSV saturation
+    (0..255), ``value_min`` the minimum HSV value.
     ``delta_min``/``delta_max`` are the paper's ratio-box factors (the paper gives no numbers; ours
     cover sunlit shading of a ball). ``ball_radius_px`` is the reference ball's radius in the
     reference photo of ``image_width_px`` x ``image_height_px`` (0: not recorded, an older file);
     the detector's default size limits follow from it (:func:`size_limits_px`).
+
+    The reference photo's ground as the colour test sees it (:mod:`.ground`; all 0 or empty when
+    not measured, an older file): ``n_ground_px`` pixels measured, the share ``ground_leak`` of
+    them the test passes, ``ground_margin_deg`` the hue distance of the nearest saturated ground
+    to the ball's (``orbitscan plan markers --ground``'s margin), and the buyable colour farthest
+    from that ground, ``best_colour``, with its margin ``best_colour_margin_deg``.
     """
 
     mean_rgb: tuple[float, float, float]
@@ -46,6 +54,12 @@ class MarkerCalibration:
     ball_radius_px: float = 0.0
     image_width_px: int = 0
     image_height_px: int = 0
+    hue_offset: float = 0.0
+    n_ground_px: int = 0
+    ground_leak: float = 0.0
+    ground_margin_deg: float = 0.0
+    best_colour: str = ""
+    best_colour_margin_deg: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("mean_rgb", "std_rgb"):
@@ -74,6 +88,20 @@ class MarkerCalibration:
                 raise ValueError(f"{name} must be an integer in [0, 1000000], got {value!r}")
         if self.ball_radius_px > 0 and min(self.image_width_px, self.image_height_px) <= 0:
             raise ValueError("ball_radius_px needs the reference image size (image_width_px, ...)")
+        check_range("hue_offset", self.hue_offset, -64.0, 64.0)
+        check_range("n_ground_px", self.n_ground_px, 0, 1e12)
+        check_range("ground_leak", self.ground_leak, 0.0, 1.0)
+        check_range("ground_margin_deg", self.ground_margin_deg, 0.0, 180.0)
+        check_range("best_colour_margin_deg", self.best_colour_margin_deg, 0.0, 180.0)
+        if not isinstance(self.best_colour, str) or len(self.best_colour) > 40:
+            raise ValueError(
+                f"best_colour must be a colour name (<= 40 characters), got {self.best_colour!r}"
+            )
+
+    @property
+    def hue_centre(self) -> float:
+        """The centre of the accepted hue window (HSV_FULL units, 0..256)."""
+        return (self.hue_full + self.hue_offset) % 256.0
 
     @property
     def chroma_direction(self) -> NDArray[np.float64]:
@@ -91,6 +119,11 @@ def hsv_full(rgb8: NDArray[Any], swap: bool) -> NDArray[Any]:
     """HSV_FULL of an RGB uint8 image, of its R/B-swapped version with ``swap``."""
     # Swapping R and B maps hue h -> 240deg - h, which moves reds away from the 0/360 wrap.
     return cv2.cvtColor(rgb8, cv2.COLOR_BGR2HSV_FULL if swap else cv2.COLOR_RGB2HSV_FULL)
+
+
+def mask_hue(hue: float, swap: bool) -> float:
+    """A plain HSV_FULL hue in the mask's hue space (R/B swapped with ``swap``: h -> 240 deg - h)."""
+    return (256.0 * 240.0 / 360.0 - hue) % 256.0 if swap else hue
 
 
 def hue_swap(calibration: MarkerCalibration) -> bool:
@@ -146,9 +179,7 @@ def _marker_mask_hsv(
     hsv: NDArray[Any], calibration: MarkerCalibration, *, any_hue: bool = False
 ) -> NDArray[Any]:
     """marker_mask's inRange test on an HSV_FULL (swapped for reds) image."""
-    h = calibration.hue_full
-    if hue_swap(calibration):
-        h = (256.0 * 240.0 / 360.0 - h) % 256.0
+    h = mask_hue(calibration.hue_centre, hue_swap(calibration))
     lo = h - calibration.hue_tol
     hi = h + calibration.hue_tol
     if any_hue:
