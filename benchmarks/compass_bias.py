@@ -16,7 +16,8 @@ A bias that leaked into the count would end the round early or late by up to the
 Prints ``name: value unit`` lines.
 
 Run: ``.venv/bin/python benchmarks/compass_bias.py [--bias DEG] [--shots N]
-[--scenes default,benchmarks/scenes/ellipse8-orange.toml,windy] [--video WxH] [--seed N]``
+[--scenes default,benchmarks/scenes/ellipse8-orange.toml,windy] [--video WxH] [--seed N]
+[--biases 0,10,-10] [--keep DIR]``
 """
 
 from __future__ import annotations
@@ -88,13 +89,19 @@ def main() -> None:
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scenes")
     ap.add_argument("--video", default="640x480", help="video size WxH")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--biases", default=None, help="comma-separated biases (deg) instead")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
     args = ap.parse_args()
     w, h = (int(x) for x in args.video.lower().split("x"))
+    biases = (
+        [float(b) for b in args.biases.split(",")] if args.biases else [0.0, args.bias, -args.bias]
+    )
     with tempfile.TemporaryDirectory(prefix="orbitscan-compass-") as tmp:
+        root = args.keep or Path(tmp)
         for scene_name in args.scenes.split(","):
             tag = Path(scene_name).stem
-            for bias in (0.0, args.bias, -args.bias):
-                out = Path(tmp) / f"{tag}_{bias:+g}"
+            for bias in biases:
+                out = root / f"{tag}_{bias:+g}"
                 r = fly_once(scene_name, bias, args.shots, (w, h), args.seed, out)
                 name = f"compass_bias_{tag}_{'0' if bias == 0 else f'{bias:+g}'}"
                 print(f"{name}_compass_minus_true_deg: {r['compass_minus_true_deg']:.1f} deg")

@@ -18,6 +18,7 @@ from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.rounds import land
 from orbitscan.core.mission.servo import feedforward_velocity
 from orbitscan.core.mission.state import MissionState, WindState
+from orbitscan.core.mission.velocity_frame import TURN_PARAMS, in_map
 
 __all__ = ["check_safety", "estimate_jumped", "keep_out", "lost_markers", "markers_found"]
 
@@ -80,7 +81,9 @@ def keep_out(s: MissionState, obs: Observation, params: MissionParams) -> str | 
     balls = m.positions[m.confirmed(safety.keep_out_sightings)]
     if len(balls) == 0:
         return None
-    nearest = float(np.min(np.hypot(*(balls - np.asarray(obs.position_m, float)).T)))
+    # in the map's frame: a compass bias turns that frame about the start (velocity_frame.py)
+    here = in_map(s.velocity_turn, obs.position_m, TURN_PARAMS)
+    nearest = float(np.min(np.hypot(*(balls - np.asarray(here, float)).T)))
     if not nearest < safety.keep_out_frac * standoff:
         return None
     return (

@@ -8,22 +8,28 @@ from dataclasses import replace
 
 from orbitscan.core.guidance.drift import DRIFT_PARAMS, update_drift
 from orbitscan.core.guidance.results import TrajectoryEstimate
+from orbitscan.core.markermap.model import MarkerMap
 from orbitscan.core.mission.commands import Capture, Command, Velocity
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.rounds import take_photo
 from orbitscan.core.mission.shoot import fill_shot
 from orbitscan.core.mission.state import MissionState
+from orbitscan.core.mission.velocity_frame import TURN_PARAMS, body_command, update_turn
 from orbitscan.core.photogrammetry import max_speed_for_blur
 
 __all__ = [
     "feedforward_velocity",
     "fly_servo",
+    "held_distance_m",
     "hold_height",
     "servo_speed_m_s",
     "shot_due",
     "shot_owed",
 ]
+
+
+_MAX_AXIS_TURN = math.radians(30.0)  # the camera axis's error that the commands are turned by
 
 
 def _clip(x: float, lim: float) -> float:
@@ -101,8 +107,14 @@ def fly_servo(
     correction = _clip(k * est.heading_error, servo.max_correction_rate)
     yaw_rate = _clip(feedforward + correction, servo.max_yaw_rate)
     err = est.distance_error_m if math.isfinite(est.distance_error_m) else 0.0
-    drift = update_drift(  # gusts
-        s.drift, est.distance_error_m, obs.t_s, DRIFT_PARAMS, position_m=obs.position_m, yaw=obs.yaw
+    s, turn = _command_turn(s, obs, est)
+    drift = update_drift(  # gusts; the odometry's forward is the one flown
+        s.drift,
+        est.distance_error_m,
+        obs.t_s,
+        DRIFT_PARAMS,
+        position_m=obs.position_m,
+        yaw=obs.yaw - turn,
     )
     forward = _clip(
         k * err - drift.feedback_m_s(DRIFT_PARAMS),
@@ -110,8 +122,13 @@ def fly_servo(
     )
     s = replace(s, drift=drift.commanded(forward))
     up = hold_height(s, obs, params)
+    # flown along the ring's normal and tangent, not the camera's axis and its left (at the
+    # start the camera can look 19 deg off the normal with a 10 deg compass bias)
+    fwd_sent, left_sent = body_command(
+        forward, -v_t, turn - _clip(est.heading_error, _MAX_AXIS_TURN)
+    )
     cmds: list[Command] = [
-        Velocity(forward_m_s=forward, left_m_s=-v_t, up_m_s=up, yaw_rate_rad_s=yaw_rate)
+        Velocity(forward_m_s=fwd_sent, left_m_s=left_sent, up_m_s=up, yaw_rate_rad_s=yaw_rate)
     ]
     decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
     first = _first_of_job(s)
@@ -123,6 +140,47 @@ def fly_servo(
         cmds.append(Capture(delay_s=wait))
         decision += f"; capture #{s.images}" + (f" in {wait:.2f} s" if wait > 0 else "")
     return replace(s, decision=decision), cmds
+
+
+def _command_turn(
+    s: MissionState, obs: Observation, est: TrajectoryEstimate
+) -> tuple[MissionState, float]:
+    """The state with the frame's map pose in the velocity-frame fit, and the turn (rad) the
+    autopilot gives a body command now (core/mission/velocity_frame.py): the map frame's angle
+    from the position estimate less the frame's yaw correction. 0 without the map: a constant
+    compass bias then turns the tangential speed (at 10 deg a steady ~5 cm distance error)."""
+    m = s.marker_map
+    if not isinstance(m, MarkerMap) or obs.position_m is None:
+        return s, 0.0
+    fit = s.velocity_turn
+    if est.model == "map":
+        fit = update_turn(fit, obs.position_m, m.correction, TURN_PARAMS)
+        s = replace(s, velocity_turn=fit)
+    if fit is None:
+        return s, 0.0
+    return s, fit.angle(TURN_PARAMS) - m.correction[2]
+
+
+def held_distance_m(est: TrajectoryEstimate) -> float:
+    """The distance (m) a servo orbit holds, from its start frame: the distance along the camera
+    axis to the ring turned into the distance to the ring's nearest point, on a local circle of
+    the estimate's curvature (a straight ring for 0). The servo holds the along-axis distance
+    while it faces the ring (0.1 deg RMS), but the start pose is flown on the compass: with a
+    10 deg bias the start frame looked 19 deg off the ring's normal and read 7 cm too far, an
+    orbit 7 cm out all round.
+
+    >>> est = TrajectoryEstimate(heading_error=math.radians(60.0), distance_m=2.0,
+    ...     distance_error_m=0.0, heading_sigma=0.0, distance_sigma_m=0.0,
+    ...     curvature_per_m=0.0, n_used=3, model="map")
+    >>> round(held_distance_m(est), 6)  # a straight ring: the axis's distance times cos 60
+    1.0
+    """
+    x, kappa = est.distance_m, max(est.curvature_per_m, 0.0)
+    cos_h = math.cos(est.heading_error)
+    # camera to the local circle's centre, minus its radius, written without 1/kappa
+    return (kappa * x * x + 2.0 * x * cos_h) / (
+        math.sqrt(max(kappa * kappa * x * x + 2.0 * kappa * x * cos_h + 1.0, 0.0)) + 1.0
+    )
 
 
 def shot_owed(s: MissionState, params: MissionParams) -> bool:

@@ -16,6 +16,7 @@ from typing import Literal
 from orbitscan.core.guidance.drift import DriftMemory
 from orbitscan.core.markermap.model import MarkerMap
 from orbitscan.core.mission.shoot import ShootState
+from orbitscan.core.mission.velocity_frame import FrameTurn
 
 __all__ = [
     "BaselineState",
@@ -156,6 +157,7 @@ class MissionState:
     marker_map: MarkerMap | None = None  # the balls mapped so far (core/markermap, mapped.py)
     approach_since_s: float | None = None  # the move to the planned standoff began (approach.py)
     drift: DriftMemory | None = None  # the servo's gust drift estimate (core/guidance/drift.py)
+    velocity_turn: FrameTurn | None = None  # the servo's command frame (velocity_frame.py)
 
     @property
     def done(self) -> bool:

@@ -40,7 +40,7 @@ from orbitscan.core.mission.recovery import (
     markers_found,
 )
 from orbitscan.core.mission.rounds import climb, count_crossings, finish_round
-from orbitscan.core.mission.servo import fly_servo, shot_owed
+from orbitscan.core.mission.servo import fly_servo, held_distance_m, shot_owed
 from orbitscan.core.mission.shoot import (
     band_in_view,
     coverage_pending,
@@ -299,9 +299,11 @@ def _baseline(
     baseline = replace(
         b,
         alpha_gain=gain,
-        target_distance_m=planned_or(params, est.distance_m)
-        if not math.isfinite(b.target_distance_m)
-        else b.target_distance_m,
+        target_distance_m=b.target_distance_m
+        if math.isfinite(b.target_distance_m)
+        else planned_or(
+            params, held_distance_m(est) if params.controller == "servo" else est.distance_m
+        ),
         orbit_radius_m=level_radius if math.isfinite(level_radius) else 10.0 * est.distance_m,
         y_t0=y_t0,
         k_s_m_per_px=k_s,
