@@ -1,5 +1,6 @@
-"""A compass biased by 10 deg: the servo's round on the marker map still closes where it should
-(simulator, small images; the figures at 48 shots on three scenes are benchmarks/compass_bias.py's)."""
+"""A compass biased by 10 deg: the servo's round on the marker map still closes where it should,
+and the orbit keeps its distance (simulator, small images; the figures at 48 shots on three
+scenes are benchmarks/compass_bias.py's)."""
 
 from __future__ import annotations
 
@@ -40,6 +41,15 @@ def _swept_deg(poses_csv: Path) -> tuple[float, float, float]:
     return swept_true, swept_compass, bias
 
 
+def _estimated_distance_error_m(flight_jsonl: Path, after_s: float = 5.0) -> float:
+    """The mean distance error the servo estimated over the orbit's frames from ``after_s``
+    seconds into the orbit on (m; > 0: farther than it holds)."""
+    frames = [r for r in read_flight_log(flight_jsonl) if r["kind"] == "frame"]
+    orbit = [f for f in frames if f["phase"] == "orbit" and f["distance_error_m"] is not None]
+    start = orbit[0]["t_s"]
+    return float(np.mean([f["distance_error_m"] for f in orbit if f["t_s"] > start + after_s]))
+
+
 def _orbit_swept(flight_jsonl: Path) -> tuple[float, float]:
     """True heading turned over the orbit's frames, and the heading the mission counted (deg)."""
     frames = [r for r in read_flight_log(flight_jsonl) if r["kind"] == "frame"]
@@ -73,3 +83,11 @@ def test_a_biased_compass_round_closes_on_the_true_heading(tmp_path: Path, bias_
     orbit_true, counted = _orbit_swept(result.run_dir / "flight.jsonl")
     assert abs(orbit_true - counted) < 2.0
     assert counted >= 370.0
+    # the orbit keeps its distance: the autopilot turns the body-frame speeds by its compass,
+    # and the servo sends them turned back by the turn the map sees (core/mission/
+    # velocity_frame.py). Before, the 16-shot round's tangential speed (0.87 m/s) got a radial
+    # part that the distance loop held against with a steady error of the bias's sign: +0.15
+    # m estimated at +10 deg (radial RMS 5.1 %), -0.14 m at -10 deg (2.3 %); measured after:
+    # +0.020 and +0.004 m (1.2 % and 0.6 %)
+    assert abs(_estimated_distance_error_m(result.run_dir / "flight.jsonl")) < 0.04
+    assert s["radial_error_rms_pct"] < 2.0

@@ -30,15 +30,19 @@ __all__ = ["TURN_PARAMS", "FrameTurn", "TurnParams", "body_command", "in_map", "
 class TurnParams:
     """When the fitted turn is believed."""
 
-    # the fit waits until the drone has moved this far from the first mapped frame: the
-    # position estimate's 2 cm noise and its wandering bias (0.15 m over ~40 s in the
-    # simulator) give ~2 deg at 0.5 m and less as the orbit goes on
+    # the fit waits until the drone has moved this far from the first mapped frame, and is
+    # shrunk towards no turn by span^2 / (span^2 + shrink_span_m^2): believed at once, an
+    # unbiased 16-shot flight's fit read 7 deg at 0.5 m, 2 deg at 1.5 m and 0.5-0.7 deg at
+    # 2.5-3 m (the map's registration and the position estimate's 2 cm noise and wandering
+    # bias), and the orbit went 10 cm out before the loop brought it back
     min_span_m: float = 0.5
+    shrink_span_m: float = 1.5
     max_turn: float = math.radians(30.0)  # a larger fitted turn is not believed (no turn)
     max_step_m: float = 1.0  # a frame whose position jumps farther starts the fit again
 
     def __post_init__(self) -> None:
         check_range("min_span_m", self.min_span_m, 0.0, 100.0)
+        check_range("shrink_span_m", self.shrink_span_m, 0.0, 100.0)
         check_range("max_turn", self.max_turn, 0.0, math.pi)
         check_range("max_step_m", self.max_step_m, 0.01, 100.0)
 
@@ -61,11 +65,15 @@ class FrameTurn:
 
     def angle(self, params: TurnParams) -> float:
         """The map frame's angle from the position estimate's (rad, counter-clockwise); 0 until
-        the drone has moved ``min_span_m`` or when the fit is implausible."""
+        the drone has moved ``min_span_m`` or when the fit is implausible; shrunk towards 0
+        while the span is short (``shrink_span_m``)."""
         if self.span_m < params.min_span_m or self.dot_m2 <= 0.0:
             return 0.0
         phi = math.atan2(self.cross_m2, self.dot_m2)
-        return phi if abs(phi) <= params.max_turn else 0.0
+        if not abs(phi) <= params.max_turn:
+            return 0.0
+        span2 = self.span_m * self.span_m
+        return phi * span2 / (span2 + params.shrink_span_m * params.shrink_span_m)
 
 
 def update_turn(
@@ -84,8 +92,10 @@ def update_turn(
     ...     x = 0.5 * k
     ...     in_map = (x * math.cos(turn), x * math.sin(turn))
     ...     m = update_turn(m, (x, 0.0), (in_map[0] - x, in_map[1], 0.0), TURN_PARAMS)
-    >>> round(math.degrees(m.angle(TURN_PARAMS)), 6)
+    >>> round(math.degrees(m.angle(TurnParams(shrink_span_m=0.0))), 6)
     10.0
+    >>> round(math.degrees(m.angle(TURN_PARAMS)), 2)  # shrunk: 3.5 m travelled
+    8.45
     """
     in_map = (position_m[0] + correction[0], position_m[1] + correction[1])
     if memory is None or math.dist(position_m, memory.last_m) > params.max_step_m:
