@@ -18,9 +18,7 @@ START = -math.pi / 2  # the ring (radius 2.5 m) is 2.0 m away from obs_at's 4.5 
 
 
 def _params(standoff_m: float | None, **kw) -> MissionParams:
-    return MissionParams(
-        marker_radius_m=0.1, standoff=StandoffParams(standoff_m=standoff_m, **kw)
-    )
+    return MissionParams(marker_radius_m=0.1, standoff=StandoffParams(standoff_m=standoff_m, **kw))
 
 
 def test_without_a_plan_the_start_distance_is_held_and_shot_at_once():
@@ -49,7 +47,7 @@ def test_too_far_it_closes_in():
 
 
 def test_within_the_tolerance_it_shoots_at_once_and_the_orbit_corrects_the_rest():
-    s, cmds = step(initial_state(), obs_at(START), _params(2.03))  # 1.5 % off, tolerance 2 %
+    s, _cmds = step(initial_state(), obs_at(START), _params(2.03))  # 1.5 % off, tolerance 2 %
     assert s.phase == "orbit" and s.images == 1
     assert s.baseline.target_distance_m == 2.03
 
@@ -72,7 +70,7 @@ def test_not_there_in_time_it_lands():
 def test_a_resumed_sortie_keeps_the_distance_it_flew():
     s = initial_state()
     s = replace(s, baseline=replace(s.baseline, target_distance_m=2.0))
-    s, cmds = step(s, obs_at(START), _params(2.3))
+    s, _cmds = step(s, obs_at(START), _params(2.3))
     assert s.phase == "orbit" and s.baseline.target_distance_m == 2.0
 
 
