@@ -72,3 +72,22 @@ def test_calibrate_and_detect(tmp_path: Path, capsys) -> None:  # type: ignore[n
     assert "marker(s)" in capsys.readouterr().out
     assert main(["detect", str(img), "--calibration", str(tmp_path / "nope.toml")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_calibrate_warns_when_the_ground_has_the_balls_colour(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    # a yellow ball on grass striped with the ball's own colour: no colour test tells them apart
+    import numpy as np
+
+    h, w = 300, 400
+    hsv = np.zeros((h, w, 3), np.uint8)
+    hsv[..., 0], hsv[..., 1], hsv[..., 2] = 60, 160, 90
+    hsv[:, (np.arange(w) // 6) % 8 == 0] = (40, 215, 160)
+    cv2.circle(hsv, (200, 150), 40, (40, 215, 200), -1)
+    rgb = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB_FULL)
+    ref_path = _write(tmp_path / "ref.png", rgb)
+    assert (
+        main(["calibrate", str(ref_path), "--point", "200,150", "-o", str(tmp_path / "c.toml")])
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "warning:" in err and "cannot be shut out" in err

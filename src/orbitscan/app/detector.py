@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from typing import Literal
 
@@ -14,6 +15,8 @@ from orbitscan.app.record import FlightRecord
 from orbitscan.core.telemetry import Frame
 
 __all__ = ["Detector", "make_detector", "truth_detector"]
+
+log = logging.getLogger(__name__)
 
 Detector = Callable[[Frame], NDArray[np.float64]]
 
@@ -42,6 +45,7 @@ async def make_detector(rec: FlightRecord, runner: RunnerParams) -> Detector:
         detect_markers,
         radius_limits_from_geometry,
     )
+    from orbitscan.core.markers.ground import ground_advice
     from orbitscan.io.calibration import save_calibration
 
     if rec.calibration is not None:
@@ -58,6 +62,10 @@ async def make_detector(rec: FlightRecord, runner: RunnerParams) -> Detector:
         h_ref, w_ref = ref.image.shape[:2]
         marker_cal = calibrate_markers(ref.image, point=((w_ref - 1) / 2, (h_ref - 1) / 2))
     save_calibration(marker_cal, rec.run_dir / "calibration.json")
+    advice = ground_advice(marker_cal)
+    if advice:  # the ball's colour against the reference photo's ground (core/markers/ground.py)
+        log.warning("marker colour: %s", advice)
+        rec.log.write("event", float("nan"), message="marker colour", advice=advice)
     method: Literal["default", "paper"] = "paper" if cfg.detector == "paper" else "default"
 
     ball_radius_m = float(rec.scene.marker_radius_m)

@@ -22,6 +22,7 @@ from orbitscan.cli.common import (
     print_json,
 )
 from orbitscan.core.markers import Marker, calibrate_markers, detect_markers, params_for_image
+from orbitscan.core.markers.ground import ground_advice
 from orbitscan.io.calibration import load_calibration, save_calibration
 from orbitscan.io.jsonable import to_jsonable
 
@@ -77,6 +78,9 @@ def calibrate(
             highlight=False,
             soft_wrap=True,
         )
+    advice = ground_advice(cal)
+    if advice:  # the ball's colour against the photo's ground, on stderr (also with --json)
+        err_console.print(advice, markup=False, highlight=False, soft_wrap=True)
 
 
 def _draw_overlay(image: np.ndarray, markers: tuple[Marker, ...], path: Path) -> None:
