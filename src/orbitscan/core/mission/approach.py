@@ -17,6 +17,7 @@ from orbitscan.core.mission.commands import Command, Velocity
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.rounds import land
+from orbitscan.core.mission.servo import held_distance_m
 from orbitscan.core.mission.state import MissionState
 
 __all__ = ["approach_standoff", "planned_or"]
@@ -40,13 +41,16 @@ def approach_standoff(
     standoff = p.standoff_m
     if standoff is None or math.isfinite(s.baseline.target_distance_m):
         return None
-    err = est.distance_m - standoff
+    # the distance to the ring's nearest point, as the orbit will hold it (the start pose faces
+    # the object's centre on the compass, not the ring's normal)
+    distance = held_distance_m(est)
+    err = distance - standoff
     if not math.isfinite(err):
         return None
     if abs(err) > p.standoff_max_move_frac * standoff:
         return land(
             s,
-            f"the markers put the ring {est.distance_m:.2f} m away, the planned standoff is "
+            f"the markers put the ring {distance:.2f} m away, the planned standoff is "
             f"{standoff:.2f} m (more than {p.standoff_max_move_frac:.0%} off): check the standoff and "
             "the ring",
         )
@@ -57,15 +61,13 @@ def approach_standoff(
         return land(
             s,
             f"the standoff {standoff:.2f} m not reached in {p.approach_timeout_s:.0f} s "
-            f"(the markers say {est.distance_m:.2f} m)",
+            f"(the markers say {distance:.2f} m)",
         )
     servo = params.servo
     k = min(servo.loop_gain / params.control_period_s, 1.0 / servo.min_time_constant_s)
     forward = _clip(p.approach_gain_per_s * err, min(p.approach_max_m_s, params.max_speed_m_s))
     yaw_rate = _clip(k * est.heading_error, servo.max_correction_rate)
-    decision = (
-        f"approach: the ring {est.distance_m:.2f} m away, the planned standoff {standoff:.2f} m"
-    )
+    decision = f"approach: the ring {distance:.2f} m away, the planned standoff {standoff:.2f} m"
     s = replace(s, approach_since_s=since, decision=decision)
     return s, [Velocity(forward_m_s=forward, yaw_rate_rad_s=yaw_rate)]
 
