@@ -5,6 +5,7 @@ autopilot turns the body commands by its compass as the simulator's and a real o
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,10 +13,13 @@ import pytest
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import transform_points, world_from_camera
 from orbitscan.core.guidance.results import TrajectoryEstimate
+from orbitscan.core.markermap.model import Ball, map_from_balls
 from orbitscan.core.mission import MissionParams, Observation, Velocity, initial_state, step
+from orbitscan.core.mission.recovery import keep_out
 from orbitscan.core.mission.servo import held_distance_m
 from orbitscan.core.mission.velocity_frame import (
     TURN_PARAMS,
+    FrameTurn,
     body_command,
     update_turn,
 )
@@ -130,3 +134,38 @@ def test_a_biased_compass_leaves_no_steady_distance_error() -> None:
         # before the command frame and the held distance: +-4 cm of the bias's sign
         assert abs(float(np.mean(held - calm.mean()))) < 0.01, bias
         assert float(np.std(held)) < 0.01
+
+
+def test_the_keep_out_judges_the_position_in_the_turned_map_frame() -> None:
+    # a map built with a compass biased by -20 deg is the ring turned by -20 deg about the start
+    ring_m, standoff_m, phi = 2.5, 2.0, math.radians(-20.0)  # the default scene
+    start = np.array([ring_m + standoff_m, 0.0])
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+    angles = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    true_balls = np.c_[ring_m * np.cos(angles), ring_m * np.sin(angles)]
+    balls = [
+        Ball(x_m=float(x), y_m=float(y), sigma_m=0.01, sightings=1)
+        for x, y in start + (true_balls - start) @ rot.T
+    ]
+    s = initial_state(map_from_balls(balls, sightings=1000))
+    s = replace(s, phase="orbit", level=1)
+    s = replace(s, baseline=replace(s.baseline, target_distance_m=standoff_m))
+    fit = FrameTurn(
+        origin_m=(float(start[0]), float(start[1])),
+        origin_map_m=(float(start[0]), float(start[1])),
+        last_m=(float(start[0]), float(start[1])),
+        cross_m2=1000.0 * math.sin(phi),
+        dot_m2=1000.0 * math.cos(phi),
+        span_m=30.0,
+    )
+    p = MissionParams(marker_radius_m=0.1)
+    fired_before = 0
+    for a in np.radians(np.arange(0.0, 360.0, 5.0)):
+        here = (ring_m + standoff_m) * np.array([math.cos(a), math.sin(a)])  # on its orbit
+        obs = Observation(
+            t_s=30.0, markers_uv=np.empty((0, 2)), intrinsics=K, height_m=4.0,
+            gimbal_pitch=PITCH, yaw=a + math.pi, position_m=(float(here[0]), float(here[1])),
+        )  # fmt: skip
+        fired_before += keep_out(s, obs, p) is not None  # the position estimate as it is
+        assert keep_out(replace(s, velocity_turn=fit), obs, p) is None
+    assert fired_before > 0  # without the turn the drone on its orbit looked inside the ring
