@@ -74,3 +74,37 @@ def test_a_round_flown_at_a_planned_standoff_30_cm_out(tmp_path) -> None:
     tol = MissionParams().standoff.standoff_tolerance_frac * plan
     assert abs(float(d[0]) - plan) < tol + 0.05
     assert math.isfinite(s["radial_error_rms_pct"])
+
+
+def _blind_check(standoff_m: float | None, pitch_deg: float):  # type: ignore[no-untyped-def]
+    """The pre-flight's check on a stub record (logic only: the geometry of the warning)."""
+    from types import SimpleNamespace
+
+    from orbitscan.app.preflight import _warn_blind_standoff
+    from orbitscan.core.camera import CameraIntrinsics
+
+    events: list[dict] = []
+    mission = {} if standoff_m is None else {"standoff_m": standoff_m}
+    rec = SimpleNamespace(
+        cfg=SimpleNamespace(mission=mission),
+        vehicle=object(),
+        scene=SimpleNamespace(marker_radius_m=0.1),
+        log=SimpleNamespace(write=lambda kind, t, **kw: events.append(kw)),
+    )
+    k = CameraIntrinsics(fx=420.0, fy=420.0, cx=319.5, cy=239.5, width_px=640, height_px=480)
+    tel = SimpleNamespace(gimbal_pitch=math.radians(pitch_deg), height_agl_m=4.0, t_s=8.0)
+    _warn_blind_standoff(rec, SimpleNamespace(telemetry=tel, intrinsics=k))  # type: ignore[arg-type]
+    return events
+
+
+def test_a_standoff_whose_ring_ahead_is_below_the_frame_is_warned_of() -> None:
+    # 420 px focal length on 480 rows: 59.5 deg high; at 3.9 m and -34 deg the near edge is
+    # 3.9 / tan(63.7 deg) = 1.92 m ahead
+    (event,) = _blind_check(1.5, -34.0)
+    assert event["message"] == "standoff below the frame"
+    assert (
+        "1.50 m is inside the 1.92 m" in event["warning"] and "tilt the camera" in event["warning"]
+    )
+    assert _blind_check(2.2, -34.0) == []  # in view
+    assert _blind_check(1.5, -45.0) == []  # tilted down far enough
+    assert _blind_check(None, -34.0) == []  # no plan: nothing to judge

@@ -39,8 +39,35 @@ async def preflight(rec: FlightRecord, detector: Detector, runner: RunnerParams)
     if rec.cfg.controller == "paper":
         shift_lag_s = await _probe_shift_lag(rec, runner)
     first = await rec.vehicle.frame()
+    _warn_blind_standoff(rec, first)
     rec.params = _mission_setup(rec, first, shift_lag_s)
     return first
+
+
+def _warn_blind_standoff(rec: FlightRecord, frame: Frame) -> None:
+    """Warn when a planned standoff (fly --standoff) puts the ring straight ahead below the
+    video's bottom edge: the start view then cannot see the balls beside it, and the map learns
+    them only from farther along the orbit (ellipse9-magenta-windy: 1.31 m at 4 m and -34 deg,
+    the near edge at 1.68 m)."""
+    planned = rec.cfg.mission.get("standoff_m")
+    tel = frame.telemetry
+    pitch = -float(tel.gimbal_pitch)
+    if planned is None or not 0.0 < pitch < math.pi / 2:
+        return
+    h = camera_height_m(tel, camera_height_landed_m(rec.vehicle)) - float(rec.scene.marker_radius_m)
+    half = 0.5 * frame.intrinsics.vfov
+    ahead = math.atan2(h, float(planned))  # the ray to the ring straight ahead, below level
+    if h <= 0 or ahead <= pitch + half:
+        return
+    near_m = h / math.tan(min(pitch + half, math.radians(89.0)))
+    message = (
+        f"the planned standoff {float(planned):.2f} m is inside the {near_m:.2f} m the camera "
+        f"sees in front of it at {h:.1f} m and {-math.degrees(pitch):.0f} deg: the ring straight "
+        f"ahead is below the frame; tilt the camera to about "
+        f"{-math.degrees(ahead - half) - 3.0:.0f} deg, fly lower or plan a longer standoff"
+    )
+    log.warning("%s", message)
+    rec.log.write("event", tel.t_s, message="standoff below the frame", warning=message)
 
 
 async def _take_off_to_start(rec: FlightRecord, runner: RunnerParams) -> None:
