@@ -125,7 +125,7 @@ def fly_servo(
     # flown along the ring's normal and tangent, not the camera's axis and its left (at the
     # start the camera can look 19 deg off the normal with a 10 deg compass bias)
     fwd_sent, left_sent = body_command(
-        forward, -v_t, turn - _clip(_radial_error(est), _MAX_AXIS_TURN)
+        forward, -v_t, turn - _clip(_off_radial(est), _MAX_AXIS_TURN)
     )
     cmds: list[Command] = [
         Velocity(forward_m_s=fwd_sent, left_m_s=left_sent, up_m_s=up, yaw_rate_rad_s=yaw_rate)
@@ -161,7 +161,7 @@ def _command_turn(
     return s, fit.angle(TURN_PARAMS) - m.correction[2]
 
 
-def _radial_error(est: TrajectoryEstimate) -> float:
+def _off_radial(est: TrajectoryEstimate) -> float:
     """The camera axis's angle (rad, counter-clockwise) to the direction of the centre of the
     ring's local circle: the heading error at the crossing, which is ``1 + kappa x`` times as
     large (the crossing slides along the ring as the camera turns)."""
