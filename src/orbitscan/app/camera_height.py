@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 from orbitscan.core.telemetry import Telemetry
@@ -14,8 +13,6 @@ def camera_height_landed_m(vehicle: Any) -> float:
     """The camera centre's height above the ground with the drone standing on it (m), as the
     vehicle reports it (the simulator's airframe); 0 when it does not (over MAVLink the
     reported height is the autopilot's above home, and the camera's offset is not known)."""
-    if os.environ.get("ORBITSCAN_NO_CAMERA_HEIGHT"):  # experiments: the casts of before
-        return 0.0
     h = getattr(vehicle, "camera_height_landed_m", 0.0)
     return float(h) if isinstance(h, int | float) else 0.0
 
