@@ -11,6 +11,7 @@ import pytest
 from test_mission import obs_at
 
 from orbitscan.core.mission import Capture, Hover, Land, MissionParams, Velocity, initial_state
+from orbitscan.core.mission.approach import usable_standoff
 from orbitscan.core.mission.params import StandoffParams
 from orbitscan.core.mission.step import step
 
@@ -41,9 +42,24 @@ def test_too_near_it_backs_off_then_shoots_the_round_at_the_plan():
 
 
 def test_too_far_it_closes_in():
-    s, cmds = step(initial_state(), obs_at(START), _params(1.8))
+    s, cmds = step(initial_state(), obs_at(START), _params(1.85))
     (v,) = cmds
     assert s.phase == "start" and isinstance(v, Velocity) and v.forward_m_s > 0
+
+
+def test_a_plan_whose_ring_ahead_is_below_the_frame_is_not_flown_to():
+    # 4 m up at -34 deg on this camera (64 deg high) the ring nearer than 1.72 m straight ahead
+    # is below the frame (1.80 m with the 1 deg margin): the start view cannot see it, the
+    # orbit holds the start's distance and the map may measure it again
+    p = _params(1.6)
+    assert usable_standoff(obs_at(START), p) is None
+    assert usable_standoff(obs_at(START), _params(1.85)) == 1.85
+    s, _cmds = step(initial_state(), obs_at(START), p)
+    assert s.phase == "orbit" and s.images == 1
+    assert s.baseline.target_distance_m == pytest.approx(2.0, abs=0.01)
+    assert not s.baseline.planned
+    s, _cmds = step(initial_state(), obs_at(START), _params(2.03))
+    assert s.baseline.planned
 
 
 def test_within_the_tolerance_it_shoots_at_once_and_the_orbit_corrects_the_rest():
@@ -84,6 +100,7 @@ def test_a_resumed_sortie_keeps_the_distance_it_flew():
         ("approach_gain_per_s", 0.0),
         ("approach_max_m_s", 9.0),
         ("approach_timeout_s", 0.5),
+        ("standoff_edge_margin", -0.1),
     ],
 )
 def test_bad_standoff_params_are_refused_by_name(field, value):

@@ -22,6 +22,7 @@ from orbitscan.app.prepare import plan_at_takeoff
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
 from orbitscan.core.mission import MissionParams
+from orbitscan.core.mission.params import StandoffParams
 from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
 from orbitscan.core.telemetry import Frame
 
@@ -57,14 +58,16 @@ def _warn_blind_standoff(rec: FlightRecord, frame: Frame) -> None:
     h = camera_height_m(tel, camera_height_landed_m(rec.vehicle)) - float(rec.scene.marker_radius_m)
     half = 0.5 * frame.intrinsics.vfov
     ahead = math.atan2(h, float(planned))  # the ray to the ring straight ahead, below level
-    if h <= 0 or ahead <= pitch + half:
+    margin = StandoffParams().standoff_edge_margin  # as core/mission/approach.usable_standoff
+    if h <= 0 or ahead <= pitch + half - margin:
         return
     near_m = h / math.tan(min(pitch + half, math.radians(89.0)))
     message = (
         f"the planned standoff {float(planned):.2f} m is inside the {near_m:.2f} m the camera "
         f"sees in front of it at {h:.1f} m and {-math.degrees(pitch):.0f} deg: the ring straight "
-        f"ahead is below the frame; tilt the camera to about "
-        f"{-math.degrees(ahead - half) - 3.0:.0f} deg, fly lower or plan a longer standoff"
+        f"ahead is below the frame: the plan is not flown, the orbit holds the distance measured "
+        f"at the start; tilt the camera to about {-math.degrees(ahead - half) - 3.0:.0f} deg, "
+        "fly lower or plan a longer standoff"
     )
     log.warning("%s", message)
     rec.log.write("event", tel.t_s, message="standoff below the frame", warning=message)

@@ -20,7 +20,7 @@ from orbitscan.core.mission.rounds import land
 from orbitscan.core.mission.servo import held_distance_m
 from orbitscan.core.mission.state import MissionState
 
-__all__ = ["approach_standoff", "planned_or"]
+__all__ = ["approach_standoff", "planned_or", "usable_standoff"]
 
 
 def _clip(x: float, lim: float) -> float:
@@ -38,7 +38,7 @@ def approach_standoff(
     ``approach_timeout_s``, the drone holds and lands: the plan and the ring disagree.
     """
     p = params.standoff
-    standoff = p.standoff_m
+    standoff = usable_standoff(obs, params)
     if standoff is None or math.isfinite(s.baseline.target_distance_m):
         return None
     # the distance to the ring's nearest point, as the orbit will hold it (the start pose faces
@@ -72,8 +72,27 @@ def approach_standoff(
     return s, [Velocity(forward_m_s=forward, yaw_rate_rad_s=yaw_rate)]
 
 
-def planned_or(params: MissionParams, measured_m: float) -> float:
-    """The distance the orbit holds from its first photo on: the planned standoff, else what
-    the markers measured at the start (m)."""
+def usable_standoff(obs: Observation, params: MissionParams) -> float | None:
+    """The planned standoff (m), or None: none planned, or the ring straight ahead would lie
+    below the frame's bottom edge there (within ``standoff_edge_margin``).
+
+    There the start view cannot see the balls beside the ring's nearest point: its estimate spans
+    the gap between the balls beyond them, the approach moved on it (ellipse9-magenta-windy:
+    0.6 m from a ball after 4 photos; ellipse11-yellow-gusty: the estimate swung 1.4-2.6 m
+    and the approach landed), and the orbit holds the start's distance instead, measured again
+    on the map once those balls are mapped (core/mission/mapped.py). The pre-flight warns of it.
+    """
     standoff = params.standoff.standoff_m
+    if standoff is None:
+        return None
+    h = obs.height_m - params.marker_radius_m
+    ahead = math.atan2(h, standoff)  # the ray to the ring straight ahead, below level
+    bottom = -obs.gimbal_pitch + 0.5 * obs.intrinsics.vfov  # the frame's bottom edge
+    return standoff if ahead <= bottom - params.standoff.standoff_edge_margin else None
+
+
+def planned_or(obs: Observation, params: MissionParams, measured_m: float) -> float:
+    """The distance the orbit holds from its first photo on: the planned standoff where it is
+    usable (:func:`usable_standoff`), else what the markers measured at the start (m)."""
+    standoff = usable_standoff(obs, params)
     return measured_m if standoff is None else standoff

@@ -65,7 +65,7 @@ def map_frame(
     # rounds and shots by the map: the compass plus the change of its correction
     s = replace(s, marker_map=m, heading_total=s.heading_total + m.correction[2] - theta_before)
     target = s.baseline.target_distance_m
-    if math.isfinite(target) and params.standoff.standoff_m is None:
+    if math.isfinite(target) and not s.baseline.planned:
         # the distance held is the start pose's, measured again on the map as it grows: the
         # start view's own estimate spans the ring below the frame when the standoff is short
         # (a planned standoff is held as planned: the start pose was only where it began)

@@ -381,8 +381,15 @@ class StandoffParams:
     approach_gain_per_s: float = 0.6  # speed per metre of error along the axis
     approach_max_m_s: float = 0.5
     approach_timeout_s: float = 30.0
+    # the plan is used only where the ring straight ahead lies this far inside the frame's
+    # bottom edge (rad); nearer, the start view cannot see it (core/mission/approach.py)
+    standoff_edge_margin: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
+        if not 0 <= self.standoff_edge_margin <= math.radians(20):
+            raise ValueError(
+                f"standoff_edge_margin must be in [0, 20 deg] rad, got {self.standoff_edge_margin}"
+            )
         if self.standoff_m is not None and not 0.2 <= self.standoff_m <= 200:
             raise ValueError(f"standoff_m must be in [0.2, 200] m, got {self.standoff_m}")
         if not 0.001 <= self.standoff_tolerance_frac <= 0.2:

@@ -49,6 +49,7 @@ class BaselineState:
     phi: float = _NAN  # that ray below the optical axis
     level_height_m: float = _NAN  # the height this level is flown at
     climb_target_m: float = _NAN  # the height the climb to the next level aims at
+    planned: bool = False  # target_distance_m is a planned standoff (approach.py), held as is
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

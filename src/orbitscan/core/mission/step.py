@@ -21,7 +21,7 @@ from orbitscan.core.guidance.results import (
 from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt
 from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha, tangent_yt
 from orbitscan.core.guidance.trajectory import estimate_trajectory
-from orbitscan.core.mission.approach import approach_standoff, planned_or
+from orbitscan.core.mission.approach import approach_standoff, planned_or, usable_standoff
 from orbitscan.core.mission.commands import Capture, Command
 from orbitscan.core.mission.mapped import map_frame
 from orbitscan.core.mission.observation import Observation
@@ -302,7 +302,7 @@ def _baseline(
         target_distance_m=b.target_distance_m
         if math.isfinite(b.target_distance_m)
         else planned_or(
-            params, held_distance_m(est) if params.controller == "servo" else est.distance_m
+            obs, params, held_distance_m(est) if params.controller == "servo" else est.distance_m
         ),
         orbit_radius_m=level_radius if math.isfinite(level_radius) else 10.0 * est.distance_m,
         y_t0=y_t0,
@@ -310,6 +310,9 @@ def _baseline(
         depression=depression if s.level == 1 else b.depression,
         phi=depression + obs.gimbal_pitch if s.level == 1 else b.phi,
         level_height_m=obs.height_m,
+        planned=b.planned
+        if math.isfinite(b.target_distance_m)
+        else usable_standoff(obs, params) is not None,
     )
     if s.level == 1:
         s = replace(s, shoot=replace(s.shoot, first_height_m=obs.height_m))
