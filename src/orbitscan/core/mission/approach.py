@@ -17,14 +17,10 @@ from orbitscan.core.mission.commands import Command, Velocity
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.params import MissionParams
 from orbitscan.core.mission.rounds import land
-from orbitscan.core.mission.servo import held_distance_m
+from orbitscan.core.mission.servo import clip, held_distance_m, loop_gain_per_s
 from orbitscan.core.mission.state import MissionState
 
 __all__ = ["approach_standoff", "planned_or", "usable_standoff"]
-
-
-def _clip(x: float, lim: float) -> float:
-    return max(-lim, min(lim, x))
 
 
 def approach_standoff(
@@ -63,10 +59,9 @@ def approach_standoff(
             f"the standoff {standoff:.2f} m not reached in {p.approach_timeout_s:.0f} s "
             f"(the markers say {distance:.2f} m)",
         )
-    servo = params.servo
-    k = min(servo.loop_gain / params.control_period_s, 1.0 / servo.min_time_constant_s)
-    forward = _clip(p.approach_gain_per_s * err, min(p.approach_max_m_s, params.max_speed_m_s))
-    yaw_rate = _clip(k * est.heading_error, servo.max_correction_rate)
+    k = loop_gain_per_s(params)
+    forward = clip(p.approach_gain_per_s * err, min(p.approach_max_m_s, params.max_speed_m_s))
+    yaw_rate = clip(k * est.heading_error, params.servo.max_correction_rate)
     decision = f"approach: the ring {distance:.2f} m away, the planned standoff {standoff:.2f} m"
     s = replace(s, approach_since_s=since, decision=decision)
     return s, [Velocity(forward_m_s=forward, yaw_rate_rad_s=yaw_rate)]

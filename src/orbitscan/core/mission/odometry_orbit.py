@@ -20,7 +20,7 @@ from orbitscan.core.frames import wrap_angle
 from orbitscan.core.mission.commands import Capture, Command, SetGimbal, Velocity
 from orbitscan.core.mission.observation import Observation
 from orbitscan.core.mission.params import MissionParams
-from orbitscan.core.mission.servo import hold_height, servo_speed_m_s, shot_due
+from orbitscan.core.mission.servo import hold_height, loop_gain_per_s, servo_speed_m_s, shot_due
 from orbitscan.core.mission.state import MissionState
 
 __all__ = [
@@ -138,7 +138,7 @@ def fly_odometry(
     to_centre = math.atan2(cy - py, cx - px)
     heading_error = wrap_angle(to_centre - obs.yaw)
     servo = params.servo
-    k = min(servo.loop_gain / params.control_period_s, 1.0 / servo.min_time_constant_s)
+    k = loop_gain_per_s(params)
     b = s.baseline
     near = b.target_distance_m if math.isfinite(b.target_distance_m) else radius
     v_t = servo_speed_m_s(params, radius, obs.height_m, near)

@@ -19,10 +19,12 @@ from orbitscan.core.mission.velocity_frame import TURN_PARAMS, body_command, upd
 from orbitscan.core.photogrammetry import max_speed_for_blur
 
 __all__ = [
+    "clip",
     "feedforward_velocity",
     "fly_servo",
     "held_distance_m",
     "hold_height",
+    "loop_gain_per_s",
     "servo_speed_m_s",
     "shot_due",
     "shot_owed",
@@ -32,8 +34,16 @@ __all__ = [
 _MAX_AXIS_TURN = math.radians(30.0)  # the camera axis's error that the commands are turned by
 
 
-def _clip(x: float, lim: float) -> float:
+def clip(x: float, lim: float) -> float:
+    """``x`` within [-lim, lim]."""
     return max(-lim, min(lim, x))
+
+
+def loop_gain_per_s(params: MissionParams) -> float:
+    """The servo loop's proportional gain (1/s): ``loop_gain`` per control period, at most
+    1 / ``min_time_constant_s``."""
+    servo = params.servo
+    return min(servo.loop_gain / params.control_period_s, 1.0 / servo.min_time_constant_s)
 
 
 def servo_speed_m_s(
@@ -69,7 +79,7 @@ def hold_height(s: MissionState, obs: Observation, params: MissionParams) -> flo
     target = s.baseline.level_height_m
     if not math.isfinite(target):
         return 0.0
-    return _clip(
+    return clip(
         (target - obs.height_m) / params.servo.height_time_constant_s, params.servo.max_up_m_s
     )
 
@@ -90,9 +100,8 @@ def fly_servo(
 ) -> tuple[MissionState, list[Command]]:
     """One servo step: the velocity setpoint, and a photo when one is due before the next
     frame."""
-    period = params.control_period_s
     servo = params.servo
-    k = min(servo.loop_gain / period, 1.0 / servo.min_time_constant_s)
+    k = loop_gain_per_s(params)
     b = s.baseline
     radius = b.orbit_radius_m
     if est.curvature_per_m > 0:
@@ -104,8 +113,8 @@ def fly_servo(
     # (on the start radius an 8-ball circle ran 6 % slow, an ellipse's tight ends fast)
     v_t = servo_speed_m_s(params, radius, obs.height_m, b.target_distance_m, _servo_step(params, s))
     feedforward = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
-    correction = _clip(k * est.heading_error, servo.max_correction_rate)
-    yaw_rate = _clip(feedforward + correction, servo.max_yaw_rate)
+    correction = clip(k * est.heading_error, servo.max_correction_rate)
+    yaw_rate = clip(feedforward + correction, servo.max_yaw_rate)
     err = est.distance_error_m if math.isfinite(est.distance_error_m) else 0.0
     s, turn = _command_turn(s, obs, est)
     drift = update_drift(  # gusts; the odometry's forward is the one flown
@@ -116,7 +125,7 @@ def fly_servo(
         position_m=obs.position_m,
         yaw=obs.yaw - turn,
     )
-    forward = _clip(
+    forward = clip(
         k * err - drift.feedback_m_s(DRIFT_PARAMS),
         min(servo.max_correction_m_s, params.max_speed_m_s),
     )
@@ -124,9 +133,7 @@ def fly_servo(
     up = hold_height(s, obs, params)
     # flown along the ring's normal and tangent, not the camera's axis and its left (at the
     # start the camera can look 19 deg off the normal with a 10 deg compass bias)
-    fwd_sent, left_sent = body_command(
-        forward, -v_t, turn - _clip(_off_radial(est), _MAX_AXIS_TURN)
-    )
+    fwd_sent, left_sent = body_command(forward, -v_t, turn - clip(_off_radial(est), _MAX_AXIS_TURN))
     cmds: list[Command] = [
         Velocity(forward_m_s=fwd_sent, left_m_s=left_sent, up_m_s=up, yaw_rate_rad_s=yaw_rate)
     ]
