@@ -22,6 +22,7 @@ from orbitscan.app.prepare import plan_at_takeoff
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
 from orbitscan.core.mission import MissionParams
+from orbitscan.core.mission.approach import ring_ahead_in_view
 from orbitscan.core.mission.params import StandoffParams
 from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
 from orbitscan.core.telemetry import Frame
@@ -57,10 +58,10 @@ def _warn_blind_standoff(rec: FlightRecord, frame: Frame) -> None:
         return
     h = camera_height_m(tel, camera_height_landed_m(rec.vehicle)) - float(rec.scene.marker_radius_m)
     half = 0.5 * frame.intrinsics.vfov
-    ahead = math.atan2(h, float(planned))  # the ray to the ring straight ahead, below level
     margin = StandoffParams().standoff_edge_margin  # as core/mission/approach.usable_standoff
-    if h <= 0 or ahead <= pitch + half - margin:
+    if ring_ahead_in_view(h, -pitch, frame.intrinsics.vfov, float(planned), margin):
         return
+    ahead = math.atan2(h, float(planned))  # the ray to the ring straight ahead, below level
     near_m = h / math.tan(min(pitch + half, math.radians(89.0)))
     message = (
         f"the planned standoff {float(planned):.2f} m is inside the {near_m:.2f} m the camera "

@@ -20,7 +20,7 @@ from orbitscan.core.mission.rounds import land
 from orbitscan.core.mission.servo import clip, held_distance_m, loop_gain_per_s
 from orbitscan.core.mission.state import MissionState
 
-__all__ = ["approach_standoff", "planned_or", "usable_standoff"]
+__all__ = ["approach_standoff", "planned_or", "ring_ahead_in_view", "usable_standoff"]
 
 
 def approach_standoff(
@@ -80,10 +80,25 @@ def usable_standoff(obs: Observation, params: MissionParams) -> float | None:
     standoff = params.standoff.standoff_m
     if standoff is None:
         return None
-    h = obs.height_m - params.marker_radius_m
-    ahead = math.atan2(h, standoff)  # the ray to the ring straight ahead, below level
-    bottom = -obs.gimbal_pitch + 0.5 * obs.intrinsics.vfov  # the frame's bottom edge
-    return standoff if ahead <= bottom - params.standoff.standoff_edge_margin else None
+    in_view = ring_ahead_in_view(
+        obs.height_m - params.marker_radius_m,
+        obs.gimbal_pitch,
+        obs.intrinsics.vfov,
+        standoff,
+        params.standoff.standoff_edge_margin,
+    )
+    return standoff if in_view else None
+
+
+def ring_ahead_in_view(
+    height_m: float, gimbal_pitch: float, vfov: float, distance_m: float, margin: float
+) -> bool:
+    """Whether the ground ``distance_m`` straight ahead lies at least ``margin`` (rad) above the
+    frame's bottom edge, for a camera ``height_m`` above the balls' centres pitched by
+    ``gimbal_pitch`` (rad, < 0 down) with the vertical field ``vfov`` (rad)."""
+    ahead = math.atan2(height_m, distance_m)  # the ray to it, below level
+    bottom = -gimbal_pitch + 0.5 * vfov  # the frame's bottom edge, below level
+    return ahead <= bottom - margin
 
 
 def planned_or(obs: Observation, params: MissionParams, measured_m: float) -> float:
