@@ -162,6 +162,18 @@ def test_coverage_shape_of_a_disc_a_square_and_ellipses() -> None:
     assert shape.a4[4] == shape.a4_near[4] == 0.0  # cut by the border: left to the edge tests
 
 
+def _detected_at_1920(colour_rgb, seed: int):  # type: ignore[no-untyped-def]
+    """A 1920x1080 distractor frame of balls r 7-15 px and the default detector's markers on it,
+    calibrated on a reference ball of the frame's geometric mean radius."""
+    rr = (7.0, 15.0)
+    cal = _reference(colour_rgb, 1920, 1080, math.sqrt(rr[0] * rr[1]))
+    frame = make_distractor_frame(
+        DistractorParams(width_px=1920, height_px=1080, colour_rgb=colour_rgb, radius_px=rr),
+        seed=seed,
+    )
+    return frame, detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+
+
 # Fresh distractor frames (seeds 200-215, 1920x1080) whose shapes passed every other test
 # before the coverage's shape tests: rounded squares (yellow 205, magenta 215), a capsule end
 # (orange 203), a lobed blob (blue 210), a speck on a yellowish ground (yellow 211), and a
@@ -172,14 +184,7 @@ def test_coverage_shape_of_a_disc_a_square_and_ellipses() -> None:
      ("yellow", 204)],
 )  # fmt: skip
 def test_fresh_distractors_rejected_balls_kept(colour: str, seed: int) -> None:
-    rr = (7.0, 15.0)
-    cal = _reference(MARKER_COLOURS[colour], 1920, 1080, math.sqrt(rr[0] * rr[1]))
-    frame = make_distractor_frame(
-        DistractorParams(width_px=1920, height_px=1080, colour_rgb=MARKER_COLOURS[colour],
-                         radius_px=rr),
-        seed=seed,
-    )  # fmt: skip
-    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    frame, markers = _detected_at_1920(MARKER_COLOURS[colour], seed)
     errors, false = _score(frame, markers)
     assert len(errors) == len(frame.balls), (colour, seed)
     assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
@@ -195,13 +200,7 @@ def test_fresh_distractors_rejected_balls_kept(colour: str, seed: int) -> None:
     ("seed", "u", "v"), [(313, 996.0, 74.2), (320, 1001.4, 930.8), (317, 619.2, 149.7)]
 )
 def test_yellow_balls_merged_with_yellowish_ground_are_found(seed: int, u: float, v: float) -> None:
-    rr = (7.0, 15.0)
-    colour = MARKER_COLOURS["yellow"]
-    cal = _reference(colour, 1920, 1080, math.sqrt(rr[0] * rr[1]))
-    frame = make_distractor_frame(
-        DistractorParams(width_px=1920, height_px=1080, colour_rgb=colour, radius_px=rr), seed=seed
-    )
-    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    frame, markers = _detected_at_1920(MARKER_COLOURS["yellow"], seed)
     ball = min(frame.balls, key=lambda b: math.hypot(b.u - u, b.v - v))
     assert math.hypot(ball.u - u, ball.v - v) < 1.0
     d = min(math.hypot(m.u - ball.u, m.v - ball.v) for m in markers)
@@ -222,14 +221,7 @@ def test_yellow_balls_merged_with_yellowish_ground_are_found(seed: int, u: float
     [("yellow", 601), ("yellow", 614), ("yellow", 624), ("orange", 607), ("blue", 626)],
 )  # fmt: skip
 def test_shaded_balls_beside_sunlit_ground_found_thin_fits_dropped(colour: str, seed: int) -> None:
-    rr = (7.0, 15.0)
-    cal = _reference(MARKER_COLOURS[colour], 1920, 1080, math.sqrt(rr[0] * rr[1]))
-    frame = make_distractor_frame(
-        DistractorParams(width_px=1920, height_px=1080, colour_rgb=MARKER_COLOURS[colour],
-                         radius_px=rr),
-        seed=seed,
-    )  # fmt: skip
-    markers = detect_markers(frame.image, cal, params=params_for_image(cal, 1920))
+    frame, markers = _detected_at_1920(MARKER_COLOURS[colour], seed)
     errors, false = _score(frame, markers)
     assert len(errors) == len(frame.balls), (colour, seed)
     assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]

@@ -9,8 +9,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from test_mission import PITCH, K  # the mission tests' camera and gimbal pitch
 
-from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import transform_points, world_from_camera
 from orbitscan.core.guidance.results import TrajectoryEstimate
 from orbitscan.core.markermap.model import Ball, map_from_balls
@@ -24,10 +24,6 @@ from orbitscan.core.mission.velocity_frame import (
     update_turn,
 )
 
-K = CameraIntrinsics.from_sensor(
-    sensor_width_mm=6.17, sensor_height_mm=4.55, focal_mm=3.61, width_px=640, height_px=480
-)
-PITCH = math.radians(-34)
 RING_M = 2.5
 MARKERS = np.array(
     [[RING_M * math.cos(a), RING_M * math.sin(a), 0.1] for a in np.radians(np.arange(0, 360, 30))]
