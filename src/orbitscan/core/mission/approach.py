@@ -20,7 +20,7 @@ from orbitscan.core.mission.rounds import land
 from orbitscan.core.mission.servo import clip, held_distance_m, loop_gain_per_s
 from orbitscan.core.mission.state import MissionState
 
-__all__ = ["approach_standoff", "planned_or", "ring_ahead_in_view", "usable_standoff"]
+__all__ = ["approach_standoff", "ring_ahead_in_view", "usable_standoff"]
 
 
 def approach_standoff(
@@ -99,10 +99,3 @@ def ring_ahead_in_view(
     ahead = math.atan2(height_m, distance_m)  # the ray to it, below level
     bottom = -gimbal_pitch + 0.5 * vfov  # the frame's bottom edge, below level
     return ahead <= bottom - margin
-
-
-def planned_or(obs: Observation, params: MissionParams, measured_m: float) -> float:
-    """The distance the orbit holds from its first photo on: the planned standoff where it is
-    usable (:func:`usable_standoff`), else what the markers measured at the start (m)."""
-    standoff = usable_standoff(obs, params)
-    return measured_m if standoff is None else standoff

@@ -21,7 +21,7 @@ from orbitscan.core.guidance.results import (
 from orbitscan.core.guidance.segment import estimate_alpha, estimate_yt
 from orbitscan.core.guidance.tangent import distance_gain_m_per_px, tangent_alpha, tangent_yt
 from orbitscan.core.guidance.trajectory import estimate_trajectory
-from orbitscan.core.mission.approach import approach_standoff, planned_or, usable_standoff
+from orbitscan.core.mission.approach import approach_standoff, usable_standoff
 from orbitscan.core.mission.commands import Capture, Command
 from orbitscan.core.mission.mapped import map_frame
 from orbitscan.core.mission.observation import Observation
@@ -296,23 +296,24 @@ def _baseline(
     # tangent by D * kappa * psi: alpha moves (1 + D kappa) times as much as the yaw
     gain = view_alpha_gain(geom, est) if pp.scale_k_p else 1.0
     gain = gain if math.isfinite(gain) and gain > pp.min_alpha_gain else 1.0
+    # a resumed or upper level keeps the distance set; else the plan where it is usable, else
+    # what the markers measured here
+    target, planned = b.target_distance_m, b.planned
+    if not math.isfinite(target):
+        plan = usable_standoff(obs, params)
+        measured = held_distance_m(est) if params.controller == "servo" else est.distance_m
+        target, planned = (measured, False) if plan is None else (plan, True)
     baseline = replace(
         b,
         alpha_gain=gain,
-        target_distance_m=b.target_distance_m
-        if math.isfinite(b.target_distance_m)
-        else planned_or(
-            obs, params, held_distance_m(est) if params.controller == "servo" else est.distance_m
-        ),
+        target_distance_m=target,
         orbit_radius_m=level_radius if math.isfinite(level_radius) else 10.0 * est.distance_m,
         y_t0=y_t0,
         k_s_m_per_px=k_s,
         depression=depression if s.level == 1 else b.depression,
         phi=depression + obs.gimbal_pitch if s.level == 1 else b.phi,
         level_height_m=obs.height_m,
-        planned=b.planned
-        if math.isfinite(b.target_distance_m)
-        else usable_standoff(obs, params) is not None,
+        planned=planned,
     )
     if s.level == 1:
         s = replace(s, shoot=replace(s.shoot, first_height_m=obs.height_m))
