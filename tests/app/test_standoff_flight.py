@@ -76,35 +76,82 @@ def test_a_round_flown_at_a_planned_standoff_30_cm_out(tmp_path) -> None:
     assert math.isfinite(s["radial_error_rms_pct"])
 
 
-def _blind_check(standoff_m: float | None, pitch_deg: float):  # type: ignore[no-untyped-def]
-    """The pre-flight's check on a stub record (logic only: the geometry of the warning)."""
+def test_a_plan_below_the_frame_is_flown_with_the_guidance_tilted(tmp_path) -> None:
+    # the default scene at 4 m and -34 deg sees the ground from ~1.8 m ahead: a 1.5 m plan puts
+    # the ring below the frame, so the guidance looks lower and the photos stay at -34 deg
+    scene = load_scene()
+    centre = np.asarray(scene.object_centre_in_world, float)[:2]
+    curve = reference_curve(scene.markers_in_world()[:, :2], centre)
+    cfg = load_fly_config(
+        shots=8,
+        detector="truth",
+        video_size=(160, 120),
+        images="none",
+        out=str(tmp_path / "run"),
+        seed=2,
+        standoff=1.5,
+    )
+    result = asyncio.run(run_flight(cfg))
+    s = result.summary
+    assert s["landed"] and s["land_reason"] == "round complete" and s["images"] >= 8
+    log = read_flight_log(result.run_dir / "flight.jsonl")
+    (tilt,) = [r for r in log if r.get("message") == "guidance tilted for the ring"]
+    given = math.degrees(scene.start.gimbal_pitch)
+    assert tilt["photo_pitch_deg"] == pytest.approx(given)
+    assert tilt["guidance_pitch_deg"] < given - 5.0
+    # every photo is asked for at the pitch given (the gimbal back to the guidance's after it)
+    shots = [r for r in log if r["kind"] == "command" and r["command"] == "Capture"]
+    assert len(shots) >= 8
+    assert all(math.degrees(c["gimbal_pitch"]) == pytest.approx(given) for c in shots)
+    orbit = [r for r in log if r["kind"] == "frame" and r["phase"] == "orbit"]
+    # the plan is flown: the photos' true distance to the ring
+    xy = np.array([f["true_position"][:2] for f in orbit if f.get("true_position")], float)
+    d = curve.signed_distance(xy)[0]
+    assert abs(float(np.median(d)) - 1.5) < 0.06
+
+
+def _guidance_check(standoff_m: float | None, pitch_deg: float, **mission):  # type: ignore[no-untyped-def]
+    """The pre-flight's choice of the guidance pitch on a stub record (logic only)."""
     from types import SimpleNamespace
 
-    from orbitscan.app.preflight import _warn_blind_standoff
+    from orbitscan.app.preflight import _guidance_pitch
     from orbitscan.core.camera import CameraIntrinsics
 
     events: list[dict] = []
-    mission = {} if standoff_m is None else {"standoff_m": standoff_m}
     rec = SimpleNamespace(
-        cfg=SimpleNamespace(mission=mission),
+        cfg=load_fly_config(standoff=standoff_m, video_size=(640, 480), mission=mission or None),
         vehicle=object(),
-        scene=SimpleNamespace(marker_radius_m=0.1),
+        scene=SimpleNamespace(
+            marker_radius_m=0.1, start=SimpleNamespace(gimbal_pitch=math.radians(pitch_deg))
+        ),
+        camera=SimpleNamespace(
+            intrinsics=CameraIntrinsics(
+                fx=420.0, fy=420.0, cx=319.5, cy=239.5, width_px=640, height_px=480
+            )
+        ),
         log=SimpleNamespace(write=lambda kind, t, **kw: events.append(kw)),
     )
-    k = CameraIntrinsics(fx=420.0, fy=420.0, cx=319.5, cy=239.5, width_px=640, height_px=480)
-    tel = SimpleNamespace(gimbal_pitch=math.radians(pitch_deg), height_agl_m=4.0, t_s=8.0)
-    _warn_blind_standoff(rec, SimpleNamespace(telemetry=tel, intrinsics=k))  # type: ignore[arg-type]
-    return events
+    tel = SimpleNamespace(height_agl_m=4.0, t_s=8.0)
+    return math.degrees(_guidance_pitch(rec, tel)), events  # type: ignore[arg-type]
 
 
-def test_a_standoff_whose_ring_ahead_is_below_the_frame_is_warned_of() -> None:
+def test_a_standoff_whose_ring_ahead_is_below_the_frame_tilts_the_guidance() -> None:
     # 420 px focal length on 480 rows: 59.5 deg high; at 3.9 m and -34 deg the near edge is
-    # 3.9 / tan(63.7 deg) = 1.92 m ahead
-    (event,) = _blind_check(1.5, -34.0)
+    # 3.9 / tan(63.7 deg) = 1.92 m ahead; 1.5 m ahead is 68.96 deg down: the guidance looks
+    # down at -(68.96 - 29.74 + 5) = -44.2 deg, the photos stay at -34
+    pitch, (event,) = _guidance_check(1.5, -34.0)
+    assert pitch == pytest.approx(-44.2, abs=0.05)
+    assert event["message"] == "guidance tilted for the ring"
+    assert event["photo_pitch_deg"] == pytest.approx(-34.0)
+    assert _guidance_check(2.2, -34.0) == (pytest.approx(-34.0), [])  # in view
+    assert _guidance_check(1.5, -45.0) == (pytest.approx(-45.0), [])  # tilted down far enough
+    assert _guidance_check(None, -34.0) == (pytest.approx(-34.0), [])  # no plan: nothing to do
+
+
+def test_a_standoff_too_near_to_tilt_for_is_warned_of() -> None:
+    pitch, (event,) = _guidance_check(1.5, -34.0, max_guidance_tilt_deg=5.0)
+    assert pitch == pytest.approx(-34.0)
     assert event["message"] == "standoff below the frame"
     assert (
         "1.50 m is inside the 1.92 m" in event["warning"] and "tilt the camera" in event["warning"]
     )
-    assert _blind_check(2.2, -34.0) == []  # in view
-    assert _blind_check(1.5, -45.0) == []  # tilted down far enough
-    assert _blind_check(None, -34.0) == []  # no plan: nothing to judge

@@ -11,8 +11,8 @@ import pytest
 from test_mission import obs_at
 
 from orbitscan.core.mission import Capture, Hover, Land, MissionParams, Velocity, initial_state
-from orbitscan.core.mission.approach import usable_standoff
-from orbitscan.core.mission.params import StandoffParams
+from orbitscan.core.mission.approach import guidance_pitch, ring_ahead_in_view, usable_standoff
+from orbitscan.core.mission.params import FramingParams, StandoffParams
 from orbitscan.core.mission.step import step
 
 START = -math.pi / 2  # the ring (radius 2.5 m) is 2.0 m away from obs_at's 4.5 m orbit
@@ -101,8 +101,57 @@ def test_a_resumed_sortie_keeps_the_distance_it_flew():
         ("approach_max_m_s", 9.0),
         ("approach_timeout_s", 0.5),
         ("standoff_edge_margin", -0.1),
+        ("guidance_tilt_margin", 0.5),
+        ("guidance_tilt_margin", 0.0),  # inside the edge margin
+        ("max_guidance_tilt", -0.1),
+        ("max_guidance_tilt", math.nan),
     ],
 )
 def test_bad_standoff_params_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):
         StandoffParams(**{field: value})
+
+
+VFOV = math.radians(64.0)
+PITCH_GIVEN = math.radians(-34.0)
+
+
+@pytest.mark.parametrize("standoff", [0.8, 1.0, 1.31, 1.6, 1.75])
+def test_a_plan_below_the_frame_tilts_the_guidance_until_the_ring_is_in_view(standoff):
+    p = StandoffParams(standoff_m=standoff)
+    pitch = guidance_pitch(3.9, PITCH_GIVEN, VFOV, p)
+    assert pitch is not None and pitch < PITCH_GIVEN
+    # the ring straight ahead is then the tilt's margin inside the bottom edge, no more
+    assert ring_ahead_in_view(3.9, pitch, VFOV, standoff, p.guidance_tilt_margin - 1e-6)
+    assert not ring_ahead_in_view(3.9, pitch, VFOV, standoff, p.guidance_tilt_margin + 1e-3)
+
+
+def test_a_plan_in_view_or_none_keeps_the_pitch_given():
+    for p in (StandoffParams(standoff_m=2.0), StandoffParams()):
+        assert guidance_pitch(3.9, PITCH_GIVEN, VFOV, p) == PITCH_GIVEN
+
+
+def test_a_tilt_beyond_its_limit_is_refused():
+    # 0.3 m from the ring at 3.9 m: 85.6 deg down, 23.6 deg past the frame's edge
+    assert guidance_pitch(3.9, PITCH_GIVEN, VFOV, StandoffParams(standoff_m=0.3)) is None
+    never = StandoffParams(standoff_m=1.31, max_guidance_tilt=0.0)
+    assert guidance_pitch(3.9, PITCH_GIVEN, VFOV, never) is None
+
+
+def test_with_the_guidance_tilted_the_photos_are_taken_at_the_pitch_given():
+    tilted = math.radians(-44.0)
+    p = replace(_params(None), framing=FramingParams(photo_pitch_fixed=PITCH_GIVEN))
+    _s, cmds = step(initial_state(), obs_at(START, gimbal_pitch=tilted), p)
+    (shot,) = [c for c in cmds if isinstance(c, Capture)]
+    assert shot.gimbal_pitch == PITCH_GIVEN
+    # at the photos' pitch already (or without one) no tilt is asked for
+    _s, cmds = step(initial_state(), obs_at(START, gimbal_pitch=PITCH_GIVEN), p)
+    assert all(c.gimbal_pitch is None for c in cmds if isinstance(c, Capture))
+    _s, cmds = step(initial_state(), obs_at(START, gimbal_pitch=tilted), _params(None))
+    assert all(c.gimbal_pitch is None for c in cmds if isinstance(c, Capture))
+
+
+@pytest.mark.parametrize("value", [math.nan, -2.0, 1.0])
+def test_a_bad_fixed_photo_pitch_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="photo_pitch_fixed"):
+        FramingParams(photo_pitch_fixed=value)

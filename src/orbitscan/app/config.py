@@ -83,6 +83,9 @@ class MissionModel(_Model):
     wind_limit_m_s: float = Field(10.0, gt=0, le=40)
     wind_hold_timeout_s: float = Field(30.0, gt=0, le=3600)
     top_cap: bool = False  # multi-level: one more level over the top (core/mission/shoot.py)
+    # a planned standoff whose ring ahead is below the frame: the guidance may look this much
+    # lower than the start's pitch to see it (0: never; core/mission/approach.guidance_pitch)
+    max_guidance_tilt_deg: float = Field(20.0, ge=0, le=45)
 
 
 class FlyModel(_Model):
@@ -203,6 +206,7 @@ def _mission_fields(m: MissionModel) -> dict[str, Any]:
         "wind_limit_m_s": m.wind_limit_m_s,
         "wind_hold_timeout_s": m.wind_hold_timeout_s,
         "top_cap": m.top_cap,
+        "max_guidance_tilt": rad(m.max_guidance_tilt_deg),
     }
 
 

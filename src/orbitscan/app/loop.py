@@ -92,7 +92,11 @@ async def fly_loop(
     assert params is not None, "the pre-flight sets the mission's parameters"
     veh = rec.vehicle
     period = 1.0 / rec.cfg.video_rate_hz
-    shooter = PhotoShooter(rec=rec, guidance_pitch=float(rec.scene.start.gimbal_pitch))
+    pitch = rec.guidance_pitch
+    shooter = PhotoShooter(
+        rec=rec,
+        guidance_pitch=pitch if math.isfinite(pitch) else float(rec.scene.start.gimbal_pitch),
+    )
     frame = first
     odometry = VelocityOdometry()
     while True:

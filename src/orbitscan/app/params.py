@@ -75,6 +75,9 @@ class RunnerParams:
     odometry_slack_m: float = 0.1
     travel_step_s: float = 0.1  # trapezoid step of the velocity integrated over the analysis
     gimbal_settle_s: float = 1.0  # after take-off and the start gimbal pitch
+    # without a planned standoff: start views taken to find the pitch that keeps the ring ahead
+    # in the frame (app/preflight.py; 0: the start's pitch is flown as given)
+    ring_looks: int = 3
     abort_poll_s: float = 0.1  # wall seconds between abort polls (a call may wait long)
     abort_grace_s: float = 3.0  # in the loop: the mission's own landing gets this long to start
     # --side-overlap: the photos per round are clamped to this range; the depth of the view
@@ -93,6 +96,8 @@ class RunnerParams:
         for name in ("detector_height_tolerance_m", "odometry_slack_m", "gimbal_settle_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"RunnerParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0 <= self.ring_looks <= 10:
+            raise ValueError(f"RunnerParams.ring_looks must be in [0, 10], got {self.ring_looks!r}")
         if not 1 <= self.min_shots <= self.max_shots:
             raise ValueError(
                 f"RunnerParams.min_shots..max_shots must be 1 <= min <= max, "

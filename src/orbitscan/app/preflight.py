@@ -22,10 +22,9 @@ from orbitscan.app.prepare import plan_at_takeoff
 from orbitscan.app.record import FlightRecord
 from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
 from orbitscan.core.mission import MissionParams
-from orbitscan.core.mission.approach import ring_ahead_in_view
-from orbitscan.core.mission.params import StandoffParams
+from orbitscan.core.mission.approach import guidance_pitch
 from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
-from orbitscan.core.telemetry import Frame
+from orbitscan.core.telemetry import Frame, Telemetry
 
 __all__ = ["preflight", "shots_for_side_overlap"]
 
@@ -35,39 +34,118 @@ log = logging.getLogger(__name__)
 async def preflight(rec: FlightRecord, detector: Detector, runner: RunnerParams) -> Frame:
     """Take off to the start pose and set ``rec.params``; returns the loop's first frame."""
     await _take_off_to_start(rec, runner)
+    await _look_for_the_ring(rec, detector, runner)
     if rec.cfg.side_overlap is not None:
         await _resolve_side_overlap(rec, detector, runner)
     shift_lag_s = 0.0
     if rec.cfg.controller == "paper":
         shift_lag_s = await _probe_shift_lag(rec, runner)
     first = await rec.vehicle.frame()
-    _warn_blind_standoff(rec, first)
     rec.params = _mission_setup(rec, first, shift_lag_s)
     return first
 
 
-def _warn_blind_standoff(rec: FlightRecord, frame: Frame) -> None:
-    """Warn when a planned standoff (fly --standoff) puts the ring straight ahead below the
-    video's bottom edge: the start view then cannot see the balls beside it, and the map learns
-    them only from farther along the orbit (ellipse9-magenta-windy: 1.31 m at 4 m and -34 deg,
-    the near edge at 1.68 m)."""
-    planned = rec.cfg.mission.get("standoff_m")
-    tel = frame.telemetry
-    pitch = -float(tel.gimbal_pitch)
-    if planned is None or not 0.0 < pitch < math.pi / 2:
-        return
+def _guidance_pitch(rec: FlightRecord, tel: Telemetry) -> float:
+    """The pitch the guidance flies at (rad): the start's, or lower where a planned standoff
+    (fly --standoff) puts the ring straight ahead below the video's bottom edge. There the
+    start view could not see the balls beside it, nor the map a tight end's ball as the orbit
+    passes it (ellipse9-magenta-windy: 1.31 m at 4 m and -34 deg, the near edge at 1.68 m);
+    the photos stay at the start's pitch (``FramingParams.photo_pitch_fixed``). Where that
+    needs more than ``max_guidance_tilt``, the start's pitch, with a warning: the plan is then
+    not flown (core/mission/approach.usable_standoff)."""
+    given = float(rec.scene.start.gimbal_pitch)
+    p = mission_params(rec.cfg).standoff
+    if p.standoff_m is None or not -math.pi / 2 < given < 0.0:
+        return given
     h = camera_height_m(tel, camera_height_landed_m(rec.vehicle)) - float(rec.scene.marker_radius_m)
-    half = 0.5 * frame.intrinsics.vfov
-    margin = StandoffParams().standoff_edge_margin  # as core/mission/approach.usable_standoff
-    if ring_ahead_in_view(h, -pitch, frame.intrinsics.vfov, float(planned), margin):
+    vfov = rec.camera.intrinsics.scaled(*rec.cfg.video_size).vfov
+    pitch = guidance_pitch(h, given, vfov, p)
+    if pitch is not None and pitch != given:
+        message = (
+            f"the planned standoff {p.standoff_m:.2f} m puts the ring below the frame at "
+            f"{math.degrees(given):.0f} deg: the guidance looks down at "
+            f"{math.degrees(pitch):.1f} deg, the photos stay at {math.degrees(given):.0f} deg"
+        )
+        log.info("%s", message)
+        rec.log.write(
+            "event",
+            tel.t_s,
+            message="guidance tilted for the ring",
+            detail=message,
+            guidance_pitch_deg=math.degrees(pitch),
+            photo_pitch_deg=math.degrees(given),
+        )
+        return pitch
+    if pitch is None:
+        _warn_blind_standoff(rec, tel, h, vfov)
+    return given
+
+
+async def _look_for_the_ring(rec: FlightRecord, detector: Detector, runner: RunnerParams) -> None:
+    """Without a planned standoff: where the start view puts the ring straight ahead below the
+    frame's bottom edge (:func:`orbitscan.core.mission.approach.guidance_pitch` on the
+    distance it measures), the guidance looks lower, and looks again from there (a ring cut by
+    the edge reads farther than it is: its estimate spans the gap between the balls beyond
+    it). The photos stay at the start's pitch, and the tilt is at most ``max_guidance_tilt``."""
+    given = float(rec.scene.start.gimbal_pitch)
+    p = mission_params(rec.cfg).standoff
+    if p.standoff_m is not None or not -math.pi / 2 < given < 0.0:
         return
-    ahead = math.atan2(h, float(planned))  # the ray to the ring straight ahead, below level
+    veh = rec.vehicle
+    vfov = rec.camera.intrinsics.scaled(*rec.cfg.video_size).vfov
+    for _ in range(runner.ring_looks):
+        frame = await veh.frame()
+        tel = frame.telemetry
+        h = camera_height_m(tel, camera_height_landed_m(veh))
+        est = estimate_trajectory(
+            detector(frame),
+            ViewGeometry(
+                intrinsics=frame.intrinsics,
+                height_m=h,
+                gimbal_pitch=float(tel.gimbal_pitch),
+                marker_radius_m=float(rec.scene.marker_radius_m),
+            ),
+        )
+        if isinstance(est, EstimationFailure) or not est.distance_m > 0:
+            return  # nothing to judge it on: the mission's own checks hold
+        ring = replace(p, standoff_m=min(max(est.distance_m, 0.2), 200.0))
+        h_ring = h - float(rec.scene.marker_radius_m)
+        pitch = guidance_pitch(h_ring, given, vfov, ring)
+        if pitch is None or not pitch < rec.guidance_pitch - math.radians(0.5):
+            return
+        rec.guidance_pitch = pitch
+        message = (
+            f"the start view puts the ring {est.distance_m:.2f} m ahead, below the frame at "
+            f"{math.degrees(given):.0f} deg: the guidance looks down at "
+            f"{math.degrees(pitch):.1f} deg, the photos stay at {math.degrees(given):.0f} deg"
+        )
+        log.info("%s", message)
+        rec.log.write(
+            "event",
+            tel.t_s,
+            message="guidance tilted for the ring",
+            detail=message,
+            guidance_pitch_deg=math.degrees(pitch),
+            photo_pitch_deg=math.degrees(given),
+            ring_distance_m=est.distance_m,
+        )
+        await veh.set_gimbal(pitch)
+        await veh.sleep(runner.gimbal_settle_s)
+
+
+def _warn_blind_standoff(rec: FlightRecord, tel: Telemetry, h: float, vfov: float) -> None:
+    """Warn that the planned standoff is not flown: the ring straight ahead is below the frame
+    and the guidance may not tilt far enough down to see it."""
+    planned = float(rec.cfg.mission["standoff_m"])
+    pitch = -float(rec.scene.start.gimbal_pitch)
+    half = 0.5 * vfov
+    ahead = math.atan2(h, planned)  # the ray to the ring straight ahead, below level
     near_m = h / math.tan(min(pitch + half, math.radians(89.0)))
     message = (
-        f"the planned standoff {float(planned):.2f} m is inside the {near_m:.2f} m the camera "
-        f"sees in front of it at {h:.1f} m and {-math.degrees(pitch):.0f} deg: the ring straight "
-        f"ahead is below the frame: the plan is not flown, the orbit holds the distance measured "
-        f"at the start; tilt the camera to about {-math.degrees(ahead - half) - 3.0:.0f} deg, "
+        f"the planned standoff {planned:.2f} m is inside the {near_m:.2f} m the camera "
+        f"sees in front of it at {h:.1f} m and {-math.degrees(pitch):.0f} deg, farther than the "
+        f"guidance may tilt: the plan is not flown, the orbit holds the distance measured "
+        f"at the start; tilt the camera to about {-math.degrees(ahead - half) - 5.0:.0f} deg, "
         "fly lower or plan a longer standoff"
     )
     log.warning("%s", message)
@@ -81,7 +159,8 @@ async def _take_off_to_start(rec: FlightRecord, runner: RunnerParams) -> None:
     plan_at_takeoff(rec, float(tel.battery_frac), tel.t_s)  # the battery as it reports now
     rec.log.write("event", tel.t_s, message="takeoff", height_m=start.height_m)
     await veh.takeoff(start.height_m)
-    await veh.set_gimbal(start.gimbal_pitch)
+    rec.guidance_pitch = _guidance_pitch(rec, await veh.telemetry())
+    await veh.set_gimbal(rec.guidance_pitch)
     await veh.sleep(runner.gimbal_settle_s)
     # the climb drifts (wind): return above the take-off spot, where the operator put the
     # drone, measured on its own position estimate (relative: its absolute bias cancels)
@@ -211,6 +290,10 @@ def _mission_setup(rec: FlightRecord, first: Frame, shift_lag_s: float) -> Missi
         video_period_s=period,
         shift_lag_s=shift_lag_s,
     )
+    given = float(scene.start.gimbal_pitch)
+    if math.isfinite(rec.guidance_pitch) and rec.guidance_pitch != given:
+        # the guidance looks lower than the pitch given (a planned standoff near the ring)
+        params = replace(params, framing=replace(params.framing, photo_pitch_fixed=given))
     write_config(
         cfg,
         rec.run_dir / "config.toml",

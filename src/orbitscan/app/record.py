@@ -64,6 +64,9 @@ class FlightRecord:
     t_end: float = float("nan")
     error: str | None = None
     battery_last: float = float("nan")  # at the last analysed frame
+    # the gimbal pitch the guidance flies at (rad; app/preflight.py): the start's, or lower to
+    # keep a planned standoff's ring in view; NaN until the take-off
+    guidance_pitch: float = float("nan")
     photos_xy: list[NDArray[np.float64]] = field(default_factory=list)
     photos_heading: list[float] = field(default_factory=list)
     photos_t: list[float] = field(default_factory=list)

@@ -15,12 +15,12 @@ from dataclasses import replace
 from orbitscan.core.guidance.results import TrajectoryEstimate
 from orbitscan.core.mission.commands import Command, Velocity
 from orbitscan.core.mission.observation import Observation
-from orbitscan.core.mission.params import MissionParams
+from orbitscan.core.mission.params import MissionParams, StandoffParams
 from orbitscan.core.mission.rounds import land
 from orbitscan.core.mission.servo import clip, held_distance_m, loop_gain_per_s
 from orbitscan.core.mission.state import MissionState
 
-__all__ = ["approach_standoff", "ring_ahead_in_view", "usable_standoff"]
+__all__ = ["approach_standoff", "guidance_pitch", "ring_ahead_in_view", "usable_standoff"]
 
 
 def approach_standoff(
@@ -99,3 +99,32 @@ def ring_ahead_in_view(
     ahead = math.atan2(height_m, distance_m)  # the ray to it, below level
     bottom = -gimbal_pitch + 0.5 * vfov  # the frame's bottom edge, below level
     return ahead <= bottom - margin
+
+
+def guidance_pitch(
+    height_m: float, gimbal_pitch: float, vfov: float, params: StandoffParams
+) -> float | None:
+    """The gimbal pitch (rad, < 0 down) to fly the guidance at, for a camera ``height_m`` above
+    the balls' centres given the pitch ``gimbal_pitch`` and the vertical field ``vfov`` (rad).
+
+    ``gimbal_pitch`` itself where no standoff is planned or the planned ring straight ahead is
+    in its view (:func:`usable_standoff`'s test). Nearer, the pitch that puts that ring
+    ``guidance_tilt_margin`` inside the frame's bottom edge, so that the start view sees the
+    balls beside it and the map sees a tight end's ball as the orbit passes it; None where that
+    tilts more than ``max_guidance_tilt`` down from ``gimbal_pitch``.
+
+    >>> p = StandoffParams(standoff_m=1.31)
+    >>> round(math.degrees(guidance_pitch(3.9, math.radians(-34), math.radians(64), p)), 1)
+    -44.4
+    >>> p = StandoffParams(standoff_m=1.9)  # in view: the pitch given
+    >>> round(math.degrees(guidance_pitch(3.9, math.radians(-34), math.radians(64), p)), 1)
+    -34.0
+    """
+    standoff = params.standoff_m
+    if standoff is None:
+        return gimbal_pitch
+    if ring_ahead_in_view(height_m, gimbal_pitch, vfov, standoff, params.standoff_edge_margin):
+        return gimbal_pitch
+    ahead = math.atan2(height_m, standoff)  # the ray to it, below level
+    pitch = -(ahead - 0.5 * vfov + params.guidance_tilt_margin)
+    return pitch if gimbal_pitch - pitch <= params.max_guidance_tilt + 1e-9 else None

@@ -280,6 +280,10 @@ class FramingParams:
     # there just before the shot and back to the guidance pitch after it (the runner does it
     # within the photo interval); "guidance": every photo at the guidance pitch
     photo_pitch: Literal["band", "guidance"] = "band"
+    # the pitch (rad) a photo without a band pitch is taken at, the gimbal tilted there for it;
+    # None: the guidance pitch. Set where the guidance looks lower than the pitch given to
+    # keep the ring ahead in view (a start near the ring, app/preflight.py)
+    photo_pitch_fixed: float | None = None
     top_cap: bool = False  # one more level above the top, the photos pitched down at the roof
     # how levels above the first keep the orbit: "odometry" flies the first level's circle
     # (fitted to its photo positions) again on the vehicle's position estimate, the gimbal at
@@ -313,6 +317,10 @@ class FramingParams:
             )
         if self.photo_pitch not in ("band", "guidance"):
             raise ValueError(f"photo_pitch must be 'band' or 'guidance', got {self.photo_pitch!r}")
+        if self.photo_pitch_fixed is not None and not -math.pi / 2 <= self.photo_pitch_fixed <= 0.6:
+            raise ValueError(
+                f"photo_pitch_fixed must be in [-pi/2, 0.6] rad, got {self.photo_pitch_fixed}"
+            )
         if self.photo_vfov is not None and not 0 < self.photo_vfov < math.pi:
             raise ValueError(f"photo_vfov must be in (0, pi) rad, got {self.photo_vfov}")
         if not 0 < self.odometry_shot_heading <= math.pi:
@@ -384,8 +392,22 @@ class StandoffParams:
     # the plan is used only where the ring straight ahead lies this far inside the frame's
     # bottom edge (rad); nearer, the start view cannot see it (core/mission/approach.py)
     standoff_edge_margin: float = math.radians(1.0)
+    # where it does not, the guidance looks lower (the photos stay at the pitch given): the
+    # ring straight ahead this far inside the bottom edge (rad), if that tilts the camera at
+    # most max_guidance_tilt (rad) down from the pitch given (0: never tilt)
+    guidance_tilt_margin: float = math.radians(5.0)
+    max_guidance_tilt: float = math.radians(20.0)
 
     def __post_init__(self) -> None:
+        if not self.standoff_edge_margin <= self.guidance_tilt_margin <= math.radians(20):
+            raise ValueError(
+                "guidance_tilt_margin must be in [standoff_edge_margin, 20 deg] rad, "
+                f"got {self.guidance_tilt_margin}"
+            )
+        if not 0 <= self.max_guidance_tilt <= math.radians(45):
+            raise ValueError(
+                f"max_guidance_tilt must be in [0, 45 deg] rad, got {self.max_guidance_tilt}"
+            )
         if not 0 <= self.standoff_edge_margin <= math.radians(20):
             raise ValueError(
                 f"standoff_edge_margin must be in [0, 20 deg] rad, got {self.standoff_edge_margin}"

@@ -51,6 +51,8 @@ from orbitscan.core.mission.state import MissionState
 
 __all__ = ["step"]
 
+_SAME_PITCH = math.radians(0.5)  # a photo this near its pitch is taken without a tilt
+
 
 def step(
     state: MissionState, obs: Observation, params: MissionParams
@@ -163,7 +165,7 @@ def _framed(
     s = record_orbit_point(s, obs, params)
     pitch = _photo_pitch(s, obs, params)
     if pitch is None:
-        return s, cmds
+        return s, _at_fixed_pitch(cmds, obs, params)
     # without the still's field of view, the video's (a crop of the still: what is in its
     # view is in the photo's too)
     height = s.baseline.level_height_m if math.isfinite(s.baseline.level_height_m) else obs.height_m
@@ -172,6 +174,15 @@ def _framed(
     if band_in_view(s.level, height, radius, obs.gimbal_pitch, vfov, params):
         return s, cmds  # no tilt needed
     return s, [replace(c, gimbal_pitch=pitch) if isinstance(c, Capture) else c for c in cmds]
+
+
+def _at_fixed_pitch(cmds: list[Command], obs: Observation, params: MissionParams) -> list[Command]:
+    """The photos at ``framing.photo_pitch_fixed`` where the guidance flies at another pitch
+    (a start near the ring, app/preflight.py: the guidance looks lower, the photos do not)."""
+    fixed = params.framing.photo_pitch_fixed
+    if fixed is None or abs(obs.gimbal_pitch - fixed) < _SAME_PITCH:
+        return cmds
+    return [replace(c, gimbal_pitch=fixed) if isinstance(c, Capture) else c for c in cmds]
 
 
 def _advance(state: MissionState, obs: Observation) -> MissionState:
