@@ -116,3 +116,25 @@ def test_abort_during_a_slow_photo_in_the_orbit_lands(tmp_path: Path) -> None:
     )
     assert names(veh)[-2:] == ["hold", "land"] and not veh.in_air
     assert result.summary["landed"] and "did not answer" in result.summary["land_reason"]
+
+
+@pytest.mark.parametrize("configured", [None, 0.15])
+def test_a_camera_height_the_vehicle_does_not_report_is_warned_of_unless_configured(
+    tmp_path: Path, configured: float | None
+) -> None:
+    from orbitscan.io.flightlog import read_flight_log
+
+    scene = load_scene()
+    cfg = load_fly_config(
+        detector="truth",
+        out=str(tmp_path / "run"),
+        shots=8,
+        camera_height_landed=configured,
+        max_duration_s=15.0,  # the warning is at the take-off: no need of the round
+    )
+    result = asyncio.run(run_flight(cfg, vehicle=fake(scene), scene=scene))
+    log = read_flight_log(result.run_dir / "flight.jsonl")
+    said = [r for r in log if r.get("message") == "camera height unknown"]
+    assert len(said) == (1 if configured is None else 0)
+    if said:
+        assert "camera_height_landed" in said[0]["warning"]

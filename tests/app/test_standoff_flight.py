@@ -41,6 +41,19 @@ def test_the_simulated_camera_sits_3_cm_above_the_reported_height_when_landed() 
     assert camera_height_landed_m(object()) == 0.0  # a vehicle that does not say
 
 
+def test_a_configured_camera_height_wins_and_an_unknown_one_is_said() -> None:
+    from orbitscan.app.camera_height import camera_height_known
+
+    cfg = load_fly_config(camera_height_landed=0.18)
+    assert cfg.camera_height_landed_m == 0.18
+    assert camera_height_landed_m(object(), cfg.camera_height_landed_m) == 0.18
+    assert camera_height_known(object(), 0.18) and not camera_height_known(object())
+    assert load_fly_config().camera_height_landed_m is None
+    for bad in (-0.1, 5.0, math.nan):
+        with pytest.raises(ValueError, match="camera_height_landed"):
+            load_fly_config(camera_height_landed=bad)
+
+
 def test_a_round_flown_at_a_planned_standoff_30_cm_out(tmp_path) -> None:
     scene = load_scene()
     centre = np.asarray(scene.object_centre_in_world, float)[:2]

@@ -100,6 +100,10 @@ class FlyModel(_Model):
     # the camera's distance to the ring of balls to orbit at (m), measured by the markers: the
     # drone moves to it before the first photo (None: the distance at the start pose)
     standoff: float | None = Field(None, ge=0.2, le=200)
+    # the camera centre's height above the ground with the drone standing on it (m): the balls
+    # are cast to the ground from the reported height plus this (None: the simulator's airframe
+    # knows it; over MAVLink it counts as 0, with a warning)
+    camera_height_landed: float | None = Field(None, ge=0, le=3)
     out: str = "runs/fly"
     realtime: bool = False
     analysis_latency_s: float = Field(0.0, ge=0, le=30)
@@ -140,6 +144,9 @@ class FlyConfig:
     shots_per_round: int = 48  # demo default; --step-deg D gives round(360 / D)
     # photos per round from this side overlap at the start pose instead (app/fly.py)
     side_overlap: float | None = None
+    # the camera's height above the ground when landed (m; app/camera_height.py); None: the
+    # vehicle's own figure (the simulator's airframe), else 0
+    camera_height_landed_m: float | None = None
     out: Path = Path("runs/fly")
     realtime: bool = False
     analysis_latency_s: float = 0.0
@@ -263,6 +270,7 @@ def load_fly_config(path: Path | None = None, **flags: Any) -> FlyConfig:
         levels=model.levels,
         shots_per_round=shots,
         side_overlap=model.side_overlap,
+        camera_height_landed_m=model.camera_height_landed,
         out=Path(model.out),
         realtime=model.realtime,
         analysis_latency_s=model.analysis_latency_s,

@@ -69,7 +69,7 @@ async def make_detector(rec: FlightRecord, runner: RunnerParams) -> Detector:
     method: Literal["default", "paper"] = "paper" if cfg.detector == "paper" else "default"
 
     ball_radius_m = float(rec.scene.marker_radius_m)
-    landed_m = camera_height_landed_m(rec.vehicle)
+    landed_m = camera_height_landed_m(rec.vehicle, cfg.camera_height_landed_m)
 
     def detector(frame: Frame) -> NDArray[np.float64]:
         # the ball's expected image size per row, from the height and gimbal pitch,

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.app.camera_height import camera_height_landed_m, camera_height_m
+from orbitscan.app.camera_height import flight_camera_height_m
 from orbitscan.app.detector import Detector
 from orbitscan.app.execute import execute_command, run_cpu
 from orbitscan.app.odometry import odometry_since, travel_during
@@ -216,7 +216,7 @@ async def _observe(
         motion=motion,
         markers_uv=markers_uv,
         intrinsics=frame.intrinsics,
-        height_m=camera_height_m(tel, camera_height_landed_m(veh)),
+        height_m=flight_camera_height_m(rec, tel),
         gimbal_pitch=float(tel.gimbal_pitch),
         yaw=float(now.yaw if at_decision else tel.yaw),
         battery_frac=float(tel.battery_frac),

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from orbitscan.app.camera_height import camera_height_landed_m, camera_height_m
+from orbitscan.app.camera_height import camera_height_known, flight_camera_height_m
 from orbitscan.app.config import flat_mission_fields, mission_params, write_config
 from orbitscan.app.detector import Detector
 from orbitscan.app.execute import go_to, measure_shift_lag
@@ -57,7 +57,7 @@ def _guidance_pitch(rec: FlightRecord, tel: Telemetry) -> float:
     p = mission_params(rec.cfg).standoff
     if p.standoff_m is None or not -math.pi / 2 < given < 0.0:
         return given
-    h = camera_height_m(tel, camera_height_landed_m(rec.vehicle)) - float(rec.scene.marker_radius_m)
+    h = flight_camera_height_m(rec, tel) - float(rec.scene.marker_radius_m)
     vfov = rec.camera.intrinsics.scaled(*rec.cfg.video_size).vfov
     pitch = guidance_pitch(h, given, vfov, p)
     if pitch is not None and pitch != given:
@@ -96,7 +96,7 @@ async def _look_for_the_ring(rec: FlightRecord, detector: Detector, runner: Runn
     for _ in range(runner.ring_looks):
         frame = await veh.frame()
         tel = frame.telemetry
-        h = camera_height_m(tel, camera_height_landed_m(veh))
+        h = flight_camera_height_m(rec, tel)
         est = estimate_trajectory(
             detector(frame),
             ViewGeometry(
@@ -157,6 +157,14 @@ async def _take_off_to_start(rec: FlightRecord, runner: RunnerParams) -> None:
     tel = await veh.telemetry()
     rec.t_takeoff = tel.t_s
     plan_at_takeoff(rec, float(tel.battery_frac), tel.t_s)  # the battery as it reports now
+    if not camera_height_known(veh, rec.cfg.camera_height_landed_m):
+        message = (
+            "the vehicle does not report its camera's height above the ground when landed, and "
+            "the fly config gives none (camera_height_landed, m): it counts as 0, and every "
+            "marker distance reads short by its share (3 cm at 4 m: 0.8 %)"
+        )
+        log.warning("%s", message)
+        rec.log.write("event", tel.t_s, message="camera height unknown", warning=message)
     rec.log.write("event", tel.t_s, message="takeoff", height_m=start.height_m)
     await veh.takeoff(start.height_m)
     rec.guidance_pitch = _guidance_pitch(rec, await veh.telemetry())
@@ -201,7 +209,7 @@ async def shots_for_side_overlap(
         detector(frame),
         ViewGeometry(
             intrinsics=frame.intrinsics,
-            height_m=camera_height_m(tel, camera_height_landed_m(rec.vehicle)),
+            height_m=flight_camera_height_m(rec, tel),
             gimbal_pitch=float(tel.gimbal_pitch),
             marker_radius_m=float(rec.scene.marker_radius_m),
         ),

@@ -50,6 +50,13 @@ def fly(
         help="Orbit this far from the ring of balls (m, measured by the markers; the drone moves "
         "there before the first photo). Default: the distance at the start pose.",
     ),
+    camera_height_landed: float | None = typer.Option(
+        None,
+        "--camera-height-landed",
+        help="The camera's height above the ground with the drone standing on it (m, 0-3): "
+        "the balls are cast to the ground from the reported height plus this. Default: the "
+        "simulator's airframe; over MAVLink 0, with a warning.",
+    ),
     out: str | None = typer.Option(None, "--out", help="Run folder (default runs/fly)."),
     realtime: bool = typer.Option(False, "--realtime", help="Run the simulator in real time."),
     analysis_latency: float | None = typer.Option(
@@ -96,7 +103,8 @@ def fly(
     from orbitscan.app.fly import fly as run
 
     flags = dict(scene=scene, controller=controller, levels=levels, shots=shots,
-                 step_deg=step_deg, side_overlap=side_overlap, standoff=standoff, out=out,
+                 step_deg=step_deg, side_overlap=side_overlap, standoff=standoff,
+                 camera_height_landed=camera_height_landed, out=out,
                  analysis_latency_s=analysis_latency, seed=seed, detector=detector,
                  images=images)  # fmt: skip
     _check_run_flags(resume, overwrite, fault or [], connect, {**flags, "config": config})
