@@ -107,6 +107,36 @@ def test_servo_first_photo_waits_until_the_camera_faces_the_markers():
     assert s.level_start_heading == pytest.approx(s.heading_total)
 
 
+def test_servo_first_photo_waits_on_while_the_camera_is_far_off_the_normal():
+    # a tight ellipse's start faced the object 33 deg off the ring's normal: the yaw loop's
+    # turn is its aim, not the orbit's progress, so half a step turned does not shoot yet
+    p = params(controller="servo", shots_per_round=24)
+    off = math.radians(10.0)
+    s, _ = step(initial_state(), obs_at(-math.pi / 2, dyaw=off), p)
+    angle, t = -math.pi / 2, 0.0
+    for _ in range(4):
+        angle, t = angle + p.step_angle / 4, t + 0.25
+        s, cmds = step(s, obs_at(angle, dyaw=off, t=t), p)
+    assert s.heading_total >= 0.5 * p.step_angle and s.images == 0
+    # once within 3 deg it is shot (half a step has turned; the estimate reads the 1 deg yaw
+    # offset of obs_at's pose as 1.8 deg off the markers' normal)
+    for deg in (8.0, 6.0, 4.0, 2.0):
+        angle, t = angle + p.step_angle / 4, t + 0.25
+        s, cmds = step(s, obs_at(angle, dyaw=math.radians(deg), t=t), p)
+        assert s.phase == "orbit" and s.images == 0
+    angle, t = angle + p.step_angle / 4, t + 0.25
+    s, cmds = step(s, obs_at(angle, dyaw=math.radians(1.0), t=t), p)
+    assert s.images == 1 and any(isinstance(c, Capture) for c in cmds)
+    # never within 3 deg: shot anyway once first_shot_max_turn has turned
+    s = initial_state()
+    angle, t = -math.pi / 2, 0.0
+    while s.images == 0 and t < 60.0:
+        s, cmds = step(s, obs_at(angle, dyaw=off, t=t), p)
+        angle, t = angle + math.radians(2.0), t + 0.25
+    assert s.images == 1
+    assert s.heading_total == pytest.approx(p.servo.first_shot_max_turn, abs=math.radians(2.5))
+
+
 def test_a_photo_due_at_the_rounds_end_is_owed_before_the_round_ends():
     # no overlap: the half round's last photo (180 deg) is due exactly where the round ends
     p = params(controller="servo", shots_per_round=12, round_fraction=0.5, overlap=0.0)

@@ -180,11 +180,21 @@ class ServoParams:
     # the round's first photo waits until the camera faces the markers within this (or until
     # half a step has turned): the start pose is flown on the drifting estimate (S, #16)
     first_shot_heading: float = math.radians(0.2)
+    # ... but while the camera is further off than this it waits on (the turn is then its aim,
+    # not the orbit's progress), up to first_shot_max_turn turned: on a tight ellipse the start
+    # pose faced the object 33 deg off the ring's normal, and the photo shot after half a step
+    # was 22 deg off (ellipse10-red-windy, 0.99 m)
+    first_shot_max_heading: float = math.radians(3.0)
+    first_shot_max_turn: float = math.radians(60.0)
 
     def __post_init__(self) -> None:
         _at_least_zero(self, ("interval_margin", "gate_m", "gate_rate_m_s", "gate", "gate_rate"))
         _at_least_zero(self, ("gate_horizon_s", "max_correction_m_s", "max_correction_rate"))
-        _at_least_zero(self, ("first_shot_heading",))
+        _at_least_zero(self, ("first_shot_heading", "first_shot_max_heading"))
+        if not 0 < self.first_shot_max_turn <= math.pi:
+            raise ValueError(
+                f"first_shot_max_turn must be in (0, pi] rad, got {self.first_shot_max_turn}"
+            )
         _positive(
             self,
             ("min_time_constant_s", "max_yaw_rate", "height_time_constant_s", "max_up_m_s"),

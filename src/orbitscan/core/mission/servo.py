@@ -222,12 +222,17 @@ def _aimed(s: MissionState, params: MissionParams, est: TrajectoryEstimate) -> b
     """False while the round's first photo waits for the camera to face the markers within
     ``servo.first_shot_heading``, at most until half a step has turned. The start pose is flown
     on the drifting position estimate and compass: the first photo, shot at once, was 0.7 deg
-    off in-process and 2.1 deg over the SITL while the others were 0.11-0.12 deg RMS."""
+    off in-process and 2.1 deg over the SITL while the others were 0.11-0.12 deg RMS. While the
+    camera is more than ``first_shot_max_heading`` off, the turn is its aim, not the orbit's
+    progress, and the photo waits on (up to ``first_shot_max_turn``)."""
     if not _first_of_job(s):
         return True
+    servo = params.servo
     turned = s.heading_total - s.level_start_heading
-    aimed = abs(est.heading_error) <= params.servo.first_shot_heading
-    return aimed or turned >= 0.5 * _servo_step(params, s)
+    off = abs(est.heading_error)
+    if off <= servo.first_shot_heading or turned >= servo.first_shot_max_turn:
+        return True
+    return turned >= 0.5 * _servo_step(params, s) and off <= servo.first_shot_max_heading
 
 
 def shot_due(
