@@ -24,12 +24,14 @@ coverage shape tests, issue 14); the ``heldout`` lines (seeds 100-) and the ``fr
 recall on seeds 300-331 at 1920x1080; the ``unseen`` lines (seeds 600-, ``--unseen-seeds``) were
 seeds nobody tuned on until session 11 tuned on seeds 600-631 at 1920x1080 (shaded balls beside
 sunlit ground, circles fitted around smaller shapes); the ``new`` lines (seeds 900-,
-``--new-seeds``) are seeds nobody tuned on. False positives are counted by the kind of
+``--new-seeds``) were seeds nobody tuned on until session 12 tuned on seeds 900-931 at 1920x1080
+(flat squares, circles half over ground, a capsule end beside an end); the ``latest`` lines
+(seeds 1000-, ``--latest-seeds``) are seeds nobody tuned on. False positives are counted by the kind of
 distractor they sit on.
 
 Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
 [--no-compile] [--no-distractors] [--distractor-seeds N] [--fresh-seeds N] [--unseen-seeds N]
-[--new-seeds N]``
+[--new-seeds N] [--latest-seeds N]``
 """
 
 from __future__ import annotations
@@ -205,6 +207,12 @@ def main() -> None:
         default=4,
         help="seeds nobody tuned on (900-), per colour and size",
     )
+    ap.add_argument(
+        "--latest-seeds",
+        type=int,
+        default=4,
+        help="seeds nobody tuned on (1000-), per colour and size",
+    )
     ap.add_argument("--warm-up-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     cv2.setNumThreads(1)
@@ -219,7 +227,13 @@ def main() -> None:
     if not args.sim_only:
         _synthetic(args.frames)
         if not args.no_distractors:
-            _distractors(args.distractor_seeds, args.fresh_seeds, args.unseen_seeds, args.new_seeds)
+            _distractors(
+                args.distractor_seeds,
+                args.fresh_seeds,
+                args.unseen_seeds,
+                args.new_seeds,
+                args.latest_seeds,
+            )
     if not args.no_sim:
         _sim()
 
@@ -408,10 +422,13 @@ TUNING_SEEDS = (0, 1, 2)  # the detector's continuation test was tuned on these
 HELDOUT_SEED0 = 100
 FRESH_SEED0 = 300  # tuned on in session 10 (300-331, 1920x1080; 200-215 before, shape tests)
 UNSEEN_SEED0 = 600  # tuned on in session 11 (600-631, 1920x1080)
-NEW_SEED0 = 900  # nobody tuned on these
+NEW_SEED0 = 900  # tuned on in session 12 (900-931, 1920x1080)
+LATEST_SEED0 = 1000  # nobody tuned on these
 
 
-def _distractors(n_heldout: int, n_fresh: int, n_unseen: int = 0, n_new: int = 0) -> None:
+def _distractors(
+    n_heldout: int, n_fresh: int, n_unseen: int = 0, n_new: int = 0, n_latest: int = 0
+) -> None:
     """Recall, precision, centre error and time on the distractor frames, tuning and held-out
     seeds apart; false positives by kind."""
     sizes = {"4000x3000": ((4000, 3000), (12.0, 30.0)), "1920x1080": ((1920, 1080), (7.0, 15.0))}
@@ -421,6 +438,7 @@ def _distractors(n_heldout: int, n_fresh: int, n_unseen: int = 0, n_new: int = 0
         "fresh": tuple(range(FRESH_SEED0, FRESH_SEED0 + n_fresh)),
         "unseen": tuple(range(UNSEEN_SEED0, UNSEEN_SEED0 + n_unseen)),
         "new": tuple(range(NEW_SEED0, NEW_SEED0 + n_new)),
+        "latest": tuple(range(LATEST_SEED0, LATEST_SEED0 + n_latest)),
     }
     for tag, ((w, h), rr) in sizes.items():
         r_ref = math.sqrt(rr[0] * rr[1])  # the reference photo's ball, at the frames' scale

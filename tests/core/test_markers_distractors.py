@@ -226,3 +226,60 @@ def test_shaded_balls_beside_sunlit_ground_found_thin_fits_dropped(colour: str, 
     assert len(errors) == len(frame.balls), (colour, seed)
     assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
     assert max(errors) < 2.0
+
+
+# Frames of the seeds nobody had tuned on before session 12 (900-931 at 1920x1080; and 321 of
+# 300-331), each with one false ball before it: flat yellow squares of r 7.5-7.9 in shadow
+# patches (917, 923, 321: corners in both the edge and the coverage, within the noise of small
+# balls each, and lit flat where a sphere is shaded), a circle fitted half over a blob and half
+# over grass (910: 0.69 of its disc the marker's colour), and a blue capsule end whose other end
+# had made it a "touching ball" (914: a rounded end is no ball to touch).
+@pytest.mark.parametrize(
+    ("colour", "seed"),
+    [("yellow", 917), ("yellow", 923), ("yellow", 321), ("yellow", 910), ("blue", 914)],
+)  # fmt: skip
+def test_flat_squares_patchy_fits_and_capsule_ends_beside_ends_dropped(
+    colour: str, seed: int
+) -> None:
+    frame, markers = _detected_at_1920(MARKER_COLOURS[colour], seed)
+    errors, false = _score(frame, markers)
+    assert len(errors) == len(frame.balls), (colour, seed)
+    assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
+
+
+def test_shading_range_tells_a_sphere_from_a_flat_disc() -> None:
+    """A flat disc reads ~0, a sphere lit by the sun or by the sky alone (darker to its rim)
+    far more; the disc colour share is 1 inside a disc of the marker's colour, ~half on a disc
+    half over the ground."""
+    from orbitscan.core.markers.params import DetectorTuning
+    from orbitscan.core.markers.shape_tests import disc_colour_share, shading_range
+    from orbitscan.core.markers.view import as_view
+
+    rgb = np.array([220.0, 40.0, 30.0])
+    yy, xx = np.mgrid[0:60, 0:200]
+    img = np.full((60, 200, 3), (90.0, 110.0, 70.0))
+    for cx, kind in ((30, "flat"), (100, "sun"), (170, "sky")):
+        x, y = (xx - cx) / 12.0, (yy - 30) / 12.0
+        inside = x * x + y * y <= 1.0
+        nz = np.sqrt(np.clip(1.0 - x * x - y * y, 0.0, 1.0))
+        shade = {"flat": np.ones_like(nz), "sun": 0.3 + 0.7 * np.clip(0.6 * x + 0.8 * nz, 0, 1),
+                 "sky": 0.55 + 0.45 * nz}[kind]  # fmt: skip
+        img[inside] = (rgb * shade[..., None])[inside]
+    view = as_view(np.clip(np.rint(img), 0, 255).astype(np.uint8), "rgb")
+    u, v, r = np.array([30.0, 100.0, 170.0]), np.full(3, 30.0), np.full(3, 12.0)
+    flat, sun, sky = shading_range(view, u, v, r, 0.75)
+    assert flat < 0.02 and sky > 0.12 and sun > 0.5
+    cal = MarkerCalibration(mean_rgb=(220.0, 40.0, 30.0), std_rgb=(4.0, 4.0, 4.0), hue_full=4.0)
+    t = DetectorTuning()
+    share = disc_colour_share(view, cal, t, np.array([30.0, 30.0]), np.array([30.0, 42.0]), r[:2])
+    assert share[0] == 1.0 and 0.3 < share[1] < 0.7
+
+
+def test_coverage_median_is_numpys() -> None:
+    from orbitscan.core.markers.coverage import _median
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 50, 51):
+        a = rng.normal(size=n)
+        assert _median(a) == float(np.median(a))
+    assert math.isnan(_median(np.empty(0)))

@@ -167,9 +167,9 @@ def _coverage(
     chroma = relative_chroma(view.rgb8(view.array[y0:y1, x0:x1]), cal, t.corner_dark)
     yy, xx = np.mgrid[y0 - v : y1 - v, x0 - u : x1 - u]
     rho = np.hypot(xx, yy)
-    own = float(np.median(chroma[rho <= 0.6 * r]))
+    own = _median(chroma[rho <= 0.6 * r])
     beyond = rho >= t.corner_reach * r
-    ground = float(np.median(chroma[beyond & (rho <= outer * r)]))
+    ground = _median(chroma[beyond & (rho <= outer * r)])
     contrast = max(own - ground, 1e-3)
     cover = np.clip((chroma - ground) / contrast, 0.0, 1.0)
     cover[rho > t.corner_reach * r] = 0.0
@@ -177,6 +177,19 @@ def _coverage(
         return None
     # the ground's scatter over the whole window beyond the reach (its corners too)
     far = chroma[beyond]
-    far_ground = float(np.median(far))
-    noise = 1.4826 * float(np.median(np.abs(far - far_ground))) / max(own - far_ground, 1e-3)
+    far_ground = _median(far)
+    noise = 1.4826 * _median(np.abs(far - far_ground)) / max(own - far_ground, 1e-3)
     return cover, xx, yy, noise
+
+
+def _median(a: F64) -> float:
+    """``np.median`` of a 1-d array (the same value; a partition, without its overheads, which
+    cost more than the partition on these small windows); nan when empty."""
+    n = a.size
+    if n == 0:
+        return math.nan
+    k = n // 2
+    if n % 2:
+        return float(np.partition(a, k)[k])
+    part = np.partition(a, (k - 1, k))
+    return 0.5 * (float(part[k - 1]) + float(part[k]))

@@ -73,7 +73,12 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
     cand_v = ce[idx, 1] * s
     cand_r = np.maximum(np.sqrt(area[idx] / math.pi), 0.5 * np.maximum(bw[idx], bh[idx])) * s
     u_all, v_all, r_all = [cand_u[simple]], [cand_v[simple]], [cand_r[simple]]
+    # A region too thin to hold a piece's peak (a band one sample wide spans at most 2 s - 1
+    # pixels at full resolution) is not split: its pieces would be its neighbours', if any.
+    peak_px = max(t.split_peak_min_px, t.split_peak_r * r_lo)
+    wide = (np.minimum(bw, bh) + 1) * s > 2.0 * peak_px
     for rows, strong_only in ((idx[~simple], False), (oversize, True)):
+        rows = rows[wide[rows]]
         if rows.size:
             pieces = split_regions(view, cal, p, st[rows], s, r_lo, strong_only=strong_only)
             u_all.append(pieces.u)
@@ -84,6 +89,8 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
     # A disc-like region that gave no ball may be a ball merged with a patch of ground of its
     # hue into a round region (unseen seed 624 at 1920x1080, yellow): split like the others,
     # when it can hold a ball and such a ground (a disc of split_strong_min_r x the least radius).
+    # (Its strong part alone is not enough: the whole region's pieces find 8 more of the
+    # simulator's 640x480 orbit balls, 2154 -> 2162 of 2245.)
     big = area[idx] >= math.pi * (t.split_strong_min_r * r_lo / s) ** 2
     empty = [i for i in idx[simple & big] if not any(_in_box(m, st[i], s) for m in markers)]
     if empty:
@@ -196,10 +203,11 @@ def _window_pieces(
     the peaks of its distance transform."""
     t = p.tuning
     dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+    floor = max(t.split_peak_min_px, t.split_peak_r * r_lo)
+    if float(dt.max(initial=0.0)) < floor:  # nothing ball-sized in the window
+        return []
     k = max(3, round(t.split_window_r * r_lo) * 2 + 1)
-    peaks = (dt >= max(t.split_peak_min_px, t.split_peak_r * r_lo)) & (
-        dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3
-    )
+    peaks = (dt >= floor) & (dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3)
     _n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
     found: list[tuple[float, float, float]] = []
     for j in np.argsort([-dt[round(c[1]), round(c[0])] for c in pc[1:]]):

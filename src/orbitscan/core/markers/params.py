@@ -170,6 +170,16 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("min_fill", 0.0, 1.0),
     ("fill_slack", 0.0, 1.0),
     ("fill_slack_radius_px", 0.0, 100.0),
+    ("min_disc_colour", 0.0, 1.0),
+    ("disc_colour_slack", 0.0, 1.0),
+    ("disc_colour_slack_radius_px", 0.0, 100.0),
+    ("disc_colour_rel", 0.1, 1.0),
+    ("disc_colour_rings", 1, 64),
+    ("disc_colour_rays", 4, 1024),
+    ("flat_edge_a4_rel", 0.0, 1.0),
+    ("flat_cover_a4", 0.0, 1.0),
+    ("flat_shading", 0.0, 10.0),
+    ("shading_rel", 0.1, 1.0),
     ("rescue_circ_rel", 0.0, 1.0),
     ("rescue_rms_rel", 1.0, 10.0),
     ("rescue_min_valid_fraction", 0.0, 1.0),
@@ -369,6 +379,26 @@ class DetectorTuning:
     min_fill: float = 0.6
     fill_slack: float = 0.2
     fill_slack_radius_px: float = 6.0
+    # Session 12 (unseen seeds 900-931 at 1920x1080; measured on the balls of the distractor
+    # frames 200-215, 300-331, 600-631, 900-931 at 1920x1080, 600-615 and 900-907 at 4000x3000,
+    # and of the simulator's 640x480 orbit frames, 22 scenes x 12 bearings):
+    # - the share of the disc inside 0.8 r that passes the colour test: balls >= 0.85 at r >= 8
+    #   (>= 0.59 below: a small ball's dark side and highlight); a circle fitted half over a blob
+    #   and half over grass read 0.69 at r 18.5 (seed 910). 0.8, less 0.3 faded as r^-6 above 8 px.
+    min_disc_colour: float = 0.8
+    disc_colour_slack: float = 0.3
+    disc_colour_slack_radius_px: float = 8.0
+    disc_colour_rel: float = 0.8
+    disc_colour_rings: int = 4  # of equal area, disc_colour_rays samples each
+    disc_colour_rays: int = 24
+    # - flat squares (r 7.5-7.9, seeds 917, 923, 321) read edge a4 0.060-0.091 r, coverage a4
+    #   0.148-0.199 and shading 0.034-0.106; no ball reads both corner figures that high with a
+    #   shading under 0.18 (the flat-lit balls of the simulator, in an object's shadow, its
+    #   ambient light only, read shading 0.015-0.15 and one corner figure at a time).
+    flat_edge_a4_rel: float = 0.05
+    flat_cover_a4: float = 0.13
+    flat_shading: float = 0.14
+    shading_rel: float = 0.75
     # A fit that fails the edge roundness tests by a little is still a ball when its coverage
     # is a disc (acceptance.rescued_fits: a shaded ball against its own shadow). Measured at 1920x1080
     # on the distractor frames of seeds 0-2: balls read 2nd/3rd harmonics <= 0.065 and

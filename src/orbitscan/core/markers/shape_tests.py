@@ -58,12 +58,18 @@ def continuation(
     return longest_circular_run(hits) / k
 
 
-def _has_neighbour(fu: F64, fv: F64, fr: F64) -> NDArray[np.bool_]:
+def _has_neighbour(
+    fu: F64, fv: F64, fr: F64, among: NDArray[np.bool_] | None = None
+) -> NDArray[np.bool_]:
     """Whether each candidate touches another one (centres 0.6-1.25 times the sum of the radii
-    apart: nearer is the same shape found twice, which dedupe merges)."""
+    apart: nearer is the same shape found twice, which dedupe merges); only the candidates
+    ``among`` count as neighbours when given."""
     d = np.hypot(fu[:, None] - fu[None, :], fv[:, None] - fv[None, :])
     rel = d / np.maximum(fr[:, None] + fr[None, :], 1e-9)
-    near: NDArray[np.bool_] = np.asarray(((rel > 0.6) & (rel < 1.25)).any(axis=1))
+    touch = (rel > 0.6) & (rel < 1.25)
+    if among is not None:
+        touch &= among[None, :]
+    near: NDArray[np.bool_] = np.asarray(touch.any(axis=1))
     return near
 
 
@@ -90,7 +96,14 @@ def coverage_tests(
       smaller than the circle fitted around it on a ground near its hue); skipped for touching
       balls;
     - thin: the coverage fills less than ``min_fill`` of the fitted disc (a circle fitted to a
-      shadow patch's rim around a smaller shape of the marker colour, unseen seed 626).
+      shadow patch's rim around a smaller shape of the marker colour, unseen seed 626);
+    - patchy: less than ``min_disc_colour`` of the disc inside ``disc_colour_rel`` r passes the
+      marker's colour test (:func:`disc_colour_share`: a circle fitted over a blob and the
+      ground beside it, unseen seed 910);
+    - flat square: corners in both the edge (its 4th harmonic over ``flat_edge_a4_rel`` r) and
+      the coverage (over ``flat_cover_a4``), each within the noise of small balls alone, on a
+      candidate lit flat (:func:`shading_range` under ``flat_shading``: a sphere is shaded,
+      by the sun or towards its rim by the sky, a flat shape is not); skipped for touching balls.
     """
     fu, fv, fr = f.fu[todo], f.fv[todo], f.fr[todo]
     shape = coverage_shape(view, cal, t, fu, fv, fr)
@@ -103,13 +116,82 @@ def coverage_tests(
         t.corner_near_max + t.corner_near_slack * near_small + t.corner_near_noise * shape.noise
     )
     corner_ok &= shape.a4_near <= near_ceiling
-    end_reach = np.where(alone, t.end_continuation, t.end_continuation_touching)
-    end = (reach >= end_reach) & (shape.a2_extra >= t.end_min_a2)
+    elongated = shape.a2_extra >= t.end_min_a2
+    end = (reach >= np.where(alone, t.end_continuation, t.end_continuation_touching)) & elongated
+    if end.any() and not alone.all():
+        # a rounded end beside a candidate is a capsule's body, not a ball it touches (the
+        # end of a blue capsule whose other piece was an end, unseen seed 914 at 1920x1080)
+        alone = ~_has_neighbour(fu, fv, fr, among=~end)
+        end = (
+            reach >= np.where(alone, t.end_continuation, t.end_continuation_touching)
+        ) & elongated
     faint_small = np.minimum(1.0, (t.faint_slack_radius_px / big) ** 6)
     faint = shape.noise > t.faint_max_noise + t.faint_noise_slack * faint_small
     fill_small = np.minimum(1.0, (t.fill_slack_radius_px / big) ** 6)
     thin = (shape.fill > 0) & (shape.fill < t.min_fill - t.fill_slack * fill_small)
-    return (corner_ok | ~alone) & ~end & ~(faint & alone) & ~thin  # type: ignore[no-any-return]
+    colour_small = np.minimum(1.0, (t.disc_colour_slack_radius_px / big) ** 6)
+    share = disc_colour_share(view, cal, t, fu, fv, fr)
+    patchy = share < t.min_disc_colour - t.disc_colour_slack * colour_small
+    cornered = alone & (f.a4[todo] >= t.flat_edge_a4_rel * fr) & (shape.a4 >= t.flat_cover_a4)
+    square = np.zeros(todo.size, bool)
+    i = np.nonzero(cornered)[0]
+    if i.size:
+        square[i] = shading_range(view, fu[i], fv[i], fr[i], t.shading_rel) < t.flat_shading
+    ok = (corner_ok | ~alone) & ~end & ~(faint & alone) & ~thin & ~patchy
+    return ok & ~square  # type: ignore[no-any-return]
+
+
+def disc_colour_share(
+    view: ImageView, cal: MarkerCalibration, t: DetectorTuning, fu: F64, fv: F64, fr: F64
+) -> F64:
+    """The share of each disc (centre ``fu, fv``, radius ``disc_colour_rel`` x ``fr``; px) that
+    passes the marker's hue/saturation test, on ``disc_colour_rings`` rings of
+    ``disc_colour_rays`` samples spread evenly over its area (those inside the image; 1 where
+    none is)."""
+    n = fr.size
+    if n == 0:
+        return np.ones(0)
+    k = t.disc_colour_rays
+    j = np.arange(t.disc_colour_rings)
+    rel = t.disc_colour_rel * np.sqrt((j + 0.5) / j.size)  # rings of equal area
+    theta = (np.arange(k)[None, :] + 0.5 * (j[:, None] % 2)) * (2.0 * math.pi / k)
+    rho = rel[None, :, None] * fr[:, None, None]
+    x = np.rint(fu[:, None, None] + rho * np.cos(theta)[None]).astype(np.intp)
+    y = np.rint(fv[:, None, None] + rho * np.sin(theta)[None]).astype(np.intp)
+    inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
+    px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
+    marker = inside & (marker_mask(px.reshape(n, -1, 3), cal).reshape(inside.shape) > 0)
+    n_in = inside.reshape(n, -1).sum(axis=1)
+    share: F64 = np.where(n_in > 0, marker.reshape(n, -1).sum(axis=1) / np.maximum(n_in, 1), 1.0)
+    return share
+
+
+def shading_range(view: ImageView, fu: F64, fv: F64, fr: F64, rel: float) -> F64:
+    """How much each candidate's brightness varies over its disc inside ``rel`` r, as a
+    sphere's shading does: the range over the disc of ``a + b x + c y + d (x^2 + y^2)`` fitted
+    to R + G + B over its mean (x, y in radii). A ball lit by the sun reads >= ~0.7, one in a
+    shadow, lit by the sky, ~0.11-0.3 (darker towards its rim); a flat shape ~0.03-0.1 (its
+    noise and the blur of its edge). ``inf`` where the disc holds under 8 pixels."""
+    out = np.full(fr.size, np.inf)
+    for i in range(fr.size):
+        u, v, r = float(fu[i]), float(fv[i]), float(fr[i])
+        rr = rel * r
+        x0, y0 = max(0, math.floor(u - rr)), max(0, math.floor(v - rr))
+        x1, y1 = min(view.width, math.ceil(u + rr) + 1), min(view.height, math.ceil(v + rr) + 1)
+        if x1 <= x0 or y1 <= y0:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        x, y = (xx - u) / r, (yy - v) / r
+        disc = np.hypot(x, y) <= rel
+        if np.count_nonzero(disc) < 8:
+            continue
+        b = view.rgb8(view.array[y0:y1, x0:x1]).astype(np.float64).sum(axis=2)[disc]
+        x, y = x[disc], y[disc]
+        a = np.stack([np.ones_like(x), x, y, x * x + y * y], axis=1)
+        coef = np.linalg.lstsq(a, b / max(float(b.mean()), 1e-9), rcond=None)[0]
+        model = a @ coef
+        out[i] = float(model.max() - model.min())
+    return out
 
 
 def longest_circular_run(hits: NDArray[np.bool_]) -> F64:
