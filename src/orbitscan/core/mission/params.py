@@ -186,6 +186,16 @@ class ServoParams:
     # was 22 deg off (ellipse10-red-windy, 0.99 m)
     first_shot_max_heading: float = math.radians(3.0)
     first_shot_max_turn: float = math.radians(60.0)
+    # photos on station (servo.station_heading): more than station_tolerance_m (m) off the
+    # held distance by the frame's estimate, a photo waits up to station_window (a fraction of
+    # a step) past its due heading (the calm circles' frames stay within 4 cm); in gusty air
+    # (the drift memory's switch) one on station may also go that far before it, and the
+    # orbit is planned station_slack (of the photo interval) slower, so that the waits fit the
+    # camera's interval; 0 turns the window off
+    station_tolerance_m: float = 0.05
+    station_window: float = 0.4
+    station_slack: float = 0.3
+    station_first_steps: float = 1.5  # the round's first photo waits on station this long
 
     def __post_init__(self) -> None:
         _at_least_zero(self, ("interval_margin", "gate_m", "gate_rate_m_s", "gate", "gate_rate"))
@@ -195,6 +205,9 @@ class ServoParams:
             raise ValueError(
                 f"first_shot_max_turn must be in (0, pi] rad, got {self.first_shot_max_turn}"
             )
+        _at_least_zero(self, ("station_tolerance_m", "station_slack", "station_first_steps"))
+        if not 0 <= self.station_window < 0.5:
+            raise ValueError(f"station_window must be in [0, 0.5) steps, got {self.station_window}")
         _positive(
             self,
             ("min_time_constant_s", "max_yaw_rate", "height_time_constant_s", "max_up_m_s"),

@@ -11,7 +11,7 @@ from orbitscan.core.guidance.results import TrajectoryEstimate
 from orbitscan.core.markermap.model import MarkerMap
 from orbitscan.core.mission.commands import Capture, Command, Velocity
 from orbitscan.core.mission.observation import Observation
-from orbitscan.core.mission.params import MissionParams
+from orbitscan.core.mission.params import MissionParams, ServoParams
 from orbitscan.core.mission.rounds import take_photo
 from orbitscan.core.mission.shoot import fill_shot
 from orbitscan.core.mission.state import MissionState
@@ -28,6 +28,7 @@ __all__ = [
     "servo_speed_m_s",
     "shot_due",
     "shot_owed",
+    "station_heading",
 ]
 
 
@@ -52,19 +53,32 @@ def servo_speed_m_s(
     height_m: float,
     distance_m: float,
     step_angle: float | None = None,
+    slack: float = 0.0,
 ) -> float:
     """Lateral speed: one heading step (``step_angle``, default the params') on a path of
-    radius ``orbit_radius_m`` per photo interval (plus margin), within the blur bound."""
+    radius ``orbit_radius_m`` per photo interval (plus margin and ``slack``, fractions of the
+    interval), within the blur bound."""
     camera = params.camera
     spacing = (params.step_angle if step_angle is None else step_angle) * orbit_radius_m
     # shots are timed between frames (see fly_servo), so a step takes one photo interval plus
     # margin
-    shot_period = camera.min_photo_interval_s * (1.0 + params.servo.interval_margin)
+    shot_period = camera.min_photo_interval_s * (1.0 + params.servo.interval_margin + slack)
     v = spacing / (shot_period + 1e-9)
     # blur_px = v * t_exp / GSD, GSD at the nearest viewed point (the trajectory)
     gsd = math.hypot(height_m, distance_m) / camera.still_fx_px
     v_blur = max_speed_for_blur(gsd, camera.exposure_s, camera.blur_max_px)
     return min(v, v_blur, params.max_speed_m_s)
+
+
+def _gusty(s: MissionState) -> bool:
+    """Whether the air is measured gusty (the drift memory's switch, from the odometry): photos
+    are then taken on station (``station_heading``) on a slower orbit."""
+    return s.drift is not None and s.drift.active
+
+
+def _slack(s: MissionState, params: MissionParams) -> float:
+    """The shot period's slack (a fraction of the photo interval) for the waits on station."""
+    return params.servo.station_slack if _gusty(s) else 0.0
 
 
 def _servo_step(params: MissionParams, s: MissionState) -> float:
@@ -88,7 +102,12 @@ def feedforward_velocity(s: MissionState, obs: Observation, params: MissionParam
     """The orbit on the start's radius without corrections (coasting through a dropout)."""
     b = s.baseline
     v_t = servo_speed_m_s(
-        params, b.orbit_radius_m, obs.height_m, b.target_distance_m, _servo_step(params, s)
+        params,
+        b.orbit_radius_m,
+        obs.height_m,
+        b.target_distance_m,
+        _servo_step(params, s),
+        _slack(s, params),
     )
     radius = b.orbit_radius_m
     yaw_rate = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
@@ -111,7 +130,10 @@ def fly_servo(
     # shots are due by heading: plan the speed on the local radius, so that the feed-forward
     # yaw rate turns one step per shot period wherever the curvature differs from the start's
     # (on the start radius an 8-ball circle ran 6 % slow, an ellipse's tight ends fast)
-    v_t = servo_speed_m_s(params, radius, obs.height_m, b.target_distance_m, _servo_step(params, s))
+    step = _servo_step(params, s)
+    v_t = servo_speed_m_s(
+        params, radius, obs.height_m, b.target_distance_m, step, _slack(s, params)
+    )
     feedforward = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
     correction = clip(k * est.heading_error, servo.max_correction_rate)
     yaw_rate = clip(feedforward + correction, servo.max_yaw_rate)
@@ -139,7 +161,14 @@ def fly_servo(
     ]
     decision = f"servo: heading {math.degrees(est.heading_error):+.1f} deg, distance {err:+.3f} m"
     first = _first_of_job(s)
-    s, wait = shot_due(s, obs, params, yaw_rate) if _aimed(s, params, est) else (s, None)
+    # photos on station; early on it only in gusty air, whose orbit has the slack for it
+    station = est.distance_error_m
+    if _aimed(s, params, est):
+        s, wait = shot_due(s, obs, params, yaw_rate, station, early=drift.active)
+    else:
+        wait = None
+    if _off_station(station, servo):
+        decision += "; off station"  # a photo due waits (station_heading)
     if wait is not None and first:
         # the round counts from its first photo, however long that photo waited to be aimed
         s = replace(s, level_start_heading=s.heading_at_shot)
@@ -220,23 +249,74 @@ def _first_of_job(s: MissionState) -> bool:
 
 def _aimed(s: MissionState, params: MissionParams, est: TrajectoryEstimate) -> bool:
     """False while the round's first photo waits for the camera to face the markers within
-    ``servo.first_shot_heading``, at most until half a step has turned. The start pose is flown
+    ``servo.first_shot_heading``, at most until half a step has turned, and to be on station
+    (``station_heading``), at most ``servo.station_first_steps``. The start pose is flown
     on the drifting position estimate and compass: the first photo, shot at once, was 0.7 deg
     off in-process and 2.1 deg over the SITL while the others were 0.11-0.12 deg RMS. While the
     camera is more than ``first_shot_max_heading`` off, the turn is its aim, not the orbit's
     progress, and the photo waits on (up to ``first_shot_max_turn``)."""
     if not _first_of_job(s):
         return True
-    servo = params.servo
+    servo, step = params.servo, _servo_step(params, s)
     turned = s.heading_total - s.level_start_heading
     off = abs(est.heading_error)
-    if off <= servo.first_shot_heading or turned >= servo.first_shot_max_turn:
-        return True
-    return turned >= 0.5 * _servo_step(params, s) and off <= servo.first_shot_max_heading
+    aimed = (
+        off <= servo.first_shot_heading
+        or turned >= servo.first_shot_max_turn
+        or (turned >= 0.5 * step and off <= servo.first_shot_max_heading)
+    )
+    # and on station, at most station_first_steps: a gust at the start held seed 0's
+    # circle10-magenta-gusty and ellipse14-red-gusty 10-14 cm in for 1.2 steps (the first
+    # photo 13 and 11 cm off); the calm circles' first frames were within 1.4 cm
+    near = (
+        not _off_station(est.distance_error_m, servo) or turned >= servo.station_first_steps * step
+    )
+    return aimed and near
+
+
+def station_heading(
+    error_m: float | None, step: float, servo: ServoParams, early: bool = True
+) -> float:
+    """How far past its due heading (rad; < 0: before it) a servo photo is taken, for the
+    camera's distance: ``station_window`` of a ``step`` (rad) before it when the frame's distance
+    error ``error_m`` (m, estimated minus held) is within ``station_tolerance_m`` (on station;
+    0 unless ``early``), as far after it when it is not (the photo waits for the gust's swing to
+    bring the camera back, at most that long); 0 without an error (no estimate).
+
+    In 6 m/s gusts the camera swings ~7 cm RMS about the held distance (correlated over ~1 s),
+    and the frame's estimate follows the truth within 0.9 cm RMS (correlation 0.99 on
+    circle10-magenta-gusty and ellipse13-blue-gusty, seed 0).
+
+    >>> from orbitscan.core.mission.params import ServoParams
+    >>> p = ServoParams(station_tolerance_m=0.05, station_window=0.4)
+    >>> station_heading(0.02, 1.0, p), station_heading(-0.08, 1.0, p), station_heading(None, 1.0, p)
+    (-0.4, 0.4, 0.0)
+    >>> station_heading(0.02, 1.0, p, early=False)
+    0.0
+    """
+    if error_m is None or not math.isfinite(error_m):
+        return 0.0
+    window = servo.station_window * step
+    if _off_station(error_m, servo):
+        return window
+    return -window if early else 0.0
+
+
+def _off_station(error_m: float | None, servo: ServoParams) -> bool:
+    """Whether a distance error (m; None or NaN: unknown, not off) is beyond the tolerance,
+    with the station window on (``station_window`` > 0)."""
+    if error_m is None or not math.isfinite(error_m) or servo.station_window <= 0:
+        return False
+    return abs(error_m) > servo.station_tolerance_m
 
 
 def shot_due(
-    s: MissionState, obs: Observation, params: MissionParams, yaw_rate: float
+    s: MissionState,
+    obs: Observation,
+    params: MissionParams,
+    yaw_rate: float,
+    station_error_m: float | None = None,
+    early: bool = True,
 ) -> tuple[MissionState, float | None]:
     """The photo due before the next frame, counted, and its delay (s); None when none is.
 
@@ -244,7 +324,9 @@ def shot_due(
     late shot does not stretch the spacing round after round) and one photo interval after the
     last photo. Waiting for the first frame after that made every shot up to a period late
     (2.25 s for a 2 s camera at 4 Hz): a shot due before the next frame is timed, from the yaw
-    rate just commanded, to the moment it is due.
+    rate just commanded, to the moment it is due. With ``station_error_m`` (m, the frame's
+    distance error) a photo after the first is taken on station: its due heading moves by
+    ``station_heading`` (later off station; earlier on it if ``early``: gusty air).
     """
     step_angle = _servo_step(params, s)
     if s.shoot.filling and s.shoot.level == s.level:
@@ -258,6 +340,7 @@ def shot_due(
         wait = 0.0
     else:
         to_go = s.heading_at_shot + step_angle - s.heading_total
+        to_go += station_heading(station_error_m, step_angle, params.servo, early)
         wait_heading = 0.0 if to_go <= 0 else (to_go / yaw_rate if yaw_rate > 1e-6 else math.inf)
         interval = params.camera.min_photo_interval_s
         wait = max(wait_heading, s.t_last_photo_s + interval - obs.t_s, 0.0)
