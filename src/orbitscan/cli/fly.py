@@ -25,6 +25,12 @@ from orbitscan.cli.common import (
     status_bar,
 )
 
+_CAMERA_HEIGHT_HELP = (
+    "The camera's height above the ground with the drone standing on it (m, 0-3): the balls "
+    "are cast to the ground from the reported height plus this. Default: the simulator's "
+    "airframe; over MAVLink 0, with a warning."
+)
+
 
 def fly(
     scene: str | None = typer.Option(
@@ -51,11 +57,7 @@ def fly(
         "there before the first photo). Default: the distance at the start pose.",
     ),
     camera_height_landed: float | None = typer.Option(
-        None,
-        "--camera-height-landed",
-        help="The camera's height above the ground with the drone standing on it (m, 0-3): "
-        "the balls are cast to the ground from the reported height plus this. Default: the "
-        "simulator's airframe; over MAVLink 0, with a warning.",
+        None, "--camera-height-landed", help=_CAMERA_HEIGHT_HELP
     ),
     out: str | None = typer.Option(None, "--out", help="Run folder (default runs/fly)."),
     realtime: bool = typer.Option(False, "--realtime", help="Run the simulator in real time."),
