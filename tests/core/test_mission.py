@@ -26,9 +26,9 @@ from orbitscan.core.mission import (
     step,
 )
 from orbitscan.core.mission.paper import paper_target_alpha, paper_yaw_response
-from orbitscan.core.mission.params import ClimbParams, PaperParams, SafetyParams
+from orbitscan.core.mission.params import CameraParams, ClimbParams, PaperParams, SafetyParams
 from orbitscan.core.mission.rounds import near_pair
-from orbitscan.core.mission.servo import servo_speed_m_s, shot_owed
+from orbitscan.core.mission.servo import guided_speed_limit_m_s, servo_speed_m_s, shot_owed
 
 K = CameraIntrinsics.from_sensor(
     sensor_width_mm=6.17, sensor_height_mm=4.55, focal_mm=3.61, width_px=640, height_px=480
@@ -689,3 +689,24 @@ def test_params_validate():
         MissionParams(shots_per_round=2)
     with pytest.raises(ValueError, match="battery_reserve"):
         SafetyParams(battery_reserve=1.5)
+
+
+def test_a_fast_camera_orbits_no_faster_than_the_guidance_follows():
+    # a 0.7 s camera at 1/10000 s plans one 7.5 deg step on a 4.5 m path per 0.72 s: 0.82 m/s,
+    # and up to the 2 m/s limit on a wider local radius; the guidance's frames (4 Hz) allow 8 % of the
+    # 2 m held distance per frame: 0.64 m/s
+    p = params(
+        controller="servo",
+        control_period_s=0.25,
+        camera=CameraParams(min_photo_interval_s=0.7, exposure_s=1e-4),
+    )
+    assert guided_speed_limit_m_s(p, 2.0) == pytest.approx(0.64)
+    assert servo_speed_m_s(p, 4.5, 4.0, 2.0) > 0.8
+    s, cmds = step(initial_state(), obs_at(-math.pi / 2), p)
+    s, cmds = step(s, obs_at(-math.pi / 2 + 0.01, t=0.25), p)
+    (v,) = [c for c in cmds if isinstance(c, Velocity)]
+    assert math.hypot(v.forward_m_s, v.left_m_s) <= 0.64 + p.servo.max_correction_m_s
+    assert abs(v.left_m_s) <= 0.65
+    # the 2 s camera's orbit is below the limit: not slowed
+    slow = params(controller="servo", control_period_s=0.25)
+    assert servo_speed_m_s(slow, 4.5, 4.0, 2.0) < guided_speed_limit_m_s(slow, 2.0)

@@ -186,6 +186,9 @@ class ServoParams:
     # was 22 deg off (ellipse10-red-windy, 0.99 m)
     first_shot_max_heading: float = math.radians(3.0)
     first_shot_max_turn: float = math.radians(60.0)
+    # on the markers the orbit travels at most this share of the held distance between two
+    # analysed frames (servo.guided_speed_limit_m_s; 0.6 m/s at 2 m and 4 Hz)
+    max_frame_travel_frac: float = 0.08
     # photos on station (servo.station_heading): more than station_tolerance_m (m) off the
     # held distance by the frame's estimate, a photo waits up to station_window (a fraction of
     # a step) past its due heading (the calm circles' frames stay within 4 cm); in gusty air
@@ -201,6 +204,10 @@ class ServoParams:
         _at_least_zero(self, ("interval_margin", "gate_m", "gate_rate_m_s", "gate", "gate_rate"))
         _at_least_zero(self, ("gate_horizon_s", "max_correction_m_s", "max_correction_rate"))
         _at_least_zero(self, ("first_shot_heading", "first_shot_max_heading"))
+        if not 0 < self.max_frame_travel_frac <= 1:
+            raise ValueError(
+                f"max_frame_travel_frac must be in (0, 1], got {self.max_frame_travel_frac}"
+            )
         if not 0 < self.first_shot_max_turn <= math.pi:
             raise ValueError(
                 f"first_shot_max_turn must be in (0, pi] rad, got {self.first_shot_max_turn}"

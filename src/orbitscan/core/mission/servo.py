@@ -22,6 +22,7 @@ __all__ = [
     "clip",
     "feedforward_velocity",
     "fly_servo",
+    "guided_speed_limit_m_s",
     "held_distance_m",
     "hold_height",
     "loop_gain_per_s",
@@ -70,6 +71,15 @@ def servo_speed_m_s(
     return min(v, v_blur, params.max_speed_m_s)
 
 
+def guided_speed_limit_m_s(params: MissionParams, distance_m: float) -> float:
+    """The fastest the orbit flies on the markers (m/s): ``servo.max_frame_travel_frac`` of
+    the held distance ``distance_m`` per control period, the frames the guidance sees. Planned
+    from the photo interval alone, a 0.7 s camera (mavic3e) flew 2 m/s 2 m from the ring: the
+    view moved 0.5 m between two frames and the markers were lost after 2 photos."""
+    limit = params.servo.max_frame_travel_frac * distance_m / params.control_period_s
+    return limit if math.isfinite(limit) and limit > 0 else math.inf
+
+
 def _gusty(s: MissionState) -> bool:
     """Whether the air is measured gusty (the drift memory's switch, from the odometry): photos
     are then taken on station (``station_heading``) on a slower orbit."""
@@ -101,13 +111,16 @@ def hold_height(s: MissionState, obs: Observation, params: MissionParams) -> flo
 def feedforward_velocity(s: MissionState, obs: Observation, params: MissionParams) -> Velocity:
     """The orbit on the start's radius without corrections (coasting through a dropout)."""
     b = s.baseline
-    v_t = servo_speed_m_s(
-        params,
-        b.orbit_radius_m,
-        obs.height_m,
-        b.target_distance_m,
-        _servo_step(params, s),
-        _slack(s, params),
+    v_t = min(
+        servo_speed_m_s(
+            params,
+            b.orbit_radius_m,
+            obs.height_m,
+            b.target_distance_m,
+            _servo_step(params, s),
+            _slack(s, params),
+        ),
+        guided_speed_limit_m_s(params, b.target_distance_m),
     )
     radius = b.orbit_radius_m
     yaw_rate = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
@@ -131,8 +144,9 @@ def fly_servo(
     # yaw rate turns one step per shot period wherever the curvature differs from the start's
     # (on the start radius an 8-ball circle ran 6 % slow, an ellipse's tight ends fast)
     step = _servo_step(params, s)
-    v_t = servo_speed_m_s(
-        params, radius, obs.height_m, b.target_distance_m, step, _slack(s, params)
+    v_t = min(
+        servo_speed_m_s(params, radius, obs.height_m, b.target_distance_m, step, _slack(s, params)),
+        guided_speed_limit_m_s(params, b.target_distance_m),
     )
     feedforward = v_t / radius if math.isfinite(radius) and radius > 0 else 0.0
     correction = clip(k * est.heading_error, servo.max_correction_rate)
