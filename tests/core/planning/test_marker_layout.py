@@ -9,7 +9,7 @@ import pytest
 
 from orbitscan.core.camera import CameraIntrinsics
 from orbitscan.core.frames import world_from_camera
-from orbitscan.core.planning.marker_colour import BALL_COLOURS, choose_ball_colour
+from orbitscan.core.markers.ball_colour import BALL_COLOURS, choose_ball_colour
 from orbitscan.core.planning.markers import MarkerLayoutParams, plan_marker_layout
 from orbitscan.core.planning.orbit import OrbitParams
 

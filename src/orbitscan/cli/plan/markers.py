@@ -21,7 +21,7 @@ from orbitscan.cli.plan.common import (
     read_polygon_enu,
 )
 from orbitscan.core.frames import yaw_from_heading_deg
-from orbitscan.core.planning.marker_colour import BALL_COLOURS, ColourChoice, choose_ball_colour
+from orbitscan.core.markers.ball_colour import BALL_COLOURS, ColourChoice, choose_ball_colour
 from orbitscan.core.planning.markers import MarkerLayout, MarkerLayoutParams, plan_marker_layout
 from orbitscan.core.planning.orbit import OrbitParams
 from orbitscan.io.cameras import find_camera

@@ -21,9 +21,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from orbitscan.core.markers.ball_colour import BALL_COLOURS, choose_ball_colour
 from orbitscan.core.markers.colour import MarkerCalibration, hsv_full
 from orbitscan.core.markers.params import check_range
-from orbitscan.core.planning.marker_colour import BALL_COLOURS, choose_ball_colour
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
