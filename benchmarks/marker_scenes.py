@@ -26,7 +26,8 @@ Usage: ``python benchmarks/marker_scenes.py [--only NAME ...] [--drift-only NAME
 [--seed N | --seeds A,B,C] [--scenes DIR]``;
 ``--scenes benchmarks/scenes/tuning`` flies the scenes session 10's cast scale was tuned on
 (with ``--seed 7``), ``--scenes benchmarks/scenes/heldout`` those made afterwards and never tuned
-on; ``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
+on (``heldout2`` after session 11's start-distance fix, ``heldout3`` after session 12's guidance
+tilt, two of them on other cameras; ``lowsun`` yellow and orange balls in low sun); ``--no-map`` flies the guidance of before the marker map (one frame's local circle, rounds by
 the compass), ``--bias`` only renders start-orbit frames and prints where the one-frame
 estimate's distance error comes from (its model on the true centres, the detector's centres).
 """
