@@ -20,7 +20,12 @@ from orbitscan.app.execute import go_to, measure_shift_lag
 from orbitscan.app.params import RunnerParams
 from orbitscan.app.prepare import plan_at_takeoff
 from orbitscan.app.record import FlightRecord
-from orbitscan.core.guidance import EstimationFailure, ViewGeometry, estimate_trajectory
+from orbitscan.core.guidance import (
+    EstimationFailure,
+    TrajectoryEstimate,
+    ViewGeometry,
+    estimate_trajectory,
+)
 from orbitscan.core.mission import MissionParams
 from orbitscan.core.mission.approach import guidance_pitch
 from orbitscan.core.photogrammetry import orbit_shots_for_side_overlap
@@ -61,20 +66,7 @@ def _guidance_pitch(rec: FlightRecord, tel: Telemetry) -> float:
     vfov = rec.camera.intrinsics.scaled(*rec.cfg.video_size).vfov
     pitch = guidance_pitch(h, given, vfov, p)
     if pitch is not None and pitch != given:
-        message = (
-            f"the planned standoff {p.standoff_m:.2f} m puts the ring below the frame at "
-            f"{math.degrees(given):.0f} deg: the guidance looks down at "
-            f"{math.degrees(pitch):.1f} deg, the photos stay at {math.degrees(given):.0f} deg"
-        )
-        log.info("%s", message)
-        rec.log.write(
-            "event",
-            tel.t_s,
-            message="guidance tilted for the ring",
-            detail=message,
-            guidance_pitch_deg=math.degrees(pitch),
-            photo_pitch_deg=math.degrees(given),
-        )
+        _log_tilt(rec, tel.t_s, f"the planned standoff {p.standoff_m:.2f} m", given, pitch)
         return pitch
     if pitch is None:
         _warn_blind_standoff(rec, tel, h, vfov)
@@ -96,41 +88,57 @@ async def _look_for_the_ring(rec: FlightRecord, detector: Detector, runner: Runn
     for _ in range(runner.ring_looks):
         frame = await veh.frame()
         tel = frame.telemetry
-        h = flight_camera_height_m(rec, tel)
-        est = estimate_trajectory(
-            detector(frame),
-            ViewGeometry(
-                intrinsics=frame.intrinsics,
-                height_m=h,
-                gimbal_pitch=float(tel.gimbal_pitch),
-                marker_radius_m=float(rec.scene.marker_radius_m),
-            ),
-        )
+        est = _start_estimate(rec, detector, frame)
         if isinstance(est, EstimationFailure) or not est.distance_m > 0:
             return  # nothing to judge it on: the mission's own checks hold
         ring = replace(p, standoff_m=min(max(est.distance_m, 0.2), 200.0))
-        h_ring = h - float(rec.scene.marker_radius_m)
+        h_ring = flight_camera_height_m(rec, tel) - float(rec.scene.marker_radius_m)
         pitch = guidance_pitch(h_ring, given, vfov, ring)
         if pitch is None or not pitch < rec.guidance_pitch - math.radians(0.5):
             return
         rec.guidance_pitch = pitch
-        message = (
-            f"the start view puts the ring {est.distance_m:.2f} m ahead, below the frame at "
-            f"{math.degrees(given):.0f} deg: the guidance looks down at "
-            f"{math.degrees(pitch):.1f} deg, the photos stay at {math.degrees(given):.0f} deg"
-        )
-        log.info("%s", message)
-        rec.log.write(
-            "event",
-            tel.t_s,
-            message="guidance tilted for the ring",
-            detail=message,
-            guidance_pitch_deg=math.degrees(pitch),
-            photo_pitch_deg=math.degrees(given),
-            ring_distance_m=est.distance_m,
-        )
+        cause = f"the start view puts the ring {est.distance_m:.2f} m ahead"
+        _log_tilt(rec, tel.t_s, cause, given, pitch, ring_distance_m=est.distance_m)
         await veh.set_gimbal(pitch)
         await veh.sleep(runner.gimbal_settle_s)
+
+
+def _start_estimate(
+    rec: FlightRecord, detector: Detector, frame: Frame
+) -> TrajectoryEstimate | EstimationFailure:
+    """The one-frame geometric estimate of the ring from ``frame`` (no map, no truth): what the
+    pre-flight judges the start view on."""
+    tel = frame.telemetry
+    return estimate_trajectory(
+        detector(frame),
+        ViewGeometry(
+            intrinsics=frame.intrinsics,
+            height_m=flight_camera_height_m(rec, tel),
+            gimbal_pitch=float(tel.gimbal_pitch),
+            marker_radius_m=float(rec.scene.marker_radius_m),
+        ),
+    )
+
+
+def _log_tilt(
+    rec: FlightRecord, t_s: float, cause: str, given: float, pitch: float, **extra: float
+) -> None:
+    """Log and record the guidance tilted from ``given`` to ``pitch`` (rad) for ``cause``."""
+    message = (
+        f"{cause}: the ring straight ahead is below the frame at {math.degrees(given):.0f} deg; "
+        f"the guidance looks down at {math.degrees(pitch):.1f} deg, the photos stay at "
+        f"{math.degrees(given):.0f} deg"
+    )
+    log.info("%s", message)
+    rec.log.write(
+        "event",
+        t_s,
+        message="guidance tilted for the ring",
+        detail=message,
+        guidance_pitch_deg=math.degrees(pitch),
+        photo_pitch_deg=math.degrees(given),
+        **extra,
+    )
 
 
 def _warn_blind_standoff(rec: FlightRecord, tel: Telemetry, h: float, vfov: float) -> None:
@@ -205,15 +213,7 @@ async def shots_for_side_overlap(
     assert cfg.side_overlap is not None
     frame = await rec.vehicle.frame()
     tel = frame.telemetry
-    est = estimate_trajectory(
-        detector(frame),
-        ViewGeometry(
-            intrinsics=frame.intrinsics,
-            height_m=flight_camera_height_m(rec, tel),
-            gimbal_pitch=float(tel.gimbal_pitch),
-            marker_radius_m=float(rec.scene.marker_radius_m),
-        ),
-    )
+    est = _start_estimate(rec, detector, frame)
     if isinstance(est, EstimationFailure):
         raise ValueError(
             f"side overlap {cfg.side_overlap:g}: no trajectory estimate at the start pose "
