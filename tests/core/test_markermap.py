@@ -20,6 +20,7 @@ from orbitscan.core.markermap import (
     ring_curve,
     update_map,
 )
+from orbitscan.core.markermap.update import _merge_close
 
 K = CameraIntrinsics(fx=470, fy=470, cx=319.5, cy=239.5, width_px=640, height_px=480)
 HEIGHT = 4.0
@@ -43,11 +44,13 @@ def fly_synthetic(
     pixel_sigma: float = 0.5,
     height_drift_m: float = 0.0,
     params: MarkerMapParams | None = None,
+    doubled_every: int = 0,
 ):
     """Orbit the ring's outward offset by ``standoff`` once (plus 10 %), facing the normal;
     yield (map, fix, true camera xy, true yaw, position estimate) per frame. The height the
     casts are made from runs from the truth at the start to ``height_drift_m`` above it at the
-    end (a drifting altitude estimate)."""
+    end (a drifting altitude estimate). Every ``doubled_every``-th frame (0: none) reports its
+    rightmost ball twice, 4 px apart (a blurred ball the detector split in two)."""
     a = np.linspace(-math.pi / 2, -math.pi / 2 + 2.2 * math.pi, frames)
     # the path: the ellipse through the ring, pushed outward along its normal
     ax = np.abs(ring[:, 0]).max()
@@ -66,6 +69,9 @@ def fly_synthetic(
         uv = K.project(transform_points(np.linalg.inv(pose), balls3))
         keep = K.in_image(uv)
         uv = uv[keep] + rng.normal(0, pixel_sigma, (int(keep.sum()), 2))
+        if doubled_every and k % doubled_every == 0 and len(uv):
+            right = uv[int(np.argmax(uv[:, 0]))]
+            uv = np.vstack([uv, right + np.array([-4.0, 1.0])])
         pos_bias = pos_bias + rng.normal(0, 0.004, 2)  # a wandering GNSS bias
         compass = yaw + compass_bias + compass_drift * k / frames + rng.normal(0, 0.002)
         position = cam + pos_bias + rng.normal(0, 0.02, 2)
@@ -217,3 +223,51 @@ def test_params_refuse_bad_values():
         MarkerMapParams(open_gap=0.5)
     with pytest.raises(ValueError, match="scale_step"):
         MarkerMapParams(scale_step=0.0)
+
+
+def test_a_ball_detected_twice_is_mapped_once():
+    # a ball the detector splits in two (4 px apart) on every 3rd frame, at the frame's right
+    # edge where it enters the view: the second detection is neither a new ball nor a view
+    rng = np.random.default_rng(5)
+    ring = ellipse_ring(8, 3.0, 1.8, rng)
+    params = MarkerMapParams()
+    truth = ring_curve(ring, (0.0, 0.0), open_gap=params.open_gap)
+    errs = []
+    for k, (m, fix, cam, yaw, _) in enumerate(
+        fly_synthetic(
+            ring,
+            standoff=2.3,
+            frames=300,
+            compass_bias=0.0,
+            compass_drift=0.0,
+            rng=rng,
+            doubled_every=3,
+        )
+    ):
+        if k >= 150:
+            est = estimate_from_map(m, fix, params)
+            assert est, getattr(est, "reason", "")
+            errs.append(math.degrees(est.heading_error - truth.crossing(cam, yaw).heading_error))
+    assert len(m.info) == 8, f"{len(m.info)} balls mapped for 8 (a copy of a ball)"
+    assert np.sqrt(np.mean(np.square(errs))) < 1.0
+
+
+def test_balls_mapped_twice_are_merged():
+    # two entries 2 cm apart (one ball started twice) become one at their weighted mean, the
+    # sightings added; a ball 0.5 m away stays
+    balls = [
+        Ball(x_m=1.0, y_m=0.0, sigma_m=0.01, sightings=5),
+        Ball(x_m=1.02, y_m=0.0, sigma_m=0.02, sightings=5),
+        Ball(x_m=1.5, y_m=0.0, sigma_m=0.01, sightings=5),
+    ]
+    m = map_from_balls(balls, sightings=5)
+    merged, ids = _merge_close(m, MarkerMapParams())
+    assert ids.tolist() == [0, 0, 1]
+    got = merged.positions
+    assert len(got) == 2
+    assert got[0, 0] == pytest.approx(
+        (1.0 / 0.01**2 + 1.02 / 0.02**2) / (1 / 0.01**2 + 1 / 0.02**2)
+    )
+    assert merged.sightings.tolist() == [10, 5]
+    apart, ids = _merge_close(m, MarkerMapParams(merge_m=0.01))
+    assert len(apart.positions) == 3 and ids.tolist() == [0, 1, 2]

@@ -22,6 +22,9 @@ class MarkerMapParams:
     point_floor_m: float = 0.01  # a cast ball centre is never trusted closer than this
     gate_m: float = 0.35  # a detection within this of a mapped ball is that ball
     gate_sigmas: float = 4.0  # ... or within this many sigmas of it
+    # two mapped balls closer than this are one ball mapped twice (laid balls are apart by
+    # more than their diameter: two 7.5 cm balls touching are 15 cm apart)
+    merge_m: float = 0.15
     confirm_sightings: int = 3  # a ball is in the map once seen this many times
     stale_frames: int = 12  # a candidate not seen again within this many frames is dropped
     max_range_m: float = 40.0  # casts farther than this are not balls of ours
@@ -59,6 +62,7 @@ class MarkerMapParams:
             "point_floor_m",
             "gate_m",
             "gate_sigmas",
+            "merge_m",
             "max_range_m",
             "bias_step_m",
             "bias_step_yaw",
