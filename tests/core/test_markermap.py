@@ -45,12 +45,15 @@ def fly_synthetic(
     height_drift_m: float = 0.0,
     params: MarkerMapParams | None = None,
     doubled_every: int = 0,
+    false_every: int = 0,
 ):
     """Orbit the ring's outward offset by ``standoff`` once (plus 10 %), facing the normal;
     yield (map, fix, true camera xy, true yaw, position estimate) per frame. The height the
     casts are made from runs from the truth at the start to ``height_drift_m`` above it at the
     end (a drifting altitude estimate). Every ``doubled_every``-th frame (0: none) reports its
-    rightmost ball twice, 4 px apart (a blurred ball the detector split in two)."""
+    rightmost ball twice, 4 px apart (a blurred ball the detector split in two); every
+    ``false_every``-th frame adds a false blob somewhere in the frame (a candidate never seen
+    again, pruned)."""
     a = np.linspace(-math.pi / 2, -math.pi / 2 + 2.2 * math.pi, frames)
     # the path: the ellipse through the ring, pushed outward along its normal
     ax = np.abs(ring[:, 0]).max()
@@ -72,6 +75,8 @@ def fly_synthetic(
         if doubled_every and k % doubled_every == 0 and len(uv):
             right = uv[int(np.argmax(uv[:, 0]))]
             uv = np.vstack([uv, right + np.array([-4.0, 1.0])])
+        if false_every and k % false_every == false_every - 1:
+            uv = np.vstack([uv, rng.uniform([0, 0], [K.width_px, K.height_px])])
         pos_bias = pos_bias + rng.normal(0, 0.004, 2)  # a wandering GNSS bias
         compass = yaw + compass_bias + compass_drift * k / frames + rng.normal(0, 0.002)
         position = cam + pos_bias + rng.normal(0, 0.02, 2)
@@ -271,3 +276,38 @@ def test_balls_mapped_twice_are_merged():
     assert merged.sightings.tolist() == [10, 5]
     apart, ids = _merge_close(m, MarkerMapParams(merge_m=0.01))
     assert len(apart.positions) == 3 and ids.tolist() == [0, 1, 2]
+
+
+def _fly_with_false_blobs(false_every: int) -> tuple[np.ndarray, list]:
+    rng = np.random.default_rng(9)
+    ring = ellipse_ring(10, 2.8, 2.0, rng)
+    frames = list(
+        fly_synthetic(
+            ring,
+            standoff=2.0,
+            frames=240,
+            compass_bias=0.0,
+            compass_drift=0.0,
+            rng=rng,
+            doubled_every=2,
+            false_every=false_every,
+        )
+    )
+    return ring, frames
+
+
+@pytest.mark.parametrize("false_every", [1, 3])
+def test_false_blobs_are_pruned_while_balls_are_seen_twice(false_every):
+    # candidates dropped (pruned) in frames that also see a ball twice and merge: the map's
+    # indices shift under the frame's matches (a flight once failed on it with an IndexError,
+    # as this did with a false blob in every frame)
+    ring, frames = _fly_with_false_blobs(false_every)
+    assert all(len(fix.matched) >= fix.registered for _, fix, *_ in frames)
+    got = np.array(
+        [[b.x_m, b.y_m] for b in frames[-1][0].balls(MarkerMapParams().confirm_sightings)]
+    )
+    nearest = np.linalg.norm(ring[:, None, :] - got[None, :, :], axis=2).min(axis=1)
+    assert nearest.max() < 0.3, "every ball mapped (the map frame is the first frame's)"
+    if false_every >= 3:
+        # a false blob in one frame of three is never seen again where it was: none confirmed
+        assert len(got) == 10, f"{len(got)} confirmed balls for 10"

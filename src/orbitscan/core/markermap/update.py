@@ -37,7 +37,7 @@ class FrameFix:
     camera_xy: tuple[float, float]  # m, map frame
     yaw: float  # rad, map frame (the compass heading corrected)
     registered: int  # sightings of confirmed balls the pose rests on (the start view: its own)
-    matched: tuple[int, ...]  # each usable detection's ball (-1 new, SECOND a 2nd detection)
+    matched: tuple[int, ...]  # each detection's ball in the map before the frame (-1 new, SECOND)
     closed_loop: bool
     yaw_sigma: float  # one-sigma of the corrected heading against the map (rad)
     position_sigma_m: float
@@ -214,8 +214,7 @@ def update_map(
     closed = bool(np.any(back & (unseen > params.closure_frames)))
     m = _add_sightings(m, p, cov_w, q, cov_h, match, frame, trust_new, params)
     m = _prune(m, frame, params)
-    m, ids = _merge_close(m, params)
-    match = np.where(match >= 0, ids[np.maximum(match, 0)], match) if len(ids) else match
+    m, _ = _merge_close(m, params)
     if not m.ring_closed:
         gap, _ = widest_gap(*m.ring(confirm))
         if gap <= params.open_gap:
@@ -232,8 +231,7 @@ def update_map(
         frame_scale=np.append(m.frame_scale, scale),
     )
     if closed or (frame + 1) % params.refine_every == 0:
-        m, ids = _merge_close(refine_map(m, params), params)
-        match = np.where(match >= 0, ids[np.maximum(match, 0)], match) if len(ids) else match
+        m, _ = _merge_close(refine_map(m, params), params)
     camera = c + np.array(m.correction[:2])
     fix = FrameFix(
         camera_xy=(float(camera[0]), float(camera[1])),
