@@ -16,6 +16,8 @@ from orbitscan.core.markers import (
     detect_markers,
     params_for_image,
 )
+from orbitscan.core.markers.coverage import concavity_depth, sector_floor
+from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.io.calibration import load_calibration, save_calibration
 from orbitscan.sim.distractors import DistractorParams, make_distractor_frame
 from orbitscan.sim.synthetic import MARKER_COLOURS, SyntheticParams, make_synthetic_frame
@@ -214,8 +216,8 @@ def test_yellow_balls_merged_with_yellowish_ground_are_found(seed: int, u: float
 # was not split (624), an orange ball in a shadow 5 px from the border whose coverage window the
 # border cut (607), and a blue square in a shadow patch whose rim was fitted as a circle around
 # it (626, its coverage fills 0.49 of the disc). (Yellow 613, found with the calibration of
-# b26b3a2, is missed again with the ground-fitted one: its region is now a disc, whose fit fails
-# the edge's square test, 0.80 px against 0.70.)
+# b26b3a2, was missed again with the ground-fitted one: its region is now a disc, whose fit fails
+# the edge's square test, 0.80 px against 0.70; rescued by its coverage since session 13, below.)
 @pytest.mark.parametrize(
     ("colour", "seed"),
     [("yellow", 601), ("yellow", 614), ("yellow", 624), ("orange", 607), ("blue", 626)],
@@ -283,3 +285,43 @@ def test_coverage_median_is_numpys() -> None:
         a = rng.normal(size=n)
         assert _median(a) == float(np.median(a))
     assert math.isnan(_median(np.empty(0)))
+
+
+# Frames of the seeds nobody had tuned on before session 13, each with a false ball or a miss
+# before it: notched or lobed blobs of the marker colour whose circle passed every other test
+# (latest 1017 blue and magenta, new 928 yellow in a shadow patch, unseen 608 yellow: a
+# sector of the circle's ring 0.07-0.33 of the median sector's coverage, balls >= 0.66), and
+# a shaded yellow ball beside its cast shadow 47 px from the top (unseen 613: its edge's 4th
+# harmonic 0.80 px against a ceiling of 0.70, rescued by its coverage, a disc).
+@pytest.mark.parametrize(
+    ("colour", "seed"),
+    [("blue", 1017), ("magenta", 1017), ("yellow", 928), ("yellow", 608), ("yellow", 613)],
+)  # fmt: skip
+def test_notched_blobs_dropped_shaded_ball_by_its_shadow_found(colour: str, seed: int) -> None:
+    frame, markers = _detected_at_1920(MARKER_COLOURS[colour], seed)
+    errors, false = _score(frame, markers)
+    assert len(errors) == len(frame.balls), (colour, seed)
+    assert false == [], [(round(m.u), round(m.v), round(m.radius_px, 1)) for m in false]
+
+
+def test_sector_floor_of_a_disc_and_a_notched_disc() -> None:
+    yy, xx = np.mgrid[-20:21, -20:21].astype(float)
+    disc = (np.hypot(xx, yy) <= 10.0).astype(float)
+    notched = disc.copy()
+    notched[(np.abs(np.arctan2(yy, xx) - 1.0) < 0.35) & (np.hypot(xx, yy) > 4.0)] = 0.0
+    assert sector_floor(disc, xx, yy, 5.0, 9.0, 16) > 0.95
+    assert sector_floor(notched, xx, yy, 5.0, 9.0, 16) < 0.3
+    assert sector_floor(np.zeros_like(disc), xx, yy, 5.0, 9.0, 16) == 1.0  # nothing to judge
+
+
+def test_concavity_depth_of_a_notched_disc_not_of_a_cut_one() -> None:
+    yy, xx = np.mgrid[-20:21, -20:21].astype(float)
+    disc = (np.hypot(xx, yy) <= 10.0).astype(float)
+    notched = disc.copy()
+    notched[(np.abs(np.arctan2(yy, xx) - 1.0) < 0.35) & (np.hypot(xx, yy) > 4.0)] = 0.0
+    cut = disc * (xx > -5.0)  # a ball behind an object's straight edge: still convex
+    t = DetectorTuning()
+    assert concavity_depth(disc, 10.0, t) < 0.03
+    assert concavity_depth(cut, 10.0, t) < 0.03
+    assert concavity_depth(notched, 10.0, t) > 0.3
+    assert concavity_depth(np.zeros_like(disc), 10.0, t) == 0.0

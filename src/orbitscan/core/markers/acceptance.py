@@ -22,11 +22,16 @@ def accepted_fits(p: DetectionParams, s: FitStart, f: EdgeFit) -> tuple[NDArray[
 
 
 def strict_tests(
-    p: DetectionParams, s: FitStart, f: EdgeFit, min_valid_fraction: float | None = None
+    p: DetectionParams,
+    s: FitStart,
+    f: EdgeFit,
+    min_valid_fraction: float | None = None,
+    a4_rel: float = 1.0,
 ) -> tuple[NDArray[np.bool_], F64, F64, F64]:
     """The strict tests but the edge roundness ones; the edge circularity over its floor, the
     fit's rms over its ceiling; the inlier fractions. ``min_valid_fraction`` replaces the
-    tuning's floor of the rays with a valid edge."""
+    tuning's floor of the rays with a valid edge, ``a4_rel`` scales the ceiling of the edge's
+    4th harmonic."""
     t = p.tuning
     fr = f.fr
     small = np.minimum(1.0, (t.slack_radius_px / np.maximum(fr, 1.0)) ** 6)  # 1 below 6 px
@@ -45,7 +50,7 @@ def strict_tests(
             >= (t.min_valid_fraction if min_valid_fraction is None else min_valid_fraction)
         )
         & (inlier_frac >= p.min_inlier_fraction)
-        & (f.a4 <= t.square_a4_rel * fr + t.square_a4_px * small)
+        & (f.a4 <= a4_rel * (t.square_a4_rel * fr + t.square_a4_px * small))
         & radius_ok(p, f.fv, fr)
         & (
             np.hypot(f.fu - s.cu, f.fv - s.cv)
@@ -68,9 +73,14 @@ def rescued_fits(
     0.76-0.84 against floors 0.82-0.85 at 1920x1080), and a ball in a shadow on shaded grass
     has too little contrast on some rays for an edge (yellow, fresh seed 317: 26 of 48), while
     its coverage (chroma per unit brightness) keeps the whole disc. Its 2nd and 3rd harmonics
-    (elongation, a flat or bulging side) and 4th (corners) must be small."""
+    (elongation, a flat or bulging side) and 4th (corners) must be small; the edge's 4th
+    harmonic may be over its ceiling by ``rescue_edge_a4_rel`` too (the coverage's 4th holds
+    the corners): the rays of a shaded ball beside its cast shadow stop on the shadow's edge,
+    1-2 px outside on that side (unseen seed 613, yellow, 1920x1080: 1.14-1.16 times it)."""
     t = p.tuning
-    others, circ_rel, rms_rel, _inl = strict_tests(p, s, f, t.rescue_min_valid_fraction)
+    others, circ_rel, rms_rel, _inl = strict_tests(
+        p, s, f, t.rescue_min_valid_fraction, t.rescue_edge_a4_rel
+    )
     valid_frac = f.n_valid / np.maximum(f.n_inside, 1)
     near = (
         others

@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -31,7 +32,15 @@ class CoverageShape:
     the image centre, :func:`perspective_a2`); ``noise``: the ground's chroma scatter beyond ``corner_reach`` r
     (its median absolute deviation, as a standard deviation) over the candidate's contrast to
     its median; ``fill``: the coverage's sum over the fitted disc's area (~1 for a ball, whose
-    coverage is its disc; far less for a circle fitted around a smaller shape).
+    coverage is its disc; far less for a circle fitted around a smaller shape); ``notch``:
+    the least of ``notch_sectors`` equal sectors' mean coverage in the ring ``notch_inner``
+    to ``notch_outer`` r about the fitted centre over their median (:func:`sector_floor`; ~1
+    for a ball, whose outline is convex; low for a notched or lobed blob, whose outline cuts
+    into the circle, and for a ball whose coverage lost a side, to an object in front or to
+    its own dark side);
+    ``notch_depth``: where ``notch`` is under ``min_notch``, the deepest concavity of the
+    coverage's outline in radii (:func:`concavity_depth`; 0 elsewhere): a lost side leaves the
+    outline convex, a notch does not.
     """
 
     a4: F64
@@ -39,6 +48,8 @@ class CoverageShape:
     a2_extra: F64
     noise: F64
     fill: F64
+    notch: F64
+    notch_depth: F64
 
 
 def relative_chroma(rgb: NDArray[Any], calibration: MarkerCalibration, dark: float) -> F64:
@@ -57,6 +68,7 @@ def coverage_shape(
     """:class:`CoverageShape` of each candidate (centres ``fu, fv``, radii ``fr``; px)."""
     n = fr.size
     a4, a4_near, a2_extra, noise, fill = (np.zeros(n) for _ in range(5))
+    notch, notch_depth = np.ones(n), np.zeros(n)
     cx0, cy0 = 0.5 * (view.width - 1), 0.5 * (view.height - 1)
     f_min = t.f_min_diag * math.hypot(view.width, view.height)
     for i in range(n):
@@ -67,6 +79,10 @@ def coverage_shape(
         cover, xx, yy, noise[i] = got
         mass = cover.sum()
         fill[i] = mass / (math.pi * float(fr[i]) ** 2)
+        ring = (t.notch_inner * float(fr[i]), t.notch_outer * float(fr[i]))
+        notch[i] = sector_floor(cover, xx, yy, *ring, t.notch_sectors)
+        if notch[i] < t.min_notch:
+            notch_depth[i] = concavity_depth(cover, float(fr[i]), t)
         z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
         z2 = z * z
         az2 = np.abs(z2)
@@ -78,7 +94,56 @@ def coverage_shape(
         psi = math.atan2(v - cy0, u - cx0)
         off_axis = math.atan(math.hypot(u - cx0, v - cy0) / f_min)
         a2_extra[i] = _beyond(c2 * complex(math.cos(2 * psi), -math.sin(2 * psi)), off_axis, t)
-    return CoverageShape(a4=a4, a4_near=a4_near, a2_extra=a2_extra, noise=noise, fill=fill)
+    return CoverageShape(
+        a4=a4,
+        a4_near=a4_near,
+        a2_extra=a2_extra,
+        noise=noise,
+        fill=fill,
+        notch=notch,
+        notch_depth=notch_depth,
+    )
+
+
+def concavity_depth(cover: F64, r: float, t: DetectorTuning) -> float:
+    """The deepest concavity (convexity defect) of a coverage's outline, in radii ``r``: the
+    outline is its ``notch_level`` level line, drawn at ``notch_upsample`` times the pixel
+    resolution after a Gaussian blur of ``notch_blur_rel`` r (so that pixel steps and noise
+    read no depth), the largest region's; 0 without one."""
+    k = t.notch_upsample
+    up = cv2.resize(cover.astype(np.float32), None, fx=k, fy=k, interpolation=cv2.INTER_LINEAR)
+    up = cv2.GaussianBlur(up, (0, 0), t.notch_blur_rel * r * k)
+    mask = (up >= t.notch_level).astype(np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return 0.0
+    outline = max(contours, key=cv2.contourArea)
+    if len(outline) < 4:
+        return 0.0
+    try:
+        defects = cv2.convexityDefects(outline, cv2.convexHull(outline, returnPoints=False))
+    except cv2.error:  # an outline that crosses itself
+        return 0.0
+    if defects is None or defects.size == 0:
+        return 0.0
+    return float(defects.reshape(-1, 4)[:, 3].max()) / 256.0 / (r * k)
+
+
+def sector_floor(cover: F64, xx: F64, yy: F64, inner: float, outer: float, sectors: int) -> float:
+    """The least of ``sectors`` equal sectors' mean coverage in the ring from ``inner`` to
+    ``outer`` px about (0, 0) (pixel offsets ``xx, yy``, px), over the median sector's; sectors
+    holding no pixel are left out (1 when none holds one, or the median is 0)."""
+    rho = np.hypot(xx, yy)
+    ring = (rho >= inner) & (rho <= outer)
+    ang = np.arctan2(yy[ring], xx[ring])
+    k = np.minimum((ang + math.pi) * (sectors / (2.0 * math.pi)), sectors - 1).astype(np.intp)
+    count = np.bincount(k, minlength=sectors)
+    held = count > 0
+    if not held.any():
+        return 1.0
+    mean = np.bincount(k, weights=cover[ring], minlength=sectors)[held] / count[held]
+    mid = _median(mean)
+    return float(mean.min()) / mid if mid > 0 else 1.0
 
 
 def perspective_a2(off_axis: float, elong_slack: float) -> float:

@@ -176,6 +176,16 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("disc_colour_rel", 0.1, 1.0),
     ("disc_colour_rings", 1, 64),
     ("disc_colour_rays", 4, 1024),
+    ("min_notch", 0.0, 1.0),
+    ("notch_slack", 0.0, 1.0),
+    ("notch_slack_radius_px", 0.0, 100.0),
+    ("notch_inner", 0.0, 1.0),
+    ("notch_outer", 0.1, 1.4),
+    ("notch_sectors", 4, 64),
+    ("notch_min_depth", 0.0, 1.0),
+    ("notch_level", 0.0, 1.0),
+    ("notch_blur_rel", 0.0, 1.0),
+    ("notch_upsample", 1, 16),
     ("flat_edge_a4_rel", 0.0, 1.0),
     ("flat_cover_a4", 0.0, 1.0),
     ("flat_shading", 0.0, 10.0),
@@ -183,6 +193,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("rescue_circ_rel", 0.0, 1.0),
     ("rescue_rms_rel", 1.0, 10.0),
     ("rescue_min_valid_fraction", 0.0, 1.0),
+    ("rescue_edge_a4_rel", 1.0, 10.0),
     ("rescue_max_a2", 0.0, 1.0),
     ("rescue_max_a3", 0.0, 1.0),
     ("rescue_max_a4", 0.0, 1.0),
@@ -391,6 +402,25 @@ class DetectorTuning:
     disc_colour_rel: float = 0.8
     disc_colour_rings: int = 4  # of equal area, disc_colour_rays samples each
     disc_colour_rays: int = 24
+    # Session 13 (latest seeds 1000-1031 at 1920x1080): notched and lobed blobs (seeds 1017,
+    # 928, 608). The least of 16 sectors' mean coverage in the ring 0.5-0.9 r over the median
+    # sector's: the distractor frames' balls (seeds 300-331, 600-631, 900-931, 1000-1031 at
+    # 1920x1080) >= 0.66, at 4000x3000 (1000-1007) >= 0.87; the blobs 0.07-0.33; but the
+    # simulator's balls (benchmark scenes, 640x480 and 1600x1200) down to 0.08: behind the
+    # statue, or their dark side lost; their outline stays convex (concavity <= 0.076 r where
+    # the floor is under 0.47), the blobs' is not (0.133-0.341 r, the 4x outline at 0.5 after
+    # a 0.1 r blur). Small balls' floors scatter more (a sim ball of r 4.9 reads 0.51 with a
+    # concavity of 0.15 r): the floor is 0.47 less 0.3 faded as r^-6 above 6 px.
+    min_notch: float = 0.47
+    notch_slack: float = 0.3
+    notch_slack_radius_px: float = 6.0
+    notch_inner: float = 0.5
+    notch_outer: float = 0.9
+    notch_sectors: int = 16
+    notch_min_depth: float = 0.1
+    notch_level: float = 0.5
+    notch_blur_rel: float = 0.1
+    notch_upsample: int = 4
     # - flat squares (r 7.5-7.9, seeds 917, 923, 321) read edge a4 0.060-0.091 r, coverage a4
     #   0.148-0.199 and shading 0.034-0.106; no ball reads both corner figures that high with a
     #   shading under 0.18 (the flat-lit balls of the simulator, in an object's shadow, its
@@ -406,6 +436,7 @@ class DetectorTuning:
     rescue_circ_rel: float = 0.9  # the edge circularity at least 0.9 of its floor
     rescue_rms_rel: float = 1.25  # the fit's rms at most 1.25 times its ceiling
     rescue_min_valid_fraction: float = 0.5  # of the in-image rays with an edge (0.7 unrescued)
+    rescue_edge_a4_rel: float = 1.25  # the edge's 4th harmonic at most 1.25 times its ceiling
     rescue_max_a2: float = 0.1
     rescue_max_a3: float = 0.1
     rescue_max_a4: float = 0.12  # squares of 9-11 px read 0.20-0.36

@@ -100,6 +100,12 @@ def coverage_tests(
     - patchy: less than ``min_disc_colour`` of the disc inside ``disc_colour_rel`` r passes the
       marker's colour test (:func:`disc_colour_share`: a circle fitted over a blob and the
       ground beside it, unseen seed 910);
+    - notched: the least sector's coverage in the ring ``notch_inner``-``notch_outer`` r under
+      ``min_notch`` of the median sector's (less ``notch_slack`` faded as r^-6 above
+      ``notch_slack_radius_px``) and the coverage's outline concave by over ``notch_min_depth``
+      r (``notch`` and ``notch_depth`` of :class:`CoverageShape`): a ball's outline is convex
+      and fills its ring, or loses a convex piece (behind an object, its dark side); a notched
+      or lobed blob's cuts into the fitted circle (latest seed 1017, new 928, unseen 608);
     - flat square: corners in both the edge (its 4th harmonic over ``flat_edge_a4_rel`` r) and
       the coverage (over ``flat_cover_a4``), each within the noise of small balls alone, on a
       candidate lit flat (:func:`shading_range` under ``flat_shading``: a sphere is shaded,
@@ -137,7 +143,11 @@ def coverage_tests(
     i = np.nonzero(cornered)[0]
     if i.size:
         square[i] = shading_range(view, fu[i], fv[i], fr[i], t.shading_rel) < t.flat_shading
-    ok = (corner_ok | ~alone) & ~end & ~(faint & alone) & ~thin & ~patchy
+    notch_small = np.minimum(1.0, (t.notch_slack_radius_px / big) ** 6)
+    notched = (shape.notch < t.min_notch - t.notch_slack * notch_small) & (
+        shape.notch_depth > t.notch_min_depth
+    )
+    ok = (corner_ok | ~alone) & ~end & ~(faint & alone) & ~thin & ~patchy & ~notched
     return ok & ~square  # type: ignore[no-any-return]
 
 
