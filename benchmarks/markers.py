@@ -26,12 +26,14 @@ seeds nobody tuned on until session 11 tuned on seeds 600-631 at 1920x1080 (shad
 sunlit ground, circles fitted around smaller shapes); the ``new`` lines (seeds 900-,
 ``--new-seeds``) were seeds nobody tuned on until session 12 tuned on seeds 900-931 at 1920x1080
 (flat squares, circles half over ground, a capsule end beside an end); the ``latest`` lines
-(seeds 1000-, ``--latest-seeds``) are seeds nobody tuned on. False positives are counted by the kind of
-distractor they sit on.
+(seeds 1000-, ``--latest-seeds``) were seeds nobody tuned on until session 13 tuned on seeds
+1000-1031 at 1920x1080 (notched blobs; and 900-931, 600-631: a lobed blob, a notched one, a
+shaded ball beside its shadow); the ``heldout13`` lines (seeds 1100-, ``--heldout13-seeds``) are
+seeds nobody tuned on. False positives are counted by the kind of distractor they sit on.
 
 Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
 [--no-compile] [--no-distractors] [--distractor-seeds N] [--fresh-seeds N] [--unseen-seeds N]
-[--new-seeds N] [--latest-seeds N]``
+[--new-seeds N] [--latest-seeds N] [--heldout13-seeds N] [--distractor-size WxH]``
 """
 
 from __future__ import annotations
@@ -213,6 +215,17 @@ def main() -> None:
         default=4,
         help="seeds nobody tuned on (1000-), per colour and size",
     )
+    ap.add_argument(
+        "--heldout13-seeds",
+        type=int,
+        default=4,
+        help="seeds nobody tuned on (1100-), per colour and size",
+    )
+    ap.add_argument(
+        "--distractor-size",
+        choices=("4000x3000", "1920x1080"),
+        help="only this size's distractor frames (both by default)",
+    )
     ap.add_argument("--warm-up-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     cv2.setNumThreads(1)
@@ -233,6 +246,8 @@ def main() -> None:
                 args.unseen_seeds,
                 args.new_seeds,
                 args.latest_seeds,
+                args.heldout13_seeds,
+                size=args.distractor_size,
             )
     if not args.no_sim:
         _sim()
@@ -423,11 +438,18 @@ HELDOUT_SEED0 = 100
 FRESH_SEED0 = 300  # tuned on in session 10 (300-331, 1920x1080; 200-215 before, shape tests)
 UNSEEN_SEED0 = 600  # tuned on in session 11 (600-631, 1920x1080)
 NEW_SEED0 = 900  # tuned on in session 12 (900-931, 1920x1080)
-LATEST_SEED0 = 1000  # nobody tuned on these
+LATEST_SEED0 = 1000  # tuned on in session 13 (1000-1031, 1920x1080)
+HELDOUT13_SEED0 = 1100  # nobody tuned on these
 
 
 def _distractors(
-    n_heldout: int, n_fresh: int, n_unseen: int = 0, n_new: int = 0, n_latest: int = 0
+    n_heldout: int,
+    n_fresh: int,
+    n_unseen: int = 0,
+    n_new: int = 0,
+    n_latest: int = 0,
+    n_heldout13: int = 0,
+    size: str | None = None,
 ) -> None:
     """Recall, precision, centre error and time on the distractor frames, tuning and held-out
     seeds apart; false positives by kind."""
@@ -439,8 +461,11 @@ def _distractors(
         "unseen": tuple(range(UNSEEN_SEED0, UNSEEN_SEED0 + n_unseen)),
         "new": tuple(range(NEW_SEED0, NEW_SEED0 + n_new)),
         "latest": tuple(range(LATEST_SEED0, LATEST_SEED0 + n_latest)),
+        "heldout13": tuple(range(HELDOUT13_SEED0, HELDOUT13_SEED0 + n_heldout13)),
     }
     for tag, ((w, h), rr) in sizes.items():
+        if size is not None and tag != size:
+            continue
         r_ref = math.sqrt(rr[0] * rr[1])  # the reference photo's ball, at the frames' scale
         for split, seeds in splits.items():
             if not seeds:
