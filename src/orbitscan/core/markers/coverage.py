@@ -133,10 +133,11 @@ def sector_floor(cover: F64, xx: F64, yy: F64, inner: float, outer: float, secto
     """The least of ``sectors`` equal sectors' mean coverage in the ring from ``inner`` to
     ``outer`` px about (0, 0) (pixel offsets ``xx, yy``, px), over the median sector's; sectors
     holding no pixel are left out (1 when none holds one, or the median is 0)."""
-    rho = np.hypot(xx, yy)
-    ring = (rho >= inner) & (rho <= outer)
+    d2 = xx * xx + yy * yy
+    ring = (d2 >= inner * inner) & (d2 <= outer * outer)
     ang = np.arctan2(yy[ring], xx[ring])
-    k = np.minimum((ang + math.pi) * (sectors / (2.0 * math.pi)), sectors - 1).astype(np.intp)
+    k = ((ang + math.pi) * (sectors / (2.0 * math.pi))).astype(np.intp)
+    np.minimum(k, sectors - 1, out=k)
     count = np.bincount(k, minlength=sectors)
     held = count > 0
     if not held.any():
