@@ -15,7 +15,10 @@ closed and landed. Per scene it prints ``name: value unit`` lines:
 
 and, flown again with the compass drifting by ``--drift-deg`` over the round (the mission reads
 a yaw that runs ahead of the truth), ``drift.swept_deg`` and ``drift.rounds_ok`` (one round
-landed and the true sweep within half the overlap of the plan).
+landed and the true sweep within half the overlap of the plan), and ``drift.sweep_change_deg``
+(the drifting flight's sweep minus the calm compass's: the photos fall on the shot steps, so the
+calm flight's own sweep ends anywhere in the step before the plan, 363.7-371.9 deg over the
+named scenes at session 13, and the plan's half overlap is partly spent on that).
 
 Then the spread: median and worst radial/heading RMS, and the floors of issue 14 (radial <= 2 %
 and heading <= 1.5 deg on every scene, medians <= 1 % and <= 1 deg, the 8-ball ellipse's heading
@@ -321,6 +324,7 @@ def main() -> int:
     radial: dict[str, float] = {}
     heading: dict[str, float] = {}
     rounds_ok: dict[str, bool] = {}
+    same_round: dict[str, bool] = {}
     drift_names = args.drift_only if args.drift_only is not None else DRIFT_DEFAULT
     if args.bias:
         for path in scene_files(args.only, args.scenes):
@@ -359,7 +363,12 @@ def main() -> int:
             plan = 360.0 + math.degrees(MissionParams().overlap)
             ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)
             rounds_ok[name] = ok
+            calm = swept_deg(root / name)
+            same_round[name] = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - calm) <= 5.0)
             print(f"{name}.drift.swept_deg: {swept:.1f} deg (plan {plan:.0f})")
+            print(
+                f"{name}.drift.sweep_change_deg: {swept - calm:+.1f} deg (against the calm compass)"
+            )
             print(f"{name}.drift.radial_rms_pct: {sd['radial_error_rms_pct']:.2f} %")
             print(f"{name}.drift.heading_rms_deg: {sd['heading_error_rms_deg']:.2f} deg")
             print(f"{name}.drift.rounds_ok: {int(ok)} bool")
@@ -388,6 +397,10 @@ def main() -> int:
             print(f"{path.stem}.radial_rms_median_over_seeds_pct: {statistics.median(per):.2f} %")
     if rounds_ok:
         floors["rounds right, drifting compass"] = all(rounds_ok.values())
+        # the photos fall on the shot steps (7.5 deg at 48 a round): the last one of a round
+        # ends anywhere in the step before 360 deg + overlap, so the calm flight's own sweep
+        # (363.7-371.9 deg over the named scenes) is the drift's fairer reference
+        floors["drift sweep within 5 deg of the calm flight's"] = all(same_round.values())
     for k, v in floors.items():
         print(f"floor: {k}: {'met' if v else 'NOT met'}")
     return 0
