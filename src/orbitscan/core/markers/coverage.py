@@ -14,8 +14,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.markers.colour import MarkerCalibration
+from orbitscan.core.markers.kernels.cover import (
+    coverage_figures,
+    coverage_harmonics_of,
+    coverage_window,
+)
 from orbitscan.core.markers.params import DetectorTuning
-from orbitscan.core.markers.view import ImageView
+from orbitscan.core.markers.view import ImageView, contiguous_f64
 
 F64 = NDArray[np.float64]
 
@@ -72,27 +77,21 @@ def coverage_shape(
     cx0, cy0 = 0.5 * (view.width - 1), 0.5 * (view.height - 1)
     f_min = t.f_min_diag * math.hypot(view.width, view.height)
     for i in range(n):
-        u, v = float(fu[i]), float(fv[i])
-        got = _coverage(view, cal, t, u, v, float(fr[i]))
+        u, v, r = float(fu[i]), float(fv[i]), float(fr[i])
+        got = _coverage(view, cal, t, u, v, r)
         if got is None:
             continue
-        cover, xx, yy, noise[i] = got
-        mass = cover.sum()
-        fill[i] = mass / (math.pi * float(fr[i]) ** 2)
-        ring = (t.notch_inner * float(fr[i]), t.notch_outer * float(fr[i]))
-        notch[i] = sector_floor(cover, xx, yy, *ring, t.notch_sectors)
+        cover, dx0, dy0, noise[i] = got
+        ring = (t.notch_inner * r, t.notch_outer * r)
+        mass, a4[i], a4_near[i], c2_re, c2_im, notch[i] = coverage_figures(
+            cover, dx0, dy0, *ring, t.notch_sectors
+        )
+        fill[i] = mass / (math.pi * r**2)
         if notch[i] < t.min_notch:
-            notch_depth[i] = concavity_depth(cover, float(fr[i]), t)
-        z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
-        z2 = z * z
-        az2 = np.abs(z2)
-        z4 = z2 * z2
-        a4[i] = abs((cover * z4).sum()) / max(float((cover * az2 * az2).sum()), 1e-9)
-        near = cover * z4 / np.maximum(az2, 1e-12)
-        a4_near[i] = abs(near.sum()) / max(float((cover * az2).sum()), 1e-9)
-        c2 = complex((cover * z2).sum()) / max(float((cover * az2).sum()), 1e-9)
+            notch_depth[i] = concavity_depth(cover, r, t)
         psi = math.atan2(v - cy0, u - cx0)
         off_axis = math.atan(math.hypot(u - cx0, v - cy0) / f_min)
+        c2 = complex(c2_re, c2_im)
         a2_extra[i] = _beyond(c2 * complex(math.cos(2 * psi), -math.sin(2 * psi)), off_axis, t)
     return CoverageShape(
         a4=a4,
@@ -180,16 +179,11 @@ def coverage_harmonics(
     0 for a disc, a square's 4th ~0.43, an elongated shape's 2nd large. 0 where the border cuts
     the disc (:func:`coverage`)."""
     out = np.zeros((fr.size, len(orders)))
+    m = np.asarray(orders, np.int64)
     for i in range(fr.size):
-        got = coverage(view, cal, t, float(fu[i]), float(fv[i]), float(fr[i]))
-        if got is None:
-            continue
-        cover, xx, yy = got
-        mass = cover.sum()
-        z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
-        for j, m in enumerate(orders):
-            zm = z**m
-            out[i, j] = abs((cover * zm).sum()) / max(float((cover * np.abs(zm)).sum()), 1e-9)
+        got = _coverage(view, cal, t, float(fu[i]), float(fv[i]), float(fr[i]))
+        if got is not None:
+            out[i] = coverage_harmonics_of(got[0], got[1], got[2], m)
     return out
 
 
@@ -200,21 +194,28 @@ def coverage(
     y (px) from (u, v); None when the border cuts its disc or the window holds no coverage
     (:func:`_coverage`, without the noise)."""
     got = _coverage(view, cal, t, u, v, r)
-    return None if got is None else got[:3]
+    if got is None:
+        return None
+    cover, dx0, dy0, _ = got
+    h, w = cover.shape
+    yy, xx = np.mgrid[dy0 : dy0 + h - 0.5, dx0 : dx0 + w - 0.5]
+    return cover, xx, yy
 
 
 def _coverage(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
-) -> tuple[F64, F64, F64, float] | None:
-    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and the pixels' offsets x,
-    y (px) from (u, v), and the ground ring's chroma scatter over the contrast (the noise of
-    :class:`CoverageShape`); None when the border cuts its disc or ``corner_border_px`` beyond,
-    or the window holds no coverage (a window cut farther out is used as far as it goes).
+) -> tuple[F64, float, float, float] | None:
+    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and its pixel (0, 0)'s
+    offset x, y (px) from (u, v), and the ground ring's chroma scatter over the contrast (the
+    noise of :class:`CoverageShape`); None when the border cuts its disc or
+    ``corner_border_px`` beyond, or the window holds no coverage (a window cut farther out is
+    used as far as it goes).
 
     Chroma is the pixel along the marker's chroma direction per unit of brightness (a sphere's
-    shading and a shadow scale a pixel as a whole); the candidate's own is the median inside
-    0.6 r, the ground's the median of the ring from ``corner_reach`` r out by
-    ``corner_ground_rel``. Coverage is the chroma scaled from the ground's to the own.
+    shading and a shadow scale a pixel as a whole, :func:`relative_chroma`); the candidate's
+    own is the median inside 0.6 r, the ground's the median of the ring from ``corner_reach``
+    r out by ``corner_ground_rel``. Coverage is the chroma scaled from the ground's to the own
+    (the compiled :func:`~orbitscan.core.markers.kernels.cover.coverage_window`).
     """
     if not math.isfinite(r):
         return None
@@ -230,22 +231,18 @@ def _coverage(
             return None
         x0, y0 = max(x0, 0), max(y0, 0)
         x1, y1 = min(x1, view.width), min(y1, view.height)
-    chroma = relative_chroma(view.rgb8(view.array[y0:y1, x0:x1]), cal, t.corner_dark)
-    yy, xx = np.mgrid[y0 - v : y1 - v, x0 - u : x1 - u]
-    rho = np.hypot(xx, yy)
-    own = _median(chroma[rho <= 0.6 * r])
-    beyond = rho >= t.corner_reach * r
-    ground = _median(chroma[beyond & (rho <= outer * r)])
-    contrast = max(own - ground, 1e-3)
-    cover = np.clip((chroma - ground) / contrast, 0.0, 1.0)
-    cover[rho > t.corner_reach * r] = 0.0
+    if view.array.dtype == np.uint8:
+        arr, ch, bx, by = view.array, np.asarray(view.rgb_index, np.int64), x0, y0
+    else:
+        arr, ch, bx, by = view.rgb8(view.array[y0:y1, x0:x1]), np.arange(3), 0, 0
+    direction = contiguous_f64(cal.chroma_direction)
+    cover, noise = coverage_window(
+        arr, ch, bx, by, y1 - y0, x1 - x0, x0 - u, y0 - v, r, direction,
+        t.corner_dark, t.corner_reach, outer,
+    )  # fmt: skip
     if cover.sum() <= 0:
         return None
-    # the ground's scatter over the whole window beyond the reach (its corners too)
-    far = chroma[beyond]
-    far_ground = _median(far)
-    noise = 1.4826 * _median(np.abs(far - far_ground)) / max(own - far_ground, 1e-3)
-    return cover, xx, yy, noise
+    return cover, x0 - u, y0 - v, noise
 
 
 def _median(a: F64) -> float:

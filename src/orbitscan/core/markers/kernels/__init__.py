@@ -9,6 +9,9 @@
   perspective-stretch fit and the 4th radius harmonic (the square test).
 - ``moment_refine`` (moment.py): the centre from the first moment of the shading-unmixed ball
   coverage.
+- ``coverage_window``, ``coverage_figures`` and ``coverage_harmonics_of`` (cover.py): a
+  candidate's relative-chroma coverage, its ground noise, and its shape figures and harmonics
+  (the shape tests of :mod:`orbitscan.core.markers.coverage`).
 
 The per-candidate work is small (tens of candidates, a few thousand samples each), so as numpy
 code it was mostly per-call overhead; each kernel does it in one pass per candidate, in float32
@@ -20,12 +23,20 @@ directory they are compiled in each process, with one logged warning); a first r
 ~20-30 s.
 """
 
+from orbitscan.core.markers.kernels.cover import (
+    coverage_figures,
+    coverage_harmonics_of,
+    coverage_window,
+)
 from orbitscan.core.markers.kernels.edge import edge_circularity, edge_points
 from orbitscan.core.markers.kernels.fit import robust_fit, roundness
 from orbitscan.core.markers.kernels.mask import marker_mask
 from orbitscan.core.markers.kernels.moment import moment_refine
 
 __all__ = [
+    "coverage_figures",
+    "coverage_harmonics_of",
+    "coverage_window",
     "edge_circularity",
     "edge_points",
     "marker_mask",

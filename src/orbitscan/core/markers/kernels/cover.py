@@ -1,0 +1,221 @@
+"""Compiled coverage of a candidate's window (:mod:`orbitscan.core.markers.coverage`): the
+relative chroma, its medians, the coverage and its shape figures in one pass each."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from orbitscan.core.markers.kernels.jit import cached_njit
+
+
+@cached_njit
+def _median_of(buf: np.ndarray, n: int) -> float:
+    """The median of ``buf[:n]`` (nan when n is 0)."""
+    if n == 0:
+        return math.nan
+    return float(np.median(buf[:n]))
+
+
+@cached_njit
+def coverage_window(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    x0: int,
+    y0: int,
+    h: int,
+    w: int,
+    dx0: float,
+    dy0: float,
+    r: float,
+    direction: np.ndarray,
+    dark: float,
+    reach_rel: float,
+    outer_rel: float,
+) -> tuple[np.ndarray, float]:
+    """The coverage of the 8-bit window ``arr[y0:y0 + h, x0:x0 + w]`` (channels R, G, B at
+    ``ch``; its pixel (0, 0) at offset (dx0, dy0) px from the candidate's centre) of radius r
+    (px), and the ground's scatter over the contrast.
+
+    The chroma is (px . direction) / (R + G + B + dark); the own chroma the median inside
+    0.6 r, the ground's the median from ``reach_rel`` r to ``outer_rel`` r; the coverage the
+    chroma scaled from the ground's to the own, clipped to [0, 1], 0 beyond ``reach_rel`` r.
+    The noise is 1.4826 the median absolute deviation of the chroma beyond ``reach_rel`` r
+    over the own chroma's contrast to its median.
+    """
+    chroma = np.empty((h, w))
+    rho = np.empty((h, w))
+    own = np.empty(h * w)
+    ground = np.empty(h * w)
+    far = np.empty(h * w)
+    n_own = n_ground = n_far = 0
+    d0, d1, d2 = direction[0], direction[1], direction[2]
+    c0, c1, c2 = ch[0], ch[1], ch[2]
+    own_r, reach, outer = 0.6 * r, reach_rel * r, outer_rel * r
+    for i in range(h):
+        dy = dy0 + i
+        for j in range(w):
+            dx = dx0 + j
+            p0 = float(arr[y0 + i, x0 + j, c0])
+            p1 = float(arr[y0 + i, x0 + j, c1])
+            p2 = float(arr[y0 + i, x0 + j, c2])
+            c = (p0 * d0 + p1 * d1 + p2 * d2) / (p0 + p1 + p2 + dark)
+            d = math.hypot(dx, dy)
+            chroma[i, j] = c
+            rho[i, j] = d
+            if d <= own_r:
+                own[n_own] = c
+                n_own += 1
+            if d >= reach:
+                far[n_far] = c
+                n_far += 1
+                if d <= outer:
+                    ground[n_ground] = c
+                    n_ground += 1
+    own_c = _median_of(own, n_own)
+    ground_c = _median_of(ground, n_ground)
+    contrast = own_c - ground_c
+    if contrast < 1e-3:
+        contrast = 1e-3
+    cover = np.empty((h, w))
+    for i in range(h):
+        for j in range(w):
+            if rho[i, j] > reach:
+                cover[i, j] = 0.0
+                continue
+            c = (chroma[i, j] - ground_c) / contrast
+            if c < 0.0:
+                c = 0.0
+            elif c > 1.0:
+                c = 1.0
+            cover[i, j] = c
+    far_c = _median_of(far, n_far)
+    for k in range(n_far):
+        far[k] = abs(far[k] - far_c)
+    scale = own_c - far_c
+    if scale < 1e-3:
+        scale = 1e-3
+    return cover, 1.4826 * _median_of(far, n_far) / scale
+
+
+@cached_njit
+def coverage_figures(
+    cover: np.ndarray, dx0: float, dy0: float, inner: float, outer: float, sectors: int
+) -> np.ndarray:
+    """Shape figures of a coverage (h, w) whose pixel (0, 0) lies at offset (dx0, dy0) px from
+    the candidate's centre: [mass, a4, a4_near, c2 real, c2 imaginary, notch] as
+    :func:`orbitscan.core.markers.coverage.coverage_shape` defines them (``notch``: the least
+    of ``sectors`` sectors' mean coverage in the ring ``inner`` to ``outer`` px over their
+    median's, :func:`orbitscan.core.markers.coverage.sector_floor`)."""
+    h, w = cover.shape
+    mass = sx = sy = 0.0
+    count = np.zeros(sectors, np.int64)
+    weight = np.zeros(sectors)
+    in2, out2 = inner * inner, outer * outer
+    per = sectors / (2.0 * math.pi)
+    for i in range(h):
+        y = dy0 + i
+        for j in range(w):
+            x = dx0 + j
+            c = cover[i, j]
+            mass += c
+            sx += c * x
+            sy += c * y
+            d2 = x * x + y * y
+            if d2 >= in2 and d2 <= out2:
+                k = int((math.atan2(y, x) + math.pi) * per)
+                if k > sectors - 1:
+                    k = sectors - 1
+                count[k] += 1
+                weight[k] += c
+    cx, cy = sx / mass, sy / mass
+    s4 = s2 = 0.0
+    sz4 = sz2 = snear = 0j
+    for i in range(h):
+        y = dy0 + i - cy
+        for j in range(w):
+            c = cover[i, j]
+            z = complex(dx0 + j - cx, y)
+            z2 = z * z
+            az2 = abs(z2)
+            z4 = z2 * z2
+            s4 += c * az2 * az2
+            s2 += c * az2
+            sz4 += c * z4
+            sz2 += c * z2
+            snear += c * z4 / max(az2, 1e-12)
+    out = np.empty(6)
+    out[0] = mass
+    out[1] = abs(sz4) / max(s4, 1e-9)
+    out[2] = abs(snear) / max(s2, 1e-9)
+    c2 = sz2 / max(s2, 1e-9)
+    out[3] = c2.real
+    out[4] = c2.imag
+    out[5] = _floor_of(count, weight)
+    return out
+
+
+@cached_njit
+def _floor_of(count: np.ndarray, weight: np.ndarray) -> float:
+    """The least held sector's mean over the median held sector's (1 when none is held or the
+    median is 0)."""
+    held = count > 0
+    n = int(held.sum())
+    if n == 0:
+        return 1.0
+    mean = weight[held] / count[held]
+    mid = float(np.median(mean))
+    return float(mean.min()) / mid if mid > 0 else 1.0
+
+
+@cached_njit
+def coverage_harmonics_of(
+    cover: np.ndarray, dx0: float, dy0: float, orders: np.ndarray
+) -> np.ndarray:
+    """|sum c (z - z0)^m| / sum c |z - z0|^m about the coverage's centroid z0 for each order m
+    (coverage (h, w), pixel (0, 0) at offset (dx0, dy0) px)."""
+    h, w = cover.shape
+    mass = sx = sy = 0.0
+    for i in range(h):
+        for j in range(w):
+            c = cover[i, j]
+            mass += c
+            sx += c * (dx0 + j)
+            sy += c * (dy0 + i)
+    cx, cy = sx / mass, sy / mass
+    m = orders.size
+    num = np.zeros(m, np.complex128)
+    den = np.zeros(m)
+    for i in range(h):
+        y = dy0 + i - cy
+        for j in range(w):
+            c = cover[i, j]
+            z = complex(dx0 + j - cx, y)
+            for k in range(m):
+                zm = _power(z, orders[k])
+                num[k] += c * zm
+                den[k] += c * abs(zm)
+    out = np.empty(m)
+    for k in range(m):
+        out[k] = abs(num[k]) / max(den[k], 1e-9)
+    return out
+
+
+@cached_njit(inline=True)
+def _power(z: complex, n: int) -> complex:
+    """z^n for n >= 1, by numpy's order of products (z (z z) for 3, (z z)(z z) for 4)."""
+    if n == 1:
+        return z
+    if n == 2:
+        return z * z
+    if n == 3:
+        return z * (z * z)
+    out = 1.0 + 0j
+    p = z
+    while n > 0:
+        if n & 1:
+            out = out * p
+        n >>= 1
+        p = p * p
+    return out
