@@ -28,12 +28,15 @@ sunlit ground, circles fitted around smaller shapes); the ``new`` lines (seeds 9
 (flat squares, circles half over ground, a capsule end beside an end); the ``latest`` lines
 (seeds 1000-, ``--latest-seeds``) were seeds nobody tuned on until session 13 tuned on seeds
 1000-1031 at 1920x1080 (notched blobs; and 900-931, 600-631: a lobed blob, a notched one, a
-shaded ball beside its shadow); the ``heldout13`` lines (seeds 1100-, ``--heldout13-seeds``) are
+shaded ball beside its shadow); the ``heldout13`` lines (seeds 1100-, ``--heldout13-seeds``) were
+seeds nobody tuned on until session 13 (D15) measured its misses on seeds 1100-1131 at 1920x1080
+and 1100-1107 at 4000x3000; the ``heldout13b`` lines (seeds 1200-, ``--heldout13b-seeds``) are
 seeds nobody tuned on. False positives are counted by the kind of distractor they sit on.
 
 Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
 [--no-compile] [--no-distractors] [--distractor-seeds N] [--fresh-seeds N] [--unseen-seeds N]
-[--new-seeds N] [--latest-seeds N] [--heldout13-seeds N] [--distractor-size WxH]``
+[--new-seeds N] [--latest-seeds N] [--heldout13-seeds N] [--heldout13b-seeds N]
+[--distractor-size WxH]``
 """
 
 from __future__ import annotations
@@ -219,7 +222,13 @@ def main() -> None:
         "--heldout13-seeds",
         type=int,
         default=4,
-        help="seeds nobody tuned on (1100-), per colour and size",
+        help="seeds measured in session 13 (1100-), per colour and size",
+    )
+    ap.add_argument(
+        "--heldout13b-seeds",
+        type=int,
+        default=4,
+        help="seeds nobody tuned on (1200-), per colour and size",
     )
     ap.add_argument(
         "--distractor-size",
@@ -247,6 +256,7 @@ def main() -> None:
                 args.new_seeds,
                 args.latest_seeds,
                 args.heldout13_seeds,
+                args.heldout13b_seeds,
                 size=args.distractor_size,
             )
     if not args.no_sim:
@@ -439,7 +449,8 @@ FRESH_SEED0 = 300  # tuned on in session 10 (300-331, 1920x1080; 200-215 before,
 UNSEEN_SEED0 = 600  # tuned on in session 11 (600-631, 1920x1080)
 NEW_SEED0 = 900  # tuned on in session 12 (900-931, 1920x1080)
 LATEST_SEED0 = 1000  # tuned on in session 13 (1000-1031, 1920x1080)
-HELDOUT13_SEED0 = 1100  # nobody tuned on these
+HELDOUT13_SEED0 = 1100  # its misses measured in session 13 (1100-1131 / 1100-1107)
+HELDOUT13B_SEED0 = 1200  # nobody tuned on these
 
 
 def _distractors(
@@ -449,6 +460,7 @@ def _distractors(
     n_new: int = 0,
     n_latest: int = 0,
     n_heldout13: int = 0,
+    n_heldout13b: int = 0,
     size: str | None = None,
 ) -> None:
     """Recall, precision, centre error and time on the distractor frames, tuning and held-out
@@ -462,6 +474,7 @@ def _distractors(
         "new": tuple(range(NEW_SEED0, NEW_SEED0 + n_new)),
         "latest": tuple(range(LATEST_SEED0, LATEST_SEED0 + n_latest)),
         "heldout13": tuple(range(HELDOUT13_SEED0, HELDOUT13_SEED0 + n_heldout13)),
+        "heldout13b": tuple(range(HELDOUT13B_SEED0, HELDOUT13B_SEED0 + n_heldout13b)),
     }
     for tag, ((w, h), rr) in sizes.items():
         if size is not None and tag != size:

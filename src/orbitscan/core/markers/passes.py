@@ -88,7 +88,7 @@ def first_pass(
         ok1
         & sized
         & ~alive
-        & (circ1 >= t.rescue_circ_rel * t.pass1_min_circularity)
+        & (circ1 >= t.pass1_rescue_circ_rel * t.pass1_min_circularity)
         & (rms1 <= t.pass1_rms_rel * fr + t.pass1_rms_px)
     )
     todo = np.nonzero(near)[0]
