@@ -351,7 +351,8 @@ def main() -> int:
         print(f"{name}.distance_bias_m: {bias:+.3f} m (true distance {true_d:.2f} m)")
         print(f"{name}.images: {s['images']} images")
         print(f"{name}.rounds: {s['rounds']} rounds, landed {int(s['landed'])}")
-        print(f"{name}.swept_deg: {swept_deg(root / name):.1f} deg")
+        calm = swept_deg(root / name)
+        print(f"{name}.swept_deg: {calm:.1f} deg")
         print(f"{name}.fill_photos: {len(fill_photos(root / name))} images")
         print(f"{name}.lost_events: {s['markers_lost_events']} events")
         print(f"{name}.wall_s: {time.monotonic() - wall:.0f} s")
@@ -363,7 +364,6 @@ def main() -> int:
             plan = 360.0 + math.degrees(MissionParams().overlap)
             ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)
             rounds_ok[name] = ok
-            calm = swept_deg(root / name)
             same_round[name] = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - calm) <= 5.0)
             print(f"{name}.drift.swept_deg: {swept:.1f} deg (plan {plan:.0f})")
             print(

@@ -330,10 +330,11 @@ def _prune(m: MarkerMap, frame: int, params: MarkerMapParams) -> MarkerMap:
 def _merge_close(m: MarkerMap, params: MarkerMapParams) -> tuple[MarkerMap, NDArray[np.int64]]:
     """Balls closer than ``merge_m`` made one, and each old ball's new index.
 
-    A sighting cast beyond the gate of its ball (a frame whose correction a gust had thrown
-    off) starts a second ball; once views have pulled the two together, detections of the ball
-    alternate between them, and the curve through both bends sharply there (held-out
-    ellipse11-yellow-gusty: two balls 1.4 cm apart, 308 and 220 sightings; photos up to 8 deg
+    A ball started twice (a second detection of it in one frame before ``SECOND`` caught
+    those, or a sighting cast beyond its gate from a frame whose correction was off) is two
+    entries; once views have pulled them together, detections of the ball alternate between
+    them, and the curve through both bends sharply there (held-out ellipse11-yellow-gusty,
+    from a second detection: two balls 1.4 cm apart, 308 and 220 sightings; photos up to 8 deg
     off the ring's normal beside them). The one seen more often keeps its place in the map;
     the information, sightings and views of the other are added to it.
     """
