@@ -14,11 +14,18 @@ closed and landed. Per scene it prints ``name: value unit`` lines:
   one round plus the overlap);
 
 and, flown again with the compass drifting by ``--drift-deg`` over the round (the mission reads
-a yaw that runs ahead of the truth), ``drift.swept_deg`` and ``drift.rounds_ok`` (one round
-landed and the true sweep within half the overlap of the plan), and ``drift.sweep_change_deg``
-(the drifting flight's sweep minus the calm compass's: the photos fall on the shot steps, so the
-calm flight's own sweep ends anywhere in the step before the plan, 363.7-371.9 deg over the
-named scenes at session 13, and the plan's half overlap is partly spent on that).
+a yaw that runs ahead of the truth):
+
+- ``drift.round_turned_deg``: the true heading turned from the round's first photo to the frame
+  that ended it; ``drift.count_error_deg`` the mission's count of that turn minus the truth, and
+  ``drift.count_error_max_deg`` its worst on any frame of the round;
+- ``drift.rounds_ok``: one round landed and its true turn within half the overlap of the plan;
+- ``drift.swept_deg`` (the photos' true sweep) and ``drift.sweep_change_deg`` (minus the calm
+  compass's). The photos' sweep is not the count: the last photo falls anywhere in the step
+  before the round's end, and in gusty air a photo on station is shot up to 0.4 of a step early
+  (off station as late). Session 13 tested the photos' sweep and read irregular10-magenta
+  seed 0's drifting round (364.7 deg) as wrong; its count was within 0.2 deg of the truth on
+  every frame, and its photos from the 42nd on were shot on station, early by the window.
 
 Then the spread: median and worst radial/heading RMS, and the floors of issue 14 (radial <= 2 %
 and heading <= 1.5 deg on every scene, medians <= 1 % and <= 1 deg, the 8-ball ellipse's heading
@@ -162,6 +169,35 @@ def swept_deg(run_dir: Path) -> float:
     # compass headings turn clockwise; the orbit turns the ENU yaw counter-clockwise
     step = -np.angle(np.exp(1j * np.diff(h)))
     return math.degrees(float(np.sum(step)))
+
+
+def round_count(run_dir: Path) -> tuple[float, float, float]:
+    """How the round was counted: the true heading turned from the round's first photo to the
+    frame that ended it (deg; the plan is one round plus the overlap), the mission's own count
+    of that turn minus the truth (deg) and its worst on any frame of the round (deg).
+
+    The round is counted on ``heading_total`` (the compass plus the map's yaw correction), from
+    the first photo's decision to the landing. The photos' sweep (``swept_deg``) also holds where
+    the last photo fell in its step and the station window's early or late shot (up to 0.4 of a
+    step either way, in gusty air), which a round counted right does not decide. NaN when the
+    log holds no round."""
+    frames = []
+    with (run_dir / "flight.jsonl").open(encoding="utf-8") as f:
+        for line in f:
+            r = json.loads(line)
+            if r.get("kind") == "frame" and r.get("heading_total") is not None:
+                frames.append(r)
+    first = next(
+        (i for i, r in enumerate(frames) if "capture #1" in (r.get("decision") or "")), None
+    )
+    end = next((i for i, r in enumerate(frames) if r.get("phase") in ("landing", "done")), None)
+    nan = float("nan")
+    if first is None or end is None or end <= first:
+        return nan, nan, nan
+    total = np.array([r["heading_total"] for r in frames[first : end + 1]])
+    true = np.unwrap([r["true_heading"] for r in frames[first : end + 1]])
+    err = np.degrees((total - total[0]) - (true - true[0]))
+    return math.degrees(float(true[-1] - true[0])), float(err[-1]), float(np.abs(err).max())
 
 
 def fill_photos(run_dir: Path) -> set[str]:
@@ -362,13 +398,18 @@ def main() -> int:
             sd = fly(scene, root / f"{name}-drift", video, mission, rate, seed, standoff)
             swept = swept_deg(root / f"{name}-drift")
             plan = 360.0 + math.degrees(MissionParams().overlap)
-            ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - plan) <= 5.0)
+            turned, count_err, worst_err = round_count(root / f"{name}-drift")
+            # one round, landed, its end within half the overlap of the plan's heading
+            ok = bool(sd["landed"] and sd["rounds"] == 1 and abs(turned - plan) <= 5.0)
             rounds_ok[name] = ok
             same_round[name] = bool(sd["landed"] and sd["rounds"] == 1 and abs(swept - calm) <= 5.0)
             print(f"{name}.drift.swept_deg: {swept:.1f} deg (plan {plan:.0f})")
             print(
                 f"{name}.drift.sweep_change_deg: {swept - calm:+.1f} deg (against the calm compass)"
             )
+            print(f"{name}.drift.round_turned_deg: {turned:.1f} deg (plan {plan:.0f})")
+            print(f"{name}.drift.count_error_deg: {count_err:+.2f} deg (at the round's end)")
+            print(f"{name}.drift.count_error_max_deg: {worst_err:.2f} deg (any frame)")
             print(f"{name}.drift.radial_rms_pct: {sd['radial_error_rms_pct']:.2f} %")
             print(f"{name}.drift.heading_rms_deg: {sd['heading_error_rms_deg']:.2f} deg")
             print(f"{name}.drift.rounds_ok: {int(ok)} bool")
