@@ -27,6 +27,12 @@ def test_compass_bias_specs_parse_and_bad_ones_are_refused() -> None:
         with pytest.raises(ValueError, match="compass-bias") as err:
             parse_fault(bad)
         assert "\n" not in str(err.value)
+    assert parse_fault("compass-drift@10").drift_deg_min == 10.0
+    assert parse_fault("compass-drift@-2.5").spec == "compass-drift@-2.5"
+    for bad in ("compass-drift@61", "compass-drift@nan", "compass-drift@", "compass-drift@1e9"):
+        with pytest.raises(ValueError, match="compass-drift") as err:
+            parse_fault(bad)
+        assert "\n" not in str(err.value) and "-60 to 60" in str(err.value)
 
 
 def _swept_deg(poses_csv: Path) -> tuple[float, float, float]:
@@ -91,3 +97,37 @@ def test_a_biased_compass_round_closes_on_the_true_heading(tmp_path: Path, bias_
     # +0.020 and +0.004 m (1.2 % and 0.6 %)
     assert abs(_estimated_distance_error_m(result.run_dir / "flight.jsonl")) < 0.04
     assert s["radial_error_rms_pct"] < 2.0
+
+
+def test_a_drifting_compass_round_closes_on_the_true_heading(tmp_path: Path) -> None:
+    """The compass runs on 10 deg a minute (about 10 deg over the round): the map's yaw
+    correction follows it, so the round is counted on the true heading, not the compass's."""
+    cfg = load_fly_config(
+        shots=16,
+        detector="truth",
+        video_size=(160, 120),
+        images="none",
+        out=str(tmp_path / "run"),
+        seed=2,
+    )
+    cfg = dataclasses.replace(cfg, faults=parse_faults(["compass-drift@10"]))
+    result = asyncio.run(run_flight(cfg))
+    s = result.summary
+    assert s["landed"] and s["land_reason"] == "round complete"
+    with (result.run_dir / "poses.csv").open(encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    off = np.degrees(
+        np.angle(
+            np.exp(
+                1j
+                * np.radians([float(r["heading_deg"]) - float(r["true_heading_deg"]) for r in rows])
+            )
+        )
+    )
+    minutes = (float(rows[-1]["t_s"]) - float(rows[0]["t_s"])) / 60.0
+    # the compass really drifts: its error grows by 10 deg a minute between the photos
+    assert abs((off[-1] - off[0]) - 10.0 * minutes) < 2.0 and 10.0 * minutes > 5.0
+    # and the round is counted on the truth (a count on the compass would be off by the drift)
+    orbit_true, counted = _orbit_swept(result.run_dir / "flight.jsonl")
+    assert abs(orbit_true - counted) < 2.0
+    assert counted >= 370.0 and orbit_true < 380.0

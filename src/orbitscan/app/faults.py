@@ -6,7 +6,8 @@ Accepted (one line per bad spec, naming what is accepted):
 - ``battery@PCT`` (at take-off) or ``battery@PCT:T`` (at vehicle time T s), PCT in 0..100;
 - ``markers-hidden@T1-T2``: seconds of vehicle time, T1 < T2;
 - ``gust@T``, ``kill@T``: seconds of vehicle time;
-- ``compass-bias@DEG``: a constant compass bias from take-off, -180..180 deg.
+- ``compass-bias@DEG``: a constant compass bias from take-off, -180..180 deg;
+- ``compass-drift@DEG``: a compass bias that runs on by DEG a minute from take-off, -60..60.
 """
 
 from __future__ import annotations
@@ -15,13 +16,14 @@ import math
 import re
 from collections.abc import Iterable
 
-from orbitscan.vehicles.faults import FAULT_KINDS, Fault
+from orbitscan.vehicles.faults import FAULT_KINDS, MAX_DRIFT_DEG_MIN, Fault
 
 __all__ = ["FAULT_HELP", "parse_fault", "parse_faults"]
 
 FAULT_HELP = (
     "blur-photo@N, dark-photo@N (photo number), battery@PCT or battery@PCT:T, "
-    "markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time), compass-bias@DEG"
+    "markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time), compass-bias@DEG "
+    "(-180 to 180), compass-drift@DEG (deg a minute, -60 to 60)"
 )
 _NUMBER = r"[0-9]+(?:\.[0-9]*)?"
 _MAX_T_S = 86_400.0
@@ -84,6 +86,12 @@ def parse_fault(spec: str) -> Fault:
         if not re.fullmatch(rf"[-+]?{_NUMBER}", when) or not abs(float(when)) <= 180:
             raise ValueError(f"--fault {shown}: compass-bias takes degrees -180 to 180 (@DEG)")
         return Fault(kind="compass-bias", bias_deg=float(when))
+    if kind == "compass-drift":
+        if not re.fullmatch(rf"[-+]?{_NUMBER}", when) or not abs(float(when)) <= MAX_DRIFT_DEG_MIN:
+            raise ValueError(
+                f"--fault {shown}: compass-drift takes degrees a minute -60 to 60 (@DEG)"
+            )
+        return Fault(kind="compass-drift", drift_deg_min=float(when))
     if not re.fullmatch(_NUMBER, when):
         raise ValueError(f"--fault {shown}: {kind} takes a time in seconds (@T)")
     return Fault(kind=kind, t_s=_seconds(when, shown))  # type: ignore[arg-type]

@@ -98,7 +98,8 @@ def fly(
         "--fault",
         help="Simulator fault KIND@WHEN (repeatable): blur-photo@N, dark-photo@N, battery@PCT "
         "or battery@PCT:T, markers-hidden@T1-T2, gust@T, kill@T (T: seconds of vehicle time), "
-        "compass-bias@DEG (a constant compass bias from take-off).",
+        "compass-bias@DEG (a constant compass bias from take-off), compass-drift@DEG (a compass "
+        "bias running on by DEG a minute).",
     ),
 ) -> None:
     """Calibrate the marker colour, take off to the start pose, fly the orbit, land."""

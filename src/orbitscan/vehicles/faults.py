@@ -10,7 +10,10 @@ The kinds (``orbitscan fly --fault KIND@WHEN``, parsed by app/faults.py):
 - ``gust``: a gust over the wind limit blows from ``t_s``;
 - ``kill``: the process exits at ``t_s`` as if killed (no clean-up);
 - ``compass-bias``: the drone's compass reads ``bias_deg`` clockwise of its true heading, from
-  take-off on, constant (the estimator's wandering bias stays on top of it).
+  take-off on, constant (the estimator's wandering bias stays on top of it);
+- ``compass-drift``: the compass's bias runs clockwise by ``drift_deg_min`` degrees a minute from
+  take-off on (a compass drifting near steel or as its sensor warms); the autopilot flies on it
+  as a real one would.
 
 Times are the vehicle's clock (s; 0 when the simulator is created, take-off follows at once).
 """
@@ -21,10 +24,17 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["FAULT_KINDS", "Fault", "FaultKind", "FaultParams"]
+__all__ = ["FAULT_KINDS", "MAX_DRIFT_DEG_MIN", "Fault", "FaultKind", "FaultParams"]
 
 FaultKind = Literal[
-    "blur-photo", "dark-photo", "battery", "markers-hidden", "gust", "kill", "compass-bias"
+    "blur-photo",
+    "dark-photo",
+    "battery",
+    "markers-hidden",
+    "gust",
+    "kill",
+    "compass-bias",
+    "compass-drift",
 ]
 FAULT_KINDS: tuple[FaultKind, ...] = (
     "blur-photo",
@@ -34,7 +44,9 @@ FAULT_KINDS: tuple[FaultKind, ...] = (
     "gust",
     "kill",
     "compass-bias",
+    "compass-drift",
 )
+MAX_DRIFT_DEG_MIN = 60.0  # compass-drift's bound (deg a minute)
 _PHOTO_KINDS = ("blur-photo", "dark-photo")
 
 
@@ -48,6 +60,7 @@ class Fault:
     until_s: float | None = None  # markers-hidden: end of the window (s)
     battery_frac: float | None = None  # battery: the charge it drops to (0-1)
     bias_deg: float | None = None  # compass-bias: the heading estimate's offset (deg)
+    drift_deg_min: float | None = None  # compass-drift: its rate (deg a minute, clockwise)
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:
@@ -71,6 +84,15 @@ class Fault:
             self.bias_deg is not None and math.isfinite(self.bias_deg) and abs(self.bias_deg) <= 180
         ):
             raise ValueError(f"compass-bias: bias_deg must be in [-180, 180], got {self.bias_deg}")
+        if self.kind == "compass-drift" and not (
+            self.drift_deg_min is not None
+            and math.isfinite(self.drift_deg_min)
+            and abs(self.drift_deg_min) <= MAX_DRIFT_DEG_MIN
+        ):
+            raise ValueError(
+                f"compass-drift: drift_deg_min must be in [-{MAX_DRIFT_DEG_MIN:g}, "
+                f"{MAX_DRIFT_DEG_MIN:g}] deg a minute, got {self.drift_deg_min}"
+            )
 
     @property
     def spec(self) -> str:
@@ -84,6 +106,8 @@ class Fault:
             return f"markers-hidden@{self.t_s:g}-{self.until_s:g}"
         if self.kind == "compass-bias":
             return f"compass-bias@{self.bias_deg:g}"
+        if self.kind == "compass-drift":
+            return f"compass-drift@{self.drift_deg_min:g}"
         return f"{self.kind}@{self.t_s:g}"
 
 

@@ -50,9 +50,13 @@ class FaultySimVehicle(SimVehicle):
         # the compass reads bias_deg clockwise of the true heading: the yaw (counter-clockwise)
         # estimate is that much less, from take-off on (the estimator's wandering bias about it)
         bias = -sum(math.radians(f.bias_deg or 0.0) for f in faults if f.kind == "compass-bias")
-        if bias:
+        # ... and a drifting one runs on clockwise from there
+        rate = -sum(
+            math.radians(f.drift_deg_min or 0.0) / 60.0 for f in faults if f.kind == "compass-drift"
+        )
+        if bias or rate:
             kwargs["estimator"] = replace(
-                kwargs.get("estimator") or EstimatorParams(), yaw_bias_mean=bias
+                kwargs.get("estimator") or EstimatorParams(), yaw_bias_mean=bias, yaw_bias_rate=rate
             )
         super().__init__(scene, **kwargs)
         self.faults = faults

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 __all__ = [
+    "MAX_YAW_BIAS_RATE",
     "BatteryParams",
     "ControllerParams",
     "EstimatorParams",
@@ -16,6 +17,7 @@ __all__ = [
 ]
 
 G = 9.81
+MAX_YAW_BIAS_RATE = math.radians(60.0) / 60.0  # rad/s: a compass drifting 60 deg a minute
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -150,6 +152,8 @@ class EstimatorParams:
     yaw_bias_std: float = math.radians(0.5)
     yaw_bias_time_s: float = 60.0
     yaw_bias_mean: float = 0.0  # rad: a constant compass bias the wandering one is around
+    # rad/s: the compass's mean bias runs on at this rate from the start (a drifting compass)
+    yaw_bias_rate: float = 0.0
     pos_noise_m: float = 0.02
     velocity_noise_m_s: float = 0.02
     height_noise_m: float = 0.01  # on the reported height above ground
@@ -174,6 +178,11 @@ class EstimatorParams:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not abs(self.yaw_bias_mean) <= math.pi:
             raise ValueError(f"yaw_bias_mean must be in [-pi, pi] rad, got {self.yaw_bias_mean}")
+        if not abs(self.yaw_bias_rate) <= MAX_YAW_BIAS_RATE:
+            raise ValueError(
+                f"yaw_bias_rate must be in [-{MAX_YAW_BIAS_RATE:.5f}, {MAX_YAW_BIAS_RATE:.5f}] "
+                f"rad/s (60 deg/min), got {self.yaw_bias_rate}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

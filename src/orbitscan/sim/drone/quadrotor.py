@@ -135,6 +135,7 @@ class Quadrotor:
         a = math.exp(-self.dt_control / self.est.pos_bias_time_s)
         ay = math.exp(-self.dt_control / self.est.yaw_bias_time_s)
         self._bias_lp = 1.0 - math.exp(-self.dt_control / self.est.pos_bias_smooth_s)
+        self._est_t_s = 0.0  # time the estimator has run (its compass's drift)
         self._est_coef = (a, math.sqrt(1 - a * a), ay, math.sqrt(1 - ay * ay))
         aj = math.exp(-self.dt_control / self.g.jitter_time_s)
         self._jit_coef = (aj, math.sqrt(1 - aj * aj))
@@ -390,8 +391,10 @@ class Quadrotor:
         b[0] += f * (raw[0] - b[0])
         b[1] += f * (raw[1] - b[1])
         b[2] += f * (raw[2] - b[2])
-        mean = est.yaw_bias_mean
-        s.yaw_bias = mean + ay * (s.yaw_bias - mean) + ky * n[3] * est.yaw_bias_std
+        mean_before = est.yaw_bias_mean + est.yaw_bias_rate * self._est_t_s
+        self._est_t_s += self.dt_control
+        mean = est.yaw_bias_mean + est.yaw_bias_rate * self._est_t_s
+        s.yaw_bias = mean + ay * (s.yaw_bias - mean_before) + ky * n[3] * est.yaw_bias_std
 
     def _update_gimbal(self, dt: float, n: list[float]) -> None:
         s = self.s
