@@ -19,7 +19,10 @@ a yaw that runs ahead of the truth):
 - ``drift.round_turned_deg``: the true heading turned from the round's first photo to the frame
   that ended it; ``drift.count_error_deg`` the mission's count of that turn minus the truth, and
   ``drift.count_error_max_deg`` its worst on any frame of the round;
-- ``drift.rounds_ok``: one round landed and its true turn within half the overlap of the plan;
+- ``drift.rounds_ok``: one round landed and its true turn within half the overlap of the plan
+  (``--drift-in autopilot``: the simulator's own compass drifts, ``fly --fault compass-drift``,
+  and the autopilot flies its velocity commands on it as a real one would; the default drifts
+  only what the mission reads, as sessions 12-13 measured);
 - ``drift.swept_deg`` (the photos' true sweep) and ``drift.sweep_change_deg`` (minus the calm
   compass's). The photos' sweep is not the count: the last photo falls anywhere in the step
   before the round's end, and in gusty air a photo on station is shot up to 0.4 of a step early
@@ -70,7 +73,9 @@ from orbitscan.core.mission import MissionParams
 from orbitscan.core.orbit_metrics import ReferenceCurve, reference_curve
 from orbitscan.sim.drone.params import QuadrotorParams
 from orbitscan.sim.scene import Scene, load_scene
+from orbitscan.vehicles.faults import Fault
 from orbitscan.vehicles.sim import SimVehicle
+from orbitscan.vehicles.sim_faults import FaultySimVehicle
 
 SCENES = Path(__file__).resolve().parent / "scenes"
 LAYOUTS = ("circle", "ellipse", "irregular")
@@ -290,6 +295,7 @@ def fly(
     drift: float,
     seed: int = 0,
     standoff: float | None = None,
+    drift_in: str = "readings",
 ) -> dict[str, Any]:
     cfg = load_fly_config(
         controller="servo",
@@ -301,9 +307,15 @@ def fly(
         standoff=standoff,
         mission=mission or None,
     )
-    veh: Any = SimVehicle(scene, seed=seed, video_size=video, still_size=STILL)
-    if drift:
-        veh = DriftingCompass(veh, drift)
+    veh: Any
+    if drift and drift_in == "autopilot":
+        # the simulator's compass drifts: the autopilot flies on it too (fly --fault)
+        rate = Fault(kind="compass-drift", drift_deg_min=-math.degrees(drift) * 60.0)
+        veh = FaultySimVehicle(scene, faults=(rate,), seed=seed, video_size=video, still_size=STILL)
+    else:
+        veh = SimVehicle(scene, seed=seed, video_size=video, still_size=STILL)
+        if drift:
+            veh = DriftingCompass(veh, drift)
     try:
         result = asyncio.run(run_flight(cfg, scene=scene, vehicle=veh))
     finally:
@@ -322,6 +334,14 @@ def main() -> int:
     ap.add_argument("--drift-only", nargs="*", default=None, help="scenes flown with the drift")
     ap.add_argument("--no-drift", action="store_true", help="skip the drifting-compass runs")
     ap.add_argument("--drift-deg", type=float, default=10.0, help="compass drift over a round")
+    ap.add_argument(
+        "--drift-in",
+        choices=("readings", "autopilot"),
+        default="readings",
+        help="readings: only what the mission reads drifts (the benchmark's compass of session "
+        "12-13); autopilot: the simulator's compass (fly --fault compass-drift), which the "
+        "autopilot also flies its velocity commands on",
+    )
     ap.add_argument("--video", default="640x480", help="video (analysis) size")
     ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -395,7 +415,9 @@ def main() -> int:
         sys.stdout.flush()
         if not args.no_drift and any(d in name for d in drift_names):
             rate = math.radians(args.drift_deg) / s["capture_s"] if s["capture_s"] > 0 else 0.0
-            sd = fly(scene, root / f"{name}-drift", video, mission, rate, seed, standoff)
+            sd = fly(
+                scene, root / f"{name}-drift", video, mission, rate, seed, standoff, args.drift_in
+            )
             swept = swept_deg(root / f"{name}-drift")
             plan = 360.0 + math.degrees(MissionParams().overlap)
             turned, count_err, worst_err = round_count(root / f"{name}-drift")
