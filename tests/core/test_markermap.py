@@ -46,6 +46,7 @@ def fly_synthetic(
     params: MarkerMapParams | None = None,
     doubled_every: int = 0,
     false_every: int = 0,
+    false_frames: tuple[int, ...] = (),
 ):
     """Orbit the ring's outward offset by ``standoff`` once (plus 10 %), facing the normal;
     yield (map, fix, true camera xy, true yaw, position estimate) per frame. The height the
@@ -53,7 +54,7 @@ def fly_synthetic(
     end (a drifting altitude estimate). Every ``doubled_every``-th frame (0: none) reports its
     rightmost ball twice, 4 px apart (a blurred ball the detector split in two); every
     ``false_every``-th frame adds a false blob somewhere in the frame (a candidate never seen
-    again, pruned)."""
+    again, pruned), and so does every frame in ``false_frames``."""
     a = np.linspace(-math.pi / 2, -math.pi / 2 + 2.2 * math.pi, frames)
     # the path: the ellipse through the ring, pushed outward along its normal
     ax = np.abs(ring[:, 0]).max()
@@ -75,7 +76,7 @@ def fly_synthetic(
         if doubled_every and k % doubled_every == 0 and len(uv):
             right = uv[int(np.argmax(uv[:, 0]))]
             uv = np.vstack([uv, right + np.array([-4.0, 1.0])])
-        if false_every and k % false_every == false_every - 1:
+        if (false_every and k % false_every == false_every - 1) or k in false_frames:
             uv = np.vstack([uv, rng.uniform([0, 0], [K.width_px, K.height_px])])
         pos_bias = pos_bias + rng.normal(0, 0.004, 2)  # a wandering GNSS bias
         compass = yaw + compass_bias + compass_drift * k / frames + rng.normal(0, 0.002)
@@ -311,3 +312,30 @@ def test_false_blobs_are_pruned_while_balls_are_seen_twice(false_every):
     if false_every >= 3:
         # a false blob in one frame of three is never seen again where it was: none confirmed
         assert len(got) == 10, f"{len(got)} confirmed balls for 10"
+
+
+def test_a_false_blob_of_the_start_view_leaves_the_map():
+    """The start view's detections are confirmed at once (the operator framed it); a false blob
+    in it, never seen again, was a confirmed ball all round (11 for 10 before)."""
+    rng = np.random.default_rng(4)
+    ring = ellipse_ring(10, 2.8, 2.0, rng)
+    confirm = MarkerMapParams().confirm_sightings
+    frames = []
+    for k, frame in enumerate(
+        fly_synthetic(
+            ring,
+            standoff=2.0,
+            frames=200,
+            compass_bias=0.0,
+            compass_drift=0.0,
+            rng=rng,
+            false_frames=(0,),  # one false blob: in the start view only
+        )
+    ):
+        frames.append(frame)
+        if k == 0:
+            assert len(frame[0].balls(confirm)) == len(frame[1].matched), "start view trusted"
+    got = np.array([[b.x_m, b.y_m] for b in frames[-1][0].balls(confirm)])
+    assert len(got) == 10, f"{len(got)} confirmed balls for 10"
+    nearest = np.linalg.norm(ring[:, None, :] - got[None, :, :], axis=2).min(axis=1)
+    assert nearest.max() < 0.3

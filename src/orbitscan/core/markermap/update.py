@@ -305,8 +305,13 @@ def _add_sightings(
 
 
 def _prune(m: MarkerMap, frame: int, params: MarkerMapParams) -> MarkerMap:
-    """Drop candidates not seen again within ``stale_frames`` (a false blob, a glitch)."""
-    stale = (m.sightings < params.confirm_sightings) & (frame - m.last_frame > params.stale_frames)
+    """Drop candidates not seen again within ``stale_frames`` (a false blob, a glitch), and a
+    ball of the start view (confirmed at once, ``trust_new``) that no later frame saw: a false
+    blob in the start view stayed in the map all round, where a real ball of it is seen again
+    as the view turns (balls of a loaded map, first seen before this flight, stay)."""
+    once = (m.first_frame == m.last_frame) & (m.first_frame >= 0)
+    unconfirmed = (m.sightings < params.confirm_sightings) | once
+    stale = unconfirmed & (frame - m.last_frame > params.stale_frames)
     if not stale.any():
         return m
     keep = np.flatnonzero(~stale)
