@@ -19,10 +19,12 @@ a yaw that runs ahead of the truth):
 - ``drift.round_turned_deg``: the true heading turned from the round's first photo to the frame
   that ended it; ``drift.count_error_deg`` the mission's count of that turn minus the truth, and
   ``drift.count_error_max_deg`` its worst on any frame of the round;
-- ``drift.rounds_ok``: one round landed and its true turn within half the overlap of the plan
-  (``--drift-in autopilot``: the simulator's own compass drifts, ``fly --fault compass-drift``,
-  and the autopilot flies its velocity commands on it as a real one would; the default drifts
-  only what the mission reads, as sessions 12-13 measured);
+- ``drift.rounds_ok``: one round landed and its true turn within half the overlap of the plan.
+  The simulator's own compass drifts (``fly --fault compass-drift``) and the autopilot flies
+  its velocity commands on it as a real one would; ``--drift-in readings`` drifts only what the
+  mission reads (sessions 12-13), which the map's velocity frame then turns the wrong way: the
+  radial RMS read 0.70-1.45 % there against 0.23-0.74 % with the simulator's compass (session
+  14, circle8, ellipse8, irregular10, seeds 0 and 1);
 - ``drift.swept_deg`` (the photos' true sweep) and ``drift.sweep_change_deg`` (minus the calm
   compass's). The photos' sweep is not the count: the last photo falls anywhere in the step
   before the round's end, and in gusty air a photo on station is shot up to 0.4 of a step early
@@ -337,10 +339,10 @@ def main() -> int:
     ap.add_argument(
         "--drift-in",
         choices=("readings", "autopilot"),
-        default="readings",
-        help="readings: only what the mission reads drifts (the benchmark's compass of session "
-        "12-13); autopilot: the simulator's compass (fly --fault compass-drift), which the "
-        "autopilot also flies its velocity commands on",
+        default="autopilot",
+        help="autopilot: the simulator's compass drifts (fly --fault compass-drift) and the "
+        "autopilot flies its velocity commands on it, as a real one; readings: only what the "
+        "mission reads drifts (the benchmark's compass of sessions 12-13)",
     )
     ap.add_argument("--video", default="640x480", help="video (analysis) size")
     ap.add_argument("--keep", type=Path, default=None, help="keep run folders here")
