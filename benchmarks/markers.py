@@ -30,13 +30,17 @@ sunlit ground, circles fitted around smaller shapes); the ``new`` lines (seeds 9
 1000-1031 at 1920x1080 (notched blobs; and 900-931, 600-631: a lobed blob, a notched one, a
 shaded ball beside its shadow); the ``heldout13`` lines (seeds 1100-, ``--heldout13-seeds``) were
 seeds nobody tuned on until session 13 (D15) measured its misses on seeds 1100-1131 at 1920x1080
-and 1100-1107 at 4000x3000; the ``heldout13b`` lines (seeds 1200-, ``--heldout13b-seeds``) are
-seeds nobody tuned on. False positives are counted by the kind of distractor they sit on.
+and 1100-1107 at 4000x3000, and session 14 (D16) tuned on its 1920x1080 misses (seeds 1114 and
+1126: shaded balls beside sunlit ground); the ``heldout13b`` lines (seeds 1200-,
+``--heldout13b-seeds``) were seeds nobody tuned on until session 14 (D16) tuned on seeds
+1200-1231 at 1920x1080 (a shaded ball whose ground ring is half in a shadow; a second look's
+false blob); the ``heldout14`` lines (seeds 1300-, ``--heldout14-seeds``) are seeds nobody tuned
+on. False positives are counted by the kind of distractor they sit on.
 
 Run: ``.venv/bin/python benchmarks/markers.py [--frames N] [--no-sim] [--sim-only]
 [--no-compile] [--no-distractors] [--distractor-seeds N] [--fresh-seeds N] [--unseen-seeds N]
 [--new-seeds N] [--latest-seeds N] [--heldout13-seeds N] [--heldout13b-seeds N]
-[--distractor-size WxH]``
+[--heldout14-seeds N] [--distractor-size WxH]``
 """
 
 from __future__ import annotations
@@ -231,6 +235,12 @@ def main() -> None:
         help="seeds nobody tuned on (1200-), per colour and size",
     )
     ap.add_argument(
+        "--heldout14-seeds",
+        type=int,
+        default=4,
+        help="seeds nobody tuned on (1300-), per colour and size",
+    )
+    ap.add_argument(
         "--distractor-size",
         choices=("4000x3000", "1920x1080"),
         help="only this size's distractor frames (both by default)",
@@ -257,6 +267,7 @@ def main() -> None:
                 args.latest_seeds,
                 args.heldout13_seeds,
                 args.heldout13b_seeds,
+                args.heldout14_seeds,
                 size=args.distractor_size,
             )
     if not args.no_sim:
@@ -449,8 +460,9 @@ FRESH_SEED0 = 300  # tuned on in session 10 (300-331, 1920x1080; 200-215 before,
 UNSEEN_SEED0 = 600  # tuned on in session 11 (600-631, 1920x1080)
 NEW_SEED0 = 900  # tuned on in session 12 (900-931, 1920x1080)
 LATEST_SEED0 = 1000  # tuned on in session 13 (1000-1031, 1920x1080)
-HELDOUT13_SEED0 = 1100  # its misses measured in session 13 (1100-1131 / 1100-1107)
-HELDOUT13B_SEED0 = 1200  # nobody tuned on these
+HELDOUT13_SEED0 = 1100  # misses measured in session 13, tuned on in 14 (1114, 1126 at 1920x1080)
+HELDOUT13B_SEED0 = 1200  # tuned on in session 14 (1200-1231, 1920x1080)
+HELDOUT14_SEED0 = 1300  # nobody tuned on these
 
 
 def _distractors(
@@ -461,6 +473,7 @@ def _distractors(
     n_latest: int = 0,
     n_heldout13: int = 0,
     n_heldout13b: int = 0,
+    n_heldout14: int = 0,
     size: str | None = None,
 ) -> None:
     """Recall, precision, centre error and time on the distractor frames, tuning and held-out
@@ -475,6 +488,7 @@ def _distractors(
         "latest": tuple(range(LATEST_SEED0, LATEST_SEED0 + n_latest)),
         "heldout13": tuple(range(HELDOUT13_SEED0, HELDOUT13_SEED0 + n_heldout13)),
         "heldout13b": tuple(range(HELDOUT13B_SEED0, HELDOUT13B_SEED0 + n_heldout13b)),
+        "heldout14": tuple(range(HELDOUT14_SEED0, HELDOUT14_SEED0 + n_heldout14)),
     }
     for tag, ((w, h), rr) in sizes.items():
         if size is not None and tag != size:

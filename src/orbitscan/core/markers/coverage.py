@@ -36,7 +36,10 @@ class CoverageShape:
     the stretch perspective can give a sphere's image there (the ellipse elongated away from
     the image centre, :func:`perspective_a2`); ``noise``: the ground's chroma scatter beyond ``corner_reach`` r
     (its median absolute deviation, as a standard deviation) over the candidate's contrast to
-    its median; ``fill``: the coverage's sum over the fitted disc's area (~1 for a ball, whose
+    its median; ``noise_local``: the same with each of ``faint_sectors`` sectors' deviations
+    taken about that sector's own median where ``noise`` is over ``faint_max_noise`` and the
+    sectors' brightness medians span ``faint_split_ratio`` or more (a ring across a shadow's
+    edge holds two grounds, whose difference is no scatter), else ``noise``; ``fill``: the coverage's sum over the fitted disc's area (~1 for a ball, whose
     coverage is its disc; far less for a circle fitted around a smaller shape); ``notch``:
     the least of ``notch_sectors`` equal sectors' mean coverage in the ring ``notch_inner``
     to ``notch_outer`` r about the fitted centre over their median (:func:`sector_floor`; ~1
@@ -52,6 +55,7 @@ class CoverageShape:
     a4_near: F64
     a2_extra: F64
     noise: F64
+    noise_local: F64
     fill: F64
     notch: F64
     notch_depth: F64
@@ -72,7 +76,7 @@ def coverage_shape(
 ) -> CoverageShape:
     """:class:`CoverageShape` of each candidate (centres ``fu, fv``, radii ``fr``; px)."""
     n = fr.size
-    a4, a4_near, a2_extra, noise, fill = (np.zeros(n) for _ in range(5))
+    a4, a4_near, a2_extra, noise, noise_local, fill = (np.zeros(n) for _ in range(6))
     notch, notch_depth = np.ones(n), np.zeros(n)
     cx0, cy0 = 0.5 * (view.width - 1), 0.5 * (view.height - 1)
     f_min = t.f_min_diag * math.hypot(view.width, view.height)
@@ -81,7 +85,7 @@ def coverage_shape(
         got = _coverage(view, cal, t, u, v, r)
         if got is None:
             continue
-        cover, dx0, dy0, noise[i] = got
+        cover, dx0, dy0, noise[i], noise_local[i] = got
         ring = (t.notch_inner * r, t.notch_outer * r)
         mass, a4[i], a4_near[i], c2_re, c2_im, notch[i] = coverage_figures(
             cover, dx0, dy0, *ring, t.notch_sectors
@@ -98,6 +102,7 @@ def coverage_shape(
         a4_near=a4_near,
         a2_extra=a2_extra,
         noise=noise,
+        noise_local=noise_local,
         fill=fill,
         notch=notch,
         notch_depth=notch_depth,
@@ -196,7 +201,7 @@ def coverage(
     got = _coverage(view, cal, t, u, v, r)
     if got is None:
         return None
-    cover, dx0, dy0, _ = got
+    cover, dx0, dy0, _, _ = got
     h, w = cover.shape
     yy, xx = np.mgrid[dy0 : dy0 + h - 0.5, dx0 : dx0 + w - 0.5]
     return cover, xx, yy
@@ -204,10 +209,10 @@ def coverage(
 
 def _coverage(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
-) -> tuple[F64, float, float, float] | None:
+) -> tuple[F64, float, float, float, float] | None:
     """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and its pixel (0, 0)'s
-    offset x, y (px) from (u, v), and the ground ring's chroma scatter over the contrast (the
-    noise of :class:`CoverageShape`); None when the border cuts its disc or
+    offset x, y (px) from (u, v), and the ground ring's chroma scatter over the contrast,
+    pooled and by sector (the noise and noise_local of :class:`CoverageShape`); None when the border cuts its disc or
     ``corner_border_px`` beyond, or the window holds no coverage (a window cut farther out is
     used as far as it goes).
 
@@ -236,13 +241,14 @@ def _coverage(
     else:
         arr, ch, bx, by = view.rgb8(view.array[y0:y1, x0:x1]), np.arange(3), 0, 0
     direction = contiguous_f64(cal.chroma_direction)
-    cover, noise = coverage_window(
+    cover, noise, noise_local = coverage_window(
         arr, ch, bx, by, y1 - y0, x1 - x0, x0 - u, y0 - v, r, direction,
-        t.corner_dark, t.corner_reach, outer,
+        t.corner_dark, t.corner_reach, outer, t.faint_sectors, t.faint_split_ratio,
+        t.faint_max_noise,
     )  # fmt: skip
     if cover.sum() <= 0:
         return None
-    return cover, x0 - u, y0 - v, noise
+    return cover, x0 - u, y0 - v, noise, noise_local
 
 
 def _median(a: F64) -> float:

@@ -98,6 +98,8 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("chroma_weight", 0.0, 10.0),
     ("centroid_half_px", 0.1, 20.0),
     ("centroid_floor", 0.0, 1.0),
+    ("relative_edge_ref", 1.0, 3000.0),
+    ("second_look_dark_rel", 0.0, 10.0),
     ("band_inner_min", 0.0, 1.0),
     ("pass1_rays", 8, 1024),
     ("pass1_samples", 8, 1024),
@@ -165,6 +167,8 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("end_continuation_touching", 0.0, 1.0),
     ("end_min_a2", 0.0, 1.0),
     ("faint_max_noise", 0.0, 10.0),
+    ("faint_sectors", 1, 64),
+    ("faint_split_ratio", 1.0, 100.0),
     ("faint_noise_slack", 0.0, 10.0),
     ("faint_slack_radius_px", 0.0, 100.0),
     ("min_fill", 0.0, 1.0),
@@ -186,8 +190,8 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("notch_level", 0.0, 1.0),
     ("notch_blur_rel", 0.0, 1.0),
     ("notch_upsample", 1, 16),
-    ("flat_edge_a4_rel", 0.0, 1.0),
     ("flat_cover_a4", 0.0, 1.0),
+    ("flat_max_a2", 0.0, 1.0),
     ("flat_shading", 0.0, 10.0),
     ("shading_rel", 0.1, 1.0),
     ("rescue_circ_rel", 0.0, 1.0),
@@ -247,6 +251,12 @@ class DetectorTuning:
     centroid_half_px: float = 1.5  # half width of the falling-gradient centroid
     centroid_floor: float = 0.2  # gradient below this fraction of its peak is not counted
     band_inner_min: float = 0.3  # rays start no nearer the centre than 0.3 r (highlights)
+    # the second look's edge profile (refine: candidates that gave no ball): chroma per unit
+    # brightness times a mid-grey's R + G + B, so that min_edge_contrast keeps its 8-bit sense
+    relative_edge_ref: float = 384.0
+    # ... for candidates at most 0.7 as bright as their ground (shaded balls by sunlit ground
+    # read 0.43-0.60; a blob lit as its ground 0.78, a speck 1.02)
+    second_look_dark_rel: float = 0.7
     # pass 1: wide search from the coarse estimate
     pass1_rays: int = 32  # fewer rays place the fine band worse (measured)
     pass1_samples: int = 28
@@ -315,7 +325,7 @@ class DetectorTuning:
     rim_shade_min: float = 0.7  # the rim is never taken darker than 70 % of the band
     min_mix: float = 0.05  # ring pixels below 5 % of their B/G mix are not unmixed
     # results
-    dedupe_rel: float = 0.5  # markers nearer than half the larger radius are one
+    dedupe_rel: float = 1.0  # nearer than the larger radius: one ball (touching ones: r1 + r2)
     # The marker colour going on past the fitted circle (shape_tests.continuation): the rounded end
     # of an elongated region. Measured on the synthetic, test (touching pairs) and distractor
     # frames, seeds 0-3: balls read a longest arc <= 0.146 of the turn, the capsule ends that
@@ -380,6 +390,12 @@ class DetectorTuning:
     # smaller ones (a ball partly hidden, r 3.6) up to 0.64: the ceiling is faint_max_noise plus
     # faint_noise_slack faded as r^-6 above faint_slack_radius_px (0.41 at r 6, 0.62 at r 5).
     faint_max_noise: float = 0.3
+    # the scatter taken about each of 8 sectors' own median where their brightness medians span
+    # 1.5 times or more: a ring across a shadow's edge holds two grounds (heldout13b seed 1201,
+    # yellow: 0.36 pooled, 0.07 by sector; balls by a shadow's edge span 2.2-3.1, a speck's
+    # uniform ground 1.13, and taken by sector everywhere its 0.61 falls to 0.21, near balls')
+    faint_sectors: int = 8
+    faint_split_ratio: float = 1.5
     faint_noise_slack: float = 0.6
     faint_slack_radius_px: float = 4.5
     # A circle fitted around a smaller shape of the marker colour (the rim of a shadow patch
@@ -422,12 +438,12 @@ class DetectorTuning:
     notch_level: float = 0.5
     notch_blur_rel: float = 0.1
     notch_upsample: int = 4
-    # - flat squares (r 7.5-7.9, seeds 917, 923, 321) read edge a4 0.060-0.091 r, coverage a4
-    #   0.148-0.199 and shading 0.034-0.106; no ball reads both corner figures that high with a
-    #   shading under 0.18 (the flat-lit balls of the simulator, in an object's shadow, its
-    #   ambient light only, read shading 0.015-0.15 and one corner figure at a time).
-    flat_edge_a4_rel: float = 0.05
+    # - flat squares (r 7.5-7.9, seeds 917, 923, 321, 1210) read coverage a4 0.148-0.199 and
+    #   shading 0.034-0.106, a flat blob (1224) coverage a2 beyond perspective 0.17, shading
+    #   0.09; the balls lit under 0.14 (of seeds 300-, 600-, 900-, 1000-, 1100-, 1200-1231 at
+    #   1920x1080 and the simulator's frames) read coverage a4 <= 0.07 and a2 <= 0.04.
     flat_cover_a4: float = 0.13
+    flat_max_a2: float = 0.1
     flat_shading: float = 0.14
     shading_rel: float = 0.75
     # A fit that fails the edge roundness tests by a little is still a ball when its coverage

@@ -29,12 +29,14 @@ class Candidates:
 
 @dataclass(frozen=True, slots=True)
 class FitStart:
-    """Where pass 2 starts, per candidate that survived pass 1: centre, radius, pass 1 fitted."""
+    """Where pass 2 starts, per candidate that survived pass 1: centre, radius, pass 1 fitted,
+    the candidate's index in the :class:`Candidates` pass 1 had."""
 
     cu: F64
     cv: F64
     rr: F64
     ok1: NDArray[np.bool_]
+    index: NDArray[np.intp]
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,16 +57,22 @@ class EdgeFit:
 
 
 def first_pass(
-    view: ImageView, cal: MarkerCalibration, p: DetectionParams, c: Candidates
+    view: ImageView,
+    cal: MarkerCalibration,
+    p: DetectionParams,
+    c: Candidates,
+    relative: bool = False,
 ) -> FitStart | None:
     """Pass 1, a wide search from the coarse estimate, and a cheap loose rejection (squares,
-    blobs and far-off sizes). None when no candidate survives."""
+    blobs and far-off sizes). None when no candidate survives. ``relative``: edges on the
+    chroma per unit brightness (:func:`~orbitscan.core.markers.rays.ray_edge_points`), and
+    no rescue of a shaded ball by its coverage."""
     t = p.tuning
     cu, cv, r0 = c.u.copy(), c.v.copy(), np.maximum(c.r, 1.0)
     s_lo = np.maximum(t.band_inner_min * r0, t.pass1_inner_min_px)
     s_hi = t.pass1_outer * r0 + t.pass1_outer_px
     ex, ey, valid, _inside, _ = ray_edge_points(
-        view, cal, p, cu, cv, s_lo, s_hi, t.pass1_samples, n_rays=t.pass1_rays
+        view, cal, p, cu, cv, s_lo, s_hi, t.pass1_samples, n_rays=t.pass1_rays, relative=relative
     )
     fu, fv, fr, _inl, rms1 = robust_fit_batch(
         ex, ey, valid, iterations=t.pass1_fit_iterations, gn_steps=t.pass1_fit_gn_steps
@@ -91,7 +99,7 @@ def first_pass(
         & (circ1 >= t.pass1_rescue_circ_rel * t.pass1_min_circularity)
         & (rms1 <= t.pass1_rms_rel * fr + t.pass1_rms_px)
     )
-    todo = np.nonzero(near)[0]
+    todo = np.nonzero(near)[0] if not relative else np.empty(0, np.intp)
     if todo.size:
         h = coverage_harmonics(view, cal, t, fu[todo], fv[todo], fr[todo], (2, 3))
         alive[todo] = (h[:, 0] <= t.rescue_max_a2) & (h[:, 1] <= t.rescue_max_a3) & (h[:, 0] > 0)
@@ -105,20 +113,25 @@ def first_pass(
         cv=np.where(ok1, fv[keep], cv[keep]),
         rr=np.where(ok1, fr[keep], r0[keep]),
         ok1=ok1,
+        index=keep,
     )
 
 
 def second_pass(
-    view: ImageView, cal: MarkerCalibration, p: DetectionParams, s: FitStart
+    view: ImageView,
+    cal: MarkerCalibration,
+    p: DetectionParams,
+    s: FitStart,
+    relative: bool = False,
 ) -> EdgeFit:
     """Pass 2: rays from the fitted centre in a narrow band around the fitted radius, the fit
-    and its roundness."""
+    and its roundness (``relative`` as in :func:`first_pass`)."""
     t = p.tuning
     band = np.maximum(t.pass2_band_px, t.pass2_band_rel * s.rr)
     s_lo = np.maximum(s.rr - band, t.band_inner_min * s.rr)
     s_hi = s.rr + band
     ex, ey, valid, inside, _contrast = ray_edge_points(
-        view, cal, p, s.cu, s.cv, s_lo, s_hi, t.pass2_samples, adaptive=True
+        view, cal, p, s.cu, s.cv, s_lo, s_hi, t.pass2_samples, adaptive=True, relative=relative
     )
     fu, fv, fr, inl, rms = robust_fit_batch(
         ex, ey, valid, iterations=t.fit2_iterations, gn_steps=t.fit2_gn_steps
@@ -146,9 +159,11 @@ def second_pass(
     )
 
 
-def restart_from(fit: EdgeFit, rows: NDArray[np.intp], ok1: NDArray[np.bool_]) -> FitStart:
-    """A pass 2 start at the circles pass 2 found for ``rows``."""
-    return FitStart(cu=fit.fu[rows], cv=fit.fv[rows], rr=fit.fr[rows], ok1=ok1[rows])
+def restart_from(fit: EdgeFit, rows: NDArray[np.intp], s: FitStart) -> FitStart:
+    """A pass 2 start at the circles pass 2 found (from the start ``s``) for ``rows``."""
+    return FitStart(
+        cu=fit.fu[rows], cv=fit.fv[rows], rr=fit.fr[rows], ok1=s.ok1[rows], index=s.index[rows]
+    )
 
 
 def with_rows(

@@ -26,6 +26,7 @@ def ray_edge_points(
     n_samples: int,
     adaptive: bool = False,
     n_rays: int | None = None,
+    relative: bool = False,
 ) -> tuple[
     NDArray[np.float64],
     NDArray[np.float64],
@@ -38,7 +39,11 @@ def ray_edge_points(
     The ball edge is found on the marker-chroma profile (the outermost strong falling step, so
     a specular highlight inside the ball is skipped); with ``adaptive`` it is then located on a
     per-ray projection that favours luma. The position is the centroid of the falling gradient
-    around the step. Returns edge x, y (n, R), valid (n, R), in-image (n, R), contrast (n, R).
+    around the step. With ``relative`` the chroma profile is per unit brightness (that of
+    :func:`~orbitscan.core.markers.coverage.relative_chroma`, scaled by ``relative_edge_ref``):
+    a ball in a shadow beside sunlit ground keeps its step there, where its plain chroma has
+    fallen to the ground's. Returns edge x, y (n, R), valid (n, R), in-image (n, R), contrast
+    (n, R).
     """
     t = p.tuning
     n_rays = p.n_rays if n_rays is None else n_rays
@@ -60,6 +65,8 @@ def ray_edge_points(
         float(t.chroma_weight**2),
         float(t.centroid_half_px),
         float(t.centroid_floor),
+        float(t.corner_dark) if relative else -1.0,
+        float(t.relative_edge_ref),
     )
 
 

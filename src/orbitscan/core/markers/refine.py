@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from orbitscan.core.markers.acceptance import accepted_fits, rescued_fits
 from orbitscan.core.markers.centres import final_centres
 from orbitscan.core.markers.colour import MarkerCalibration
-from orbitscan.core.markers.params import DetectionParams
+from orbitscan.core.markers.params import DetectionParams, DetectorTuning
 from orbitscan.core.markers.passes import (
     Candidates,
     EdgeFit,
@@ -35,36 +35,102 @@ from orbitscan.core.markers.view import ImageView
 
 __all__ = ["dedupe", "refine_candidates"]
 
+# 16 directions on rings at 0.3 and 0.6 r (inside a ball), then 1.5 and 2 r (its ground), in r
+_RING_T = np.arange(16) * (2.0 * math.pi / 16)
+_RING_RHO = np.repeat([0.3, 0.6, 1.5, 2.0], 16)
+_RING_X = _RING_RHO * np.tile(np.cos(_RING_T), 4)
+_RING_Y = _RING_RHO * np.tile(np.sin(_RING_T), 4)
+
 
 def _second_pass_judged(
-    view: ImageView, cal: MarkerCalibration, p: DetectionParams, start: FitStart
+    view: ImageView, cal: MarkerCalibration, p: DetectionParams, start: FitStart, relative: bool
 ) -> tuple[EdgeFit, NDArray[np.bool_], NDArray[np.float64]]:
     """Pass 2 from ``start``, and which of its fits pass the strict tests or are rescued
-    (shaded balls), with their inlier fractions."""
-    fit = second_pass(view, cal, p, start)
+    (shaded balls; not in the ``relative`` look), with their inlier fractions."""
+    fit = second_pass(view, cal, p, start, relative)
     accept, inlier_frac = accepted_fits(p, start, fit)
-    accept |= rescued_fits(view, cal, p, start, fit)
+    if not relative:
+        accept |= rescued_fits(view, cal, p, start, fit)
     return fit, accept, inlier_frac
 
 
 def refine_candidates(
     view: ImageView, cal: MarkerCalibration, p: DetectionParams, c: Candidates
 ) -> list[Marker]:
-    """Two passes of ray edges + robust circle fit for all candidates; strict acceptance tests."""
+    """Two passes of ray edges + robust circle fit for all candidates; strict acceptance tests.
+
+    A candidate whose fit failed the edge tests has a second look with the edges on the
+    chroma per unit brightness (:func:`~orbitscan.core.markers.rays.ray_edge_points`): a
+    ball in a shadow on
+    or beside sunlit ground has about the ground's plain chroma (it is darker by as much as
+    it is more saturated), so its plain chroma falls along its shading and on past its rim
+    to a shadow's edge, with no step at the rim, and pass 1 fits a circle off it or pass 2
+    finds no edge in its band (heldout13 seeds 1114, yellow and orange, and 1126, yellow, at
+    1920x1080); per unit brightness it steps at the rim as a sunlit ball does, and its fit
+    passes the strict tests at once. Only candidates darker than their ground have that
+    look (:func:`_darker_than_ground`), and it takes only such fits: no retry from its
+    own circle and no rescue, which are the first look's for edges the plain profile cuts
+    or a shading stops; a second draw at them passed a speck and a blob (unseen seeds 620,
+    orange, and 617, yellow; and a blob of the blue 1219 lit as its ground, 0.78 of it).
+    """
+    markers, rest = _refine(view, cal, p, c, relative=False)
+    if c.u.size:
+        for m in markers:
+            rest &= np.hypot(c.u - m.u, c.v - m.v) > np.maximum(c.r, m.radius_px)
+        if rest.any():
+            rest[rest] = _darker_than_ground(view, c.u[rest], c.v[rest], c.r[rest], p.tuning)
+        if rest.any():
+            again = Candidates(u=c.u[rest], v=c.v[rest], r=c.r[rest])
+            markers += _refine(view, cal, p, again, relative=True)[0]
+    return dedupe(markers, p.tuning.dedupe_rel)
+
+
+def _darker_than_ground(
+    view: ImageView,
+    u: NDArray[np.float64],
+    v: NDArray[np.float64],
+    r: NDArray[np.float64],
+    t: DetectorTuning,
+) -> NDArray[np.bool_]:
+    """Whether each candidate (coarse centre ``u, v``, radius ``r``; px) is darker than its
+    ground: the median R + G + B on rings at 0.3 and 0.6 r (16 samples each; the upper of
+    the two middle ones) at most ``second_look_dark_rel`` times that on rings at 1.5 and 2 r.
+    Only then can its plain chroma have fallen to its ground's (a ball in a shadow beside
+    sunlit ground: 0.43-0.60)."""
+    x = np.rint(u[:, None] + r[:, None] * _RING_X).astype(np.intp)
+    y = np.rint(v[:, None] + r[:, None] * _RING_Y).astype(np.intp)
+    np.clip(x, 0, view.width - 1, out=x)
+    np.clip(y, 0, view.height - 1, out=y)
+    bright = view.rgb8(view.array[y, x]).sum(axis=-1, dtype=np.int64)
+    half = _RING_X.size // 2
+    inside = np.partition(bright[:, :half], half // 2, axis=1)[:, half // 2]
+    ground = np.partition(bright[:, half:], half // 2, axis=1)[:, half // 2]
+    dark: NDArray[np.bool_] = inside <= t.second_look_dark_rel * ground
+    return dark
+
+
+def _refine(
+    view: ImageView, cal: MarkerCalibration, p: DetectionParams, c: Candidates, relative: bool
+) -> tuple[list[Marker], NDArray[np.bool_]]:
+    """One look of :func:`refine_candidates` at all candidates (``relative``: edges on the
+    chroma per unit brightness): its markers, and which candidates' fits failed the edge
+    tests (those that passed them have had the shape tests, which another look's circle
+    would meet again)."""
+    failed = np.ones(c.u.size, bool)
     if c.u.size == 0:
-        return []
-    start = first_pass(view, cal, p, c)
+        return [], failed
+    start = first_pass(view, cal, p, c, relative)
     if start is None:
-        return []
-    fit, accept, inlier_frac = _second_pass_judged(view, cal, p, start)
+        return [], failed
+    fit, accept, inlier_frac = _second_pass_judged(view, cal, p, start, relative)
     # A failed pass 2 whose circle left the one its band was placed on (by centre and radius
     # together) may have cut the edge with that band: again from its own circle.
     off = np.hypot(fit.fu - start.cu, fit.fv - start.cv) + np.abs(fit.fr - start.rr)
     moved = off > p.tuning.retry_move_rel * start.rr
     again = np.nonzero(~accept & moved & np.isfinite(fit.fu) & np.isfinite(fit.fr))[0]
-    if again.size:
-        start2 = restart_from(fit, again, start.ok1)
-        fit2, accept2, inlier2 = _second_pass_judged(view, cal, p, start2)
+    if again.size and not relative:
+        start2 = restart_from(fit, again, start)
+        fit2, accept2, inlier2 = _second_pass_judged(view, cal, p, start2, relative)
         pick = np.nonzero(accept2)[0]
         if pick.size:
             fit = with_rows(fit, again[pick], fit2, pick)
@@ -72,6 +138,7 @@ def refine_candidates(
             inlier_frac[again[pick]] = inlier2[pick]
     # The rounded end of an elongated region passes the roundness tests: the marker colour goes
     # on past its circle (tested on the survivors only; it is the costlier test).
+    failed[start.index[accept]] = False
     todo = np.nonzero(accept)[0]
     if todo.size:
         reach = continuation(view, cal, p.tuning, fit.fu[todo], fit.fv[todo], fit.fr[todo])
@@ -98,7 +165,7 @@ def refine_candidates(
         )
         for i in np.nonzero(accept & (score >= p.min_score))[0]
     ]
-    return dedupe(markers, p.tuning.dedupe_rel)
+    return markers, failed
 
 
 def dedupe(markers: list[Marker], rel: float) -> list[Marker]:

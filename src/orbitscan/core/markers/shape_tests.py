@@ -93,8 +93,9 @@ def coverage_tests(
       (``end_continuation_touching`` for a ball touching another) and the coverage elongated
       beyond perspective by ``end_min_a2`` (a capsule's end, a blob's lobe);
     - faint: a ground ring's scatter over ``faint_max_noise`` of the contrast (a speck far
-      smaller than the circle fitted around it on a ground near its hue); skipped for touching
-      balls;
+      smaller than the circle fitted around it on a ground near its hue), the scatter taken in
+      sectors (``noise_local``: a ball by a shadow's edge has two grounds in its ring);
+      skipped for touching balls;
     - thin: the coverage fills less than ``min_fill`` of the fitted disc (a circle fitted to a
       shadow patch's rim around a smaller shape of the marker colour, unseen seed 626);
     - patchy: less than ``min_disc_colour`` of the disc inside ``disc_colour_rel`` r passes the
@@ -106,10 +107,13 @@ def coverage_tests(
       r (``notch`` and ``notch_depth`` of :class:`CoverageShape`): a ball's outline is convex
       and fills its ring, or loses a convex piece (behind an object, its dark side); a notched
       or lobed blob's cuts into the fitted circle (latest seed 1017, new 928, unseen 608);
-    - flat square: corners in both the edge (its 4th harmonic over ``flat_edge_a4_rel`` r) and
-      the coverage (over ``flat_cover_a4``), each within the noise of small balls alone, on a
-      candidate lit flat (:func:`shading_range` under ``flat_shading``: a sphere is shaded,
-      by the sun or towards its rim by the sky, a flat shape is not); skipped for touching balls.
+    - flat shape: corners (the coverage's 4th harmonic over ``flat_cover_a4``) or an
+      elongation beyond perspective's (its 2nd over ``flat_max_a2``), each within the noise of
+      balls lit as they are, on a candidate lit flat (:func:`shading_range` under
+      ``flat_shading``: a sphere is shaded, by the sun or towards its rim by the sky, a flat
+      shape is not); skipped for touching balls. (The edge's corners are not asked for: the
+      rays of a sunlit square beside its cast shadow stop at the shadow, which rounds them,
+      heldout13b seed 1210, yellow; a flat blob's lobe reads as elongation, seed 1224, magenta.)
     """
     fu, fv, fr = f.fu[todo], f.fv[todo], f.fr[todo]
     shape = coverage_shape(view, cal, t, fu, fv, fr)
@@ -132,23 +136,22 @@ def coverage_tests(
             reach >= np.where(alone, t.end_continuation, t.end_continuation_touching)
         ) & elongated
     faint_small = np.minimum(1.0, (t.faint_slack_radius_px / big) ** 6)
-    faint = shape.noise > t.faint_max_noise + t.faint_noise_slack * faint_small
+    faint = shape.noise_local > t.faint_max_noise + t.faint_noise_slack * faint_small
     fill_small = np.minimum(1.0, (t.fill_slack_radius_px / big) ** 6)
     thin = (shape.fill > 0) & (shape.fill < t.min_fill - t.fill_slack * fill_small)
     colour_small = np.minimum(1.0, (t.disc_colour_slack_radius_px / big) ** 6)
     share = disc_colour_share(view, cal, t, fu, fv, fr)
     patchy = share < t.min_disc_colour - t.disc_colour_slack * colour_small
-    cornered = alone & (f.a4[todo] >= t.flat_edge_a4_rel * fr) & (shape.a4 >= t.flat_cover_a4)
-    square = np.zeros(todo.size, bool)
-    i = np.nonzero(cornered)[0]
-    if i.size:
-        square[i] = shading_range(view, fu[i], fv[i], fr[i], t.shading_rel) < t.flat_shading
     notch_small = np.minimum(1.0, (t.notch_slack_radius_px / big) ** 6)
     notched = (shape.notch < t.min_notch - t.notch_slack * notch_small) & (
         shape.notch_depth > t.notch_min_depth
     )
     ok = (corner_ok | ~alone) & ~end & ~(faint & alone) & ~thin & ~patchy & ~notched
-    return ok & ~square  # type: ignore[no-any-return]
+    uneven = alone & ((shape.a4 >= t.flat_cover_a4) | (shape.a2_extra >= t.flat_max_a2))
+    i = np.nonzero(ok & uneven)[0]
+    if i.size:
+        ok[i] = shading_range(view, fu[i], fv[i], fr[i], t.shading_rel) >= t.flat_shading
+    return ok  # type: ignore[no-any-return]
 
 
 def disc_colour_share(

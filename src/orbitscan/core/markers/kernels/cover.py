@@ -33,7 +33,10 @@ def coverage_window(
     dark: float,
     reach_rel: float,
     outer_rel: float,
-) -> tuple[np.ndarray, float]:
+    sectors: int = 8,
+    split_ratio: float = 1.5,
+    split_floor: float = 0.0,
+) -> tuple[np.ndarray, float, float]:
     """The coverage of the 8-bit window ``arr[y0:y0 + h, x0:x0 + w]`` (channels R, G, B at
     ``ch``; its pixel (0, 0) at offset (dx0, dy0) px from the candidate's centre) of radius r
     (px), and the ground's scatter over the contrast.
@@ -42,7 +45,10 @@ def coverage_window(
     0.6 r, the ground's the median from ``reach_rel`` r to ``outer_rel`` r; the coverage the
     chroma scaled from the ground's to the own, clipped to [0, 1], 0 beyond ``reach_rel`` r.
     The noise is 1.4826 the median absolute deviation of the chroma beyond ``reach_rel`` r
-    over the own chroma's contrast to its median.
+    over the own chroma's contrast to its median; the faint test's noise the same with each of
+    ``sectors`` equal sectors' deviations taken about that sector's own median where their
+    brightness medians (R + G + B) span ``split_ratio`` or more (a ring across a shadow's
+    edge holds two grounds) and the noise is over ``split_floor``, else the noise.
     """
     chroma = np.empty((h, w))
     rho = np.empty((h, w))
@@ -91,12 +97,81 @@ def coverage_window(
                 c = 1.0
             cover[i, j] = c
     far_c = _median_of(far, n_far)
-    for k in range(n_far):
-        far[k] = abs(far[k] - far_c)
     scale = own_c - far_c
     if scale < 1e-3:
         scale = 1e-3
-    return cover, 1.4826 * _median_of(far, n_far) / scale
+    for k in range(n_far):
+        far[k] = abs(far[k] - far_c)
+    noise = 1.4826 * _median_of(far, n_far) / scale
+    faint_noise = noise
+    if n_far > 0 and noise > split_floor:
+        faint_noise = _split_noise(
+            arr, ch, x0, y0, h, w, dx0, dy0, chroma, reach, sectors, split_ratio
+        )
+        faint_noise = noise if math.isnan(faint_noise) else faint_noise / scale
+    return cover, noise, faint_noise
+
+
+@cached_njit
+def _split_noise(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    x0: int,
+    y0: int,
+    h: int,
+    w: int,
+    dx0: float,
+    dy0: float,
+    chroma: np.ndarray,
+    reach: float,
+    sectors: int,
+    split_ratio: float,
+) -> float:
+    """1.4826 the median absolute deviation of the chroma beyond ``reach`` px, each pixel's
+    taken about its sector's median, where the sectors' brightness medians span
+    ``split_ratio`` or more (a ring across a shadow's edge); nan where they do not."""
+    n = h * w
+    far = np.empty(n)
+    far_b = np.empty(n)
+    far_k = np.empty(n, np.int64)
+    per = sectors / (2.0 * math.pi)
+    m = 0
+    for i in range(h):
+        dy = dy0 + i
+        for j in range(w):
+            dx = dx0 + j
+            if math.hypot(dx, dy) >= reach:
+                far[m] = chroma[i, j]
+                far_b[m] = (
+                    float(arr[y0 + i, x0 + j, ch[0]])
+                    + float(arr[y0 + i, x0 + j, ch[1]])
+                    + float(arr[y0 + i, x0 + j, ch[2]])
+                )
+                far_k[m] = min(int((math.atan2(dy, dx) + math.pi) * per), sectors - 1)
+                m += 1
+    bright = _sector_medians(far_b, far_k, m, sectors)
+    if not np.nanmax(bright) >= split_ratio * max(np.nanmin(bright), 1.0):
+        return math.nan
+    mid = _sector_medians(far, far_k, m, sectors)
+    for k in range(m):
+        far[k] = abs(far[k] - mid[far_k[k]])
+    return 1.4826 * _median_of(far, m)
+
+
+@cached_njit
+def _sector_medians(vals: np.ndarray, keys: np.ndarray, n: int, sectors: int) -> np.ndarray:
+    """The median of ``vals[:n]`` in each sector ``keys`` (nan for an empty one)."""
+    out = np.full(sectors, np.nan)
+    buf = np.empty(n)
+    for s in range(sectors):
+        m = 0
+        for k in range(n):
+            if keys[k] == s:
+                buf[m] = vals[k]
+                m += 1
+        if m > 0:
+            out[s] = float(np.median(buf[:m]))
+    return out
 
 
 @cached_njit

@@ -32,13 +32,16 @@ def edge_points(
     chroma_weight_sq: float,
     centroid_half_px: float,
     centroid_floor: float,
+    relative_dark: float = -1.0,
+    relative_ref: float = 384.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sub-pixel edge points along rays of every candidate; see rays.ray_edge_points.
 
     arr (H, W, C) uint8/uint16 image, ch the R, G, B channel indices, scale to 8 bit; cu, cv,
     s_lo, s_hi (n,) float64; frac (K,) sample fractions of the band; ct, st (R,) ray directions;
-    wdir (3,) float32 marker chroma direction. Returns ex, ey (n, R) float64, valid, inside
-    (n, R) bool and contrast (n, R) float64.
+    wdir (3,) float32 marker chroma direction. With ``relative_dark`` >= 0 the chroma profile
+    is per unit brightness, ``relative_ref`` (px . wdir) / (R + G + B + relative_dark). Returns
+    ex, ey (n, R) float64, valid, inside (n, R) bool and contrast (n, R) float64.
     """
     h_img, w_img = arr.shape[0], arr.shape[1]
     n = cu.shape[0]
@@ -51,6 +54,9 @@ def edge_points(
     ymax = _F32(h_img - 1.001)
     w0, w1, w2 = wdir[0], wdir[1], wdir[2]
     wc = _F32(chroma_weight_sq)
+    relative = relative_dark >= 0.0
+    rel_dark = _F32(relative_dark)
+    rel_ref = _F32(relative_ref)
     ct32 = ct.astype(np.float32)
     st32 = st.astype(np.float32)
     ex = np.empty((n, n_rays))
@@ -125,6 +131,8 @@ def edge_points(
                     gv *= sc
                     bv *= sc
                 f[k] = rv * w0 + gv * w1 + bv * w2
+                if relative:
+                    f[k] = f[k] * rel_ref / (rv + gv + bv + rel_dark)
                 if adaptive:
                     yy = _F32(0.299) * rv + _F32(0.587) * gv + _F32(0.114) * bv
                     yl[k] = yy
