@@ -3,6 +3,7 @@ points along rays, their circularity, and their roundness with perspective's str
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -46,8 +47,7 @@ def ray_edge_points(
     (n, R).
     """
     t = p.tuning
-    n_rays = p.n_rays if n_rays is None else n_rays
-    theta = np.arange(n_rays) * (2.0 * math.pi / n_rays)
+    ct, st = _ray_directions(p.n_rays if n_rays is None else n_rays)
     return edge_points(  # type: ignore[no-any-return]
         view.array,
         np.asarray(view.rgb_index, np.intp),
@@ -56,10 +56,10 @@ def ray_edge_points(
         contiguous_f64(cv),
         contiguous_f64(s_lo),
         contiguous_f64(s_hi),
-        np.linspace(0.0, 1.0, n_samples),
-        np.cos(theta),
-        np.sin(theta),
-        cal.chroma_direction.astype(np.float32),
+        _fractions(n_samples),
+        ct,
+        st,
+        _chroma_direction32(cal),
         bool(adaptive),
         float(p.min_edge_contrast),
         float(t.chroma_weight**2),
@@ -68,6 +68,27 @@ def ray_edge_points(
         float(t.corner_dark) if relative else -1.0,
         float(t.relative_edge_ref),
     )
+
+
+@functools.lru_cache(maxsize=16)
+def _ray_directions(n_rays: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Cosines and sines of ``n_rays`` equally spaced ray directions (cached, shared: the
+    kernel takes them at every call and does not write them; kept writeable, as numba types
+    a read-only array apart and would compile the kernel again)."""
+    theta = np.arange(n_rays) * (2.0 * math.pi / n_rays)
+    return np.cos(theta), np.sin(theta)
+
+
+@functools.lru_cache(maxsize=16)
+def _fractions(n_samples: int) -> NDArray[np.float64]:
+    """``n_samples`` sample fractions of a ray's band, 0 to 1 (cached, shared, as above)."""
+    return np.linspace(0.0, 1.0, n_samples)
+
+
+@functools.lru_cache(maxsize=16)
+def _chroma_direction32(cal: MarkerCalibration) -> NDArray[np.float32]:
+    """The calibration's chroma direction in float32 (cached per calibration, shared)."""
+    return cal.chroma_direction.astype(np.float32)
 
 
 def circularity_of_edges(

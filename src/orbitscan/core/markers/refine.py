@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from orbitscan.core.markers.acceptance import accepted_fits, rescued_fits
 from orbitscan.core.markers.centres import final_centres
 from orbitscan.core.markers.colour import MarkerCalibration
+from orbitscan.core.markers.kernels.cover import darker_than_ground
 from orbitscan.core.markers.params import DetectionParams, DetectorTuning
 from orbitscan.core.markers.passes import (
     Candidates,
@@ -31,7 +32,7 @@ from orbitscan.core.markers.passes import (
 )
 from orbitscan.core.markers.results import Marker
 from orbitscan.core.markers.shape_tests import continuation, coverage_tests
-from orbitscan.core.markers.view import ImageView
+from orbitscan.core.markers.view import ImageView, contiguous_f64
 
 __all__ = ["dedupe", "refine_candidates"]
 
@@ -75,8 +76,11 @@ def refine_candidates(
     """
     markers, rest = _refine(view, cal, p, c, relative=False)
     if c.u.size:
-        for m in markers:
-            rest &= np.hypot(c.u - m.u, c.v - m.v) > np.maximum(c.r, m.radius_px)
+        if markers:
+            # (n, markers) at once: far from every marker
+            at = np.array([(m.u, m.v, m.radius_px) for m in markers])
+            d = np.hypot(c.u[:, None] - at[:, 0], c.v[:, None] - at[:, 1])
+            rest &= (d > np.maximum(c.r[:, None], at[:, 2])).all(axis=1)
         if rest.any():
             rest[rest] = _darker_than_ground(view, c.u[rest], c.v[rest], c.r[rest], p.tuning)
         if rest.any():
@@ -97,15 +101,17 @@ def _darker_than_ground(
     the two middle ones) at most ``second_look_dark_rel`` times that on rings at 1.5 and 2 r.
     Only then can its plain chroma have fallen to its ground's (a ball in a shadow beside
     sunlit ground: 0.43-0.60)."""
-    x = np.rint(u[:, None] + r[:, None] * _RING_X).astype(np.intp)
-    y = np.rint(v[:, None] + r[:, None] * _RING_Y).astype(np.intp)
-    np.clip(x, 0, view.width - 1, out=x)
-    np.clip(y, 0, view.height - 1, out=y)
-    bright = view.rgb8(view.array[y, x]).sum(axis=-1, dtype=np.int64)
-    half = _RING_X.size // 2
-    inside = np.partition(bright[:, :half], half // 2, axis=1)[:, half // 2]
-    ground = np.partition(bright[:, half:], half // 2, axis=1)[:, half // 2]
-    dark: NDArray[np.bool_] = inside <= t.second_look_dark_rel * ground
+    dark: NDArray[np.bool_] = darker_than_ground(
+        view.array,
+        np.asarray(view.rgb_index, np.intp),
+        float(view.scale),
+        contiguous_f64(u),
+        contiguous_f64(v),
+        contiguous_f64(r),
+        _RING_X,
+        _RING_Y,
+        float(t.second_look_dark_rel),
+    )
     return dark
 
 
@@ -125,10 +131,13 @@ def _refine(
     fit, accept, inlier_frac = _second_pass_judged(view, cal, p, start, relative)
     # A failed pass 2 whose circle left the one its band was placed on (by centre and radius
     # together) may have cut the edge with that band: again from its own circle.
-    off = np.hypot(fit.fu - start.cu, fit.fv - start.cv) + np.abs(fit.fr - start.rr)
-    moved = off > p.tuning.retry_move_rel * start.rr
-    again = np.nonzero(~accept & moved & np.isfinite(fit.fu) & np.isfinite(fit.fr))[0]
-    if again.size and not relative:
+    # (Not in the relative look.)
+    again = np.empty(0, np.intp)
+    if not relative:
+        off = np.hypot(fit.fu - start.cu, fit.fv - start.cv) + np.abs(fit.fr - start.rr)
+        moved = off > p.tuning.retry_move_rel * start.rr
+        again = np.nonzero(~accept & moved & np.isfinite(fit.fu) & np.isfinite(fit.fr))[0]
+    if again.size:
         start2 = restart_from(fit, again, start)
         fit2, accept2, inlier2 = _second_pass_judged(view, cal, p, start2, relative)
         pick = np.nonzero(accept2)[0]

@@ -294,3 +294,55 @@ def _power(z: complex, n: int) -> complex:
         n >>= 1
         p = p * p
     return out
+
+
+@cached_njit
+def darker_than_ground(
+    arr: np.ndarray,
+    ch: np.ndarray,
+    scale: float,
+    u: np.ndarray,
+    v: np.ndarray,
+    r: np.ndarray,
+    ring_x: np.ndarray,
+    ring_y: np.ndarray,
+    rel: float,
+) -> np.ndarray:
+    """Whether each candidate (centre ``u, v``, radius ``r``; px) is darker than its ground:
+    the median R + G + B (8 bit; the upper of the two middle ones) of the pixels nearest the
+    first half of the sample offsets ``ring_x, ring_y`` (in r; clamped into the image) at
+    most ``rel`` times that of the second half."""
+    h, w = arr.shape[0], arr.shape[1]
+    m = ring_x.shape[0]
+    half = m // 2
+    sc = np.float32(scale)
+    do_scale = scale != 1.0
+    bright = np.empty(m, np.int64)
+    out = np.zeros(u.shape[0], np.bool_)
+    for i in range(u.shape[0]):
+        for k in range(m):
+            x = min(max(int(np.rint(u[i] + r[i] * ring_x[k])), 0), w - 1)
+            y = min(max(int(np.rint(v[i] + r[i] * ring_y[k])), 0), h - 1)
+            s = 0
+            for c in range(3):
+                if do_scale:
+                    s += int(min(max(np.rint(np.float32(arr[y, x, ch[c]]) * sc), 0.0), 255.0))
+                else:
+                    s += int(arr[y, x, ch[c]])
+            bright[k] = s
+        _sort_range(bright, 0, half)
+        _sort_range(bright, half, m)
+        out[i] = bright[half // 2] <= rel * bright[half + (m - half) // 2]
+    return out
+
+
+@cached_njit
+def _sort_range(a: np.ndarray, lo: int, hi: int) -> None:
+    """Sort ``a[lo:hi]`` in place (insertion sort: a few tens of values)."""
+    for k in range(lo + 1, hi):
+        x = a[k]
+        j = k - 1
+        while j >= lo and a[j] > x:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = x
