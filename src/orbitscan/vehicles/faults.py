@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 __all__ = ["FAULT_KINDS", "MAX_DRIFT_DEG_MIN", "Fault", "FaultKind", "FaultParams"]
 
@@ -36,16 +36,7 @@ FaultKind = Literal[
     "compass-bias",
     "compass-drift",
 ]
-FAULT_KINDS: tuple[FaultKind, ...] = (
-    "blur-photo",
-    "dark-photo",
-    "battery",
-    "markers-hidden",
-    "gust",
-    "kill",
-    "compass-bias",
-    "compass-drift",
-)
+FAULT_KINDS: tuple[FaultKind, ...] = get_args(FaultKind)  # the kinds, in the Literal's order
 MAX_DRIFT_DEG_MIN = 60.0  # compass-drift's bound (deg a minute)
 _PHOTO_KINDS = ("blur-photo", "dark-photo")
 
