@@ -54,14 +54,15 @@ def test_pytest_timeouts_timer_survives_the_budget(monkeypatch: pytest.MonkeyPat
 
 def test_a_memory_blow_up_is_a_breach(monkeypatch: pytest.MonkeyPatch) -> None:
     _verb_does(monkeypatch, lambda: np.ones((1 << 30) // 8 + (64 << 20) // 8).sum())
-    o = run_cli(["cameras"])
+    # Writing 1 GiB took 11 s on a loaded CI machine: the time budget is not what is tested here.
+    o = run_cli(["cameras"], time_s=120)
     assert o.peak_growth_b > 1 << 30
     assert "over the 1 GiB budget" in (judge(o) or "")
 
 
 def test_a_runaway_allocation_fails_at_the_backstop(monkeypatch: pytest.MonkeyPatch) -> None:
     _verb_does(monkeypatch, lambda: np.empty((6 << 30) // 8))  # more than the 4 GiB backstop
-    o = run_cli(["cameras"])
+    o = run_cli(["cameras"], time_s=120)
     assert o.rc == 2 and "out of memory" in o.err
     assert judge(o) == "over the memory budget (out of memory)"
 
