@@ -51,32 +51,33 @@ def coverage_window(
     edge holds two grounds) and the noise is over ``split_floor``, else the noise.
     """
     chroma = np.empty((h, w))
-    rho = np.empty((h, w))
+    in_reach = np.empty((h, w), np.bool_)
     own = np.empty(h * w)
     ground = np.empty(h * w)
     far = np.empty(h * w)
     n_own = n_ground = n_far = 0
     d0, d1, d2 = direction[0], direction[1], direction[2]
     c0, c1, c2 = ch[0], ch[1], ch[2]
-    own_r, reach, outer = 0.6 * r, reach_rel * r, outer_rel * r
+    # squared distances (a hypot per pixel cost a fifth of the kernel)
+    own2, reach2, outer2 = (0.6 * r) ** 2, (reach_rel * r) ** 2, (outer_rel * r) ** 2
     for i in range(h):
-        dy = dy0 + i
+        dy2 = (dy0 + i) ** 2
+        row = arr[y0 + i]
         for j in range(w):
-            dx = dx0 + j
-            p0 = float(arr[y0 + i, x0 + j, c0])
-            p1 = float(arr[y0 + i, x0 + j, c1])
-            p2 = float(arr[y0 + i, x0 + j, c2])
+            p0 = float(row[x0 + j, c0])
+            p1 = float(row[x0 + j, c1])
+            p2 = float(row[x0 + j, c2])
             c = (p0 * d0 + p1 * d1 + p2 * d2) / (p0 + p1 + p2 + dark)
-            d = math.hypot(dx, dy)
+            q = (dx0 + j) ** 2 + dy2
             chroma[i, j] = c
-            rho[i, j] = d
-            if d <= own_r:
+            in_reach[i, j] = q <= reach2
+            if q <= own2:
                 own[n_own] = c
                 n_own += 1
-            if d >= reach:
+            if q >= reach2:
                 far[n_far] = c
                 n_far += 1
-                if d <= outer:
+                if q <= outer2:
                     ground[n_ground] = c
                     n_ground += 1
     own_c = _median_of(own, n_own)
@@ -84,11 +85,10 @@ def coverage_window(
     contrast = own_c - ground_c
     if contrast < 1e-3:
         contrast = 1e-3
-    cover = np.empty((h, w))
+    cover = np.zeros((h, w))
     for i in range(h):
         for j in range(w):
-            if rho[i, j] > reach:
-                cover[i, j] = 0.0
+            if not in_reach[i, j]:
                 continue
             c = (chroma[i, j] - ground_c) / contrast
             if c < 0.0:
@@ -106,7 +106,7 @@ def coverage_window(
     faint_noise = noise
     if n_far > 0 and noise > split_floor:
         faint_noise = _split_noise(
-            arr, ch, x0, y0, h, w, dx0, dy0, chroma, reach, sectors, split_ratio
+            arr, ch, x0, y0, h, w, dx0, dy0, chroma, reach2, sectors, split_ratio
         )
         faint_noise = noise if math.isnan(faint_noise) else faint_noise / scale
     return cover, noise, faint_noise
@@ -123,13 +123,14 @@ def _split_noise(
     dx0: float,
     dy0: float,
     chroma: np.ndarray,
-    reach: float,
+    reach2: float,
     sectors: int,
     split_ratio: float,
 ) -> float:
-    """1.4826 the median absolute deviation of the chroma beyond ``reach`` px, each pixel's
-    taken about its sector's median, where the sectors' brightness medians span
-    ``split_ratio`` or more (a ring across a shadow's edge); nan where they do not."""
+    """1.4826 the median absolute deviation of the chroma at ``reach2`` px^2 (squared distance)
+    and beyond, each pixel's taken about its sector's median, where the sectors' brightness
+    medians span ``split_ratio`` or more (a ring across a shadow's edge); nan where they do
+    not."""
     n = h * w
     far = np.empty(n)
     far_b = np.empty(n)
@@ -140,7 +141,7 @@ def _split_noise(
         dy = dy0 + i
         for j in range(w):
             dx = dx0 + j
-            if math.hypot(dx, dy) >= reach:
+            if dx * dx + dy * dy >= reach2:
                 far[m] = chroma[i, j]
                 far_b[m] = (
                     float(arr[y0 + i, x0 + j, ch[0]])
@@ -211,6 +212,8 @@ def coverage_figures(
         y = dy0 + i - cy
         for j in range(w):
             c = cover[i, j]
+            if c == 0.0:  # adds nothing (most of the window: beyond the reach, the ground)
+                continue
             z = complex(dx0 + j - cx, y)
             z2 = z * z
             az2 = abs(z2)
@@ -266,6 +269,8 @@ def coverage_harmonics_of(
         y = dy0 + i - cy
         for j in range(w):
             c = cover[i, j]
+            if c == 0.0:  # adds nothing
+                continue
             z = complex(dx0 + j - cx, y)
             for k in range(m):
                 zm = _power(z, orders[k])
