@@ -194,6 +194,16 @@ def _marker_mask_hsv(
     return cv2.inRange(hsv, (lo, s_min, v_min), (hi, 255, 255))
 
 
+def hsv_test_tables(
+    calibration: MarkerCalibration,
+) -> tuple[bool, NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """The tables of the compiled colour test (``kernels.mask.hsv_passes``): whether R and B
+    are swapped, the least channel difference per value, OpenCV's hue division table and
+    the accepted hues (cached per calibration)."""
+    min_diff, hue_ok = _mask_tables(calibration)
+    return hue_swap(calibration), min_diff, _HDIV, hue_ok
+
+
 def view_mask(
     view: ImageView,
     calibration: MarkerCalibration,

@@ -8,11 +8,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from orbitscan.core.markers.colour import MarkerCalibration, marker_mask
-from orbitscan.core.markers.coverage import coverage_shape, relative_chroma
+from orbitscan.core.markers.colour import MarkerCalibration, hsv_test_tables
+from orbitscan.core.markers.coverage import coverage_shape
+from orbitscan.core.markers.kernels.rings import ring_samples
 from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.core.markers.passes import EdgeFit
-from orbitscan.core.markers.view import ImageView
+from orbitscan.core.markers.view import ImageView, contiguous_f64
 
 F64 = NDArray[np.float64]
 
@@ -41,13 +42,10 @@ def continuation(
     rels = sorted({0.6, t.continuation_near, t.continuation_far})
     # every sample of every candidate in one gather and one colour test: (n, rings, rays)
     rho = np.stack([rel * fr + (0.0 if rel == 0.6 else t.continuation_px) for rel in rels], 1)
-    x = np.rint(fu[:, None, None] + rho[:, :, None] * np.cos(theta)).astype(np.intp)
-    y = np.rint(fv[:, None, None] + rho[:, :, None] * np.sin(theta)).astype(np.intp)
-    inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
-    px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
-    chroma = px.astype(np.float64) @ cal.chroma_direction  # the grey part drops out
-    rel_chroma = relative_chroma(px, cal, t.corner_dark)
-    marker = inside & (marker_mask(px.reshape(n, -1, 3), cal).reshape(inside.shape) > 0)
+    _, marker, chroma, rel_chroma = _ring_samples(
+        view, cal, t, fu, fv, rho, np.tile(np.cos(theta), (len(rels), 1)),
+        np.tile(np.sin(theta), (len(rels), 1)),
+    )  # fmt: skip
     j0 = rels.index(0.6)
     floor = t.continuation_chroma * np.maximum(np.median(chroma[:, j0], axis=1), 1.0)[:, None]
     rel_floor = t.continuation_chroma * np.median(rel_chroma[:, j0], axis=1)[:, None]
@@ -168,15 +166,34 @@ def disc_colour_share(
     j = np.arange(t.disc_colour_rings)
     rel = t.disc_colour_rel * np.sqrt((j + 0.5) / j.size)  # rings of equal area
     theta = (np.arange(k)[None, :] + 0.5 * (j[:, None] % 2)) * (2.0 * math.pi / k)
-    rho = rel[None, :, None] * fr[:, None, None]
-    x = np.rint(fu[:, None, None] + rho * np.cos(theta)[None]).astype(np.intp)
-    y = np.rint(fv[:, None, None] + rho * np.sin(theta)[None]).astype(np.intp)
-    inside = (x >= 0) & (y >= 0) & (x < view.width) & (y < view.height)
-    px = view.rgb8(view.array[np.clip(y, 0, view.height - 1), np.clip(x, 0, view.width - 1)])
-    marker = inside & (marker_mask(px.reshape(n, -1, 3), cal).reshape(inside.shape) > 0)
+    rho = rel[None, :] * fr[:, None]
+    inside, marker, _, _ = _ring_samples(view, cal, t, fu, fv, rho, np.cos(theta), np.sin(theta))
     n_in = inside.reshape(n, -1).sum(axis=1)
     share: F64 = np.where(n_in > 0, marker.reshape(n, -1).sum(axis=1) / np.maximum(n_in, 1), 1.0)
     return share
+
+
+def _ring_samples(
+    view: ImageView,
+    cal: MarkerCalibration,
+    t: DetectorTuning,
+    fu: F64,
+    fv: F64,
+    rho: F64,
+    cos_t: F64,
+    sin_t: F64,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], F64, F64]:
+    """Each candidate's samples on its rings (radii ``rho`` (n, R) px about ``fu, fv``, at
+    the directions ``cos_t, sin_t`` (R, K)): inside the image, passing the marker's colour
+    test, their chroma and their chroma per unit brightness (:func:`relative_chroma`), each
+    (n, R, K); the compiled :func:`~orbitscan.core.markers.kernels.rings.ring_samples`."""
+    swap, min_diff, hdiv, hue_ok = hsv_test_tables(cal)
+    return ring_samples(  # type: ignore[no-any-return]
+        view.array, np.asarray(view.rgb_index, np.intp), float(view.scale),
+        contiguous_f64(fu), contiguous_f64(fv), contiguous_f64(rho), contiguous_f64(cos_t),
+        contiguous_f64(sin_t), contiguous_f64(cal.chroma_direction), float(t.corner_dark),
+        swap, min_diff, hdiv, hue_ok,
+    )  # fmt: skip
 
 
 def shading_range(view: ImageView, fu: F64, fv: F64, fr: F64, rel: float) -> F64:

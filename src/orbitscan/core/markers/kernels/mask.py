@@ -42,24 +42,31 @@ def marker_mask(
         o = out[i]
         for j in range(cols):
             x = x0 + j * step
-            r = row[x, c0]
-            g = row[x, c1]
-            b = row[x, c2]
-            v = max(b, g, r)
-            diff = np.int64(v - min(b, g, r))
-            if diff >= min_diff[v]:  # value and saturation pass: the hue decides
-                ri = np.int64(r)
-                gi = np.int64(g)
-                bi = np.int64(b)
-                if v == r:
-                    h = gi - bi
-                elif v == g:
-                    h = bi - ri + 2 * diff
-                else:
-                    h = ri - gi + 4 * diff
-                h = (h * hdiv[diff] + 2048) >> 12
-                if h < 0:
-                    h += 256
-                if hue_ok[min(h, 255)]:
-                    o[j] = 255
+            if hsv_passes(row[x, c0], row[x, c1], row[x, c2], min_diff, hdiv, hue_ok):
+                o[j] = 255
     return out
+
+
+@cached_njit(inline=True)
+def hsv_passes(
+    r: int, g: int, b: int, min_diff: np.ndarray, hdiv: np.ndarray, hue_ok: np.ndarray
+) -> bool:
+    """Whether one 8-bit pixel (R, G, B; swapped by the caller for reds) passes the marker's
+    HSV_FULL + inRange test (:func:`marker_mask`'s tables)."""
+    v = max(b, g, r)
+    diff = np.int64(v - min(b, g, r))
+    if diff < min_diff[v]:  # value or saturation fails
+        return False
+    ri = np.int64(r)
+    gi = np.int64(g)
+    bi = np.int64(b)
+    if v == r:
+        h = gi - bi
+    elif v == g:
+        h = bi - ri + 2 * diff
+    else:
+        h = ri - gi + 4 * diff
+    h = (h * hdiv[diff] + 2048) >> 12
+    if h < 0:
+        h += 256
+    return bool(hue_ok[min(h, 255)])
