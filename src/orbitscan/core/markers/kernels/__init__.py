@@ -12,6 +12,9 @@
 - ``coverage_window``, ``coverage_figures`` and ``coverage_harmonics_of`` (cover.py): a
   candidate's relative-chroma coverage, its ground noise, and its shape figures and harmonics
   (the shape tests of :mod:`orbitscan.core.markers.coverage`).
+- ``ring_samples`` (rings.py): the pixels on rings about each candidate, their colour test
+  (``hsv_passes``, mask.py, the mask's per-pixel test) and chroma (the continuation and disc
+  colour tests of :mod:`orbitscan.core.markers.shape_tests`).
 
 The per-candidate work is small (tens of candidates, a few thousand samples each), so as numpy
 code it was mostly per-call overhead; each kernel does it in one pass per candidate, in float32
@@ -30,8 +33,9 @@ from orbitscan.core.markers.kernels.cover import (
 )
 from orbitscan.core.markers.kernels.edge import edge_circularity, edge_points
 from orbitscan.core.markers.kernels.fit import robust_fit, roundness
-from orbitscan.core.markers.kernels.mask import marker_mask
+from orbitscan.core.markers.kernels.mask import hsv_passes, marker_mask
 from orbitscan.core.markers.kernels.moment import moment_refine
+from orbitscan.core.markers.kernels.rings import ring_samples
 
 __all__ = [
     "coverage_figures",
@@ -39,8 +43,10 @@ __all__ = [
     "coverage_window",
     "edge_circularity",
     "edge_points",
+    "hsv_passes",
     "marker_mask",
     "moment_refine",
+    "ring_samples",
     "robust_fit",
     "roundness",
 ]
