@@ -4,6 +4,7 @@ its border, in RGB, BGR and 16-bit frames."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
@@ -22,9 +23,10 @@ from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.core.markers.view import as_view
 
 CAL = MarkerCalibration(mean_rgb=(205.0, 32.0, 28.0), std_rgb=(4.0, 4.0, 4.0), hue_full=1.0)
-U = np.array([320.0, 180.4, 70.2, 150.0, 13.5, 460.3])
-V = np.array([240.0, 240.7, 60.0, 60.1, 240.0, 300.2])
-R = np.array([10.0, 11.0, 11.3, 11.0, 10.0, 14.2])
+# the last two read every 2nd pixel (r >= 2 coverage_grid_px): a disc and a square
+U = np.array([320.0, 180.4, 70.2, 150.0, 13.5, 460.3, 560.2, 560.0])
+V = np.array([240.0, 240.7, 60.0, 60.1, 240.0, 300.2, 110.6, 380.0])
+R = np.array([10.0, 11.0, 11.3, 11.0, 10.0, 14.2, 25.0, 26.0])
 
 
 def _scene() -> np.ndarray:
@@ -38,6 +40,8 @@ def _scene() -> np.ndarray:
     cv2.circle(img, (13, 240), 10, red, -1, cv2.LINE_AA)  # its window cut by the border
     cv2.circle(img, (460, 300), 14, red, -1, cv2.LINE_AA)
     cv2.circle(img, (466, 300), 6, (90, 110, 70), -1, cv2.LINE_AA)  # a notch
+    cv2.circle(img, (560, 111), 25, red, -1, cv2.LINE_AA)
+    cv2.rectangle(img, (538, 358), (582, 402), red, -1, cv2.LINE_AA)
     return cv2.GaussianBlur(img, (0, 0), 0.8)
 
 
@@ -47,7 +51,11 @@ def _reference(rgb: np.ndarray, t: DetectorTuning, u: float, v: float, r: float)
     assert got is not None
     _, xx, yy = got
     x0, y0 = round(u + xx[0, 0]), round(v + yy[0, 0])
-    chroma = relative_chroma(rgb[y0 : y0 + xx.shape[0], x0 : x0 + xx.shape[1]], CAL, t.corner_dark)
+    step = max(1, int(r // t.coverage_grid_px))
+    assert xx.shape[1] == 1 or xx[0, 1] - xx[0, 0] == step
+    h, w = xx.shape
+    window = rgb[y0 : y0 + h * step : step, x0 : x0 + w * step : step]
+    chroma = relative_chroma(window, CAL, t.corner_dark)
     rho = np.hypot(xx, yy)
     outer = t.corner_reach * (1.0 + t.corner_ground_rel)
     own = float(np.median(chroma[rho <= 0.6 * r]))
@@ -80,11 +88,12 @@ def test_compiled_coverage_is_the_numpy_one(layout: str) -> None:
         assert got is not None
         np.testing.assert_allclose(got[0], cover, rtol=0, atol=1e-12)
         assert shape.noise[i] == pytest.approx(noise, rel=1e-10, abs=1e-12)
-        mass = cover.sum()
+        step = xx[0, 1] - xx[0, 0]
+        mass = cover.sum() * step**2
         assert shape.fill[i] == pytest.approx(mass / (math.pi * R[i] ** 2), rel=1e-12)
         ring = (t.notch_inner * R[i], t.notch_outer * R[i], t.notch_sectors)
         assert shape.notch[i] == pytest.approx(sector_floor(cover, xx, yy, *ring), rel=1e-12)
-        z = (xx - (cover * xx).sum() / mass) + 1j * (yy - (cover * yy).sum() / mass)
+        z = (xx - (cover * xx).sum() / cover.sum()) + 1j * (yy - (cover * yy).sum() / cover.sum())
         az2 = np.abs(z * z)
         a4 = abs((cover * z**4).sum()) / (cover * az2 * az2).sum()
         a4_near = abs((cover * z**4 / np.maximum(az2, 1e-12)).sum()) / (cover * az2).sum()
@@ -94,3 +103,16 @@ def test_compiled_coverage_is_the_numpy_one(layout: str) -> None:
             zm = z**m
             want = abs((cover * zm).sum()) / (cover * np.abs(zm)).sum()
             assert harm[i, j] == pytest.approx(want, rel=1e-10, abs=1e-13)
+
+
+def test_a_large_candidate_reads_the_same_shape_on_every_second_pixel() -> None:
+    t = DetectorTuning()
+    full = dataclasses.replace(t, coverage_grid_px=1000.0)  # every pixel
+    view = as_view(_scene(), "rgb")
+    big = slice(6, 8)  # the r 25 disc and the 44 px square
+    a = coverage_shape(view, CAL, t, U[big], V[big], R[big])
+    b = coverage_shape(view, CAL, full, U[big], V[big], R[big])
+    assert a.a4[1] > t.max_corner_a4 > a.a4[0]  # the square still reads as one
+    for name in ("a4", "a4_near", "a2_extra", "fill", "notch"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=0.03, err_msg=name)
+    np.testing.assert_allclose(a.noise, b.noise, rtol=0.25, atol=0.01)

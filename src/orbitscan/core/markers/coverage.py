@@ -85,14 +85,14 @@ def coverage_shape(
         got = _coverage(view, cal, t, u, v, r)
         if got is None:
             continue
-        cover, dx0, dy0, noise[i], noise_local[i] = got
+        cover, dx0, dy0, noise[i], noise_local[i], step = got
         ring = (t.notch_inner * r, t.notch_outer * r)
         mass, a4[i], a4_near[i], c2_re, c2_im, notch[i] = coverage_figures(
-            cover, dx0, dy0, *ring, t.notch_sectors
+            cover, dx0, dy0, *ring, t.notch_sectors, step
         )
         fill[i] = mass / (math.pi * r**2)
         if notch[i] < t.min_notch:
-            notch_depth[i] = concavity_depth(cover, r, t)
+            notch_depth[i] = concavity_depth(cover, r / step, t)
         psi = math.atan2(v - cy0, u - cx0)
         off_axis = math.atan(math.hypot(u - cx0, v - cy0) / f_min)
         c2 = complex(c2_re, c2_im)
@@ -188,33 +188,35 @@ def coverage_harmonics(
     for i in range(fr.size):
         got = _coverage(view, cal, t, float(fu[i]), float(fv[i]), float(fr[i]))
         if got is not None:
-            out[i] = coverage_harmonics_of(got[0], got[1], got[2], m)
+            out[i] = coverage_harmonics_of(got[0], got[1], got[2], m, got[5])
     return out
 
 
 def coverage(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
 ) -> tuple[F64, F64, F64] | None:
-    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and the pixels' offsets x,
+    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and its pixels' offsets x,
     y (px) from (u, v); None when the border cuts its disc or the window holds no coverage
-    (:func:`_coverage`, without the noise)."""
+    (:func:`_coverage`, without the noise; its pixels are every s-th of the frame's)."""
     got = _coverage(view, cal, t, u, v, r)
     if got is None:
         return None
-    cover, dx0, dy0, _, _ = got
+    cover, dx0, dy0, _, _, step = got
     h, w = cover.shape
-    yy, xx = np.mgrid[dy0 : dy0 + h - 0.5, dx0 : dx0 + w - 0.5]
+    yy, xx = np.meshgrid(dy0 + step * np.arange(h), dx0 + step * np.arange(w), indexing="ij")
     return cover, xx, yy
 
 
 def _coverage(
     view: ImageView, cal: MarkerCalibration, t: DetectorTuning, u: float, v: float, r: float
-) -> tuple[F64, float, float, float, float] | None:
-    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, and its pixel (0, 0)'s
-    offset x, y (px) from (u, v), and the ground ring's chroma scatter over the contrast,
-    pooled and by sector (the noise and noise_local of :class:`CoverageShape`); None when the border cuts its disc or
-    ``corner_border_px`` beyond, or the window holds no coverage (a window cut farther out is
-    used as far as it goes).
+) -> tuple[F64, float, float, float, float, int] | None:
+    """A candidate's coverage in [0, 1] inside ``corner_reach`` r, its pixel (0, 0)'s offset
+    x, y (px) from (u, v), the ground ring's chroma scatter over the contrast, pooled and by
+    sector (the noise and noise_local of :class:`CoverageShape`), and its pixel pitch (px):
+    every ``r // coverage_grid_px``-th pixel (or every one), so that a large ball's window
+    costs what a ball of 10-20 px does (its figures are those of a disc of that many pixels
+    either way). None when the border cuts its disc or ``corner_border_px`` beyond, or the
+    window holds no coverage (a window cut farther out is used as far as it goes).
 
     Chroma is the pixel along the marker's chroma direction per unit of brightness (a sphere's
     shading and a shadow scale a pixel as a whole, :func:`relative_chroma`); the candidate's
@@ -241,14 +243,15 @@ def _coverage(
     else:
         arr, ch, bx, by = view.rgb8(view.array[y0:y1, x0:x1]), np.arange(3), 0, 0
     direction = contiguous_f64(cal.chroma_direction)
+    step = max(1, int(r // t.coverage_grid_px))
     cover, noise, noise_local = coverage_window(
-        arr, ch, bx, by, y1 - y0, x1 - x0, x0 - u, y0 - v, r, direction,
-        t.corner_dark, t.corner_reach, outer, t.faint_sectors, t.faint_split_ratio,
-        t.faint_max_noise,
+        arr, ch, bx, by, -(-(y1 - y0) // step), -(-(x1 - x0) // step), x0 - u, y0 - v, r,
+        direction, t.corner_dark, t.corner_reach, outer, t.faint_sectors, t.faint_split_ratio,
+        t.faint_max_noise, step,
     )  # fmt: skip
     if cover.sum() <= 0:
         return None
-    return cover, x0 - u, y0 - v, noise, noise_local
+    return cover, x0 - u, y0 - v, noise, noise_local, step
 
 
 def _median(a: F64) -> float:

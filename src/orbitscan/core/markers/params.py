@@ -204,6 +204,7 @@ _TUNING_RANGES: tuple[tuple[str, float, float], ...] = (
     ("rescue_max_a4", 0.0, 1.0),
     ("corner_dark", 1.0, 765.0),
     ("corner_border_px", 0.0, 100.0),
+    ("coverage_grid_px", 1.0, 1000.0),
 )
 
 
@@ -353,6 +354,8 @@ class DetectorTuning:
     corner_dark: float = 30.0  # added to R+G+B before dividing: dark noise does not blow up
     # a coverage window cut by the border is used when the fitted disc and this margin lie inside
     corner_border_px: float = 2.5
+    # a candidate of radius r reads its coverage on every s-th pixel, s = r // coverage_grid_px
+    coverage_grid_px: float = 10.0
     max_corner_a4: float = 0.2
     corner_a4_slack: float = 0.1
     corner_slack_radius_px: float = 7.0

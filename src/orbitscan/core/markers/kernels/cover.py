@@ -36,10 +36,12 @@ def coverage_window(
     sectors: int = 8,
     split_ratio: float = 1.5,
     split_floor: float = 0.0,
+    step: int = 1,
 ) -> tuple[np.ndarray, float, float]:
-    """The coverage of the 8-bit window ``arr[y0:y0 + h, x0:x0 + w]`` (channels R, G, B at
-    ``ch``; its pixel (0, 0) at offset (dx0, dy0) px from the candidate's centre) of radius r
-    (px), and the ground's scatter over the contrast.
+    """The coverage of the 8-bit window ``arr[y0:y0 + h * step:step, x0:x0 + w * step:step]``
+    (channels R, G, B at ``ch``; its pixel (0, 0) at offset (dx0, dy0) px from the candidate's
+    centre, its pixels ``step`` px apart) of radius r (px), and the ground's scatter over the
+    contrast.
 
     The chroma is (px . direction) / (R + G + B + dark); the own chroma the median inside
     0.6 r, the ground's the median from ``reach_rel`` r to ``outer_rel`` r; the coverage the
@@ -61,14 +63,15 @@ def coverage_window(
     # squared distances (a hypot per pixel cost a fifth of the kernel)
     own2, reach2, outer2 = (0.6 * r) ** 2, (reach_rel * r) ** 2, (outer_rel * r) ** 2
     for i in range(h):
-        dy2 = (dy0 + i) ** 2
-        row = arr[y0 + i]
+        dy2 = (dy0 + i * step) ** 2
+        row = arr[y0 + i * step]
         for j in range(w):
-            p0 = float(row[x0 + j, c0])
-            p1 = float(row[x0 + j, c1])
-            p2 = float(row[x0 + j, c2])
+            x = x0 + j * step
+            p0 = float(row[x, c0])
+            p1 = float(row[x, c1])
+            p2 = float(row[x, c2])
             c = (p0 * d0 + p1 * d1 + p2 * d2) / (p0 + p1 + p2 + dark)
-            q = (dx0 + j) ** 2 + dy2
+            q = (dx0 + j * step) ** 2 + dy2
             chroma[i, j] = c
             in_reach[i, j] = q <= reach2
             if q <= own2:
@@ -106,7 +109,7 @@ def coverage_window(
     faint_noise = noise
     if n_far > 0 and noise > split_floor:
         faint_noise = _split_noise(
-            arr, ch, x0, y0, h, w, dx0, dy0, chroma, reach2, sectors, split_ratio
+            arr, ch, x0, y0, h, w, dx0, dy0, chroma, reach2, sectors, split_ratio, step
         )
         faint_noise = noise if math.isnan(faint_noise) else faint_noise / scale
     return cover, noise, faint_noise
@@ -126,6 +129,7 @@ def _split_noise(
     reach2: float,
     sectors: int,
     split_ratio: float,
+    step: int,
 ) -> float:
     """1.4826 the median absolute deviation of the chroma at ``reach2`` px^2 (squared distance)
     and beyond, each pixel's taken about its sector's median, where the sectors' brightness
@@ -138,15 +142,15 @@ def _split_noise(
     per = sectors / (2.0 * math.pi)
     m = 0
     for i in range(h):
-        dy = dy0 + i
+        dy = dy0 + i * step
+        y = y0 + i * step
         for j in range(w):
-            dx = dx0 + j
+            dx = dx0 + j * step
             if dx * dx + dy * dy >= reach2:
+                x = x0 + j * step
                 far[m] = chroma[i, j]
                 far_b[m] = (
-                    float(arr[y0 + i, x0 + j, ch[0]])
-                    + float(arr[y0 + i, x0 + j, ch[1]])
-                    + float(arr[y0 + i, x0 + j, ch[2]])
+                    float(arr[y, x, ch[0]]) + float(arr[y, x, ch[1]]) + float(arr[y, x, ch[2]])
                 )
                 far_k[m] = min(int((math.atan2(dy, dx) + math.pi) * per), sectors - 1)
                 m += 1
@@ -177,10 +181,17 @@ def _sector_medians(vals: np.ndarray, keys: np.ndarray, n: int, sectors: int) ->
 
 @cached_njit
 def coverage_figures(
-    cover: np.ndarray, dx0: float, dy0: float, inner: float, outer: float, sectors: int
+    cover: np.ndarray,
+    dx0: float,
+    dy0: float,
+    inner: float,
+    outer: float,
+    sectors: int,
+    step: int = 1,
 ) -> np.ndarray:
     """Shape figures of a coverage (h, w) whose pixel (0, 0) lies at offset (dx0, dy0) px from
-    the candidate's centre: [mass, a4, a4_near, c2 real, c2 imaginary, notch] as
+    the candidate's centre, its pixels ``step`` px apart: [mass (px^2), a4, a4_near, c2 real,
+    c2 imaginary, notch] as
     :func:`orbitscan.core.markers.coverage.coverage_shape` defines them (``notch``: the least
     of ``sectors`` sectors' mean coverage in the ring ``inner`` to ``outer`` px over their
     median's, :func:`orbitscan.core.markers.coverage.sector_floor`)."""
@@ -191,9 +202,9 @@ def coverage_figures(
     in2, out2 = inner * inner, outer * outer
     per = sectors / (2.0 * math.pi)
     for i in range(h):
-        y = dy0 + i
+        y = dy0 + i * step
         for j in range(w):
-            x = dx0 + j
+            x = dx0 + j * step
             c = cover[i, j]
             mass += c
             sx += c * x
@@ -209,12 +220,12 @@ def coverage_figures(
     s4 = s2 = 0.0
     sz4 = sz2 = snear = 0j
     for i in range(h):
-        y = dy0 + i - cy
+        y = dy0 + i * step - cy
         for j in range(w):
             c = cover[i, j]
             if c == 0.0:  # adds nothing (most of the window: beyond the reach, the ground)
                 continue
-            z = complex(dx0 + j - cx, y)
+            z = complex(dx0 + j * step - cx, y)
             z2 = z * z
             az2 = abs(z2)
             z4 = z2 * z2
@@ -224,7 +235,7 @@ def coverage_figures(
             sz2 += c * z2
             snear += c * z4 / max(az2, 1e-12)
     out = np.empty(6)
-    out[0] = mass
+    out[0] = mass * step * step
     out[1] = abs(sz4) / max(s4, 1e-9)
     out[2] = abs(snear) / max(s2, 1e-9)
     c2 = sz2 / max(s2, 1e-9)
@@ -249,29 +260,29 @@ def _floor_of(count: np.ndarray, weight: np.ndarray) -> float:
 
 @cached_njit
 def coverage_harmonics_of(
-    cover: np.ndarray, dx0: float, dy0: float, orders: np.ndarray
+    cover: np.ndarray, dx0: float, dy0: float, orders: np.ndarray, step: int = 1
 ) -> np.ndarray:
     """|sum c (z - z0)^m| / sum c |z - z0|^m about the coverage's centroid z0 for each order m
-    (coverage (h, w), pixel (0, 0) at offset (dx0, dy0) px)."""
+    (coverage (h, w), pixel (0, 0) at offset (dx0, dy0) px, its pixels ``step`` px apart)."""
     h, w = cover.shape
     mass = sx = sy = 0.0
     for i in range(h):
         for j in range(w):
             c = cover[i, j]
             mass += c
-            sx += c * (dx0 + j)
-            sy += c * (dy0 + i)
+            sx += c * (dx0 + j * step)
+            sy += c * (dy0 + i * step)
     cx, cy = sx / mass, sy / mass
     m = orders.size
     num = np.zeros(m, np.complex128)
     den = np.zeros(m)
     for i in range(h):
-        y = dy0 + i - cy
+        y = dy0 + i * step - cy
         for j in range(w):
             c = cover[i, j]
             if c == 0.0:  # adds nothing
                 continue
-            z = complex(dx0 + j - cx, y)
+            z = complex(dx0 + j * step - cx, y)
             for k in range(m):
                 zm = _power(z, orders[k])
                 num[k] += c * zm
