@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from orbitscan.core.markers.colour import MarkerCalibration, view_mask
 from orbitscan.core.markers.coverage import relative_chroma
+from orbitscan.core.markers.kernels.split import close_fill, dt_peaks
 from orbitscan.core.markers.params import DetectionParams
 from orbitscan.core.markers.passes import Candidates
 from orbitscan.core.markers.refine import dedupe, refine_candidates
@@ -159,20 +160,19 @@ def split_regions(
     pad = 2 * s + 2
     # a region that can hold a ball and a ground of its hue: a disc of twice the least radius
     strong_min_area = math.pi * (t.split_strong_min_r * r_lo / s) ** 2
+    peak_at = _peak_settings(p, r_lo)
     for x, y, w, h, area in stats:
         x0 = max(0, int(x * s) - pad)
         y0 = max(0, int(y * s) - pad)
         x1 = min(view.width, int((x + w) * s) + pad)
         y1 = min(view.height, int((y + h) * s) + pad)
-        m: NDArray[Any] = view_mask(view, cal, (x0, y0, x1, y1))
-        close = np.ones((t.split_close_px, t.split_close_px), np.uint8)
-        m = fill_holes(cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
-        pieces = [] if strong_only else _window_pieces(m, p, r_lo)
+        m = close_fill(view_mask(view, cal, (x0, y0, x1, y1)), t.split_close_px)
+        pieces = [] if strong_only else _window_pieces(m, p, peak_at)
         strong = (
             _strong_part(view, cal, p, m, (x0, y0, x1, y1)) if area >= strong_min_area else None
         )
         if strong is not None:
-            strong = fill_holes(cv2.morphologyEx(strong, cv2.MORPH_CLOSE, close))
+            strong = close_fill(strong, t.split_close_px)
             # a piece as wide as the largest ball or wider (its radius was capped), or one whose
             # disc is mostly weak chroma, is ground of the marker's hue, which hides no ball it
             # covers (a shaded yellow ball beside sunlit yellowish ground, unseen seed 601)
@@ -183,7 +183,7 @@ def split_regions(
             ]
             pieces += [
                 q
-                for q in _window_pieces(strong, p, r_lo)
+                for q in _window_pieces(strong, p, peak_at)
                 if all(
                     math.hypot(q[0] - fx, q[1] - fy) > t.split_separation * max(q[2], fr)
                     for fx, fy, fr in balls
@@ -196,29 +196,39 @@ def split_regions(
     return Candidates(u=np.asarray(us, float), v=np.asarray(vs, float), r=np.asarray(rs, float))
 
 
-def _window_pieces(
-    m: NDArray[Any], p: DetectionParams, r_lo: float
-) -> list[tuple[float, float, float]]:
-    """The ball-sized pieces (centre, inscribed radius; window pixels) of a window's mask, from
-    the peaks of its distance transform."""
+def _peak_settings(p: DetectionParams, r_lo: float) -> tuple[float, float, int]:
+    """(floor, thr, k2) of :func:`_window_pieces`: the least distance of a ball's peak to the
+    background, the same in the precision the float32 distances are compared with, and the
+    width of the local-maximum window."""
     t = p.tuning
-    dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
     floor = max(t.split_peak_min_px, t.split_peak_r * r_lo)
-    if float(dt.max(initial=0.0)) < floor:  # nothing ball-sized in the window
-        return []
-    k = max(3, round(t.split_window_r * r_lo) * 2 + 1)
-    peaks = (dt >= floor) & (dt >= cv2.dilate(dt, np.ones((k, k), np.uint8)) - 1e-3)
-    _n, _lab, _st, pc = cv2.connectedComponentsWithStats(peaks.astype(np.uint8), connectivity=8)
+    # numpy compares a float32 array with a Python float in float32 (NEP 50), with a numpy
+    # float64 in float64: the peak test (``dt >= floor``) it replaces did either
+    thr = float(np.asarray(floor, np.result_type(np.float32, floor)))
+    return floor, thr, max(3, round(t.split_window_r * r_lo) * 2 + 1)
+
+
+def _window_pieces(
+    m: NDArray[Any], p: DetectionParams, peak_at: tuple[float, float, int]
+) -> list[tuple[float, float, float]]:
+    """The ball-sized pieces (centre, inscribed radius; window pixels) of a window's closed and
+    filled mask, from the peaks of its distance transform (``dt_peaks``), largest first."""
+    t = p.tuning
+    floor, thr, k = peak_at
+    dt = cv2.distanceTransform(m, cv2.DIST_L2, 5)
+    centre, at = dt_peaks(dt, floor, thr, np.float32(1e-3), k)
+    # largest first: numpy's order of the same float32 values as before (equal ones included)
+    order = np.argsort(-at) if at.shape[0] > 1 else range(at.shape[0])
     found: list[tuple[float, float, float]] = []
-    for j in np.argsort([-dt[round(c[1]), round(c[0])] for c in pc[1:]]):
-        cx, cy = pc[1 + j]
+    for j in order:
+        cx, cy = float(centre[j, 0]), float(centre[j, 1])
         # A window without a background pixel (a frame-filling patch of marker colour) has
-        # a distance transform of ~1e38 everywhere; no marker is larger than the largest.
-        rr = min(float(dt[round(cy), round(cx)]), p.max_radius_px)
+        # a distance transform of FLT_MAX everywhere; no marker is larger than the largest.
+        rr = min(float(at[j]), p.max_radius_px)
         if all(
             math.hypot(cx - fx, cy - fy) > t.split_separation * max(rr, fr) for fx, fy, fr in found
         ):
-            found.append((float(cx), float(cy), rr))
+            found.append((cx, cy, rr))
     return _separate_pieces(found, t.split_overlap, t.split_dominant)
 
 
@@ -293,16 +303,3 @@ def _separate_pieces(
             else:
                 drop[i] = drop[j] = True
     return [piece for piece, gone in zip(found, drop, strict=True) if not gone]
-
-
-def fill_holes(mask: NDArray[Any]) -> NDArray[Any]:
-    """The mask (uint8, 0/255) with its enclosed holes set."""
-    h, w = mask.shape
-    flood = np.zeros((h + 2, w + 2), np.uint8)
-    flood[1:-1, 1:-1] = mask
-    ff_mask = np.zeros((h + 4, w + 4), np.uint8)
-    cv2.floodFill(flood, ff_mask, (0, 0), 255)
-    holes = flood[1:-1, 1:-1] == 0
-    out = mask.copy()
-    out[holes] = 255
-    return out

@@ -9,6 +9,9 @@
   perspective-stretch fit and the 4th radius harmonic (the square test).
 - ``moment_refine`` (moment.py): the centre from the first moment of the shading-unmixed ball
   coverage.
+- ``close_fill`` and ``dt_peaks`` (split.py): a split window's closed, hole-filled mask and
+  the peaks of its distance transform (OpenCV's closing, flood fill, dilation and
+  connected components, bit for bit).
 - ``coverage_window``, ``coverage_figures`` and ``coverage_harmonics_of`` (cover.py): a
   candidate's relative-chroma coverage, its ground noise, and its shape figures and harmonics
   (the shape tests of :mod:`orbitscan.core.markers.coverage`).
@@ -36,11 +39,14 @@ from orbitscan.core.markers.kernels.fit import robust_fit, roundness
 from orbitscan.core.markers.kernels.mask import hsv_passes, marker_mask
 from orbitscan.core.markers.kernels.moment import moment_refine
 from orbitscan.core.markers.kernels.rings import ring_samples
+from orbitscan.core.markers.kernels.split import close_fill, dt_peaks
 
 __all__ = [
+    "close_fill",
     "coverage_figures",
     "coverage_harmonics_of",
     "coverage_window",
+    "dt_peaks",
     "edge_circularity",
     "edge_points",
     "hsv_passes",
