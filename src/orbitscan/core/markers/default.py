@@ -17,13 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orbitscan.core.markers.colour import MarkerCalibration, view_mask
-from orbitscan.core.markers.coverage import relative_chroma
 from orbitscan.core.markers.kernels.split import close_fill, dt_peaks
+from orbitscan.core.markers.kernels.strong import strong_part
 from orbitscan.core.markers.params import DetectionParams
 from orbitscan.core.markers.passes import Candidates
 from orbitscan.core.markers.refine import dedupe, refine_candidates
 from orbitscan.core.markers.results import Marker
-from orbitscan.core.markers.view import ImageView
+from orbitscan.core.markers.view import ImageView, contiguous_f64
 
 
 def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) -> list[Marker]:
@@ -239,9 +239,11 @@ def _strong_part(
     m: NDArray[Any],
     box: tuple[int, int, int, int],
 ) -> NDArray[Any] | None:
-    """The part of a window's mask whose chroma per unit brightness (:func:`relative_chroma`)
-    is at least ``split_strong_chroma`` of the region's high one (its 99th percentile), when
-    that leaves out a good part of it; else None.
+    """The part of a window's mask whose chroma per unit brightness (that of
+    :func:`~orbitscan.core.markers.coverage.relative_chroma`) is at least
+    ``split_strong_chroma`` of the region's high one (its 99th percentile), when that leaves
+    out a good part of it; else None (the compiled
+    :func:`~orbitscan.core.markers.kernels.strong.strong_part`).
 
     A ground near the marker's hue (yellow balls on dry grass) passes the hue test and merges
     with the balls on it into one region whose distance-transform peaks lie in the ground;
@@ -250,21 +252,12 @@ def _strong_part(
     seeds 601 and 614 at 1920x1080, yellow).
     """
     t = p.tuning
-    x0, y0, x1, y1 = box
-    inside = m > 0
-    n_in = int(np.count_nonzero(inside))
-    if n_in == 0:
-        return None
-    rgb = view.rgb8(view.array[y0:y1, x0:x1][inside][None]).reshape(-1, 3)
-    chroma = relative_chroma(rgb, cal, t.corner_dark)
-    k = min(n_in - 1, int(0.99 * n_in))
-    high = float(np.partition(chroma, k)[k])  # the 99th percentile
-    strong_in = chroma >= t.split_strong_chroma * high
-    if np.count_nonzero(strong_in) > t.split_strong_share * n_in:
-        return None
-    strong = np.zeros(m.shape, np.uint8)
-    strong[inside] = np.where(strong_in, 255, 0)
-    return strong
+    found, strong = strong_part(
+        view.array, np.asarray(view.rgb_index, np.intp), float(view.scale), box[0], box[1],
+        np.ascontiguousarray(m), contiguous_f64(cal.chroma_direction), float(t.corner_dark),
+        float(t.split_strong_chroma), float(t.split_strong_share),
+    )  # fmt: skip
+    return strong if found else None
 
 
 def _disc_share(mask: NDArray[Any], piece: tuple[float, float, float]) -> float:

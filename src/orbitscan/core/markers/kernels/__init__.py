@@ -18,6 +18,8 @@
 - ``ring_samples`` (rings.py): the pixels on rings about each candidate, their colour test
   (``hsv_passes``, mask.py, the mask's per-pixel test) and chroma (the continuation and disc
   colour tests of :mod:`orbitscan.core.markers.shape_tests`).
+- ``strong_part`` (strong.py): a split window's strong-chroma part (its pixels near the 99th
+  percentile of their chroma per unit brightness).
 
 The per-candidate work is small (tens of candidates, a few thousand samples each), so as numpy
 code it was mostly per-call overhead; each kernel does it in one pass per candidate, in float32
@@ -40,6 +42,7 @@ from orbitscan.core.markers.kernels.mask import hsv_passes, marker_mask
 from orbitscan.core.markers.kernels.moment import moment_refine
 from orbitscan.core.markers.kernels.rings import ring_samples
 from orbitscan.core.markers.kernels.split import close_fill, dt_peaks
+from orbitscan.core.markers.kernels.strong import strong_part
 
 __all__ = [
     "close_fill",
@@ -55,4 +58,5 @@ __all__ = [
     "ring_samples",
     "robust_fit",
     "roundness",
+    "strong_part",
 ]

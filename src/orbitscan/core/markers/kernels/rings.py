@@ -11,7 +11,7 @@ from orbitscan.core.markers.kernels.mask import hsv_passes
 
 
 @cached_njit(inline=True)
-def _pixel(
+def pixel_rgb8(
     arr: np.ndarray, ch: np.ndarray, scale: float, x: int, y: int
 ) -> tuple[np.int64, np.int64, np.int64]:
     """The 8-bit R, G, B of pixel (x, y), as ``ImageView.rgb8`` gives it (a 16-bit frame
@@ -69,7 +69,7 @@ def ring_samples(
                     xf = yf = 0.0
                 x = int(min(max(xf, 0.0), w - 1.0))
                 y = int(min(max(yf, 0.0), h - 1.0))
-                r, g, b = _pixel(arr, ch, scale, x, y)
+                r, g, b = pixel_rgb8(arr, ch, scale, x, y)
                 fr, fg, fb = float(r), float(g), float(b)
                 c = fr * d0 + fg * d1 + fb * d2
                 chroma[i, q, k] = c
