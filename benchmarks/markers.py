@@ -73,6 +73,7 @@ from orbitscan.sim.synthetic import (
     MARKER_COLOURS,
     SyntheticFrame,
     SyntheticParams,
+    make_reference_frame,
     make_synthetic_frame,
 )
 
@@ -502,13 +503,7 @@ def _distractors(
             times: list[float] = []
             kinds: dict[str, int] = {}
             for colour in MARKER_COLOURS.values():
-                ref = make_synthetic_frame(
-                    SyntheticParams(
-                        width_px=w, height_px=h, colour_rgb=colour, n_balls=1, n_shadowed=0,
-                        radius_px=(r_ref, r_ref), n_distractors=0, n_specks=0,
-                    ),
-                    seed=999,
-                )  # fmt: skip
+                ref = make_reference_frame(w, h, colour, r_ref)
                 cal = calibrate_markers(ref.image, point=(ref.balls[0].u, ref.balls[0].v))
                 params = params_for_image(cal, w)
                 for seed in seeds:

@@ -20,17 +20,13 @@ from orbitscan.core.markers.coverage import concavity_depth, sector_floor
 from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.io.calibration import load_calibration, save_calibration
 from orbitscan.sim.distractors import DistractorParams, make_distractor_frame
-from orbitscan.sim.synthetic import MARKER_COLOURS, SyntheticParams, make_synthetic_frame
+from orbitscan.sim.synthetic import MARKER_COLOURS, make_reference_frame
 
 
 def _reference(colour, width, height, r):  # type: ignore[no-untyped-def]
     """One ball of radius r in a photo of the frames' size (the reference taken from the flight's
     distance, as the README asks)."""
-    ref = make_synthetic_frame(
-        SyntheticParams(width_px=width, height_px=height, colour_rgb=colour, n_balls=1,
-                        n_shadowed=0, radius_px=(r, r), n_distractors=0, n_specks=0),
-        seed=999,
-    )  # fmt: skip
+    ref = make_reference_frame(width, height, colour, r)
     return calibrate_markers(ref.image, point=(ref.balls[0].u, ref.balls[0].v))
 
 

@@ -199,6 +199,24 @@ def make_synthetic_frame(params: SyntheticParams | None = None, *, seed: int = 0
     )
 
 
+def make_reference_frame(
+    width_px: int, height_px: int, colour_rgb: tuple[int, int, int], radius_px: float
+) -> SyntheticFrame:
+    """A calibration's reference photo for frames of this size: one ball of ``radius_px``, in
+    sun, without distractors or specks (seed 999; the benchmark's and the tests' reference
+    taken from the flight's distance, as the README asks).
+
+    >>> f = make_reference_frame(320, 240, (200, 40, 40), 8.0)
+    >>> len(f.balls), round(f.balls[0].radius_px, 1), f.distractors
+    (1, 8.0, ())
+    """
+    params = SyntheticParams(
+        width_px=width_px, height_px=height_px, colour_rgb=colour_rgb, n_balls=1, n_shadowed=0,
+        radius_px=(radius_px, radius_px), n_distractors=0, n_specks=0,
+    )  # fmt: skip
+    return make_synthetic_frame(params, seed=999)
+
+
 def _place_balls(layout: _Layout, p: SyntheticParams) -> tuple[list[_Ball], int]:
     """Touching pairs, balls cut by the border, then free balls; and how many free ones."""
     rng = layout.rng

@@ -12,7 +12,7 @@ import pytest
 
 from orbitscan.core.markers import calibrate_markers, detect_markers, params_for_image
 from orbitscan.sim.distractors import DistractorParams, make_distractor_frame
-from orbitscan.sim.synthetic import MARKER_COLOURS, SyntheticParams, make_synthetic_frame
+from orbitscan.sim.synthetic import MARKER_COLOURS, make_reference_frame
 
 W, H, RR = 4000, 3000, (12.0, 30.0)  # the benchmark's 4000x3000 distractor frames
 
@@ -21,11 +21,7 @@ W, H, RR = 4000, 3000, (12.0, 30.0)  # the benchmark's 4000x3000 distractor fram
 def test_heldout13_balls_by_their_shadow_found(seed: int, ball: int) -> None:
     colour = MARKER_COLOURS["yellow"]
     r_ref = math.sqrt(RR[0] * RR[1])
-    ref = make_synthetic_frame(
-        SyntheticParams(width_px=W, height_px=H, colour_rgb=colour, n_balls=1, n_shadowed=0,
-                        radius_px=(r_ref, r_ref), n_distractors=0, n_specks=0),
-        seed=999,
-    )  # fmt: skip
+    ref = make_reference_frame(W, H, colour, r_ref)
     cal = calibrate_markers(ref.image, point=(ref.balls[0].u, ref.balls[0].v))
     frame = make_distractor_frame(
         DistractorParams(width_px=W, height_px=H, colour_rgb=colour, radius_px=RR), seed=seed

@@ -28,7 +28,7 @@ from orbitscan.core.markers import (
 from orbitscan.core.markers.params import DetectorTuning
 from orbitscan.core.markers.refine import dedupe
 from orbitscan.sim.distractors import DistractorParams, make_distractor_frame
-from orbitscan.sim.synthetic import MARKER_COLOURS, SyntheticParams, make_synthetic_frame
+from orbitscan.sim.synthetic import MARKER_COLOURS, make_reference_frame
 
 W, H, RR = 1920, 1080, (7.0, 15.0)  # the benchmark's 1920x1080 distractor frames
 
@@ -36,11 +36,7 @@ W, H, RR = 1920, 1080, (7.0, 15.0)  # the benchmark's 1920x1080 distractor frame
 def _calibration(colour: tuple[int, int, int]) -> MarkerCalibration:
     """The benchmark's calibration: a reference photo of one ball at the frames' scale."""
     r_ref = math.sqrt(RR[0] * RR[1])
-    ref = make_synthetic_frame(
-        SyntheticParams(width_px=W, height_px=H, colour_rgb=colour, n_balls=1, n_shadowed=0,
-                        radius_px=(r_ref, r_ref), n_distractors=0, n_specks=0),
-        seed=999,
-    )  # fmt: skip
+    ref = make_reference_frame(W, H, colour, r_ref)
     return calibrate_markers(ref.image, point=(ref.balls[0].u, ref.balls[0].v))
 
 
