@@ -15,6 +15,7 @@ from orbitscan.core.markers.colour import (
     marker_mask,
 )
 from orbitscan.core.markers.coverage import relative_chroma
+from orbitscan.core.markers.kernels.cover import darker_than_ground
 from orbitscan.core.markers.kernels.rings import ring_samples
 from orbitscan.core.markers.view import as_view
 
@@ -91,3 +92,34 @@ def test_ring_samples_of_a_non_finite_centre_are_outside() -> None:
         one, one, cal.chroma_direction, 30.0, swap, min_diff, hdiv, hue_ok,
     )  # fmt: skip
     assert not inside.any() and not marker.any()
+
+
+@pytest.mark.parametrize("layout", ["rgb8", "bgr8", "rgb16"])
+def test_darker_than_ground_is_its_numpy_formulation(layout: str) -> None:
+    rng = np.random.default_rng(["rgb8", "bgr8", "rgb16"].index(layout))
+    img8 = rng.integers(0, 256, (60, 80, 3)).astype(np.uint8)
+    img8[20:40, 30:50] //= 3  # a dark patch: some candidates are darker than their ground
+    if layout == "rgb16":
+        view = as_view(
+            (img8.astype(np.uint16) * 257 + rng.integers(0, 250, img8.shape)).astype(np.uint16),
+            "rgb",
+        )
+    elif layout == "bgr8":
+        view = as_view(np.ascontiguousarray(img8[..., ::-1]), "bgr")
+    else:
+        view = as_view(img8, "rgb")
+    u, v, r = rng.uniform(-5, 85, 40), rng.uniform(-5, 65, 40), rng.uniform(2, 12, 40)
+    t = np.arange(16) * (2 * math.pi / 16)
+    rho = np.repeat([0.3, 0.6, 1.5, 2.0], 16)
+    ring_x, ring_y = rho * np.tile(np.cos(t), 4), rho * np.tile(np.sin(t), 4)
+    got = darker_than_ground(
+        view.array, np.asarray(view.rgb_index, np.intp), float(view.scale), u, v, r,
+        ring_x, ring_y, 0.7,
+    )  # fmt: skip
+    x = np.clip(np.rint(u[:, None] + r[:, None] * ring_x).astype(int), 0, view.width - 1)
+    y = np.clip(np.rint(v[:, None] + r[:, None] * ring_y).astype(int), 0, view.height - 1)
+    bright = view.rgb8(view.array[y, x]).astype(np.int64).sum(axis=-1)
+    inner, outer = np.sort(bright[:, :32], axis=1), np.sort(bright[:, 32:], axis=1)
+    want = inner[:, 16] <= 0.7 * outer[:, 16]
+    assert want.any() and not want.all()  # the case holds both answers
+    np.testing.assert_array_equal(got, want)

@@ -1,11 +1,28 @@
-"""Small compiled helpers the marker kernels share: masked sorts and medians, percentile
-ratios and small linear solves."""
+"""Small compiled helpers the marker kernels share: a pixel's 8-bit colour, masked sorts and
+medians, percentile ratios and small linear solves."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from orbitscan.core.markers.kernels.jit import cached_njit
+
+
+@cached_njit(inline=True)
+def _to_8bit(value: float, scale: float) -> np.int64:
+    """One channel scaled to 8 bit as ``ImageView.rgb8`` does: in float32, rounded, clipped."""
+    return np.int64(min(max(np.rint(np.float32(value) * np.float32(scale)), 0.0), 255.0))
+
+
+@cached_njit(inline=True)
+def pixel_rgb8(
+    arr: np.ndarray, ch: np.ndarray, scale: float, x: int, y: int
+) -> tuple[np.int64, np.int64, np.int64]:
+    """The 8-bit R, G, B of pixel (x, y) (channels ``ch``), as ``ImageView.rgb8`` gives it."""
+    r, g, b = arr[y, x, ch[0]], arr[y, x, ch[1]], arr[y, x, ch[2]]
+    if scale == 1.0:
+        return np.int64(r), np.int64(g), np.int64(b)
+    return _to_8bit(r, scale), _to_8bit(g, scale), _to_8bit(b, scale)
 
 
 @cached_njit

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from orbitscan.core.markers.kernels.common import pixel_rgb8
 from orbitscan.core.markers.kernels.jit import cached_njit
 
 
@@ -331,21 +332,14 @@ def darker_than_ground(
     h, w = arr.shape[0], arr.shape[1]
     m = ring_x.shape[0]
     half = m // 2
-    sc = np.float32(scale)
-    do_scale = scale != 1.0
     bright = np.empty(m, np.int64)
     out = np.zeros(u.shape[0], np.bool_)
     for i in range(u.shape[0]):
         for k in range(m):
             x = min(max(int(np.rint(u[i] + r[i] * ring_x[k])), 0), w - 1)
             y = min(max(int(np.rint(v[i] + r[i] * ring_y[k])), 0), h - 1)
-            s = 0
-            for c in range(3):
-                if do_scale:
-                    s += int(min(max(np.rint(np.float32(arr[y, x, ch[c]]) * sc), 0.0), 255.0))
-                else:
-                    s += int(arr[y, x, ch[c]])
-            bright[k] = s
+            r8, g8, b8 = pixel_rgb8(arr, ch, scale, x, y)
+            bright[k] = r8 + g8 + b8
         _sort_range(bright, 0, half)
         _sort_range(bright, half, m)
         out[i] = bright[half // 2] <= rel * bright[half + (m - half) // 2]

@@ -6,23 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from orbitscan.core.markers.kernels.common import pixel_rgb8
 from orbitscan.core.markers.kernels.jit import cached_njit
 from orbitscan.core.markers.kernels.mask import hsv_passes
-
-
-@cached_njit(inline=True)
-def pixel_rgb8(
-    arr: np.ndarray, ch: np.ndarray, scale: float, x: int, y: int
-) -> tuple[np.int64, np.int64, np.int64]:
-    """The 8-bit R, G, B of pixel (x, y), as ``ImageView.rgb8`` gives it (a 16-bit frame
-    scaled in float32 and rounded)."""
-    if scale == 1.0:
-        return np.int64(arr[y, x, ch[0]]), np.int64(arr[y, x, ch[1]]), np.int64(arr[y, x, ch[2]])
-    sc = np.float32(scale)
-    out = [np.int64(0)] * 3
-    for c in range(3):
-        out[c] = np.int64(min(max(np.rint(np.float32(arr[y, x, ch[c]]) * sc), 0.0), 255.0))
-    return out[0], out[1], out[2]
 
 
 @cached_njit

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from orbitscan.core.markers.kernels.common import pixel_rgb8
 from orbitscan.core.markers.kernels.jit import cached_njit
-from orbitscan.core.markers.kernels.rings import pixel_rgb8
 
 
 @cached_njit
