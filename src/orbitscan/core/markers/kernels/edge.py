@@ -13,7 +13,9 @@ from orbitscan.core.markers.kernels.jit import cached_njit
 _F32 = np.float32
 
 
-# long: one loop over the rays: its steps as helpers, even numba-inlined, cost 4-10 %
+# long: one loop over the rays: its steps as helpers, even numba-inlined, cost 4-10 %. Each ray's
+# samples go through short loops (positions, bounds, pixel corners, colours, profiles): ~0.65x
+# the time of one loop doing it all per sample, which spilled its registers (issue 14).
 @cached_njit
 def edge_points(
     arr: np.ndarray,
@@ -75,6 +77,13 @@ def edge_points(
     wg = np.empty(2 * gmax + 1, np.float32)
     rad32 = np.empty(k_n, np.float32)
     buf = np.empty(n_rays)
+    pfx = np.empty(k_n, np.float32)  # a ray's sample positions, then their pixel fractions
+    pfy = np.empty(k_n, np.float32)
+    px0 = np.empty(k_n, np.int64)  # the top-left pixel of each sample's 2x2 corners
+    py0 = np.empty(k_n, np.int64)
+    pr = np.empty(k_n, np.float32)  # a ray's bilinear R, G, B
+    pg = np.empty(k_n, np.float32)
+    pb = np.empty(k_n, np.float32)
     for i in range(n):
         if not usable[i]:
             for j in range(n_rays):
@@ -90,54 +99,73 @@ def edge_points(
         g = gs[i]
         for j in range(n_rays):
             all_in = True
+            cj = ct32[j]
+            sj = st32[j]
             for k in range(k_n):
-                x = cu32 + rad32[k] * ct32[j]
-                y = cv32 + rad32[k] * st32[j]
+                pfx[k] = cu32 + rad32[k] * cj
+                pfy[k] = cv32 + rad32[k] * sj
+            for k in range(k_n):
+                x = pfx[k]
+                y = pfy[k]
                 if not (x >= 0 and x <= w_img - 1 and y >= 0 and y <= h_img - 1):
                     all_in = False
                     if not (math.isfinite(x) and math.isfinite(y)):  # overflowed in float32
-                        x = _F32(0.0)
-                        y = _F32(0.0)
-                xc = min(max(x, _F32(0.0)), xmax)
-                yc = min(max(y, _F32(0.0)), ymax)
+                        pfx[k] = _F32(0.0)
+                        pfy[k] = _F32(0.0)
+            for k in range(k_n):
+                xc = min(max(pfx[k], _F32(0.0)), xmax)
+                yc = min(max(pfy[k], _F32(0.0)), ymax)
                 # Clamped as integers too: float32(w - 1.001) rounds to w - 1 from w = 32769.
                 x0 = min(max(int(xc), 0), w_img - 2)
                 y0 = min(max(int(yc), 0), h_img - 2)
-                fx = _F32(xc - x0)
-                fy = _F32(yc - y0)
-                r00 = _F32(arr[y0, x0, c0])
-                r01 = _F32(arr[y0, x0 + 1, c0])
-                r10 = _F32(arr[y0 + 1, x0, c0])
-                r11 = _F32(arr[y0 + 1, x0 + 1, c0])
-                g00 = _F32(arr[y0, x0, c1])
-                g01 = _F32(arr[y0, x0 + 1, c1])
-                g10 = _F32(arr[y0 + 1, x0, c1])
-                g11 = _F32(arr[y0 + 1, x0 + 1, c1])
-                b00 = _F32(arr[y0, x0, c2])
-                b01 = _F32(arr[y0, x0 + 1, c2])
-                b10 = _F32(arr[y0 + 1, x0, c2])
-                b11 = _F32(arr[y0 + 1, x0 + 1, c2])
+                pfx[k] = _F32(xc - x0)
+                pfy[k] = _F32(yc - y0)
+                px0[k] = x0
+                py0[k] = y0
+            for k in range(k_n):
+                x0 = px0[k]
+                y0 = py0[k]
+                fx = pfx[k]
+                fy = pfy[k]
+                p0 = arr[y0]
+                p1 = arr[y0 + 1]
+                r00 = _F32(p0[x0, c0])
+                r01 = _F32(p0[x0 + 1, c0])
+                r10 = _F32(p1[x0, c0])
+                r11 = _F32(p1[x0 + 1, c0])
+                g00 = _F32(p0[x0, c1])
+                g01 = _F32(p0[x0 + 1, c1])
+                g10 = _F32(p1[x0, c1])
+                g11 = _F32(p1[x0 + 1, c1])
+                b00 = _F32(p0[x0, c2])
+                b01 = _F32(p0[x0 + 1, c2])
+                b10 = _F32(p1[x0, c2])
+                b11 = _F32(p1[x0 + 1, c2])
                 rt = r00 + (r01 - r00) * fx
                 rb = r10 + (r11 - r10) * fx
-                rv = rt + (rb - rt) * fy
+                pr[k] = rt + (rb - rt) * fy
                 gt = g00 + (g01 - g00) * fx
                 gb = g10 + (g11 - g10) * fx
-                gv = gt + (gb - gt) * fy
+                pg[k] = gt + (gb - gt) * fy
                 bt = b00 + (b01 - b00) * fx
                 bb = b10 + (b11 - b10) * fx
-                bv = bt + (bb - bt) * fy
-                if do_scale:
-                    rv *= sc
-                    gv *= sc
-                    bv *= sc
-                f[k] = rv * w0 + gv * w1 + bv * w2
-                if relative:
-                    f[k] = f[k] * rel_ref / (rv + gv + bv + rel_dark)
-                if adaptive:
-                    yy = _F32(0.299) * rv + _F32(0.587) * gv + _F32(0.114) * bv
+                pb[k] = bt + (bb - bt) * fy
+            if do_scale:
+                for k in range(k_n):
+                    pr[k] *= sc
+                    pg[k] *= sc
+                    pb[k] *= sc
+            for k in range(k_n):
+                f[k] = pr[k] * w0 + pg[k] * w1 + pb[k] * w2
+            if relative:
+                for k in range(k_n):
+                    f[k] = f[k] * rel_ref / (pr[k] + pg[k] + pb[k] + rel_dark)
+            if adaptive:
+                for k in range(k_n):
+                    yy = _F32(0.299) * pr[k] + _F32(0.587) * pg[k] + _F32(0.114) * pb[k]
                     yl[k] = yy
-                    cb[k] = bv - yy
-                    cr[k] = rv - yy
+                    cb[k] = pb[k] - yy
+                    cr[k] = pr[k] - yy
             inside[i, j] = all_in
             dmin = _F32(0.0)
             for k in range(1, k_n - 1):
