@@ -3,6 +3,8 @@ medians, percentile ratios and small linear solves."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from orbitscan.core.markers.kernels.jit import cached_njit
@@ -46,6 +48,80 @@ def masked_median_row(a: np.ndarray, mask: np.ndarray, buf: np.ndarray) -> float
     lo = (cnt - 1) // 2
     hi = min(cnt // 2, a.shape[0] - 1)
     return 0.5 * (srt[lo] + srt[hi])
+
+
+@cached_njit
+def median_of(buf: np.ndarray, n: int) -> float:
+    """The median of ``buf[:n]`` as ``np.median`` gives it (nan for n = 0), ``buf`` untouched.
+
+    Exact, and cheaper than numpy's selection on the thousands of values of a coverage window,
+    which repeat (chroma of 8-bit pixels) and make its partitions lopsided: the middle rank is
+    found by :func:`rank_value`; for an even count the next one is that value again or the
+    least greater one. Values with a nan go to ``np.median``.
+    """
+    if n == 0:
+        return math.nan
+    for k in range(n):
+        if buf[k] != buf[k]:
+            return float(np.median(buf[:n]))
+    work = buf[:n].copy()
+    r1 = (n - 1) // 2
+    a = rank_value(work, n, r1)
+    if n % 2 == 1:
+        return float(a)
+    at_most = 0
+    above = math.inf
+    for k in range(n):
+        v = buf[k]
+        if v <= a:
+            at_most += 1
+        elif v < above:
+            above = v
+    b = a if at_most > r1 + 1 else above
+    return float((a + b) / 2)
+
+
+@cached_njit
+def rank_value(work: np.ndarray, m: int, r: int) -> float:
+    """The ``r``-th smallest (from 0) of ``work[:m]`` (no nan; ``work`` is reordered): the
+    values are counted into bins of equal width between their least and greatest (a monotone
+    map, so the rank falls in a known bin), that bin's values kept, and again, until they are
+    few (sorted) or all equal."""
+    while True:
+        if m <= 32:
+            srt = np.sort(work[:m])
+            return float(srt[r])
+        lo = work[0]
+        hi = work[0]
+        for k in range(m):
+            v = work[k]
+            if v < lo:
+                lo = v
+            elif v > hi:
+                hi = v
+        if lo == hi:
+            return float(lo)
+        nb = max(16, m // 4)
+        scale = nb / (hi - lo)
+        if not math.isfinite(scale):  # values too close (or too far apart) to bin
+            srt = np.sort(work[:m])
+            return float(srt[r])
+        count = np.zeros(nb, np.int64)
+        for k in range(m):
+            count[min(int((work[k] - lo) * scale), nb - 1)] += 1
+        below = 0
+        b = 0
+        while below + count[b] <= r:
+            below += count[b]
+            b += 1
+        j = 0
+        for k in range(m):
+            v = work[k]
+            if min(int((v - lo) * scale), nb - 1) == b:
+                work[j] = v
+                j += 1
+        m = j
+        r -= below
 
 
 @cached_njit

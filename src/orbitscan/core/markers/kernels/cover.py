@@ -7,16 +7,8 @@ import math
 
 import numpy as np
 
-from orbitscan.core.markers.kernels.common import pixel_rgb8
+from orbitscan.core.markers.kernels.common import median_of, pixel_rgb8
 from orbitscan.core.markers.kernels.jit import cached_njit
-
-
-@cached_njit
-def _median_of(buf: np.ndarray, n: int) -> float:
-    """The median of ``buf[:n]`` (nan when n is 0)."""
-    if n == 0:
-        return math.nan
-    return float(np.median(buf[:n]))
 
 
 @cached_njit
@@ -84,8 +76,8 @@ def coverage_window(
                 if q <= outer2:
                     ground[n_ground] = c
                     n_ground += 1
-    own_c = _median_of(own, n_own)
-    ground_c = _median_of(ground, n_ground)
+    own_c = median_of(own, n_own)
+    ground_c = median_of(ground, n_ground)
     contrast = own_c - ground_c
     if contrast < 1e-3:
         contrast = 1e-3
@@ -100,13 +92,13 @@ def coverage_window(
             elif c > 1.0:
                 c = 1.0
             cover[i, j] = c
-    far_c = _median_of(far, n_far)
+    far_c = median_of(far, n_far)
     scale = own_c - far_c
     if scale < 1e-3:
         scale = 1e-3
     for k in range(n_far):
         far[k] = abs(far[k] - far_c)
-    noise = 1.4826 * _median_of(far, n_far) / scale
+    noise = 1.4826 * median_of(far, n_far) / scale
     faint_noise = noise
     if n_far > 0 and noise > split_floor:
         faint_noise = _split_noise(
@@ -161,7 +153,7 @@ def _split_noise(
     mid = _sector_medians(far, far_k, m, sectors)
     for k in range(m):
         far[k] = abs(far[k] - mid[far_k[k]])
-    return 1.4826 * _median_of(far, m)
+    return 1.4826 * median_of(far, m)
 
 
 @cached_njit

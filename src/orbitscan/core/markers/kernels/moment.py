@@ -133,10 +133,18 @@ def _ring_pixels(
     cys = 0.0
     n_ring = 0
     inside_img = True
+    # Only rows and chords that can reach the core or the ring (a pixel-wide margin: float
+    # rounding cannot bring a pixel left out within them); the window is the largest ball's.
+    lim2 = max(ring_hi2, core_r2)
     for iy in range(side):
         offy = float(iy - big)
         ddy = (by - cvi) + offy
-        for ix in range(side):
+        if ddy * ddy > lim2:
+            continue
+        half = math.sqrt(lim2 - ddy * ddy) + 1.0
+        ix0 = max(0, math.ceil(cui - bx - half) + big)
+        ix1 = min(side - 1, math.floor(cui - bx + half) + big)
+        for ix in range(ix0, ix1 + 1):
             offx = float(ix - big)
             ddx = (bx - cui) + offx
             rho2 = ddy * ddy + ddx * ddx

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from orbitscan.core.markers.kernels.common import pixel_rgb8
+from orbitscan.core.markers.kernels.common import pixel_rgb8, rank_value
 from orbitscan.core.markers.kernels.jit import cached_njit
 
 
@@ -48,7 +48,7 @@ def strong_part(
                 chroma[q] = (fr * d0 + fg * d1 + fb * d2) / (fr + fg + fb + dark)
                 q += 1
     k = min(n - 1, int(0.99 * n))
-    high = np.partition(chroma.copy(), k)[k]
+    high = rank_value(chroma.copy(), n, k)  # np.partition's k-th, cheaper on repeated values
     floor = rel * high
     n_strong = 0
     for q in range(n):
