@@ -212,6 +212,10 @@ def view_mask(
 ) -> NDArray[np.uint8]:
     """marker_mask of every step-th pixel of the view inside box (x0, y0, x1, y1), in place."""
     x0, y0, x1, y1 = box if box is not None else (0, 0, view.width, view.height)
+    # within the frame (the kernel reads at unsigned offsets) and at least empty
+    x0, y0 = min(max(int(x0), 0), view.width), min(max(int(y0), 0), view.height)
+    x1, y1 = min(max(int(x1), x0), view.width), min(max(int(y1), y0), view.height)
+    step = max(int(step), 1)
     min_diff, hue_ok = _mask_tables(calibration)
     arr = view.array
     ch = np.asarray(view.rgb_index, np.intp)
