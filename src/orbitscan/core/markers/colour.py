@@ -209,8 +209,11 @@ def view_mask(
     calibration: MarkerCalibration,
     box: tuple[int, int, int, int] | None = None,
     step: int = 1,
+    skip_lone: bool = False,
 ) -> NDArray[np.uint8]:
-    """marker_mask of every step-th pixel of the view inside box (x0, y0, x1, y1), in place."""
+    """marker_mask of every step-th pixel of the view inside box (x0, y0, x1, y1), in place;
+    with ``skip_lone`` without the runs of odd rows that touch no set pixel of the rows above
+    and below (:func:`~orbitscan.core.markers.kernels.mask.marker_mask`)."""
     x0, y0, x1, y1 = box if box is not None else (0, 0, view.width, view.height)
     # within the frame (the kernel reads at unsigned offsets) and at least empty
     x0, y0 = min(max(int(x0), 0), view.width), min(max(int(y0), 0), view.height)
@@ -235,6 +238,7 @@ def view_mask(
         min_diff,
         _HDIV,
         hue_ok,
+        bool(skip_lone),
     )
 
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from orbitscan.core.markers.colour import MarkerCalibration, view_mask
 from orbitscan.core.markers.kernels.split import close_fill, dt_peaks
 from orbitscan.core.markers.kernels.strong import strong_part
-from orbitscan.core.markers.params import DetectionParams
+from orbitscan.core.markers.params import DetectionParams, DetectorTuning
 from orbitscan.core.markers.passes import Candidates
 from orbitscan.core.markers.refine import dedupe, refine_candidates
 from orbitscan.core.markers.results import Marker
@@ -30,12 +30,6 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
     """The default detector's markers: coarse candidates, refined by :mod:`.refine`."""
     t = p.tuning
     s = p.coarse_stride()
-    mask = view_mask(view, cal, step=s)
-    st, ce = region_stats(mask, t.min_area_fraction * math.pi * (p.min_radius_px / s) ** 2 - 1.0)
-    if st.shape[0] == 0:
-        return []
-    area = st[:, cv2.CC_STAT_AREA]
-    bw, bh = st[:, cv2.CC_STAT_WIDTH], st[:, cv2.CC_STAT_HEIGHT]
     r_lo = p.min_radius_px
     r_hi = p.max_radius_px
     if p.radius_limits is not None:
@@ -43,15 +37,23 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
             np.arange(0, view.height, max(1, view.height // 64))
         )
         pos = hi_rows > 0
-        if pos.any():
-            r_lo = max(r_lo, float(lo_rows[pos].min()))
-            r_hi = min(r_hi, float(hi_rows[pos].max()))
-        else:
+        if not pos.any():
             return []
+        r_lo = max(r_lo, float(lo_rows[pos].min()))
+        r_hi = min(r_hi, float(hi_rows[pos].max()))
     # Loose gates in subsampled pixels: a shaded ball may lose up to half of its disc to the
     # brightness floor, and clusters of touching balls can be several discs wide.
     a_min = max(1.0, t.min_area_fraction * math.pi * (r_lo / s) ** 2 - 1.0)
     a_max = t.max_area_discs * math.pi * (r_hi / s + 1.0) ** 2
+    # A region too thin to hold a piece's peak (a band one sample wide spans at most 2 s - 1
+    # pixels at full resolution) is not split: its pieces would be its neighbours', if any.
+    peak_px = max(t.split_peak_min_px, t.split_peak_r * r_lo)
+    mask = view_mask(view, cal, step=s, skip_lone=_one_row_idle(t, s, a_min, peak_px))
+    st, ce = region_stats(mask, t.min_area_fraction * math.pi * (p.min_radius_px / s) ** 2 - 1.0)
+    if st.shape[0] == 0:
+        return []
+    area = st[:, cv2.CC_STAT_AREA]
+    bw, bh = st[:, cv2.CC_STAT_WIDTH], st[:, cv2.CC_STAT_HEIGHT]
     keep = (area >= a_min) & (area <= a_max) & (np.maximum(bw, bh) * s >= r_lo)
     # A region too large for balls alone may be a ball merged with a ground of its hue: only
     # its strong-chroma part is searched (split_regions' strong_only).
@@ -74,9 +76,6 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
     cand_v = ce[idx, 1] * s
     cand_r = np.maximum(np.sqrt(area[idx] / math.pi), 0.5 * np.maximum(bw[idx], bh[idx])) * s
     u_all, v_all, r_all = [cand_u[simple]], [cand_v[simple]], [cand_r[simple]]
-    # A region too thin to hold a piece's peak (a band one sample wide spans at most 2 s - 1
-    # pixels at full resolution) is not split: its pieces would be its neighbours', if any.
-    peak_px = max(t.split_peak_min_px, t.split_peak_r * r_lo)
     wide = (np.minimum(bw, bh) + 1) * s > 2.0 * peak_px
     for rows, strong_only in ((idx[~simple], False), (oversize, True)):
         rows = rows[wide[rows]]
@@ -98,6 +97,16 @@ def detect_default(view: ImageView, cal: MarkerCalibration, p: DetectionParams) 
         pieces = split_regions(view, cal, p, st[empty], s, r_lo)
         markers = dedupe(markers + refine_candidates(view, cal, p, pieces), t.dedupe_rel)
     return markers
+
+
+def _one_row_idle(t: DetectorTuning, s: int, a_min: float, peak_px: float) -> bool:
+    """Whether a region one sample tall (or wide) can give no candidate, so that the coarse
+    mask may leave out the lone runs of its odd rows (``view_mask``'s ``skip_lone``, ~0.7x
+    its time at 4000x3000): such a region of L samples is disc-like only if 1 / L reaches
+    ``simple_aspect``, with L at least the area gate ``a_min``, and too thin to split while
+    2 s does not exceed twice the least peak distance ``peak_px`` (true with the default
+    tuning but for the strides of a few least radii: 8.0-8.3 px gives s = 5 > 4.8)."""
+    return t.simple_aspect > 1.0 / max(1, math.ceil(a_min)) and s <= peak_px
 
 
 def _in_box(m: Marker, row: NDArray[np.float64], s: int) -> bool:

@@ -21,6 +21,7 @@ def marker_mask(
     min_diff: np.ndarray,
     hdiv: np.ndarray,
     hue_ok: np.ndarray,
+    skip_lone: bool = False,
 ) -> np.ndarray:
     """255 where 8-bit pixel (y0 + i * step, x0 + j * step) passes the marker's HSV test, else 0.
 
@@ -30,6 +31,11 @@ def marker_mask(
     the smallest max - min channel difference whose saturation passes at value v (256: v
     fails), ``hue_ok`` (256,) the accepted hues. The frame is read in place: only the sampled
     pixels are touched.
+
+    With ``skip_lone`` the even rows are read whole and an odd row only about the set pixels
+    of its two neighbours, each run found there followed to its ends: every 8-connected region
+    is then whole except the runs of an odd row that touch no set pixel above or below, which
+    are left out (regions one row tall; the caller must not need them).
     """
     rows = (y1 - y0 + step - 1) // step
     cols = (x1 - x0 + step - 1) // step
@@ -42,14 +48,62 @@ def marker_mask(
     nc = arr.shape[2]
     u0, u1, u2 = np.uint64(c0), np.uint64(c1), np.uint64(c2)
     u_step = np.uint64(step * nc)
-    for i in range(rows):
+    u_x0 = np.uint64(x0 * nc)
+    row_set = np.zeros(rows, np.bool_)
+    for i in range(0, rows, 2 if skip_lone else 1):
         row = arr[y0 + i * step].ravel()
         o = out[i]
-        at = np.uint64(x0 * nc)
+        at = u_x0
         for j in range(cols):
             if hsv_passes(row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok):
                 o[j] = 255
+                row_set[i] = True
             at += u_step
+    if not skip_lone:
+        return out
+    seen = np.zeros(cols, np.int64)  # the odd row that last read each column, plus one
+    for i in range(1, rows, 2):
+        up = row_set[i - 1]
+        down = i + 1 < rows and row_set[i + 1]
+        if not (up or down):
+            continue
+        row = arr[y0 + i * step].ravel()
+        o = out[i]
+        above = out[i - 1]
+        below = out[i + 1] if down else above
+        stamp = i + 1
+        for c in range(cols):
+            if not ((up and above[c]) or (down and below[c])):
+                continue
+            for j in range(max(c - 1, 0), min(c + 2, cols)):
+                if seen[j] == stamp:
+                    continue
+                seen[j] = stamp
+                at = u_x0 + np.uint64(j) * u_step
+                if not hsv_passes(row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok):
+                    continue
+                o[j] = 255
+                # the run through j, both ways (pixels read before are known already)
+                k = j - 1
+                while k >= 0 and seen[k] != stamp:
+                    seen[k] = stamp
+                    at = u_x0 + np.uint64(k) * u_step
+                    if not hsv_passes(
+                        row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok
+                    ):
+                        break
+                    o[k] = 255
+                    k -= 1
+                k = j + 1
+                while k < cols and seen[k] != stamp:
+                    seen[k] = stamp
+                    at = u_x0 + np.uint64(k) * u_step
+                    if not hsv_passes(
+                        row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok
+                    ):
+                        break
+                    o[k] = 255
+                    k += 1
     return out
 
 
