@@ -13,9 +13,9 @@ from orbitscan.core.markers.kernels.jit import cached_njit
 _F32 = np.float32
 
 
-# long: one loop over the rays: its steps as helpers, even numba-inlined, cost 4-10 %. Each ray's
-# samples go through short loops (positions, bounds, pixel corners, colours, profiles): ~0.65x
-# the time of one loop doing it all per sample, which spilled its registers (issue 14).
+# long: one loop over the rays: its later steps as helpers, even numba-inlined, cost 4-10 %. Each
+# ray's samples go through short loops (corners in _ray_corners, at no cost; colours, profiles):
+# ~0.65x the time of one loop doing it all per sample, which spilled its registers (issue 14).
 @cached_njit
 def edge_points(
     arr: np.ndarray,
@@ -98,30 +98,9 @@ def edge_points(
         a = max(1, math.ceil(2.5 / max(ds[i], 1e-6)))
         g = gs[i]
         for j in range(n_rays):
-            all_in = True
-            cj = ct32[j]
-            sj = st32[j]
-            for k in range(k_n):
-                pfx[k] = cu32 + rad32[k] * cj
-                pfy[k] = cv32 + rad32[k] * sj
-            for k in range(k_n):
-                x = pfx[k]
-                y = pfy[k]
-                if not (x >= 0 and x <= w_img - 1 and y >= 0 and y <= h_img - 1):
-                    all_in = False
-                    if not (math.isfinite(x) and math.isfinite(y)):  # overflowed in float32
-                        pfx[k] = _F32(0.0)
-                        pfy[k] = _F32(0.0)
-            for k in range(k_n):
-                xc = min(max(pfx[k], _F32(0.0)), xmax)
-                yc = min(max(pfy[k], _F32(0.0)), ymax)
-                # Clamped as integers too: float32(w - 1.001) rounds to w - 1 from w = 32769.
-                x0 = min(max(int(xc), 0), w_img - 2)
-                y0 = min(max(int(yc), 0), h_img - 2)
-                pfx[k] = _F32(xc - x0)
-                pfy[k] = _F32(yc - y0)
-                px0[k] = x0
-                py0[k] = y0
+            all_in = _ray_corners(
+                cu32, cv32, rad32, ct32[j], st32[j], w_img, h_img, xmax, ymax, pfx, pfy, px0, py0
+            )
             for k in range(k_n):
                 x0 = px0[k]
                 y0 = py0[k]
@@ -240,6 +219,71 @@ def edge_points(
         for j in range(n_rays):
             valid[i, j] = ok_ray[i, j] and inside[i, j] and contrast[i, j] >= thr_c
     return ex, ey, valid, inside, contrast
+
+
+@cached_njit(inline=True)
+def _ray_corners(
+    cu32: np.float32,
+    cv32: np.float32,
+    rad32: np.ndarray,
+    cj: np.float32,
+    sj: np.float32,
+    w_img: int,
+    h_img: int,
+    xmax: np.float32,
+    ymax: np.float32,
+    pfx: np.ndarray,
+    pfy: np.ndarray,
+    px0: np.ndarray,
+    py0: np.ndarray,
+) -> bool:
+    """One ray's samples (radii ``rad32`` along direction (cj, sj) from (cu32, cv32)): the
+    top-left pixel of each one's 2x2 corners (``px0, py0``) and its fractions in them (``pfx,
+    pfy``), clamped to the frame; whether all samples lie in it."""
+    k_n = rad32.shape[0]
+    all_in = True
+    for k in range(k_n):
+        pfx[k] = cu32 + rad32[k] * cj
+        pfy[k] = cv32 + rad32[k] * sj
+    # The samples run monotonically from the first to the last: with both well inside the
+    # frame, so are all, and the clamps below would change none of them.
+    lo_x, hi_x = min(pfx[0], pfx[k_n - 1]), max(pfx[0], pfx[k_n - 1])
+    lo_y, hi_y = min(pfy[0], pfy[k_n - 1]), max(pfy[0], pfy[k_n - 1])
+    if (
+        lo_x >= 0
+        and hi_x <= xmax
+        and lo_y >= 0
+        and hi_y <= ymax
+        and int(hi_x) <= w_img - 2
+        and int(hi_y) <= h_img - 2
+    ):
+        for k in range(k_n):
+            x0 = int(pfx[k])
+            y0 = int(pfy[k])
+            pfx[k] = _F32(pfx[k] - x0)
+            pfy[k] = _F32(pfy[k] - y0)
+            px0[k] = x0
+            py0[k] = y0
+        return True
+    for k in range(k_n):
+        x = pfx[k]
+        y = pfy[k]
+        if not (x >= 0 and x <= w_img - 1 and y >= 0 and y <= h_img - 1):
+            all_in = False
+            if not (math.isfinite(x) and math.isfinite(y)):  # overflowed in float32
+                pfx[k] = _F32(0.0)
+                pfy[k] = _F32(0.0)
+    for k in range(k_n):
+        xc = min(max(pfx[k], _F32(0.0)), xmax)
+        yc = min(max(pfy[k], _F32(0.0)), ymax)
+        # Clamped as integers too: float32(w - 1.001) rounds to w - 1 from w = 32769.
+        x0 = min(max(int(xc), 0), w_img - 2)
+        y0 = min(max(int(yc), 0), h_img - 2)
+        pfx[k] = _F32(xc - x0)
+        pfy[k] = _F32(yc - y0)
+        px0[k] = x0
+        py0[k] = y0
+    return all_in
 
 
 @cached_njit
