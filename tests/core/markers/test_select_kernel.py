@@ -52,6 +52,11 @@ def test_median_of_edge_cases() -> None:
     assert median_of(np.array([1.0, math.inf, 2.0]), 3) == 2.0
     assert math.isnan(median_of(np.array([-math.inf, math.inf]), 2))  # as np.median's
     assert median_of(np.array([4.0]), 1) == 4.0
+    # infinities and a span that overflows (no bin width): sorted, as numpy's
+    spread = np.array([-1e308, 1e308, 3.0, -2.0] * 10 + [math.inf, -math.inf] * 20)
+    for n in (40, 41, 80):
+        assert median_of(spread, n) == np.median(spread[:n])
+        assert rank_value(spread[:n].copy(), n, n // 3) == np.partition(spread[:n], n // 3)[n // 3]
     assert median_of(np.full(100, 0.3), 100) == 0.3
     assert median_of(np.array([5e-324, 0.0, 1e-323, 5e-324]), 4) == np.median(
         [5e-324, 0.0, 1e-323, 5e-324]

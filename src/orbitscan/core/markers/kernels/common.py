@@ -103,7 +103,8 @@ def rank_value(work: np.ndarray, m: int, r: int) -> float:
             return float(lo)
         nb = max(16, m // 4)
         scale = nb / (hi - lo)
-        if not math.isfinite(scale):  # values too close (or too far apart) to bin
+        # infinite values, or values too close or too far apart to bin: sorted
+        if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(scale) and scale > 0):
             srt = np.sort(work[:m])
             return float(srt[r])
         count = np.zeros(nb, np.int64)
