@@ -13,9 +13,9 @@ from orbitscan.core.markers.kernels.jit import cached_njit
 _F32 = np.float32
 
 
-# long: one loop over the rays: its later steps as helpers, even numba-inlined, cost 4-10 %. Each
-# ray's samples go through short loops (corners in _ray_corners, at no cost; colours, profiles):
-# ~0.65x the time of one loop doing it all per sample, which spilled its registers (issue 14).
+# Each ray's samples go through short loops (corners in _ray_corners, at no cost; colours,
+# profiles): ~0.65x the time of one loop doing it all per sample, which spilled its registers.
+# long: one loop over the rays: its later steps as helpers, even numba-inlined, cost 4-10 %
 @cached_njit
 def edge_points(
     arr: np.ndarray,
