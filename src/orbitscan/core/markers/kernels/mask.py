@@ -84,26 +84,17 @@ def marker_mask(
                     continue
                 o[j] = 255
                 # the run through j, both ways (pixels read before are known already)
-                k = j - 1
-                while k >= 0 and seen[k] != stamp:
-                    seen[k] = stamp
-                    at = u_x0 + np.uint64(k) * u_step
-                    if not hsv_passes(
-                        row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok
-                    ):
-                        break
-                    o[k] = 255
-                    k -= 1
-                k = j + 1
-                while k < cols and seen[k] != stamp:
-                    seen[k] = stamp
-                    at = u_x0 + np.uint64(k) * u_step
-                    if not hsv_passes(
-                        row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok
-                    ):
-                        break
-                    o[k] = 255
-                    k += 1
+                for dk in (-1, 1):
+                    k = j + dk
+                    while 0 <= k < cols and seen[k] != stamp:
+                        seen[k] = stamp
+                        at = u_x0 + np.uint64(k) * u_step
+                        if not hsv_passes(
+                            row[at + u0], row[at + u1], row[at + u2], min_diff, hdiv, hue_ok
+                        ):
+                            break
+                        o[k] = 255
+                        k += dk
     return out
 
 
